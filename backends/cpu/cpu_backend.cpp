@@ -1,0 +1,121 @@
+// cpu_naive, cpu_omp and cpu_f64: the CPU simulator behind the Backend interface.
+#include <chrono>
+#include <memory>
+#include <thread>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+#include "backends/registry_entries.hpp"
+#include "core/backend.hpp"
+#include "cpu_simulator.hpp"
+
+namespace sb {
+namespace {
+
+int default_thread_count() {
+#ifdef _OPENMP
+  return omp_get_max_threads();  // honours OMP_NUM_THREADS
+#else
+  return 1;
+#endif
+}
+
+template <class T>
+class CpuBackend final : public Backend {
+ public:
+  explicit CpuBackend(bool parallel) : parallel_(parallel) {}
+
+  MemoryNeed memory_need(int n, Integrator integrator) const override {
+    // The simulator's arrays plus the float staging buffer for rendering.
+    size_t render = 4 * sizeof(float) * static_cast<size_t>(n) * n;
+    return {CpuSimulator<T>::bytes_needed(n, integrator) + render, 0};
+  }
+
+  void init(const RunSetup& setup, const BackendOptions& options, Renderer* renderer) override {
+    threads_ = parallel_ ? (options.threads > 0 ? options.threads : default_thread_count()) : 0;
+    renderer_ = renderer;
+    sim_.init(setup, threads_);
+    n_ = setup.n();
+    integrator_ = setup.integrator();
+    bytes_per_substep_ = double(integrator_info(integrator_).bytes_per_node) * double(setup.nodes()) *
+                         (sizeof(T) / 4.0);
+  }
+
+  void step(long long frame) override {
+    auto t0 = std::chrono::steady_clock::now();
+    sim_.step_frame(frame);
+    auto t1 = std::chrono::steady_clock::now();
+    times_.sim_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    times_.render_ms = 0;
+  }
+
+  void render() override {
+    if (!renderer_) return;
+    // Upload through the renderer from a float xyzw copy (the double build converts).
+    const auto& pos = sim_.positions();
+    staging_.resize(pos.size() * 4);
+    for (size_t i = 0; i < pos.size(); ++i) {
+      staging_[4 * i + 0] = static_cast<float>(pos[i].x);
+      staging_[4 * i + 1] = static_cast<float>(pos[i].y);
+      staging_[4 * i + 2] = static_cast<float>(pos[i].z);
+      staging_[4 * i + 3] = static_cast<float>(pos[i].w);
+    }
+    times_.render_ms = renderer_->draw_host_positions(staging_.data(), n_);
+  }
+
+  void download(HostState& out) override { sim_.download(out); }
+  FrameTimes last_frame_times() const override { return times_; }
+  double bytes_per_substep() const override { return bytes_per_substep_; }
+
+  std::map<std::string, std::string> run_attributes() const override {
+    return {{"precision", sizeof(T) == 4 ? "float32" : "float64"},
+            {"threads", std::to_string(parallel_ ? threads_ : 1)},
+            {"layout", "float4 positions (xyz + mass slot) and float4 velocities, array of structures"},
+            {"timer", "std::chrono::steady_clock around the frame's passes"}};
+  }
+
+ private:
+  bool parallel_;
+  int threads_ = 0;
+  int n_ = 0;
+  Renderer* renderer_ = nullptr;
+  Integrator integrator_ = Integrator::ExplicitEuler;
+  CpuSimulator<T> sim_;
+  FrameTimes times_;
+  std::vector<float> staging_;
+  double bytes_per_substep_ = 0;
+};
+
+Availability always_available(const char* what) { return {true, what}; }
+
+}  // namespace
+
+BackendEntry cpu_naive_entry() {
+  return {"cpu_naive", "single-thread CPU, float32 (the paper's unoptimised CPU code)", true,
+          [](const BackendOptions&) { return always_available("one CPU thread"); },
+          [] { return std::unique_ptr<Backend>(new CpuBackend<float>(false)); }, nullptr};
+}
+
+BackendEntry cpu_omp_entry() {
+  return {"cpu_omp", "OpenMP CPU, float32, rows split over threads (the paper's OpenMP code)", true,
+          [](const BackendOptions& o) {
+#ifdef _OPENMP
+            int t = o.threads > 0 ? o.threads : default_thread_count();
+            return Availability{true, std::to_string(t) + " OpenMP threads"};
+#else
+            (void)o;
+            return Availability{false, "built without OpenMP"};
+#endif
+          },
+          [] { return std::unique_ptr<Backend>(new CpuBackend<float>(true)); }, nullptr};
+}
+
+BackendEntry cpu_f64_entry() {
+  return {"cpu_f64", "OpenMP CPU in float64: the reference for agreement checks (not in default sweeps)", false,
+          [](const BackendOptions&) { return always_available("float64 reference"); },
+          [] { return std::unique_ptr<Backend>(new CpuBackend<double>(true)); }, nullptr};
+}
+
+}  // namespace sb

@@ -1,0 +1,86 @@
+// The registry: every backend springbench knows of, in the order `list` and sweeps use.
+// A new backend adds its folder under backends/ and one line here.
+#include <fstream>
+#include <sstream>
+
+#include "registry_entries.hpp"
+
+#ifndef SPRINGBENCH_HAVE_GL
+#define SPRINGBENCH_HAVE_GL 0
+#endif
+#ifndef SPRINGBENCH_HAVE_CUDA
+#define SPRINGBENCH_HAVE_CUDA 0
+#endif
+
+namespace sb {
+
+namespace {
+constexpr const char* kNoGl = "not built: CMake found no EGL + GLEW + OpenGL (or -DSPRINGBENCH_GL=OFF)";
+constexpr const char* kNoCuda = "not built: CMake found no CUDA toolkit (or -DSPRINGBENCH_CUDA=OFF)";
+}  // namespace
+
+// A backend's entry when it was compiled in, otherwise an entry that says why it is not there.
+#if SPRINGBENCH_HAVE_GL
+#define GL_BACKEND(factory, name, description) factory()
+#else
+#define GL_BACKEND(factory, name, description) unbuilt_backend(name, description, kNoGl)
+#endif
+#if SPRINGBENCH_HAVE_CUDA
+#define CUDA_BACKEND(factory, name, description) factory()
+#else
+#define CUDA_BACKEND(factory, name, description) unbuilt_backend(name, description, kNoCuda)
+#endif
+
+const std::vector<BackendEntry>& backend_registry() {
+  static const std::vector<BackendEntry> entries = {
+      cpu_naive_entry(),
+      cpu_omp_entry(),
+      cpu_f64_entry(),
+  };
+  return entries;
+}
+
+#if !SPRINGBENCH_HAVE_GL
+std::unique_ptr<Renderer> create_renderer(const BackendOptions&) { throw BackendError(std::string("no renderer: ") + kNoGl); }
+#endif
+
+const BackendEntry* find_backend(const std::string& name) {
+  for (const auto& e : backend_registry())
+    if (e.name == name) return &e;
+  return nullptr;
+}
+
+BackendEntry unbuilt_backend(const std::string& name, const std::string& description, const std::string& reason) {
+  BackendEntry e;
+  e.name = name;
+  e.description = description;
+  e.in_default_sweep = true;
+  e.probe = [reason](const BackendOptions&) { return Availability{false, reason}; };
+  e.create = nullptr;
+  return e;
+}
+
+size_t host_memory_available() {
+  std::ifstream in("/proc/meminfo");
+  std::string key;
+  size_t kb = 0;
+  std::string unit;
+  while (in >> key >> kb >> unit)
+    if (key == "MemAvailable:") return kb * 1024;
+  return static_cast<size_t>(-1);  // unknown: do not refuse
+}
+
+std::string format_bytes(double bytes) {
+  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+  int u = 0;
+  while (bytes >= 1024 && u < 4) {
+    bytes /= 1024;
+    ++u;
+  }
+  std::ostringstream out;
+  out.precision(bytes < 10 ? 2 : 1);
+  out << std::fixed << bytes << " " << units[u];
+  return out.str();
+}
+
+}  // namespace sb

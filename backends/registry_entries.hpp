@@ -1,0 +1,23 @@
+// One factory per backend, each defined in its own folder. Declared here unconditionally; the
+// registry (registry.cpp) calls only those that were built.
+#pragma once
+
+#include <memory>
+
+#include "core/backend.hpp"
+
+namespace sb {
+
+BackendEntry cpu_naive_entry();
+BackendEntry cpu_omp_entry();
+BackendEntry cpu_f64_entry();
+BackendEntry gl_tf_entry();
+BackendEntry gl_compute_entry();
+BackendEntry cuda_naive_entry();
+BackendEntry cuda_smem_entry();
+
+// The renderer every backend draws through (backends/gl_common). Throws BackendError with the
+// reason when there is none: GL not built, or no EGL device that gives an OpenGL 4.x context.
+std::unique_ptr<Renderer> create_renderer(const BackendOptions& options);
+
+}  // namespace sb

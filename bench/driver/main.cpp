@@ -1,0 +1,327 @@
+// springbench: the driver. `springbench --help` says what it does.
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <functional>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "backends/registry_entries.hpp"
+#include "core/environment.hpp"
+#include "core/h5.hpp"
+#include "sweep.hpp"
+
+namespace sb {
+namespace {
+
+const char* kHelp = R"(springbench: a GPU mass-spring benchmark (Movania & Lin, "A Novel GPU-Based Deformation
+Pipeline", 2012) over several backends.
+
+usage:
+  springbench list [--gl-device D]
+  springbench run [options]
+  springbench --help | --version
+
+list   Every backend (available here or not, with the reason), the integrators and the built-in
+       scenarios.
+
+run    A sweep: every selected backend x integrator x grid size, one run after another, each
+       written to the output file as soon as it finishes, then a summary table on stdout.
+  --scenario NAME|FILE   built-in scenario name or a JSON file (default: paper)
+  --backend a,b          backends (default: every available backend of the default sweep)
+  --integrator x,y       integrators, or "all" (default: the paper's five)
+  --grid 64,128,...      grid sizes N of N x N grids (default: the scenario's grid_sizes)
+  --frames F             measured frames per run (default: the scenario's)
+  --warmup W             warm-up frames run first and left out of the statistics (default: the scenario's)
+  --substeps S           substeps per frame (default: the scenario's)
+  --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
+  --out FILE.h5          output file (default: results/sweep-<UTC time>.h5); an existing file is
+                         added to, never overwritten: a run already in it is an error
+  --render on|off        draw every frame through the renderer (default: on when a renderer can
+                         be made here, else off with a note)
+  --render-path interop|readback   CUDA backends: CUDA-GL interop or copy to host + upload
+  --block WxH            CUDA block shape (default 8x8)
+  --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
+  --resolution WxH       offscreen framebuffer size (default 1024x1024)
+  --workgroup N          gl_compute work-group size (default 256)
+  --snapshot DIR         write a PNG of each run's final frame into DIR
+  --final-states-max N   store final positions and velocities only for grids up to N (default: all)
+  --compress L           deflate level 0-9 for the final states (default 0: none)
+  --diagnostics-every K  energies, displacement and the divergence check every K frames (default: the scenario's)
+  --quiet                no progress on stderr
+
+Exit status: 0 when every run finished (ok or diverged), 1 when a run failed, 2 for a usage error,
+130 when interrupted. Errors are one line on stderr.
+)";
+
+[[noreturn]] void usage_error(const std::string& message) { throw UsageError(message); }
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  std::string item;
+  while (std::getline(in, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+long long parse_int(const std::string& flag, const std::string& value, long long lo, long long hi) {
+  char* end = nullptr;
+  errno = 0;
+  long long v = std::strtoll(value.c_str(), &end, 10);
+  if (value.empty() || *end != '\0' || errno != 0)
+    usage_error(flag + ": '" + value + "' is not an integer");
+  if (v < lo || v > hi)
+    usage_error(flag + ": " + value + " is out of range (" + std::to_string(lo) + ".." + std::to_string(hi) + ")");
+  return v;
+}
+
+void parse_shape(const std::string& flag, const std::string& value, int& w, int& h, int lo, int hi) {
+  auto x = value.find('x');
+  if (x == std::string::npos) usage_error(flag + ": '" + value + "' is not WxH");
+  w = static_cast<int>(parse_int(flag, value.substr(0, x), lo, hi));
+  h = static_cast<int>(parse_int(flag, value.substr(x + 1), lo, hi));
+}
+
+std::string join_command_line(int argc, char** argv) {
+  std::string out;
+  for (int i = 0; i < argc; ++i) {
+    if (i) out += ' ';
+    std::string a = argv[i];
+    bool plain = !a.empty() && a.find_first_of(" \t\"'$\\") == std::string::npos;
+    out += plain ? a : "'" + a + "'";
+  }
+  return out;
+}
+
+// --flag value and --flag=value, in any order; unknown flags are errors.
+class Args {
+ public:
+  Args(int argc, char** argv, int first) {
+    for (int i = first; i < argc; ++i) {
+      std::string a = argv[i];
+      if (a.rfind("--", 0) != 0) usage_error("unexpected argument '" + a + "' (options start with --)");
+      auto eq = a.find('=');
+      if (eq != std::string::npos) {
+        items_.push_back({a.substr(0, eq), a.substr(eq + 1), true});
+      } else if (a == "--quiet" || a == "--help") {
+        items_.push_back({a, "", true});
+      } else {
+        if (i + 1 >= argc) usage_error(a + " needs a value");
+        items_.push_back({a, argv[++i], true});
+      }
+    }
+  }
+  // The last value of a flag, if given.
+  bool get(const std::string& flag, std::string& value) {
+    bool found = false;
+    for (auto& it : items_)
+      if (it.flag == flag) {
+        value = it.value;
+        it.unused = false;
+        found = true;
+      }
+    return found;
+  }
+  bool has(const std::string& flag) {
+    std::string ignored;
+    return get(flag, ignored);
+  }
+  void reject_unused() const {
+    for (const auto& it : items_)
+      if (it.unused) usage_error("unknown option " + it.flag + " (see springbench --help)");
+  }
+
+ private:
+  struct Item {
+    std::string flag, value;
+    bool unused;
+  };
+  std::vector<Item> items_;
+};
+
+void read_backend_options(Args& args, BackendOptions& o) {
+  std::string v;
+  if (args.get("--threads", v)) o.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
+  if (args.get("--render-path", v)) {
+    if (v != "interop" && v != "readback") usage_error("--render-path: '" + v + "' is not interop or readback");
+    o.render_path = v;
+  }
+  if (args.get("--block", v)) parse_shape("--block", v, o.block_x, o.block_y, 1, 1024);
+  if (o.block_x * o.block_y > 1024) usage_error("--block: " + v + " has more than 1024 threads");
+  if (args.get("--gl-device", v)) o.gl_device = v;
+  if (args.get("--resolution", v)) parse_shape("--resolution", v, o.resolution_x, o.resolution_y, 16, 16384);
+  if (args.get("--workgroup", v)) o.gl_workgroup = static_cast<int>(parse_int("--workgroup", v, 1, 1024));
+}
+
+int command_list(Args& args) {
+  BackendOptions options;
+  read_backend_options(args, options);
+  args.reject_unused();
+  std::printf("backends:\n");
+  for (const auto& e : backend_registry()) {
+    Availability a = e.probe(options);
+    std::printf("  %-11s %-13s %s\n", e.name.c_str(), a.available ? "available" : "unavailable", e.description.c_str());
+    std::printf("  %-11s %-13s %s%s\n", "", "", a.available ? "" : "reason: ", a.reason.c_str());
+    if (a.available && e.environment)
+      for (const auto& [k, val] : e.environment(options)) std::printf("  %-25s %s: %s\n", "", k.c_str(), val.c_str());
+  }
+  std::printf("\nintegrators:\n");
+  for (const auto& i : all_integrators())
+    std::printf("  %-20s %s%s\n", i.name, i.description, i.in_default_sweep ? "" : " [not in default sweeps]");
+  std::printf("\nscenarios (built in; --scenario also takes a JSON file):\n");
+  for (const auto& s : builtin_scenarios()) std::printf("  %-12s %s\n", s.name.c_str(), s.description.c_str());
+  return 0;
+}
+
+int command_run(Args& args, const std::string& command_line) {
+  SweepPlan plan;
+  plan.command_line = command_line;
+  std::string v;
+
+  plan.scenario = load_scenario(args.get("--scenario", v) ? v : "paper");
+  Scenario& sc = plan.scenario;
+  if (args.get("--frames", v)) sc.frames = static_cast<int>(parse_int("--frames", v, 1, 100000000));
+  if (args.get("--warmup", v)) sc.warmup = static_cast<int>(parse_int("--warmup", v, 0, 100000000));
+  if (args.get("--substeps", v)) sc.substeps = static_cast<int>(parse_int("--substeps", v, 1, 100000));
+  if (args.get("--diagnostics-every", v))
+    sc.diagnostics_every = static_cast<int>(parse_int("--diagnostics-every", v, 1, 100000000));
+  // Keep the stored scenario text in step with the overrides.
+  sc.json = scenario_to_json(sc);
+
+  read_backend_options(args, plan.options);
+
+  if (args.get("--grid", v)) {
+    for (const auto& g : split_list(v)) plan.grids.push_back(static_cast<int>(parse_int("--grid", g, 4, 32768)));
+    if (plan.grids.empty()) usage_error("--grid: no sizes given");
+  } else {
+    plan.grids = sc.grid_sizes;
+  }
+  for (int g : plan.grids)
+    if (g > 32768) usage_error("grid size " + std::to_string(g) + " is too large (at most 32768)");
+
+  if (args.get("--integrator", v)) {
+    for (const auto& name : split_list(v)) {
+      if (name == "all") {
+        for (const auto& i : all_integrators()) plan.integrators.push_back(i.id);
+        continue;
+      }
+      auto id = parse_integrator(name);
+      if (!id) usage_error("unknown integrator '" + name + "' (known: " + integrator_names() + ", or all)");
+      plan.integrators.push_back(*id);
+    }
+    if (plan.integrators.empty()) usage_error("--integrator: none given");
+  } else {
+    for (const auto& i : all_integrators())
+      if (i.in_default_sweep) plan.integrators.push_back(i.id);
+  }
+
+  bool explicit_backends = args.get("--backend", v);
+  std::vector<std::string> names;
+  if (explicit_backends) {
+    names = split_list(v);
+    if (names.empty()) usage_error("--backend: none given");
+  } else {
+    for (const auto& e : backend_registry())
+      if (e.in_default_sweep) names.push_back(e.name);
+  }
+  std::string known;
+  for (const auto& e : backend_registry()) known += (known.empty() ? "" : ", ") + e.name;
+  for (const auto& name : names) {
+    const BackendEntry* e = find_backend(name);
+    if (!e) usage_error("unknown backend '" + name + "' (known: " + known + ")");
+    Availability a = e->probe(plan.options);
+    if (!a.available) {
+      if (explicit_backends) usage_error("backend " + name + " is not available here: " + a.reason);
+      std::fprintf(stderr, "springbench: skipping %s: %s\n", name.c_str(), a.reason.c_str());
+      continue;
+    }
+    plan.backends.push_back(e);
+  }
+
+  std::string render = "auto";
+  if (args.get("--render", v)) {
+    if (v != "on" && v != "off") usage_error("--render: '" + v + "' is not on or off");
+    render = v;
+  }
+  if (render == "auto") {
+    // On when a renderer can be made here; otherwise off, and said so.
+    try {
+      BackendOptions probe = plan.options;
+      create_renderer(probe);
+      plan.options.render = true;
+    } catch (const BackendError& e) {
+      plan.options.render = false;
+      std::fprintf(stderr, "springbench: rendering off: %s\n", e.what());
+    }
+  } else {
+    plan.options.render = render == "on";
+  }
+
+  if (args.get("--snapshot", v)) {
+    if (!plan.options.render) usage_error("--snapshot needs rendering on");
+    plan.snapshot_dir = v;
+  }
+  if (args.get("--final-states-max", v))
+    plan.final_states_max = static_cast<int>(parse_int("--final-states-max", v, 0, 1 << 30));
+  if (args.get("--compress", v)) plan.deflate_level = static_cast<int>(parse_int("--compress", v, 0, 9));
+  plan.quiet = args.has("--quiet");
+
+  if (args.get("--out", v)) {
+    plan.out_path = v;
+  } else {
+    std::time_t now = std::time(nullptr);
+    std::tm tm{};
+    gmtime_r(&now, &tm);
+    char buf[64];
+    std::strftime(buf, sizeof buf, "results/sweep-%Y%m%dT%H%M%SZ.h5", &tm);
+    plan.out_path = buf;
+  }
+  args.reject_unused();
+
+  SweepResult result = run_sweep(plan);
+  print_summary_table(result, plan.out_path);
+  if (result.interrupted) return 130;
+  for (const auto& r : result.runs)
+    if (r.status == "failed") return 1;
+  return 0;
+}
+
+}  // namespace
+}  // namespace sb
+
+int main(int argc, char** argv) {
+  using namespace sb;
+  std::string command_line = join_command_line(argc, argv);
+  try {
+    if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h") || !std::strcmp(argv[1], "help")) {
+      std::fputs(kHelp, stdout);
+      return argc < 2 ? 2 : 0;
+    }
+    if (!std::strcmp(argv[1], "--version")) {
+      std::printf("springbench %s (%s)\n", springbench_version().c_str(), git_commit().c_str());
+      return 0;
+    }
+    std::string command = argv[1];
+    Args args(argc, argv, 2);
+    if (args.has("--help")) {
+      std::fputs(kHelp, stdout);
+      return 0;
+    }
+    if (command == "list") return command_list(args);
+    if (command == "run") return command_run(args, command_line);
+    throw UsageError("unknown command '" + command + "' (list, run; see springbench --help)");
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "springbench: error: %s\n", e.what());
+    return 2;
+  } catch (const ScenarioError& e) {
+    std::fprintf(stderr, "springbench: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "springbench: error: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,109 @@
+// The Backend interface and the registry of backends by name.
+//
+// Like BabelStream's Stream<T>, every call is blocking: when step() returns the frame's work is
+// done, so the driver can time, download and compare between calls. A backend lives in its own
+// folder under backends/ and is registered by one line in backends/registry.cpp.
+#pragma once
+
+#include <cstddef>
+#include <functional>
+#include <map>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "model.hpp"
+
+namespace sb {
+
+// A backend cannot run (not usable here, out of memory, a driver error): what() is one line.
+struct BackendError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// What the command line passes to backends. Each backend reads the options that concern it.
+struct BackendOptions {
+  int threads = 0;                     // CPU threads (0: OMP_NUM_THREADS or every core)
+  bool render = true;                  // draw every frame through the renderer
+  std::string render_path = "interop"; // CUDA backends: "interop" or "readback"
+  int block_x = 8, block_y = 8;        // CUDA block shape (cuda_smem's tile)
+  std::string gl_device = "auto";      // EGL device: auto, nvidia, llvmpipe (software), or an index
+  int resolution_x = 1024, resolution_y = 1024;  // offscreen framebuffer
+  int gl_workgroup = 256;              // gl_compute work-group size
+};
+
+// Draws a grid. Implemented by the GL renderer (backends/gl_common); a backend either hands it
+// host positions or a GL buffer of its own. Each call returns the GPU time it took in ms.
+class Renderer {
+ public:
+  virtual ~Renderer() = default;
+  // xyzw: 4 floats per node (w is ignored).
+  virtual double draw_host_positions(const float* xyzw, int n) = 0;
+  // A GL buffer object holding 4 floats per node, with `stride_bytes` between nodes.
+  virtual double draw_gl_buffer(unsigned buffer, int n, int stride_bytes) = 0;
+  // Writes the last frame drawn to a PNG file; throws std::runtime_error on failure.
+  virtual void write_png(const std::string& path) = 0;
+};
+
+struct FrameTimes {
+  double sim_ms = 0;     // the frame's simulation work: every substep and pass
+  double render_ms = 0;  // upload (if any) and drawing
+};
+
+struct MemoryNeed {
+  size_t host_bytes = 0;
+  size_t device_bytes = 0;
+};
+
+class Backend {
+ public:
+  virtual ~Backend() = default;
+
+  // Memory this backend needs for a grid, from the size alone (called before anything is
+  // allocated, so that a size that cannot fit is refused up front).
+  virtual MemoryNeed memory_need(int n, Integrator integrator) const = 0;
+  // Allocates, uploads the initial state. Throws BackendError with the reason.
+  virtual void init(const RunSetup& setup, const BackendOptions& options, Renderer* renderer) = 0;
+  // Advances one frame: setup.substeps() substeps of the integrator. Blocking.
+  virtual void step(long long frame) = 0;
+  // Draws the current state with the renderer given to init (only called when rendering is on).
+  virtual void render() = 0;
+  // Copies the current state to the host, converted to double.
+  virtual void download(HostState& out) = 0;
+  // The times of the last step() and render().
+  virtual FrameTimes last_frame_times() const = 0;
+  // Extra attributes for the run record: variant, layout, block shape, ... (name -> value).
+  virtual std::map<std::string, std::string> run_attributes() const { return {}; }
+  // Bytes one substep moves through the backend's memory (for the achieved bandwidth); 0 if unknown.
+  virtual double bytes_per_substep() const { return 0; }
+};
+
+struct Availability {
+  bool available = false;
+  std::string reason;  // why not, or what it runs on
+};
+
+struct BackendEntry {
+  std::string name;
+  std::string description;
+  bool in_default_sweep = true;
+  // Whether this machine can run it, and why not. Cheap, no side effects beyond probing.
+  std::function<Availability(const BackendOptions&)> probe;
+  std::function<std::unique_ptr<Backend>()> create;
+  // name -> value pairs that describe the hardware it runs on (GPU, driver, GL renderer) for
+  // the output file; called only when available.
+  std::function<std::map<std::string, std::string>(const BackendOptions&)> environment;
+};
+
+// Every backend springbench knows of, built in or not, in a fixed order.
+const std::vector<BackendEntry>& backend_registry();
+const BackendEntry* find_backend(const std::string& name);
+// For backends that were not compiled into this binary: always unavailable with the reason.
+BackendEntry unbuilt_backend(const std::string& name, const std::string& description, const std::string& reason);
+
+// Host memory available for a new allocation now (MemAvailable), in bytes.
+size_t host_memory_available();
+std::string format_bytes(double bytes);
+
+}  // namespace sb

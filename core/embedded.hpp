@@ -1,0 +1,20 @@
+// Text files built into the binary at build time (cmake/embed_files.cmake).
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace sb {
+
+struct EmbeddedFile {
+  const char* name;  // file name without its folder, e.g. "paper.json"
+  const char* text;
+};
+
+const std::vector<EmbeddedFile>& embedded_scenarios();  // bench/scenarios/*.json
+const std::vector<EmbeddedFile>& embedded_shaders();    // shaders/*
+
+// The embedded file of that name, or nullptr.
+const EmbeddedFile* find_embedded(const std::vector<EmbeddedFile>& files, const std::string& name);
+
+}  // namespace sb

@@ -1,0 +1,60 @@
+// The sweep file's schema (README "Output file"). One HDF5 file holds any number of sweeps:
+//
+//   /                          provenance of the sweep that created the file, schema_version
+//   /sweeps/<k>                provenance of each sweep that wrote to it (k = 0, 1, ...)
+//   /runs/<backend>/<integrator>/<N>   one finished run: attributes + per-frame datasets
+//
+// A run is written under /incomplete/ and moved to its place only once complete, with the file
+// opened and closed around each run, so a sweep killed part-way leaves every finished run
+// readable and nothing half-written at a run's path.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace sb {
+
+constexpr int kSchemaVersion = 1;
+
+// name -> value attributes; values are strings or numbers.
+struct Attributes {
+  std::map<std::string, std::string> text;
+  std::map<std::string, double> number;
+  std::map<std::string, long long> integer;
+};
+
+struct RunRecord {
+  std::string backend, integrator;
+  int n = 0;
+  Attributes attributes;
+  // Per frame, warm-up frames included (attribute "warmup" says how many lead).
+  std::vector<double> sim_ms, render_ms, frame_ms;
+  // Per frame; NaN where the diagnostics were not computed that frame.
+  std::vector<double> max_displacement, kinetic_energy, potential_energy;
+  // n x n x 3 float32; empty when the run's final state is not stored.
+  std::vector<float> final_positions, final_velocities;
+};
+
+std::string run_path(const std::string& backend, const std::string& integrator, int n);
+
+class ResultsFile {
+ public:
+  // Opens or creates the file, writes the root provenance if it is new and records this sweep
+  // under /sweeps/<k>. Throws (one line) if the path cannot be written: called before any run.
+  ResultsFile(const std::string& path, const Attributes& provenance, int deflate_level);
+
+  const std::string& path() const { return path_; }
+  int sweep_index() const { return sweep_; }
+  bool has_run(const std::string& backend, const std::string& integrator, int n) const;
+  // Adds attributes to this sweep's /sweeps/<k> group (measured once per sweep, e.g. copy bandwidth).
+  void add_sweep_attributes(const Attributes& extra);
+  void write_run(const RunRecord& run);
+
+ private:
+  std::string path_;
+  int sweep_ = 0;
+  int deflate_level_ = 0;
+};
+
+}  // namespace sb
