@@ -38,10 +38,18 @@ struct BackendOptions {
 class Renderer {
  public:
   virtual ~Renderer() = default;
+  // Called before each run's backend init: fits the camera to the run's layout (and may draw the
+  // scenario's colliders).
+  virtual void begin_run(const RunSetup& setup) = 0;
   // xyzw: 4 floats per node (w is ignored).
   virtual double draw_host_positions(const float* xyzw, int n) = 0;
   // A GL buffer object holding 4 floats per node, with `stride_bytes` between nodes.
   virtual double draw_gl_buffer(unsigned buffer, int n, int stride_bytes) = 0;
+  // A GL buffer object of `bytes` in the renderer's context, for a backend that writes positions
+  // into it itself (CUDA-GL interop registers it). The renderer keeps ownership; it is freed by
+  // release_gl_buffer or when the renderer is destroyed.
+  virtual unsigned create_gl_buffer(size_t bytes) = 0;
+  virtual void release_gl_buffer(unsigned buffer) = 0;
   // Writes the last frame drawn to a PNG file; throws std::runtime_error on failure.
   virtual void write_png(const std::string& path) = 0;
 };

@@ -1,8 +1,21 @@
+# Every tests/test_*.cpp is part of one GoogleTest binary; tests/*.cu would need CUDA and are
+# not used: GPU tests call the backends through the Backend interface and skip without a GPU.
 find_package(GTest REQUIRED)
-add_executable(springbench_tests test_physics.cpp)
+file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+add_executable(springbench_tests ${test_sources})
 target_link_libraries(springbench_tests PRIVATE springbench_driver GTest::gtest GTest::gtest_main)
 target_compile_definitions(springbench_tests PRIVATE SPRINGBENCH_BINARY="$<TARGET_FILE:springbench>"
                                                    SPRINGBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(springbench_tests springbench)
 include(GoogleTest)
-gtest_discover_tests(springbench_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(springbench_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+
+# The Python scripts' tests (scripts/test_*.py) run with Debian's interpreter, which has numpy,
+# h5py and matplotlib.
+file(GLOB py_tests CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scripts/test_*.py)
+foreach(py IN LISTS py_tests)
+  get_filename_component(name ${py} NAME_WE)
+  add_test(NAME py_${name} COMMAND /usr/bin/python3 ${py})
+  set_tests_properties(py_${name} PROPERTIES ENVIRONMENT
+    "SPRINGBENCH_BINARY=$<TARGET_FILE:springbench>;SPRINGBENCH_SOURCE_DIR=${PROJECT_SOURCE_DIR}" TIMEOUT 900)
+endforeach()

@@ -208,6 +208,7 @@ SweepResult run_sweep(const SweepPlan& plan) {
     bool interrupted = false;
     try {
       RunSetup setup(sc, pr.n, pr.integrator);
+      if (renderer) renderer->begin_run(setup);
       backend->init(setup, plan.options, renderer.get());
       for (const auto& [k, v] : backend->run_attributes()) at.text[k] = v;
       previous = setup.initial_state();

@@ -1,0 +1,107 @@
+// Helpers shared by the tests: scenarios, running a backend for some frames, comparing states,
+// running the springbench binary.
+#pragma once
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <string>
+
+#include "core/backend.hpp"
+#include "core/scenario.hpp"
+
+namespace sbtest {
+
+inline sb::Scenario builtin(const std::string& name) { return sb::load_scenario(name); }
+
+// A small smooth test scenario (no drag, no colliders) that tests edit as they need.
+inline std::string small_scenario_json() {
+  return R"({
+    "name": "test", "grid_sizes": [16],
+    "layout": {"orientation": "horizontal", "origin": [-1, 2, -1], "extent": [2, 2]},
+    "mass": 1.0,
+    "springs": {"structural": {"ks": 50, "kd": 0.5}, "shear": {"ks": 50, "kd": 0.5}, "bend": {"ks": 50, "kd": 0.5}},
+    "damping": 0.01, "gravity": [0, -0.5, 0], "dt": 0.0166667, "substeps": 1, "frames": 20, "warmup": 0,
+    "pinned": {"pattern": "top_corners"}
+  })";
+}
+
+inline sb::BackendOptions render_off() {
+  sb::BackendOptions o;
+  o.render = false;
+  return o;
+}
+
+// Runs a registered backend from the set-up's initial state for `frames` frames; nullptr
+// renderer (rendering off) unless one is given.
+inline sb::HostState run_backend(const std::string& name, const sb::RunSetup& setup, long long frames,
+                                 const sb::BackendOptions& options = render_off(), sb::Renderer* renderer = nullptr) {
+  const sb::BackendEntry* entry = sb::find_backend(name);
+  if (!entry || !entry->create) throw std::runtime_error("backend " + name + " is not built");
+  std::unique_ptr<sb::Backend> b = entry->create();
+  b->init(setup, options, renderer);
+  for (long long f = 0; f < frames; ++f) {
+    b->step(f);
+    if (renderer) b->render();
+  }
+  sb::HostState out;
+  b->download(out);
+  return out;
+}
+
+struct StateDiff {
+  double max_position = 0, max_velocity = 0;  // largest absolute coordinate difference
+  size_t position_node = 0, velocity_node = 0;
+  bool identical = true;  // every position and velocity equal, bit for bit (as floats widened to double)
+};
+
+inline StateDiff compare_states(const sb::HostState& a, const sb::HostState& b) {
+  StateDiff d;
+  for (size_t i = 0; i < a.x.size(); ++i) {
+    const double pa[6] = {a.x[i].x, a.x[i].y, a.x[i].z, a.v[i].x, a.v[i].y, a.v[i].z};
+    const double pb[6] = {b.x[i].x, b.x[i].y, b.x[i].z, b.v[i].x, b.v[i].y, b.v[i].z};
+    for (int c = 0; c < 6; ++c) {
+      double diff = std::fabs(pa[c] - pb[c]);
+      if (!(pa[c] == pb[c])) d.identical = false;
+      if (std::isnan(diff)) diff = INFINITY;
+      if (c < 3 && diff > d.max_position) d.max_position = diff, d.position_node = i;
+      if (c >= 3 && diff > d.max_velocity) d.max_velocity = diff, d.velocity_node = i;
+    }
+  }
+  return d;
+}
+
+struct CommandResult {
+  int status = -1;     // exit status, or 128 + signal
+  std::string output;  // stdout and stderr together
+};
+
+inline CommandResult run_command(const std::string& command) {
+  CommandResult r;
+  std::string full = command + " 2>&1";
+  FILE* pipe = popen(full.c_str(), "r");
+  if (!pipe) return r;
+  char buf[4096];
+  size_t got;
+  while ((got = fread(buf, 1, sizeof buf, pipe)) > 0) r.output.append(buf, got);
+  int status = pclose(pipe);
+  r.status = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return r;
+}
+
+inline std::string springbench() { return SPRINGBENCH_BINARY; }
+inline std::string source_dir() { return SPRINGBENCH_SOURCE_DIR; }
+
+// A fresh, empty folder for one test.
+inline std::string temp_dir() {
+  char tmpl[] = "/tmp/springbench_test_XXXXXX";
+  char* d = mkdtemp(tmpl);
+  if (!d) throw std::runtime_error("mkdtemp failed");
+  return d;
+}
+
+}  // namespace sbtest
