@@ -131,8 +131,8 @@ std::string Location::string_attribute(const std::string& name) const {
   Handle type(H5Aget_type(attr.id()), H5Tclose, "attribute type");
   if (H5Tget_class(type.id()) != H5T_STRING) throw H5Error("HDF5: attribute " + name + " is not a string");
   if (H5Tis_variable_str(type.id()) > 0) {
-    Handle mem(H5Tcopy(H5T_C_S1), H5Tclose, "string type");
-    check_status(H5Tset_size(mem.id(), H5T_VARIABLE), "string size");
+    // The file's own type as the memory type: HDF5 does not convert between character sets.
+    Handle mem(H5Tcopy(type.id()), H5Tclose, "string type");
     char* data = nullptr;
     check_status(H5Aread(attr.id(), mem.id(), &data), "reading attribute " + name);
     std::string out = data ? data : "";
@@ -247,6 +247,9 @@ File File::open_or_create(const std::string& path) {
 
 File File::open_read_only(const std::string& path) {
   silence_hdf5_errors();
+  struct stat st {};
+  if (stat(path.c_str(), &st) == 0 && H5Fis_hdf5(path.c_str()) <= 0)
+    throw H5Error(path + " exists and is not an HDF5 file; not touching it");
   hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (id < 0) throw H5Error("cannot open " + path + " as an HDF5 file");
   return File(Handle(id, H5Fclose, "opening " + path));

@@ -1,0 +1,225 @@
+// The springbench command as a user runs it: a sweep's output, the summary, and every kind of bad
+// input giving one line and a non-zero exit without touching any file.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "core/h5.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+using sbtest::run_command;
+namespace fs = std::filesystem;
+
+std::string sb_run(const std::string& args) { return sbtest::springbench() + " run --render off --quiet " + args; }
+
+int count_lines(const std::string& s) {
+  int lines = 0;
+  for (char c : s) lines += c == '\n';
+  return lines + (!s.empty() && s.back() != '\n');
+}
+
+TEST(Driver, HelpAndListDescribeTheTool) {
+  auto help = run_command(sbtest::springbench() + " --help");
+  EXPECT_EQ(help.status, 0);
+  EXPECT_NE(help.output.find("springbench run"), std::string::npos);
+  auto list = run_command(sbtest::springbench() + " list");
+  EXPECT_EQ(list.status, 0);
+  for (const char* expected : {"cpu_naive", "cpu_omp", "available", "rk4", "verlet", "paper", "drape"})
+    EXPECT_NE(list.output.find(expected), std::string::npos) << expected;
+}
+
+TEST(Driver, SweepWritesEveryRunWithItsDataAndPrintsASummary) {
+  std::string dir = sbtest::temp_dir();
+  std::string out = dir + "/sweep.h5";
+  auto r = run_command(sb_run("--backend cpu_naive,cpu_omp --grid 8,12 --frames 6 --warmup 2 --out " + out));
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("20 runs written to " + out), std::string::npos) << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  EXPECT_NE(f.string_attribute("command_line").find("--grid 8,12"), std::string::npos);
+  for (const char* backend : {"cpu_naive", "cpu_omp"})
+    for (const char* integrator : {"explicit_euler", "semi_implicit_euler", "midpoint", "rk4", "verlet"})
+      for (int n : {8, 12}) {
+        std::string path = std::string("runs/") + backend + "/" + integrator + "/" + std::to_string(n);
+        ASSERT_TRUE(f.has_child(path)) << path;
+        sb::h5::Location g = f.open_group(path);
+        EXPECT_EQ(g.string_attribute("status"), "ok");
+        EXPECT_EQ(g.int_attribute("warmup"), 2);
+        EXPECT_EQ(g.read_doubles("sim_ms").size(), 8u);  // warm-up frames are stored too
+        EXPECT_EQ(g.read_doubles("kinetic_energy").size(), 8u);
+        std::vector<hsize_t> shape;
+        g.read_floats("final_positions", &shape);
+        EXPECT_EQ(shape, (std::vector<hsize_t>{hsize_t(n), hsize_t(n), 3}));
+        // The median is over the measured frames only.
+        std::vector<double> sim = g.read_doubles("sim_ms");
+        std::vector<double> measured(sim.begin() + 2, sim.end());
+        std::sort(measured.begin(), measured.end());
+        double median = 0.5 * (measured[2] + measured[3]);
+        EXPECT_DOUBLE_EQ(g.double_attribute("median_sim_ms"), median);
+        EXPECT_NE(g.string_attribute("scenario").find("\"name\":\"paper\""), std::string::npos);
+      }
+}
+
+TEST(Driver, ExistingRunsAreNeverOverwrittenAndNewOnesAreAdded) {
+  std::string out = sbtest::temp_dir() + "/sweep.h5";
+  ASSERT_EQ(run_command(sb_run("--backend cpu_naive --integrator rk4 --grid 8 --frames 3 --out " + out)).status, 0);
+  auto size_before = fs::file_size(out);
+  auto again = run_command(sb_run("--backend cpu_naive --integrator rk4,verlet --grid 8 --frames 3 --out " + out));
+  EXPECT_EQ(again.status, 2);
+  EXPECT_NE(again.output.find("already holds /runs/cpu_naive/rk4/8"), std::string::npos) << again.output;
+  EXPECT_EQ(count_lines(again.output), 1) << again.output;
+  EXPECT_EQ(fs::file_size(out), size_before);
+  ASSERT_EQ(run_command(sb_run("--backend cpu_naive --integrator verlet --grid 8 --frames 3 --out " + out)).status, 0);
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  EXPECT_TRUE(f.has_child("runs/cpu_naive/rk4/8"));
+  EXPECT_TRUE(f.has_child("runs/cpu_naive/verlet/8"));
+  EXPECT_TRUE(f.has_child("sweeps/1"));
+}
+
+struct BadInput {
+  const char* what;
+  std::string args;
+  const char* message;  // a part of the one-line error
+};
+
+TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
+  std::string dir = sbtest::temp_dir();
+  auto scenario_file = [&](const std::string& name, const std::string& text) {
+    std::string path = dir + "/" + name;
+    std::ofstream(path) << text;
+    return path;
+  };
+  std::string good = sbtest::small_scenario_json();
+  auto with = [&](const std::string& from, const std::string& to) {
+    std::string s = good;
+    s.replace(s.find(from), from.size(), to);
+    return s;
+  };
+  std::string out = dir + "/never.h5";
+  std::vector<BadInput> cases = {
+      {"unknown backend", "--backend cpu_fast --out " + out, "unknown backend 'cpu_fast'"},
+      {"unknown integrator", "--integrator leapfrog --out " + out, "unknown integrator 'leapfrog'"},
+      {"grid too small", "--grid 3 --out " + out, "--grid: 3 is out of range"},
+      {"grid not a number", "--grid 64,abc --out " + out, "--grid: 'abc' is not an integer"},
+      {"grid too large", "--grid 40000 --out " + out, "out of range"},
+      {"grid beyond memory", "--backend cpu_naive --grid 30000 --out " + out, "of host memory"},
+      {"zero frames", "--frames 0 --out " + out, "--frames: 0 is out of range"},
+      {"unknown option", "--frame 10 --out " + out, "unknown option --frame"},
+      {"missing scenario", "--scenario " + dir + "/nope.json --out " + out, "no built-in scenario of that name"},
+      {"invalid JSON", "--scenario " + scenario_file("a.json", "{\"name\": ") + " --out " + out, "not valid JSON"},
+      {"wrong type", "--scenario " + scenario_file("b.json", with("\"mass\": 1.0", "\"mass\": \"heavy\"")) + " --out " + out,
+       "mass: must be a number"},
+      {"negative stiffness",
+       "--scenario " + scenario_file("c.json", with("\"shear\": {\"ks\": 50", "\"shear\": {\"ks\": -5")) + " --out " + out,
+       "springs.shear.ks: must be > 0"},
+      {"misspelt field", "--scenario " + scenario_file("d.json", with("\"damping\"", "\"dampng\"")) + " --out " + out,
+       "dampng: unknown field"},
+      {"missing field", "--scenario " + scenario_file("e.json", with("\"grid_sizes\": [16],", "")) + " --out " + out,
+       "grid_sizes: missing"},
+      {"bad pin pattern",
+       "--scenario " + scenario_file("f.json", with("\"top_corners\"", "\"the_middle\"")) + " --out " + out,
+       "pinned.pattern: must be one of"},
+      {"folder does not exist", "--out " + dir + "/no/such/folder/x.h5", "does not exist"},
+      {"unwritable path", "--out /proc/springbench.h5", "--out"},
+      {"bad block", "--block 8by8 --out " + out, "--block: '8by8' is not WxH"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.what);
+    auto r = run_command(sb_run("--frames 2 " + c.args));
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_EQ(count_lines(r.output), 1) << r.output;
+    EXPECT_EQ(r.output.rfind("springbench: error: ", 0), 0u) << r.output;
+    EXPECT_NE(r.output.find(c.message), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(out)) << "an output file was written";
+  }
+}
+
+TEST(Driver, NotAnHdf5FileIsLeftAlone) {
+  std::string path = sbtest::temp_dir() + "/notes.h5";
+  std::ofstream(path) << "keep me";
+  auto r = run_command(sb_run("--backend cpu_naive --grid 8 --frames 2 --out " + path));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("not an HDF5 file"), std::string::npos) << r.output;
+  std::ifstream in(path);
+  std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(content, "keep me");
+}
+
+TEST(Driver, DivergedRunIsReportedWithItsFrameAndHasNoTiming) {
+  std::string dir = sbtest::temp_dir();
+  std::string scenario = dir + "/unstable.json";
+  std::string text = sbtest::small_scenario_json();
+  // Undamped and stiff with a large step: explicit Euler blows up within a few dozen frames.
+  text.replace(text.find("\"dt\": 0.0166667"), 15, "\"dt\": 0.2");
+  std::ofstream(scenario) << text;
+  std::string out = dir + "/d.h5";
+  auto r = run_command(sb_run("--scenario " + scenario + " --backend cpu_naive --integrator explicit_euler --grid 8 "
+                              "--frames 400 --out " + out));
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("diverged at frame"), std::string::npos) << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  sb::h5::Location g = f.open_group("runs/cpu_naive/explicit_euler/8");
+  EXPECT_EQ(g.string_attribute("status"), "diverged");
+  long long frame = g.int_attribute("status_frame");
+  EXPECT_GE(frame, 0);
+  EXPECT_LT(frame, 400);
+  EXPECT_FALSE(g.has_attribute("median_sim_ms"));
+  EXPECT_EQ(g.read_doubles("sim_ms").size(), size_t(frame + 1));
+  EXPECT_FALSE(g.has_child("final_positions"));
+}
+
+TEST(Driver, InterruptedSweepKeepsEveryFinishedRunAndNoHalfWrittenOne) {
+  std::string dir = sbtest::temp_dir();
+  std::string out = dir + "/i.h5", log = dir + "/log";
+  std::string cmd = sbtest::springbench() + " run --render off --backend cpu_naive --integrator rk4,verlet,midpoint "
+                    "--grid 8,200 --frames 100000 --out " + out + " > " + log + " 2>&1 & echo $!";
+  auto started = run_command(cmd);
+  pid_t pid = std::stoi(started.output);
+  // Wait for the first (small, quick) run to finish; the next is long.
+  bool first_done = false;
+  for (int i = 0; i < 600 && !first_done; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    std::ifstream in(log);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    first_done = text.find("rk4 8^2: ok") != std::string::npos;
+  }
+  ASSERT_TRUE(first_done);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  kill(pid, SIGTERM);
+  for (int i = 0; i < 200 && kill(pid, 0) == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  std::ifstream in(log);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("interrupted during cpu_naive rk4 200^2"), std::string::npos) << text;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  EXPECT_TRUE(f.has_child("runs/cpu_naive/rk4/8"));
+  EXPECT_FALSE(f.has_child("runs/cpu_naive/rk4/200"));
+  EXPECT_EQ(f.open_group("runs/cpu_naive/rk4/8").string_attribute("status"), "ok");
+  EXPECT_FALSE(f.has_child("incomplete"));
+}
+
+TEST(Driver, ConvergedFrameFollowsTheDisplacementRecord) {
+  std::string out = sbtest::temp_dir() + "/c.h5";
+  auto r = run_command(sb_run("--scenario drape --backend cpu_omp --integrator semi_implicit_euler --grid 16 "
+                              "--frames 400 --warmup 0 --out " + out));
+  ASSERT_EQ(r.status, 0) << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  sb::h5::Location g = f.open_group("runs/cpu_omp/semi_implicit_euler/16");
+  long long converged = g.int_attribute("converged_frame");
+  ASSERT_GT(converged, 0) << "the drape settles within 400 frames";
+  std::vector<double> md = g.read_doubles("max_displacement");
+  EXPECT_LT(md[converged], 0.001);
+  for (long long i = 0; i < converged; ++i)
+    if (md[i] < 0.001) {
+      // Before the convergence frame, displacements under the threshold only occur before the
+      // cloth has first moved faster than the threshold (it starts at rest).
+      for (long long j = 0; j < i; ++j) EXPECT_LT(md[j], 0.001) << "frame " << j;
+    }
+}
+
+}  // namespace

@@ -1,0 +1,111 @@
+// The HDF5 output: a run record round-trips, runs accumulate, nothing is overwritten.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "core/h5.hpp"
+#include "core/results_file.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+sb::RunRecord sample_run(const std::string& backend, int n) {
+  sb::RunRecord r;
+  r.backend = backend;
+  r.integrator = "rk4";
+  r.n = n;
+  r.attributes.text["status"] = "ok";
+  r.attributes.text["scenario"] = R"({"name":"x"})";
+  r.attributes.number["median_sim_ms"] = 1.25;
+  r.attributes.integer["warmup"] = 2;
+  for (int f = 0; f < 7; ++f) {
+    r.sim_ms.push_back(1.0 + f * 0.125);
+    r.render_ms.push_back(0.5);
+    r.frame_ms.push_back(1.5 + f * 0.125);
+    r.max_displacement.push_back(f % 2 ? NAN : 0.01 * f);
+    r.kinetic_energy.push_back(f);
+    r.potential_energy.push_back(-f);
+  }
+  for (int i = 0; i < n * n * 3; ++i) {
+    r.final_positions.push_back(0.5f * i);
+    r.final_velocities.push_back(-0.25f * i);
+  }
+  return r;
+}
+
+sb::Attributes provenance() {
+  sb::Attributes a;
+  a.text["command_line"] = "springbench run --test";
+  a.text["git_commit"] = "abc";
+  return a;
+}
+
+TEST(OutputFile, RunRecordRoundTrips) {
+  std::string path = sbtest::temp_dir() + "/r.h5";
+  for (int deflate : {0, 4}) {
+    std::filesystem::remove(path);
+    sb::ResultsFile out(path, provenance(), deflate);
+    sb::RunRecord r = sample_run("cpu_naive", 5);
+    out.write_run(r);
+    sb::h5::File f = sb::h5::File::open_read_only(path);
+    EXPECT_EQ(f.string_attribute("command_line"), "springbench run --test");
+    EXPECT_EQ(f.int_attribute("schema_version"), sb::kSchemaVersion);
+    ASSERT_TRUE(f.has_child("runs/cpu_naive/rk4/5"));
+    EXPECT_FALSE(f.has_child("incomplete"));
+    sb::h5::Location g = f.open_group("runs/cpu_naive/rk4/5");
+    EXPECT_EQ(g.string_attribute("status"), "ok");
+    EXPECT_EQ(g.string_attribute("scenario"), R"({"name":"x"})");
+    EXPECT_EQ(g.double_attribute("median_sim_ms"), 1.25);
+    EXPECT_EQ(g.int_attribute("warmup"), 2);
+    EXPECT_EQ(g.int_attribute("n"), 5);
+    EXPECT_EQ(g.read_doubles("sim_ms"), r.sim_ms);
+    std::vector<double> md = g.read_doubles("max_displacement");
+    ASSERT_EQ(md.size(), r.max_displacement.size());
+    for (size_t i = 0; i < md.size(); ++i) {
+      if (std::isnan(r.max_displacement[i])) EXPECT_TRUE(std::isnan(md[i]));
+      else EXPECT_EQ(md[i], r.max_displacement[i]);
+    }
+    std::vector<hsize_t> shape;
+    EXPECT_EQ(g.read_floats("final_positions", &shape), r.final_positions);
+    EXPECT_EQ(shape, (std::vector<hsize_t>{5, 5, 3}));
+    EXPECT_EQ(g.read_floats("final_velocities"), r.final_velocities);
+  }
+}
+
+TEST(OutputFile, LaterSweepsAddRunsAndKeepEarlierOnes) {
+  std::string path = sbtest::temp_dir() + "/r.h5";
+  {
+    sb::ResultsFile first(path, provenance(), 0);
+    first.write_run(sample_run("cpu_naive", 4));
+    EXPECT_EQ(first.sweep_index(), 0);
+  }
+  sb::Attributes later = provenance();
+  later.text["command_line"] = "springbench run --second";
+  sb::ResultsFile second(path, later, 0);
+  EXPECT_EQ(second.sweep_index(), 1);
+  second.write_run(sample_run("cpu_omp", 4));
+  // The same run again is refused, and the first copy is untouched.
+  EXPECT_THROW(second.write_run(sample_run("cpu_omp", 4)), sb::h5::H5Error);
+  sb::h5::File f = sb::h5::File::open_read_only(path);
+  EXPECT_TRUE(f.has_child("runs/cpu_naive/rk4/4"));
+  EXPECT_TRUE(f.has_child("runs/cpu_omp/rk4/4"));
+  EXPECT_EQ(f.open_group("runs/cpu_omp/rk4/4").int_attribute("sweep"), 1);
+  // The root keeps the creating sweep's provenance; each sweep has its own record.
+  EXPECT_EQ(f.string_attribute("command_line"), "springbench run --test");
+  EXPECT_EQ(f.open_group("sweeps/1").string_attribute("command_line"), "springbench run --second");
+}
+
+TEST(OutputFile, RefusesAFileThatIsNotHdf5AndAnUnwritablePlace) {
+  std::string dir = sbtest::temp_dir();
+  std::string text = dir + "/notes.h5";
+  { std::ofstream(text) << "my notes"; }
+  EXPECT_THROW(sb::ResultsFile(text, provenance(), 0), sb::h5::H5Error);
+  std::ifstream in(text);
+  std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(content, "my notes");
+  EXPECT_THROW(sb::ResultsFile(dir + "/no/such/folder/r.h5", provenance(), 0), sb::h5::H5Error);
+}
+
+}  // namespace
