@@ -102,6 +102,9 @@ struct BackendEntry {
   // name -> value pairs that describe the hardware it runs on (GPU, driver, GL renderer) for
   // the output file; called only when available.
   std::function<std::map<std::string, std::string>(const BackendOptions&)> environment;
+  // It renders through either path of --render-path; runs made with `readback` are then stored
+  // under the label <name>+readback so that one file holds both.
+  bool honours_render_path = false;
 };
 
 // Every backend springbench knows of, built in or not, in a fixed order.

@@ -50,7 +50,7 @@ void ResultsFile::add_sweep_attributes(const Attributes& extra) {
 
 void ResultsFile::write_run(const RunRecord& run) {
   h5::File file = h5::File::open_or_create(path_);
-  std::string final_path = run_path(run.backend, run.integrator, run.n);
+  std::string final_path = run_path(run.label.empty() ? run.backend : run.label, run.integrator, run.n);
   if (file.has_child(final_path)) throw h5::H5Error("output " + path_ + " already holds /" + final_path);
   // Written under a unique temporary name, then moved into place in one link operation.
   std::string temp = "incomplete/" + std::to_string(getpid()) + "_" +

@@ -26,6 +26,7 @@ struct Attributes {
 
 struct RunRecord {
   std::string backend, integrator;
+  std::string label;  // the run's name under /runs/ when it differs from the backend's (cuda_smem+readback)
   int n = 0;
   Attributes attributes;
   // Per frame, warm-up frames included (attribute "warmup" says how many lead).

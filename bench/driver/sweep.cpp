@@ -54,6 +54,7 @@ std::string format_duration(double seconds) {
 
 struct PlannedRun {
   const BackendEntry* entry;
+  std::string label;  // name under /runs/
   Integrator integrator;
   int n;
   double cost;  // relative cost estimate (node-force-evaluations), for the time left
@@ -83,7 +84,8 @@ SweepResult run_sweep(const SweepPlan& plan) {
       for (int n : plan.grids) {
         double cost = double(n) * n * integrator_info(in).force_evaluations * plan.scenario.substeps *
                       (plan.scenario.frames + plan.scenario.warmup);
-        runs.push_back({e, in, n, cost});
+        bool readback = e->honours_render_path && plan.options.render && plan.options.render_path == "readback";
+        runs.push_back({e, e->name + (readback ? "+readback" : ""), in, n, cost});
       }
   if (runs.empty()) throw UsageError("nothing to run: no available backend was selected");
 
@@ -120,9 +122,9 @@ SweepResult run_sweep(const SweepPlan& plan) {
       try {
         h5::File f = h5::File::open_read_only(plan.out_path);
         for (const auto& r : runs)
-          if (f.has_child(run_path(r.entry->name, integrator_info(r.integrator).name, r.n)))
+          if (f.has_child(run_path(r.label, integrator_info(r.integrator).name, r.n)))
             throw UsageError("--out " + plan.out_path + " already holds /" +
-                             run_path(r.entry->name, integrator_info(r.integrator).name, r.n) +
+                             run_path(r.label, integrator_info(r.integrator).name, r.n) +
                              "; results already written are never overwritten: choose another --out");
       } catch (const h5::H5Error& e) {
         throw UsageError(std::string("--out: ") + e.what());
@@ -174,9 +176,10 @@ SweepResult run_sweep(const SweepPlan& plan) {
     const PlannedRun& pr = runs[ri];
     const IntegratorInfo& info = integrator_info(pr.integrator);
     const Scenario& sc = plan.scenario;
-    RunSummary summary{pr.entry->name, info.name, pr.n, "ok", "", -1};
+    RunSummary summary{pr.label, info.name, pr.n, "ok", "", -1};
     RunRecord rec;
     rec.backend = pr.entry->name;
+    rec.label = pr.label;
     rec.integrator = info.name;
     rec.n = pr.n;
     Attributes& at = rec.attributes;
@@ -195,10 +198,11 @@ SweepResult run_sweep(const SweepPlan& plan) {
     at.integer["warmup"] = sc.warmup;
     at.integer["diagnostics_every"] = sc.diagnostics_every;
     at.text["render"] = plan.options.render ? "on" : "off";
+    if (pr.entry->honours_render_path && plan.options.render) at.text["render_path"] = plan.options.render_path;
     at.text["started"] = utc_timestamp();
 
     const long long total_frames = static_cast<long long>(sc.frames) + sc.warmup;
-    std::string label = pr.entry->name + " " + info.name + " " + std::to_string(pr.n) + "^2";
+    std::string label = pr.label + " " + info.name + " " + std::to_string(pr.n) + "^2";
     if (!plan.quiet)
       std::fprintf(stderr, "[run %zu/%zu] %s: starting (%lld frames, %d warm-up)\n", ri + 1, runs.size(),
                    label.c_str(), total_frames, sc.warmup);
@@ -296,7 +300,7 @@ SweepResult run_sweep(const SweepPlan& plan) {
           }
         }
         if (!plan.snapshot_dir.empty() && renderer && summary.status == "ok") {
-          std::string png = plan.snapshot_dir + "/" + pr.entry->name + "_" + info.name + "_" + std::to_string(pr.n) + ".png";
+          std::string png = plan.snapshot_dir + "/" + pr.label + "_" + info.name + "_" + std::to_string(pr.n) + ".png";
           renderer->write_png(png);
           at.text["snapshot"] = png;
         }
