@@ -1,4 +1,4 @@
-add_library(springbench_driver STATIC driver/sweep.cpp)
+add_library(springbench_driver STATIC driver/sweep.cpp driver/agree.cpp driver/study.cpp)
 target_link_libraries(springbench_driver PUBLIC springbench_backends)
 
 add_executable(springbench driver/main.cpp)

@@ -12,6 +12,7 @@
 #include "backends/registry_entries.hpp"
 #include "core/environment.hpp"
 #include "core/h5.hpp"
+#include "agree.hpp"
 #include "sweep.hpp"
 
 namespace sb {
@@ -23,6 +24,8 @@ Pipeline", 2012) over several backends.
 usage:
   springbench list [--gl-device D]
   springbench run [options]
+  springbench agree [options]
+  springbench study order|stability [options]
   springbench --help | --version
 
 list   Every backend (available here or not, with the reason), the integrators and the built-in
@@ -52,6 +55,24 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --compress L           deflate level 0-9 for the final states (default 0: none)
   --diagnostics-every K  energies, displacement and the divergence check every K frames (default: the scenario's)
   --quiet                no progress on stderr
+
+agree  Every selected backend x integrator x grid against the float64 CPU model and against
+       cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
+       backend, integrator, frame, node and both positions. Bounds: README "Agreement".
+  --scenario, --backend, --integrator, --threads, --gl-device, --block as for run
+  --grid N,...           grid sizes (default 32)
+  --frames F             the checked horizon (default 50)
+  --long-frames L        also run to frame L and report how the deviation grows (not checked)
+  --margin M             bound = M x the deviation the float32 rounding model gives (default 10)
+  --seeds S              runs of the rounding model (default 3)
+  --out FILE.h5          per-frame deviations and bounds (a new file; scripts/plot_agreement.py draws them)
+
+study  order: each integrator's error against a float64 RK4 reference at h = dt/256, for
+       h = dt/1..dt/16, and the observed order. stability: the largest stable dt of each
+       integrator by bisection. Both on the scenario's own run length.
+  --scenario, --integrator, --threads, --frames, --warmup as for run
+  --grid N,...           (default 16 for order, 32,128 for stability)
+  --out DIR              write <kind>.csv and <kind>.md there
 
 Exit status: 0 when every run finished (ok or diverged), 1 when a run failed, 2 for a usage error,
 130 when interrupted. Errors are one line on stderr.
@@ -157,6 +178,66 @@ void read_backend_options(Args& args, BackendOptions& o) {
   if (args.get("--workgroup", v)) o.gl_workgroup = static_cast<int>(parse_int("--workgroup", v, 1, 1024));
 }
 
+std::vector<Integrator> select_integrators(Args& args) {
+  std::vector<Integrator> out;
+  std::string v;
+  if (!args.get("--integrator", v)) {
+    for (const auto& i : all_integrators())
+      if (i.in_default_sweep) out.push_back(i.id);
+    return out;
+  }
+  for (const auto& name : split_list(v)) {
+    if (name == "all") {
+      for (const auto& i : all_integrators()) out.push_back(i.id);
+      continue;
+    }
+    auto id = parse_integrator(name);
+    if (!id) usage_error("unknown integrator '" + name + "' (known: " + integrator_names() + ", or all)");
+    out.push_back(*id);
+  }
+  if (out.empty()) usage_error("--integrator: none given");
+  return out;
+}
+
+std::vector<int> select_grids(Args& args, const std::vector<int>& fallback) {
+  std::string v;
+  if (!args.get("--grid", v)) return fallback;
+  std::vector<int> out;
+  for (const auto& g : split_list(v)) out.push_back(static_cast<int>(parse_int("--grid", g, 4, 32768)));
+  if (out.empty()) usage_error("--grid: no sizes given");
+  return out;
+}
+
+// Named backends must exist and be available here; without --backend, every available backend
+// of the default sweep, the others skipped with a message.
+std::vector<const BackendEntry*> select_backends(Args& args, const BackendOptions& options) {
+  std::string v;
+  bool explicit_backends = args.get("--backend", v);
+  std::vector<std::string> names;
+  if (explicit_backends) {
+    names = split_list(v);
+    if (names.empty()) usage_error("--backend: none given");
+  } else {
+    for (const auto& e : backend_registry())
+      if (e.in_default_sweep) names.push_back(e.name);
+  }
+  std::string known;
+  for (const auto& e : backend_registry()) known += (known.empty() ? "" : ", ") + e.name;
+  std::vector<const BackendEntry*> out;
+  for (const auto& name : names) {
+    const BackendEntry* e = find_backend(name);
+    if (!e) usage_error("unknown backend '" + name + "' (known: " + known + ")");
+    Availability a = e->probe(options);
+    if (!a.available) {
+      if (explicit_backends) usage_error("backend " + name + " is not available here: " + a.reason);
+      std::fprintf(stderr, "springbench: skipping %s: %s\n", name.c_str(), a.reason.c_str());
+      continue;
+    }
+    out.push_back(e);
+  }
+  return out;
+}
+
 int command_list(Args& args) {
   BackendOptions options;
   read_backend_options(args, options);
@@ -194,53 +275,9 @@ int command_run(Args& args, const std::string& command_line) {
 
   read_backend_options(args, plan.options);
 
-  if (args.get("--grid", v)) {
-    for (const auto& g : split_list(v)) plan.grids.push_back(static_cast<int>(parse_int("--grid", g, 4, 32768)));
-    if (plan.grids.empty()) usage_error("--grid: no sizes given");
-  } else {
-    plan.grids = sc.grid_sizes;
-  }
-  for (int g : plan.grids)
-    if (g > 32768) usage_error("grid size " + std::to_string(g) + " is too large (at most 32768)");
-
-  if (args.get("--integrator", v)) {
-    for (const auto& name : split_list(v)) {
-      if (name == "all") {
-        for (const auto& i : all_integrators()) plan.integrators.push_back(i.id);
-        continue;
-      }
-      auto id = parse_integrator(name);
-      if (!id) usage_error("unknown integrator '" + name + "' (known: " + integrator_names() + ", or all)");
-      plan.integrators.push_back(*id);
-    }
-    if (plan.integrators.empty()) usage_error("--integrator: none given");
-  } else {
-    for (const auto& i : all_integrators())
-      if (i.in_default_sweep) plan.integrators.push_back(i.id);
-  }
-
-  bool explicit_backends = args.get("--backend", v);
-  std::vector<std::string> names;
-  if (explicit_backends) {
-    names = split_list(v);
-    if (names.empty()) usage_error("--backend: none given");
-  } else {
-    for (const auto& e : backend_registry())
-      if (e.in_default_sweep) names.push_back(e.name);
-  }
-  std::string known;
-  for (const auto& e : backend_registry()) known += (known.empty() ? "" : ", ") + e.name;
-  for (const auto& name : names) {
-    const BackendEntry* e = find_backend(name);
-    if (!e) usage_error("unknown backend '" + name + "' (known: " + known + ")");
-    Availability a = e->probe(plan.options);
-    if (!a.available) {
-      if (explicit_backends) usage_error("backend " + name + " is not available here: " + a.reason);
-      std::fprintf(stderr, "springbench: skipping %s: %s\n", name.c_str(), a.reason.c_str());
-      continue;
-    }
-    plan.backends.push_back(e);
-  }
+  plan.grids = select_grids(args, sc.grid_sizes);
+  plan.integrators = select_integrators(args);
+  plan.backends = select_backends(args, plan.options);
 
   std::string render = "auto";
   if (args.get("--render", v)) {
@@ -290,6 +327,51 @@ int command_run(Args& args, const std::string& command_line) {
   return 0;
 }
 
+int command_agree(Args& args, const std::string& command_line) {
+  AgreePlan plan;
+  plan.command_line = command_line;
+  std::string v;
+  plan.scenario = load_scenario(args.get("--scenario", v) ? v : "paper");
+  read_backend_options(args, plan.options);
+  plan.options.render = false;
+  plan.grids = select_grids(args, {32});
+  plan.integrators = select_integrators(args);
+  plan.backends = select_backends(args, plan.options);
+  if (args.get("--frames", v)) plan.frames = static_cast<int>(parse_int("--frames", v, 1, 100000000));
+  if (args.get("--long-frames", v)) plan.long_frames = static_cast<int>(parse_int("--long-frames", v, 0, 100000000));
+  if (args.get("--seeds", v)) plan.seeds = static_cast<int>(parse_int("--seeds", v, 1, 100));
+  if (args.get("--margin", v)) {
+    char* end = nullptr;
+    plan.margin = std::strtod(v.c_str(), &end);
+    if (v.empty() || *end || !(plan.margin > 0)) usage_error("--margin: '" + v + "' is not a positive number");
+  }
+  if (args.get("--out", v)) plan.out_path = v;
+  plan.quiet = args.has("--quiet");
+  args.reject_unused();
+  if (plan.backends.empty()) usage_error("nothing to compare: no available backend was selected");
+  return run_agree(plan);
+}
+
+int command_study(int argc, char** argv, const std::string& command_line) {
+  if (argc < 3 || (std::strcmp(argv[2], "order") && std::strcmp(argv[2], "stability")))
+    usage_error("study needs a kind: springbench study order|stability [options]");
+  StudyPlan plan;
+  plan.kind = argv[2];
+  plan.command_line = command_line;
+  Args args(argc, argv, 3);
+  std::string v;
+  plan.scenario = load_scenario(args.get("--scenario", v) ? v : "paper");
+  if (args.get("--frames", v)) plan.scenario.frames = static_cast<int>(parse_int("--frames", v, 1, 100000000));
+  if (args.get("--warmup", v)) plan.scenario.warmup = static_cast<int>(parse_int("--warmup", v, 0, 100000000));
+  plan.grids = select_grids(args, plan.kind == "order" ? std::vector<int>{16} : std::vector<int>{32, 128});
+  plan.integrators = select_integrators(args);
+  if (args.get("--threads", v)) plan.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
+  if (args.get("--out", v)) plan.out_dir = v;
+  plan.quiet = args.has("--quiet");
+  args.reject_unused();
+  return run_study(plan);
+}
+
 }  // namespace
 }  // namespace sb
 
@@ -306,6 +388,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     std::string command = argv[1];
+    if (command == "study") return command_study(argc, argv, command_line);
     Args args(argc, argv, 2);
     if (args.has("--help")) {
       std::fputs(kHelp, stdout);
@@ -313,7 +396,8 @@ int main(int argc, char** argv) {
     }
     if (command == "list") return command_list(args);
     if (command == "run") return command_run(args, command_line);
-    throw UsageError("unknown command '" + command + "' (list, run; see springbench --help)");
+    if (command == "agree") return command_agree(args, command_line);
+    throw UsageError("unknown command '" + command + "' (list, run, agree, study; see springbench --help)");
   } catch (const UsageError& e) {
     std::fprintf(stderr, "springbench: error: %s\n", e.what());
     return 2;

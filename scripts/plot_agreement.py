@@ -1,0 +1,82 @@
+#!/usr/bin/python3
+"""Draws the deviation curves of a `springbench agree --out FILE.h5` file.
+
+    /usr/bin/python3 scripts/plot_agreement.py agree.h5 --out DIR
+
+One PNG per integrator and grid size (agreement_<integrator>_<N>.png): each backend's largest
+position deviation from the float64 CPU model over the frames, relative to the grid's extent,
+with the bound that `springbench agree` checks (dashed). Also writes agreement.md, a table of
+the result per backend. Needs Debian's python3-h5py, python3-numpy and python3-matplotlib
+(/usr/bin/python3; the python3 first on PATH may lack them).
+"""
+import argparse
+import os
+import sys
+
+import h5py
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def collect(f):
+    """{(integrator, n): {backend: group}}"""
+    out = {}
+    for backend in f["agree"]:
+        for integrator in f["agree"][backend]:
+            for n in f["agree"][backend][integrator]:
+                out.setdefault((integrator, int(n)), {})[backend] = f["agree"][backend][integrator][n]
+    return out
+
+
+def main(argv):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("agree_file")
+    p.add_argument("--out", required=True, help="folder for the PNGs and agreement.md")
+    a = p.parse_args(argv)
+    try:
+        f = h5py.File(a.agree_file, "r")
+    except OSError as e:
+        sys.exit(f"plot_agreement: cannot read {a.agree_file}: {e}")
+    if "agree" not in f:
+        sys.exit(f"plot_agreement: {a.agree_file} holds no /agree group (not a springbench agree file)")
+    os.makedirs(a.out, exist_ok=True)
+    checked = int(f.attrs["frames"])
+    rows = []
+    for (integrator, n), backends in sorted(collect(f).items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        fig, ax = plt.subplots(figsize=(7, 4.2))
+        bound = None
+        for backend, g in sorted(backends.items()):
+            dev = g["max_deviation"][:]
+            if len(dev):
+                ax.semilogy(np.arange(len(dev)), np.maximum(dev, 1e-12), label=backend)
+            if bound is None and len(g["bound"]):
+                bound = g["bound"][:]
+            status = g.attrs["status"]
+            status = status.decode() if isinstance(status, bytes) else status
+            k = min(checked, len(dev)) - 1
+            rows.append((integrator, n, backend, status, dev[k] if k >= 0 else float("nan"),
+                         g["bound"][k] if k >= 0 and len(g["bound"]) > k else float("nan"),
+                         float(g.attrs["worst_ratio"])))
+        if bound is not None:
+            ax.semilogy(np.arange(len(bound)), bound, "k--", label="bound")
+        ax.axvline(checked - 1, color="grey", lw=0.8)
+        ax.set_xlabel("frame")
+        ax.set_ylabel("largest deviation from float64 / extent")
+        ax.set_title(f"{integrator}, {n}x{n}: deviation from the float64 CPU model")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(os.path.join(a.out, f"agreement_{integrator}_{n}.png"), dpi=110)
+        plt.close(fig)
+    with open(os.path.join(a.out, "agreement.md"), "w") as md:
+        md.write(f"| integrator | N | backend | status | deviation at frame {checked - 1} | bound | "
+                 "worst deviation/bound |\n|---|---|---|---|---|---|---|\n")
+        for r in rows:
+            md.write(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3g} | {r[5]:.3g} | {r[6]:.3g} |\n")
+    print(f"plot_agreement: {len(rows)} curves in {a.out}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

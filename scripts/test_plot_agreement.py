@@ -1,0 +1,48 @@
+#!/usr/bin/python3
+"""plot_agreement.py on a real `springbench agree` file: one PNG per integrator, a table whose
+numbers are the file's."""
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import h5py
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+BINARY = os.environ.get("SPRINGBENCH_BINARY", os.path.join(HERE, "..", "build", "bench", "springbench"))
+
+
+class PlotAgreement(unittest.TestCase):
+    def test_plots_and_table_match_the_file(self):
+        with tempfile.TemporaryDirectory() as d:
+            agree = os.path.join(d, "a.h5")
+            subprocess.run([BINARY, "agree", "--backend", "cpu_naive", "--integrator", "rk4,verlet", "--grid", "8",
+                            "--frames", "10", "--out", agree], check=True, capture_output=True)
+            out = os.path.join(d, "plots")
+            subprocess.run([sys.executable, os.path.join(HERE, "plot_agreement.py"), agree, "--out", out], check=True,
+                           capture_output=True)
+            for name in ("agreement_rk4_8.png", "agreement_verlet_8.png"):
+                with open(os.path.join(out, name), "rb") as png:
+                    self.assertEqual(png.read(8), b"\x89PNG\r\n\x1a\n")
+            table = open(os.path.join(out, "agreement.md")).read().splitlines()[2:]
+            with h5py.File(agree, "r") as f:
+                for row in table:
+                    cells = [c.strip() for c in row.strip("|").split("|")]
+                    g = f[f"agree/{cells[2]}/{cells[0]}/{cells[1]}"]
+                    self.assertEqual(cells[3], "ok")
+                    self.assertEqual(cells[4], f"{g['max_deviation'][9]:.3g}")
+                    self.assertEqual(cells[5], f"{g['bound'][9]:.3g}")
+
+    def test_not_an_agree_file_is_a_clear_error(self):
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "x.h5")
+            h5py.File(path, "w").close()
+            r = subprocess.run([sys.executable, os.path.join(HERE, "plot_agreement.py"), path, "--out", d],
+                               capture_output=True, text=True)
+            self.assertNotEqual(r.returncode, 0)
+            self.assertIn("no /agree group", r.stderr)
+
+
+if __name__ == "__main__":
+    unittest.main()

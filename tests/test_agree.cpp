@@ -1,0 +1,104 @@
+// springbench agree and study through the real command: the check passes for correct backends,
+// fails with the BabelStream-style detail when the bound is too tight to hold, and the studies
+// put numbers on the paper's stability remark.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "core/h5.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+using sbtest::run_command;
+
+TEST(Agree, CpuBackendsStayWithinTheirBoundsAndCpuOmpEqualsCpuNaive) {
+  std::string out = sbtest::temp_dir() + "/agree.h5";
+  auto r = run_command(sbtest::springbench() + " agree --backend cpu_naive,cpu_omp,cpu_f64 --grid 16 --frames 40 --out " + out);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("agreement: every backend within its bound"), std::string::npos);
+  for (const char* in : {"explicit_euler", "semi_implicit_euler", "midpoint", "rk4", "verlet"})
+    EXPECT_NE(r.output.find(std::string("ok   cpu_omp     ") + in + " 16^2"), std::string::npos) << in << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  for (const char* in : {"explicit_euler", "rk4", "verlet"}) {
+    SCOPED_TRACE(in);
+    sb::h5::Location omp = f.open_group(std::string("agree/cpu_omp/") + in + "/16");
+    std::vector<double> vs_naive = omp.read_doubles("max_deviation_vs_cpu_naive");
+    ASSERT_EQ(vs_naive.size(), 40u);
+    for (double d : vs_naive) EXPECT_EQ(d, 0.0);  // bit for bit
+    std::vector<double> dev = omp.read_doubles("max_deviation"), bound = omp.read_doubles("bound");
+    EXPECT_GT(dev.back(), 0.0);  // float32 does differ from float64 ...
+    for (size_t k = 0; k < dev.size(); ++k) EXPECT_LE(dev[k], bound[k]);  // ... within the bound
+    // The float64 backend is the reference's own arithmetic: no deviation at all.
+    for (double d : f.open_group(std::string("agree/cpu_f64/") + in + "/16").read_doubles("max_deviation"))
+      EXPECT_EQ(d, 0.0);
+  }
+}
+
+TEST(Agree, ABoundThatCannotHoldFailsWithBackendFrameNodeAndBothPositions) {
+  auto r = run_command(sbtest::springbench() +
+                       " agree --backend cpu_naive --integrator rk4 --grid 16 --frames 20 --margin 0.0001");
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("FAIL cpu_naive   rk4 16^2: frame "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("node "), std::string::npos);
+  EXPECT_NE(r.output.find(") vs float64 ("), std::string::npos);
+  EXPECT_NE(r.output.find("agreement: FAILED"), std::string::npos);
+}
+
+TEST(Agree, RefusesToOverwriteAnExistingFile) {
+  std::string out = sbtest::temp_dir() + "/keep.h5";
+  std::ofstream(out) << "precious";
+  auto r = run_command(sbtest::springbench() + " agree --backend cpu_naive --grid 8 --frames 2 --out " + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("never overwrites"), std::string::npos) << r.output;
+}
+
+// Parses `study stability`'s markdown table: integrator -> dt_max at the first grid.
+std::map<std::string, double> stability_table(const std::string& text) {
+  std::map<std::string, double> out;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("| ", 0) != 0 || line.find("integrator") != std::string::npos) continue;
+    std::istringstream cells(line.substr(2));
+    std::string name, bar;
+    double dt;
+    if (cells >> name >> bar >> dt) out[name] = dt;
+  }
+  return out;
+}
+
+TEST(Study, Rk4IsTheMostStableAndExplicitEulerTheLeast) {
+  auto r = run_command(sbtest::springbench() + " study stability --grid 16 --quiet");
+  ASSERT_EQ(r.status, 0) << r.output;
+  auto dt = stability_table(r.output);
+  ASSERT_EQ(dt.size(), 5u) << r.output;
+  for (const auto& [name, value] : dt) {
+    if (name != "rk4") {
+      EXPECT_GT(dt["rk4"], value) << name;
+    }
+    if (name != "explicit_euler") {
+      EXPECT_LT(dt["explicit_euler"], value) << name;
+    }
+  }
+  // The default step is stable for every integrator: the scenario's own promise.
+  for (const auto& [name, value] : dt) EXPECT_GT(value, 1.0 / 60.0) << name;
+}
+
+TEST(Study, OrderStudyWritesItsTableAndCsv) {
+  std::string dir = sbtest::temp_dir();
+  auto r = run_command(sbtest::springbench() + " study order --grid 8 --frames 20 --warmup 0 --quiet --out " + dir);
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::ifstream csv(dir + "/order.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "grid,integrator,substeps,h,error,slope");
+  int rows = 0;
+  for (std::string line; std::getline(csv, line);) ++rows;
+  EXPECT_EQ(rows, 25);  // 5 integrators x 5 step sizes
+  EXPECT_NE(r.output.find("| explicit_euler | 1 |"), std::string::npos);
+}
+
+}  // namespace
