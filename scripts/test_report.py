@@ -1,0 +1,565 @@
+#!/usr/bin/python3
+"""Tests of scripts/report.py (unittest; CTest runs this file with /usr/bin/python3).
+
+- RealSweep: a small real CPU sweep made with the built springbench (SPRINGBENCH_BINARY), reported
+  through the command line; the CSV tables are read back and checked against the HDF5 file.
+- CraftedGpu: an HDF5 file written here after the schema (README "Output file") with GPU runs, a
+  diverged run, a failed run, +readback runs, gl_compute and a pass-through run.
+- MissingGpu, Merge, StatisticsCheck, PaperTable, CommandLine: the other promises.
+"""
+
+import contextlib
+import csv
+import io
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import h5py
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SOURCE_DIR = os.environ.get("SPRINGBENCH_SOURCE_DIR", os.path.dirname(HERE))
+sys.path.insert(0, os.path.join(SOURCE_DIR, "scripts"))
+import report  # noqa: E402
+
+REPORT_PY = os.path.join(SOURCE_DIR, "scripts", "report.py")
+PYTHON = "/usr/bin/python3"
+
+
+def find_binary():
+    b = os.environ.get("SPRINGBENCH_BINARY")
+    if b and os.access(b, os.X_OK):
+        return b
+    for d in ("build-report", "build-tests", "build"):
+        p = os.path.join(SOURCE_DIR, d, "bench", "springbench")
+        if os.access(p, os.X_OK):
+            return p
+    return None
+
+
+# ---- Reading what the report wrote
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def num(text):
+    return None if text == "" else float(text)
+
+
+def markdown_table(report_text, heading):
+    """Header and rows (lists of cells) of the first table after a heading line."""
+    lines = report_text.splitlines()
+    start = lines.index(heading)
+    rows = []
+    for line in lines[start + 1:]:
+        if line.startswith("|"):
+            cells = [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line)[1:-1]]
+            rows.append(cells)
+        elif rows:
+            break
+    header, body = rows[0], rows[2:]
+    return header, body
+
+
+def row_for(body, first):
+    for r in body:
+        if r[0] == first:
+            return r
+    raise AssertionError(f"no row {first!r}")
+
+
+# ---- Writing a sweep file after the schema, as the driver does
+
+
+def driver_percentile(values, q):
+    """The driver's percentile (bench/driver/sweep.cpp), written out independently of numpy."""
+    v = sorted(values)
+    pos = q * (len(v) - 1)
+    lo = int(math.floor(pos))
+    hi = min(lo + 1, len(v) - 1)
+    return v[lo] + (v[hi] - v[lo]) * (pos - lo)
+
+
+def write_file(path, runs, sweep_attrs=None, root_attrs=None, extra_sweeps=()):
+    root = {"springbench_version": "0.1.0", "git_commit": "0123456789ab", "date": "2026-01-01T00:00:00Z",
+            "host": "gpuhost", "cpu_model": "Test CPU 9000", "cpu_cores": 16, "gpu": "NVIDIA H100 80GB HBM3, 580.00",
+            "compiler": "g++ 12.2.0; nvcc 13.0", "command_line": "springbench run --grid 64,128 --out x.h5",
+            "scenario_name": "paper"}
+    root.update(root_attrs or {})
+    with h5py.File(path, "w") as f:
+        for k, v in root.items():
+            f.attrs[k] = v
+        f.attrs["schema_version"] = 1
+        for k, attrs in enumerate([sweep_attrs or {}] + list(extra_sweeps)):
+            g = f.create_group(f"sweeps/{k}")
+            for kk, v in root.items():
+                g.attrs[kk] = v
+            g.attrs["unavailable_backends"] = ""
+            for kk, v in attrs.items():
+                g.attrs[kk] = v
+        for r in runs:
+            write_run(f, **r)
+
+
+def write_run(f, label, integrator, n, sim, render=None, status="ok", warmup=2, backend=None, frame=-1,
+              reason="", attrs=None, sweep=0, stored_median_error=0.0):
+    sim = np.asarray(sim, dtype=np.float64)
+    render = np.zeros_like(sim) if render is None else np.asarray(render, dtype=np.float64)
+    frame_ms = sim + render
+    g = f.create_group(f"runs/{label}/{integrator}/{n}")
+    a = {"backend": backend or label.split("+")[0], "integrator": integrator, "n": n, "sweep": sweep,
+         "frames": len(sim) - warmup if status == "ok" else 100, "warmup": warmup, "status": status,
+         "status_reason": reason, "status_frame": frame, "render": "on", "threads": "1",
+         "precision": "float32", "timer": "test timer", "converged_frame": -1, "approximation": 0,
+         "scenario_name": "paper"}
+    if status == "ok":
+        for name, values in (("sim", sim), ("render", render), ("frame", frame_ms)):
+            m = values[warmup:].tolist()
+            a[f"median_{name}_ms"] = driver_percentile(m, 0.5)
+            a[f"p10_{name}_ms"] = driver_percentile(m, 0.1)
+            a[f"p90_{name}_ms"] = driver_percentile(m, 0.9)
+        a["median_frame_ms"] += stored_median_error
+        a["bytes_per_frame"] = float(n * n * 120)
+        a["achieved_gbs"] = a["bytes_per_frame"] / (a["median_sim_ms"] * 1e-3) / 1e9
+    a.update(attrs or {})
+    for k, v in a.items():
+        g.attrs[k] = v
+    g["sim_ms"] = sim
+    g["render_ms"] = render
+    g["frame_ms"] = frame_ms
+    nan = np.full(len(sim), np.nan)
+    for d in ("max_displacement", "kinetic_energy", "potential_energy"):
+        g[d] = nan
+
+
+def frames(rng, centre, count=12):
+    return centre * (1 + 0.1 * rng.random(count))
+
+
+def run_report(args):
+    """report.main in this process; (exit status, stderr)."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        status = report.main(args)
+    return status, err.getvalue()
+
+
+class RealSweep(unittest.TestCase):
+    """A real CPU sweep from the built binary, reported through the command line."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.binary = find_binary()
+        if cls.binary is None:
+            raise unittest.SkipTest("no springbench binary (SPRINGBENCH_BINARY is not set)")
+        cls.tmp = tempfile.mkdtemp(prefix="report_real_")
+        cls.h5 = os.path.join(cls.tmp, "sweep.h5")
+        cmd = [cls.binary, "run", "--render", "off", "--backend", "cpu_naive,cpu_omp", "--grid", "8,16",
+               "--frames", "6", "--warmup", "2", "--integrator", "all", "--threads", "2", "--quiet",
+               "--out", cls.h5]
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, timeout=120)
+        cls.out = os.path.join(cls.tmp, "report")
+        cls.proc = subprocess.run([PYTHON, REPORT_PY, cls.h5, "--out", cls.out], capture_output=True, text=True,
+                                  timeout=120)
+        with open(os.path.join(cls.out, "REPORT.md"), encoding="utf-8") as fh:
+            cls.text = fh.read()
+        cls.file = h5py.File(cls.h5, "r")
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.file.close()
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def recomputed(self, label, integrator, n, metric="frame"):
+        g = self.file[f"runs/{label}/{integrator}/{n}"]
+        w = int(g.attrs["warmup"])
+        values = g[f"{metric}_ms"][()][w:]
+        return [float(np.percentile(values, q)) for q in (50, 10, 90)], g.attrs
+
+    def assert_cell(self, row, prefix, label, integrator, n):
+        (med, p10, p90), attrs = self.recomputed(label, integrator, n)
+        self.assertEqual(row[f"{prefix}_status"], "ok")
+        for name, ours in (("median", med), ("p10", p10), ("p90", p90)):
+            written = float(row[f"{prefix}_{name}_ms"])
+            self.assertEqual(written, ours, f"{label} {integrator} {n} {name}")
+            self.assertTrue(math.isclose(written, float(attrs[f"{name}_frame_ms"]), rel_tol=1e-12),
+                            f"{label} {integrator} {n}: the CSV's {name} is not the file's attribute")
+        return med
+
+    def test_command_line_succeeds(self):
+        self.assertEqual(self.proc.returncode, 0, self.proc.stderr)
+        for name in ("REPORT.md", "table1.csv", "table2.csv", "table2_bandwidth.csv", "table3_gl_tf.csv",
+                     "table3_cpu_naive.csv", "table3_cpu_omp.csv", "runs.csv", "plot_backends.png",
+                     "plot_integrators.png", "plot_sim_render.png"):
+            self.assertTrue(os.path.isfile(os.path.join(self.out, name)), name)
+        for name in ("plot_backends.png", "plot_integrators.png", "plot_sim_render.png"):
+            with open(os.path.join(self.out, name), "rb") as fh:
+                self.assertEqual(fh.read(8), b"\x89PNG\r\n\x1a\n")
+        self.assertFalse(os.path.exists(os.path.join(self.out, "plot_render_paths.png")))
+
+    def test_table1_csv_holds_the_files_numbers(self):
+        rows = {int(r["grid"]): r for r in read_csv(os.path.join(self.out, "table1.csv"))}
+        for n in (8, 16):
+            a = self.assert_cell(rows[n], "cpu_naive", "cpu_naive", "explicit_euler", n)
+            b = self.assert_cell(rows[n], "cpu_omp", "cpu_omp", "explicit_euler", n)
+            self.assertEqual(float(rows[n]["a_over_b"]), a / b)
+            self.assertEqual(rows[n]["cpu_naive_paper_ms"], "")  # the paper has no 8 or 16
+        self.assertEqual(rows[64]["cpu_naive_status"], "not run")
+        self.assertEqual(rows[64]["cpu_naive_median_ms"], "")
+        self.assertEqual(float(rows[64]["cpu_naive_paper_ms"]), 1408.45)
+        self.assertEqual(float(rows[64]["a_over_b_paper"]), 1408.45 / 99.90)
+
+    def test_table2_and_table3_csv_hold_the_files_numbers(self):
+        rows = {int(r["grid"]): r for r in read_csv(os.path.join(self.out, "table2.csv"))}
+        for n in (8, 16):
+            self.assert_cell(rows[n], "cpu_omp", "cpu_omp", "explicit_euler", n)
+        for label in ("cpu_naive", "cpu_omp"):
+            rows = {int(r["grid"]): r for r in read_csv(os.path.join(self.out, f"table3_{label}.csv"))}
+            self.assertEqual(sorted(rows), [8, 16])
+            for integrator in report.INTEGRATORS + report.APPROXIMATIONS:
+                for n in (8, 16):
+                    self.assert_cell(rows[n], integrator, label, integrator, n)
+
+    def test_runs_csv_holds_every_run(self):
+        rows = read_csv(os.path.join(self.out, "runs.csv"))
+        in_file = [(l, i, int(n)) for l in self.file["runs"] for i in self.file["runs"][l]
+                   for n in self.file["runs"][l][i]]
+        self.assertEqual(sorted((r["backend"], r["integrator"], int(r["grid"])) for r in rows), sorted(in_file))
+        for r in rows:
+            for metric in ("frame", "sim", "render"):
+                stats, attrs = self.recomputed(r["backend"], r["integrator"], int(r["grid"]), metric)
+                self.assertEqual([float(r[f"{q}_{metric}_ms"]) for q in ("median", "p10", "p90")], stats)
+            self.assertEqual(float(r["achieved_gbs"]), float(attrs["achieved_gbs"]))
+            self.assertEqual(float(r["bytes_per_frame"]), float(attrs["bytes_per_frame"]))
+            self.assertEqual(r["threads"], attrs["threads"])
+
+    def test_markdown_shows_the_csv_numbers(self):
+        header, body = markdown_table(self.text, "## Table 1: unoptimised CPU (a) vs OpenMP CPU (b)")
+        rows = {int(r["grid"]): r for r in read_csv(os.path.join(self.out, "table1.csv"))}
+        cell = row_for(body, "16²")[header.index("(a) cpu_naive ours")]
+        r = rows[16]
+        self.assertEqual(cell, f"{report.fmt_ms(float(r['cpu_naive_median_ms']))} "
+                               f"({report.fmt_ms(float(r['cpu_naive_p10_ms']))}-"
+                               f"{report.fmt_ms(float(r['cpu_naive_p90_ms']))})")
+        self.assertEqual(row_for(body, "64²")[header.index("(a) paper")], "1408.45")
+        self.assertEqual(row_for(body, "2048²")[header.index("(a) paper")], "n/a")
+
+    def test_gpu_columns_without_gpu_runs(self):
+        rows = {int(r["grid"]): r for r in read_csv(os.path.join(self.out, "table2.csv"))}
+        for label in ("cuda_naive", "cuda_smem", "gl_tf"):
+            self.assertTrue(rows[16][f"{label}_status"].startswith("not available here"))
+            self.assertEqual(rows[16][f"{label}_median_ms"], "")
+        header, body = markdown_table(self.text, "## Table 2: OpenMP CPU (a), naive CUDA (b), shared-memory CUDA (c), "
+                                                 "transform feedback (d)")
+        self.assertTrue(row_for(body, "64²")[header.index("(d) gl_tf ours")].startswith("not available here"))
+
+    def test_environment_and_command(self):
+        for key in ("command_line", "cpu_model", "compiler", "git_commit", "host"):
+            self.assertIn(str(self.file.attrs[key]), self.text, key)
+        self.assertIn("```\n" + self.file.attrs["command_line"] + "\n```", self.text)
+        self.assertIn("| threads used | 1 (cpu_naive); 2 (cpu_omp) |", self.text)
+        self.assertIn("## Notes from profiling", self.text)
+        self.assertIn("rendering off", self.text)
+
+
+class CraftedGpu(unittest.TestCase):
+    """GPU runs, a diverged and a failed run, readback runs, gl_compute and a pass-through run."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="report_gpu_")
+        rng = np.random.default_rng(5)
+        snap_dir = os.path.join(cls.tmp, "snaps")
+        os.makedirs(snap_dir)
+        snap = os.path.join(snap_dir, "cuda_smem_explicit_euler_64.png")
+        import matplotlib.pyplot as plt
+        plt.imsave(snap, rng.random((8, 8)))
+        runs = []
+        for n, scale in ((64, 1.0), (128, 3.0)):
+            runs.append(dict(label="cpu_omp", integrator="explicit_euler", n=n, sim=frames(rng, 90 * scale)))
+            runs.append(dict(label="cuda_naive", integrator="explicit_euler", n=n, sim=frames(rng, 3 * scale),
+                             render=frames(rng, 0.5), attrs={"render_path": "interop"}))
+            runs.append(dict(label="cuda_smem", integrator="explicit_euler", n=n, sim=frames(rng, 2 * scale),
+                             render=frames(rng, 0.5), attrs={"render_path": "interop"}))
+            runs.append(dict(label="cuda_smem+readback", backend="cuda_smem", integrator="explicit_euler", n=n,
+                             sim=frames(rng, 2 * scale), render=frames(rng, 4.0), attrs={"render_path": "readback"}))
+            runs.append(dict(label="gl_compute", integrator="explicit_euler", n=n, sim=frames(rng, 1.5 * scale),
+                             render=frames(rng, 0.4)))
+        runs[2]["attrs"]["snapshot"] = snap  # cuda_smem 64
+        runs.append(dict(label="gl_tf", integrator="explicit_euler", n=64, sim=frames(rng, 1.2),
+                         render=frames(rng, 0.4)))
+        runs.append(dict(label="gl_tf", integrator="explicit_euler", n=128, sim=frames(rng, 3.0, 40),
+                         status="diverged", frame=37, reason="node 5 is non-finite",
+                         attrs={"status_node": 5}))
+        runs.append(dict(label="gl_tf", integrator="verlet", n=64, sim=frames(rng, 1.1)))
+        runs.append(dict(label="gl_tf", integrator="rk4", n=64, sim=frames(rng, 1.0, 3), status="failed",
+                         reason="driver lost the context | twice"))
+        runs.append(dict(label="gl_tf", integrator="rk4_frozen", n=64, sim=frames(rng, 1.3)))
+        runs.append(dict(label="gl_tf_passthrough", backend="gl_tf", integrator="explicit_euler", n=64,
+                         sim=frames(rng, 0.3)))
+        cls.h5 = os.path.join(cls.tmp, "gpu.h5")
+        write_file(cls.h5, runs, sweep_attrs={
+            "cuda_device": "NVIDIA H100 80GB HBM3", "cuda_driver_version": "13.0",
+            "cuda_copy_bandwidth_gbs": "2000.5", "gl_vendor": "NVIDIA Corporation",
+            "gl_renderer": "NVIDIA H100 80GB HBM3/PCIe/SSE2", "gl_version": "4.6.0 NVIDIA 580.00",
+            "unavailable_backends": "cpu_naive: left out of this sweep by --backend"})
+        cls.notes = os.path.join(cls.tmp, "notes.md")
+        with open(cls.notes, "w") as fh:
+            fh.write("Nsight says: the naive kernel's loads are uncoalesced.\n")
+        cls.out = os.path.join(cls.tmp, "report")
+        cls.status, cls.err = run_report([cls.h5, "--out", cls.out, "--notes", cls.notes])
+        with open(os.path.join(cls.out, "REPORT.md"), encoding="utf-8") as fh:
+            cls.text = fh.read()
+        cls.file = h5py.File(cls.h5, "r")
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.file.close()
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def median(self, label, integrator, n, metric="frame"):
+        g = self.file[f"runs/{label}/{integrator}/{n}"]
+        return float(np.percentile(g[f"{metric}_ms"][()][int(g.attrs["warmup"]):], 50))
+
+    def test_succeeds(self):
+        self.assertEqual(self.status, 0, self.err)
+
+    def test_table2_columns(self):
+        rows = read_csv(os.path.join(self.out, "table2.csv"))
+        cols = list(rows[0])
+        for c in ("cpu_omp_median_ms", "cuda_naive_median_ms", "cuda_smem_median_ms", "gl_tf_median_ms",
+                  "gl_compute_median_ms", "gl_tf_passthrough_ms", "a_over_d", "b_over_d", "c_over_d", "e_over_d"):
+            self.assertIn(c, cols)
+        self.assertNotIn("gl_compute_paper_ms", cols)  # not in the paper
+        r = {int(x["grid"]): x for x in rows}
+        self.assertEqual(float(r[64]["b_over_d"]), self.median("cuda_naive", "explicit_euler", 64) /
+                         self.median("gl_tf", "explicit_euler", 64))
+        self.assertEqual(float(r[64]["e_over_d"]), self.median("gl_compute", "explicit_euler", 64) /
+                         self.median("gl_tf", "explicit_euler", 64))
+        self.assertEqual(float(r[64]["gl_tf_passthrough_ms"]),
+                         self.median("gl_tf_passthrough", "explicit_euler", 64, "sim"))
+        self.assertEqual(float(r[64]["gl_tf_paper_ms"]), 1.07)
+        self.assertEqual(float(r[64]["gl_tf_ratio"]), self.median("gl_tf", "explicit_euler", 64) / 1.07)
+        self.assertEqual(r[128]["cuda_smem_status"], "ok")  # the interop run, not the readback one
+        self.assertEqual(float(r[128]["cuda_smem_median_ms"]), self.median("cuda_smem", "explicit_euler", 128))
+
+    def test_diverged_run_shows_no_time(self):
+        r = {int(x["grid"]): x for x in read_csv(os.path.join(self.out, "table2.csv"))}[128]
+        self.assertEqual(r["gl_tf_status"], "diverged at frame 37")
+        for c in ("gl_tf_median_ms", "gl_tf_p10_ms", "gl_tf_p90_ms", "gl_tf_ratio", "a_over_d", "b_over_d",
+                  "c_over_d", "e_over_d"):
+            self.assertEqual(r[c], "", c)
+        header, body = markdown_table(self.text, "## Table 2: OpenMP CPU (a), naive CUDA (b), shared-memory CUDA (c), "
+                                                 "transform feedback (d) and (e) gl_compute, the GLSL compute-shader "
+                                                 "backend (not in the paper)")
+        row = row_for(body, "128²")
+        self.assertEqual(row[header.index("(d) gl_tf ours")], "diverged at frame 37")
+        self.assertEqual(row[header.index("(d) paper")], "1.47")
+        for c in ("(d) ours/paper", "a/d ours", "b/d ours", "c/d ours", "e/d ours"):
+            self.assertEqual(row[header.index(c)], "", c)
+        self.assertIn("gl_tf explicit_euler 128²: diverged at frame 37", self.text)
+        runs = {(x["backend"], x["integrator"], x["grid"]): x for x in read_csv(os.path.join(self.out, "runs.csv"))}
+        d = runs[("gl_tf", "explicit_euler", "128")]
+        self.assertEqual(d["status"], "diverged at frame 37")
+        self.assertEqual([d[c] for c in ("median_frame_ms", "median_sim_ms", "achieved_gbs", "share")], [""] * 4)
+
+    def test_failed_run_and_table3(self):
+        rows = {int(x["grid"]): x for x in read_csv(os.path.join(self.out, "table3_gl_tf.csv"))}
+        self.assertEqual(rows[64]["rk4_status"], "failed: driver lost the context | twice")
+        self.assertEqual(rows[64]["rk4_median_ms"], "")
+        self.assertEqual(float(rows[64]["verlet_median_ms"]), self.median("gl_tf", "verlet", 64))
+        self.assertEqual(float(rows[64]["verlet_paper_ms"]), 0.853)
+        self.assertEqual(float(rows[64]["rk4_frozen_median_ms"]), self.median("gl_tf", "rk4_frozen", 64))
+        self.assertNotIn("rk4_frozen_paper_ms", rows[64])  # an approximation: no paper number beside it
+        self.assertEqual(rows[64]["midpoint_status"], "not run")
+        header, _ = markdown_table(self.text, "### Table 3, gl_tf")
+        self.assertIn("rk4_frozen (approximation) ours", header)
+        for label in ("cuda_smem", "cuda_smem+readback", "gl_compute", "cpu_omp"):
+            self.assertTrue(os.path.isfile(os.path.join(self.out, f"table3_{label}.csv")), label)
+        self.assertFalse(os.path.exists(os.path.join(self.out, "table3_gl_tf_passthrough.csv")))
+
+    def test_bandwidth_shares(self):
+        rows = {(x["backend"], x["grid"]): x for x in read_csv(os.path.join(self.out, "table2_bandwidth.csv"))}
+        for label in ("cuda_naive", "cuda_smem", "cuda_smem+readback", "gl_tf", "gl_compute"):
+            r = rows[(label, "64")]
+            achieved = float(self.file[f"runs/{label}/explicit_euler/64"].attrs["achieved_gbs"])
+            self.assertEqual(float(r["achieved_gbs"]), achieved)
+            self.assertEqual(float(r["copy_bandwidth_gbs"]), 2000.5)
+            self.assertEqual(float(r["share"]), achieved / 2000.5, label)
+        self.assertEqual(rows[("gl_tf", "128")]["status"], "diverged at frame 37")
+        self.assertEqual(rows[("gl_tf", "128")]["share"], "")
+        self.assertNotIn(("cpu_omp", "64"), rows)  # CPU rows have no card bandwidth
+        share = float(rows[("cuda_smem", "64")]["share"])
+        self.assertIn(report.fmt_pct(share), self.text)
+        self.assertIn("of the card's measured copy bandwidth (2000 GB/s)", self.text)
+
+    def test_render_paths(self):
+        rows = {(x["backend"], x["grid"]): x for x in read_csv(os.path.join(self.out, "render_paths.csv"))}
+        r = rows[("cuda_smem", "128")]
+        self.assertEqual(float(r["readback_over_interop"]),
+                         self.median("cuda_smem+readback", "explicit_euler", 128) /
+                         self.median("cuda_smem", "explicit_euler", 128))
+        self.assertNotIn(("cuda_naive", "64"), rows)  # no readback runs of cuda_naive
+        self.assertTrue(os.path.isfile(os.path.join(self.out, "plot_render_paths.png")))
+        self.assertIn("![interop vs readback, CUDA backends](plot_render_paths.png)", self.text)
+
+    def test_snapshot_copied(self):
+        self.assertTrue(os.path.isfile(os.path.join(self.out, "snapshots", "cuda_smem_explicit_euler_64.png")))
+        self.assertIn('src="snapshots/cuda_smem_explicit_euler_64.png"', self.text)
+
+    def test_environment_notes_and_reading(self):
+        for text in ("NVIDIA H100 80GB HBM3/PCIe/SSE2", "| measured copy bandwidth, GB/s | 2000.5 |",
+                     "| CUDA driver | 13.0 |", "| GL version | 4.6.0 NVIDIA 580.00 |", "springbench run --grid 64,128"):
+            self.assertIn(text, self.text)
+        notes = self.text.split("## Notes from profiling\n", 1)[1].split("\n## ", 1)[0]
+        self.assertIn("Nsight says: the naive kernel's loads are uncoalesced.", notes)
+        reading = self.text.split("## Reading\n", 1)[1].split("\n## ", 1)[0]
+        self.assertIn("64²: the same order as the paper's" if self.ordering_matches(64) else "64²: a different order",
+                      reading)
+        self.assertNotIn("because", reading.lower())
+        # The absent cpu_naive: not available, with the sweep's reason.
+        self.assertIn("cpu_naive: left out of this sweep by --backend", self.text)
+
+    def ordering_matches(self, n):
+        paper = report.load_paper(report.DEFAULT_PAPER_CSV)
+        labels = ["cpu_omp", "cuda_naive", "cuda_smem", "gl_tf"]
+        ours = sorted(labels, key=lambda l: self.median(l, "explicit_euler", n))
+        theirs = sorted(labels, key=lambda l: paper[(2, n, l)][0])
+        return ours == theirs
+
+    def test_regenerating_replaces_old_outputs(self):
+        out = os.path.join(self.tmp, "again")
+        self.assertEqual(run_report([self.h5, "--out", out])[0], 0)
+        stale = os.path.join(out, "render_paths.csv")
+        self.assertTrue(os.path.isfile(stale))
+        small = os.path.join(self.tmp, "small.h5")
+        write_file(small, [dict(label="cpu_omp", integrator="explicit_euler", n=64, sim=[1.0, 2.0, 3.0, 4.0])])
+        self.assertEqual(run_report([small, "--out", out])[0], 0)
+        self.assertFalse(os.path.exists(stale))  # written by the first report, not by this one
+        self.assertFalse(os.path.exists(os.path.join(out, "table3_gl_compute.csv")))
+
+
+class GlOnSoftwareRenderer(unittest.TestCase):
+    def test_no_share_of_the_cuda_cards_bandwidth(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = os.path.join(tmp, "s.h5")
+            write_file(h5, [dict(label="gl_tf", integrator="explicit_euler", n=64, sim=[1.0, 2.0, 3.0, 4.0])],
+                       sweep_attrs={"cuda_copy_bandwidth_gbs": "1500", "gl_vendor": "Mesa",
+                                    "gl_renderer": "llvmpipe (LLVM 15.0.6, 256 bits)"})
+            self.assertEqual(run_report([h5, "--out", os.path.join(tmp, "r")])[0], 0)
+            r = read_csv(os.path.join(tmp, "r", "table2_bandwidth.csv"))
+            row = [x for x in r if x["backend"] == "gl_tf"][0]
+            self.assertEqual(row["share"], "")
+            self.assertIn("llvmpipe", row["note"])
+
+
+class MissingGpu(unittest.TestCase):
+    def test_not_available_here(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = os.path.join(tmp, "cpu.h5")
+            write_file(h5, [dict(label="cpu_omp", integrator="explicit_euler", n=64, sim=[5.0, 6.0, 7.0, 8.0, 9.0]),
+                            dict(label="cpu_naive", integrator="explicit_euler", n=64, sim=[50.0, 60.0, 70.0, 80.0])],
+                       sweep_attrs={"gpu": "none found (no nvidia-smi)", "unavailable_backends":
+                                    "cuda_naive: no CUDA device found\ncuda_smem: no CUDA device found\n"
+                                    "gl_tf: EGL: no usable device"})
+            out = os.path.join(tmp, "r")
+            status, err = run_report([h5, "--out", out])
+            self.assertEqual(status, 0, err)
+            rows = {int(x["grid"]): x for x in read_csv(os.path.join(out, "table2.csv"))}
+            self.assertEqual(rows[64]["cuda_naive_status"], "not available here: no CUDA device found")
+            self.assertEqual(rows[64]["gl_tf_status"], "not available here: EGL: no usable device")
+            self.assertEqual(rows[64]["gl_tf_median_ms"], "")
+            self.assertEqual(rows[64]["a_over_d"], "")
+            self.assertEqual(float(rows[64]["a_over_d_paper"]), 99.90 / 1.07)
+            with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
+                text = fh.read()
+            header, body = markdown_table(text, "## Table 2: OpenMP CPU (a), naive CUDA (b), shared-memory CUDA (c), "
+                                                "transform feedback (d)")
+            cell = row_for(body, "64²")[header.index("(b) cuda_naive ours")]
+            self.assertRegex(cell, r"^not available here \[\d\]$")
+            self.assertIn(f"{cell[-3:]} cuda_naive: no CUDA device found", text)
+            bw = {x["backend"]: x for x in read_csv(os.path.join(out, "table2_bandwidth.csv"))}
+            self.assertEqual(bw["cuda_smem"]["status"], "not available here: no CUDA device found")
+            t3 = {int(x["grid"]): x for x in read_csv(os.path.join(out, "table3_gl_tf.csv"))}
+            self.assertTrue(t3[512]["verlet_status"].startswith("not available here"))
+            self.assertEqual(float(t3[512]["verlet_paper_ms"]), 11.027)
+            self.assertIn("No GPU run in the input", text)
+            self.assertFalse(os.path.exists(os.path.join(out, "render_paths.csv")))
+
+
+class Merge(unittest.TestCase):
+    def test_files_are_merged_and_duplicates_refused(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            a, b, c = (os.path.join(tmp, x) for x in ("a.h5", "b.h5", "c.h5"))
+            write_file(a, [dict(label="cpu_omp", integrator="explicit_euler", n=64, sim=[9.0, 9.0, 10.0, 11.0, 12.0])])
+            write_file(b, [dict(label="gl_tf", integrator="explicit_euler", n=64, sim=[1.0, 1.0, 1.5, 2.0, 2.5])],
+                       sweep_attrs={"gl_renderer": "second file's renderer"},
+                       root_attrs={"command_line": "springbench run --backend gl_tf --out b.h5"})
+            write_file(c, [dict(label="cpu_omp", integrator="explicit_euler", n=64, sim=[1.0, 2.0, 3.0, 4.0])])
+            out = os.path.join(tmp, "r")
+            status, err = run_report([a, b, "--out", out])
+            self.assertEqual(status, 0, err)
+            row = {int(x["grid"]): x for x in read_csv(os.path.join(out, "table2.csv"))}[64]
+            self.assertEqual(float(row["a_over_d"]), float(np.median([10.0, 11.0, 12.0])) /
+                             float(np.median([1.5, 2.0, 2.5])))
+            with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
+                text = fh.read()
+            self.assertIn("springbench run --backend gl_tf --out b.h5", text)
+            self.assertIn("### Input 2, sweep 0", text)
+            status, err = run_report([a, b, c, "--out", os.path.join(tmp, "r2")])
+            self.assertEqual(status, 1)
+            self.assertIn("/runs/cpu_omp/explicit_euler/64", err)
+            self.assertIn(a, err)
+            self.assertIn(c, err)
+
+
+class StatisticsCheck(unittest.TestCase):
+    def test_stored_statistics_must_match(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = os.path.join(tmp, "bad.h5")
+            write_file(h5, [dict(label="cpu_omp", integrator="explicit_euler", n=64, sim=[1.0, 2.0, 3.0, 4.0, 5.0],
+                                 stored_median_error=0.25)])
+            status, err = run_report([h5, "--out", os.path.join(tmp, "r")])
+            self.assertEqual(status, 1)
+            self.assertIn("/runs/cpu_omp/explicit_euler/64: median_frame_ms", err)
+            self.assertFalse(os.path.exists(os.path.join(tmp, "r", "REPORT.md")))
+
+
+class PaperTable(unittest.TestCase):
+    def test_copy_of_the_papers_numbers(self):
+        paper = report.load_paper(report.DEFAULT_PAPER_CSV)
+        self.assertEqual(len(paper), 61)
+        self.assertEqual(paper[(2, 2048, "cuda_smem")], (172.408, "172.408"))
+        self.assertEqual(paper[(1, 128, "cpu_omp")][0], 368.83)  # Table 1 and Table 2 disagree here
+        self.assertEqual(paper[(2, 128, "cpu_omp")][0], 396.82)
+        shared = os.path.join(SOURCE_DIR, "..", "shared", "paper", "tables.csv")
+        if os.path.isfile(shared):
+            self.assertEqual(report.load_paper(shared), paper)
+
+
+class CommandLine(unittest.TestCase):
+    def test_help_names_the_interpreter(self):
+        with open(REPORT_PY) as fh:
+            self.assertEqual(fh.readline().strip(), "#!/usr/bin/python3")
+        p = subprocess.run([PYTHON, REPORT_PY, "--help"], capture_output=True, text=True, timeout=60)
+        self.assertEqual(p.returncode, 0)
+        self.assertIn("/usr/bin/python3", p.stdout)
+
+    def test_missing_input(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            status, err = run_report([os.path.join(tmp, "none.h5"), "--out", os.path.join(tmp, "r")])
+            self.assertEqual(status, 1)
+            self.assertIn("none.h5: no such file", err)
+
+
+if __name__ == "__main__":
+    unittest.main()
