@@ -102,17 +102,21 @@ def read_attrs(obj):
     return {k: attr_value(obj.attrs[k]) for k in obj.attrs.keys()}
 
 
+LEADING_NUMBER = re.compile(r"\s*([-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)(\s.*)?$", re.S)
+
+
 def number(v):
-    """A finite float from a number or a numeric string; None otherwise."""
+    """A finite float from a number or from text that starts with one ("1234.5" or "1234.5 GB/s");
+    None otherwise."""
     if v is None or isinstance(v, bool):
         return None
     if isinstance(v, (int, float)):
         x = float(v)
     else:
-        try:
-            x = float(str(v).strip())
-        except ValueError:
+        m = LEADING_NUMBER.match(str(v))
+        if not m:
             return None
+        x = float(m.group(1))
     return x if math.isfinite(x) else None
 
 
@@ -246,9 +250,13 @@ def check_run(run, problems):
         run.stats[metric] = stats
         for name, value in zip(("median", "p10", "p90"), stats):
             key = f"{name}_{metric}_ms"
-            stored = number(run.attrs.get(key))
+            raw = run.attrs.get(key)
+            if isinstance(raw, float) and math.isnan(raw) and math.isnan(value):
+                continue  # NaN frames: NaN both ways
+            stored = number(raw)
             if stored is None:
-                problems.append(f"{run.source.path}: {run.path}: attribute {key} is missing")
+                problems.append(f"{run.source.path}: {run.path}: attribute {key} is missing or not a number "
+                                f"({raw!r})")
             elif not close(stored, value):
                 problems.append(f"{run.source.path}: {run.path}: {key} is {stored!r} in the file, "
                                 f"{value!r} recomputed from {metric}_ms[{warmup}:]")
@@ -895,7 +903,8 @@ def plot_integrators(data, paper, path):
 
 
 def plot_sim_render(data, path):
-    labels = [l for l in data.labels if any(r.ok for r in data.runs_of(l, TABLE_INTEGRATOR))]
+    labels = [l for l in data.labels
+              if l != PASSTHROUGH_LABEL and any(r.ok for r in data.runs_of(l, TABLE_INTEGRATOR))]
     if not labels:
         return False
     cols = min(3, len(labels))
@@ -989,7 +998,7 @@ def snapshots(data, out_dir, written):
             os.makedirs(os.path.dirname(dst), exist_ok=True)
             if not (os.path.exists(dst) and os.path.samefile(src, dst)):
                 shutil.copyfile(src, dst)
-            written.append(rel)
+                written.append(rel)  # a copy of ours; a snapshot already in place is the driver's, never removed
             cells.append(f'<img src="{rel}" width="320" alt="{run.label} {run.integrator} {run.n}x{run.n}"><br>'
                          f"{run.label}, {run.integrator}, {grid_name(run.n)}")
         if cells:

@@ -261,6 +261,12 @@ class RealSweep(unittest.TestCase):
         header, body = markdown_table(self.text, "## Table 2: OpenMP CPU (a), naive CUDA (b), shared-memory CUDA (c), "
                                                  "transform feedback (d)")
         self.assertTrue(row_for(body, "64²")[header.index("(d) gl_tf ours")].startswith("not available here"))
+        # Whatever this build's sweep recorded as unavailable is the reason the table gives.
+        for line in str(self.file["sweeps/0"].attrs["unavailable_backends"]).splitlines():
+            name, _, reason = line.partition(":")
+            if f"{name}_status" in rows[16]:
+                self.assertEqual(rows[16][f"{name}_status"], f"not available here: {reason.strip()}")
+                self.assertIn(f"{name}: {reason.strip()}", self.text)
 
     def test_environment_and_command(self):
         for key in ("command_line", "cpu_model", "compiler", "git_commit", "host"):
@@ -446,6 +452,26 @@ class CraftedGpu(unittest.TestCase):
         self.assertEqual(run_report([small, "--out", out])[0], 0)
         self.assertFalse(os.path.exists(stale))  # written by the first report, not by this one
         self.assertFalse(os.path.exists(os.path.join(out, "table3_gl_compute.csv")))
+
+
+class SnapshotInPlace(unittest.TestCase):
+    def test_drivers_snapshot_in_the_output_folder_is_kept(self):
+        # scripts/main.sh may pass --snapshot <out>/snapshots: the report links it and never removes it.
+        with tempfile.TemporaryDirectory() as tmp:
+            out = os.path.join(tmp, "r")
+            os.makedirs(os.path.join(out, "snapshots"))
+            png = os.path.join(out, "snapshots", "gl_tf_explicit_euler_64.png")
+            import matplotlib.pyplot as plt
+            plt.imsave(png, np.zeros((4, 4)))
+            h5 = os.path.join(out, "sweep.h5")
+            write_file(h5, [dict(label="gl_tf", integrator="explicit_euler", n=64, sim=[1.0, 2.0, 3.0, 4.0],
+                                 attrs={"snapshot": png})])
+            for _ in range(2):
+                self.assertEqual(run_report([h5, "--out", out])[0], 0)
+                self.assertTrue(os.path.isfile(png))
+                self.assertTrue(os.path.isfile(h5))
+            with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
+                self.assertIn('src="snapshots/gl_tf_explicit_euler_64.png"', fh.read())
 
 
 class GlOnSoftwareRenderer(unittest.TestCase):
