@@ -560,6 +560,33 @@ class StatisticsCheck(unittest.TestCase):
             self.assertFalse(os.path.exists(os.path.join(tmp, "r", "REPORT.md")))
 
 
+class AttributeForms(unittest.TestCase):
+    def test_numbers_in_text_attributes(self):
+        self.assertEqual(report.number("2000.5"), 2000.5)
+        self.assertEqual(report.number("2000.5 GB/s"), 2000.5)
+        self.assertIsNone(report.number("fast"))
+        self.assertIsNone(report.number("12abc"))
+        self.assertIsNone(report.number(float("nan")))
+
+    def test_copy_bandwidth_with_unit_and_nan_render_times(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = os.path.join(tmp, "s.h5")
+            nan = float("nan")
+            write_file(h5, [dict(label="cuda_smem", integrator="explicit_euler", n=64, sim=[1.0, 2.0, 3.0, 4.0],
+                                 render=[0.0] * 4)], sweep_attrs={"cuda_copy_bandwidth_gbs": "1800 GB/s"})
+            with h5py.File(h5, "r+") as f:  # a backend that could not time its rendering: NaN both ways
+                g = f["runs/cuda_smem/explicit_euler/64"]
+                del g["render_ms"]
+                g["render_ms"] = np.full(4, nan)
+                for q in ("median", "p10", "p90"):
+                    g.attrs[f"{q}_render_ms"] = nan
+            status, err = run_report([h5, "--out", os.path.join(tmp, "r")])
+            self.assertEqual(status, 0, err)
+            row = [x for x in read_csv(os.path.join(tmp, "r", "table2_bandwidth.csv")) if x["backend"] == "cuda_smem"][0]
+            self.assertEqual(float(row["copy_bandwidth_gbs"]), 1800.0)
+            self.assertEqual(float(row["share"]), float(row["achieved_gbs"]) / 1800.0)
+
+
 class PaperTable(unittest.TestCase):
     def test_copy_of_the_papers_numbers(self):
         paper = report.load_paper(report.DEFAULT_PAPER_CSV)
