@@ -474,6 +474,26 @@ class SnapshotInPlace(unittest.TestCase):
                 self.assertIn('src="snapshots/gl_tf_explicit_euler_64.png"', fh.read())
 
 
+class TwoSweepsOneFile(unittest.TestCase):
+    def test_copy_bandwidth_from_the_other_sweep_on_the_same_card(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = os.path.join(tmp, "s.h5")
+            write_file(h5, [dict(label="cuda_smem", integrator="explicit_euler", n=64, sim=[1.0, 2.0, 3.0, 4.0]),
+                            dict(label="gl_tf", integrator="explicit_euler", n=64, sim=[1.0, 1.5, 2.0, 2.5], sweep=1)],
+                       sweep_attrs={"cuda_copy_bandwidth_gbs": "1500"},
+                       extra_sweeps=[{"gl_vendor": "NVIDIA Corporation", "command_line": "springbench run --backend gl_tf"}])
+            out = os.path.join(tmp, "r")
+            status, err = run_report([h5, "--out", out])
+            self.assertEqual(status, 0, err)
+            rows = {x["backend"]: x for x in read_csv(os.path.join(out, "table2_bandwidth.csv"))}
+            self.assertEqual(rows["gl_tf"]["copy_bandwidth_sweep"], "sweep 0")
+            self.assertEqual(float(rows["gl_tf"]["share"]), float(rows["gl_tf"]["achieved_gbs"]) / 1500)
+            with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
+                text = fh.read()
+            self.assertIn("### Sweep 1", text)
+            self.assertIn("```\nspringbench run --backend gl_tf\n```", text)
+
+
 class GlOnSoftwareRenderer(unittest.TestCase):
     def test_no_share_of_the_cuda_cards_bandwidth(self):
         with tempfile.TemporaryDirectory() as tmp:
