@@ -299,8 +299,9 @@ int command_run(Args& args, const std::string& command_line) {
   }
 
   if (args.get("--snapshot", v)) {
-    if (!plan.options.render) usage_error("--snapshot needs rendering on");
-    plan.snapshot_dir = v;
+    if (!plan.options.render && render == "off") usage_error("--snapshot needs rendering on");
+    if (plan.options.render) plan.snapshot_dir = v;
+    else std::fprintf(stderr, "springbench: no snapshots: rendering is off here\n");
   }
   if (args.get("--final-states-max", v))
     plan.final_states_max = static_cast<int>(parse_int("--final-states-max", v, 0, 1 << 30));
