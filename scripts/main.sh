@@ -10,6 +10,16 @@ cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j "$(nproc)"
 out="results/$(hostname)-$(date -u +%Y%m%dT%H%M%SZ)"
 mkdir -p "$out"
-build/bench/springbench run --out "$out/sweep.h5" --snapshot "$out/snapshots" "$@"
-/usr/bin/python3 scripts/report.py "$out/sweep.h5" --out "$out"
-echo "springbench: results in $out/ (REPORT.md, sweep.h5)"
+sb=build/bench/springbench
+$sb run --out "$out/sweep.h5" --snapshot "$out/snapshots" "$@"
+# Every backend against the float64 model (exit 1 if one leaves its bound: reported, then passed on).
+agree_status=0
+$sb agree --grid 32 --frames 50 --long-frames 300 --out "$out/agree.h5" > "$out/agree.txt" || agree_status=$?
+tail -n 1 "$out/agree.txt"
+/usr/bin/python3 scripts/plot_agreement.py "$out/agree.h5" --out "$out"
+$sb study order --out "$out" --quiet > /dev/null
+$sb study stability --out "$out" --quiet > /dev/null
+/usr/bin/python3 scripts/report.py "$out/sweep.h5" --out "$out" \
+  --section "$out/agreement.md" --section "$out/order.md" --section "$out/stability.md"
+echo "springbench: results in $out/ (REPORT.md, sweep.h5, agree.h5)"
+exit "$agree_status"

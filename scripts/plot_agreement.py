@@ -21,6 +21,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+def attr(f, name):
+    v = f.attrs.get(name, "")
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
 def collect(f):
     """{(integrator, n): {backend: group}}"""
     out = {}
@@ -45,6 +50,7 @@ def main(argv):
     os.makedirs(a.out, exist_ok=True)
     checked = int(f.attrs["frames"])
     rows = []
+    pictures = []
     for (integrator, n), backends in sorted(collect(f).items(), key=lambda kv: (kv[0][1], kv[0][0])):
         fig, ax = plt.subplots(figsize=(7, 4.2))
         bound = None
@@ -54,8 +60,7 @@ def main(argv):
                 ax.semilogy(np.arange(len(dev)), np.maximum(dev, 1e-12), label=backend)
             if bound is None and len(g["bound"]):
                 bound = g["bound"][:]
-            status = g.attrs["status"]
-            status = status.decode() if isinstance(status, bytes) else status
+            status = attr(g, "status")
             k = min(checked, len(dev)) - 1
             rows.append((integrator, n, backend, status, dev[k] if k >= 0 else float("nan"),
                          g["bound"][k] if k >= 0 and len(g["bound"]) > k else float("nan"),
@@ -68,13 +73,22 @@ def main(argv):
         ax.set_title(f"{integrator}, {n}x{n}: deviation from the float64 CPU model")
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(os.path.join(a.out, f"agreement_{integrator}_{n}.png"), dpi=110)
+        picture = f"agreement_{integrator}_{n}.png"
+        fig.savefig(os.path.join(a.out, picture), dpi=110)
+        pictures.append((integrator, n, picture))
         plt.close(fig)
     with open(os.path.join(a.out, "agreement.md"), "w") as md:
+        md.write("## Agreement with the float64 CPU model\n\n"
+                 f"Largest position deviation from the float64 model relative to the grid's extent, checked over "
+                 f"{checked} frames against the bound `springbench agree` derives from float32 rounding (README, "
+                 f"\"Agreement between backends\"). Made by `{attr(f, 'command_line')}`.\n\n")
         md.write(f"| integrator | N | backend | status | deviation at frame {checked - 1} | bound | "
                  "worst deviation/bound |\n|---|---|---|---|---|---|---|\n")
         for r in rows:
             md.write(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3g} | {r[5]:.3g} | {r[6]:.3g} |\n")
+        md.write("\n")
+        for integrator, n, picture in pictures:
+            md.write(f"![deviation from float64, {integrator}, {n}x{n}]({picture})\n")
     print(f"plot_agreement: {len(rows)} curves in {a.out}")
 
 

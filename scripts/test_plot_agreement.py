@@ -25,7 +25,10 @@ class PlotAgreement(unittest.TestCase):
             for name in ("agreement_rk4_8.png", "agreement_verlet_8.png"):
                 with open(os.path.join(out, name), "rb") as png:
                     self.assertEqual(png.read(8), b"\x89PNG\r\n\x1a\n")
-            table = open(os.path.join(out, "agreement.md")).read().splitlines()[2:]
+            lines = open(os.path.join(out, "agreement.md")).read().splitlines()
+            self.assertIn("![deviation from float64, rk4, 8x8](agreement_rk4_8.png)", lines)
+            first = lines.index(next(l for l in lines if l.startswith("| integrator")))
+            table = [l for l in lines[first + 2:] if l.startswith("|")]
             with h5py.File(agree, "r") as f:
                 for row in table:
                     cells = [c.strip() for c in row.strip("|").split("|")]

@@ -542,6 +542,29 @@ class MissingGpu(unittest.TestCase):
             self.assertFalse(os.path.exists(os.path.join(out, "render_paths.csv")))
 
 
+class Sections(unittest.TestCase):
+    def test_generated_sections_are_copied_and_kept(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = os.path.join(tmp, "cpu.h5")
+            write_file(h5, [dict(label="cpu_omp", integrator="explicit_euler", n=64, sim=[5.0, 6.0, 7.0, 8.0, 9.0])])
+            out = os.path.join(tmp, "r")
+            os.makedirs(out)
+            study = os.path.join(out, "stability.md")
+            with open(study, "w") as fh:
+                fh.write("## Stability: largest stable time step\n\n| integrator | dt_max |\n|---|---|\n| rk4 | 0.13 |\n")
+            for _ in range(2):  # a second report over the same folder keeps the section file
+                status, err = run_report([h5, "--out", out, "--section", study])
+                self.assertEqual(status, 0, err)
+                self.assertTrue(os.path.isfile(study))
+            with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
+                text = fh.read()
+            self.assertIn("## Agreement, accuracy and stability", text)
+            self.assertIn("| rk4 | 0.13 |", text)
+            status, err = run_report([h5, "--out", out, "--section", os.path.join(tmp, "missing.md")])
+            self.assertEqual(status, 1)
+            self.assertIn("--section", err)
+
+
 class Merge(unittest.TestCase):
     def test_files_are_merged_and_duplicates_refused(self):
         with tempfile.TemporaryDirectory() as tmp:
