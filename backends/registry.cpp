@@ -36,6 +36,8 @@ const std::vector<BackendEntry>& backend_registry() {
       cpu_naive_entry(),
       cpu_omp_entry(),
       cpu_f64_entry(),
+      CUDA_BACKEND(cuda_naive_entry, "cuda_naive", "CUDA, global memory, one thread per node"),
+      CUDA_BACKEND(cuda_smem_entry, "cuda_smem", "CUDA, shared-memory tiles with a 2-node halo"),
   };
   return entries;
 }

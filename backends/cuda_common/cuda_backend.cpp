@@ -1,0 +1,246 @@
+#include "cuda_backend.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <vector>
+
+#include "cuda/pass_schedule.hpp"
+#include "cuda/state_layout.hpp"
+#include "cuda_check.hpp"
+#include "cuda_device.hpp"
+#include "device_memory.hpp"
+#include "gl_interop.hpp"
+
+namespace sb {
+namespace gpu {
+namespace {
+
+std::string shape_text(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
+
+class CudaBackend final : public Backend {
+ public:
+  CudaBackend(const KernelSet& kernels, std::string name) : kernels_(kernels), name_(std::move(name)) {}
+
+  ~CudaBackend() override {
+    // The GL buffer goes back to the renderer before the device memory it was filled from.
+    interop_.reset();
+  }
+
+  MemoryNeed memory_need(int n, Integrator integrator) const override {
+    const size_t nodes = static_cast<size_t>(n) * static_cast<size_t>(n);
+    // Host: the pinned read-back buffer and the download's two float4 arrays. Device: the state
+    // arrays and the GL buffer that interop fills (allocated by GL on the same card).
+    return {nodes * 3 * sizeof(F4), state_bytes(n, integrator) + nodes * sizeof(F4)};
+  }
+
+  void init(const RunSetup& setup, const BackendOptions& options, Renderer* renderer) override {
+    Availability a = probe_cuda(kernels_);
+    if (!a.available) throw BackendError(name_ + " is not available: " + a.reason);
+    setup_ = &setup;
+    n_ = setup.n();
+    nodes_ = setup.nodes();
+    integrator_ = setup.integrator();
+    const std::string what = "grid " + std::to_string(n_) + "^2 with " + name_ + "/" + integrator_info(integrator_).name;
+
+    // Block shape.
+    bw_ = options.block_x;
+    bh_ = options.block_y;
+    const std::string block = "--block " + shape_text(bw_, bh_);
+    if (bw_ < 1 || bh_ < 1 || bw_ * bh_ > 1024)
+      throw BackendError(block + ": a CUDA block has 1 to 1024 threads");
+    blocks_x_ = (n_ + bw_ - 1) / bw_;
+    blocks_y_ = (n_ + bh_ - 1) / bh_;
+    if (blocks_y_ > 65535)
+      throw BackendError(block + ": " + what + " needs " + std::to_string(blocks_y_) +
+                         " blocks along y, CUDA allows 65535: use a taller block");
+
+    // The device: the GL context's card when interop draws, else device 0.
+    renderer_ = options.render ? renderer : nullptr;
+    render_path_ = renderer_ ? options.render_path : "none";
+    if (renderer_ && render_path_ != "interop" && render_path_ != "readback")
+      throw BackendError("--render-path " + render_path_ + ": not interop or readback");
+    device_ = renderer_ && render_path_ == "interop" ? gl_context_cuda_device() : 0;
+    SB_CUDA_CHECK(cudaSetDevice(device_));
+    device_name_ = device_name(device_);
+
+    // What the kernels of this integrator allow for this block shape.
+    PassKind kinds[2];
+    const int kind_count = integrator_pass_kinds(integrator_, kinds);
+    int optin = 0;
+    SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device_));
+    smem_bytes_ = kernels_.shared_bytes(bw_, bh_);
+    registers_ = 0;
+    for (int k = 0; k < kind_count; ++k) {
+      cudaFuncAttributes attr{};
+      check_cuda(kernels_.attributes(kinds[k], &attr), "cudaFuncGetAttributes(<kernel>)", __FILE__, __LINE__);
+      registers_ = std::max(registers_, attr.numRegs);
+      if (bw_ * bh_ > attr.maxThreadsPerBlock)
+        throw BackendError(block + ": " + std::to_string(bw_ * bh_) + " threads per block, but the " + kernels_.variant +
+                           " kernel of the " + pass_kind_name(kinds[k]) + " pass allows at most " +
+                           std::to_string(attr.maxThreadsPerBlock) + " (it uses " + std::to_string(attr.numRegs) +
+                           " registers per thread): use a smaller block");
+      if (smem_bytes_ + attr.sharedSizeBytes > static_cast<size_t>(optin))
+        throw BackendError(block + ": the shared-memory tile needs " + format_bytes(double(smem_bytes_)) +
+                           " per block, " + device_name_ + " allows at most " + format_bytes(double(optin)) +
+                           ": use a smaller block");
+    }
+    if (smem_bytes_ > (size_t(48) << 10)) kernels_.allow_shared_bytes(smem_bytes_);
+
+    // The card's copy bandwidth, once per process and before this run allocates anything.
+    (void)copy_bandwidth(device_);
+
+    // Refuse a grid that does not fit before allocating anything.
+    const size_t frame_bytes = nodes_ * sizeof(F4);
+    const bool interop = renderer_ && render_path_ == "interop";
+    require_device_memory(state_bytes(n_, integrator_) + (interop ? frame_bytes : 0), what);
+
+    state_ = DeviceBuffer(state_bytes(n_, integrator_));
+    SB_CUDA_CHECK(cudaMemset(state_.get(), 0, state_.bytes()));  // also zeroes the RK4 accumulators
+    bufs_ = carve_state(state_.get<F4>(), n_, integrator_);
+    {
+      std::vector<F4> pos, vel;
+      initial_arrays(setup, pos, vel);
+      SB_CUDA_CHECK(cudaMemcpy(bufs_.pos, pos.data(), frame_bytes, cudaMemcpyHostToDevice));
+      SB_CUDA_CHECK(cudaMemcpy(bufs_.vel, vel.data(), frame_bytes, cudaMemcpyHostToDevice));
+    }
+    stream_ = std::make_unique<Stream>();
+    start_ = std::make_unique<Event>();
+    stop_ = std::make_unique<Event>();
+
+    if (interop) interop_ = std::make_unique<GlInteropBuffer>(*renderer_, frame_bytes);
+    else if (renderer_) readback_ = PinnedBuffer(frame_bytes);
+
+    bytes_per_substep_ = double(integrator_info(integrator_).bytes_per_node) * double(nodes_);
+  }
+
+  void step(long long frame) override {
+    cudaStream_t s = stream_->get();
+    SB_CUDA_CHECK(cudaEventRecord(start_->get(), s));
+    for (int sub = 0; sub < setup_->substeps(); ++sub) {
+      const ModelParams<float> p = setup_->params<float>(frame, sub);
+      Pass passes[4];
+      const int count = substep_passes(integrator_, bufs_, passes);
+      for (int k = 0; k < count; ++k) kernels_.launch(passes[k], p, bw_, bh_, s);
+      end_substep(bufs_);
+    }
+    SB_CUDA_CHECK(cudaEventRecord(stop_->get(), s));
+    times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
+    times_.render_ms = 0;
+  }
+
+  void render() override {
+    if (!renderer_) return;
+    using Clock = std::chrono::steady_clock;
+    const size_t bytes = nodes_ * sizeof(F4);
+    cudaStream_t s = stream_->get();
+    auto t0 = Clock::now();
+    double draw_ms = 0;
+    if (interop_) {
+      interop_->write(bufs_.pos, bytes, s);  // map, copy, unmap, wait
+      auto t1 = Clock::now();
+      draw_ms = renderer_->draw_gl_buffer(interop_->gl_buffer(), n_, static_cast<int>(sizeof(F4)));
+      times_.render_ms = std::chrono::duration<double, std::milli>(t1 - t0).count() + draw_ms;
+    } else {
+      SB_CUDA_CHECK(cudaMemcpyAsync(readback_.get(), bufs_.pos, bytes, cudaMemcpyDeviceToHost, s));
+      SB_CUDA_CHECK(cudaStreamSynchronize(s));
+      auto t1 = Clock::now();
+      draw_ms = renderer_->draw_host_positions(readback_.get<float>(), n_);
+      times_.render_ms = std::chrono::duration<double, std::milli>(t1 - t0).count() + draw_ms;
+    }
+  }
+
+  void download(HostState& out) override {
+    std::vector<F4> pos(nodes_), vel(nodes_);
+    cudaStream_t s = stream_->get();
+    SB_CUDA_CHECK(cudaMemcpyAsync(pos.data(), bufs_.pos, nodes_ * sizeof(F4), cudaMemcpyDeviceToHost, s));
+    SB_CUDA_CHECK(cudaMemcpyAsync(vel.data(), bufs_.vel, nodes_ * sizeof(F4), cudaMemcpyDeviceToHost, s));
+    SB_CUDA_CHECK(cudaStreamSynchronize(s));
+    arrays_to_host(*setup_, pos.data(), vel.data(), out);
+  }
+
+  FrameTimes last_frame_times() const override { return times_; }
+  double bytes_per_substep() const override { return bytes_per_substep_; }
+
+  std::map<std::string, std::string> run_attributes() const override {
+    std::map<std::string, std::string> a = {
+        {"precision", "float32"},
+        {"cuda_variant", std::string(kernels_.variant) + ": " + kernels_.description},
+        {"block", shape_text(bw_, bh_)},
+        {"grid_blocks", shape_text(blocks_x_, blocks_y_)},
+        {"threads_per_block", std::to_string(bw_ * bh_)},
+        {"registers_per_thread", std::to_string(registers_)},
+        {"layout",
+         "float4 positions (xyz + mass slot) and float4 velocities (Verlet: x_prev), array of structures, "
+         "one device allocation, each array 256-byte aligned"},
+        {"timer", "CUDA events recorded on the backend's stream around the frame's kernels"},
+        {"cuda_fmad", fmad_description()},
+        {"cuda_device", device_name_},
+        {"bytes_per_substep", std::to_string(static_cast<long long>(bytes_per_substep_))},
+        {"bytes_model",
+         "the integrator's bytes_per_node (every pass input read once and every output written once, float4 "
+         "layout) x nodes; neighbour reads served by caches or shared memory are not counted"},
+    };
+    if (render_path_ != "none") a["render_path"] = render_path_;
+    if (smem_bytes_ > 0) a["shared_memory_per_block_bytes"] = std::to_string(smem_bytes_);
+    if (render_path_ == "interop")
+      a["render_timer"] =
+          "host clock around cudaGraphicsMapResources + device-to-device copy + unmap, plus the renderer's GL time "
+          "of the draw";
+    else if (render_path_ == "readback")
+      a["render_timer"] =
+          "host clock around the device-to-host copy (pinned), plus the renderer's GL time of the upload and draw";
+    if (const CopyBandwidth* bw = copy_bandwidth_if_measured(device_)) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.1f", bw->best_gbs);
+      a["cuda_copy_bandwidth_gbs"] = buf;
+    }
+    return a;
+  }
+
+ private:
+  const KernelSet& kernels_;
+  std::string name_;
+  const RunSetup* setup_ = nullptr;
+  int n_ = 0;
+  size_t nodes_ = 0;
+  Integrator integrator_ = Integrator::ExplicitEuler;
+  int bw_ = 8, bh_ = 8, blocks_x_ = 0, blocks_y_ = 0;
+  int device_ = 0;
+  std::string device_name_;
+  size_t smem_bytes_ = 0;
+  int registers_ = 0;
+  Renderer* renderer_ = nullptr;
+  std::string render_path_ = "none";
+  FrameTimes times_;
+  double bytes_per_substep_ = 0;
+  // Declared in release order's reverse: the interop buffer first, then pinned, events, stream, state.
+  DeviceBuffer state_;
+  StateBuffers bufs_;
+  std::unique_ptr<Stream> stream_;
+  std::unique_ptr<Event> start_, stop_;
+  PinnedBuffer readback_;
+  std::unique_ptr<GlInteropBuffer> interop_;
+};
+
+}  // namespace
+
+BackendEntry make_cuda_entry(const KernelSet& kernels, const std::string& name, const std::string& description) {
+  BackendEntry e;
+  e.name = name;
+  e.description = description;
+  e.in_default_sweep = true;
+  e.honours_render_path = true;  // interop or readback; readback runs are stored as <name>+readback
+  const KernelSet* k = &kernels;
+  e.probe = [k](const BackendOptions&) { return probe_cuda(*k); };
+  e.create = [k, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, name)); };
+  e.environment = [k](const BackendOptions&) {
+    if (!probe_cuda(*k).available) return std::map<std::string, std::string>{};
+    return cuda_environment(0);
+  };
+  return e;
+}
+
+}  // namespace gpu
+}  // namespace sb

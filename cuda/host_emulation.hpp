@@ -1,0 +1,109 @@
+// The CUDA kernels run on the CPU, for tests without a GPU: the same pass schedule
+// (pass_schedule.hpp), the same per-thread functions (node_pass.hpp, tile.hpp) and the same
+// upload/download conversions (state_layout.hpp) as the backends, with plain loops standing in
+// for the grid of blocks. cuda_smem's emulation runs block by block: every thread's staging, then
+// (the __syncthreads()) every thread's compute, with the tile filled with NaN first so that a read
+// of a cell nobody staged shows up in the results.
+//
+// Compiled by g++ with the project's -ffp-contract=off, the emulation does cpu_naive's arithmetic
+// op for op, so the two agree bit for bit.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+#include "core/model.hpp"
+#include "pass_schedule.hpp"
+#include "state_layout.hpp"
+#include "tile.hpp"
+
+namespace sb {
+namespace gpu {
+
+enum class KernelVariant { Naive, Smem };
+
+template <PassKind K>
+void emulate_naive_pass(const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
+  const int blocks_x = (p.n + bw - 1) / bw, blocks_y = (p.n + bh - 1) / bh;
+  for (int by = 0; by < blocks_y; ++by)
+    for (int bx = 0; bx < blocks_x; ++bx)
+      for (int ty = 0; ty < bh; ++ty)
+        for (int tx = 0; tx < bw; ++tx) naive_thread<K>(bx * bw + tx, by * bh + ty, p, a);
+}
+
+template <PassKind K>
+void emulate_smem_pass(const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
+  const int blocks_x = (p.n + bw - 1) / bw, blocks_y = (p.n + bh - 1) / bh;
+  const int cells = tile_geometry(0, 0, bw, bh).cells();
+  const float nan = std::nanf("");
+  std::vector<F4> tile(2 * static_cast<size_t>(cells));
+  for (int by = 0; by < blocks_y; ++by)
+    for (int bx = 0; bx < blocks_x; ++bx) {
+      tile.assign(tile.size(), F4{nan, nan, nan, nan});
+      for (int ty = 0; ty < bh; ++ty)
+        for (int tx = 0; tx < bw; ++tx) smem_stage_thread(bx, by, tx, ty, bw, bh, p.n, a, tile.data());
+      // __syncthreads()
+      for (int ty = 0; ty < bh; ++ty)
+        for (int tx = 0; tx < bw; ++tx) smem_compute_thread<K>(bx, by, tx, ty, bw, bh, p, a, tile.data());
+    }
+}
+
+template <PassKind K>
+void emulate_pass(KernelVariant v, const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
+  if (v == KernelVariant::Naive) emulate_naive_pass<K>(p, a, bw, bh);
+  else emulate_smem_pass<K>(p, a, bw, bh);
+}
+
+inline void emulate_pass(KernelVariant v, const Pass& pass, const ModelParams<float>& p, int bw, int bh) {
+  dispatch_pass_kind(pass.kind, [&](auto kind) { emulate_pass<decltype(kind)::value>(v, p, pass.args, bw, bh); });
+}
+
+// A whole run, as the CUDA backend does it, on host memory.
+class HostEmulator {
+ public:
+  HostEmulator(KernelVariant variant, int block_x, int block_y) : variant_(variant), bw_(block_x), bh_(block_y) {
+    if (bw_ < 1 || bh_ < 1) throw std::invalid_argument("HostEmulator: block shape must be at least 1 x 1");
+  }
+
+  void init(const RunSetup& setup) {
+    setup_ = &setup;
+    const int n = setup.n();
+    // One allocation carved like the device's, with NaN everywhere the upload does not write: a
+    // pass that reads a buffer before anything wrote it shows up in the results.
+    const float nan = std::nanf("");
+    memory_.assign(state_bytes(n, setup.integrator()) / sizeof(F4), F4{nan, nan, nan, nan});
+    bufs_ = carve_state(memory_.data(), n, setup.integrator());
+    std::vector<F4> pos, vel;
+    initial_arrays(setup, pos, vel);
+    std::copy(pos.begin(), pos.end(), bufs_.pos);
+    std::copy(vel.begin(), vel.end(), bufs_.vel);
+    if (bufs_.acc_x) {  // the device zeroes the accumulators too (cudaMemset)
+      std::fill(bufs_.acc_x, bufs_.acc_x + setup.nodes(), F4{0, 0, 0, 0});
+      std::fill(bufs_.acc_v, bufs_.acc_v + setup.nodes(), F4{0, 0, 0, 0});
+    }
+  }
+
+  void step_frame(long long frame) {
+    for (int sub = 0; sub < setup_->substeps(); ++sub) {
+      const ModelParams<float> p = setup_->params<float>(frame, sub);
+      Pass passes[4];
+      const int count = substep_passes(setup_->integrator(), bufs_, passes);
+      for (int k = 0; k < count; ++k) emulate_pass(variant_, passes[k], p, bw_, bh_);
+      end_substep(bufs_);
+    }
+  }
+
+  void download(HostState& out) const { arrays_to_host(*setup_, bufs_.pos, bufs_.vel, out); }
+
+ private:
+  KernelVariant variant_;
+  int bw_, bh_;
+  const RunSetup* setup_ = nullptr;
+  std::vector<F4> memory_;
+  StateBuffers bufs_;
+};
+
+}  // namespace gpu
+}  // namespace sb

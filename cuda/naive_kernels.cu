@@ -1,0 +1,44 @@
+// cuda_naive: one thread per node, neighbours read straight from global memory. The thread's
+// whole work is naive_thread (cuda/node_pass.hpp), which the host emulation runs too.
+#include "backends/cuda_common/cuda_check.hpp"
+#include "kernels.hpp"
+#include "node_pass.hpp"
+
+namespace sb {
+namespace gpu {
+namespace {
+
+template <PassKind K>
+__global__ void naive_kernel(ModelParams<float> p, PassArgs a) {
+  naive_thread<K>(static_cast<int>(blockIdx.x * blockDim.x + threadIdx.x),
+                  static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y), p, a);
+}
+
+void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream) {
+  const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
+  const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
+  dispatch_pass_kind(pass.kind, [&](auto kind) {
+    naive_kernel<decltype(kind)::value><<<grid, block, 0, stream>>>(p, pass.args);
+    SB_CUDA_CHECK_LAUNCH("naive_kernel", pass_kind_name(kind));
+  });
+}
+
+cudaError_t attributes(PassKind kind, cudaFuncAttributes* out) {
+  cudaError_t e = cudaErrorInvalidValue;
+  dispatch_pass_kind(kind, [&](auto k) { e = cudaFuncGetAttributes(out, naive_kernel<decltype(k)::value>); });
+  return e;
+}
+
+size_t shared_bytes(int, int) { return 0; }
+void allow_shared_bytes(size_t) {}
+
+}  // namespace
+
+const KernelSet& naive_kernels() {
+  static const KernelSet set{"naive", "one thread per node, neighbours read from global memory", launch, attributes,
+                             shared_bytes, allow_shared_bytes};
+  return set;
+}
+
+}  // namespace gpu
+}  // namespace sb

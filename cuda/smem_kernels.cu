@@ -1,0 +1,61 @@
+// cuda_smem: 2-D blocks that stage their tile of the pass's source state plus a 2-node halo in
+// shared memory, then compute every node of the block from it. The staging and the compute are
+// smem_stage_thread and smem_compute_thread (cuda/tile.hpp), which the host emulation runs too.
+#include "backends/cuda_common/cuda_check.hpp"
+#include "kernels.hpp"
+#include "tile.hpp"
+
+namespace sb {
+namespace gpu {
+namespace {
+
+template <PassKind K>
+__global__ void smem_kernel(ModelParams<float> p, PassArgs a) {
+  extern __shared__ float4 smem_tile[];  // 2 * (bw + 4) * (bh + 4) cells: positions, then velocities
+  F4* tile = reinterpret_cast<F4*>(smem_tile);
+  const int bx = static_cast<int>(blockIdx.x), by = static_cast<int>(blockIdx.y);
+  const int tx = static_cast<int>(threadIdx.x), ty = static_cast<int>(threadIdx.y);
+  const int bw = static_cast<int>(blockDim.x), bh = static_cast<int>(blockDim.y);
+  smem_stage_thread(bx, by, tx, ty, bw, bh, p.n, a, tile);
+  __syncthreads();
+  smem_compute_thread<K>(bx, by, tx, ty, bw, bh, p, a, tile);
+}
+
+size_t shared_bytes(int bw, int bh) { return static_cast<size_t>(tile_bytes(bw, bh)); }
+
+void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream) {
+  const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
+  const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
+  const size_t smem = shared_bytes(bw, bh);
+  dispatch_pass_kind(pass.kind, [&](auto kind) {
+    smem_kernel<decltype(kind)::value><<<grid, block, smem, stream>>>(p, pass.args);
+    SB_CUDA_CHECK_LAUNCH("smem_kernel", pass_kind_name(kind));
+  });
+}
+
+cudaError_t attributes(PassKind kind, cudaFuncAttributes* out) {
+  cudaError_t e = cudaErrorInvalidValue;
+  dispatch_pass_kind(kind, [&](auto k) { e = cudaFuncGetAttributes(out, smem_kernel<decltype(k)::value>); });
+  return e;
+}
+
+void allow_shared_bytes(size_t bytes) {
+  for (int k = 0; k < kPassKindCount; ++k)
+    dispatch_pass_kind(static_cast<PassKind>(k), [&](auto kind) {
+      SB_CUDA_CHECK(cudaFuncSetAttribute(smem_kernel<decltype(kind)::value>,
+                                         cudaFuncAttributeMaxDynamicSharedMemorySize, static_cast<int>(bytes)));
+    });
+}
+
+}  // namespace
+
+const KernelSet& smem_kernels() {
+  static const KernelSet set{"smem",
+                             "2-D blocks stage their tile of positions and velocities plus a 2-node halo in shared "
+                             "memory, then compute from it",
+                             launch, attributes, shared_bytes, allow_shared_bytes};
+  return set;
+}
+
+}  // namespace gpu
+}  // namespace sb

@@ -1,0 +1,288 @@
+// The CUDA kernels' logic on the CPU, on every commit and without a GPU: cuda_smem's tile staging
+// (which thread loads which cell, edges, blocks that do not divide n), the pass schedule's buffers,
+// and both kernels' host emulation against cpu_naive, bit for bit, for all 7 integrators. The
+// emulation runs the kernels' own __host__ __device__ functions (cuda/node_pass.hpp,
+// cuda/tile.hpp) through the backends' own schedule and conversions; g++ compiles it with
+// cpu_naive's -ffp-contract=off, so the arithmetic is the same op for op.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <map>
+#include <set>
+#include <vector>
+
+#include "core/backend.hpp"
+#include "core/model.hpp"
+#include "cuda/host_emulation.hpp"
+#include "cuda/pass_schedule.hpp"
+#include "cuda/tile.hpp"
+#include "test_cuda_util.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+using sb::HostState;
+using sb::Integrator;
+using sb::RunSetup;
+using sb::gpu::F4;
+using sb::gpu::KernelVariant;
+using sb::gpu::PassKind;
+using sbtest::BlockShape;
+
+const int kGrids[] = {20, 37, 64};
+
+// ---------------------------------------------------------------------------------------------
+// Tile staging.
+
+// For every block of an n x n grid: which thread copies each tile cell, checked cell by cell.
+void check_tiling(int n, BlockShape b) {
+  SCOPED_TRACE("n " + std::to_string(n) + ", block " + b.text());
+  const int blocks_x = (n + b.x - 1) / b.x, blocks_y = (n + b.y - 1) / b.y;
+  std::vector<int> computed(static_cast<size_t>(n) * n, 0);
+  for (int by = 0; by < blocks_y; ++by)
+    for (int bx = 0; bx < blocks_x; ++bx) {
+      const sb::gpu::TileGeometry g = sb::gpu::tile_geometry(bx, by, b.x, b.y);
+      ASSERT_EQ(g.tw, b.x + 4);
+      ASSERT_EQ(g.th, b.y + 4);
+      ASSERT_EQ(g.ox, bx * b.x - 2);
+      ASSERT_EQ(g.oy, by * b.y - 2);
+      std::vector<int> loader(g.cells(), -1);  // thread that copied each cell
+      std::vector<int> node_of(g.cells(), -1);
+      const int threads = b.x * b.y;
+      for (int ty = 0; ty < b.y; ++ty)
+        for (int tx = 0; tx < b.x; ++tx) {
+          const int t = ty * b.x + tx;
+          int copies = 0;
+          sb::gpu::stage_tile(bx, by, tx, ty, b.x, b.y, n, [&](int c, int node) {
+            ASSERT_GE(c, 0);
+            ASSERT_LT(c, g.cells());
+            EXPECT_EQ(loader[c], -1) << "cell " << c << " copied twice";
+            // Thread t copies cells t, t + threads, ...: consecutive threads, consecutive cells.
+            EXPECT_EQ(c % threads, t) << "cell " << c;
+            loader[c] = t;
+            node_of[c] = node;
+            ++copies;
+          });
+          EXPECT_LE(copies, (g.cells() + threads - 1) / threads);
+        }
+      for (int c = 0; c < g.cells(); ++c) {
+        const int gx = g.ox + c % g.tw, gy = g.oy + c / g.tw;
+        const bool inside = gx >= 0 && gy >= 0 && gx < n && gy < n;
+        if (inside) {
+          EXPECT_NE(loader[c], -1) << "in-grid cell " << c << " (node " << gx << ", " << gy << ") not copied";
+          EXPECT_EQ(node_of[c], gy * n + gx) << "cell " << c;
+        } else {
+          EXPECT_EQ(loader[c], -1) << "cell " << c << " outside the grid (" << gx << ", " << gy << ") was read";
+        }
+      }
+      // Every node the block computes, and every in-grid neighbour it fetches, lies in the tile.
+      for (int ty = 0; ty < b.y; ++ty)
+        for (int tx = 0; tx < b.x; ++tx) {
+          const int ix = bx * b.x + tx, iy = by * b.y + ty;
+          if (ix >= n || iy >= n) continue;
+          ++computed[static_cast<size_t>(iy) * n + ix];
+          for (int k = 0; k < sb::kNeighbourCount; ++k) {
+            int dx, dy;
+            sb::neighbour_offset(k, dx, dy);
+            const int jx = ix + dx, jy = iy + dy;
+            if (jx < 0 || jy < 0 || jx >= n || jy >= n) continue;
+            const int cx = jx - g.ox, cy = jy - g.oy;
+            ASSERT_TRUE(cx >= 0 && cy >= 0 && cx < g.tw && cy < g.th) << "neighbour outside the tile";
+            EXPECT_EQ(node_of[cy * g.tw + cx], jy * n + jx);
+          }
+        }
+    }
+  for (size_t i = 0; i < computed.size(); ++i) EXPECT_EQ(computed[i], 1) << "node " << i << " computed that often";
+}
+
+TEST(CudaTile, EveryInGridCellIsCopiedOnceByTheRightThreadAndCoversEveryNeighbour) {
+  std::vector<BlockShape> shapes = sbtest::test_block_shapes();
+  shapes.push_back({1, 1});
+  shapes.push_back({13, 11});
+  shapes.push_back({32, 32});
+  for (int n : {4, 5, 20, 37, 64})
+    for (const BlockShape& b : shapes) check_tiling(n, b);
+}
+
+TEST(CudaTile, SharedMemoryPerBlock) {
+  // Positions and velocities, float4 each, over (bw + 4) x (bh + 4) cells.
+  EXPECT_EQ(sb::gpu::tile_bytes(8, 8), 2u * 16u * 12u * 12u);
+  EXPECT_EQ(sb::gpu::tile_bytes(32, 1), 2u * 16u * 36u * 5u);
+  EXPECT_EQ(sizeof(F4), 16u);
+  EXPECT_EQ(alignof(F4), 16u);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The pass schedule: outputs never alias what a pass reads (no node may see another node's new
+// state mid-pass), and the bytes the passes move are the integrator's bytes_per_node.
+TEST(CudaSchedule, PassesReadAndWriteDistinctBuffersAndMoveTheModelledBytes) {
+  const int n = 8;
+  for (Integrator in : sbtest::all_integrator_ids()) {
+    const sb::IntegratorInfo& info = sb::integrator_info(in);
+    SCOPED_TRACE(info.name);
+    std::vector<F4> memory(sb::gpu::state_bytes(n, in) / sizeof(F4));
+    sb::gpu::StateBuffers b = sb::gpu::carve_state(memory.data(), n, in);
+    for (int substep = 0; substep < 3; ++substep) {
+      sb::gpu::Pass passes[4];
+      const int count = sb::gpu::substep_passes(in, b, passes);
+      ASSERT_EQ(count, info.passes);
+      int bytes = 0;
+      for (int k = 0; k < count; ++k) {
+        const sb::gpu::PassArgs& a = passes[k].args;
+        std::set<const F4*> reads = {a.src_pos, a.src_vel};
+        const bool staged = passes[k].kind == PassKind::MidpointStage2 ||
+                            (passes[k].kind == PassKind::Rk4Stage && a.stage > 1);
+        if (staged) reads.insert({a.base_pos, a.base_vel});
+        const bool acc_read = passes[k].kind == PassKind::Rk4Stage && a.stage > 1;
+        const bool acc_write = passes[k].kind == PassKind::Rk4Stage && a.stage < 4;
+        for (const F4* r : reads) {
+          EXPECT_NE(r, a.out_pos);
+          EXPECT_NE(r, a.out_vel);
+          EXPECT_NE(r, nullptr);
+        }
+        EXPECT_NE(a.out_pos, a.out_vel);
+        if (passes[k].kind == PassKind::Rk4Stage) {
+          EXPECT_EQ(a.stage, k + 1);
+          EXPECT_NE(a.acc_x, nullptr);
+          EXPECT_EQ(reads.count(a.acc_x), 0u);
+          EXPECT_NE(a.acc_x, a.out_pos);
+        }
+        // Each array in or out is n^2 float4.
+        bytes += 16 * (static_cast<int>(reads.size()) + 2 * acc_read + 2 + 2 * acc_write);
+      }
+      EXPECT_EQ(bytes, info.bytes_per_node);
+      // The last pass writes (pos_out, vel_out), which become the state.
+      EXPECT_EQ(passes[count - 1].args.out_pos, b.pos_out);
+      const F4* written = b.pos_out;
+      sb::gpu::end_substep(b);
+      EXPECT_EQ(b.pos, written);
+    }
+    // The arrays are disjoint and inside the allocation.
+    std::set<const F4*> arrays = {b.pos, b.vel, b.pos_out, b.vel_out};
+    if (b.stage_pos[0]) arrays.insert({b.stage_pos[0], b.stage_vel[0]});
+    if (b.stage_pos[1]) arrays.insert({b.stage_pos[1], b.stage_vel[1], b.acc_x, b.acc_v});
+    EXPECT_EQ(static_cast<int>(arrays.size()), sb::gpu::state_array_count(in));
+    for (const F4* p : arrays) {
+      EXPECT_GE(p, memory.data());
+      EXPECT_LE(p + n * n, memory.data() + memory.size());
+      EXPECT_EQ(reinterpret_cast<uintptr_t>(p) % 16, 0u);
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The emulated kernels against cpu_naive.
+
+struct Reference {
+  std::map<std::pair<int, int>, HostState> states;  // (integrator, n) -> cpu_naive's final state
+};
+
+HostState emulate(KernelVariant v, const RunSetup& setup, long long frames, BlockShape b) {
+  sb::gpu::HostEmulator em(v, b.x, b.y);
+  em.init(setup);
+  for (long long f = 0; f < frames; ++f) em.step_frame(f);
+  HostState out;
+  em.download(out);
+  return out;
+}
+
+// The reference itself must be worth comparing with: finite, moved, and the colliders in play.
+void check_reference(const RunSetup& setup, const HostState& s) {
+  size_t bad = 0;
+  ASSERT_TRUE(sb::state_is_bounded(s, setup.layout_centre(), setup.divergence_distance(), bad)) << "node " << bad;
+  const auto& p = setup.base_params();
+  int on_sphere = 0, on_ground = 0;
+  for (size_t i = 0; i < s.nodes(); ++i) {
+    sb::dvec3 d = s.x[i] - p.sphere_centre;
+    if (std::fabs(std::sqrt(sb::dot(d, d)) - p.sphere_radius) < 1e-5) ++on_sphere;
+    if (s.x[i].y == float(p.ground_y)) ++on_ground;
+  }
+  EXPECT_GT(on_ground, 0) << "the ground constraint is not in play";
+  // Verlet's projection onto the sphere changes its implied velocity, which throws the nodes off
+  // the sphere again by the last frame; for every other integrator nodes rest on it.
+  if (setup.integrator() != Integrator::Verlet) {
+    EXPECT_GT(on_sphere, 0) << "the sphere constraint is not in play";
+  }
+  sb::MaxDeviation moved = sb::max_displacement(s, setup.initial_state());
+  EXPECT_GT(moved.value, 1e-3);
+}
+
+void expect_identical(const HostState& ref, const HostState& got, const std::string& what) {
+  sbtest::StateDiff d = sbtest::compare_states(ref, got);
+  EXPECT_TRUE(d.identical) << what << ": differs from cpu_naive by up to " << d.max_position << " in position (node "
+                           << d.position_node << ") and " << d.max_velocity << " in velocity (node " << d.velocity_node
+                           << ")";
+}
+
+const long long kFrames = 12;  // 48 substeps: the drag, the sphere and the ground all act
+
+TEST(CudaEmulation, NaiveKernelMatchesCpuNaiveBitForBit) {
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : {20, 37}) {
+      RunSetup setup(sc, n, in);
+      HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      check_reference(setup, ref);
+      for (BlockShape b : {BlockShape{8, 8}, BlockShape{7, 5}}) {
+        std::string what = std::string("naive ") + sb::integrator_info(in).name + " n " + std::to_string(n) +
+                           " block " + b.text();
+        expect_identical(ref, emulate(KernelVariant::Naive, setup, kFrames, b), what);
+      }
+    }
+}
+
+TEST(CudaEmulation, SmemKernelMatchesCpuNaiveBitForBitForEveryBlockShape) {
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : kGrids) {
+      RunSetup setup(sc, n, in);
+      HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      check_reference(setup, ref);
+      for (const BlockShape& b : sbtest::test_block_shapes()) {
+        std::string what = std::string("smem ") + sb::integrator_info(in).name + " n " + std::to_string(n) +
+                           " block " + b.text();
+        expect_identical(ref, emulate(KernelVariant::Smem, setup, kFrames, b), what);
+      }
+    }
+}
+
+// The paper scenario (drag at uv (0.5, 1), pinned corners, one substep) through the smem emulation.
+TEST(CudaEmulation, PaperScenarioMatchesCpuNaive) {
+  const sb::Scenario sc = sbtest::builtin("paper");
+  for (Integrator in : sbtest::all_integrator_ids()) {
+    RunSetup setup(sc, 37, in);
+    HostState ref = sbtest::run_backend("cpu_naive", setup, 20);
+    expect_identical(ref, emulate(KernelVariant::Smem, setup, 20, {8, 8}), sb::integrator_info(in).name);
+    expect_identical(ref, emulate(KernelVariant::Naive, setup, 20, {16, 4}), sb::integrator_info(in).name);
+  }
+}
+
+// A node whose tile cell nobody staged would read the emulator's NaN poison and fail the
+// comparisons above; make sure the poison does reach the results when a cell is missing.
+TEST(CudaEmulation, AnUnstagedCellWouldShowUp) {
+  RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
+  std::vector<F4> pos, vel;
+  sb::gpu::initial_arrays(setup, pos, vel);
+  std::vector<F4> out_pos(pos.size()), out_vel(vel.size());
+  sb::gpu::PassArgs a{pos.data(), vel.data(), pos.data(), vel.data(), nullptr, nullptr, out_pos.data(), out_vel.data(), 0};
+  const sb::ModelParams<float> p = setup.params<float>(0, 0);
+  const int bw = 8, bh = 8;
+  const sb::gpu::TileGeometry g = sb::gpu::tile_geometry(1, 1, bw, bh);
+  const float nan = std::nanf("");
+  std::vector<F4> tile(2 * g.cells(), F4{nan, nan, nan, nan});
+  for (int ty = 0; ty < bh; ++ty)
+    for (int tx = 0; tx < bw; ++tx)
+      if (tx != 0 || ty != 0) sb::gpu::smem_stage_thread(1, 1, tx, ty, bw, bh, p.n, a, tile.data());  // thread 0 skips
+  for (int ty = 0; ty < bh; ++ty)
+    for (int tx = 0; tx < bw; ++tx)
+      sb::gpu::smem_compute_thread<PassKind::ExplicitEuler>(1, 1, tx, ty, bw, bh, p, a, tile.data());
+  // Thread 0 would have copied cells 0, 64 and 128; cell 64 (row 5, column 4 of the 12 x 12 tile)
+  // is node (10, 11), one of the block's own nodes, so it and its neighbours see the poison.
+  int nan_nodes = 0;
+  for (size_t i = 0; i < out_pos.size(); ++i)
+    if (std::isnan(out_pos[i].x) || std::isnan(out_vel[i].x)) ++nan_nodes;
+  EXPECT_GT(nan_nodes, 0);
+}
+
+}  // namespace

@@ -1,0 +1,375 @@
+// The CUDA backends themselves. The registry and error-message tests run everywhere; every test
+// that needs a CUDA device skips with the reason when there is none (CI), and runs on the GPU
+// machine (scripts/gpu_check_cuda.sh). CudaGpu.SanitizerSmallGrid is the small-grid run for
+// compute-sanitizer:
+//   compute-sanitizer --tool memcheck  build/tests/springbench_tests --gtest_filter=CudaGpu.SanitizerSmallGrid
+//   compute-sanitizer --tool racecheck build/tests/springbench_tests --gtest_filter=CudaGpu.SanitizerSmallGrid
+#include <gtest/gtest.h>
+
+#include <cfloat>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <memory>
+#include <string>
+
+#include "backends/registry_entries.hpp"
+#include "core/backend.hpp"
+#include "core/h5.hpp"
+#include "cuda/host_emulation.hpp"
+#include "test_cuda_util.hpp"
+#include "test_util.hpp"
+
+#if SPRINGBENCH_HAVE_CUDA
+#include <cuda_runtime_api.h>
+
+#include "backends/cuda_common/cuda_check.hpp"
+#endif
+#ifndef SB_CUDA_FMAD
+#define SB_CUDA_FMAD 0
+#endif
+
+namespace {
+
+using sb::HostState;
+using sb::Integrator;
+using sb::RunSetup;
+using sbtest::BlockShape;
+
+const char* const kCudaBackends[] = {"cuda_naive", "cuda_smem"};
+
+// Skips the calling test, with the reason, when `name` cannot run here.
+#define SKIP_UNLESS_AVAILABLE(name)                                                   \
+  do {                                                                                \
+    const sb::BackendEntry* entry_ = sb::find_backend(name);                          \
+    ASSERT_NE(entry_, nullptr) << name << " is not in the registry";                 \
+    sb::Availability a_ = entry_->probe(sb::BackendOptions{});                        \
+    if (!a_.available) GTEST_SKIP() << name << " is not available here: " << a_.reason; \
+  } while (0)
+
+// The springbench binary: $SPRINGBENCH_BINARY when set (the GPU machine runs a bundled copy,
+// scripts/gpu_check_cuda.sh), else the one this build made.
+std::string springbench_binary() {
+  const char* e = std::getenv("SPRINGBENCH_BINARY");
+  return e && *e ? e : sbtest::springbench();
+}
+
+sb::BackendOptions with_block(BlockShape b) {
+  sb::BackendOptions o = sbtest::render_off();
+  o.block_x = b.x;
+  o.block_y = b.y;
+  return o;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Everywhere (CI included).
+
+TEST(CudaRegistry, BothBackendsAreListedAndSayWhyWhenUnavailable) {
+  for (const char* name : kCudaBackends) {
+    SCOPED_TRACE(name);
+    const sb::BackendEntry* e = sb::find_backend(name);
+    ASSERT_NE(e, nullptr);
+    EXPECT_FALSE(e->description.empty());
+    sb::Availability a = e->probe(sb::BackendOptions{});
+    EXPECT_FALSE(a.reason.empty());
+    if (!SPRINGBENCH_HAVE_CUDA) {
+      EXPECT_FALSE(a.available);
+      EXPECT_NE(a.reason.find("not built"), std::string::npos) << a.reason;
+      continue;
+    }
+    if (!a.available) {
+      EXPECT_NE(a.reason.find("CUDA"), std::string::npos) << a.reason;
+    }
+    EXPECT_TRUE(e->honours_render_path);
+    // Creating a backend and asking what it needs touches no device.
+    ASSERT_TRUE(e->create);
+    std::unique_ptr<sb::Backend> b = e->create();
+    const size_t nodes = size_t(2048) * 2048;
+    EXPECT_EQ(b->memory_need(2048, Integrator::Rk4).device_bytes, (10 + 1) * 16 * nodes);
+    EXPECT_EQ(b->memory_need(2048, Integrator::ExplicitEuler).device_bytes, (4 + 1) * 16 * nodes);
+  }
+  auto r = sbtest::run_command(springbench_binary() + " list");
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* name : kCudaBackends) EXPECT_NE(r.output.find(name), std::string::npos) << r.output;
+}
+
+TEST(CudaRegistry, InitWithoutADeviceThrowsTheReason) {
+  const sb::BackendEntry* e = sb::find_backend("cuda_smem");
+  ASSERT_NE(e, nullptr);
+  sb::Availability a = e->probe(sb::BackendOptions{});
+  if (a.available) GTEST_SKIP() << "a CUDA device is present: " << a.reason;
+  if (!e->create) GTEST_SKIP() << "not built: " << a.reason;
+  RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
+  std::unique_ptr<sb::Backend> b = e->create();
+  try {
+    b->init(setup, sbtest::render_off(), nullptr);
+    FAIL() << "init succeeded without a device";
+  } catch (const sb::BackendError& err) {
+    std::string m = err.what();
+    EXPECT_NE(m.find("not available"), std::string::npos) << m;
+    EXPECT_NE(m.find(a.reason), std::string::npos) << m;
+  }
+}
+
+#if SPRINGBENCH_HAVE_CUDA
+TEST(CudaCheck, MacrosNameTheErrorTheCallTheFileAndTheLine) {
+  int line = 0;
+  try {
+    line = __LINE__ + 1;
+    SB_CUDA_CHECK(cudaErrorMemoryAllocation);
+    FAIL() << "no exception";
+  } catch (const sb::BackendError& e) {
+    std::string m = e.what();
+    EXPECT_NE(m.find("cudaErrorMemoryAllocation"), std::string::npos) << m;
+    EXPECT_NE(m.find("tests/test_cuda_gpu.cpp:" + std::to_string(line)), std::string::npos) << m;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << "one line: " << m;
+  }
+  try {
+    line = __LINE__ + 1;
+    sb::gpu::check_launch(cudaErrorInvalidConfiguration, "smem_kernel", "rk4 stage", __FILE__, line);
+    FAIL() << "no exception";
+  } catch (const sb::BackendError& e) {
+    std::string m = e.what();
+    EXPECT_NE(m.find("cudaErrorInvalidConfiguration"), std::string::npos) << m;
+    EXPECT_NE(m.find("launch of smem_kernel"), std::string::npos) << m;
+    EXPECT_NE(m.find("rk4 stage"), std::string::npos) << m;
+    EXPECT_NE(m.find(":" + std::to_string(line)), std::string::npos) << m;
+  }
+  EXPECT_NO_THROW(SB_CUDA_CHECK(cudaSuccess));
+}
+#endif
+
+// ---------------------------------------------------------------------------------------------
+// On a GPU.
+
+// How far a GPU run may be from cpu_naive. With SPRINGBENCH_CUDA_FMAD=OFF (the default) the device
+// rounds every operation as cpu_naive does, and the two must be identical. With fused
+// multiply-add, each a*b+c rounds once instead of twice: a different float32 rounding of the same
+// computation. Its distance from cpu_naive is then of the order of cpu_naive's own float32 error,
+// measured here as cpu_naive's distance from the float64 reference cpu_f64 over the same run
+// (|gpu - naive| <= |gpu - f64| + |naive - f64| ~ 2 |naive - f64|); the bound allows 4 times
+// that, plus a floor of 64 float32 ulps of the state's magnitude for runs where that error is tiny.
+struct AgreementBound {
+  double position, velocity;
+};
+AgreementBound agreement_bound(const HostState& naive, const HostState& f64) {
+  sbtest::StateDiff d = sbtest::compare_states(naive, f64);
+  double xmax = 0, vmax = 0;
+  for (size_t i = 0; i < naive.nodes(); ++i) {
+    xmax = std::max({xmax, std::fabs(naive.x[i].x), std::fabs(naive.x[i].y), std::fabs(naive.x[i].z)});
+    vmax = std::max({vmax, std::fabs(naive.v[i].x), std::fabs(naive.v[i].y), std::fabs(naive.v[i].z)});
+  }
+  return {4 * d.max_position + 64 * FLT_EPSILON * xmax, 4 * d.max_velocity + 64 * FLT_EPSILON * vmax};
+}
+
+void expect_agreement(const HostState& naive, const AgreementBound& bound, const HostState& gpu, const std::string& what) {
+  sbtest::StateDiff d = sbtest::compare_states(naive, gpu);
+  EXPECT_LE(d.max_position, bound.position) << what << ": position differs by " << d.max_position << " at node "
+                                            << d.position_node;
+  EXPECT_LE(d.max_velocity, bound.velocity) << what << ": velocity differs by " << d.max_velocity << " at node "
+                                            << d.velocity_node;
+  if (!SB_CUDA_FMAD) {
+    EXPECT_TRUE(d.identical) << what << ": built with -fmad=false, so expected bit for bit equal to cpu_naive; differs by "
+                             << d.max_position << " (position, node " << d.position_node << "), " << d.max_velocity
+                             << " (velocity, node " << d.velocity_node << ")";
+  }
+}
+
+const long long kFrames = 12;
+
+TEST(CudaGpu, EveryIntegratorOfBothBackendsAgreesWithCpuNaive) {
+  SKIP_UNLESS_AVAILABLE("cuda_naive");
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids()) {
+    RunSetup setup(sc, 37, in);
+    HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+    AgreementBound bound = agreement_bound(naive, sbtest::run_backend("cpu_f64", setup, kFrames));
+    for (const char* name : kCudaBackends) {
+      std::string what = std::string(name) + " " + sb::integrator_info(in).name + " 37^2";
+      expect_agreement(naive, bound, sbtest::run_backend(name, setup, kFrames), what);
+    }
+  }
+}
+
+TEST(CudaGpu, SmemAgreesForBlockShapesThatDoNotDivideTheGrid) {
+  SKIP_UNLESS_AVAILABLE("cuda_smem");
+  const sb::Scenario sc = sbtest::everything_scenario();
+  std::vector<BlockShape> shapes = sbtest::test_block_shapes();
+  shapes.push_back({32, 8});
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : {20, 37, 64}) {
+      RunSetup setup(sc, n, in);
+      HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+      AgreementBound bound = agreement_bound(naive, sbtest::run_backend("cpu_f64", setup, kFrames));
+      for (const BlockShape& b : shapes) {
+        std::string what = std::string("cuda_smem ") + sb::integrator_info(in).name + " " + std::to_string(n) +
+                           "^2 block " + b.text();
+        expect_agreement(naive, bound, sbtest::run_backend("cuda_smem", setup, kFrames, with_block(b)), what);
+      }
+      // cuda_naive takes the block shape too.
+      expect_agreement(naive, bound, sbtest::run_backend("cuda_naive", setup, kFrames, with_block({7, 5})),
+                       std::string("cuda_naive ") + sb::integrator_info(in).name + " block 7x5");
+    }
+}
+
+// The run compute-sanitizer checks: every kernel of both backends on a small grid with edge
+// blocks, a block narrower than the halo and one that does not divide n, compared with the host
+// emulation of the same kernels.
+TEST(CudaGpu, SanitizerSmallGrid) {
+  SKIP_UNLESS_AVAILABLE("cuda_naive");
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids()) {
+    RunSetup setup(sc, 20, in);
+    HostState naive = sbtest::run_backend("cpu_naive", setup, 3);
+    AgreementBound bound = agreement_bound(naive, sbtest::run_backend("cpu_f64", setup, 3));
+    for (BlockShape b : {BlockShape{7, 5}, BlockShape{1, 32}, BlockShape{8, 8}})
+      for (const char* name : kCudaBackends) {
+        std::string what = std::string(name) + " " + sb::integrator_info(in).name + " block " + b.text();
+        expect_agreement(naive, bound, sbtest::run_backend(name, setup, 3, with_block(b)), what);
+      }
+  }
+}
+
+TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
+  SKIP_UNLESS_AVAILABLE("cuda_smem");
+  for (const char* name : kCudaBackends) {
+    SCOPED_TRACE(name);
+    const sb::BackendEntry* e = sb::find_backend(name);
+    auto env = e->environment(sb::BackendOptions{});
+    for (const char* key : {"cuda_device", "cuda_driver_version", "cuda_runtime_version", "cuda_compute_capability",
+                            "cuda_memory", "cuda_copy_bandwidth_gbs", "cuda_fmad"})
+      EXPECT_TRUE(env.count(key)) << key;
+    EXPECT_EQ(env.count("cuda_error"), 0u) << env["cuda_error"];
+    const double copy_gbs = std::atof(env["cuda_copy_bandwidth_gbs"].c_str());
+    EXPECT_GT(copy_gbs, 10.0) << env["cuda_copy_bandwidth_gbs"];
+
+    RunSetup setup(sbtest::builtin("paper"), 256, Integrator::Rk4);
+    std::unique_ptr<sb::Backend> b = e->create();
+    b->init(setup, sbtest::render_off(), nullptr);
+    b->step(0);
+    b->step(1);
+    EXPECT_GT(b->last_frame_times().sim_ms, 0);
+    EXPECT_EQ(b->bytes_per_substep(), double(sb::integrator_info(Integrator::Rk4).bytes_per_node) * 256 * 256);
+    auto at = b->run_attributes();
+    EXPECT_EQ(at["bytes_per_substep"], std::to_string(static_cast<long long>(b->bytes_per_substep())));
+    EXPECT_EQ(at["block"], "8x8");
+    EXPECT_GT(std::atof(at["cuda_copy_bandwidth_gbs"].c_str()), 10.0);
+    EXPECT_EQ(at.count("cuda_fmad"), 1u);
+  }
+}
+
+TEST(CudaGpu, BadBlockShapesAreRefusedWithTheReason) {
+  SKIP_UNLESS_AVAILABLE("cuda_smem");
+  RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
+  for (BlockShape b : {BlockShape{0, 8}, BlockShape{64, 32}}) {
+    std::unique_ptr<sb::Backend> be = sb::find_backend("cuda_smem")->create();
+    try {
+      be->init(setup, with_block(b), nullptr);
+      FAIL() << b.text() << " accepted";
+    } catch (const sb::BackendError& e) {
+      EXPECT_NE(std::string(e.what()).find("--block " + b.text()), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(CudaGpu, RefusesAGridBeyondFreeDeviceMemoryBeforeAllocating) {
+  SKIP_UNLESS_AVAILABLE("cuda_naive");
+#if SPRINGBENCH_HAVE_CUDA
+  // Take all but ~64 MiB of the device, then ask for a run that needs 160 MiB.
+  size_t free_bytes = 0, total = 0;
+  ASSERT_EQ(cudaMemGetInfo(&free_bytes, &total), cudaSuccess);
+  void* hog = nullptr;
+  size_t hog_bytes = free_bytes > (size_t(64) << 20) ? free_bytes - (size_t(64) << 20) : 0;
+  while (hog_bytes > 0 && cudaMalloc(&hog, hog_bytes) != cudaSuccess) {
+    (void)cudaGetLastError();
+    hog_bytes -= size_t(64) << 20;
+  }
+  ASSERT_NE(hog, nullptr);
+  RunSetup setup(sbtest::builtin("paper"), 1024, Integrator::Rk4);
+  for (const char* name : kCudaBackends) {
+    std::unique_ptr<sb::Backend> b = sb::find_backend(name)->create();
+    try {
+      b->init(setup, sbtest::render_off(), nullptr);
+      ADD_FAILURE() << name << ": init succeeded with " << (free_bytes - hog_bytes) << " bytes free";
+    } catch (const sb::BackendError& e) {
+      std::string m = e.what();
+      EXPECT_NE(m.find(std::string("grid 1024^2 with ") + name + "/rk4 needs"), std::string::npos) << m;
+      EXPECT_NE(m.find("of device memory"), std::string::npos) << m;
+      EXPECT_NE(m.find("refused before allocating"), std::string::npos) << m;
+      EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    }
+  }
+  EXPECT_EQ(cudaFree(hog), cudaSuccess);
+  // And the device is usable afterwards.
+  RunSetup small(sbtest::everything_scenario(), 20, Integrator::Rk4);
+  EXPECT_NO_THROW(sbtest::run_backend("cuda_naive", small, 1));
+#endif
+}
+
+// Rendering through interop and through read-back shows the same frame, and neither changes the
+// simulation. Needs the GL renderer on the NVIDIA card; skips otherwise.
+TEST(CudaGpu, InteropAndReadbackDrawTheSameFrame) {
+  SKIP_UNLESS_AVAILABLE("cuda_smem");
+  sb::BackendOptions options;
+  options.render = true;
+  options.resolution_x = options.resolution_y = 256;
+  std::unique_ptr<sb::Renderer> renderer;
+  try {
+    renderer = sb::create_renderer(options);
+  } catch (const sb::BackendError& e) {
+    GTEST_SKIP() << "no renderer: " << e.what();
+  }
+  const std::string dir = sbtest::temp_dir();
+  auto read = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  for (const char* name : kCudaBackends) {
+    SCOPED_TRACE(name);
+    RunSetup setup(sbtest::builtin("paper"), 64, Integrator::SemiImplicitEuler);
+    HostState unrendered = sbtest::run_backend(name, setup, 5);
+    std::map<std::string, HostState> states;
+    for (const char* path : {"interop", "readback"}) {
+      options.render_path = path;
+      renderer->begin_run(setup);
+      try {
+        states[path] = sbtest::run_backend(name, setup, 5, options, renderer.get());
+      } catch (const sb::BackendError& e) {
+        std::string m = e.what();
+        if (m.find("not on a CUDA device") != std::string::npos) GTEST_SKIP() << m;
+        FAIL() << path << ": " << m;
+      }
+      renderer->write_png(dir + "/" + name + "_" + path + ".png");
+    }
+    EXPECT_TRUE(sbtest::compare_states(states["interop"], states["readback"]).identical);
+    EXPECT_TRUE(sbtest::compare_states(states["interop"], unrendered).identical);
+    const std::string a = read(dir + "/" + name + "_interop.png"), b = read(dir + "/" + name + "_readback.png");
+    EXPECT_FALSE(a.empty());
+    EXPECT_TRUE(a == b) << "the interop and read-back frames differ: " << dir;
+  }
+}
+
+TEST(CudaGpu, SweepThroughTheDriverRecordsBandwidth) {
+  SKIP_UNLESS_AVAILABLE("cuda_smem");
+  const std::string out = sbtest::temp_dir() + "/cuda.h5";
+  auto r = sbtest::run_command(springbench_binary() +
+                               " run --backend cuda_naive,cuda_smem --integrator all --grid 37,64 --frames 4 --warmup 1 "
+                               "--render off --quiet --out " + out);
+  ASSERT_EQ(r.status, 0) << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  for (const char* name : kCudaBackends)
+    for (Integrator in : sbtest::all_integrator_ids()) {
+      std::string path = std::string("runs/") + name + "/" + sb::integrator_info(in).name + "/64";
+      ASSERT_TRUE(f.has_child(path)) << path;
+      sb::h5::Location g = f.open_group(path);
+      EXPECT_EQ(g.string_attribute("status"), "ok") << path;
+      EXPECT_TRUE(g.has_attribute("achieved_gbs")) << path;
+      EXPECT_TRUE(g.has_attribute("bytes_per_frame")) << path;
+      EXPECT_TRUE(g.has_attribute("cuda_copy_bandwidth_gbs")) << path;
+    }
+  EXPECT_TRUE(f.open_group("sweeps/0").has_attribute("cuda_copy_bandwidth_gbs"));
+}
+
+}  // namespace
