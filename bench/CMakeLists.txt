@@ -3,3 +3,19 @@ target_link_libraries(springbench_driver PUBLIC springbench_backends)
 
 add_executable(springbench driver/main.cpp)
 target_link_libraries(springbench PRIVATE springbench_driver)
+
+# ---- Google Benchmark microbenchmarks (issue 7): springbench_microbench, gated by scripts/perf_gate.py.
+if(SPRINGBENCH_MICROBENCH)
+  find_package(benchmark REQUIRED)
+  add_executable(springbench_microbench microbench.cpp)
+  target_link_libraries(springbench_microbench PRIVATE springbench_backends benchmark::benchmark)
+  if(SPRINGBENCH_TESTS)
+    # The CI self-gate: a short real run of the CPU benchmarks, a second run gated against it
+    # (scripts/test_perf_gate.py SelfGate). Alone (RUN_SERIAL): its timings share no core with
+    # another test.
+    enable_testing()
+    add_test(NAME perf_self_gate COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/test_perf_gate.py SelfGate)
+    set_tests_properties(perf_self_gate PROPERTIES RUN_SERIAL TRUE TIMEOUT 600
+      ENVIRONMENT "SPRINGBENCH_MICROBENCH=$<TARGET_FILE:springbench_microbench>")
+  endif()
+endif()

@@ -1,0 +1,466 @@
+// springbench_microbench: Google Benchmark (1.7.1) timings of one frame of every selected
+// backend x integrator x grid, registered at run time from the backend registry, for the
+// perf-regression gate (scripts/perf_gate.py). `springbench_microbench --help` says how.
+//
+// A benchmark is `frame/<backend>/<integrator>/<N>` (Google Benchmark adds "/manual_time"). One
+// iteration is one frame (Backend::step, blocking: setup.substeps() substeps), and its time is the
+// backend's own measurement of the frame's simulation work (FrameTimes::sim_ms: CUDA events, GL
+// timer queries, steady_clock on the CPU) handed to Google Benchmark with SetIterationTime, so
+// real_time in the output is that time (manual time) and cpu_time is only the host's.
+//
+// A backend is made and initialised once per benchmark, runs its warm-up frames, and then stays
+// alive for every call Google Benchmark makes of that benchmark (its iteration-count trials and
+// each repetition), the frames going on from where the last call stopped. Rendering is off: the
+// simulation alone is timed.
+//
+// Repetitions and the minimum time are given with Google Benchmark's own flags (defaults are
+// added here when they are not given) rather than with ->Repetitions() / ->MinTime(), which would
+// put "/repeats:9" or "/min_time:..." into every name and so make runs made with other settings
+// impossible to match by name.
+#include <benchmark/benchmark.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <memory>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "backends/registry_entries.hpp"
+#include "core/backend.hpp"
+#include "core/environment.hpp"
+#include "core/integrators.hpp"
+#include "core/model.hpp"
+#include "core/scenario.hpp"
+
+namespace sb {
+namespace {
+
+const char* kHelp = R"(springbench_microbench: Google Benchmark timings of one frame of every selected backend x
+integrator x grid size (rendering off), for scripts/perf_gate.py.
+
+usage: springbench_microbench [options] [Google Benchmark flags]
+
+  --short                CPU-only short mode for CI: --backends cpu_naive,cpu_omp --grids 32,64
+                         --warmup 3 and a minimum time of 0.03 s per repetition
+  --backends LIST        backend names, "gpu" (every available backend of the default sweep
+                         except cpu_*: the default), or "all" (every available backend of the
+                         default sweep); an unavailable backend is skipped with a note on stderr
+  --integrators LIST     integrator names or "all" (default: the paper's five)
+  --grids LIST           grid sizes N of N x N grids (default 64,128,256,512,1024,2048)
+  --scenario NAME|FILE   built-in scenario or JSON file (default: paper)
+  --substeps S           substeps per frame (default: the scenario's)
+  --warmup W             frames run after init, before any timing (default 10)
+  --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
+  --block WxH            CUDA block shape (default 8x8)
+  --gl-device D          EGL device: auto, nvidia, llvmpipe, or an index
+  --workgroup N          gl_compute work-group size (default 256)
+  --help                 this text
+
+Google Benchmark flags pass through; these defaults are added when not given:
+  --benchmark_repetitions=9 (the gate needs 9 or more)   --benchmark_min_time=0.05 (0.03 with --short)
+Useful ones: --benchmark_out=FILE.json --benchmark_out_format=json --benchmark_filter=REGEX
+             --benchmark_list_tests=true
+
+Each benchmark is frame/<backend>/<integrator>/<N>/manual_time; its real_time is the mean over
+the repetition's frames of the backend's own frame time (CUDA events, GL timer queries, or
+steady_clock on the CPU). Counters: node_updates_per_s (nodes x substeps per second),
+bytes_per_frame and bytes_per_s (from the backend's bytes per substep; the achieved bandwidth).
+
+Exit status: 0 when every benchmark ran, 1 when one failed or none could be registered, 2 for a
+bad option (one line on stderr).
+)";
+
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  std::string item;
+  while (std::getline(in, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+long long parse_int(const std::string& flag, const std::string& value, long long lo, long long hi) {
+  char* end = nullptr;
+  errno = 0;
+  long long v = std::strtoll(value.c_str(), &end, 10);
+  if (value.empty() || *end != '\0' || errno != 0) throw UsageError(flag + ": '" + value + "' is not an integer");
+  if (v < lo || v > hi)
+    throw UsageError(flag + ": " + value + " is out of range (" + std::to_string(lo) + ".." + std::to_string(hi) + ")");
+  return v;
+}
+
+void parse_shape(const std::string& flag, const std::string& value, int& w, int& h, int lo, int hi) {
+  auto x = value.find('x');
+  if (x == std::string::npos) throw UsageError(flag + ": '" + value + "' is not WxH");
+  w = static_cast<int>(parse_int(flag, value.substr(0, x), lo, hi));
+  h = static_cast<int>(parse_int(flag, value.substr(x + 1), lo, hi));
+}
+
+struct Config {
+  bool short_mode = false;
+  std::string backends;  // "" = the mode's default
+  std::string integrators;
+  std::string grids;
+  std::string scenario = "paper";
+  int substeps = 0;  // 0: the scenario's
+  int warmup = -1;   // -1: the mode's default
+  BackendOptions options;
+  std::vector<std::string> passthrough;  // argv[0] and the Google Benchmark flags
+};
+
+// Our options first (--flag value or --flag=value); everything that starts with --benchmark_ or
+// is Google Benchmark's --v goes to Google Benchmark.
+Config parse_command_line(int argc, char** argv, bool& help) {
+  Config c;
+  c.options.render = false;
+  c.passthrough.push_back(argv[0]);
+  const std::set<std::string> valued = {"--backends", "--integrators", "--grids",  "--scenario", "--substeps",
+                                        "--warmup",   "--threads",     "--block",  "--gl-device", "--workgroup"};
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a.rfind("--benchmark_", 0) == 0 || a.rfind("--v=", 0) == 0) {
+      c.passthrough.push_back(a);
+      continue;
+    }
+    if (a == "--help" || a == "-h") {
+      help = true;
+      continue;
+    }
+    if (a == "--short") {
+      c.short_mode = true;
+      continue;
+    }
+    std::string flag = a, value;
+    auto eq = a.find('=');
+    if (eq != std::string::npos) {
+      flag = a.substr(0, eq);
+      value = a.substr(eq + 1);
+    }
+    if (!valued.count(flag))
+      throw UsageError("unknown option '" + a + "' (see springbench_microbench --help)");
+    if (eq == std::string::npos) {
+      if (i + 1 >= argc) throw UsageError(flag + " needs a value");
+      value = argv[++i];
+    }
+    if (flag == "--backends") c.backends = value;
+    else if (flag == "--integrators") c.integrators = value;
+    else if (flag == "--grids") c.grids = value;
+    else if (flag == "--scenario") c.scenario = value;
+    else if (flag == "--substeps") c.substeps = static_cast<int>(parse_int(flag, value, 1, 100000));
+    else if (flag == "--warmup") c.warmup = static_cast<int>(parse_int(flag, value, 0, 1000000));
+    else if (flag == "--threads") c.options.threads = static_cast<int>(parse_int(flag, value, 1, 4096));
+    else if (flag == "--block") {
+      parse_shape(flag, value, c.options.block_x, c.options.block_y, 1, 1024);
+      if (c.options.block_x * c.options.block_y > 1024) throw UsageError("--block: " + value + " has more than 1024 threads");
+    } else if (flag == "--gl-device") c.options.gl_device = value;
+    else if (flag == "--workgroup") c.options.gl_workgroup = static_cast<int>(parse_int(flag, value, 1, 1024));
+  }
+  return c;
+}
+
+bool has_flag(const std::vector<std::string>& args, const std::string& name) {
+  for (const auto& a : args)
+    if (a.rfind(name + "=", 0) == 0 || a == name) return true;
+  return false;
+}
+
+// ---- The benchmarks.
+
+struct Case {
+  const BackendEntry* entry;
+  Integrator integrator;
+  int n;
+  std::string name;
+};
+
+// The backend of the benchmark that runs now, kept alive across Google Benchmark's calls of that
+// benchmark; replaced (the old one freed first) when another benchmark starts.
+struct Live {
+  std::string name;
+  std::unique_ptr<RunSetup> setup;
+  std::unique_ptr<Backend> backend;
+  long long frame = 0;
+  std::string label;
+  bool diverged = false;
+  void reset() {
+    backend.reset();
+    setup.reset();
+    name.clear();
+    frame = 0;
+    label.clear();
+    diverged = false;
+  }
+};
+
+Live g_live;
+Scenario g_scenario;
+BackendOptions g_options;
+int g_warmup = 10;
+std::map<std::string, std::string> g_failed;  // benchmark -> why
+
+std::string attributes_label(const std::map<std::string, std::string>& attrs) {
+  std::string out;
+  for (const auto& [k, v] : attrs) {
+    if (v.size() > 40) continue;  // long descriptions (layout, timer) stay out of the label
+    out += (out.empty() ? "" : " ") + k + "=" + v;
+  }
+  return out;
+}
+
+void fail(benchmark::State& state, const Case& c, const std::string& why) {
+  std::fprintf(stderr, "springbench_microbench: %s: %s\n", c.name.c_str(), why.c_str());
+  g_failed[c.name] = why;
+  g_live.reset();
+  state.SkipWithError(why.c_str());
+}
+
+void run_frames(benchmark::State& state, const Case& c) {
+  if (auto f = g_failed.find(c.name); f != g_failed.end()) {  // failed in an earlier call: not retried
+    state.SkipWithError(f->second.c_str());
+    return;
+  }
+  if (g_live.name != c.name) {
+    g_live.reset();
+    try {
+      g_live.setup = std::make_unique<RunSetup>(g_scenario, c.n, c.integrator);
+      g_live.backend = c.entry->create();
+      g_live.backend->init(*g_live.setup, g_options, nullptr);
+      g_live.label = attributes_label(g_live.backend->run_attributes());
+      for (int f = 0; f < g_warmup; ++f) g_live.backend->step(g_live.frame++);
+      g_live.name = c.name;
+    } catch (const std::exception& e) {
+      fail(state, c, std::string("init: ") + e.what());
+      return;
+    }
+  }
+  Backend& b = *g_live.backend;
+  try {
+    for (auto _ : state) {
+      b.step(g_live.frame++);
+      double ms = b.last_frame_times().sim_ms;
+      if (!(ms > 0) || !std::isfinite(ms)) {
+        fail(state, c, "the backend reported a frame time of " + std::to_string(ms) + " ms");
+        return;
+      }
+      state.SetIterationTime(ms * 1e-3);
+    }
+  } catch (const std::exception& e) {
+    fail(state, c, std::string("step: ") + e.what());
+    return;
+  }
+  // Not timed: that the grid has not blown up (the timings of a diverged run are still timings,
+  // but say so).
+  try {
+    HostState s;
+    b.download(s);
+    size_t bad = 0;
+    if (!g_live.diverged &&
+        !state_is_bounded(s, g_live.setup->layout_centre(), g_live.setup->divergence_distance(), bad)) {
+      g_live.diverged = true;
+      std::fprintf(stderr, "springbench_microbench: note: %s diverged by frame %lld (node %zu)\n", c.name.c_str(),
+                   g_live.frame, bad);
+    }
+  } catch (const std::exception& e) {
+    fail(state, c, std::string("download: ") + e.what());
+    return;
+  }
+  const double iters = static_cast<double>(state.iterations());
+  const double substeps = g_live.setup->substeps();
+  const double nodes = static_cast<double>(g_live.setup->nodes());
+  state.counters["node_updates_per_s"] = benchmark::Counter(nodes * substeps * iters, benchmark::Counter::kIsRate);
+  double bytes_per_frame = b.bytes_per_substep() * substeps;
+  if (bytes_per_frame > 0) {
+    state.counters["bytes_per_frame"] = benchmark::Counter(bytes_per_frame, benchmark::Counter::kDefaults,
+                                                           benchmark::Counter::kIs1024);
+    state.counters["bytes_per_s"] = benchmark::Counter(bytes_per_frame * iters, benchmark::Counter::kIsRate);
+  }
+  state.SetLabel(g_live.diverged ? g_live.label + (g_live.label.empty() ? "" : " ") + "diverged" : g_live.label);
+}
+
+int run(int argc, char** argv) {
+  bool help = false;
+  Config cfg = parse_command_line(argc, argv, help);
+  if (help) {
+    std::fputs(kHelp, stdout);
+    return 0;
+  }
+
+  // The mode's defaults.
+  if (cfg.backends.empty()) cfg.backends = cfg.short_mode ? "cpu_naive,cpu_omp" : "gpu";
+  if (cfg.grids.empty()) cfg.grids = cfg.short_mode ? "32,64" : "64,128,256,512,1024,2048";
+  if (cfg.warmup < 0) cfg.warmup = cfg.short_mode ? 3 : 10;
+  if (!has_flag(cfg.passthrough, "--benchmark_repetitions")) cfg.passthrough.push_back("--benchmark_repetitions=9");
+  if (!has_flag(cfg.passthrough, "--benchmark_min_time"))
+    cfg.passthrough.push_back(cfg.short_mode ? "--benchmark_min_time=0.03" : "--benchmark_min_time=0.05");
+
+  try {
+    g_scenario = load_scenario(cfg.scenario);
+  } catch (const ScenarioError& e) {
+    throw UsageError(std::string("--scenario: ") + e.what());
+  }
+  if (cfg.substeps > 0) g_scenario.substeps = cfg.substeps;
+  g_scenario.json = scenario_to_json(g_scenario);
+  g_options = cfg.options;
+  g_warmup = cfg.warmup;
+
+  std::vector<int> grids;
+  for (const auto& g : split_list(cfg.grids)) grids.push_back(static_cast<int>(parse_int("--grids", g, 4, 32768)));
+  if (grids.empty()) throw UsageError("--grids: no sizes given");
+
+  std::vector<Integrator> integrators;
+  if (cfg.integrators.empty()) {
+    for (const auto& i : all_integrators())
+      if (i.in_default_sweep) integrators.push_back(i.id);
+  } else {
+    for (const auto& name : split_list(cfg.integrators)) {
+      if (name == "all") {
+        for (const auto& i : all_integrators()) integrators.push_back(i.id);
+        continue;
+      }
+      auto id = parse_integrator(name);
+      if (!id) throw UsageError("--integrators: unknown integrator '" + name + "' (known: " + integrator_names() + ", or all)");
+      integrators.push_back(*id);
+    }
+    if (integrators.empty()) throw UsageError("--integrators: none given");
+  }
+
+  // Backends: by name (checked against the registry), or every available one of the default sweep.
+  std::vector<const BackendEntry*> selected;
+  std::string known;
+  for (const auto& e : backend_registry()) known += (known.empty() ? "" : ", ") + e.name;
+  if (cfg.backends == "gpu" || cfg.backends == "all") {
+    for (const auto& e : backend_registry())
+      if (e.in_default_sweep && (cfg.backends == "all" || e.name.rfind("cpu_", 0) != 0)) selected.push_back(&e);
+  } else {
+    for (const auto& name : split_list(cfg.backends)) {
+      const BackendEntry* e = find_backend(name);
+      if (!e) throw UsageError("--backends: unknown backend '" + name + "' (known: " + known + ", or gpu, all)");
+      selected.push_back(e);
+    }
+    if (selected.empty()) throw UsageError("--backends: none given");
+  }
+
+  // Google Benchmark's flags (it removes those it knows from argv; anything left is an error).
+  std::vector<char*> gb_argv;
+  for (auto& a : cfg.passthrough) gb_argv.push_back(a.data());
+  gb_argv.push_back(nullptr);
+  int gb_argc = static_cast<int>(cfg.passthrough.size());
+  // Google Benchmark prints its own complaint about a bad flag value: caught here, so that a bad
+  // option is one line.
+  std::string gb_said;
+  {
+    std::fflush(stderr);
+    FILE* capture = std::tmpfile();
+    int saved = dup(STDERR_FILENO);
+    if (capture && saved >= 0) dup2(fileno(capture), STDERR_FILENO);
+    benchmark::Initialize(&gb_argc, gb_argv.data());
+    std::fflush(stderr);
+    if (capture && saved >= 0) {
+      dup2(saved, STDERR_FILENO);
+      std::rewind(capture);
+      char buf[512];
+      while (std::fgets(buf, sizeof buf, capture)) gb_said += buf;
+    }
+    if (saved >= 0) close(saved);
+    if (capture) std::fclose(capture);
+    while (!gb_said.empty() && gb_said.back() == '\n') gb_said.pop_back();
+  }
+  if (gb_argc > 1) {
+    if (gb_said.find('\n') == std::string::npos && !gb_said.empty())
+      throw UsageError(std::string(gb_argv[1]) + ": " + gb_said);
+    throw UsageError(std::string("unknown Google Benchmark flag '") + gb_argv[1] + "'");
+  }
+  if (!gb_said.empty()) std::fprintf(stderr, "%s\n", gb_said.c_str());
+
+  benchmark::AddCustomContext("springbench_version", springbench_version());
+  benchmark::AddCustomContext("springbench_commit", git_commit());
+  benchmark::AddCustomContext("springbench_compiler", compiler_description());
+  benchmark::AddCustomContext("cpu_model", cpu_model());
+  {
+    std::string gpu = nvidia_smi_query("name,driver_version,memory.total");
+    benchmark::AddCustomContext("gpu", gpu.empty() ? "none found (no nvidia-smi)" : gpu);
+  }
+  benchmark::AddCustomContext("scenario", g_scenario.name);
+  benchmark::AddCustomContext("scenario_json", g_scenario.json);
+  benchmark::AddCustomContext("warmup_frames", std::to_string(g_warmup));
+  {
+    std::string cl;
+    for (int i = 0; i < argc; ++i) cl += (i ? " " : "") + std::string(argv[i]);
+    benchmark::AddCustomContext("command_line", cl);
+  }
+
+  size_t registered = 0;
+  std::string unavailable;
+  const size_t host_available = host_memory_available();
+  for (const BackendEntry* e : selected) {
+    Availability a = e->probe ? e->probe(g_options) : Availability{false, "no probe"};
+    if (!a.available || !e->create) {
+      std::fprintf(stderr, "springbench_microbench: skipping %s: %s\n", e->name.c_str(), a.reason.c_str());
+      unavailable += (unavailable.empty() ? "" : "; ") + e->name + ": " + a.reason;
+      continue;
+    }
+    benchmark::AddCustomContext("backend." + e->name, a.reason);
+    if (e->environment)
+      for (const auto& [k, v] : e->environment(g_options)) benchmark::AddCustomContext(e->name + "." + k, v);
+    std::unique_ptr<Backend> probe = e->create();
+    for (Integrator in : integrators)
+      for (int n : grids) {
+        Case c{e, in, n, "frame/" + e->name + "/" + integrator_info(in).name + "/" + std::to_string(n)};
+        MemoryNeed need = probe->memory_need(n, in);
+        if (double(need.host_bytes) > double(host_available)) {
+          std::fprintf(stderr, "springbench_microbench: skipping %s: needs %s of host memory, %s is available\n",
+                       c.name.c_str(), format_bytes(double(need.host_bytes)).c_str(),
+                       format_bytes(double(host_available)).c_str());
+          continue;
+        }
+        benchmark::RegisterBenchmark(c.name.c_str(), [c](benchmark::State& state) { run_frames(state, c); })
+            ->UseManualTime()
+            ->Unit(benchmark::kMillisecond);
+        ++registered;
+      }
+  }
+  benchmark::AddCustomContext("unavailable_backends", unavailable.empty() ? "none" : unavailable);
+  if (registered == 0) {
+    std::fprintf(stderr, "springbench_microbench: error: no benchmark to run: none of the selected backends is available here%s\n",
+                 cfg.short_mode ? "" : " (--short runs the CPU backends)");
+    return 1;
+  }
+
+  benchmark::RunSpecifiedBenchmarks();
+  g_live.reset();  // free the last backend before the libraries' own teardown at exit
+  benchmark::Shutdown();
+  if (!g_failed.empty()) {
+    std::fprintf(stderr, "springbench_microbench: %zu benchmark(s) failed:", g_failed.size());
+    for (const auto& [n, why] : g_failed) std::fprintf(stderr, " %s", n.c_str());
+    std::fprintf(stderr, "\n");
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace sb
+
+int main(int argc, char** argv) {
+  try {
+    return sb::run(argc, argv);
+  } catch (const sb::UsageError& e) {
+    std::fprintf(stderr, "springbench_microbench: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "springbench_microbench: error: %s\n", e.what());
+    return 1;
+  }
+}
