@@ -213,7 +213,7 @@ std::map<std::string, std::string> g_failed;  // benchmark -> why
 std::string attributes_label(const std::map<std::string, std::string>& attrs) {
   std::string out;
   for (const auto& [k, v] : attrs) {
-    if (v.size() > 40) continue;  // long descriptions (layout, timer) stay out of the label
+    if (v.size() > 24) continue;  // long descriptions (layout, timer, GL strings) stay out of the label
     out += (out.empty() ? "" : " ") + k + "=" + v;
   }
   return out;
