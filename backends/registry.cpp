@@ -36,6 +36,7 @@ const std::vector<BackendEntry>& backend_registry() {
       cpu_naive_entry(),
       cpu_omp_entry(),
       cpu_f64_entry(),
+      GL_BACKEND(gl_tf_entry, "gl_tf", "GLSL vertex shader + transform feedback (the paper's pipeline)"),
       CUDA_BACKEND(cuda_naive_entry, "cuda_naive", "CUDA, global memory, one thread per node"),
       CUDA_BACKEND(cuda_smem_entry, "cuda_smem", "CUDA, shared-memory tiles with a 2-node halo"),
   };
