@@ -11,8 +11,10 @@
 #   ../shared/device/prepare.sh build/bench/springbench build/tests/springbench_tests
 # Then with the device tool:
 #   run  command: "bash scripts/gpu_check_cuda.sh"   carry: [".device"]
-# Options (environment): GRIDS (default 64,128,256,512,1024,2048), FRAMES (default 100),
-# QUICK=1 (skips the render-path and block-shape sweeps).
+# Options (environment): PHASES (default "tests sweep sanitizer extra", in that order),
+# GRIDS (default 64,128,256,512,1024,2048), FRAMES (default 100), BUDGET (default 540 s: a step
+# that would start later is skipped and each step's timeout is cut to what is left, so that the
+# summary is written inside the device tool's 600 s), QUICK=1 (no render-path/block sweeps).
 set -u
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/gpu_check_cuda}
@@ -25,6 +27,9 @@ BIN=${BIN:-$PWD/.device/bin}
 SB="$BIN/springbench"
 TESTS="$BIN/springbench_tests"
 export SPRINGBENCH_BINARY="$SB"  # test_cuda_gpu.cpp runs this springbench, not the build path
+PHASES=${PHASES:-tests sweep sanitizer extra}
+[ "${QUICK:-0}" = 1 ] && PHASES=${PHASES/extra/}
+BUDGET=${BUDGET:-540}
 GRIDS=${GRIDS:-64,128,256,512,1024,2048}
 FRAMES=${FRAMES:-100}
 TMP=$(mktemp -d)
@@ -33,6 +38,12 @@ steps=()
 step() {  # step NAME LOGFILE TIMEOUT_S COMMAND...: appends to LOGFILE, records the exit status
   local name=$1 log=$2 limit=$3
   shift 3
+  local left=$((BUDGET - SECONDS))
+  if [ "$left" -lt 20 ]; then
+    steps+=("$(printf '%-34s %-14s skipped: the %ss budget is spent' "$name" "$log" "$BUDGET")")
+    return
+  fi
+  [ "$limit" -gt "$left" ] && limit=$left
   local t0=$SECONDS
   { echo "==== $name: $*"; } >>"$OUT/$log"
   timeout "$limit" "$@" >>"$OUT/$log" 2>&1
@@ -45,38 +56,53 @@ step() {  # step NAME LOGFILE TIMEOUT_S COMMAND...: appends to LOGFILE, records 
 step "nvidia-smi" device.log 60 nvidia-smi
 step "springbench list" device.log 120 "$SB" list
 
-# 2. The CUDA tests (the GPU ones skip nowhere here; a skip says why in the log).
-step "CUDA tests" tests.log 500 "$TESTS" --gtest_filter='Cuda*'
+phase_tests() {
+  # The CUDA tests: emulation, registry, and the GPU tests (a skip says why in the log).
+  step "CUDA tests" tests.log 400 "$TESTS" --gtest_filter='Cuda*'
+}
 
-# 3. compute-sanitizer on the small grid test.
-if command -v compute-sanitizer >/dev/null; then
+phase_sanitizer() {
+  # compute-sanitizer on the small-grid test: memory errors, shared-memory races, barriers, and
+  # reads of uninitialised global memory.
+  if ! command -v compute-sanitizer >/dev/null; then
+    echo "compute-sanitizer not found" >>"$OUT/sanitizer.log"
+    steps+=("compute-sanitizer: not found")
+    return
+  fi
   for tool in memcheck racecheck synccheck initcheck; do
-    step "compute-sanitizer $tool" sanitizer.log 400 compute-sanitizer --tool "$tool" --error-exitcode 9 \
+    step "compute-sanitizer $tool" sanitizer.log 200 compute-sanitizer --tool "$tool" --error-exitcode 9 \
       "$TESTS" --gtest_filter=CudaGpu.SanitizerSmallGrid
   done
-else
-  echo "compute-sanitizer not found" >>"$OUT/sanitizer.log"
-  steps+=("compute-sanitizer: not found")
-fi
+}
 
-# 4. The timing sweep (no rendering: the simulation alone), every integrator.
-step "timing sweep" sweep.log 900 "$SB" run --backend cuda_naive,cuda_smem --integrator all --grid "$GRIDS" \
-  --frames "$FRAMES" --warmup 10 --render off --diagnostics-every 50 --final-states-max 0 --quiet --out "$OUT/sweep.h5"
+phase_sweep() {
+  # The timing sweep, rendering off (the simulation alone), every integrator.
+  step "timing sweep" sweep.log 300 "$SB" run --backend cuda_naive,cuda_smem --integrator all --grid "$GRIDS" \
+    --frames "$FRAMES" --warmup 10 --render off --diagnostics-every 50 --final-states-max 0 --quiet \
+    --out "$OUT/sweep.h5"
+}
 
-if [ "${QUICK:-0}" != 1 ]; then
-  # 5. Render paths: interop and read-back, each run stored under its own label in one file.
+phase_extra() {
+  # Render paths: interop and read-back, each stored under its own label in one file.
   for path in interop readback; do
-    step "render $path" extra.log 300 "$SB" run --backend cuda_naive,cuda_smem --integrator explicit_euler \
+    step "render $path" extra.log 120 "$SB" run --backend cuda_naive,cuda_smem --integrator explicit_euler \
       --grid 256,1024,2048 --frames 50 --warmup 5 --render on --render-path "$path" --diagnostics-every 50 \
       --final-states-max 0 --quiet --out "$TMP/render.h5"
   done
-  # 6. cuda_smem's block shapes at 2048^2 (the paper found 8 x 8 best on its card).
+  # Block shapes at 2048^2 (the paper found 8 x 8 best on its card).
   for block in 8x8 16x8 32x8 16x16 32x4 64x2 32x16; do
-    step "block $block" extra.log 200 "$SB" run --backend cuda_smem,cuda_naive --integrator explicit_euler,rk4 \
+    step "block $block" extra.log 60 "$SB" run --backend cuda_smem,cuda_naive --integrator explicit_euler,rk4 \
       --grid 2048 --frames 50 --warmup 5 --render off --block "$block" --diagnostics-every 50 --final-states-max 0 \
       --quiet --out "$TMP/block_$block.h5"
   done
-fi
+}
+
+for phase in $PHASES; do
+  case $phase in
+    tests | sanitizer | sweep | extra) "phase_$phase" ;;
+    *) steps+=("unknown phase $phase (tests, sweep, sanitizer, extra)") ;;
+  esac
+done
 
 # 7. Summary: every step's exit status, then the sweep as a share of the copy bandwidth.
 {
