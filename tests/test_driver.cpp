@@ -177,13 +177,14 @@ TEST(Driver, DivergedRunIsReportedWithItsFrameAndHasNoTiming) {
 TEST(Driver, InterruptedSweepKeepsEveryFinishedRunAndNoHalfWrittenOne) {
   std::string dir = sbtest::temp_dir();
   std::string out = dir + "/i.h5", log = dir + "/log";
+  // 3000 frames: the 8^2 run takes a fraction of a second, the 400^2 one minutes.
   std::string cmd = sbtest::springbench() + " run --render off --backend cpu_naive --integrator rk4,verlet,midpoint "
-                    "--grid 8,200 --frames 100000 --out " + out + " > " + log + " 2>&1 & echo $!";
+                    "--grid 8,400 --frames 3000 --out " + out + " > " + log + " 2>&1 & echo $!";
   auto started = run_command(cmd);
   pid_t pid = std::stoi(started.output);
   // Wait for the first (small, quick) run to finish; the next is long.
   bool first_done = false;
-  for (int i = 0; i < 600 && !first_done; ++i) {
+  for (int i = 0; i < 1200 && !first_done; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     std::ifstream in(log);
     std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -195,10 +196,10 @@ TEST(Driver, InterruptedSweepKeepsEveryFinishedRunAndNoHalfWrittenOne) {
   for (int i = 0; i < 200 && kill(pid, 0) == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   std::ifstream in(log);
   std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  EXPECT_NE(text.find("interrupted during cpu_naive rk4 200^2"), std::string::npos) << text;
+  EXPECT_NE(text.find("interrupted during cpu_naive rk4 400^2"), std::string::npos) << text;
   sb::h5::File f = sb::h5::File::open_read_only(out);
   EXPECT_TRUE(f.has_child("runs/cpu_naive/rk4/8"));
-  EXPECT_FALSE(f.has_child("runs/cpu_naive/rk4/200"));
+  EXPECT_FALSE(f.has_child("runs/cpu_naive/rk4/400"));
   EXPECT_EQ(f.open_group("runs/cpu_naive/rk4/8").string_attribute("status"), "ok");
   EXPECT_FALSE(f.has_child("incomplete"));
 }

@@ -93,7 +93,11 @@ inline CommandResult run_command(const std::string& command) {
   return r;
 }
 
-inline std::string springbench() { return SPRINGBENCH_BINARY; }
+// The springbench binary: $SPRINGBENCH_BINARY when set (a bundle on another machine), else the build's.
+inline std::string springbench() {
+  const char* env = std::getenv("SPRINGBENCH_BINARY");
+  return env && *env ? env : SPRINGBENCH_BINARY;
+}
 inline std::string source_dir() { return SPRINGBENCH_SOURCE_DIR; }
 
 // A fresh, empty folder for one test.

@@ -210,7 +210,8 @@ std::vector<int> select_grids(Args& args, const std::vector<int>& fallback) {
 
 // Named backends must exist and be available here; without --backend, every available backend
 // of the default sweep, the others skipped with a message.
-std::vector<const BackendEntry*> select_backends(Args& args, const BackendOptions& options) {
+std::vector<const BackendEntry*> select_backends(Args& args, const BackendOptions& options,
+                                                 std::vector<std::string>& notes) {
   std::string v;
   bool explicit_backends = args.get("--backend", v);
   std::vector<std::string> names;
@@ -230,7 +231,7 @@ std::vector<const BackendEntry*> select_backends(Args& args, const BackendOption
     Availability a = e->probe(options);
     if (!a.available) {
       if (explicit_backends) usage_error("backend " + name + " is not available here: " + a.reason);
-      std::fprintf(stderr, "springbench: skipping %s: %s\n", name.c_str(), a.reason.c_str());
+      notes.push_back("skipping " + name + ": " + a.reason);
       continue;
     }
     out.push_back(e);
@@ -277,7 +278,7 @@ int command_run(Args& args, const std::string& command_line) {
 
   plan.grids = select_grids(args, sc.grid_sizes);
   plan.integrators = select_integrators(args);
-  plan.backends = select_backends(args, plan.options);
+  plan.backends = select_backends(args, plan.options, plan.notes);
 
   std::string render = "auto";
   if (args.get("--render", v)) {
@@ -292,7 +293,7 @@ int command_run(Args& args, const std::string& command_line) {
       plan.options.render = true;
     } catch (const BackendError& e) {
       plan.options.render = false;
-      std::fprintf(stderr, "springbench: rendering off: %s\n", e.what());
+      plan.notes.push_back(std::string("rendering off: ") + e.what());
     }
   } else {
     plan.options.render = render == "on";
@@ -301,7 +302,7 @@ int command_run(Args& args, const std::string& command_line) {
   if (args.get("--snapshot", v)) {
     if (!plan.options.render && render == "off") usage_error("--snapshot needs rendering on");
     if (plan.options.render) plan.snapshot_dir = v;
-    else std::fprintf(stderr, "springbench: no snapshots: rendering is off here\n");
+    else plan.notes.push_back("no snapshots: rendering is off here");
   }
   if (args.get("--final-states-max", v))
     plan.final_states_max = static_cast<int>(parse_int("--final-states-max", v, 0, 1 << 30));
@@ -337,7 +338,9 @@ int command_agree(Args& args, const std::string& command_line) {
   plan.options.render = false;
   plan.grids = select_grids(args, {32});
   plan.integrators = select_integrators(args);
-  plan.backends = select_backends(args, plan.options);
+  std::vector<std::string> notes;
+  plan.backends = select_backends(args, plan.options, notes);
+  for (const auto& note : notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
   if (args.get("--frames", v)) plan.frames = static_cast<int>(parse_int("--frames", v, 1, 100000000));
   if (args.get("--long-frames", v)) plan.long_frames = static_cast<int>(parse_int("--long-frames", v, 0, 100000000));
   if (args.get("--seeds", v)) plan.seeds = static_cast<int>(parse_int("--seeds", v, 1, 100));

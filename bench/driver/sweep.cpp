@@ -164,6 +164,8 @@ SweepResult run_sweep(const SweepPlan& plan) {
     }
   }
 
+  for (const auto& note : plan.notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
+
   // ---- The runs.
   SignalGuard signals;
   SweepResult result;

@@ -27,6 +27,9 @@ struct SweepPlan {
   int deflate_level = 0;
   bool quiet = false;
   std::string command_line;
+  // Messages about the plan (a skipped backend, rendering off), printed once the up-front checks
+  // have passed, so that an error stays one line.
+  std::vector<std::string> notes;
 };
 
 struct RunSummary {
