@@ -17,6 +17,11 @@ namespace sb {
 namespace {
 constexpr const char* kNoGl = "not built: CMake found no EGL + GLEW + OpenGL (or -DSPRINGBENCH_GL=OFF)";
 constexpr const char* kNoCuda = "not built: CMake found no CUDA toolkit (or -DSPRINGBENCH_CUDA=OFF)";
+// A measurement rather than a backend to compare (gl_tf_passthrough): listed, never swept by default.
+BackendEntry not_in_default_sweep(BackendEntry e) {
+  e.in_default_sweep = false;
+  return e;
+}
 }  // namespace
 
 // A backend's entry when it was compiled in, otherwise an entry that says why it is not there.
@@ -37,6 +42,8 @@ const std::vector<BackendEntry>& backend_registry() {
       cpu_omp_entry(),
       cpu_f64_entry(),
       GL_BACKEND(gl_tf_entry, "gl_tf", "GLSL vertex shader + transform feedback (the paper's pipeline)"),
+      GL_BACKEND(gl_compute_entry, "gl_compute", "GLSL compute shader over shader storage buffers"),
+      not_in_default_sweep(GL_BACKEND(gl_tf_passthrough_entry, "gl_tf_passthrough", "transform-feedback pass-through (gl_tf's cost without physics)")),
       CUDA_BACKEND(cuda_naive_entry, "cuda_naive", "CUDA, global memory, one thread per node"),
       CUDA_BACKEND(cuda_smem_entry, "cuda_smem", "CUDA, shared-memory tiles with a 2-node halo"),
   };

@@ -13,6 +13,7 @@ BackendEntry cpu_omp_entry();
 BackendEntry cpu_f64_entry();
 BackendEntry gl_tf_entry();
 BackendEntry gl_compute_entry();
+BackendEntry gl_tf_passthrough_entry();
 BackendEntry cuda_naive_entry();
 BackendEntry cuda_smem_entry();
 

@@ -88,8 +88,9 @@ GLuint compile_shader(GLenum stage, const std::string& name, const std::string& 
   return shader;
 }
 
-GLuint compile_shader_files(GLenum stage, const std::vector<std::string>& files, const std::string& defines) {
-  std::string source = "#version 400 core\n" + defines;
+GLuint compile_shader_files(GLenum stage, const std::vector<std::string>& files, const std::string& defines,
+                            const std::string& version) {
+  std::string source = "#version " + version + "\n" + defines;
   if (!source.empty() && source.back() != '\n') source += '\n';
   std::string name, legend;
   for (size_t i = 0; i < files.size(); ++i) {

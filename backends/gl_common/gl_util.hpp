@@ -27,10 +27,12 @@ inline void check_gl_pass(const char* where) { check_gl(where); }
 // with the name and the driver's log (its lines joined by " | ", so the message stays one line).
 GLuint compile_shader(GLenum stage, const std::string& name, const std::string& source);
 
-// A stage assembled from embedded shader files (shaders/*): "#version 400 core", the `defines`
-// lines, then each file after a #line directive that gives it its own source-string number, so
-// that the driver's log points into the right file. The error names every file and its number.
-GLuint compile_shader_files(GLenum stage, const std::vector<std::string>& files, const std::string& defines = "");
+// A stage assembled from embedded shader files (shaders/*): "#version <version>" ("400 core" for
+// the vertex pipeline; compute shaders need "430 core"), the `defines` lines, then each file after
+// a #line directive that gives it its own source-string number, so that the driver's log points
+// into the right file. The error names every file and its number.
+GLuint compile_shader_files(GLenum stage, const std::vector<std::string>& files, const std::string& defines = "",
+                            const std::string& version = "400 core");
 
 // Links `shaders` (and deletes them). Transform feedback outputs, if any, are captured into
 // separate buffers in the order given. A link failure throws BackendError with `name` and the log.

@@ -1,0 +1,72 @@
+// gl_compute's update pass: one invocation per node, the node's state read from and written to
+// shader storage buffers (std430, float4 per node: the same layout gl_tf's buffers have). The
+// physics is physics.glsl's, the pass update_pass.glsl's (shared with gl_tf's tf_update.vert);
+// this file only moves inputs and outputs. The host defines WORKGROUP_SIZE and dispatches a 1-D
+// or, for more groups than GL_MAX_COMPUTE_WORK_GROUP_COUNT[0] allows, a 2-D grid of groups; the
+// invocations past the last node return.
+
+layout(local_size_x = WORKGROUP_SIZE) in;
+
+// Bindings 0-1: the start-of-step state; 2-3: the stage state (also what the forces read);
+// 4-5: RK4's accumulators; 6-9: the outputs; 10: the connectivity (three ivec4 per node).
+layout(std430, binding = 0) restrict readonly buffer InPosition { vec4 in_position[]; };
+layout(std430, binding = 1) restrict readonly buffer InVelocity { vec4 in_velocity[]; };
+#ifdef READS_STAGE_STATE
+layout(std430, binding = 2) restrict readonly buffer InStagePosition { vec4 in_stage_position[]; };
+layout(std430, binding = 3) restrict readonly buffer InStageVelocity { vec4 in_stage_velocity[]; };
+#endif
+#ifdef READS_ACCUMULATOR
+layout(std430, binding = 4) restrict readonly buffer InAccumulatorX { vec4 in_accumulator_x[]; };
+layout(std430, binding = 5) restrict readonly buffer InAccumulatorV { vec4 in_accumulator_v[]; };
+#endif
+layout(std430, binding = 6) restrict writeonly buffer OutPosition { vec4 out_position[]; };
+layout(std430, binding = 7) restrict writeonly buffer OutVelocity { vec4 out_velocity[]; };
+#ifdef WRITES_ACCUMULATOR
+layout(std430, binding = 8) restrict writeonly buffer OutAccumulatorX { vec4 out_accumulator_x[]; };
+layout(std430, binding = 9) restrict writeonly buffer OutAccumulatorV { vec4 out_accumulator_v[]; };
+#endif
+layout(std430, binding = 10) restrict readonly buffer Connectivity { ivec4 connectivity[]; };
+
+ivec4 fetch_connectivity(int texel) { return connectivity[texel]; }
+
+// The forces read the stage state in a stage pass, else the start-of-step state (as gl_tf's
+// texture buffers do).
+void fetch_neighbour(int j, out vec3 xj, out vec3 vj) {
+#ifdef READS_STAGE_STATE
+  xj = in_stage_position[j].xyz;
+  vj = neighbour_velocity(xj, in_stage_velocity[j].xyz);
+#else
+  xj = in_position[j].xyz;
+  vj = neighbour_velocity(xj, in_velocity[j].xyz);
+#endif
+}
+
+void main() {
+  uint group = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
+  int index = int(group * gl_WorkGroupSize.x + gl_LocalInvocationID.x);
+  if (index >= p.n * p.n) return;
+  PassInput s;
+  s.position = in_position[index];
+  s.velocity = in_velocity[index];
+#ifdef READS_STAGE_STATE
+  s.stage_position = in_stage_position[index];
+  s.stage_velocity = in_stage_velocity[index];
+#else
+  s.stage_position = vec4(0.0);
+  s.stage_velocity = vec4(0.0);
+#endif
+#ifdef READS_ACCUMULATOR
+  s.accumulator_x = in_accumulator_x[index];
+  s.accumulator_v = in_accumulator_v[index];
+#else
+  s.accumulator_x = vec4(0.0);
+  s.accumulator_v = vec4(0.0);
+#endif
+  PassOutput o = update_node(index, s);
+  out_position[index] = o.position;
+  out_velocity[index] = o.velocity;
+#ifdef WRITES_ACCUMULATOR
+  out_accumulator_x[index] = o.accumulator_x;
+  out_accumulator_v[index] = o.accumulator_v;
+#endif
+}

@@ -1,0 +1,409 @@
+// gl_compute, the GLSL compute-shader backend, against the CPU reference: every integrator, pinned
+// nodes, work-group sizes, the renderer drawing its buffers, the checks of what the context offers,
+// and gl_tf_passthrough (gl_tf's passes with a copy-only shader), which must leave the state as it
+// was. Needs a GL 4.3 context (llvmpipe in CI); skips without one.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <random>
+#include <set>
+#include <string>
+
+#include "core/scenario.hpp"
+#include "test_util.hpp"
+
+#if SPRINGBENCH_HAVE_GL
+#include "backends/gl_common/gl_context.hpp"
+#include "backends/gl_common/gl_renderer.hpp"
+#include "backends/gl_common/gl_util.hpp"
+#include "backends/gl_compute/gl_compute.hpp"
+
+namespace {
+
+// "" when `backend` can run here, else why not (the test then skips with it).
+std::string unavailable(const std::string& backend) {
+  const sb::BackendEntry* e = sb::find_backend(backend);
+  if (!e) return backend + " is not in the registry";
+  sb::Availability a = e->probe(sbtest::render_off());
+  return a.available ? "" : a.reason;
+}
+#define SKIP_WITHOUT(backend)                                               \
+  do {                                                                      \
+    std::string why = unavailable(backend);                                 \
+    if (!why.empty()) GTEST_SKIP() << "no " << backend << " here: " << why; \
+  } while (0)
+
+// The reference runs single-threaded: this test's 2-core CI machine has other tests running.
+sb::BackendOptions serial(int workgroup = 256) {
+  sb::BackendOptions o = sbtest::render_off();
+  o.threads = 1;
+  o.gl_workgroup = workgroup;
+  return o;
+}
+
+// The agreement bound, gl_tf's (tests/test_gl_tf.cpp) and for the same reason: gl_compute runs
+// the same GLSL functions (physics.glsl, update_pass.glsl; every intermediate `precise`) on the
+// same float32 inputs, so it is a second float32 rounding of cpu_naive's arithmetic where the
+// driver's sqrt and division round differently (NVIDIA's are not correctly rounded). Its distance
+// from cpu_naive should be of the order of cpu_naive's own distance from the float64 reference on
+// the run, at most about twice it; the bound allows 4 times, per run and for positions and
+// velocities apart, plus 1e-7 extents for runs where the spread is tiny.
+// Measured on llvmpipe (Mesa 22.3.6): gl_compute == cpu_naive bit for bit, every integrator, both
+// scenarios, every work-group size tried (spread 0, as gl_tf's); cpu_naive vs cpu_f64 on the same
+// runs: positions 1.2e-6 .. 6.2e-4, velocities 1.0e-5 .. 0.66 (explicit Euler's drape).
+constexpr double kSpreadMargin = 4.0;
+constexpr double kFloorInExtents = 1e-7;
+
+void expect_agreement(const std::string& scenario, int n, long long frames, int workgroup = 256) {
+  sb::Scenario sc = sbtest::builtin(scenario);
+  const double floor = kFloorInExtents * sb::RunSetup(sc, n, sb::Integrator::ExplicitEuler).extent();
+  for (const auto& info : sb::all_integrators()) {
+    SCOPED_TRACE(scenario + " " + info.name);
+    sb::RunSetup setup(sc, n, info.id);
+    sb::HostState gl = sbtest::run_backend("gl_compute", setup, frames, serial(workgroup));
+    sb::HostState cpu = sbtest::run_backend("cpu_naive", setup, frames, serial());
+    sb::HostState f64 = sbtest::run_backend("cpu_f64", setup, frames, serial());
+    sbtest::StateDiff d = sbtest::compare_states(gl, cpu), ref = sbtest::compare_states(cpu, f64);
+    std::printf("[ spread   ] %-7s %-20s gl_compute-cpu_naive: x %.3e v %.3e%s | cpu_naive-cpu_f64: x %.3e v %.3e\n",
+                scenario.c_str(), info.name, d.max_position, d.max_velocity, d.identical ? " (identical)" : "",
+                ref.max_position, ref.max_velocity);
+    EXPECT_LE(d.max_position, kSpreadMargin * ref.max_position + floor) << "node " << d.position_node;
+    EXPECT_LE(d.max_velocity, kSpreadMargin * ref.max_velocity + floor) << "node " << d.velocity_node;
+  }
+}
+
+// The paper's scenario: pinned corners, the drag (held for 60 frames, then released), the sphere.
+TEST(GlCompute, AgreesWithCpuNaiveForEveryIntegratorOnThePaperScenario) {
+  SKIP_WITHOUT("gl_compute");
+  expect_agreement("paper", 32, 90);
+}
+
+// The drape: free fall onto the sphere and the ground, 8 substeps per frame: every collider.
+TEST(GlCompute, AgreesWithCpuNaiveForEveryIntegratorOnTheDrape) {
+  SKIP_WITHOUT("gl_compute");
+  expect_agreement("drape", 24, 45);
+}
+
+// A backend stuck at the initial state would "agree" with one that is too.
+TEST(GlCompute, EveryIntegratorMovesTheGrid) {
+  SKIP_WITHOUT("gl_compute");
+  sb::Scenario sc = sbtest::builtin("drape");
+  for (const auto& info : sb::all_integrators()) {
+    SCOPED_TRACE(info.name);
+    sb::RunSetup setup(sc, 16, info.id);
+    sb::HostState s = sbtest::run_backend("gl_compute", setup, 20, serial());
+    EXPECT_GT(sbtest::compare_states(s, setup.initial_state()).max_position, 0.1);  // 0.5 g t^2 = 0.54
+  }
+}
+
+TEST(GlCompute, PinnedNodesStayExactlyWhereTheyStarted) {
+  SKIP_WITHOUT("gl_compute");
+  sb::Scenario sc = sbtest::builtin("paper");
+  sc.pin_pattern = sb::Scenario::PinPattern::Edge;  // a whole edge, next to moving nodes
+  sc.pin_edge = "top";
+  for (const auto& info : sb::all_integrators()) {
+    SCOPED_TRACE(info.name);
+    sb::RunSetup setup(sc, 16, info.id);
+    sb::HostState s = sbtest::run_backend("gl_compute", setup, 40, serial());
+    const sb::HostState& s0 = setup.initial_state();
+    ASSERT_EQ(setup.pinned_nodes().size(), 16u);
+    for (size_t i : setup.pinned_nodes()) {
+      // Bit for bit: a pinned node's position is copied, never computed.
+      EXPECT_EQ(s.x[i].x, double(float(s0.x[i].x))) << "node " << i;
+      EXPECT_EQ(s.x[i].y, double(float(s0.x[i].y))) << "node " << i;
+      EXPECT_EQ(s.x[i].z, double(float(s0.x[i].z))) << "node " << i;
+      EXPECT_EQ(s.w[i], -1.0);
+      EXPECT_EQ(s.v[i].x, 0.0);
+      EXPECT_EQ(s.v[i].y, 0.0);
+      EXPECT_EQ(s.v[i].z, 0.0);
+    }
+    EXPECT_GT(sbtest::compare_states(s, s0).max_position, 0.05);  // while the rest of the cloth moved
+  }
+}
+
+// Each node is computed by one invocation whatever the work group, so every size gives the same
+// state bit for bit: sizes that divide N^2 = 400 or not (the last group's spare invocations must
+// not write), one larger than the grid, and size 1. RK4 (four dispatches with barriers) on the paper
+// scenario; the state must also agree with cpu_naive.
+TEST(GlCompute, EveryWorkGroupSizeGivesTheSameState) {
+  SKIP_WITHOUT("gl_compute");
+  sb::RunSetup setup(sbtest::builtin("paper"), 20, sb::Integrator::Rk4);
+  sb::HostState cpu = sbtest::run_backend("cpu_naive", setup, 30, serial());
+  sb::HostState f64 = sbtest::run_backend("cpu_f64", setup, 30, serial());
+  sbtest::StateDiff ref = sbtest::compare_states(cpu, f64);
+  sb::HostState first;
+  for (int workgroup : {256, 1, 7, 64, 100, 500, 1024}) {
+    SCOPED_TRACE("work group " + std::to_string(workgroup));
+    sb::HostState s = sbtest::run_backend("gl_compute", setup, 30, serial(workgroup));
+    sbtest::StateDiff d = sbtest::compare_states(s, cpu);
+    EXPECT_LE(d.max_position, kSpreadMargin * ref.max_position + 1e-7 * setup.extent());
+    EXPECT_LE(d.max_velocity, kSpreadMargin * ref.max_velocity + 1e-7 * setup.extent());
+    if (first.n == 0) first = s;
+    EXPECT_TRUE(sbtest::compare_states(s, first).identical);
+  }
+}
+
+// More groups than GL_MAX_COMPUTE_WORK_GROUP_COUNT[0] take a 2-D dispatch, numbered row by row.
+TEST(GlCompute, DispatchShapeCoversEveryNode) {
+  sb::DispatchShape d = sb::gl_compute_dispatch_shape(400, 64, 65535);
+  EXPECT_EQ(d.groups, 7);
+  EXPECT_EQ(d.x, 7);
+  EXPECT_EQ(d.y, 1);
+  d = sb::gl_compute_dispatch_shape(2048LL * 2048, 1, 65535);
+  EXPECT_EQ(d.groups, 2048LL * 2048);
+  EXPECT_EQ(d.x, 65535);
+  EXPECT_EQ(d.y, 65);  // 65 rows of 65535 hold 4194304 groups, 64 do not
+  EXPECT_GE(static_cast<long long>(d.x) * d.y, d.groups);
+  EXPECT_LT(static_cast<long long>(d.x) * (d.y - 1), d.groups);
+}
+
+// The 2-D dispatch on the real driver: a grid with more groups than one row holds. With work
+// groups of 1, 256^2 = 65536 nodes need 65536 groups, one more than a row of the minimum
+// GL_MAX_COMPUTE_WORK_GROUP_COUNT[0] (65535); where the driver's row is longer the test is moot.
+TEST(GlCompute, TwoDimensionalDispatchReachesEveryNode) {
+  SKIP_WITHOUT("gl_compute");
+  sb::GlContext::acquire("auto");
+  GLint max_count_x = 0;
+  glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_COUNT, 0, &max_count_x);
+  if (max_count_x >= 65536) GTEST_SKIP() << "a row holds " << max_count_x << " groups";
+  sb::RunSetup setup(sbtest::builtin("drape"), 256, sb::Integrator::ExplicitEuler);
+  const sb::BackendEntry* e = sb::find_backend("gl_compute");
+  auto b = e->create();
+  b->init(setup, serial(1), nullptr);
+  EXPECT_EQ(b->run_attributes()["dispatch"].rfind("65535 x 2 work groups", 0), 0u) << b->run_attributes()["dispatch"];
+  b->step(0);
+  sb::HostState gl;
+  b->download(gl);
+  sb::HostState cpu = sbtest::run_backend("cpu_naive", setup, 1, serial());
+  sb::HostState f64 = sbtest::run_backend("cpu_f64", setup, 1, serial());
+  sbtest::StateDiff d = sbtest::compare_states(gl, cpu), ref = sbtest::compare_states(cpu, f64);
+  std::printf("[ spread   ] 2-D dispatch: gl_compute-cpu_naive: x %.3e v %.3e%s | cpu_naive-cpu_f64: x %.3e v %.3e\n",
+              d.max_position, d.max_velocity, d.identical ? " (identical)" : "", ref.max_position, ref.max_velocity);
+  EXPECT_LE(d.max_position, kSpreadMargin * ref.max_position + kFloorInExtents * setup.extent()) << d.position_node;
+  EXPECT_LE(d.max_velocity, kSpreadMargin * ref.max_velocity + kFloorInExtents * setup.extent()) << d.velocity_node;
+  // The last node is in the second row of groups: it moved.
+  EXPECT_NE(gl.x.back().y, double(float(setup.initial_state().x.back().y)));
+}
+
+// Where compute shaders are missing the backend says why: below OpenGL 4.3, whatever extensions.
+TEST(GlCompute, AContextBelowGl43IsRefusedWithTheReason) {
+  auto none = [](const std::string&) { return false; };
+  auto both = [](const std::string&) { return true; };
+  EXPECT_EQ(sb::gl_compute_support_problem(4, 3, none), "");
+  EXPECT_EQ(sb::gl_compute_support_problem(4, 6, none), "");
+  std::string why = sb::gl_compute_support_problem(4, 2, none);
+  EXPECT_NE(why.find("OpenGL 4.3"), std::string::npos) << why;
+  EXPECT_NE(why.find("OpenGL 4.2"), std::string::npos) << why;
+  EXPECT_NE(why.find("GL_ARB_compute_shader absent"), std::string::npos) << why;
+  why = sb::gl_compute_support_problem(4, 1, both);
+  EXPECT_NE(why.find("OpenGL 4.1"), std::string::npos) << why;  // the shaders are GLSL 4.30
+  EXPECT_NE(why.find("GL_ARB_shader_storage_buffer_object present"), std::string::npos) << why;
+  EXPECT_NE(sb::gl_compute_support_problem(3, 3, both), "");
+}
+
+TEST(GlCompute, AWorkGroupBeyondTheLimitsIsRefusedWithTheReason) {
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(256, 1024, 1024), "");
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(1, 1024, 1024), "");
+  EXPECT_NE(sb::gl_compute_workgroup_problem(0, 1024, 1024), "");
+  EXPECT_NE(sb::gl_compute_workgroup_problem(2048, 1024, 1024).find("GL_MAX_COMPUTE_WORK_GROUP_SIZE"),
+            std::string::npos);
+  EXPECT_NE(sb::gl_compute_workgroup_problem(1536, 2048, 1024).find("GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS"),
+            std::string::npos);
+  // On the real context: the probe says unavailable with the reason, and init throws it.
+  SKIP_WITHOUT("gl_compute");
+  const sb::BackendEntry* e = sb::find_backend("gl_compute");
+  sb::Availability a = e->probe(serial(1 << 20));
+  EXPECT_FALSE(a.available);
+  EXPECT_NE(a.reason.find("--workgroup 1048576"), std::string::npos) << a.reason;
+  sb::RunSetup setup(sbtest::builtin("paper"), 16, sb::Integrator::ExplicitEuler);
+  auto b = e->create();
+  EXPECT_THROW(b->init(setup, serial(1 << 20), nullptr), sb::BackendError);
+}
+
+TEST(GlCompute, RecordsTheWorkGroupTheGlStringsTheTimerAndTheBytesMoved) {
+  SKIP_WITHOUT("gl_compute");
+  const sb::BackendEntry* e = sb::find_backend("gl_compute");
+  EXPECT_TRUE(e->in_default_sweep);
+  auto env = e->environment(serial());
+  for (const char* key : {"gl_vendor", "gl_renderer", "gl_version"}) {
+    ASSERT_TRUE(env.count(key)) << key;
+    EXPECT_FALSE(env[key].empty()) << key;
+  }
+  sb::RunSetup setup(sbtest::builtin("paper"), 16, sb::Integrator::Rk4);
+  auto b = e->create();
+  b->init(setup, serial(64), nullptr);
+  auto attrs = b->run_attributes();
+  for (const char* key : {"gl_vendor", "gl_renderer", "gl_version", "timer", "layout", "variant", "dispatch"})
+    EXPECT_TRUE(attrs.count(key)) << key;
+  EXPECT_EQ(attrs["gl_renderer"], env["gl_renderer"]);
+  EXPECT_EQ(attrs["workgroup"], "64");
+  EXPECT_EQ(attrs["dispatch"], "4 x 1 work groups of 64 invocations (0 idle)");
+  EXPECT_NE(attrs["variant"].find("4 dispatches"), std::string::npos) << attrs["variant"];
+  const auto& info = sb::integrator_info(sb::Integrator::Rk4);
+  EXPECT_DOUBLE_EQ(b->bytes_per_substep(), 256.0 * (info.bytes_per_node + info.passes * 48.0));
+  b->step(0);
+  sb::FrameTimes t = b->last_frame_times();
+  EXPECT_GT(t.sim_ms, 0.0);
+  EXPECT_EQ(t.render_ms, 0.0);
+  // Memory: gl_tf's buffers (float4 x 4, midpoint x 6, RK4 x 12, and 48 bytes of connectivity).
+  const size_t nodes = 64 * 64;
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::ExplicitEuler).device_bytes, nodes * (4 * 16 + 48));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::Midpoint).device_bytes, nodes * (6 * 16 + 48));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::Rk4).device_bytes, nodes * (12 * 16 + 48));
+}
+
+// The renderer draws straight from gl_compute's position buffer: the drawn pixels span the box
+// the downloaded positions project to (so it drew the current set, with the stores visible).
+TEST(GlCompute, TheRendererDrawsItsPositionBuffer) {
+  SKIP_WITHOUT("gl_compute");
+  sb::BackendOptions o = serial();
+  o.render = true;
+  o.resolution_x = 320;
+  o.resolution_y = 240;
+  sb::GlRenderer renderer(o);
+  sb::RunSetup setup(sbtest::builtin("paper"), 24, sb::Integrator::Midpoint);
+  renderer.begin_run(setup);
+  const sb::BackendEntry* e = sb::find_backend("gl_compute");
+  auto b = e->create();
+  b->init(setup, o, &renderer);
+  // The timer must see the frame's work with the renderer's framebuffer bound too: on llvmpipe a
+  // GL_TIME_ELAPSED query missed each frame's first dispatch there (it read 10% of the wall time).
+  double sim_ms = 0, wall_ms = 0;
+  for (long long f = 0; f < 31; ++f) {  // an odd number of frames: the state is in the second set
+    glFinish();
+    const double start = sb::host_now_ms();
+    b->step(f);
+    glFinish();
+    wall_ms += sb::host_now_ms() - start;
+    sim_ms += b->last_frame_times().sim_ms;
+    b->render();
+    EXPECT_GT(b->last_frame_times().render_ms, 0.0);
+  }
+  // On llvmpipe the timer is the host clock and reads the whole wall time (the broken query read
+  // half of it here, midpoint's second dispatch only). A GPU's query reads the GPU's time, which may
+  // be well below a wall time that holds two glFinish round trips.
+  if (b->run_attributes()["gl_renderer"].find("llvmpipe") != std::string::npos) {
+    EXPECT_GT(sim_ms, 0.8 * wall_ms) << b->run_attributes()["timer"];
+    EXPECT_NE(b->run_attributes()["timer"].find("host steady clock"), std::string::npos);
+  }
+  EXPECT_LE(sim_ms, 1.05 * wall_ms) << b->run_attributes()["timer"];
+  sb::HostState s;
+  b->download(s);
+  std::vector<unsigned char> rgb = renderer.read_rgb();
+  double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
+  size_t drawn = 0;
+  for (int y = 0; y < renderer.height(); ++y)
+    for (int x = 0; x < renderer.width(); ++x) {
+      const unsigned char* p = &rgb[3 * (static_cast<size_t>(y) * renderer.width() + x)];
+      if (std::equal(p, p + 3, sb::GlRenderer::kBackground.begin())) continue;
+      ++drawn;
+      x0 = std::min(x0, double(x)), y0 = std::min(y0, double(y));
+      x1 = std::max(x1, double(x)), y1 = std::max(y1, double(y));
+    }
+  EXPECT_GT(drawn, 200u);
+  double px0 = 1e30, py0 = 1e30, px1 = -1e30, py1 = -1e30;
+  for (const auto& x : s.x) {
+    sb::GlRenderer::ImagePoint p = renderer.world_to_pixel(x);
+    px0 = std::min(px0, p.x), py0 = std::min(py0, p.y), px1 = std::max(px1, p.x), py1 = std::max(py1, p.y);
+  }
+  const double slack = renderer.point_size() / 2 + 1;
+  EXPECT_NEAR(x0, px0, slack);
+  EXPECT_NEAR(x1 + 1, px1, slack);
+  EXPECT_NEAR(y0, py0, slack);
+  EXPECT_NEAR(y1 + 1, py1, slack);
+}
+
+// The shared pass code is one source for both stages: either entry point with update_pass.glsl
+// but without physics.glsl fails to compile on the integrators' functions, with the files and the
+// pass in the message; with it, both compile.
+TEST(GlCompute, BothEntryPointsAreAssembledFromTheSharedFiles) {
+  SKIP_WITHOUT("gl_compute");
+  sb::GlContext::acquire("auto");
+  for (GLenum stage : {GLenum(GL_VERTEX_SHADER), GLenum(GL_COMPUTE_SHADER)}) {
+    const bool compute = stage == GL_COMPUTE_SHADER;
+    const std::string entry = compute ? "update.comp" : "tf_update.vert";
+    SCOPED_TRACE(entry);
+    try {
+      sb::compile_shader_files(stage, {"update_pass.glsl", entry},
+                               std::string("#define PASS_EXPLICIT_EULER\n") + (compute ? "#define WORKGROUP_SIZE 64\n" : ""),
+                               compute ? "430 core" : "400 core");
+      FAIL() << entry << " compiled without physics.glsl";
+    } catch (const sb::BackendError& e) {
+      std::string m = e.what();
+      EXPECT_NE(m.find("update_pass.glsl + " + entry), std::string::npos) << m;
+      EXPECT_NE(m.find("PASS_EXPLICIT_EULER"), std::string::npos) << m;
+      EXPECT_NE(m.find("explicit_euler_node"), std::string::npos) << m;
+    }
+  }
+  for (GLenum stage : {GLenum(GL_VERTEX_SHADER), GLenum(GL_COMPUTE_SHADER)}) {
+    GLuint s = stage == GL_VERTEX_SHADER
+                   ? sb::compile_shader_files(stage, {"physics.glsl", "update_pass.glsl", "tf_update.vert"},
+                                              "#define PASS_RK4_STAGE\n#define RK4_STAGE 2\n")
+                   : sb::compile_shader_files(stage, {"physics.glsl", "update_pass.glsl", "update.comp"},
+                                              "#define PASS_RK4_STAGE\n#define RK4_STAGE 2\n#define WORKGROUP_SIZE 64\n",
+                                              "430 core");
+    EXPECT_NE(s, 0u);
+    glDeleteShader(s);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// gl_tf_passthrough: not physics; its passes copy the state through transform feedback. From a
+// state with non-zero velocities, after some frames the downloaded state equals the initial one
+// bit for bit (as floats), for integrators with one, two and four passes per substep.
+
+sb::RunSetup perturbed(sb::Integrator integrator) {
+  sb::RunSetup setup(sbtest::builtin("paper"), 20, integrator);
+  sb::HostState s = setup.initial_state();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  for (size_t i = 0; i < s.nodes(); ++i) {
+    s.x[i] = s.x[i] + sb::dvec3{u(rng), u(rng), u(rng)} * 0.01;
+    s.v[i] = sb::dvec3{u(rng), u(rng), u(rng)};
+  }
+  setup.set_initial_state(s);
+  return setup;
+}
+
+TEST(GlTfPassthrough, CopiesTheStateUnchanged) {
+  SKIP_WITHOUT("gl_tf_passthrough");
+  const sb::BackendEntry* e = sb::find_backend("gl_tf_passthrough");
+  EXPECT_FALSE(e->in_default_sweep);
+  for (sb::Integrator integrator : {sb::Integrator::ExplicitEuler, sb::Integrator::Midpoint, sb::Integrator::Rk4,
+                                    sb::Integrator::Verlet}) {
+    const auto& info = sb::integrator_info(integrator);
+    SCOPED_TRACE(info.name);
+    sb::RunSetup setup = perturbed(integrator);
+    auto b = e->create();
+    b->init(setup, serial(), nullptr);
+    sb::HostState before, after;
+    b->download(before);
+    for (long long f = 0; f < 5; ++f) b->step(f);  // the paper's drag would move node drag_node
+    b->download(after);
+    EXPECT_TRUE(sbtest::compare_states(after, before).identical);
+    EXPECT_EQ(after.w, before.w);
+    const sb::HostState& s0 = setup.initial_state();
+    for (size_t i = 0; i < s0.nodes(); ++i) {
+      ASSERT_EQ(after.x[i].x, double(float(s0.x[i].x))) << "node " << i;
+      ASSERT_EQ(after.x[i].y, double(float(s0.x[i].y))) << "node " << i;
+      ASSERT_EQ(after.x[i].z, double(float(s0.x[i].z))) << "node " << i;
+      if (integrator != sb::Integrator::Verlet) {
+        ASSERT_EQ(after.v[i].x, double(float(s0.v[i].x))) << "node " << i;
+        ASSERT_EQ(after.v[i].z, double(float(s0.v[i].z))) << "node " << i;
+      }
+    }
+    // What it counts: per node and pass, the float4 position and velocity read and written.
+    EXPECT_DOUBLE_EQ(b->bytes_per_substep(), 400.0 * info.passes * 64);
+    auto attrs = b->run_attributes();
+    EXPECT_NE(attrs["variant"].find("pass-through"), std::string::npos) << attrs["variant"];
+    EXPECT_GT(b->last_frame_times().sim_ms, 0.0);
+    // ...and it is not gl_tf: gl_tf's state has moved by then.
+    sb::HostState physics = sbtest::run_backend("gl_tf", setup, 5, serial());
+    EXPECT_GT(sbtest::compare_states(physics, after).max_position, 1e-3);
+  }
+}
+
+}  // namespace
+
+#endif  // SPRINGBENCH_HAVE_GL
