@@ -131,10 +131,11 @@ TEST(GlShaders, ACompileFailureNamesTheShaderAndGivesTheDriversLog) {
 TEST(GlShaders, AnAssembledShaderNamesItsFilesAndAMissingFileIsAnError) {
   SKIP_WITHOUT_GL();
   sb::GlContext::acquire("auto");
-  // tf_update.vert without physics.glsl: its calls to the physics functions fail to compile.
+  // update_pass.glsl + tf_update.vert without physics.glsl: the calls to the physics functions
+  // fail to compile.
   try {
-    sb::compile_shader_files(GL_VERTEX_SHADER, {"tf_update.vert"}, "#define PASS_EXPLICIT_EULER\n");
-    FAIL() << "tf_update.vert compiled without physics.glsl";
+    sb::compile_shader_files(GL_VERTEX_SHADER, {"update_pass.glsl", "tf_update.vert"}, "#define PASS_EXPLICIT_EULER\n");
+    FAIL() << "the update pass compiled without physics.glsl";
   } catch (const sb::BackendError& e) {
     std::string m = e.what();
     EXPECT_NE(m.find("tf_update.vert"), std::string::npos) << m;
