@@ -62,16 +62,19 @@ validate)
     $BIN/springbench run --backend cuda_smem --integrator explicit_euler,rk4 --grid 2048 --frames 50 --warmup 5 \
       --render off --block \$b --diagnostics-every 50 --final-states-max 0 --quiet --out $OUT/blocks_\$b.h5 || exit 1; \
     done; cd $OUT && tar -czf blocks.tar.gz blocks_*.h5 && rm -f blocks_*.h5"
-  step probe probe.log 240 "$BIN/springbench" run --backend cuda_naive,cuda_smem,gl_tf --integrator explicit_euler,rk4 \
-    --grid 256,2048 --frames 30 --warmup 5 --diagnostics-every 10 --final-states-max 0 --quiet --out "$OUT/probe.h5"
+  step probe probe.log 240 "$BIN/springbench" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute,gl_tf_passthrough \
+    --integrator explicit_euler,rk4 --grid 256,2048 --frames 30 --warmup 5 --diagnostics-every 10 --final-states-max 0 \
+    --quiet --out "$OUT/probe.h5"
   grep -E "^\[  (PASSED|FAILED|SKIPPED) |^\[  FAILED  \]|FAILED TEST" "$LOGS/tests.log" | head -30
   grep -E "ERROR SUMMARY|RACECHECK SUMMARY" "$LOGS/sanitizer.log"
   tail -n 3 "$LOGS/agree.log"
   ;;
 sweep)
   common=(--frames 100 --warmup 10 --diagnostics-every 10 --final-states-max 128 --compress 6 --quiet)
-  step "sweep gpu" sweep.log 330 "$BIN/springbench" run --backend cuda_naive,cuda_smem,gl_tf${EXTRA_GPU:-} --grid $GRIDS \
+  step "sweep gpu" sweep.log 330 "$BIN/springbench" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute --grid $GRIDS \
     --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep.h5"
+  step "sweep passthrough" sweep.log 60 "$BIN/springbench" run --backend gl_tf_passthrough --integrator explicit_euler \
+    --grid $GRIDS "${common[@]}" --out "$OUT/sweep.h5"
   step "sweep readback" sweep.log 120 "$BIN/springbench" run --backend cuda_naive,cuda_smem --render-path readback \
     --grid $GRIDS "${common[@]}" --out "$OUT/sweep.h5"
   step "sweep cpu_omp" sweep.log 150 "$BIN/springbench" run --backend cpu_omp --grid $GRIDS --snapshot "$SNAP" \
