@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "backends/registry_entries.hpp"
+#include "bench/driver/cli_parse.hpp"
 #include "core/backend.hpp"
 #include "core/environment.hpp"
 #include "core/integrators.hpp"
@@ -77,36 +78,6 @@ bytes_per_frame and bytes_per_s (from the backend's bytes per substep; the achie
 Exit status: 0 when every benchmark ran, 1 when one failed or none could be registered, 2 for a
 bad option (one line on stderr).
 )";
-
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  std::string item;
-  while (std::getline(in, item, ','))
-    if (!item.empty()) out.push_back(item);
-  return out;
-}
-
-long long parse_int(const std::string& flag, const std::string& value, long long lo, long long hi) {
-  char* end = nullptr;
-  errno = 0;
-  long long v = std::strtoll(value.c_str(), &end, 10);
-  if (value.empty() || *end != '\0' || errno != 0) throw UsageError(flag + ": '" + value + "' is not an integer");
-  if (v < lo || v > hi)
-    throw UsageError(flag + ": " + value + " is out of range (" + std::to_string(lo) + ".." + std::to_string(hi) + ")");
-  return v;
-}
-
-void parse_shape(const std::string& flag, const std::string& value, int& w, int& h, int lo, int hi) {
-  auto x = value.find('x');
-  if (x == std::string::npos) throw UsageError(flag + ": '" + value + "' is not WxH");
-  w = static_cast<int>(parse_int(flag, value.substr(0, x), lo, hi));
-  h = static_cast<int>(parse_int(flag, value.substr(x + 1), lo, hi));
-}
 
 struct Config {
   bool short_mode = false;

@@ -78,35 +78,6 @@ Exit status: 0 when every run finished (ok or diverged), 1 when a run failed, 2 
 130 when interrupted. Errors are one line on stderr.
 )";
 
-[[noreturn]] void usage_error(const std::string& message) { throw UsageError(message); }
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  std::string item;
-  while (std::getline(in, item, ','))
-    if (!item.empty()) out.push_back(item);
-  return out;
-}
-
-long long parse_int(const std::string& flag, const std::string& value, long long lo, long long hi) {
-  char* end = nullptr;
-  errno = 0;
-  long long v = std::strtoll(value.c_str(), &end, 10);
-  if (value.empty() || *end != '\0' || errno != 0)
-    usage_error(flag + ": '" + value + "' is not an integer");
-  if (v < lo || v > hi)
-    usage_error(flag + ": " + value + " is out of range (" + std::to_string(lo) + ".." + std::to_string(hi) + ")");
-  return v;
-}
-
-void parse_shape(const std::string& flag, const std::string& value, int& w, int& h, int lo, int hi) {
-  auto x = value.find('x');
-  if (x == std::string::npos) usage_error(flag + ": '" + value + "' is not WxH");
-  w = static_cast<int>(parse_int(flag, value.substr(0, x), lo, hi));
-  h = static_cast<int>(parse_int(flag, value.substr(x + 1), lo, hi));
-}
-
 std::string join_command_line(int argc, char** argv) {
   std::string out;
   for (int i = 0; i < argc; ++i) {

@@ -5,15 +5,11 @@
 #include <string>
 #include <vector>
 
+#include "cli_parse.hpp"
 #include "core/backend.hpp"
 #include "core/scenario.hpp"
 
 namespace sb {
-
-// A user error found before anything runs: one line, exit status 2.
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
 
 struct SweepPlan {
   Scenario scenario;

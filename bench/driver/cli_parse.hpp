@@ -1,0 +1,49 @@
+// Command-line value parsing shared by springbench and springbench_microbench: every bad value
+// is a UsageError whose message is the one line the user sees.
+#pragma once
+
+#include <cerrno>
+#include <cstdlib>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace sb {
+
+// A user error found before anything runs: one line, exit status 2.
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+[[noreturn]] inline void usage_error(const std::string& message) { throw UsageError(message); }
+
+// "a,b,,c" -> {"a", "b", "c"}
+inline std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  std::string item;
+  while (std::getline(in, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+inline long long parse_int(const std::string& flag, const std::string& value, long long lo, long long hi) {
+  char* end = nullptr;
+  errno = 0;
+  long long v = std::strtoll(value.c_str(), &end, 10);
+  if (value.empty() || *end != '\0' || errno != 0) usage_error(flag + ": '" + value + "' is not an integer");
+  if (v < lo || v > hi)
+    usage_error(flag + ": " + value + " is out of range (" + std::to_string(lo) + ".." + std::to_string(hi) + ")");
+  return v;
+}
+
+// "WxH" -> w, h, each in lo..hi
+inline void parse_shape(const std::string& flag, const std::string& value, int& w, int& h, int lo, int hi) {
+  auto x = value.find('x');
+  if (x == std::string::npos) usage_error(flag + ": '" + value + "' is not WxH");
+  w = static_cast<int>(parse_int(flag, value.substr(0, x), lo, hi));
+  h = static_cast<int>(parse_int(flag, value.substr(x + 1), lo, hi));
+}
+
+}  // namespace sb
