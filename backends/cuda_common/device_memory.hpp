@@ -11,15 +11,18 @@
 namespace sb {
 namespace gpu {
 
-class DeviceBuffer {
+// Memory from one CUDA allocator, freed by its partner: device memory or pinned host memory.
+template <class Allocator>
+class CudaAllocation {
  public:
-  DeviceBuffer() = default;
-  explicit DeviceBuffer(size_t bytes) : bytes_(bytes) {
-    if (bytes_) SB_CUDA_CHECK(cudaMalloc(&ptr_, bytes_));
+  CudaAllocation() = default;
+  explicit CudaAllocation(size_t bytes) : bytes_(bytes) {
+    if (bytes_) check_cuda(Allocator::allocate(&ptr_, bytes_), Allocator::allocate_text, __FILE__, __LINE__);
   }
-  ~DeviceBuffer() { reset(); }
-  DeviceBuffer(DeviceBuffer&& o) noexcept : ptr_(std::exchange(o.ptr_, nullptr)), bytes_(std::exchange(o.bytes_, 0)) {}
-  DeviceBuffer& operator=(DeviceBuffer&& o) noexcept {
+  ~CudaAllocation() { reset(); }
+  CudaAllocation(CudaAllocation&& o) noexcept
+      : ptr_(std::exchange(o.ptr_, nullptr)), bytes_(std::exchange(o.bytes_, 0)) {}
+  CudaAllocation& operator=(CudaAllocation&& o) noexcept {
     if (this != &o) {
       reset();
       ptr_ = std::exchange(o.ptr_, nullptr);
@@ -27,11 +30,11 @@ class DeviceBuffer {
     }
     return *this;
   }
-  DeviceBuffer(const DeviceBuffer&) = delete;
-  DeviceBuffer& operator=(const DeviceBuffer&) = delete;
+  CudaAllocation(const CudaAllocation&) = delete;
+  CudaAllocation& operator=(const CudaAllocation&) = delete;
 
   void reset() noexcept {
-    if (ptr_) SB_CUDA_WARN(cudaFree(ptr_));
+    if (ptr_) warn_cuda(Allocator::release(ptr_), Allocator::release_text, __FILE__, __LINE__);
     ptr_ = nullptr;
     bytes_ = 0;
   }
@@ -46,40 +49,21 @@ class DeviceBuffer {
   size_t bytes_ = 0;
 };
 
-class PinnedBuffer {
- public:
-  PinnedBuffer() = default;
-  explicit PinnedBuffer(size_t bytes) : bytes_(bytes) {
-    if (bytes_) SB_CUDA_CHECK(cudaMallocHost(&ptr_, bytes_));
-  }
-  ~PinnedBuffer() { reset(); }
-  PinnedBuffer(PinnedBuffer&& o) noexcept : ptr_(std::exchange(o.ptr_, nullptr)), bytes_(std::exchange(o.bytes_, 0)) {}
-  PinnedBuffer& operator=(PinnedBuffer&& o) noexcept {
-    if (this != &o) {
-      reset();
-      ptr_ = std::exchange(o.ptr_, nullptr);
-      bytes_ = std::exchange(o.bytes_, 0);
-    }
-    return *this;
-  }
-  PinnedBuffer(const PinnedBuffer&) = delete;
-  PinnedBuffer& operator=(const PinnedBuffer&) = delete;
-
-  void reset() noexcept {
-    if (ptr_) SB_CUDA_WARN(cudaFreeHost(ptr_));
-    ptr_ = nullptr;
-    bytes_ = 0;
-  }
-  template <class T = void>
-  T* get() const {
-    return static_cast<T*>(ptr_);
-  }
-  size_t bytes() const { return bytes_; }
-
- private:
-  void* ptr_ = nullptr;
-  size_t bytes_ = 0;
+struct DeviceAllocator {
+  static cudaError_t allocate(void** p, size_t bytes) { return cudaMalloc(p, bytes); }
+  static cudaError_t release(void* p) { return cudaFree(p); }
+  static constexpr const char* allocate_text = "cudaMalloc(&ptr, bytes)";
+  static constexpr const char* release_text = "cudaFree(ptr)";
 };
+struct PinnedHostAllocator {
+  static cudaError_t allocate(void** p, size_t bytes) { return cudaMallocHost(p, bytes); }
+  static cudaError_t release(void* p) { return cudaFreeHost(p); }
+  static constexpr const char* allocate_text = "cudaMallocHost(&ptr, bytes)";
+  static constexpr const char* release_text = "cudaFreeHost(ptr)";
+};
+
+using DeviceBuffer = CudaAllocation<DeviceAllocator>;
+using PinnedBuffer = CudaAllocation<PinnedHostAllocator>;
 
 class Stream {
  public:
