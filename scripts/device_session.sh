@@ -7,7 +7,8 @@
 #       build-gpu/bench/springbench_microbench
 #   device run: "bash scripts/device_session.sh PHASE", carry [".device"]
 #
-# Two calls, each ending inside the device tool's 10 minutes (every step's time limit is cut to
+# PHASE all does the most important steps of both in one call. Otherwise two calls, each ending
+# inside the device tool's 10 minutes (every step's time limit is cut to
 # what is left of $BUDGET seconds, the most important steps first):
 # PHASE core: nvidia-smi and springbench list; the GPU and GL tests; the sweep of the GPU backends
 #   (the paper's five integrators, 64..2048, rendering on, snapshots) with the CUDA backends'
@@ -20,7 +21,7 @@
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh core|rest}
+phase=${1:?usage: device_session.sh all|core|rest}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -61,6 +62,35 @@ trap finish EXIT
 GRIDS=64,128,256,512,1024,2048
 common=(--frames 60 --warmup 10 --diagnostics-every 10 --final-states-max 64 --compress 6 --quiet)
 case "$phase" in
+all)
+  # One call for everything, when device starts are scarce: the most important steps first, each
+  # cut to what is left of the budget.
+  step nvidia-smi machine.log 30 nvidia-smi
+  step list machine.log 60 "$BIN/springbench" list
+  step "gpu tests" tests.log 120 "$BIN/springbench_tests" --gtest_brief=1 --gtest_filter='Cuda*:Gl*'
+  step "sweep gpu" sweep.log 200 "$BIN/springbench" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute --grid $GRIDS \
+    --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_gpu.h5"
+  step agree agree.log 60 "$BIN/springbench" agree --grid 32,256 --frames 50 --long-frames 150 --out "$OUT/agree.h5"
+  step baseline baseline.log 70 env OUT="$LOGS/baseline" bash scripts/make_gpu_baseline.sh \
+    --integrators explicit_euler --grids 1024,2048
+  cp "$LOGS"/baseline/*.json "$LOGS"/baseline/*.md "$OUT/" 2>/dev/null
+  step "sweep cpu_omp" sweep.log 60 "$BIN/springbench" run --backend cpu_omp --grid 64,128,256,512,1024 \
+    --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_cpu.h5"
+  step "sweep cpu_naive" sweep.log 30 "$BIN/springbench" run --backend cpu_naive --grid 64,128,256 \
+    --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_cpu.h5"
+  step "sweep passthrough" sweep.log 30 "$BIN/springbench" run --backend gl_tf_passthrough --integrator explicit_euler \
+    --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
+  step "sweep readback" sweep.log 60 "$BIN/springbench" run --backend cuda_naive,cuda_smem --render-path readback \
+    --integrator explicit_euler,rk4 --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
+  for tool in memcheck racecheck; do
+    step "sanitizer $tool" sanitizer.log 60 compute-sanitizer --tool "$tool" --error-exitcode 9 \
+      "$BIN/springbench_tests" --gtest_filter='CudaGpu.SanitizerSmallGrid'
+  done
+  find "$SNAP" -name '*.png' ! -name '*_128.png' ! -name '*_512.png' ! -name '*_2048.png' -delete
+  grep -E "^\[  (PASSED|FAILED|SKIPPED) |^\[  FAILED  \]|FAILED TEST" "$LOGS/tests.log" | head -30
+  grep -E "ERROR SUMMARY|RACECHECK SUMMARY" "$LOGS/sanitizer.log"
+  tail -n 2 "$LOGS/agree.log"
+  ;;
 core)
   step nvidia-smi machine.log 30 nvidia-smi
   step list machine.log 60 "$BIN/springbench" list
