@@ -21,17 +21,38 @@
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest}
+phase=${1:?usage: device_session.sh all|core|rest|gl}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
 # shellcheck disable=SC1091
 source .device/env.sh
+# The NVIDIA EGL vendor file: env.sh exports it when it is at the usual place; otherwise look for
+# it (and for libEGL_nvidia) and say in machine.log what was found.
+LOGS_EARLY=$(mktemp)
+if [ -z "${__EGL_VENDOR_LIBRARY_FILENAMES:-}" ]; then
+  for j in /usr/local/nvidia/share/glvnd/egl_vendor.d/*.json /usr/share/glvnd/egl_vendor.d/*nvidia*.json \
+           /etc/glvnd/egl_vendor.d/*nvidia*.json $(find / \( -path /proc -o -path /sys -o -path /dev \) -prune -o -name '*nvidia*.json' -path '*egl_vendor*' -print 2>/dev/null); do
+    if [ -e "$j" ]; then export __EGL_VENDOR_LIBRARY_FILENAMES=$j; break; fi
+  done
+fi
+if ! ldconfig -p | grep -q libEGL_nvidia; then
+  lib=$(find / \( -path /proc -o -path /sys -o -path /dev \) -prune -o -name 'libEGL_nvidia.so*' -print 2>/dev/null | head -1)
+  [ -n "$lib" ] && export LD_LIBRARY_PATH="$(dirname "$lib")${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+fi
+{
+  echo "__EGL_VENDOR_LIBRARY_FILENAMES=${__EGL_VENDOR_LIBRARY_FILENAMES:-}"
+  echo "LD_LIBRARY_PATH=${LD_LIBRARY_PATH:-}"
+  ls -la /usr/local/nvidia/share/glvnd/egl_vendor.d /usr/share/glvnd/egl_vendor.d 2>&1
+  find / \( -path /proc -o -path /sys -o -path /dev \) -prune -o \( -name '*nvidia*.json' -o -name 'libEGL_nvidia*' \) -print 2>/dev/null | head -20
+  ldconfig -p | grep -iE "libEGL|GLdispatch|nvidia-eglcore" | head
+} >"$LOGS_EARLY" 2>&1
 BIN=$PWD/.device/bin
 export SPRINGBENCH_BINARY=$BIN/springbench
 export OMP_WAIT_POLICY=passive
 LOGS=$(mktemp -d)
 SNAP=$(mktemp -d)
+cp "$LOGS_EARLY" "$LOGS/egl.log"
 steps=()
 BUDGET=${BUDGET:-540}
 deadline=$((SECONDS + BUDGET))
@@ -62,6 +83,29 @@ trap finish EXIT
 GRIDS=64,128,256,512,1024,2048
 common=(--frames 60 --warmup 10 --diagnostics-every 10 --final-states-max 64 --compress 6 --quiet)
 case "$phase" in
+gl)
+  # After a call whose CUDA steps ran but whose GL context failed: the GL and rendering steps.
+  step list machine.log 60 "$BIN/springbench" list
+  step "gl tests" tests.log 100 "$BIN/springbench_tests" --gtest_brief=1 --gtest_filter='Gl*:CudaGpu.Interop*:CudaGpu.Sweep*'
+  step "sweep gpu" sweep.log 200 "$BIN/springbench" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute --grid $GRIDS \
+    --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_gpu.h5"
+  step "sweep readback" sweep.log 50 "$BIN/springbench" run --backend cuda_naive,cuda_smem --render-path readback \
+    --integrator explicit_euler,rk4 --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
+  step "sweep passthrough" sweep.log 30 "$BIN/springbench" run --backend gl_tf_passthrough --integrator explicit_euler \
+    --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
+  step agree agree.log 60 "$BIN/springbench" agree --backend gl_tf,gl_compute,cuda_smem --grid 32,256 --frames 50 \
+    --out "$OUT/agree_gl.h5"
+  step "sweep cpu" sweep.log 60 bash -c "$BIN/springbench run --backend cpu_omp --grid 64,128,256,512,1024 --snapshot $SNAP \
+    ${common[*]} --out $OUT/sweep_cpu.h5 && $BIN/springbench run --backend cpu_naive --grid 64,128,256 --snapshot $SNAP \
+    ${common[*]} --out $OUT/sweep_cpu.h5"
+  step baseline baseline.log 60 env OUT="$LOGS/baseline" bash scripts/make_gpu_baseline.sh \
+    --integrators explicit_euler --grids 1024,2048
+  cp "$LOGS"/baseline/*.json "$LOGS"/baseline/*.md "$OUT/" 2>/dev/null
+  find "$SNAP" -name '*.png' ! -name '*_128.png' ! -name '*_512.png' ! -name '*_2048.png' -delete
+  grep -E "^\[  (PASSED|FAILED|SKIPPED) |^\[  FAILED  \]|FAILED TEST" "$LOGS/tests.log" | head -30
+  head -5 "$LOGS/egl.log"
+  tail -n 2 "$LOGS/agree.log"
+  ;;
 all)
   # One call for everything, when device starts are scarce: the most important steps first, each
   # cut to what is left of the budget.
