@@ -1,5 +1,6 @@
 #include "agree.hpp"
 
+#include <omp.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -129,7 +130,8 @@ int run_agree(const AgreePlan& plan) {
                        "by u*sqrt(substeps*passes) relative per coordinate (u = 2^-24), floored at margin x u x "
                        "the largest coordinate; deviations and bounds are relative to the grid's extent");
   }
-  const int threads = plan.options.threads;
+  // The float64 models run on every core (the CPU simulator gives the same bits at any thread count).
+  const int threads = plan.options.threads > 0 ? plan.options.threads : omp_get_max_threads();
   int failures = 0;
   for (int n : plan.grids)
     for (Integrator in : plan.integrators) {

@@ -1,5 +1,7 @@
 // springbench study order|stability: numbers behind the paper's remark that RK4 was the most
 // stable integrator and explicit Euler the least.
+#include <omp.h>
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -186,7 +188,10 @@ int stability_study(const StudyPlan& plan, Output& out) {
 
 }  // namespace
 
-int run_study(const StudyPlan& plan) {
+int run_study(const StudyPlan& given) {
+  StudyPlan plan = given;
+  // Every core unless told otherwise (the CPU simulator gives the same bits at any thread count).
+  if (plan.threads <= 0) plan.threads = omp_get_max_threads();
   Output out;
   out.dir = plan.out_dir;
   if (!out.dir.empty()) {
