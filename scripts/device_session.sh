@@ -45,7 +45,23 @@ fi
   echo "LD_LIBRARY_PATH=${LD_LIBRARY_PATH:-}"
   ls -la /usr/local/nvidia/share/glvnd/egl_vendor.d /usr/share/glvnd/egl_vendor.d 2>&1
   find / \( -path /proc -o -path /sys -o -path /dev \) -prune -o \( -name '*nvidia*.json' -o -name 'libEGL_nvidia*' \) -print 2>/dev/null | head -20
-  ldconfig -p | grep -iE "libEGL|GLdispatch|nvidia-eglcore" | head
+  ldconfig -p | grep -iE "libEGL|GLdispatch|nvidia-eglcore"
+  # What the EGL loader itself says, independently of springbench.
+  python3 - <<'PY'
+import ctypes
+egl = ctypes.CDLL("libEGL.so.1")
+egl.eglQueryString.restype = ctypes.c_char_p
+egl.eglQueryString.argtypes = [ctypes.c_void_p, ctypes.c_int]
+print("client extensions:", egl.eglQueryString(None, 0x3055))
+egl.eglGetProcAddress.restype = ctypes.c_void_p
+egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+q = egl.eglGetProcAddress(b"eglQueryDevicesEXT")
+print("eglQueryDevicesEXT:", q)
+if q:
+    f = ctypes.CFUNCTYPE(ctypes.c_uint, ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(ctypes.c_int))(q)
+    n = ctypes.c_int(0)
+    print("eglQueryDevicesEXT ->", f(0, None, ctypes.byref(n)), "devices:", n.value)
+PY
 } >"$LOGS_EARLY" 2>&1
 BIN=$PWD/.device/bin
 export SPRINGBENCH_BINARY=$BIN/springbench

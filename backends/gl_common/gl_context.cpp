@@ -68,15 +68,21 @@ const DeviceList& devices() {
       out.why_none = "EGL gives no client extensions (" + last_egl_error() + "): no EGL vendor library?";
       return out;
     }
-    for (const char* need : {"EGL_EXT_device_enumeration", "EGL_EXT_platform_device", "EGL_EXT_platform_base"})
-      if (!has_word(client, need)) {
-        out.why_none = std::string("EGL lacks ") + need +
-                       ": no EGL vendor library (NVIDIA's or Mesa's) with the device platform was found";
-        return out;
-      }
     auto query_devices = reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
     auto query_string =
         reinterpret_cast<PFNEGLQUERYDEVICESTRINGEXTPROC>(eglGetProcAddress("eglQueryDeviceStringEXT"));
+    // EGL_EXT_device_base is enumeration + query in one name (some drivers list only that one);
+    // and where the entry points exist, they are tried even if the string leaves them out.
+    bool enumeration = has_word(client, "EGL_EXT_device_enumeration") || has_word(client, "EGL_EXT_device_base");
+    for (const char* need : {"EGL_EXT_device_enumeration", "EGL_EXT_platform_device"}) {
+      bool listed = std::string(need) == "EGL_EXT_device_enumeration" ? enumeration : has_word(client, need);
+      if (!listed && !(query_devices && query_string)) {
+        out.why_none = std::string("EGL lacks ") + need +
+                       ": no EGL vendor library (NVIDIA's or Mesa's) with the device platform was found (client "
+                       "extensions: " + client + ")";
+        return out;
+      }
+    }
     if (!query_devices || !query_string) {
       out.why_none = "EGL lacks eglQueryDevicesEXT or eglQueryDeviceStringEXT";
       return out;
