@@ -107,10 +107,13 @@ std::string fmt(double v) {
 }  // namespace
 
 int run_agree(const AgreePlan& plan) {
-  std::unique_ptr<h5::File> out;
-  if (!plan.out_path.empty()) {
+  // The output file is created now and then opened and closed around each grid x integrator,
+  // so a check stopped part-way leaves every finished comparison readable.
+  const bool write_out = !plan.out_path.empty();
+  if (write_out) {
     if (std::filesystem::exists(plan.out_path))
       throw UsageError("--out " + plan.out_path + " exists; agree writes a new file and never overwrites one");
+    std::unique_ptr<h5::File> out;
     try {
       out = std::make_unique<h5::File>(h5::File::open_or_create(plan.out_path));
     } catch (const h5::H5Error& e) {
@@ -129,6 +132,7 @@ int run_agree(const AgreePlan& plan) {
                        "margin x the largest deviation over seeds of float64 runs perturbed after every frame "
                        "by u*sqrt(substeps*passes) relative per coordinate (u = 2^-24), floored at margin x u x "
                        "the largest coordinate; deviations and bounds are relative to the grid's extent");
+    out->flush();
   }
   // The float64 models run on every core (the CPU simulator gives the same bits at any thread count).
   const int threads = plan.options.threads > 0 ? plan.options.threads : omp_get_max_threads();
@@ -217,6 +221,8 @@ int run_agree(const AgreePlan& plan) {
       }
 
       std::string label = std::string(info.name) + " " + std::to_string(n) + "^2";
+      std::unique_ptr<h5::File> out;
+      if (write_out) out = std::make_unique<h5::File>(h5::File::open_or_create(plan.out_path));
       if (reference_diverged >= 0)
         std::printf("%s: the float64 reference diverged at frame %lld; compared up to there\n", label.c_str(),
                     reference_diverged);
@@ -261,9 +267,9 @@ int run_agree(const AgreePlan& plan) {
           g.write_doubles("bound", bound);
         }
       }
+      if (out) out->flush();
       std::fflush(stdout);
     }
-  if (out) out->flush();
   std::printf("%s\n", failures ? "agreement: FAILED" : "agreement: every backend within its bound");
   return failures ? 1 : 0;
 }
