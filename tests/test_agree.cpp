@@ -55,20 +55,11 @@ TEST(Agree, AKilledCheckLeavesEveryFinishedComparisonReadable) {
   std::string dir = sbtest::temp_dir();
   std::string out = dir + "/agree.h5", log = dir + "/log";
   // The 8^2 comparison takes a moment, the 160^2 one minutes: kill it during the second.
-  auto started = run_command(sbtest::springbench() + " agree --backend cpu_naive --integrator rk4 --grid 8,160 "
-                             "--frames 20 --long-frames 8000 --out " + out + " > " + log + " 2>&1 & echo $!");
-  pid_t pid = std::stoi(started.output);
-  bool first_done = false;
-  for (int i = 0; i < 1200 && !first_done; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    std::ifstream in(log);
-    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    first_done = text.find("rk4 8^2: long horizon") != std::string::npos;
-  }
-  ASSERT_TRUE(first_done);
+  pid_t pid = sbtest::start_in_background(sbtest::springbench() + " agree --backend cpu_naive --integrator rk4 "
+                                          "--grid 8,160 --frames 20 --long-frames 8000 --out " + out, log);
+  ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: long horizon"));
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
-  kill(pid, SIGKILL);  // no chance to clean up
-  for (int i = 0; i < 100 && kill(pid, 0) == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  sbtest::stop_process(pid, SIGKILL);  // no chance to clean up
   sb::h5::File f = sb::h5::File::open_read_only(out);
   ASSERT_TRUE(f.has_child("agree/cpu_naive/rk4/8"));
   EXPECT_EQ(f.open_group("agree/cpu_naive/rk4/8").string_attribute("status"), "ok");

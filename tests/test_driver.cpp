@@ -178,24 +178,13 @@ TEST(Driver, InterruptedSweepKeepsEveryFinishedRunAndNoHalfWrittenOne) {
   std::string dir = sbtest::temp_dir();
   std::string out = dir + "/i.h5", log = dir + "/log";
   // 3000 frames: the 8^2 run takes a fraction of a second, the 400^2 one minutes.
-  std::string cmd = sbtest::springbench() + " run --render off --backend cpu_naive --integrator rk4,verlet,midpoint "
-                    "--grid 8,400 --frames 3000 --out " + out + " > " + log + " 2>&1 & echo $!";
-  auto started = run_command(cmd);
-  pid_t pid = std::stoi(started.output);
+  pid_t pid = sbtest::start_in_background(sbtest::springbench() + " run --render off --backend cpu_naive --integrator "
+                                          "rk4,verlet,midpoint --grid 8,400 --frames 3000 --out " + out, log);
   // Wait for the first (small, quick) run to finish; the next is long.
-  bool first_done = false;
-  for (int i = 0; i < 1200 && !first_done; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    std::ifstream in(log);
-    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    first_done = text.find("rk4 8^2: ok") != std::string::npos;
-  }
-  ASSERT_TRUE(first_done);
+  ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: ok"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  kill(pid, SIGTERM);
-  for (int i = 0; i < 200 && kill(pid, 0) == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  std::ifstream in(log);
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  sbtest::stop_process(pid, SIGTERM);
+  std::string text = sbtest::read_file(log);
   EXPECT_NE(text.find("interrupted during cpu_naive rk4 400^2"), std::string::npos) << text;
   sb::h5::File f = sb::h5::File::open_read_only(out);
   EXPECT_TRUE(f.has_child("runs/cpu_naive/rk4/8"));

@@ -2,14 +2,18 @@
 // running the springbench binary.
 #pragma once
 
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <memory>
 #include <string>
+#include <thread>
 
 #include "core/backend.hpp"
 #include "core/scenario.hpp"
@@ -99,6 +103,32 @@ inline std::string springbench() {
   return env && *env ? env : SPRINGBENCH_BINARY;
 }
 inline std::string source_dir() { return SPRINGBENCH_SOURCE_DIR; }
+
+inline std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// Starts a shell command in the background, its stdout and stderr into `log`; returns its pid.
+inline pid_t start_in_background(const std::string& command, const std::string& log) {
+  CommandResult started = run_command(command + " > " + log + " 2>&1 & echo $!");
+  return static_cast<pid_t>(std::stol(started.output));
+}
+
+// Waits until `text` appears in the file at `path`; false after `timeout_s`.
+inline bool wait_for_text(const std::string& path, const std::string& text, double timeout_s = 120) {
+  for (int i = 0; i < timeout_s * 10; ++i) {
+    if (read_file(path).find(text) != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return false;
+}
+
+// Sends `signal` to the process and waits (up to 10 s) for it to end.
+inline void stop_process(pid_t pid, int signal) {
+  kill(pid, signal);
+  for (int i = 0; i < 200 && kill(pid, 0) == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+}
 
 // A fresh, empty folder for one test.
 inline std::string temp_dir() {
