@@ -11,7 +11,7 @@
 #include <string>
 
 #include "core/scenario.hpp"
-#include "test_util.hpp"
+#include "gl_backend_checks.hpp"
 
 #if SPRINGBENCH_HAVE_GL
 #include "backends/gl_common/gl_context.hpp"
@@ -21,56 +21,16 @@
 
 namespace {
 
-// "" when `backend` can run here, else why not (the test then skips with it).
-std::string unavailable(const std::string& backend) {
-  const sb::BackendEntry* e = sb::find_backend(backend);
-  if (!e) return backend + " is not in the registry";
-  sb::Availability a = e->probe(sbtest::render_off());
-  return a.available ? "" : a.reason;
-}
-#define SKIP_WITHOUT(backend)                                               \
-  do {                                                                      \
-    std::string why = unavailable(backend);                                 \
-    if (!why.empty()) GTEST_SKIP() << "no " << backend << " here: " << why; \
-  } while (0)
+#define SKIP_WITHOUT(backend) SKIP_WITHOUT_BACKEND(backend)
+sb::BackendOptions serial(int workgroup = 256) { return sbtest::serial_options(workgroup); }
 
-// The reference runs single-threaded: this test's 2-core CI machine has other tests running.
-sb::BackendOptions serial(int workgroup = 256) {
-  sb::BackendOptions o = sbtest::render_off();
-  o.threads = 1;
-  o.gl_workgroup = workgroup;
-  return o;
-}
-
-// The agreement bound, gl_tf's (tests/test_gl_tf.cpp) and for the same reason: gl_compute runs
-// the same GLSL functions (physics.glsl, update_pass.glsl; every intermediate `precise`) on the
-// same float32 inputs, so it is a second float32 rounding of cpu_naive's arithmetic where the
-// driver's sqrt and division round differently (NVIDIA's are not correctly rounded). Its distance
-// from cpu_naive should be of the order of cpu_naive's own distance from the float64 reference on
-// the run, at most about twice it; the bound allows 4 times, per run and for positions and
-// velocities apart, plus 1e-7 extents for runs where the spread is tiny.
-// Measured on llvmpipe (Mesa 22.3.6): gl_compute == cpu_naive bit for bit, every integrator, both
-// scenarios, every work-group size tried (spread 0, as gl_tf's); cpu_naive vs cpu_f64 on the same
-// runs: positions 1.2e-6 .. 6.2e-4, velocities 1.0e-5 .. 0.66 (explicit Euler's drape).
-constexpr double kSpreadMargin = 4.0;
-constexpr double kFloorInExtents = 1e-7;
-
+// The bound is gl_backend_checks.hpp's, for the same reason as gl_tf's: gl_compute runs the same
+// GLSL functions. Measured on llvmpipe (Mesa 22.3.6): gl_compute == cpu_naive bit for bit, every
+// integrator, both scenarios, every work-group size tried (spread 0, as gl_tf's); cpu_naive vs
+// cpu_f64 on the same runs: positions 1.2e-6 .. 6.2e-4, velocities 1.0e-5 .. 0.66 (explicit
+// Euler's drape).
 void expect_agreement(const std::string& scenario, int n, long long frames, int workgroup = 256) {
-  sb::Scenario sc = sbtest::builtin(scenario);
-  const double floor = kFloorInExtents * sb::RunSetup(sc, n, sb::Integrator::ExplicitEuler).extent();
-  for (const auto& info : sb::all_integrators()) {
-    SCOPED_TRACE(scenario + " " + info.name);
-    sb::RunSetup setup(sc, n, info.id);
-    sb::HostState gl = sbtest::run_backend("gl_compute", setup, frames, serial(workgroup));
-    sb::HostState cpu = sbtest::run_backend("cpu_naive", setup, frames, serial());
-    sb::HostState f64 = sbtest::run_backend("cpu_f64", setup, frames, serial());
-    sbtest::StateDiff d = sbtest::compare_states(gl, cpu), ref = sbtest::compare_states(cpu, f64);
-    std::printf("[ spread   ] %-7s %-20s gl_compute-cpu_naive: x %.3e v %.3e%s | cpu_naive-cpu_f64: x %.3e v %.3e\n",
-                scenario.c_str(), info.name, d.max_position, d.max_velocity, d.identical ? " (identical)" : "",
-                ref.max_position, ref.max_velocity);
-    EXPECT_LE(d.max_position, kSpreadMargin * ref.max_position + floor) << "node " << d.position_node;
-    EXPECT_LE(d.max_velocity, kSpreadMargin * ref.max_velocity + floor) << "node " << d.velocity_node;
-  }
+  sbtest::expect_agrees_with_cpu_naive("gl_compute", scenario, n, frames, serial(workgroup));
 }
 
 // The paper's scenario: pinned corners, the drag (held for 60 frames, then released), the sphere.
@@ -85,41 +45,14 @@ TEST(GlCompute, AgreesWithCpuNaiveForEveryIntegratorOnTheDrape) {
   expect_agreement("drape", 24, 45);
 }
 
-// A backend stuck at the initial state would "agree" with one that is too.
 TEST(GlCompute, EveryIntegratorMovesTheGrid) {
   SKIP_WITHOUT("gl_compute");
-  sb::Scenario sc = sbtest::builtin("drape");
-  for (const auto& info : sb::all_integrators()) {
-    SCOPED_TRACE(info.name);
-    sb::RunSetup setup(sc, 16, info.id);
-    sb::HostState s = sbtest::run_backend("gl_compute", setup, 20, serial());
-    EXPECT_GT(sbtest::compare_states(s, setup.initial_state()).max_position, 0.1);  // 0.5 g t^2 = 0.54
-  }
+  sbtest::expect_every_integrator_moves_the_grid("gl_compute");
 }
 
 TEST(GlCompute, PinnedNodesStayExactlyWhereTheyStarted) {
   SKIP_WITHOUT("gl_compute");
-  sb::Scenario sc = sbtest::builtin("paper");
-  sc.pin_pattern = sb::Scenario::PinPattern::Edge;  // a whole edge, next to moving nodes
-  sc.pin_edge = "top";
-  for (const auto& info : sb::all_integrators()) {
-    SCOPED_TRACE(info.name);
-    sb::RunSetup setup(sc, 16, info.id);
-    sb::HostState s = sbtest::run_backend("gl_compute", setup, 40, serial());
-    const sb::HostState& s0 = setup.initial_state();
-    ASSERT_EQ(setup.pinned_nodes().size(), 16u);
-    for (size_t i : setup.pinned_nodes()) {
-      // Bit for bit: a pinned node's position is copied, never computed.
-      EXPECT_EQ(s.x[i].x, double(float(s0.x[i].x))) << "node " << i;
-      EXPECT_EQ(s.x[i].y, double(float(s0.x[i].y))) << "node " << i;
-      EXPECT_EQ(s.x[i].z, double(float(s0.x[i].z))) << "node " << i;
-      EXPECT_EQ(s.w[i], -1.0);
-      EXPECT_EQ(s.v[i].x, 0.0);
-      EXPECT_EQ(s.v[i].y, 0.0);
-      EXPECT_EQ(s.v[i].z, 0.0);
-    }
-    EXPECT_GT(sbtest::compare_states(s, s0).max_position, 0.05);  // while the rest of the cloth moved
-  }
+  sbtest::expect_pinned_edge_stays_put("gl_compute");
 }
 
 // Each node is computed by one invocation whatever the work group, so every size gives the same
@@ -137,8 +70,8 @@ TEST(GlCompute, EveryWorkGroupSizeGivesTheSameState) {
     SCOPED_TRACE("work group " + std::to_string(workgroup));
     sb::HostState s = sbtest::run_backend("gl_compute", setup, 30, serial(workgroup));
     sbtest::StateDiff d = sbtest::compare_states(s, cpu);
-    EXPECT_LE(d.max_position, kSpreadMargin * ref.max_position + 1e-7 * setup.extent());
-    EXPECT_LE(d.max_velocity, kSpreadMargin * ref.max_velocity + 1e-7 * setup.extent());
+    EXPECT_LE(d.max_position, sbtest::kGlSpreadMargin * ref.max_position + sbtest::kGlFloorInExtents * setup.extent());
+    EXPECT_LE(d.max_velocity, sbtest::kGlSpreadMargin * ref.max_velocity + sbtest::kGlFloorInExtents * setup.extent());
     if (first.n == 0) first = s;
     EXPECT_TRUE(sbtest::compare_states(s, first).identical);
   }
@@ -180,8 +113,8 @@ TEST(GlCompute, TwoDimensionalDispatchReachesEveryNode) {
   sbtest::StateDiff d = sbtest::compare_states(gl, cpu), ref = sbtest::compare_states(cpu, f64);
   std::printf("[ spread   ] 2-D dispatch: gl_compute-cpu_naive: x %.3e v %.3e%s | cpu_naive-cpu_f64: x %.3e v %.3e\n",
               d.max_position, d.max_velocity, d.identical ? " (identical)" : "", ref.max_position, ref.max_velocity);
-  EXPECT_LE(d.max_position, kSpreadMargin * ref.max_position + kFloorInExtents * setup.extent()) << d.position_node;
-  EXPECT_LE(d.max_velocity, kSpreadMargin * ref.max_velocity + kFloorInExtents * setup.extent()) << d.velocity_node;
+  EXPECT_LE(d.max_position, sbtest::kGlSpreadMargin * ref.max_position + sbtest::kGlFloorInExtents * setup.extent()) << d.position_node;
+  EXPECT_LE(d.max_velocity, sbtest::kGlSpreadMargin * ref.max_velocity + sbtest::kGlFloorInExtents * setup.extent()) << d.velocity_node;
   // The last node is in the second row of groups: it moved.
   EXPECT_NE(gl.x.back().y, double(float(setup.initial_state().x.back().y)));
 }
