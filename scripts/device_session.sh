@@ -21,7 +21,7 @@
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|gl}
+phase=${1:?usage: device_session.sh all|core|rest}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -89,103 +89,95 @@ step() {  # step NAME LOG TIMEOUT_S COMMAND...: the timeout is cut to what is le
   steps+=("$(printf '%-30s exit %-4s %5ss  (%s)' "$name" "$rc" "$((SECONDS - t0))" "$log")")
 }
 finish() {
+  # Snapshots at a few sizes per backend are enough for the report.
+  find "$SNAP" -name '*.png' ! -name '*_128.png' ! -name '*_512.png' ! -name '*_2048.png' -delete
   tar -czf "$OUT/logs.tar.gz" -C "$LOGS" .
   if [ -n "$(ls -A "$SNAP")" ]; then tar -czf "$OUT/snapshots.tar.gz" -C "$SNAP" .; fi
+  grep -hE "^\[  (PASSED|FAILED|SKIPPED) |^\[  FAILED  \]|FAILED TEST" "$LOGS"/tests.log 2>/dev/null | head -30
+  grep -hE "ERROR SUMMARY|RACECHECK SUMMARY" "$LOGS"/sanitizer.log 2>/dev/null
+  tail -n 2 "$LOGS"/agree.log 2>/dev/null
   echo "=== steps"
   printf '%s\n' "${steps[@]}"
 }
 trap finish EXIT
 
+# The steps, each with its time limit as the first argument.
+SB=$BIN/springbench
 GRIDS=64,128,256,512,1024,2048
 common=(--frames 60 --warmup 10 --diagnostics-every 10 --final-states-max 64 --compress 6 --quiet)
-case "$phase" in
-gl)
-  # After a call whose CUDA steps ran but whose GL context failed: the GL and rendering steps.
-  step list machine.log 60 "$BIN/springbench" list
-  step "gl tests" tests.log 100 "$BIN/springbench_tests" --gtest_brief=1 --gtest_filter='Gl*:CudaGpu.Interop*:CudaGpu.Sweep*'
-  step "sweep gpu" sweep.log 200 "$BIN/springbench" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute --grid $GRIDS \
+machine() {
+  step nvidia-smi machine.log 30 nvidia-smi
+  step list machine.log "$1" "$SB" list
+}
+gpu_tests() { step "gpu tests" tests.log "$1" "$BIN/springbench_tests" --gtest_brief=1 --gtest_filter='Cuda*:Gl*'; }
+sweep_gpu() {
+  step "sweep gpu" sweep.log "$1" "$SB" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute --grid $GRIDS \
     --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_gpu.h5"
-  step "sweep readback" sweep.log 50 "$BIN/springbench" run --backend cuda_naive,cuda_smem --render-path readback \
-    --integrator explicit_euler,rk4 --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
-  step "sweep passthrough" sweep.log 30 "$BIN/springbench" run --backend gl_tf_passthrough --integrator explicit_euler \
+}
+sweep_passthrough() {
+  step "sweep passthrough" sweep.log "$1" "$SB" run --backend gl_tf_passthrough --integrator explicit_euler \
     --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
-  step agree agree.log 60 "$BIN/springbench" agree --backend gl_tf,gl_compute,cuda_smem --grid 32,256 --frames 50 \
-    --out "$OUT/agree_gl.h5"
-  step "sweep cpu" sweep.log 60 bash -c "$BIN/springbench run --backend cpu_omp --grid 64,128,256,512,1024 --snapshot $SNAP \
-    ${common[*]} --out $OUT/sweep_cpu.h5 && $BIN/springbench run --backend cpu_naive --grid 64,128,256 --snapshot $SNAP \
-    ${common[*]} --out $OUT/sweep_cpu.h5"
-  step baseline baseline.log 60 env OUT="$LOGS/baseline" bash scripts/make_gpu_baseline.sh \
-    --integrators explicit_euler --grids 1024,2048
+}
+sweep_readback() {  # sweep_readback LIMIT [--integrator ...]
+  local limit=$1
+  shift
+  step "sweep readback" sweep.log "$limit" "$SB" run --backend cuda_naive,cuda_smem --render-path readback "$@" \
+    --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
+}
+sweep_cpu() {  # sweep_cpu LIMIT OMP_GRIDS NAIVE_GRIDS
+  step "sweep cpu_omp" sweep.log "$1" "$SB" run --backend cpu_omp --grid "$2" --snapshot "$SNAP" "${common[@]}" \
+    --out "$OUT/sweep_cpu.h5"
+  step "sweep cpu_naive" sweep.log "$1" "$SB" run --backend cpu_naive --grid "$3" --snapshot "$SNAP" "${common[@]}" \
+    --out "$OUT/sweep_cpu.h5"
+}
+agree() { step agree agree.log "$1" "$SB" agree --grid 32,256 --frames 50 --long-frames "$2" --out "$OUT/agree.h5"; }
+sanitizer() {  # sanitizer LIMIT TOOL...
+  local limit=$1
+  shift
+  for tool in "$@"; do
+    step "sanitizer $tool" sanitizer.log "$limit" compute-sanitizer --tool "$tool" --error-exitcode 9 \
+      "$BIN/springbench_tests" --gtest_filter='CudaGpu.SanitizerSmallGrid'
+  done
+}
+baseline() {  # baseline LIMIT [make_gpu_baseline.sh options]
+  local limit=$1
+  shift
+  step baseline baseline.log "$limit" env OUT="$LOGS/baseline" bash scripts/make_gpu_baseline.sh "$@"
   cp "$LOGS"/baseline/*.json "$LOGS"/baseline/*.md "$OUT/" 2>/dev/null
-  find "$SNAP" -name '*.png' ! -name '*_128.png' ! -name '*_512.png' ! -name '*_2048.png' -delete
-  grep -E "^\[  (PASSED|FAILED|SKIPPED) |^\[  FAILED  \]|FAILED TEST" "$LOGS/tests.log" | head -30
-  head -5 "$LOGS/egl.log"
-  tail -n 2 "$LOGS/agree.log"
-  ;;
+}
+
+case "$phase" in
 all)
   # One call for everything, when device starts are scarce: the most important steps first, each
   # cut to what is left of the budget.
-  step nvidia-smi machine.log 30 nvidia-smi
-  step list machine.log 60 "$BIN/springbench" list
-  step "gpu tests" tests.log 120 "$BIN/springbench_tests" --gtest_brief=1 --gtest_filter='Cuda*:Gl*'
-  step "sweep gpu" sweep.log 200 "$BIN/springbench" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute --grid $GRIDS \
-    --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_gpu.h5"
-  step agree agree.log 60 "$BIN/springbench" agree --grid 32,256 --frames 50 --long-frames 150 --out "$OUT/agree.h5"
-  step baseline baseline.log 70 env OUT="$LOGS/baseline" bash scripts/make_gpu_baseline.sh \
-    --integrators explicit_euler --grids 1024,2048
-  cp "$LOGS"/baseline/*.json "$LOGS"/baseline/*.md "$OUT/" 2>/dev/null
-  step "sweep cpu_omp" sweep.log 60 "$BIN/springbench" run --backend cpu_omp --grid 64,128,256,512,1024 \
-    --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_cpu.h5"
-  step "sweep cpu_naive" sweep.log 30 "$BIN/springbench" run --backend cpu_naive --grid 64,128,256 \
-    --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_cpu.h5"
-  step "sweep passthrough" sweep.log 30 "$BIN/springbench" run --backend gl_tf_passthrough --integrator explicit_euler \
-    --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
-  step "sweep readback" sweep.log 60 "$BIN/springbench" run --backend cuda_naive,cuda_smem --render-path readback \
-    --integrator explicit_euler,rk4 --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
-  for tool in memcheck racecheck; do
-    step "sanitizer $tool" sanitizer.log 60 compute-sanitizer --tool "$tool" --error-exitcode 9 \
-      "$BIN/springbench_tests" --gtest_filter='CudaGpu.SanitizerSmallGrid'
-  done
-  find "$SNAP" -name '*.png' ! -name '*_128.png' ! -name '*_512.png' ! -name '*_2048.png' -delete
-  grep -E "^\[  (PASSED|FAILED|SKIPPED) |^\[  FAILED  \]|FAILED TEST" "$LOGS/tests.log" | head -30
-  grep -E "ERROR SUMMARY|RACECHECK SUMMARY" "$LOGS/sanitizer.log"
-  tail -n 2 "$LOGS/agree.log"
+  machine 60
+  gpu_tests 120
+  sweep_gpu 200
+  agree 60 150
+  baseline 70 --integrators explicit_euler --grids 1024,2048
+  sweep_cpu 60 64,128,256,512,1024 64,128,256
+  sweep_passthrough 30
+  sweep_readback 60 --integrator explicit_euler,rk4
+  sanitizer 60 memcheck racecheck
   ;;
 core)
-  step nvidia-smi machine.log 30 nvidia-smi
-  step list machine.log 60 "$BIN/springbench" list
-  step "gpu tests" tests.log 150 "$BIN/springbench_tests" --gtest_brief=1 --gtest_filter='Cuda*:Gl*'
-  step "sweep gpu" sweep.log 240 "$BIN/springbench" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute --grid $GRIDS \
-    --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_gpu.h5"
-  step agree agree.log 100 "$BIN/springbench" agree --grid 32,256 --frames 50 --long-frames 200 --out "$OUT/agree.h5"
-  step "sweep passthrough" sweep.log 40 "$BIN/springbench" run --backend gl_tf_passthrough --integrator explicit_euler \
-    --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
-  step "sweep readback" sweep.log 90 "$BIN/springbench" run --backend cuda_naive,cuda_smem --render-path readback \
-    --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
-  step "sanitizer memcheck" sanitizer.log 90 compute-sanitizer --tool memcheck --error-exitcode 9 \
-    "$BIN/springbench_tests" --gtest_filter='CudaGpu.SanitizerSmallGrid'
-  # Snapshots at a few sizes per backend are enough for the report.
-  find "$SNAP" -name '*.png' ! -name '*_128.png' ! -name '*_512.png' ! -name '*_2048.png' -delete
-  grep -E "^\[  (PASSED|FAILED|SKIPPED) |^\[  FAILED  \]|FAILED TEST" "$LOGS/tests.log" | head -30
-  grep -E "ERROR SUMMARY" "$LOGS/sanitizer.log"
-  tail -n 2 "$LOGS/agree.log"
+  machine 60
+  gpu_tests 150
+  sweep_gpu 240
+  agree 100 200
+  sweep_passthrough 40
+  sweep_readback 90
+  sanitizer 90 memcheck
   ;;
 rest)
-  step "sweep cpu_omp" sweep.log 150 "$BIN/springbench" run --backend cpu_omp --grid $GRIDS --snapshot "$SNAP" \
-    "${common[@]}" --out "$OUT/sweep_cpu.h5"
-  step "sweep cpu_naive" sweep.log 90 "$BIN/springbench" run --backend cpu_naive --grid 64,128,256,512 \
-    --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_cpu.h5"
-  step "study order" study.log 40 "$BIN/springbench" study order --quiet --out "$LOGS/study"
-  step "study stability" study.log 60 "$BIN/springbench" study stability --quiet --out "$LOGS/study"
-  step "sanitizer racecheck" sanitizer.log 90 compute-sanitizer --tool racecheck --error-exitcode 9 \
-    "$BIN/springbench_tests" --gtest_filter='CudaGpu.SanitizerSmallGrid'
+  sweep_cpu 150 $GRIDS 64,128,256,512
+  step "study order" study.log 40 "$SB" study order --quiet --out "$LOGS/study"
+  step "study stability" study.log 60 "$SB" study stability --quiet --out "$LOGS/study"
+  sanitizer 90 racecheck
   step blocks blocks.log 60 bash -c "for b in 8x8 16x8 32x8 16x16 32x4 7x5; do \
-    $BIN/springbench run --backend cuda_smem --integrator explicit_euler,rk4 --grid 2048 --frames 30 --warmup 5 \
+    $SB run --backend cuda_smem --integrator explicit_euler,rk4 --grid 2048 --frames 30 --warmup 5 \
       --render off --block \$b --diagnostics-every 50 --final-states-max 0 --quiet --out $LOGS/blocks_\$b.h5 || exit 1; done"
-  step baseline baseline.log 200 env OUT="$LOGS/baseline" bash scripts/make_gpu_baseline.sh \
-    --integrators explicit_euler,rk4 --grids 256,1024,2048
-  cp "$LOGS"/baseline/*.json "$LOGS"/baseline/*.md "$OUT/" 2>/dev/null
-  find "$SNAP" -name '*.png' ! -name '*_128.png' ! -name '*_512.png' ! -name '*_2048.png' -delete
+  baseline 200 --integrators explicit_euler,rk4 --grids 256,1024,2048
   ;;
 *)
   echo "unknown phase $phase" >&2
