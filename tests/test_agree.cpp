@@ -57,7 +57,7 @@ TEST(Agree, AKilledCheckLeavesEveryFinishedComparisonReadable) {
   // The 8^2 comparison takes a moment, the 160^2 one minutes: kill it during the second.
   pid_t pid = sbtest::start_in_background(sbtest::springbench() + " agree --backend cpu_naive --integrator rk4 "
                                           "--grid 8,160 --frames 20 --long-frames 8000 --out " + out, log);
-  ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: long horizon"));
+  ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: long horizon")) << sbtest::read_file(log);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   sbtest::stop_process(pid, SIGKILL);  // no chance to clean up
   sb::h5::File f = sb::h5::File::open_read_only(out);

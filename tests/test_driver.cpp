@@ -181,7 +181,7 @@ TEST(Driver, InterruptedSweepKeepsEveryFinishedRunAndNoHalfWrittenOne) {
   pid_t pid = sbtest::start_in_background(sbtest::springbench() + " run --render off --backend cpu_naive --integrator "
                                           "rk4,verlet,midpoint --grid 8,400 --frames 3000 --out " + out, log);
   // Wait for the first (small, quick) run to finish; the next is long.
-  ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: ok"));
+  ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: ok")) << sbtest::read_file(log);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   sbtest::stop_process(pid, SIGTERM);
   std::string text = sbtest::read_file(log);

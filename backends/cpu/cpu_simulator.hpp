@@ -51,6 +51,13 @@ class CpuSimulator {
     acc_v_.assign(rk4 ? count : 0, {});
   }
 
+  // The threads worth using for checks and studies on an n x n grid: below about 128^2 nodes a
+  // pass is shorter than a fork/join, and on a loaded machine (ctest -j on two cores) every
+  // barrier can wait out a scheduler slice, so small grids run serially. Same bits either way.
+  static int useful_threads(int n, int requested) {
+    return static_cast<long long>(n) * n >= 128 * 128 ? requested : 0;
+  }
+
   // Bytes of state this simulator holds for a grid (for the up-front memory check).
   static size_t bytes_needed(int n, Integrator integrator) {
     size_t arrays = 4;  // pos, vel and their outputs

@@ -144,10 +144,11 @@ int run_agree(const AgreePlan& plan) {
       const int total = std::max(plan.frames, plan.long_frames);
       const double extent = setup.extent();
 
+      const int model_threads = CpuSimulator<double>::useful_threads(n, threads);
       CpuSimulator<double> reference;
-      reference.init(setup, threads);
+      reference.init(setup, model_threads);
       std::vector<RoundingModel> models;
-      for (int s = 0; s < plan.seeds; ++s) models.emplace_back(setup, 1000u * n + 17u * s + 1u, threads);
+      for (int s = 0; s < plan.seeds; ++s) models.emplace_back(setup, 1000u * n + 17u * s + 1u, model_threads);
       std::unique_ptr<Backend> naive = find_backend("cpu_naive")->create();
       naive->init(setup, plan.options, nullptr);
 

@@ -22,7 +22,7 @@ namespace {
 HostState run_f64(const Scenario& sc, int n, Integrator in, int threads, bool& bounded, long long& bad_frame) {
   RunSetup setup(sc, n, in);
   CpuSimulator<double> sim;
-  sim.init(setup, threads);
+  sim.init(setup, CpuSimulator<double>::useful_threads(n, threads));
   HostState s;
   bounded = true;
   bad_frame = -1;
@@ -44,7 +44,7 @@ HostState run_f64(const Scenario& sc, int n, Integrator in, int threads, bool& b
 bool stays_bounded_f32(const Scenario& sc, int n, Integrator in, int threads) {
   RunSetup setup(sc, n, in);
   CpuSimulator<float> sim;
-  sim.init(setup, threads);
+  sim.init(setup, CpuSimulator<float>::useful_threads(n, threads));
   HostState s;
   const long long frames = static_cast<long long>(sc.frames) + sc.warmup;
   for (long long f = 0; f < frames; ++f) {
