@@ -8,10 +8,14 @@
 // timer queries, steady_clock on the CPU) handed to Google Benchmark with SetIterationTime, so
 // real_time in the output is that time (manual time) and cpu_time is only the host's.
 //
-// A backend is made and initialised once per benchmark, runs its warm-up frames, and then stays
-// alive for every call Google Benchmark makes of that benchmark (its iteration-count trials and
-// each repetition), the frames going on from where the last call stopped. Rendering is off: the
-// simulation alone is timed.
+// A benchmark runs in episodes, each one the scenario's own run: a backend made and initialised
+// from the initial state, its warm-up frames run untimed, then timed frames up to the scenario's
+// warm-up + frames, after which a fresh episode starts (untimed). An episode lives on across
+// Google Benchmark's calls of that benchmark (its iteration-count trials and each repetition).
+// So every timed frame is one of the frames the sweep times too, never a frame of a grid run on
+// far past its scenario (explicit Euler blows up there, and NaN arithmetic times differently).
+// A state that has left the scenario's bounds at the end of an episode or a call fails the
+// benchmark: a diverged run has no timings. Rendering is off: the simulation alone is timed.
 //
 // Repetitions and the minimum time are given with Google Benchmark's own flags (defaults are
 // added here when they are not given) rather than with ->Repetitions() / ->MinTime(), which would
@@ -58,7 +62,9 @@ usage: springbench_microbench [options] [Google Benchmark flags]
   --grids LIST           grid sizes N of N x N grids (default 64,128,256,512,1024,2048)
   --scenario NAME|FILE   built-in scenario or JSON file (default: paper)
   --substeps S           substeps per frame (default: the scenario's)
-  --warmup W             frames run after init, before any timing (default 10)
+  --warmup W             frames of each episode run untimed (default 10); an episode is the
+                         scenario's warm-up + frames, then the backend starts again from the
+                         initial state, so no timed frame lies past the scenario's run
   --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
   --block WxH            CUDA block shape (default 8x8)
   --gl-device D          EGL device: auto, nvidia, llvmpipe, or an index
@@ -73,7 +79,8 @@ Useful ones: --benchmark_out=FILE.json --benchmark_out_format=json --benchmark_f
 Each benchmark is frame/<backend>/<integrator>/<N>/manual_time; its real_time is the mean over
 the repetition's frames of the backend's own frame time (CUDA events, GL timer queries, or
 steady_clock on the CPU). Counters: node_updates_per_s (nodes x substeps per second),
-bytes_per_frame and bytes_per_s (from the backend's bytes per substep; the achieved bandwidth).
+bytes_per_frame and bytes_per_s (from the backend's bytes per substep; the achieved bandwidth),
+episodes (fresh starts from the initial state). A grid that diverges fails its benchmark.
 
 Exit status: 0 when every benchmark ran, 1 when one failed or none could be registered, 2 for a
 bad option (one line on stderr).
@@ -162,16 +169,16 @@ struct Live {
   std::string name;
   std::unique_ptr<RunSetup> setup;
   std::unique_ptr<Backend> backend;
-  long long frame = 0;
+  long long frame = 0;     // the next frame of the current episode
+  long long episodes = 0;  // episodes started for this benchmark
   std::string label;
-  bool diverged = false;
   void reset() {
     backend.reset();
     setup.reset();
     name.clear();
     frame = 0;
+    episodes = 0;
     label.clear();
-    diverged = false;
   }
 };
 
@@ -179,6 +186,7 @@ Live g_live;
 Scenario g_scenario;
 BackendOptions g_options;
 int g_warmup = 10;
+long long g_horizon = 110;  // the scenario's warm-up + frames: where every integrator is known to stay finite
 std::map<std::string, std::string> g_failed;  // benchmark -> why
 
 std::string attributes_label(const std::map<std::string, std::string>& attrs) {
@@ -197,6 +205,29 @@ void fail(benchmark::State& state, const Case& c, const std::string& why) {
   state.SkipWithError(why.c_str());
 }
 
+// Empty unless the backend's state has left the scenario's bounds: then where and when.
+std::string divergence(Backend& b) {
+  HostState s;
+  b.download(s);
+  size_t bad = 0;
+  if (state_is_bounded(s, g_live.setup->layout_centre(), g_live.setup->divergence_distance(), bad)) return "";
+  return "diverged by frame " + std::to_string(g_live.frame) + " of an episode (node " + std::to_string(bad) +
+         "): its frames are not timings of the scenario";
+}
+
+// An episode: a fresh backend from the scenario's initial state, its warm-up frames run untimed,
+// then timed frames up to the scenario's horizon. Frames never go past the horizon, so every
+// timed frame is a frame of the scenario's own run (an explicit-Euler grid run on for thousands
+// of frames blows up, and NaN arithmetic has timings of its own).
+void start_episode(const Case& c) {
+  g_live.backend.reset();  // the old one's memory first
+  g_live.backend = c.entry->create();
+  g_live.backend->init(*g_live.setup, g_options, nullptr);
+  if (g_live.label.empty()) g_live.label = attributes_label(g_live.backend->run_attributes());
+  for (g_live.frame = 0; g_live.frame < g_warmup; ++g_live.frame) g_live.backend->step(g_live.frame);
+  ++g_live.episodes;
+}
+
 void run_frames(benchmark::State& state, const Case& c) {
   if (auto f = g_failed.find(c.name); f != g_failed.end()) {  // failed in an earlier call: not retried
     state.SkipWithError(f->second.c_str());
@@ -206,47 +237,34 @@ void run_frames(benchmark::State& state, const Case& c) {
     g_live.reset();
     try {
       g_live.setup = std::make_unique<RunSetup>(g_scenario, c.n, c.integrator);
-      g_live.backend = c.entry->create();
-      g_live.backend->init(*g_live.setup, g_options, nullptr);
-      g_live.label = attributes_label(g_live.backend->run_attributes());
-      for (int f = 0; f < g_warmup; ++f) g_live.backend->step(g_live.frame++);
+      start_episode(c);
       g_live.name = c.name;
     } catch (const std::exception& e) {
       fail(state, c, std::string("init: ") + e.what());
       return;
     }
   }
-  Backend& b = *g_live.backend;
   try {
     for (auto _ : state) {
-      b.step(g_live.frame++);
-      double ms = b.last_frame_times().sim_ms;
+      if (g_live.frame >= g_horizon) {  // untimed: manual time counts only what SetIterationTime is given
+        if (std::string why = divergence(*g_live.backend); !why.empty()) return fail(state, c, why);
+        start_episode(c);
+      }
+      g_live.backend->step(g_live.frame++);
+      double ms = g_live.backend->last_frame_times().sim_ms;
       if (!(ms > 0) || !std::isfinite(ms)) {
         fail(state, c, "the backend reported a frame time of " + std::to_string(ms) + " ms");
         return;
       }
       state.SetIterationTime(ms * 1e-3);
     }
+    // Not timed: a run that has blown up has no timings.
+    if (std::string why = divergence(*g_live.backend); !why.empty()) return fail(state, c, why);
   } catch (const std::exception& e) {
     fail(state, c, std::string("step: ") + e.what());
     return;
   }
-  // Not timed: that the grid has not blown up (the timings of a diverged run are still timings,
-  // but say so).
-  try {
-    HostState s;
-    b.download(s);
-    size_t bad = 0;
-    if (!g_live.diverged &&
-        !state_is_bounded(s, g_live.setup->layout_centre(), g_live.setup->divergence_distance(), bad)) {
-      g_live.diverged = true;
-      std::fprintf(stderr, "springbench_microbench: note: %s diverged by frame %lld (node %zu)\n", c.name.c_str(),
-                   g_live.frame, bad);
-    }
-  } catch (const std::exception& e) {
-    fail(state, c, std::string("download: ") + e.what());
-    return;
-  }
+  Backend& b = *g_live.backend;
   const double iters = static_cast<double>(state.iterations());
   const double substeps = g_live.setup->substeps();
   const double nodes = static_cast<double>(g_live.setup->nodes());
@@ -257,7 +275,8 @@ void run_frames(benchmark::State& state, const Case& c) {
                                                            benchmark::Counter::kIs1024);
     state.counters["bytes_per_s"] = benchmark::Counter(bytes_per_frame * iters, benchmark::Counter::kIsRate);
   }
-  state.SetLabel(g_live.diverged ? g_live.label + (g_live.label.empty() ? "" : " ") + "diverged" : g_live.label);
+  state.counters["episodes"] = benchmark::Counter(static_cast<double>(g_live.episodes));
+  state.SetLabel(g_live.label);
 }
 
 int run(int argc, char** argv) {
@@ -285,6 +304,10 @@ int run(int argc, char** argv) {
   g_scenario.json = scenario_to_json(g_scenario);
   g_options = cfg.options;
   g_warmup = cfg.warmup;
+  g_horizon = static_cast<long long>(g_scenario.warmup) + g_scenario.frames;
+  if (g_warmup >= g_horizon)
+    throw UsageError("--warmup " + std::to_string(g_warmup) + " leaves no timed frame in the scenario's " +
+                     std::to_string(g_horizon) + "-frame run");
 
   std::vector<int> grids;
   for (const auto& g : split_list(cfg.grids)) grids.push_back(static_cast<int>(parse_int("--grids", g, 4, 32768)));
@@ -366,6 +389,7 @@ int run(int argc, char** argv) {
   benchmark::AddCustomContext("scenario", g_scenario.name);
   benchmark::AddCustomContext("scenario_json", g_scenario.json);
   benchmark::AddCustomContext("warmup_frames", std::to_string(g_warmup));
+  benchmark::AddCustomContext("episode_frames", std::to_string(g_horizon));
   {
     std::string cl;
     for (int i = 0; i < argc; ++i) cl += (i ? " " : "") + std::string(argv[i]);

@@ -342,6 +342,27 @@ class SelfGate(unittest.TestCase):
             self.assertEqual(len(p.stderr.strip().splitlines()), 1, (args, p.stderr))
             self.assertTrue(p.stderr.startswith("springbench_microbench: error: "), p.stderr)
 
+    def test_a_grid_that_diverges_within_its_run_has_no_timings(self):
+        # The paper scenario run on to 400 frames: explicit Euler blows up before the end of an
+        # episode (the sweep measures it at frame 164-235), the other integrators do not.
+        with open(os.path.join(HERE, "..", "bench", "scenarios", "paper.json")) as f:
+            sc = json.load(f)
+        sc["frames"] = 400
+        path = os.path.join(self.dir, "long.json")
+        with open(path, "w") as f:
+            json.dump(sc, f)
+        out = os.path.join(self.dir, "d.json")
+        p = subprocess.run([MICROBENCH, "--backends", "cpu_naive", "--grids", "16", "--integrators",
+                            "explicit_euler,semi_implicit_euler", "--scenario", path, "--benchmark_repetitions=1",
+                            "--benchmark_min_time=0.2", f"--benchmark_out={out}", "--benchmark_out_format=json"],
+                           capture_output=True, text=True, env=self.env)
+        self.assertEqual(p.returncode, 1, p.stderr)
+        self.assertRegex(p.stderr, r"frame/cpu_naive/explicit_euler/16: diverged by frame \d+ of an episode")
+        with open(out) as f:
+            by_name = {b["run_name"]: b for b in json.load(f)["benchmarks"]}
+        self.assertTrue(by_name["frame/cpu_naive/explicit_euler/16/manual_time"].get("error_occurred"))
+        self.assertFalse(by_name["frame/cpu_naive/semi_implicit_euler/16/manual_time"].get("error_occurred", False))
+
     def test_short_run_gated_against_a_baseline_of_the_same_run(self):
         t0 = time.monotonic()
         base = self.microbench(os.path.join(self.dir, "baseline.json"))
@@ -369,6 +390,15 @@ class SelfGate(unittest.TestCase):
             self.assertAlmostEqual(b["bytes_per_s"] * b["real_time"] * 1e-3 / b["bytes_per_frame"], 1.0, places=6)
         for name in names:
             self.assertEqual(sum(1 for b in reps if b["run_name"] == name), 9)
+        # Every timed frame is a frame of the scenario's own run: hundreds of frames per
+        # benchmark went through several fresh episodes, and none of them blew up (explicit Euler
+        # on the paper scenario does by frame ~240 when run on).
+        self.assertEqual(doc["context"]["episode_frames"], "110")
+        for b in reps:
+            self.assertNotIn("diverged", b.get("label", ""))
+            self.assertFalse(b.get("error_occurred", False), b)
+        for name in names:
+            self.assertGreaterEqual(max(b["episodes"] for b in reps if b["run_name"] == name), 2, name)
 
         rc, out, err = run_gate_process(base, new)
         self.assertIn(rc, (0, 1), f"gate error: {err}\n{out}")
