@@ -14,6 +14,7 @@
 #   (the paper's five integrators, 64..2048, rendering on, snapshots) with the CUDA backends'
 #   readback path and the transform-feedback pass-through in the same file; springbench agree
 #   over every backend; compute-sanitizer memcheck on a small grid.
+# PHASE baseline: the perf gate's baseline alone, with a render-off sweep of the same benchmarks.
 # PHASE rest: the CPU backends' sweep (a second file; the report merges them), the order and
 #   stability studies, compute-sanitizer racecheck, cuda_smem's block shapes and the perf gate's
 #   baseline (scripts/make_gpu_baseline.sh).
@@ -21,7 +22,7 @@
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest}
+phase=${1:?usage: device_session.sh all|core|rest|baseline}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -178,6 +179,14 @@ rest)
     $SB run --backend cuda_smem --integrator explicit_euler,rk4 --grid 2048 --frames 30 --warmup 5 \
       --render off --block \$b --diagnostics-every 50 --final-states-max 0 --quiet --out $LOGS/blocks_\$b.h5 || exit 1; done"
   baseline 200 --integrators explicit_euler,rk4 --grids 256,1024,2048
+  ;;
+baseline)
+  # The perf gate's baseline for this card, and a sweep of the same benchmarks with rendering off
+  # beside it, so the two measurements of the same frames can be compared on one card.
+  machine 30
+  baseline 120 --integrators explicit_euler --grids 1024,2048
+  step "sweep render off" sweep.log 60 "$SB" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute \
+    --integrator explicit_euler --grid 1024,2048 --render off "${common[@]}" --out "$OUT/sweep_render_off.h5"
   ;;
 *)
   echo "unknown phase $phase" >&2
