@@ -17,8 +17,11 @@ A benchmark is a REGRESSION when both
     than BASELINE's at --alpha (default 0.05); --alternative two-sided uses the two-sided test.
 An IMPROVEMENT is the mirror image (faster by more than the threshold, significantly). Both are
 listed; only regressions fail. Benchmarks only in NEW (added), only in BASELINE (missing), or
-that reported an error (error_occurred) in either file are listed and never fail, unless
---fail-on-missing is given (for a CI job that must run every benchmark of its baseline).
+that reported an error (error_occurred, or a label ending in "diverged": a grid that blew up,
+as files from before springbench_microbench failed such a benchmark marked it) in either file
+are listed and never fail, unless
+--fail-on-missing is given (for a CI job that must run every benchmark of its baseline; it also
+fails when no benchmark could be compared at all).
 
 The U-test: U counts the (new, baseline) pairs where the new repetition is slower (ties count a
 half). Without ties and with at most 2500 pairs, p comes from the exact null distribution of U;
@@ -219,6 +222,11 @@ def load_run(path):
         if b.get("error_occurred"):
             run.errors[name] = str(b.get("error_message", "error"))
             continue
+        # Files made before springbench_microbench failed a diverged grid labelled it instead:
+        # the times of a grid that blew up are not timings of the scenario.
+        if str(b.get("label", "")).split()[-1:] == ["diverged"]:
+            run.errors[name] = "labelled diverged: it timed a grid that had blown up"
+            continue
         unit = b.get("time_unit", "ns")
         if unit not in UNIT_SECONDS:
             raise InputError(f"{path}: benchmark {b['name']}: unknown time_unit {unit!r} (ns, us, ms or s)")
@@ -334,14 +342,16 @@ def gate(args):
         print(f"REGRESSION: {r.line()}")
     if not rows:
         print("perf_gate: warning: no benchmark is in both files: nothing was compared")
-    failed_missing = args.fail_on_missing and (missing or any(w == "new" for _, w, _ in errored))
+    # A CI job that must run its baseline fails too when nothing could be compared at all.
+    failed_missing = args.fail_on_missing and (missing or not rows or any(w == "new" for _, w, _ in errored))
     print(f"perf_gate: {len(rows)} compared, {len(regressions)} regression(s), {len(improvements)} improvement(s), "
           f"{len(added)} added, {len(missing)} missing, {len(errored)} with errors"
           + (" -- FAIL" if regressions or failed_missing else " -- pass"))
     if regressions:
         return EXIT_REGRESSION
     if failed_missing:
-        print("perf_gate: --fail-on-missing: a benchmark of the baseline did not run", file=sys.stderr)
+        print("perf_gate: --fail-on-missing: " + ("a benchmark of the baseline did not run" if rows else
+              "no benchmark could be compared"), file=sys.stderr)
         return EXIT_REGRESSION
     return EXIT_OK
 
@@ -424,7 +434,8 @@ def main(argv=None):
                    help="greater: one-sided test that the new run is slower (default); two-sided")
     p.add_argument("--min-repetitions", type=int, default=9, help="repetitions each benchmark needs (default 9)")
     p.add_argument("--fail-on-missing", action="store_true",
-                   help="also fail when a baseline benchmark is missing from, or errored in, the new run")
+                   help="also fail when a baseline benchmark is missing from, or errored in, the new run, "
+                        "or when no benchmark could be compared")
     p.add_argument("--quiet", action="store_true", help="no table of every benchmark, only the lists")
     a = p.parse_args(argv)
     if a.min_repetitions < 2:

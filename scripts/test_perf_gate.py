@@ -194,6 +194,28 @@ class Gate(unittest.TestCase):
         rc, _, _ = run_gate("--fail-on-missing", fixture("baseline.json"), fixture("errored.json"))
         self.assertEqual(rc, 1)
 
+    def test_a_benchmark_labelled_diverged_is_an_error_not_a_time(self):
+        with tempfile.TemporaryDirectory() as d:
+            def write(name, label):
+                bench = [{"name": "b", "run_name": "b", "run_type": "iteration", "repetition_index": i,
+                          "real_time": 1.0 + 0.01 * i, "cpu_time": 1.0, "time_unit": "ms", "label": label}
+                         for i in range(9)]
+                with open(os.path.join(d, name), "w") as f:
+                    json.dump({"context": {}, "benchmarks": bench}, f)
+                return os.path.join(d, name)
+            old, new = write("old.json", "block=8x8 diverged"), write("new.json", "block=8x8")
+            rc, out, _ = run_gate(old, new)
+            self.assertEqual(rc, 0, out)
+            self.assertIn("error in the baseline run (not compared): b: labelled diverged", out)
+            self.assertNotIn("  b:", out.replace("error in the baseline run (not compared): b:", ""))
+            # Nothing was compared: a pass, with a warning, except for a job that must gate.
+            self.assertIn("nothing was compared", out)
+            rc, out, _ = run_gate("--fail-on-missing", old, new)
+            self.assertEqual(rc, 1, out)
+            # A label that merely contains the word elsewhere is a label.
+            rc, out, _ = run_gate(write("old2.json", "diverged=no block=8x8"), new)
+            self.assertNotIn("error in", out)
+
     def test_time_units_are_converted(self):
         # The same times written in us/ns/s instead of ms/us/ns: no change at all.
         rc, out, _ = run_gate(fixture("baseline.json"), fixture("units.json"))
