@@ -1,6 +1,7 @@
 // Checks that both GL backends (gl_tf, gl_compute) must pass, written once: agreement with
-// cpu_naive for every integrator, every integrator moving the grid, pinned nodes staying put.
-// Needs a GL context (llvmpipe in CI); the tests skip with the reason without one.
+// cpu_naive for every integrator, every integrator moving the grid, pinned nodes staying put;
+// and the skip of the GL tests that need only a context. Needs a GL context (llvmpipe in CI);
+// the tests skip with the reason without one.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -11,20 +12,24 @@
 #include "core/scenario.hpp"
 #include "test_util.hpp"
 
+#if SPRINGBENCH_HAVE_GL
+#include "backends/gl_common/gl_context.hpp"
+#endif
+
 namespace sbtest {
 
-// "" when `backend` can run here, else why not.
-inline std::string backend_unavailable(const std::string& backend) {
-  const sb::BackendEntry* e = sb::find_backend(backend);
-  if (!e) return backend + " is not in the registry";
-  sb::Availability a = e->probe(render_off());
+#if SPRINGBENCH_HAVE_GL
+// "" when a GL context can be made here (the default device), else why not.
+inline std::string gl_unavailable() {
+  sb::Availability a = sb::GlContext::probe("auto");
   return a.available ? "" : a.reason;
 }
-#define SKIP_WITHOUT_BACKEND(backend)                                                 \
-  do {                                                                                \
-    std::string why = ::sbtest::backend_unavailable(backend);                         \
-    if (!why.empty()) GTEST_SKIP() << "no " << (backend) << " here: " << why;         \
+#define SKIP_WITHOUT_GL()                                               \
+  do {                                                                  \
+    std::string why_ = ::sbtest::gl_unavailable();                      \
+    if (!why_.empty()) GTEST_SKIP() << "no GL here: " << why_;          \
   } while (0)
+#endif
 
 // The CPU reference runs single-threaded: the 2-core CI machine has other tests running.
 inline sb::BackendOptions serial_options(int workgroup = 256) {

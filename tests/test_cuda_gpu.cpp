@@ -40,22 +40,6 @@ using sbtest::BlockShape;
 
 const char* const kCudaBackends[] = {"cuda_naive", "cuda_smem"};
 
-// Skips the calling test, with the reason, when `name` cannot run here.
-#define SKIP_UNLESS_AVAILABLE(name)                                                   \
-  do {                                                                                \
-    const sb::BackendEntry* entry_ = sb::find_backend(name);                          \
-    ASSERT_NE(entry_, nullptr) << name << " is not in the registry";                 \
-    sb::Availability a_ = entry_->probe(sb::BackendOptions{});                        \
-    if (!a_.available) GTEST_SKIP() << name << " is not available here: " << a_.reason; \
-  } while (0)
-
-// The springbench binary: $SPRINGBENCH_BINARY when set (the GPU machine runs a bundled copy,
-// scripts/gpu_check_cuda.sh), else the one this build made.
-std::string springbench_binary() {
-  const char* e = std::getenv("SPRINGBENCH_BINARY");
-  return e && *e ? e : sbtest::springbench();
-}
-
 sb::BackendOptions with_block(BlockShape b) {
   sb::BackendOptions o = sbtest::render_off();
   o.block_x = b.x;
@@ -90,7 +74,7 @@ TEST(CudaRegistry, BothBackendsAreListedAndSayWhyWhenUnavailable) {
     EXPECT_EQ(b->memory_need(2048, Integrator::Rk4).device_bytes, (10 + 1) * 16 * nodes);
     EXPECT_EQ(b->memory_need(2048, Integrator::ExplicitEuler).device_bytes, (4 + 1) * 16 * nodes);
   }
-  auto r = sbtest::run_command(springbench_binary() + " list");
+  auto r = sbtest::run_command(sbtest::springbench() + " list");
   ASSERT_EQ(r.status, 0) << r.output;
   for (const char* name : kCudaBackends) EXPECT_NE(r.output.find(name), std::string::npos) << r.output;
 }
@@ -180,7 +164,7 @@ void expect_agreement(const HostState& naive, const AgreementBound& bound, const
 const long long kFrames = 12;
 
 TEST(CudaGpu, EveryIntegratorOfBothBackendsAgreesWithCpuNaive) {
-  SKIP_UNLESS_AVAILABLE("cuda_naive");
+  SKIP_WITHOUT_BACKEND("cuda_naive");
   const sb::Scenario sc = sbtest::everything_scenario();
   for (Integrator in : sbtest::all_integrator_ids()) {
     RunSetup setup(sc, 37, in);
@@ -194,7 +178,7 @@ TEST(CudaGpu, EveryIntegratorOfBothBackendsAgreesWithCpuNaive) {
 }
 
 TEST(CudaGpu, SmemAgreesForBlockShapesThatDoNotDivideTheGrid) {
-  SKIP_UNLESS_AVAILABLE("cuda_smem");
+  SKIP_WITHOUT_BACKEND("cuda_smem");
   const sb::Scenario sc = sbtest::everything_scenario();
   std::vector<BlockShape> shapes = sbtest::test_block_shapes();
   shapes.push_back({32, 8});
@@ -218,7 +202,7 @@ TEST(CudaGpu, SmemAgreesForBlockShapesThatDoNotDivideTheGrid) {
 // blocks, a block narrower than the halo and one that does not divide n, compared with the host
 // emulation of the same kernels.
 TEST(CudaGpu, SanitizerSmallGrid) {
-  SKIP_UNLESS_AVAILABLE("cuda_naive");
+  SKIP_WITHOUT_BACKEND("cuda_naive");
   const sb::Scenario sc = sbtest::everything_scenario();
   for (Integrator in : sbtest::all_integrator_ids()) {
     RunSetup setup(sc, 20, in);
@@ -233,7 +217,7 @@ TEST(CudaGpu, SanitizerSmallGrid) {
 }
 
 TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
-  SKIP_UNLESS_AVAILABLE("cuda_smem");
+  SKIP_WITHOUT_BACKEND("cuda_smem");
   for (const char* name : kCudaBackends) {
     SCOPED_TRACE(name);
     const sb::BackendEntry* e = sb::find_backend(name);
@@ -261,7 +245,7 @@ TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
 }
 
 TEST(CudaGpu, BadBlockShapesAreRefusedWithTheReason) {
-  SKIP_UNLESS_AVAILABLE("cuda_smem");
+  SKIP_WITHOUT_BACKEND("cuda_smem");
   RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
   for (BlockShape b : {BlockShape{0, 8}, BlockShape{64, 32}}) {
     std::unique_ptr<sb::Backend> be = sb::find_backend("cuda_smem")->create();
@@ -275,7 +259,7 @@ TEST(CudaGpu, BadBlockShapesAreRefusedWithTheReason) {
 }
 
 TEST(CudaGpu, RefusesAGridBeyondFreeDeviceMemoryBeforeAllocating) {
-  SKIP_UNLESS_AVAILABLE("cuda_naive");
+  SKIP_WITHOUT_BACKEND("cuda_naive");
 #if SPRINGBENCH_HAVE_CUDA
   // Take all but ~64 MiB of the device, then ask for a run that needs 160 MiB.
   size_t free_bytes = 0, total = 0;
@@ -311,7 +295,7 @@ TEST(CudaGpu, RefusesAGridBeyondFreeDeviceMemoryBeforeAllocating) {
 // Rendering through interop and through read-back shows the same frame, and neither changes the
 // simulation. Needs the GL renderer on the NVIDIA card; skips otherwise.
 TEST(CudaGpu, InteropAndReadbackDrawTheSameFrame) {
-  SKIP_UNLESS_AVAILABLE("cuda_smem");
+  SKIP_WITHOUT_BACKEND("cuda_smem");
   sb::BackendOptions options;
   options.render = true;
   options.resolution_x = options.resolution_y = 256;
@@ -352,9 +336,9 @@ TEST(CudaGpu, InteropAndReadbackDrawTheSameFrame) {
 }
 
 TEST(CudaGpu, SweepThroughTheDriverRecordsBandwidth) {
-  SKIP_UNLESS_AVAILABLE("cuda_smem");
+  SKIP_WITHOUT_BACKEND("cuda_smem");
   const std::string out = sbtest::temp_dir() + "/cuda.h5";
-  auto r = sbtest::run_command(springbench_binary() +
+  auto r = sbtest::run_command(sbtest::springbench() +
                                " run --backend cuda_naive,cuda_smem --integrator all --grid 37,64 --frames 4 --warmup 1 "
                                "--render off --quiet --out " + out);
   ASSERT_EQ(r.status, 0) << r.output;

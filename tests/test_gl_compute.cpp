@@ -21,7 +21,6 @@
 
 namespace {
 
-#define SKIP_WITHOUT(backend) SKIP_WITHOUT_BACKEND(backend)
 sb::BackendOptions serial(int workgroup = 256) { return sbtest::serial_options(workgroup); }
 
 // The bound is gl_backend_checks.hpp's, for the same reason as gl_tf's: gl_compute runs the same
@@ -35,23 +34,23 @@ void expect_agreement(const std::string& scenario, int n, long long frames, int 
 
 // The paper's scenario: pinned corners, the drag (held for 60 frames, then released), the sphere.
 TEST(GlCompute, AgreesWithCpuNaiveForEveryIntegratorOnThePaperScenario) {
-  SKIP_WITHOUT("gl_compute");
+  SKIP_WITHOUT_BACKEND("gl_compute");
   expect_agreement("paper", 32, 90);
 }
 
 // The drape: free fall onto the sphere and the ground, 8 substeps per frame: every collider.
 TEST(GlCompute, AgreesWithCpuNaiveForEveryIntegratorOnTheDrape) {
-  SKIP_WITHOUT("gl_compute");
+  SKIP_WITHOUT_BACKEND("gl_compute");
   expect_agreement("drape", 24, 45);
 }
 
 TEST(GlCompute, EveryIntegratorMovesTheGrid) {
-  SKIP_WITHOUT("gl_compute");
+  SKIP_WITHOUT_BACKEND("gl_compute");
   sbtest::expect_every_integrator_moves_the_grid("gl_compute");
 }
 
 TEST(GlCompute, PinnedNodesStayExactlyWhereTheyStarted) {
-  SKIP_WITHOUT("gl_compute");
+  SKIP_WITHOUT_BACKEND("gl_compute");
   sbtest::expect_pinned_edge_stays_put("gl_compute");
 }
 
@@ -60,7 +59,7 @@ TEST(GlCompute, PinnedNodesStayExactlyWhereTheyStarted) {
 // not write), one larger than the grid, and size 1. RK4 (four dispatches with barriers) on the paper
 // scenario; the state must also agree with cpu_naive.
 TEST(GlCompute, EveryWorkGroupSizeGivesTheSameState) {
-  SKIP_WITHOUT("gl_compute");
+  SKIP_WITHOUT_BACKEND("gl_compute");
   sb::RunSetup setup(sbtest::builtin("paper"), 20, sb::Integrator::Rk4);
   sb::HostState cpu = sbtest::run_backend("cpu_naive", setup, 30, serial());
   sb::HostState f64 = sbtest::run_backend("cpu_f64", setup, 30, serial());
@@ -95,7 +94,7 @@ TEST(GlCompute, DispatchShapeCoversEveryNode) {
 // groups of 1, 256^2 = 65536 nodes need 65536 groups, one more than a row of the minimum
 // GL_MAX_COMPUTE_WORK_GROUP_COUNT[0] (65535); where the driver's row is longer the test is moot.
 TEST(GlCompute, TwoDimensionalDispatchReachesEveryNode) {
-  SKIP_WITHOUT("gl_compute");
+  SKIP_WITHOUT_BACKEND("gl_compute");
   sb::GlContext::acquire("auto");
   GLint max_count_x = 0;
   glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_COUNT, 0, &max_count_x);
@@ -144,7 +143,7 @@ TEST(GlCompute, AWorkGroupBeyondTheLimitsIsRefusedWithTheReason) {
   EXPECT_NE(sb::gl_compute_workgroup_problem(1536, 2048, 1024).find("GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS"),
             std::string::npos);
   // On the real context: the probe says unavailable with the reason, and init throws it.
-  SKIP_WITHOUT("gl_compute");
+  SKIP_WITHOUT_BACKEND("gl_compute");
   const sb::BackendEntry* e = sb::find_backend("gl_compute");
   sb::Availability a = e->probe(serial(1 << 20));
   EXPECT_FALSE(a.available);
@@ -155,7 +154,7 @@ TEST(GlCompute, AWorkGroupBeyondTheLimitsIsRefusedWithTheReason) {
 }
 
 TEST(GlCompute, RecordsTheWorkGroupTheGlStringsTheTimerAndTheBytesMoved) {
-  SKIP_WITHOUT("gl_compute");
+  SKIP_WITHOUT_BACKEND("gl_compute");
   const sb::BackendEntry* e = sb::find_backend("gl_compute");
   EXPECT_TRUE(e->in_default_sweep);
   auto env = e->environment(serial());
@@ -189,7 +188,7 @@ TEST(GlCompute, RecordsTheWorkGroupTheGlStringsTheTimerAndTheBytesMoved) {
 // The renderer draws straight from gl_compute's position buffer: the drawn pixels span the box
 // the downloaded positions project to (so it drew the current set, with the stores visible).
 TEST(GlCompute, TheRendererDrawsItsPositionBuffer) {
-  SKIP_WITHOUT("gl_compute");
+  SKIP_WITHOUT_BACKEND("gl_compute");
   sb::BackendOptions o = serial();
   o.render = true;
   o.resolution_x = 320;
@@ -251,7 +250,7 @@ TEST(GlCompute, TheRendererDrawsItsPositionBuffer) {
 // but without physics.glsl fails to compile on the integrators' functions, with the files and the
 // pass in the message; with it, both compile.
 TEST(GlCompute, BothEntryPointsAreAssembledFromTheSharedFiles) {
-  SKIP_WITHOUT("gl_compute");
+  SKIP_WITHOUT_BACKEND("gl_compute");
   sb::GlContext::acquire("auto");
   for (GLenum stage : {GLenum(GL_VERTEX_SHADER), GLenum(GL_COMPUTE_SHADER)}) {
     const bool compute = stage == GL_COMPUTE_SHADER;
@@ -300,7 +299,7 @@ sb::RunSetup perturbed(sb::Integrator integrator) {
 }
 
 TEST(GlTfPassthrough, CopiesTheStateUnchanged) {
-  SKIP_WITHOUT("gl_tf_passthrough");
+  SKIP_WITHOUT_BACKEND("gl_tf_passthrough");
   const sb::BackendEntry* e = sb::find_backend("gl_tf_passthrough");
   EXPECT_FALSE(e->in_default_sweep);
   for (sb::Integrator integrator : {sb::Integrator::ExplicitEuler, sb::Integrator::Midpoint, sb::Integrator::Rk4,

@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "test_util.hpp"
+#include "gl_backend_checks.hpp"
 
 #if SPRINGBENCH_HAVE_GL
 #include "backends/gl_common/gl_context.hpp"
@@ -66,15 +66,7 @@ TEST(GlUnavailable, CpuRunsGoOnWithRenderingOff) {
 
 #if SPRINGBENCH_HAVE_GL
 
-std::string gl_unavailable() {
-  sb::Availability a = sb::GlContext::probe("auto");
-  return a.available ? "" : a.reason;
-}
-#define SKIP_WITHOUT_GL()                                    \
-  do {                                                       \
-    std::string why = gl_unavailable();                      \
-    if (!why.empty()) GTEST_SKIP() << "no GL here: " << why; \
-  } while (0)
+using sbtest::gl_unavailable;
 
 TEST(GlDevice, ADeviceThatIsNotThereIsUnavailableWithTheDeviceList) {
   for (const char* choice : {"99", "no-such-device"}) {

@@ -8,7 +8,7 @@
 #include <fstream>
 #include <string>
 
-#include "test_util.hpp"
+#include "gl_backend_checks.hpp"
 
 #if SPRINGBENCH_HAVE_GL
 #include "backends/gl_common/gl_context.hpp"
@@ -23,16 +23,6 @@
 #pragma GCC diagnostic pop
 
 namespace {
-
-std::string gl_unavailable() {
-  sb::Availability a = sb::GlContext::probe("auto");
-  return a.available ? "" : a.reason;
-}
-#define SKIP_WITHOUT_GL()                                    \
-  do {                                                       \
-    std::string why = gl_unavailable();                      \
-    if (!why.empty()) GTEST_SKIP() << "no GL here: " << why; \
-  } while (0)
 
 sb::BackendOptions small_frame() {
   sb::BackendOptions o;

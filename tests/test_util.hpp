@@ -40,6 +40,16 @@ inline sb::BackendOptions render_off() {
   return o;
 }
 
+// Skips the calling test, with the reason, when the registered backend `name` cannot run here
+// (not built, no device, no GL context); a name missing from the registry fails the test.
+#define SKIP_WITHOUT_BACKEND(name)                                                    \
+  do {                                                                                \
+    const sb::BackendEntry* entry_ = sb::find_backend(name);                          \
+    ASSERT_NE(entry_, nullptr) << (name) << " is not in the registry";                \
+    sb::Availability a_ = entry_->probe(::sbtest::render_off());                      \
+    if (!a_.available) GTEST_SKIP() << "no " << (name) << " here: " << a_.reason;     \
+  } while (0)
+
 // Runs a registered backend from the set-up's initial state for `frames` frames; nullptr
 // renderer (rendering off) unless one is given.
 inline sb::HostState run_backend(const std::string& name, const sb::RunSetup& setup, long long frames,
