@@ -841,6 +841,25 @@ def loglog_axes(ax, title):
     ax.grid(True, which="both", alpha=0.3)
 
 
+def panel_grid(count, width, height):
+    """A figure of `count` panels, at most three a row, and its panels (spare axes blanked)."""
+    cols = min(3, count)
+    rows = math.ceil(count / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    for ax in list(axes.flat)[count:]:
+        ax.axis("off")
+    return fig, list(axes.flat)[:count]
+
+
+def save_figure(fig, path, dpi=100, title=None, title_size=10):
+    if title:
+        fig.suptitle(title, fontsize=title_size)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return True
+
+
 def plot_backends(data, paper, path):
     fig, ax = plt.subplots(figsize=(8, 5.5))
     labels = [l for l in data.labels if l != PASSTHROUGH_LABEL]
@@ -862,10 +881,7 @@ def plot_backends(data, paper, path):
         return False
     loglog_axes(ax, "explicit Euler: ms per frame (median, bars p10-p90) against grid size")
     ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return True
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_integrators(data, paper, path):
@@ -873,10 +889,8 @@ def plot_integrators(data, paper, path):
     panels = list(labels)
     if "gl_tf" not in panels:
         panels.insert(0, "gl_tf (paper only)")
-    cols = min(3, len(panels))
-    rows = math.ceil(len(panels) / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 4 * rows), squeeze=False)
-    for ax, label in zip(axes.flat, panels):
+    fig, axes = panel_grid(len(panels), 5, 4)
+    for ax, label in zip(axes, panels):
         real = label in labels
         for integ in (data.integrators_of(label) if real else []):
             xs, med, lo, hi = ok_series(data, label, integ)
@@ -893,13 +907,8 @@ def plot_integrators(data, paper, path):
                             label=f"{integ} (paper)")
         loglog_axes(ax, label)
         ax.legend(fontsize=6)
-    for ax in list(axes.flat)[len(panels):]:
-        ax.axis("off")
-    fig.suptitle("integrators: ms per frame (median, bars p10-p90) against grid size", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return True
+    return save_figure(fig, path, title="integrators: ms per frame (median, bars p10-p90) against grid size",
+                       title_size=11)
 
 
 def plot_sim_render(data, path):
@@ -907,10 +916,8 @@ def plot_sim_render(data, path):
               if l != PASSTHROUGH_LABEL and any(r.ok for r in data.runs_of(l, TABLE_INTEGRATOR))]
     if not labels:
         return False
-    cols = min(3, len(labels))
-    rows = math.ceil(len(labels) / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.6 * rows), squeeze=False)
-    for ax, label in zip(axes.flat, labels):
+    fig, axes = panel_grid(len(labels), 5, 3.6)
+    for ax, label in zip(axes, labels):
         runs = [r for r in data.runs_of(label, TABLE_INTEGRATOR) if r.ok]
         sim = np.array([r.stats["sim"][0] for r in runs])
         ren = np.array([r.stats["render"][0] for r in runs])
@@ -929,13 +936,8 @@ def plot_sim_render(data, path):
         renders = sorted({str(r.attrs.get("render", "?")) for r in runs})
         ax.set_title(f"{label} (render {', '.join(renders)})", fontsize=9)
         ax.legend(fontsize=6, loc="lower left")
-    for ax in list(axes.flat)[len(labels):]:
-        ax.axis("off")
-    fig.suptitle("explicit Euler: simulation vs rendering (labels: median sim ms + median render ms)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return True
+    return save_figure(fig, path, title="explicit Euler: simulation vs rendering (labels: median sim ms + median "
+                       "render ms)")
 
 
 def plot_render_paths(data, path):
@@ -955,10 +957,7 @@ def plot_render_paths(data, path):
                                 label=f"{label}: {metric}_ms")
         loglog_axes(ax, f"{base}, {integ}: interop (solid) vs readback (dotted)")
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return True
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------------------------------------
