@@ -182,11 +182,20 @@ rest)
   ;;
 baseline)
   # The perf gate's baseline for this card, and a sweep of the same benchmarks with rendering off
-  # beside it, so the two measurements of the same frames can be compared on one card.
+  # beside it (the scenario's own warm-up and frames, as the microbenchmark's episodes), so the
+  # two measurements of the same frames can be compared on one card. Then, as time allows,
+  # cuda_smem's block shapes and gl_compute's work-group sizes at 2048^2 (files in logs.tar.gz).
   machine 30
-  baseline 120 --integrators explicit_euler --grids 1024,2048
-  step "sweep render off" sweep.log 60 "$SB" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute \
-    --integrator explicit_euler --grid 1024,2048 --render off "${common[@]}" --out "$OUT/sweep_render_off.h5"
+  baseline 300 --integrators explicit_euler,rk4 --grids 256,1024,2048
+  step "sweep render off" sweep.log 90 "$SB" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute \
+    --integrator explicit_euler,rk4 --grid 256,1024,2048 --render off --diagnostics-every 10 \
+    --final-states-max 64 --compress 6 --quiet --out "$OUT/sweep_render_off.h5"
+  step blocks blocks.log 60 bash -c "for b in 8x8 16x8 32x8 16x16 32x4 7x5; do \
+    $SB run --backend cuda_smem --integrator explicit_euler,rk4 --grid 2048 --render off --block \$b \
+      --diagnostics-every 10 --final-states-max 0 --quiet --out $LOGS/blocks_\$b.h5 || exit 1; done"
+  step workgroups workgroups.log 60 bash -c "for w in 32 64 128 256 512 1024; do \
+    $SB run --backend gl_compute --integrator explicit_euler,rk4 --grid 2048 --render off --workgroup \$w \
+      --diagnostics-every 10 --final-states-max 0 --quiet --out $LOGS/workgroup_\$w.h5 || exit 1; done"
   ;;
 *)
   echo "unknown phase $phase" >&2
