@@ -14,7 +14,9 @@
 #   (the paper's five integrators, 64..2048, rendering on, snapshots) with the CUDA backends'
 #   readback path and the transform-feedback pass-through in the same file; springbench agree
 #   over every backend; compute-sanitizer memcheck on a small grid.
-# PHASE baseline: the perf gate's baseline alone, with a render-off sweep of the same benchmarks.
+# PHASE baseline: the perf gate's baseline, a render-off sweep of the same benchmarks, block shapes
+#   and work-group sizes.
+# PHASE clocks: GL microbenchmarks with and without a CUDA context in the process, clocks sampled.
 # PHASE rest: the CPU backends' sweep (a second file; the report merges them), the order and
 #   stability studies, compute-sanitizer racecheck, cuda_smem's block shapes and the perf gate's
 #   baseline (scripts/make_gpu_baseline.sh).
@@ -22,7 +24,7 @@
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -196,6 +198,26 @@ baseline)
   step workgroups workgroups.log 60 bash -c "for w in 32 64 128 256 512 1024; do \
     $SB run --backend gl_compute --integrator explicit_euler,rk4 --grid 2048 --render off --workgroup \$w \
       --diagnostics-every 10 --final-states-max 0 --quiet --out $LOGS/workgroup_\$w.h5 || exit 1; done"
+  ;;
+clocks)
+  # Whether GL timings depend on a CUDA context in the process (springbench run's probe of every
+  # backend makes one; the microbenchmark's probe of gl_* alone does not), with the SM and memory
+  # clocks sampled every 100 ms beside them (clocks.csv; each step's start time in clocks.log).
+  nvidia-smi --query-gpu=timestamp,pstate,clocks.sm,clocks.mem,power.draw,utilization.gpu --format=csv \
+    -lms 100 >"$LOGS/clocks.csv" 2>&1 &
+  smi=$!
+  MB=$BIN/springbench_microbench
+  gl=(--integrators explicit_euler --grids 1024,2048 --benchmark_out_format=json)
+  at() { echo "$1 starts at $(date -u +%Y-%m-%dT%H:%M:%S.%N)" >>"$LOGS/clocks.log"; }
+  at "gl alone"; step "gl alone" clocks.log 70 "$MB" --backends gl_compute,gl_tf "${gl[@]}" \
+    --benchmark_out="$OUT/gl_alone.json"
+  at "gl with cuda context"; step "gl with cuda context" clocks.log 70 "$MB" --backends gl_compute,gl_tf,cuda_naive \
+    "${gl[@]}" --benchmark_filter='^frame/gl_' --benchmark_out="$OUT/gl_with_cuda_context.json"
+  at "gl alone again"; step "gl alone again" clocks.log 70 "$MB" --backends gl_compute,gl_tf "${gl[@]}" \
+    --benchmark_out="$OUT/gl_alone_again.json"
+  at "sweep"; step "sweep gl" clocks.log 40 "$SB" run --backend gl_compute,gl_tf --integrator explicit_euler \
+    --grid 1024,2048 --render off --diagnostics-every 10 --final-states-max 0 --quiet --out "$OUT/sweep_gl.h5"
+  kill "$smi" 2>/dev/null
   ;;
 *)
   echo "unknown phase $phase" >&2
