@@ -80,7 +80,10 @@ Each benchmark is frame/<backend>/<integrator>/<N>/manual_time; its real_time is
 the repetition's frames of the backend's own frame time (CUDA events, GL timer queries, or
 steady_clock on the CPU). Counters: node_updates_per_s (nodes x substeps per second),
 bytes_per_frame and bytes_per_s (from the backend's bytes per substep; the achieved bandwidth),
-episodes (fresh starts from the initial state). A grid that diverges fails its benchmark.
+episodes (fresh starts from the initial state) and, on an NVIDIA GPU, sm_clock_mhz (the SM clock
+just after the repetition, from nvidia-smi). A grid that diverges fails its benchmark. Every
+registered backend is probed first, as springbench run does (the CUDA context that leaves holds
+the GPU's clock up for the GL backends too).
 
 Exit status: 0 when every benchmark ran, 1 when one failed or none could be registered, 2 for a
 bad option (one line on stderr).
@@ -188,6 +191,7 @@ BackendOptions g_options;
 int g_warmup = 10;
 long long g_horizon = 110;  // the scenario's warm-up + frames: where every integrator is known to stay finite
 std::map<std::string, std::string> g_failed;  // benchmark -> why
+bool g_sample_sm_clock = false;                // nvidia-smi is here: each GPU benchmark records the SM clock
 
 std::string attributes_label(const std::map<std::string, std::string>& attrs) {
   std::string out;
@@ -276,6 +280,10 @@ void run_frames(benchmark::State& state, const Case& c) {
     state.counters["bytes_per_s"] = benchmark::Counter(bytes_per_frame * iters, benchmark::Counter::kIsRate);
   }
   state.counters["episodes"] = benchmark::Counter(static_cast<double>(g_live.episodes));
+  // The SM clock just after the timed frames (the driver takes seconds to change it), so that a
+  // baseline made at another clock shows; not for CPU backends.
+  if (g_sample_sm_clock && c.entry->name.rfind("cpu_", 0) != 0)
+    state.counters["sm_clock_mhz"] = benchmark::Counter(std::atof(nvidia_smi_query("clocks.sm").c_str()));
   state.SetLabel(g_live.label);
 }
 
@@ -396,11 +404,21 @@ int run(int argc, char** argv) {
     benchmark::AddCustomContext("command_line", cl);
   }
 
+  // Every registered backend is probed, selected or not, as `springbench run` does. On an NVIDIA
+  // GPU the CUDA probe leaves a CUDA context in the process, and that holds the SM clock up: in a
+  // process with only a GL context the driver let it fall from 1980 to 345 MHz within 4 s of
+  // gl_compute's mostly idle frames on an H100 (3x its time per frame), while with a CUDA context
+  // it stayed at 1980 MHz (results/baselines/README.md). Both programs then time at one clock.
+  std::map<std::string, Availability> availability;
+  for (const auto& e : backend_registry())
+    availability[e.name] = e.probe ? e.probe(g_options) : Availability{false, "no probe"};
+  g_sample_sm_clock = !nvidia_smi_query("clocks.sm").empty();
+
   size_t registered = 0;
   std::string unavailable;
   const size_t host_available = host_memory_available();
   for (const BackendEntry* e : selected) {
-    Availability a = e->probe ? e->probe(g_options) : Availability{false, "no probe"};
+    const Availability& a = availability[e->name];
     if (!a.available || !e->create) {
       std::fprintf(stderr, "springbench_microbench: skipping %s: %s\n", e->name.c_str(), a.reason.c_str());
       unavailable += (unavailable.empty() ? "" : "; ") + e->name + ": " + a.reason;
