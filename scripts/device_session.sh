@@ -188,7 +188,10 @@ baseline)
   # two measurements of the same frames can be compared on one card. Then, as time allows,
   # cuda_smem's block shapes and gl_compute's work-group sizes at 2048^2 (files in logs.tar.gz).
   machine 30
-  baseline 300 --integrators explicit_euler,rk4 --grids 256,1024,2048
+  nvidia-smi --query-gpu=timestamp,pstate,clocks.sm,clocks.mem,power.draw,utilization.gpu --format=csv \
+    -lms 500 >"$LOGS/clocks.csv" 2>&1 &
+  smi=$!
+  baseline 400 --integrators explicit_euler,rk4 --grids 256,1024,2048
   step "sweep render off" sweep.log 90 "$SB" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute \
     --integrator explicit_euler,rk4 --grid 256,1024,2048 --render off --diagnostics-every 10 \
     --final-states-max 64 --compress 6 --quiet --out "$OUT/sweep_render_off.h5"
@@ -198,6 +201,7 @@ baseline)
   step workgroups workgroups.log 60 bash -c "for w in 32 64 128 256 512 1024; do \
     $SB run --backend gl_compute --integrator explicit_euler,rk4 --grid 2048 --render off --workgroup \$w \
       --diagnostics-every 10 --final-states-max 0 --quiet --out $LOGS/workgroup_\$w.h5 || exit 1; done"
+  kill "$smi" 2>/dev/null
   ;;
 clocks)
   # Whether GL timings depend on a CUDA context in the process (springbench run's probe of every
