@@ -331,6 +331,44 @@ class Gate(unittest.TestCase):
 MICROBENCH = os.environ.get("SPRINGBENCH_MICROBENCH", "")
 
 
+class CommittedBaselines(unittest.TestCase):
+    """Every results/baselines/<card>.json is one the gate can use, made by one commit, with the
+    .md beside it naming the same card and commit (a baseline with a diverged or failed benchmark,
+    too few repetitions, a lowered SM clock or no provenance must not land)."""
+
+    DIR = os.path.join(os.path.dirname(HERE), "results", "baselines")
+
+    def baselines(self):
+        return sorted(os.path.join(self.DIR, f) for f in os.listdir(self.DIR) if f.endswith(".json"))
+
+    def test_each_baseline_is_valid_and_described(self):
+        paths = self.baselines()
+        self.assertTrue(paths, "no baseline committed")
+        for path in paths:
+            with self.subTest(baseline=os.path.basename(path)):
+                run = perf_gate.load_run(path)
+                perf_gate.check_repetitions(run, 9)
+                self.assertEqual(run.errors, {}, "a benchmark failed or diverged")
+                self.assertTrue(run.times)
+                commit = run.context.get("springbench_commit", "")
+                self.assertRegex(commit, r"^[0-9a-f]{12}$", "no commit, or built from a dirty tree")
+                with open(path) as f:
+                    doc = json.load(f)
+                # The card's file name is its nvidia-smi name, as make_gpu_baseline.sh writes it.
+                card = doc["context"]["gpu"].split(",")[0].strip()
+                slug = re.sub(r"[^a-z0-9]+", "-", card.lower()).strip("-")
+                self.assertEqual(os.path.basename(path), slug + ".json")
+                clocks = {b.get("sm_clock_mhz") for b in doc["benchmarks"] if b.get("run_type") == "iteration"}
+                self.assertNotIn(None, clocks, "a repetition without sm_clock_mhz")
+                self.assertEqual(len(clocks), 1, f"the SM clock changed between repetitions: {sorted(clocks)}")
+                with open(path[:-5] + ".md") as f:
+                    md = f.read()
+                self.assertIn(f"- card: {card}\n", md)
+                self.assertIn(f"commit {commit} ", md)
+                self.assertIn("make_gpu_baseline.sh", md)
+                self.assertIn("; finished\n", md)
+
+
 @unittest.skipUnless(MICROBENCH, "SPRINGBENCH_MICROBENCH is not set (the CTest test perf_self_gate sets it)")
 class SelfGate(unittest.TestCase):
     """The whole path on this machine's CPU: springbench_microbench --short twice, gated.
