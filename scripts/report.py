@@ -436,18 +436,27 @@ class Notes:
         return "".join(f"\n[{i}] {md_escape(t)}" + "  " for i, t in enumerate(self.items, 1))
 
 
+# A cell shows the mean beside the median where they differ by more than this fraction.
+SPREAD = 0.10
+SPREAD_NOTE = ("mean: the mean of the run's measured frames, shown where it differs from their median by more "
+               f"than {SPREAD:.0%}. The times are then spread or fall into groups (gl_tf's simulation times "
+               "alternate between two levels on NVIDIA GPUs: results/gate-20261213/notes.md), and the median "
+               "describes only part of them.")
+
+
 class Cell:
     """One backend x integrator x grid: numbers for an ok run, otherwise the reason there are none."""
 
     def __init__(self, data, label, integrator, n, metric="frame"):
         self.label, self.integrator, self.n = label, integrator, n
         self.run = data.run(label, integrator, n)
-        self.median = self.p10 = self.p90 = None
+        self.median = self.p10 = self.p90 = self.mean = None
         if self.run is not None:
             if self.run.ok and metric in self.run.stats:
                 self.kind = "ok"
                 self.text = "ok"
                 self.median, self.p10, self.p90 = self.run.stats[metric]
+                self.mean = float(np.mean(self.run.data[metric][int(self.run.attrs.get("warmup", 0)):]))
             else:
                 self.kind = self.run.status or "unknown"
                 self.text = self.run.state_text()
@@ -466,9 +475,16 @@ class Cell:
             return f"not available here: {self.reason}"
         return self.text
 
+    def spread(self):
+        """Whether the mean is far enough from the median to be shown."""
+        return self.kind == "ok" and self.median > 0 and abs(self.mean / self.median - 1) > SPREAD
+
     def markdown(self, notes):
         if self.kind == "ok":
-            return f"{fmt_ms(self.median)} ({fmt_ms(self.p10)}-{fmt_ms(self.p90)})"
+            text = f"{fmt_ms(self.median)} ({fmt_ms(self.p10)}-{fmt_ms(self.p90)})"
+            if self.spread():
+                text += f"; mean {fmt_ms(self.mean)} {notes.ref(SPREAD_NOTE)}"
+            return text
         if self.kind == "not_available":
             return f"not available here {notes.ref(f'{self.label}: {self.reason}')}"
         return md_escape(self.text)
@@ -560,7 +576,7 @@ def backend_group(table_number, letter, label, integrator, data, paper, n, notes
     """Markdown and CSV cells of one backend in a comparison table: ours, the paper's, ratio."""
     cell = Cell(data, label, integrator, n)
     md = [cell.markdown(notes)]
-    cs = [cell.csv_status(), csv_num(cell.median), csv_num(cell.p10), csv_num(cell.p90)]
+    cs = [cell.csv_status(), csv_num(cell.median), csv_num(cell.p10), csv_num(cell.p90), csv_num(cell.mean)]
     pv = None
     if with_paper:
         pv, ptext = paper_value(paper, table_number, n, paper_column or label)
@@ -574,7 +590,7 @@ def group_headers(letter, label, with_paper=True, title=None):
     name = title or label
     tag = f"({letter}) " if letter else ""
     md = [f"{tag}{name} ours"]
-    cs = [f"{label}_status", f"{label}_median_ms", f"{label}_p10_ms", f"{label}_p90_ms"]
+    cs = [f"{label}_status", f"{label}_median_ms", f"{label}_p10_ms", f"{label}_p90_ms", f"{label}_mean_ms"]
     if with_paper:
         md += [f"{tag}paper", f"{tag}ours/paper"]
         cs += [f"{label}_paper_ms", f"{label}_ratio"]

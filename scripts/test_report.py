@@ -247,9 +247,13 @@ class RealSweep(unittest.TestCase):
         rows = {int(r["grid"]): r for r in read_csv(os.path.join(self.out, "table1.csv"))}
         cell = row_for(body, "16²")[header.index("(a) cpu_naive ours")]
         r = rows[16]
-        self.assertEqual(cell, f"{report.fmt_ms(float(r['cpu_naive_median_ms']))} "
-                               f"({report.fmt_ms(float(r['cpu_naive_p10_ms']))}-"
-                               f"{report.fmt_ms(float(r['cpu_naive_p90_ms']))})")
+        median, mean = float(r["cpu_naive_median_ms"]), float(r["cpu_naive_mean_ms"])
+        expected = (f"{report.fmt_ms(median)} ({report.fmt_ms(float(r['cpu_naive_p10_ms']))}-"
+                    f"{report.fmt_ms(float(r['cpu_naive_p90_ms']))})")
+        if abs(mean / median - 1) > report.SPREAD:  # a noisy machine: the mean is shown beside it
+            self.assertRegex(cell, "^" + re.escape(f"{expected}; mean {report.fmt_ms(mean)} [") + r"\d+\]$")
+        else:
+            self.assertEqual(cell, expected)
         self.assertEqual(row_for(body, "64²")[header.index("(a) paper")], "1408.45")
         self.assertEqual(row_for(body, "2048²")[header.index("(a) paper")], "n/a")
 
@@ -307,6 +311,10 @@ class CraftedGpu(unittest.TestCase):
                          status="diverged", frame=37, reason="node 5 is non-finite",
                          attrs={"status_node": 5}))
         runs.append(dict(label="gl_tf", integrator="verlet", n=64, sim=frames(rng, 1.1)))
+        # Two levels, as gl_tf's sim times on NVIDIA: after the 2 warm-up frames, 6 at 1.0 and 4 at
+        # 1.6 ms: the median is the lower level and the mean (1.24) is 24% above it.
+        runs.append(dict(label="gl_tf", integrator="semi_implicit_euler", n=64,
+                         sim=np.array([5.0, 5.0] + [1.0, 1.0, 1.6, 1.0, 1.6, 1.0, 1.6, 1.0, 1.6, 1.0])))
         runs.append(dict(label="gl_tf", integrator="rk4", n=64, sim=frames(rng, 1.0, 3), status="failed",
                          reason="driver lost the context | twice"))
         runs.append(dict(label="gl_tf", integrator="rk4_frozen", n=64, sim=frames(rng, 1.3)))
@@ -338,6 +346,21 @@ class CraftedGpu(unittest.TestCase):
 
     def test_succeeds(self):
         self.assertEqual(self.status, 0, self.err)
+
+    def test_a_mean_far_from_the_median_is_shown_beside_it(self):
+        header, body = markdown_table(self.text, "### Table 3, gl_tf")
+        row = row_for(body, "64²")
+        cell = row[[i for i, h in enumerate(header) if h.startswith('"implicit" Euler')][0]]
+        self.assertRegex(cell, r"^1 \(1-1\.6\); mean 1\.24 \[\d+\]$")
+        note = re.search(r"\[(\d+)\]$", cell).group(1)
+        self.assertIn(f"[{note}] mean: the mean of the run's measured frames", self.text)
+        # A tight run shows no mean; the CSV has the mean of every ok cell.
+        tight = row[[i for i, h in enumerate(header) if h.startswith("Verlet")][0]]
+        self.assertNotIn("mean", tight)
+        rows = {int(r["grid"]): r for r in read_csv(os.path.join(self.out, "table3_gl_tf.csv"))}
+        self.assertAlmostEqual(float(rows[64]["semi_implicit_euler_mean_ms"]), 1.24)
+        g = self.file["runs/gl_tf/verlet/64"]
+        self.assertAlmostEqual(float(rows[64]["verlet_mean_ms"]), float(np.mean(g["frame_ms"][()][2:])))
 
     def test_table2_columns(self):
         rows = read_csv(os.path.join(self.out, "table2.csv"))
