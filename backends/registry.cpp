@@ -60,6 +60,13 @@ const BackendEntry* find_backend(const std::string& name) {
   return nullptr;
 }
 
+std::vector<std::pair<const BackendEntry*, Availability>> probe_every_backend(const BackendOptions& options) {
+  std::vector<std::pair<const BackendEntry*, Availability>> out;
+  for (const auto& e : backend_registry())
+    out.emplace_back(&e, e.probe ? e.probe(options) : Availability{false, "no probe"});
+  return out;
+}
+
 BackendEntry unbuilt_backend(const std::string& name, const std::string& description, const std::string& reason) {
   BackendEntry e;
   e.name = name;

@@ -404,14 +404,10 @@ int run(int argc, char** argv) {
     benchmark::AddCustomContext("command_line", cl);
   }
 
-  // Every registered backend is probed, selected or not, as `springbench run` does. On an NVIDIA
-  // GPU the CUDA probe leaves a CUDA context in the process, and that holds the SM clock up: in a
-  // process with only a GL context the driver let it fall from 1980 to 345 MHz within 4 s of
-  // gl_compute's mostly idle frames on an H100 (3x its time per frame), while with a CUDA context
-  // it stayed at 1980 MHz (results/baselines/README.md). Both programs then time at one clock.
+  // Every registered backend, selected or not, as `springbench run` does: both then time at one
+  // GPU clock (probe_every_backend says why).
   std::map<std::string, Availability> availability;
-  for (const auto& e : backend_registry())
-    availability[e.name] = e.probe ? e.probe(g_options) : Availability{false, "no probe"};
+  for (const auto& [e, a] : probe_every_backend(g_options)) availability[e->name] = a;
   g_sample_sm_clock = !nvidia_smi_query("clocks.sm").empty();
 
   size_t registered = 0;

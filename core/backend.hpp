@@ -11,6 +11,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "model.hpp"
@@ -110,6 +111,12 @@ struct BackendEntry {
 // Every backend springbench knows of, built in or not, in a fixed order.
 const std::vector<BackendEntry>& backend_registry();
 const BackendEntry* find_backend(const std::string& name);
+// Every registered backend with its availability, in registry order. The programs that time
+// (springbench run, springbench_microbench) call it before timing anything: on an NVIDIA GPU the
+// CUDA probe leaves a CUDA context in the process, and that holds the SM clock up for the GL
+// backends too. With only a GL context the driver let it fall from 1980 to 345 MHz within 4 s of
+// gl_compute's mostly idle frames on an H100, 3x its frame time (results/gate-20261213/notes.md).
+std::vector<std::pair<const BackendEntry*, Availability>> probe_every_backend(const BackendOptions& options);
 // For backends that were not compiled into this binary: always unavailable with the reason.
 BackendEntry unbuilt_backend(const std::string& name, const std::string& description, const std::string& reason);
 

@@ -143,10 +143,8 @@ SweepResult run_sweep(const SweepPlan& plan) {
   {
     Attributes sweep_attrs;
     std::string unavailable;
-    for (const auto& e : backend_registry()) {
-      Availability a = e.probe(plan.options);
-      if (!a.available) unavailable += (unavailable.empty() ? "" : "\n") + e.name + ": " + a.reason;
-    }
+    for (const auto& [e, a] : probe_every_backend(plan.options))
+      if (!a.available) unavailable += (unavailable.empty() ? "" : "\n") + e->name + ": " + a.reason;
     sweep_attrs.text["unavailable_backends"] = unavailable;
     for (const BackendEntry* e : plan.backends)
       if (e->environment)
