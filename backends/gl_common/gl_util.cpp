@@ -45,21 +45,18 @@ std::string one_line(const std::string& log) {
   return out.empty() ? "(the driver gave no log)" : out;
 }
 
-std::string shader_log(GLuint shader) {
+// A shader's or a program's info log: the two differ only in the GL functions that read it.
+template <typename GetParameter, typename GetLog>
+std::string info_log(GLuint object, GetParameter get_parameter, GetLog get_log) {
   GLint length = 0;
-  glGetShaderiv(shader, GL_INFO_LOG_LENGTH, &length);
+  get_parameter(object, GL_INFO_LOG_LENGTH, &length);
   std::string log(length > 0 ? length : 0, '\0');
-  if (length > 0) glGetShaderInfoLog(shader, length, nullptr, &log[0]);
+  if (length > 0) get_log(object, length, nullptr, &log[0]);
   return log.c_str();
 }
 
-std::string program_log(GLuint program) {
-  GLint length = 0;
-  glGetProgramiv(program, GL_INFO_LOG_LENGTH, &length);
-  std::string log(length > 0 ? length : 0, '\0');
-  if (length > 0) glGetProgramInfoLog(program, length, nullptr, &log[0]);
-  return log.c_str();
-}
+std::string shader_log(GLuint shader) { return info_log(shader, glGetShaderiv, glGetShaderInfoLog); }
+std::string program_log(GLuint program) { return info_log(program, glGetProgramiv, glGetProgramInfoLog); }
 
 const char* stage_name(GLenum stage) {
   switch (stage) {
