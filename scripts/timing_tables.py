@@ -43,7 +43,8 @@ def fmt_ratio(x):
 
 
 def measured_sim(run):
-    """Simulation ms of the run's measured frames (report.py's reader checked them)."""
+    """Simulation ms of the run's measured frames (report.py's reader checked them; their median,
+    p10 and p90 are in run.stats["sim"])."""
     return run.data["sim"][int(run.attrs.get("warmup", 0)):]
 
 
@@ -87,8 +88,7 @@ def microbench_vs_sweep(baseline_path, sweep_paths):
         if not run.ok:
             lines.append(f"| {name} | {len(times_ms)} | {fmt_ms(micro)} | {run.state_text()} | | | |")
             continue
-        sim = measured_sim(run)
-        median, mean = float(np.median(sim)), float(np.mean(sim))
+        median, mean = run.stats["sim"][0], float(np.mean(measured_sim(run)))
         lines.append(f"| {name} | {len(times_ms)} | {fmt_ms(micro)} | {fmt_ms(median)} | {fmt_ms(mean)} "
                      f"| {fmt_ratio(micro / median)} | {fmt_ratio(micro / mean)} |")
     return "\n".join(lines) + "\n"
@@ -117,14 +117,14 @@ def variants(attribute, paths):
     ]
     for key in sorted(rows, key=lambda k: (report.label_key(k[0]), report.integrator_key(k[1]), k[2])):
         entries = rows[key]
-        ok = [report.percentiles(measured_sim(r))[0] for _, _, r in entries if r.ok]
+        ok = [r.stats["sim"][0] for _, _, r in entries if r.ok]
         fastest = min(ok) if ok else None
         for value, path, run in entries:
             name = f"{key[0]}/{key[1]}/{key[2]}"
             if not run.ok:
                 lines.append(f"| {name} | {value} | {os.path.basename(path)} | {run.state_text()} | | | |")
                 continue
-            median, p10, p90 = report.percentiles(measured_sim(run))
+            median, p10, p90 = run.stats["sim"]
             gbs = report.number(run.attrs.get("achieved_gbs"))
             lines.append(f"| {name} | {value} | {os.path.basename(path)} | {fmt_ms(median)} | "
                          f"{p10:.4f}-{p90:.4f} | {'-' if gbs is None else f'{gbs:.0f}'} | "
