@@ -133,6 +133,11 @@ sweep_cpu() {  # sweep_cpu LIMIT OMP_GRIDS NAIVE_GRIDS
   step "sweep cpu_naive" sweep.log "$1" "$SB" run --backend cpu_naive --grid "$3" --snapshot "$SNAP" "${common[@]}" \
     --out "$OUT/sweep_cpu.h5"
 }
+sample_clocks() {  # sample_clocks MS: P-state, SM and memory clocks, power and load every MS ms, into clocks.csv
+  nvidia-smi --query-gpu=timestamp,pstate,clocks.sm,clocks.mem,power.draw,utilization.gpu --format=csv \
+    -lms "$1" >"$LOGS/clocks.csv" 2>&1 &
+  clock_sampler=$!
+}
 agree() { step agree agree.log "$1" "$SB" agree --grid 32,256 --frames 50 --long-frames "$2" --out "$OUT/agree.h5"; }
 sanitizer() {  # sanitizer LIMIT TOOL...
   local limit=$1
@@ -188,9 +193,7 @@ baseline)
   # two measurements of the same frames can be compared on one card. Then, as time allows,
   # cuda_smem's block shapes and gl_compute's work-group sizes at 2048^2 (files in logs.tar.gz).
   machine 30
-  nvidia-smi --query-gpu=timestamp,pstate,clocks.sm,clocks.mem,power.draw,utilization.gpu --format=csv \
-    -lms 500 >"$LOGS/clocks.csv" 2>&1 &
-  smi=$!
+  sample_clocks 500
   baseline 400 --integrators explicit_euler,rk4 --grids 256,1024,2048
   step "sweep render off" sweep.log 90 "$SB" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute \
     --integrator explicit_euler,rk4 --grid 256,1024,2048 --render off --diagnostics-every 10 \
@@ -201,15 +204,13 @@ baseline)
   step workgroups workgroups.log 60 bash -c "for w in 32 64 128 256 512 1024; do \
     $SB run --backend gl_compute --integrator explicit_euler,rk4 --grid 2048 --render off --workgroup \$w \
       --diagnostics-every 10 --final-states-max 0 --quiet --out $LOGS/workgroup_\$w.h5 || exit 1; done"
-  kill "$smi" 2>/dev/null
+  kill "$clock_sampler" 2>/dev/null
   ;;
 clocks)
   # Whether GL timings depend on a CUDA context in the process (springbench run's probe of every
   # backend makes one; the microbenchmark's probe of gl_* alone does not), with the SM and memory
   # clocks sampled every 100 ms beside them (clocks.csv; each step's start time in clocks.log).
-  nvidia-smi --query-gpu=timestamp,pstate,clocks.sm,clocks.mem,power.draw,utilization.gpu --format=csv \
-    -lms 100 >"$LOGS/clocks.csv" 2>&1 &
-  smi=$!
+  sample_clocks 100
   MB=$BIN/springbench_microbench
   gl=(--integrators explicit_euler --grids 1024,2048 --benchmark_out_format=json)
   at() { echo "$1 starts at $(date -u +%Y-%m-%dT%H:%M:%S.%N)" >>"$LOGS/clocks.log"; }
@@ -221,7 +222,7 @@ clocks)
     --benchmark_out="$OUT/gl_alone_again.json"
   at "sweep"; step "sweep gl" clocks.log 40 "$SB" run --backend gl_compute,gl_tf --integrator explicit_euler \
     --grid 1024,2048 --render off --diagnostics-every 10 --final-states-max 0 --quiet --out "$OUT/sweep_gl.h5"
-  kill "$smi" 2>/dev/null
+  kill "$clock_sampler" 2>/dev/null
   ;;
 *)
   echo "unknown phase $phase" >&2
