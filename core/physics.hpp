@@ -101,15 +101,21 @@ struct ModelParams {
 
 // F_ij = -( ks (|d| - L) + kd (u . d) / |d| ) d / |d|, with d = xi - xj, u = vi - vj.
 // Coincident nodes have no direction: they exert no force rather than a NaN.
+// One square root and one division per spring: both 1/|d| factors are the same reciprocal, so the
+// division is done once (a division costs several multiplies on every device this runs on).
+// Seen from its other end a spring's force is the exact negation, F_ji == -F_ij bit for bit (d and u
+// negate exactly, |d|, u . d and the magnitude do not change): the CUDA pair kernels compute each
+// spring once and rely on it.
 template <class T>
 SB_HD vec3<T> spring_force(vec3<T> xi, vec3<T> vi, vec3<T> xj, vec3<T> vj, T ks, T kd, T rest) {
   vec3<T> d = xi - xj;
   T len2 = dot(d, d);
   if (!(len2 > T(0))) return vec3<T>{T(0), T(0), T(0)};
   T len = sb_sqrt(len2);
+  T inv_len = T(1) / len;
   vec3<T> u = vi - vj;
-  T magnitude = ks * (len - rest) + kd * (dot(u, d) / len);
-  return d * (-magnitude / len);
+  T magnitude = ks * (len - rest) + kd * (dot(u, d) * inv_len);
+  return d * (-(magnitude * inv_len));
 }
 
 // Acceleration of node (ix, iy) given its own stage state and `fetch(jx, jy, xj, vj)`, which

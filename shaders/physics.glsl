@@ -67,9 +67,10 @@ vec3 spring_force(vec3 xi, vec3 vi, vec3 xj, vec3 vj, float ks, float kd, float 
   precise float len2 = dot3(d, d);
   if (!(len2 > 0.0)) return vec3(0.0);
   precise float len = sqrt(len2);
+  precise float inv_len = 1.0 / len;
   precise vec3 u = vi - vj;
-  precise float magnitude = ks * (len - rest) + kd * (dot3(u, d) / len);
-  precise vec3 f = d * (-magnitude / len);
+  precise float magnitude = ks * (len - rest) + kd * (dot3(u, d) * inv_len);
+  precise vec3 f = d * (-(magnitude * inv_len));
   return f;
 }
 
