@@ -17,6 +17,10 @@
 # PHASE baseline: the perf gate's baseline, a render-off sweep of the same benchmarks, block shapes
 #   and work-group sizes.
 # PHASE clocks: GL microbenchmarks with and without a CUDA context in the process, clocks sampled.
+# PHASE profile: Nsight Compute (ncu, hardware counters: works on the H100 machines) over every
+#   CUDA kernel of each program in $PROFILE_PROGRAMS (label=path pairs, default the bundle's
+#   springbench), at $PROFILE_GRID (2048) for every integrator, then a render-off timing sweep of
+#   each program (timing_<label>.h5) and the SASS of each (in profile.tar.gz).
 # PHASE rest: the CPU backends' sweep (a second file; the report merges them), the order and
 #   stability studies, compute-sanitizer racecheck, cuda_smem's block shapes and the perf gate's
 #   baseline (scripts/make_gpu_baseline.sh).
@@ -154,6 +158,46 @@ baseline() {  # baseline LIMIT [make_gpu_baseline.sh options]
   cp "$LOGS"/baseline/*.json "$LOGS"/baseline/*.md "$OUT/" 2>/dev/null
 }
 
+# ncu over one program's CUDA kernels: every pass of every integrator of both kernel sets at
+# PROFILE_GRID, one frame each after a warm-up frame (ncu --clock-control none: the card's clocks
+# are left as they are). Reports, their raw metrics as CSV and the SASS go into profile.tar.gz.
+ncu_bin=$(command -v ncu 2>/dev/null || ls /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
+profile_one() {  # profile_one LABEL PROGRAM
+  local label=$1 prog=$2 dir=$LOGS/profile/$1
+  mkdir -p "$dir"
+  command -v cuobjdump >/dev/null && cuobjdump --dump-sass "$prog" 2>&1 | gzip >"$dir/sass.txt.gz"
+  "$prog" --version >"$dir/version.txt" 2>&1
+  local backend integrator passes
+  for backend in ${PROFILE_BACKENDS:-cuda_naive cuda_smem}; do
+    for integrator in ${PROFILE_INTEGRATORS:-explicit_euler semi_implicit_euler verlet midpoint rk4}; do
+      case $integrator in midpoint) passes=2 ;; rk4) passes=4 ;; *) passes=1 ;; esac
+      step "ncu $label $backend $integrator" profile.log 90 "$ncu_bin" --clock-control none --set full \
+        --import-source no -k "regex:${PROFILE_KERNELS:-_kernel}" --launch-skip "$passes" --launch-count "$passes" \
+        -f -o "$dir/${backend}_${integrator}" "$prog" run --backend "$backend" --integrator "$integrator" \
+        --grid "${PROFILE_GRID:-2048}" --frames 1 --warmup 1 --render off --final-states-max 0 --quiet \
+        ${PROFILE_RUN_OPTIONS:-} --out "$dir/${backend}_${integrator}.h5"
+      rm -f "$dir/${backend}_${integrator}.h5"
+      [ -f "$dir/${backend}_${integrator}.ncu-rep" ] &&
+        "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page raw --csv 2>&1 |
+        gzip >"$dir/${backend}_${integrator}.raw.csv.gz"
+    done
+  done
+}
+profile_programs() {  # profile_programs LABEL=PROGRAM ...: ncu of each, then a timing sweep of each
+  local pair
+  for pair in "$@"; do profile_one "${pair%%=*}" "${pair#*=}"; done
+  for pair in "$@"; do
+    step "timing ${pair%%=*}" sweep.log 90 "${pair#*=}" run --backend cuda_naive,cuda_smem \
+      --integrator explicit_euler,semi_implicit_euler,midpoint,rk4,verlet --grid 256,1024,2048 --render off \
+      --frames 60 --warmup 10 --diagnostics-every 10 --final-states-max 0 --quiet ${PROFILE_RUN_OPTIONS:-} \
+      --out "$OUT/timing_${pair%%=*}.h5"
+  done
+  # Reports are kept for the first program's runs only (they are large); the CSVs for all.
+  find "$LOGS/profile" -mindepth 2 -name '*.ncu-rep' ! -path "$LOGS/profile/${1%%=*}/*" -delete
+  tar -czf "$OUT/profile.tar.gz" -C "$LOGS" profile
+  rm -rf "$LOGS/profile"
+}
+
 case "$phase" in
 all)
   # One call for everything, when device starts are scarce: the most important steps first, each
@@ -223,6 +267,19 @@ clocks)
   at "sweep"; step "sweep gl" clocks.log 40 "$SB" run --backend gl_compute,gl_tf --integrator explicit_euler \
     --grid 1024,2048 --render off --diagnostics-every 10 --final-states-max 0 --quiet --out "$OUT/sweep_gl.h5"
   kill "$clock_sampler" 2>/dev/null
+  ;;
+profile)
+  machine 30
+  profile_programs ${PROFILE_PROGRAMS:-current=$SB}
+  # Readback's extra sim_ms: the two render paths side by side, then readback with the CUDA context
+  # woken before the frame's timer starts (a diagnostic of the context switch from GL to CUDA).
+  rb=(--backend cuda_naive --integrator explicit_euler --grid 64,2048 --frames 60 --warmup 10 --final-states-max 0 --quiet)
+  step "readback probe" readback.log 40 "$SB" run "${rb[@]}" --render-path interop --out "$OUT/readback_probe.h5"
+  step "readback probe" readback.log 40 "$SB" run "${rb[@]}" --render-path readback --out "$OUT/readback_probe.h5"
+  step "readback presync" readback.log 40 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path readback \
+    --out "$LOGS/readback_presync.h5"
+  step "interop presync" readback.log 40 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path interop \
+    --out "$LOGS/interop_presync.h5"
   ;;
 *)
   echo "unknown phase $phase" >&2

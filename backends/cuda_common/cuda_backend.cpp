@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <vector>
 
@@ -113,10 +114,16 @@ class CudaBackend final : public Backend {
     else if (renderer_) readback_ = PinnedBuffer(frame_bytes);
 
     bytes_per_substep_ = double(integrator_info(integrator_).bytes_per_node) * double(nodes_);
+    diag_presync_ = std::getenv("SPRINGBENCH_DIAG_PRESYNC") != nullptr;
+    if (diag_presync_) diag_scratch_ = DeviceBuffer(256);
   }
 
   void step(long long frame) override {
     cudaStream_t s = stream_->get();
+    if (diag_presync_) {  // DIAGNOSTIC (temporary): wake the CUDA context before the timer starts
+      SB_CUDA_CHECK(cudaMemsetAsync(diag_scratch_.get(), 0, 16, s));
+      SB_CUDA_CHECK(cudaStreamSynchronize(s));
+    }
     SB_CUDA_CHECK(cudaEventRecord(start_->get(), s));
     for (int sub = 0; sub < setup_->substeps(); ++sub) {
       const ModelParams<float> p = setup_->params<float>(frame, sub);
@@ -217,6 +224,8 @@ class CudaBackend final : public Backend {
   double bytes_per_substep_ = 0;
   // Declared in release order's reverse: the interop buffer first, then pinned, events, stream, state.
   DeviceBuffer state_;
+  bool diag_presync_ = false;
+  DeviceBuffer diag_scratch_;
   StateBuffers bufs_;
   std::unique_ptr<Stream> stream_;
   std::unique_ptr<Event> start_, stop_;
