@@ -179,23 +179,36 @@ profile_one() {  # profile_one LABEL PROGRAM
       rm -f "$dir/${backend}_${integrator}.h5"
       [ -f "$dir/${backend}_${integrator}.ncu-rep" ] &&
         "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page raw --csv 2>&1 |
-        gzip >"$dir/${backend}_${integrator}.raw.csv.gz"
+        gzip >"$dir/${backend}_${integrator}.raw.csv.gz" &&
+        "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page details --csv 2>&1 |
+        gzip >"$dir/${backend}_${integrator}.details.csv.gz"
     done
   done
 }
-profile_programs() {  # profile_programs LABEL=PROGRAM ...: ncu of each, then a timing sweep of each
-  local pair
-  for pair in "$@"; do profile_one "${pair%%=*}" "${pair#*=}"; done
+profile_timing() {  # profile_timing LABEL PROGRAM: a render-off sweep of the CUDA backends
+  step "timing $1" sweep.log 90 "$2" run --backend cuda_naive,cuda_smem \
+    --integrator explicit_euler,semi_implicit_euler,midpoint,rk4,verlet --grid 256,1024,2048 --render off \
+    --frames 60 --warmup 10 --diagnostics-every 10 --final-states-max 0 --quiet ${PROFILE_RUN_OPTIONS:-} \
+    --out "$OUT/timing_$1.h5"
+}
+# profile_programs LABEL=PROGRAM ...: the first two programs profiled for every integrator, a timing
+# sweep of each, then the others profiled for explicit Euler only (as time allows).
+profile_programs() {
+  local pair i=0
   for pair in "$@"; do
-    step "timing ${pair%%=*}" sweep.log 90 "${pair#*=}" run --backend cuda_naive,cuda_smem \
-      --integrator explicit_euler,semi_implicit_euler,midpoint,rk4,verlet --grid 256,1024,2048 --render off \
-      --frames 60 --warmup 10 --diagnostics-every 10 --final-states-max 0 --quiet ${PROFILE_RUN_OPTIONS:-} \
-      --out "$OUT/timing_${pair%%=*}.h5"
+    [ $i -lt 2 ] && profile_one "${pair%%=*}" "${pair#*=}"
+    i=$((i + 1))
   done
-  # Reports are kept for the first program's runs only (they are large); the CSVs for all.
-  find "$LOGS/profile" -mindepth 2 -name '*.ncu-rep' ! -path "$LOGS/profile/${1%%=*}/*" -delete
+  for pair in "$@"; do profile_timing "${pair%%=*}" "${pair#*=}"; done
+  i=0
+  for pair in "$@"; do
+    [ $i -ge 2 ] && PROFILE_INTEGRATORS=explicit_euler profile_one "${pair%%=*}" "${pair#*=}"
+    i=$((i + 1))
+  done
+}
+profile_pack() {  # reports of the first program only (they are large); raw CSVs and SASS for all
+  find "$LOGS/profile" -mindepth 2 -name '*.ncu-rep' ! -path "$LOGS/profile/$1/*" -delete
   tar -czf "$OUT/profile.tar.gz" -C "$LOGS" profile
-  rm -rf "$LOGS/profile"
 }
 
 case "$phase" in
@@ -270,7 +283,9 @@ clocks)
   ;;
 profile)
   machine 30
-  profile_programs ${PROFILE_PROGRAMS:-current=$SB}
+  gpu_tests 60
+  programs=(${PROFILE_PROGRAMS:-current=$SB})
+  profile_programs "${programs[@]}"
   # Readback's extra sim_ms: the two render paths side by side, then readback with the CUDA context
   # woken before the frame's timer starts (a diagnostic of the context switch from GL to CUDA).
   rb=(--backend cuda_naive --integrator explicit_euler --grid 64,2048 --frames 60 --warmup 10 --final-states-max 0 --quiet)
@@ -280,6 +295,7 @@ profile)
     --out "$LOGS/readback_presync.h5"
   step "interop presync" readback.log 40 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path interop \
     --out "$LOGS/interop_presync.h5"
+  profile_pack "${programs[0]%%=*}"
   ;;
 *)
   echo "unknown phase $phase" >&2
