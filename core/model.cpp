@@ -70,7 +70,10 @@ RunSetup::RunSetup(const Scenario& scenario, int n, Integrator integrator)
     neighbour_offset(k, dx, dy);
     p.rest[k] = norm(layout(dx > 0 ? dx : 0, dy > 0 ? dy : 0) - layout(dx > 0 ? 0 : -dx, dy > 0 ? 0 : -dy));
   }
-  p.gravity = dvec3{s.gravity[0], s.gravity[1], s.gravity[2]};
+  // + 0.0 turns a -0 into +0: a node's force sum then never holds -0, so adding a spring's +0 or its
+  // negation -0 (the CUDA pair kernels hand a coincident spring's zero force negated to its far end)
+  // gives the same bits.
+  p.gravity = dvec3{s.gravity[0] + 0.0, s.gravity[1] + 0.0, s.gravity[2] + 0.0};
   p.damping = s.damping;
   p.h = h();
   p.inv_h = 1.0 / p.h;

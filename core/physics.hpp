@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cmath>
+#include <type_traits>
 
 #if defined(__CUDACC__)
 #define SB_HD __host__ __device__ __forceinline__
@@ -118,8 +119,22 @@ SB_HD vec3<T> spring_force(vec3<T> xi, vec3<T> vi, vec3<T> xj, vec3<T> vj, T ks,
   return d * (-(magnitude * inv_len));
 }
 
-// Acceleration of node (ix, iy) given its own stage state and `fetch(jx, jy, xj, vj)`, which
-// yields a neighbour's stage state. Springs to nodes outside the grid do not exist.
+// Neighbour k + 1 of an even k is the opposite direction (offsets negate): the spring of an odd k
+// is the even one seen from its other end.
+SB_HD int opposite_neighbour(int k) { return k ^ 1; }
+
+// What node_acceleration reads its neighbours through. Usually a callable fetch(jx, jy, xj, vj) that
+// yields neighbour j's stage state, and the spring force is computed here. A type that declares
+// `static constexpr bool kSpringForces = true` yields instead the force of the node's spring k itself,
+// spring(k, ix, iy, jx, jy): the CUDA pair kernels compute each spring once per pass and hand the
+// same bits to both ends (F_ji == -F_ij), so the sum below is unchanged.
+template <class F, class = void>
+struct yields_spring_forces : std::false_type {};
+template <class F>
+struct yields_spring_forces<F, std::void_t<decltype(F::kSpringForces)>> : std::bool_constant<F::kSpringForces> {};
+
+// Acceleration of node (ix, iy) given its own stage state and `fetch` (above). Springs to nodes
+// outside the grid do not exist. The twelve forces are summed in neighbour order.
 template <class T, class Fetch>
 SB_HD vec3<T> node_acceleration(int ix, int iy, const ModelParams<T>& p, vec3<T> xi, vec3<T> vi, T mass,
                                 Fetch&& fetch) {
@@ -132,10 +147,14 @@ SB_HD vec3<T> node_acceleration(int ix, int iy, const ModelParams<T>& p, vec3<T>
     neighbour_offset(k, dx, dy);
     int jx = ix + dx, jy = iy + dy;
     if (jx < 0 || jy < 0 || jx >= p.n || jy >= p.n) continue;
-    vec3<T> xj, vj;
-    fetch(jx, jy, xj, vj);
-    int kind = neighbour_kind(k);
-    f += spring_force(xi, vi, xj, vj, p.ks[kind], p.kd[kind], p.rest[k]);
+    if constexpr (yields_spring_forces<std::remove_cv_t<std::remove_reference_t<Fetch>>>::value) {
+      f += fetch.spring(k, ix, iy, jx, jy);
+    } else {
+      vec3<T> xj, vj;
+      fetch(jx, jy, xj, vj);
+      int kind = neighbour_kind(k);
+      f += spring_force(xi, vi, xj, vj, p.ks[kind], p.kd[kind], p.rest[k]);
+    }
   }
   return f * (T(1) / mass);
 }

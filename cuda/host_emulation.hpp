@@ -36,15 +36,19 @@ void emulate_naive_pass(const ModelParams<float>& p, const PassArgs& a, int bw, 
 template <PassKind K>
 void emulate_smem_pass(const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
   const int blocks_x = (p.n + bw - 1) / bw, blocks_y = (p.n + bh - 1) / bh;
-  const int cells = tile_geometry(0, 0, bw, bh).cells();
   const float nan = std::nanf("");
-  std::vector<F4> tile(2 * static_cast<size_t>(cells));
+  std::vector<F4> tile(static_cast<size_t>(tile_bytes(bw, bh) / sizeof(F4)));
   for (int by = 0; by < blocks_y; ++by)
     for (int bx = 0; bx < blocks_x; ++bx) {
       tile.assign(tile.size(), F4{nan, nan, nan, nan});
       for (int ty = 0; ty < bh; ++ty)
         for (int tx = 0; tx < bw; ++tx) smem_stage_thread(bx, by, tx, ty, bw, bh, p.n, a, tile.data());
       // __syncthreads()
+      if constexpr (kEvaluatesForcesOnce<K>) {
+        for (int ty = 0; ty < bh; ++ty)
+          for (int tx = 0; tx < bw; ++tx) smem_springs_thread<K>(bx, by, tx, ty, bw, bh, p, tile.data());
+        // __syncthreads()
+      }
       for (int ty = 0; ty < bh; ++ty)
         for (int tx = 0; tx < bw; ++tx) smem_compute_thread<K>(bx, by, tx, ty, bw, bh, p, a, tile.data());
     }

@@ -13,6 +13,8 @@
 // (cuda_smem, cuda/tile.hpp).
 #pragma once
 
+#include <type_traits>
+
 #include "core/physics.hpp"
 
 namespace sb {
@@ -84,6 +86,42 @@ struct GlobalSource {
   }
 };
 
+// The single-pass approximations evaluate a node's forces at several states of its own against
+// neighbours held at the start of the step; every other pass evaluates them once, at the stage state
+// every node reads, so a spring's force there is the same seen from either end.
+template <PassKind K>
+constexpr bool kEvaluatesForcesOnce = K != PassKind::MidpointFrozen && K != PassKind::Rk4Frozen;
+// A Source that also holds the pass's spring forces (cuda_smem's pair tile) says so.
+template <class S, class = void>
+struct holds_spring_forces : std::false_type {};
+template <class S>
+struct holds_spring_forces<S, std::void_t<decltype(S::kHoldsSpringForces)>> : std::bool_constant<S::kHoldsSpringForces> {};
+
+// What a pass's node function reads its neighbours through (node_acceleration's `fetch`): the
+// Source's precomputed spring forces where it has them and the pass evaluates forces once;
+// otherwise the neighbours' stage state (for Verlet, the position and the velocity estimate from
+// x_prev, which the velocity slot holds).
+template <PassKind K, class Source>
+SB_HD auto neighbour_fetch(const ModelParams<float>& p, const Source& src) {
+  if constexpr (holds_spring_forces<Source>::value && kEvaluatesForcesOnce<K>) {
+    return src.springs();
+  } else if constexpr (K == PassKind::Verlet) {
+    return [&p, &src](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {
+      F4 q, r;
+      src.load(jx, jy, q, r);
+      xj = xyz(q);
+      vj = verlet_velocity(p, xyz(q), xyz(r));
+    };
+  } else {
+    return [&src](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {
+      F4 q, r;
+      src.load(jx, jy, q, r);
+      xj = xyz(q);
+      vj = xyz(r);
+    };
+  }
+}
+
 // One pass for node (ix, iy): reads its own and its neighbours' stage state from `src`, the base
 // state and accumulators from global memory, and writes exactly what the CPU simulator writes.
 // The arithmetic is the physics core's; the writes and their w slots mirror CpuSimulator.
@@ -92,25 +130,13 @@ SB_HD void node_pass(int ix, int iy, const ModelParams<float>& p, const PassArgs
   const int i = iy * p.n + ix;
   F4 sp, sv;
   src.load(ix, iy, sp, sv);  // the node's own stage state
+  auto fetch = neighbour_fetch<K>(p, src);
   if constexpr (K == PassKind::Verlet) {
-    // The velocity slot holds x_prev; neighbours' velocities are the backward-difference estimate.
-    auto fetch = [&](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {
-      F4 q, r;
-      src.load(jx, jy, q, r);
-      xj = xyz(q);
-      vj = verlet_velocity(p, xyz(q), xyz(r));
-    };
     vec3<float> x1, xp1;
     verlet_node(ix, iy, p, xyz(sp), xyz(sv), sp.w, fetch, x1, xp1);
     store4(a.out_pos + i, with_w(x1, sp.w));
     store4(a.out_vel + i, with_w(xp1, sp.w));
   } else {
-    auto fetch = [&](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {
-      F4 q, r;
-      src.load(jx, jy, q, r);
-      xj = xyz(q);
-      vj = xyz(r);
-    };
     if constexpr (K == PassKind::ExplicitEuler || K == PassKind::SemiImplicitEuler ||
                   K == PassKind::MidpointFrozen || K == PassKind::Rk4Frozen || K == PassKind::MidpointStage1) {
       NodeState<float> s{xyz(sp), xyz(sv), sp.w};

@@ -1,6 +1,7 @@
 // cuda_smem: 2-D blocks that stage their tile of the pass's source state plus a 2-node halo in
-// shared memory, then compute every node of the block from it. The staging and the compute are
-// smem_stage_thread and smem_compute_thread (cuda/tile.hpp), which the host emulation runs too.
+// shared memory, compute each spring the block needs once into shared memory, then every node of
+// the block from them. The three steps are smem_stage_thread, smem_springs_thread and
+// smem_compute_thread (cuda/tile.hpp), which the host emulation runs too.
 #include "backends/cuda_common/cuda_check.hpp"
 #include "kernels.hpp"
 #include "tile.hpp"
@@ -11,13 +12,17 @@ namespace {
 
 template <PassKind K>
 __global__ void smem_kernel(ModelParams<float> p, PassArgs a) {
-  extern __shared__ float4 smem_tile[];  // 2 * (bw + 4) * (bh + 4) cells: positions, then velocities
+  extern __shared__ float4 smem_tile[];  // tile_bytes(bw, bh): positions, velocities, spring planes
   F4* tile = reinterpret_cast<F4*>(smem_tile);
   const int bx = static_cast<int>(blockIdx.x), by = static_cast<int>(blockIdx.y);
   const int tx = static_cast<int>(threadIdx.x), ty = static_cast<int>(threadIdx.y);
   const int bw = static_cast<int>(blockDim.x), bh = static_cast<int>(blockDim.y);
   smem_stage_thread(bx, by, tx, ty, bw, bh, p.n, a, tile);
   __syncthreads();
+  if constexpr (kEvaluatesForcesOnce<K>) {
+    smem_springs_thread<K>(bx, by, tx, ty, bw, bh, p, tile);
+    __syncthreads();
+  }
   smem_compute_thread<K>(bx, by, tx, ty, bw, bh, p, a, tile);
 }
 
@@ -52,7 +57,7 @@ void allow_shared_bytes(size_t bytes) {
 const KernelSet& smem_kernels() {
   static const KernelSet set{"smem",
                              "2-D blocks stage their tile of positions and velocities plus a 2-node halo in shared "
-                             "memory, then compute from it",
+                             "memory, compute each spring once there (F_ji = -F_ij), then every node from it",
                              launch, attributes, shared_bytes, allow_shared_bytes};
   return set;
 }

@@ -8,6 +8,8 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
+#include <random>
 #include <map>
 #include <set>
 #include <vector>
@@ -105,10 +107,123 @@ TEST(CudaTile, EveryInGridCellIsCopiedOnceByTheRightThreadAndCoversEveryNeighbou
     for (const BlockShape& b : shapes) check_tiling(n, b);
 }
 
+// The spring planes: for every node a block computes and every in-grid neighbour k, the spring's
+// origin (the node for even k, the neighbour for odd k) is in the box and in the range of plane
+// k / 2, and exactly one thread of the block computes that spring; no thread computes a spring
+// outside the grid. The range of a plane is the bounding rectangle of the block and the block
+// shifted back, so for a block of at least 2 x 2 inside the grid the only springs computed but not
+// read are the two corners of each diagonal plane's range.
+void check_springs(int n, BlockShape b) {
+  SCOPED_TRACE("n " + std::to_string(n) + ", block " + b.text());
+  const int blocks_x = (n + b.x - 1) / b.x, blocks_y = (n + b.y - 1) / b.y;
+  for (int by = 0; by < blocks_y; ++by)
+    for (int bx = 0; bx < blocks_x; ++bx) {
+      const sb::gpu::SpringBox box = sb::gpu::spring_box(bx, by, b.x, b.y);
+      // Which (plane, origin cell) pairs the block's threads compute: replay each thread's loop.
+      std::map<std::pair<int, int>, int> computed;
+      for (int c = 0; c < box.cells(); ++c) {
+        const int x = box.ox + c % box.sw, y = box.oy + c / box.sw;
+        if (x < 0 || y < 0 || x >= n || y >= n) continue;
+        for (int plane = 0; plane < sb::gpu::kSpringPlanes; ++plane) {
+          int xa, xb, ya, yb;
+          sb::gpu::spring_origin_range(2 * plane, bx, by, b.x, b.y, xa, xb, ya, yb);
+          int dx, dy;
+          sb::neighbour_offset(2 * plane, dx, dy);
+          if (x < xa || x >= xb || y < ya || y >= yb || x + dx < 0 || y + dy < 0 || x + dx >= n || y + dy >= n)
+            continue;
+          ++computed[{plane, c}];
+        }
+      }
+      std::set<std::pair<int, int>> read;
+      for (int ty = 0; ty < b.y; ++ty)
+        for (int tx = 0; tx < b.x; ++tx) {
+          const int ix = bx * b.x + tx, iy = by * b.y + ty;
+          if (ix >= n || iy >= n) continue;
+          for (int k = 0; k < sb::kNeighbourCount; ++k) {
+            int dx, dy;
+            sb::neighbour_offset(k, dx, dy);
+            const int jx = ix + dx, jy = iy + dy;
+            if (jx < 0 || jy < 0 || jx >= n || jy >= n) continue;
+            const int ox = k % 2 ? jx : ix, oy = k % 2 ? jy : iy;
+            ASSERT_TRUE(ox >= box.ox && oy >= box.oy && ox < box.ox + box.sw && oy < box.oy + box.sh)
+                << "node (" << ix << ", " << iy << ") spring " << k << ": origin outside the box";
+            const std::pair<int, int> key{k / 2, box.cell(ox, oy)};
+            EXPECT_EQ(computed.count(key), 1u) << "node (" << ix << ", " << iy << ") spring " << k << " not computed";
+            read.insert(key);
+          }
+        }
+      std::map<int, int> unread;  // plane -> springs computed but never read
+      for (const auto& [key, times] : computed) {
+        EXPECT_EQ(times, 1) << "spring computed " << times << " times";
+        if (read.count(key) == 0) ++unread[key.first];
+      }
+      const bool interior = b.x >= 2 && b.y >= 2 && bx * b.x >= 2 && by * b.y >= 2 && (bx + 1) * b.x + 2 <= n &&
+                            (by + 1) * b.y + 3 <= n;
+      if (!interior) continue;
+      for (const auto& [plane, count] : unread) {
+        int dx, dy;
+        sb::neighbour_offset(2 * plane, dx, dy);
+        EXPECT_TRUE(dx != 0 && dy != 0) << "plane " << plane << ": " << count << " springs computed, never read";
+        EXPECT_LE(count, 2) << "plane " << plane;
+      }
+    }
+}
+
+TEST(CudaTile, EverySpringABlockReadsIsComputedOnceAtItsOrigin) {
+  std::vector<BlockShape> shapes = sbtest::test_block_shapes();
+  shapes.push_back({1, 1});
+  shapes.push_back({32, 16});
+  for (int n : {4, 5, 20, 37, 64})
+    for (const BlockShape& b : shapes) check_springs(n, b);
+}
+
+// The opposite of neighbour k is k ^ 1, and the two springs have the same rest length: what lets a
+// block hand a spring's force, negated, to its far end.
+TEST(CudaTile, OppositeNeighboursNegateTheirOffsetAndShareTheRestLength) {
+  sb::RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
+  const sb::ModelParams<float> p = setup.params<float>(0, 0);
+  for (int k = 0; k < sb::kNeighbourCount; k += 2) {
+    int dx, dy, ox, oy;
+    sb::neighbour_offset(k, dx, dy);
+    sb::neighbour_offset(sb::opposite_neighbour(k), ox, oy);
+    EXPECT_EQ(ox, -dx);
+    EXPECT_EQ(oy, -dy);
+    EXPECT_EQ(p.rest[k], p.rest[k + 1]);
+    EXPECT_EQ(sb::neighbour_kind(k), sb::neighbour_kind(k + 1));
+  }
+}
+
+// F_ji == -F_ij bit for bit, on random states, coincident nodes included (both ends get zero).
+TEST(CudaTile, ASpringSeenFromItsOtherEndIsTheExactNegation) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  for (int trial = 0; trial < 100000; ++trial) {
+    sb::vec3<float> xi{u(rng), u(rng), u(rng)}, vi{u(rng), u(rng), u(rng)};
+    sb::vec3<float> xj{u(rng), u(rng), u(rng)}, vj{u(rng), u(rng), u(rng)};
+    if (trial % 1000 == 0) xj = xi;
+    const float ks = std::fabs(u(rng)) * 50, kd = std::fabs(u(rng)), rest = std::fabs(u(rng));
+    const sb::vec3<float> fij = sb::spring_force(xi, vi, xj, vj, ks, kd, rest);
+    const sb::vec3<float> fji = sb::spring_force(xj, vj, xi, vi, ks, kd, rest);
+    const bool coincident = xi.x == xj.x && xi.y == xj.y && xi.z == xj.z;
+    for (int c = 0; c < 3; ++c) {
+      const float a = (&fij.x)[c], b = (&fji.x)[c];
+      if (coincident) {
+        EXPECT_EQ(a, 0.0f);
+        EXPECT_EQ(b, 0.0f);
+      } else {
+        ASSERT_EQ(std::memcmp(&a, &b, 0), 0);
+        const float neg = -a;
+        ASSERT_EQ(std::memcmp(&neg, &b, sizeof(float)), 0) << "trial " << trial << " component " << c;
+      }
+    }
+  }
+}
+
 TEST(CudaTile, SharedMemoryPerBlock) {
-  // Positions and velocities, float4 each, over (bw + 4) x (bh + 4) cells.
-  EXPECT_EQ(sb::gpu::tile_bytes(8, 8), 2u * 16u * 12u * 12u);
-  EXPECT_EQ(sb::gpu::tile_bytes(32, 1), 2u * 16u * 36u * 5u);
+  // Positions and velocities, float4 each, over (bw + 4) x (bh + 4) cells, then six spring planes of
+  // float4 over (bw + 2) x (bh + 3) cells.
+  EXPECT_EQ(sb::gpu::tile_bytes(8, 8), 2u * 16u * 12u * 12u + 6u * 16u * 10u * 11u);
+  EXPECT_EQ(sb::gpu::tile_bytes(32, 1), 2u * 16u * 36u * 5u + 6u * 16u * 34u * 4u);
   EXPECT_EQ(sizeof(F4), 16u);
   EXPECT_EQ(alignof(F4), 16u);
 }
@@ -268,12 +383,14 @@ TEST(CudaEmulation, AnUnstagedCellWouldShowUp) {
   sb::gpu::PassArgs a{pos.data(), vel.data(), pos.data(), vel.data(), nullptr, nullptr, out_pos.data(), out_vel.data(), 0};
   const sb::ModelParams<float> p = setup.params<float>(0, 0);
   const int bw = 8, bh = 8;
-  const sb::gpu::TileGeometry g = sb::gpu::tile_geometry(1, 1, bw, bh);
   const float nan = std::nanf("");
-  std::vector<F4> tile(2 * g.cells(), F4{nan, nan, nan, nan});
+  std::vector<F4> tile(sb::gpu::tile_bytes(bw, bh) / sizeof(F4), F4{nan, nan, nan, nan});
   for (int ty = 0; ty < bh; ++ty)
     for (int tx = 0; tx < bw; ++tx)
       if (tx != 0 || ty != 0) sb::gpu::smem_stage_thread(1, 1, tx, ty, bw, bh, p.n, a, tile.data());  // thread 0 skips
+  for (int ty = 0; ty < bh; ++ty)
+    for (int tx = 0; tx < bw; ++tx)
+      sb::gpu::smem_springs_thread<PassKind::ExplicitEuler>(1, 1, tx, ty, bw, bh, p, tile.data());
   for (int ty = 0; ty < bh; ++ty)
     for (int tx = 0; tx < bw; ++tx)
       sb::gpu::smem_compute_thread<PassKind::ExplicitEuler>(1, 1, tx, ty, bw, bh, p, a, tile.data());
