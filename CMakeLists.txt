@@ -14,7 +14,6 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 
 option(SPRINGBENCH_GL "Build the GL backends (gl_tf, gl_compute) and the renderer" ON)
 option(SPRINGBENCH_CUDA "Build the CUDA backends when a CUDA compiler is found" ON)
-option(SPRINGBENCH_CUDA_FMAD "CUDA device code with fused multiply-add (nvcc's default); OFF builds it with -fmad=false so that the GPU rounds as cpu_naive does" OFF)
 option(SPRINGBENCH_TESTS "Build the GoogleTest tests" ON)
 option(SPRINGBENCH_MICROBENCH "Build the Google Benchmark microbenchmarks" ON)
 

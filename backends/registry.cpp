@@ -67,6 +67,11 @@ std::vector<std::pair<const BackendEntry*, Availability>> probe_every_backend(co
   return out;
 }
 
+std::string run_label(const BackendEntry& entry, const BackendOptions& options) {
+  const bool readback = entry.honours_render_path && options.render && options.render_path == "readback";
+  return entry.name + (readback ? "+readback" : "") + (entry.variant_suffix ? entry.variant_suffix(options) : "");
+}
+
 BackendEntry unbuilt_backend(const std::string& name, const std::string& description, const std::string& reason) {
   BackendEntry e;
   e.name = name;

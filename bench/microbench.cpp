@@ -67,6 +67,7 @@ usage: springbench_microbench [options] [Google Benchmark flags]
                          initial state, so no timed frame lies past the scenario's run
   --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
   --block WxH            CUDA block shape (default 8x8)
+  --cuda-math exact|fast --cuda-graph on|off   as for springbench run
   --gl-device D          EGL device: auto, nvidia, llvmpipe, or an index
   --workgroup N          gl_compute work-group size (default 256)
   --help                 this text
@@ -108,7 +109,8 @@ Config parse_command_line(int argc, char** argv, bool& help) {
   c.options.render = false;
   c.passthrough.push_back(argv[0]);
   const std::set<std::string> valued = {"--backends", "--integrators", "--grids",  "--scenario", "--substeps",
-                                        "--warmup",   "--threads",     "--block",  "--gl-device", "--workgroup"};
+                                        "--warmup",   "--threads",     "--block",  "--gl-device", "--workgroup",
+                                        "--cuda-math", "--cuda-graph"};
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a.rfind("--benchmark_", 0) == 0 || a.rfind("--v=", 0) == 0) {
@@ -147,6 +149,13 @@ Config parse_command_line(int argc, char** argv, bool& help) {
       if (c.options.block_x * c.options.block_y > 1024) throw UsageError("--block: " + value + " has more than 1024 threads");
     } else if (flag == "--gl-device") c.options.gl_device = value;
     else if (flag == "--workgroup") c.options.gl_workgroup = static_cast<int>(parse_int(flag, value, 1, 1024));
+    else if (flag == "--cuda-math") {
+      if (value != "exact" && value != "fast") throw UsageError("--cuda-math: '" + value + "' is not exact or fast");
+      c.options.cuda_math = value;
+    } else if (flag == "--cuda-graph") {
+      if (value != "on" && value != "off") throw UsageError("--cuda-graph: '" + value + "' is not on or off");
+      c.options.cuda_graph = value == "on";
+    }
   }
   return c;
 }
@@ -426,7 +435,7 @@ int run(int argc, char** argv) {
     std::unique_ptr<Backend> probe = e->create();
     for (Integrator in : integrators)
       for (int n : grids) {
-        Case c{e, in, n, "frame/" + e->name + "/" + integrator_info(in).name + "/" + std::to_string(n)};
+        Case c{e, in, n, "frame/" + run_label(*e, g_options) + "/" + integrator_info(in).name + "/" + std::to_string(n)};
         MemoryNeed need = probe->memory_need(n, in);
         if (double(need.host_bytes) > double(host_available)) {
           std::fprintf(stderr, "springbench_microbench: skipping %s: needs %s of host memory, %s is available\n",

@@ -32,6 +32,8 @@ struct BackendOptions {
   std::string gl_device = "auto";      // EGL device: auto, nvidia, llvmpipe (software), or an index
   int resolution_x = 1024, resolution_y = 1024;  // offscreen framebuffer
   int gl_workgroup = 256;              // gl_compute work-group size
+  std::string cuda_math = "exact";     // CUDA backends: "exact" (bit-identical to cpu_naive) or "fast"
+  bool cuda_graph = true;              // CUDA backends: each frame replayed as one CUDA graph
 };
 
 // Draws a grid. Implemented by the GL renderer (backends/gl_common); a backend either hands it
@@ -106,7 +108,15 @@ struct BackendEntry {
   // It renders through either path of --render-path; runs made with `readback` are then stored
   // under the label <name>+readback so that one file holds both.
   bool honours_render_path = false;
+  // What the options make of this backend's runs beyond the render path, as a suffix of the label
+  // its runs are stored under ("+fast" for the CUDA backends' fast math, "" for the default), so
+  // that one file can hold a backend's variants side by side.
+  std::function<std::string(const BackendOptions&)> variant_suffix = nullptr;
 };
+
+// The label a backend's runs are stored under with these options: its name, "+readback" where it
+// honours --render-path and renders that way, then its variant suffix.
+std::string run_label(const BackendEntry& entry, const BackendOptions& options);
 
 // Every backend springbench knows of, built in or not, in a fixed order.
 const std::vector<BackendEntry>& backend_registry();

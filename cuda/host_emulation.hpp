@@ -25,7 +25,8 @@ namespace gpu {
 enum class KernelVariant { Naive, Smem };
 
 template <PassKind K>
-void emulate_naive_pass(const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
+void emulate_naive_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
+  const ModelParams<float> p = with_drag(params, a.drag);  // as naive_kernel does
   const int blocks_x = (p.n + bw - 1) / bw, blocks_y = (p.n + bh - 1) / bh;
   for (int by = 0; by < blocks_y; ++by)
     for (int bx = 0; bx < blocks_x; ++bx)
@@ -34,7 +35,8 @@ void emulate_naive_pass(const ModelParams<float>& p, const PassArgs& a, int bw, 
 }
 
 template <PassKind K>
-void emulate_smem_pass(const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
+void emulate_smem_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
+  const ModelParams<float> p = with_drag(params, a.drag);  // as smem_kernel does
   const int blocks_x = (p.n + bw - 1) / bw, blocks_y = (p.n + bh - 1) / bh;
   const float nan = std::nanf("");
   std::vector<F4> tile(static_cast<size_t>(tile_bytes(bw, bh) / sizeof(F4)));
@@ -89,14 +91,14 @@ class HostEmulator {
     }
   }
 
+  // As the backend's frame: the run's fixed parameters, each substep's drag from an array.
   void step_frame(long long frame) {
-    for (int sub = 0; sub < setup_->substeps(); ++sub) {
-      const ModelParams<float> p = setup_->params<float>(frame, sub);
-      Pass passes[4];
-      const int count = substep_passes(setup_->integrator(), bufs_, passes);
-      for (int k = 0; k < count; ++k) emulate_pass(variant_, passes[k], p, bw_, bh_);
-      end_substep(bufs_);
-    }
+    const int substeps = setup_->substeps();
+    std::vector<SubstepDrag> drags(static_cast<size_t>(substeps));
+    for (int sub = 0; sub < substeps; ++sub) drags[sub] = drag_of(setup_->params<float>(frame, sub));
+    const ModelParams<float> fixed = convert_params<float>(setup_->base_params());
+    for_each_frame_pass(setup_->integrator(), bufs_, substeps, drags.data(),
+                        [&](const Pass& pass) { emulate_pass(variant_, pass, fixed, bw_, bh_); });
   }
 
   void download(HostState& out) const { arrays_to_host(*setup_, bufs_.pos, bufs_.vel, out); }

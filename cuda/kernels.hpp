@@ -26,9 +26,21 @@ inline const char* pass_kind_name(PassKind kind) {
   return "unknown pass kind";
 }
 
+// The arithmetic a kernel set was compiled with (cuda/kernel_math.hpp).
+enum class CudaMath { Exact, Fast };
+inline const char* cuda_math_name(CudaMath m) { return m == CudaMath::Fast ? "fast" : "exact"; }
+inline const char* cuda_math_description(CudaMath m) {
+  return m == CudaMath::Fast
+             ? "fast: --use_fast_math (fused multiply-add, approximate division and square root, denormals "
+               "flushed to zero); not bit-identical to cpu_naive, checked by springbench agree against its bound"
+             : "exact: -fmad=false with IEEE division and square root, so the GPU rounds every operation as "
+               "cpu_naive (built with -ffp-contract=off) does: bit-identical to it";
+}
+
 struct KernelSet {
   const char* variant;      // "naive" or "smem"
   const char* description;  // for run attributes
+  CudaMath math;
   // Launches one pass over the n x n grid with blocks of bw x bh threads on `stream`, and checks
   // the launch (SB_CUDA_CHECK_LAUNCH). Asynchronous.
   void (*launch)(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream);
@@ -42,8 +54,10 @@ struct KernelSet {
   void (*allow_shared_bytes)(size_t bytes);
 };
 
-const KernelSet& naive_kernels();
-const KernelSet& smem_kernels();
+const KernelSet& naive_kernels_exact();
+const KernelSet& naive_kernels_fast();
+const KernelSet& smem_kernels_exact();
+const KernelSet& smem_kernels_fast();
 
 }  // namespace gpu
 }  // namespace sb

@@ -1,6 +1,9 @@
 // cuda_naive: one thread per node, neighbours read straight from global memory. The thread's
 // whole work is naive_thread (cuda/node_pass.hpp), which the host emulation runs too.
+// Compiled twice: exact (-fmad=false, IEEE division and square root) and, through
+// naive_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
 #include "backends/cuda_common/cuda_check.hpp"
+#include "kernel_math.hpp"
 #include "kernels.hpp"
 #include "node_pass.hpp"
 
@@ -11,7 +14,7 @@ namespace {
 template <PassKind K>
 __global__ void naive_kernel(ModelParams<float> p, PassArgs a) {
   naive_thread<K>(static_cast<int>(blockIdx.x * blockDim.x + threadIdx.x),
-                  static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y), p, a);
+                  static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y), with_drag(p, a.drag), a);
 }
 
 void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream) {
@@ -34,9 +37,9 @@ void allow_shared_bytes(size_t) {}
 
 }  // namespace
 
-const KernelSet& naive_kernels() {
-  static const KernelSet set{"naive", "one thread per node, neighbours read from global memory", launch, attributes,
-                             shared_bytes, allow_shared_bytes};
+const KernelSet& SB_KERNEL_SET(naive_kernels)() {
+  static const KernelSet set{"naive", "one thread per node, neighbours read from global memory", kKernelMath,
+                             launch, attributes, shared_bytes, allow_shared_bytes};
   return set;
 }
 

@@ -59,6 +59,25 @@ enum class PassKind : int {
 };
 constexpr int kPassKindCount = 8;
 
+// The scripted drag of one substep, read by the kernels from device memory: the only model
+// parameter that changes between a frame's substeps and between frames, so a frame's kernels have
+// fixed arguments and can be captured once as a CUDA graph. with_drag puts it into the pass's
+// ModelParams before the node's work; without one (nullptr) the parameters are used as they are.
+struct SubstepDrag {
+  int node;  // -1: no node is dragged
+  vec3<float> pos;
+  vec3<float> vel;
+};
+inline SubstepDrag drag_of(const ModelParams<float>& p) { return SubstepDrag{p.drag_node, p.drag_pos, p.drag_vel}; }
+SB_HD ModelParams<float> with_drag(ModelParams<float> p, const SubstepDrag* d) {
+  if (d) {
+    p.drag_node = d->node;
+    p.drag_pos = d->pos;
+    p.drag_vel = d->vel;
+  }
+  return p;
+}
+
 // The buffers of one pass. src_* is what neighbours (and the node's own stage state) are read from;
 // base_* is the start-of-substep state, read by the staged passes (midpoint 2, RK4 2..4) for the
 // node itself. For one-pass methods and first stages src == base.
@@ -72,6 +91,7 @@ struct PassArgs {
   F4* out_pos;
   F4* out_vel;
   int stage;  // RK4: 1..4
+  const SubstepDrag* drag = nullptr;  // the substep's drag (nullptr: the ModelParams' own)
 };
 
 // Neighbours straight from global memory.

@@ -111,9 +111,8 @@ struct Pass {
   PassArgs args;
 };
 
-// The passes of one substep, in order, into `out`; returns how many (1, 2 or 4).
-inline int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&out)[4]) {
-  PassArgs one{b.pos, b.vel, b.pos, b.vel, nullptr, nullptr, b.pos_out, b.vel_out, 0};
+inline int substep_passes_without_drag(Integrator integrator, const StateBuffers& b, Pass (&out)[4]) {
+  PassArgs one{b.pos, b.vel, b.pos, b.vel, nullptr, nullptr, b.pos_out, b.vel_out, 0, nullptr};
   switch (integrator) {
     case Integrator::ExplicitEuler: out[0] = {PassKind::ExplicitEuler, one}; return 1;
     case Integrator::SemiImplicitEuler: out[0] = {PassKind::SemiImplicitEuler, one}; return 1;
@@ -122,9 +121,9 @@ inline int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&o
     case Integrator::Verlet: out[0] = {PassKind::Verlet, one}; return 1;
     case Integrator::Midpoint:
       out[0] = {PassKind::MidpointStage1,
-                PassArgs{b.pos, b.vel, b.pos, b.vel, nullptr, nullptr, b.stage_pos[0], b.stage_vel[0], 0}};
-      out[1] = {PassKind::MidpointStage2,
-                PassArgs{b.pos, b.vel, b.stage_pos[0], b.stage_vel[0], nullptr, nullptr, b.pos_out, b.vel_out, 0}};
+                PassArgs{b.pos, b.vel, b.pos, b.vel, nullptr, nullptr, b.stage_pos[0], b.stage_vel[0], 0, nullptr}};
+      out[1] = {PassKind::MidpointStage2, PassArgs{b.pos, b.vel, b.stage_pos[0], b.stage_vel[0], nullptr, nullptr,
+                                                   b.pos_out, b.vel_out, 0, nullptr}};
       return 2;
     case Integrator::Rk4: {
       const F4* in_pos = b.pos;
@@ -132,7 +131,8 @@ inline int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&o
       for (int stage = 1; stage <= 4; ++stage) {
         F4* op = stage == 4 ? b.pos_out : b.stage_pos[stage % 2 ? 0 : 1];
         F4* ov = stage == 4 ? b.vel_out : b.stage_vel[stage % 2 ? 0 : 1];
-        out[stage - 1] = {PassKind::Rk4Stage, PassArgs{b.pos, b.vel, in_pos, in_vel, b.acc_x, b.acc_v, op, ov, stage}};
+        out[stage - 1] = {PassKind::Rk4Stage,
+                          PassArgs{b.pos, b.vel, in_pos, in_vel, b.acc_x, b.acc_v, op, ov, stage, nullptr}};
         in_pos = op;
         in_vel = ov;
       }
@@ -145,6 +145,28 @@ inline int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&o
 inline void end_substep(StateBuffers& b) {
   std::swap(b.pos, b.pos_out);
   std::swap(b.vel, b.vel_out);
+}
+
+// The passes of one substep, in order, into `out`; returns how many (1, 2 or 4). Each pass reads
+// the substep's drag from `drag`.
+inline int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&out)[4],
+                          const SubstepDrag* drag = nullptr) {
+  const int count = substep_passes_without_drag(integrator, b, out);
+  for (int k = 0; k < count; ++k) out[k].args.drag = drag;
+  return count;
+}
+
+// Every pass of a frame of `substeps` substeps, in order: f(pass) for each, substep s reading its
+// drag from drags + s, the buffers swapped after each substep (b is left as after the frame). The
+// CUDA backends launch or capture exactly this sequence, and the host emulation runs it.
+template <class F>
+void for_each_frame_pass(Integrator integrator, StateBuffers& b, int substeps, const SubstepDrag* drags, F&& f) {
+  for (int sub = 0; sub < substeps; ++sub) {
+    Pass passes[4];
+    const int count = substep_passes(integrator, b, passes, drags + sub);
+    for (int k = 0; k < count; ++k) f(passes[k]);
+    end_substep(b);
+  }
 }
 
 }  // namespace gpu

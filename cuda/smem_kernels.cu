@@ -1,8 +1,10 @@
 // cuda_smem: 2-D blocks that stage their tile of the pass's source state plus a 2-node halo in
 // shared memory, compute each spring the block needs once into shared memory, then every node of
 // the block from them. The three steps are smem_stage_thread, smem_springs_thread and
-// smem_compute_thread (cuda/tile.hpp), which the host emulation runs too.
+// smem_compute_thread (cuda/tile.hpp), which the host emulation runs too. Compiled exact and,
+// through smem_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
 #include "backends/cuda_common/cuda_check.hpp"
+#include "kernel_math.hpp"
 #include "kernels.hpp"
 #include "tile.hpp"
 
@@ -11,7 +13,8 @@ namespace gpu {
 namespace {
 
 template <PassKind K>
-__global__ void smem_kernel(ModelParams<float> p, PassArgs a) {
+__global__ void smem_kernel(ModelParams<float> params, PassArgs a) {
+  const ModelParams<float> p = with_drag(params, a.drag);
   extern __shared__ float4 smem_tile[];  // tile_bytes(bw, bh): positions, velocities, spring planes
   F4* tile = reinterpret_cast<F4*>(smem_tile);
   const int bx = static_cast<int>(blockIdx.x), by = static_cast<int>(blockIdx.y);
@@ -54,11 +57,11 @@ void allow_shared_bytes(size_t bytes) {
 
 }  // namespace
 
-const KernelSet& smem_kernels() {
+const KernelSet& SB_KERNEL_SET(smem_kernels)() {
   static const KernelSet set{"smem",
                              "2-D blocks stage their tile of positions and velocities plus a 2-node halo in shared "
                              "memory, compute each spring once there (F_ji = -F_ij), then every node from it",
-                             launch, attributes, shared_bytes, allow_shared_bytes};
+                             kKernelMath, launch, attributes, shared_bytes, allow_shared_bytes};
   return set;
 }
 

@@ -27,9 +27,6 @@
 
 #include "backends/cuda_common/cuda_check.hpp"
 #endif
-#ifndef SB_CUDA_FMAD
-#define SB_CUDA_FMAD 0
-#endif
 
 namespace {
 
@@ -128,9 +125,9 @@ TEST(CudaCheck, MacrosNameTheErrorTheCallTheFileAndTheLine) {
 // ---------------------------------------------------------------------------------------------
 // On a GPU.
 
-// How far a GPU run may be from cpu_naive. With SPRINGBENCH_CUDA_FMAD=OFF (the default) the device
-// rounds every operation as cpu_naive does, and the two must be identical. With fused
-// multiply-add, each a*b+c rounds once instead of twice: a different float32 rounding of the same
+// How far a GPU run may be from cpu_naive. The exact kernels (--cuda-math exact, the default) round
+// every operation as cpu_naive does, and the two must be identical. The fast ones fuse a*b+c into
+// one rounding and approximate division and square root: a different float32 rounding of the same
 // computation. Its distance from cpu_naive is then of the order of cpu_naive's own float32 error,
 // measured here as cpu_naive's distance from the float64 reference cpu_f64 over the same run
 // (|gpu - naive| <= |gpu - f64| + |naive - f64| ~ 2 |naive - f64|); the bound allows 4 times
@@ -148,14 +145,15 @@ AgreementBound agreement_bound(const HostState& naive, const HostState& f64) {
   return {4 * d.max_position + 64 * FLT_EPSILON * xmax, 4 * d.max_velocity + 64 * FLT_EPSILON * vmax};
 }
 
-void expect_agreement(const HostState& naive, const AgreementBound& bound, const HostState& gpu, const std::string& what) {
+void expect_agreement(const HostState& naive, const AgreementBound& bound, const HostState& gpu, const std::string& what,
+                      bool exact = true) {
   sbtest::StateDiff d = sbtest::compare_states(naive, gpu);
   EXPECT_LE(d.max_position, bound.position) << what << ": position differs by " << d.max_position << " at node "
                                             << d.position_node;
   EXPECT_LE(d.max_velocity, bound.velocity) << what << ": velocity differs by " << d.max_velocity << " at node "
                                             << d.velocity_node;
-  if (!SB_CUDA_FMAD) {
-    EXPECT_TRUE(d.identical) << what << ": built with -fmad=false, so expected bit for bit equal to cpu_naive; differs by "
+  if (exact) {
+    EXPECT_TRUE(d.identical) << what << ": exact kernels, so expected bit for bit equal to cpu_naive; differs by "
                              << d.max_position << " (position, node " << d.position_node << "), " << d.max_velocity
                              << " (velocity, node " << d.velocity_node << ")";
   }
@@ -173,6 +171,50 @@ TEST(CudaGpu, EveryIntegratorOfBothBackendsAgreesWithCpuNaive) {
     for (const char* name : kCudaBackends) {
       std::string what = std::string(name) + " " + sb::integrator_info(in).name + " 37^2";
       expect_agreement(naive, bound, sbtest::run_backend(name, setup, kFrames), what);
+    }
+  }
+}
+
+// The fast-math kernels stay within the bound of a different float32 rounding, and are not the
+// exact ones under another name: they differ from cpu_naive somewhere.
+TEST(CudaGpu, FastMathKernelsAgreeWithinTheRoundingBound) {
+  SKIP_WITHOUT_BACKEND("cuda_naive");
+  const sb::Scenario sc = sbtest::everything_scenario();
+  sb::BackendOptions fast = sbtest::render_off();
+  fast.cuda_math = "fast";
+  for (Integrator in : sbtest::all_integrator_ids()) {
+    RunSetup setup(sc, 37, in);
+    HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+    AgreementBound bound = agreement_bound(naive, sbtest::run_backend("cpu_f64", setup, kFrames));
+    for (const char* name : kCudaBackends) {
+      std::string what = std::string(name) + "+fast " + sb::integrator_info(in).name + " 37^2";
+      HostState got = sbtest::run_backend(name, setup, kFrames, fast);
+      expect_agreement(naive, bound, got, what, false);
+      EXPECT_FALSE(sbtest::compare_states(naive, got).identical) << what << ": identical to the exact kernels";
+    }
+  }
+}
+
+// A frame replayed as a CUDA graph runs the same kernels on the same buffers as one launched pass
+// by pass: identical results, for an odd number of substeps too (two graphs, one per buffer
+// assignment a frame starts from) and with the drag moving between substeps.
+TEST(CudaGpu, GraphAndLaunchedFramesAreIdentical) {
+  SKIP_WITHOUT_BACKEND("cuda_naive");
+  sb::Scenario sc = sbtest::everything_scenario();
+  sb::BackendOptions launched = sbtest::render_off();
+  launched.cuda_graph = false;
+  for (int substeps : {3, 4}) {
+    sc.substeps = substeps;
+    for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Midpoint, Integrator::Rk4, Integrator::Verlet}) {
+      RunSetup setup(sc, 37, in);
+      HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+      for (const char* name : kCudaBackends) {
+        std::string what = std::string(name) + " " + sb::integrator_info(in).name + " substeps " + std::to_string(substeps);
+        HostState graph = sbtest::run_backend(name, setup, kFrames);
+        HostState plain = sbtest::run_backend(name, setup, kFrames, launched);
+        EXPECT_TRUE(sbtest::compare_states(graph, plain).identical) << what;
+        EXPECT_TRUE(sbtest::compare_states(naive, graph).identical) << what;
+      }
     }
   }
 }
@@ -223,7 +265,7 @@ TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
     const sb::BackendEntry* e = sb::find_backend(name);
     auto env = e->environment(sb::BackendOptions{});
     for (const char* key : {"cuda_device", "cuda_driver_version", "cuda_runtime_version", "cuda_compute_capability",
-                            "cuda_memory", "cuda_copy_bandwidth_gbs", "cuda_fmad"})
+                            "cuda_memory", "cuda_copy_bandwidth_gbs"})
       EXPECT_TRUE(env.count(key)) << key;
     EXPECT_EQ(env.count("cuda_error"), 0u) << env["cuda_error"];
     const double copy_gbs = std::atof(env["cuda_copy_bandwidth_gbs"].c_str());
@@ -240,7 +282,8 @@ TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
     EXPECT_EQ(at["bytes_per_substep"], std::to_string(static_cast<long long>(b->bytes_per_substep())));
     EXPECT_EQ(at["block"], "8x8");
     EXPECT_GT(std::atof(at["cuda_copy_bandwidth_gbs"].c_str()), 10.0);
-    EXPECT_EQ(at.count("cuda_fmad"), 1u);
+    EXPECT_EQ(at["cuda_math"].rfind("exact:", 0), 0u) << at["cuda_math"];
+    EXPECT_EQ(at["cuda_graph"].rfind("on:", 0), 0u) << at["cuda_graph"];
   }
 }
 

@@ -19,18 +19,8 @@ if(SPRINGBENCH_HAVE_CUDA)
     message(WARNING "springbench: GL/gl.h not found: the CUDA backends are built without CUDA-GL interop")
   endif()
 
-  if(SPRINGBENCH_CUDA_FMAD)
-    set(sb_fmad 1)
-  else()
-    set(sb_fmad 0)
-    # No fused multiply-add in device code (IEEE division and square root are nvcc's defaults):
-    # the GPU then rounds every operation as the host code (-ffp-contract=off) does.
-    target_compile_options(springbench_backends PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-fmad=false>)
-  endif()
   target_compile_options(springbench_backends PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-Xcompiler=-Wall>)
-  # SB_CUDA_FMAD is public so that the tests know which agreement to expect.
   target_compile_definitions(springbench_backends
-    PUBLIC SB_CUDA_FMAD=${sb_fmad}
     PRIVATE SB_CUDA_GL_INTEROP=${sb_interop} "SB_CUDA_ARCHITECTURES=\"${CMAKE_CUDA_ARCHITECTURES}\""
             "SB_CUDA_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}/\"")
 endif()

@@ -20,9 +20,44 @@ namespace {
 
 std::string shape_text(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
 
+// One instantiated CUDA graph of a frame: the drag's upload and every pass of every substep.
+class FrameGraph {
+ public:
+  FrameGraph() = default;
+  ~FrameGraph() {
+    if (exec_) SB_CUDA_WARN(cudaGraphExecDestroy(exec_));
+  }
+  FrameGraph(const FrameGraph&) = delete;
+  FrameGraph& operator=(const FrameGraph&) = delete;
+  bool ready() const { return exec_ != nullptr; }
+  // Records what `enqueue` puts on `stream` into the graph (nothing runs).
+  template <class Enqueue>
+  void capture(cudaStream_t stream, Enqueue&& enqueue) {
+    SB_CUDA_CHECK(cudaStreamBeginCapture(stream, cudaStreamCaptureModeThreadLocal));
+    try {
+      enqueue();
+    } catch (...) {
+      cudaGraph_t broken = nullptr;
+      (void)cudaStreamEndCapture(stream, &broken);
+      if (broken) (void)cudaGraphDestroy(broken);
+      throw;
+    }
+    cudaGraph_t graph = nullptr;
+    SB_CUDA_CHECK(cudaStreamEndCapture(stream, &graph));
+    const cudaError_t instantiated = cudaGraphInstantiate(&exec_, graph, 0);
+    SB_CUDA_WARN(cudaGraphDestroy(graph));
+    SB_CUDA_CHECK(instantiated);
+  }
+  void launch(cudaStream_t stream) const { SB_CUDA_CHECK(cudaGraphLaunch(exec_, stream)); }
+
+ private:
+  cudaGraphExec_t exec_ = nullptr;
+};
+
 class CudaBackend final : public Backend {
  public:
-  CudaBackend(const KernelSet& kernels, std::string name) : kernels_(kernels), name_(std::move(name)) {}
+  CudaBackend(const KernelSet& exact, const KernelSet& fast, std::string name)
+      : exact_(exact), fast_(fast), name_(std::move(name)) {}
 
   ~CudaBackend() override {
     // The GL buffer goes back to the renderer before the device memory it was filled from.
@@ -37,7 +72,11 @@ class CudaBackend final : public Backend {
   }
 
   void init(const RunSetup& setup, const BackendOptions& options, Renderer* renderer) override {
-    Availability a = probe_cuda(kernels_);
+    if (options.cuda_math != "exact" && options.cuda_math != "fast")
+      throw BackendError("--cuda-math " + options.cuda_math + ": not exact or fast");
+    kernels_ = options.cuda_math == "fast" ? &fast_ : &exact_;
+    use_graph_ = options.cuda_graph;
+    Availability a = probe_cuda(*kernels_);
     if (!a.available) throw BackendError(name_ + " is not available: " + a.reason);
     setup_ = &setup;
     n_ = setup.n();
@@ -71,14 +110,14 @@ class CudaBackend final : public Backend {
     const int kind_count = integrator_pass_kinds(integrator_, kinds);
     int optin = 0;
     SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device_));
-    smem_bytes_ = kernels_.shared_bytes(bw_, bh_);
+    smem_bytes_ = kernels_->shared_bytes(bw_, bh_);
     registers_ = 0;
     for (int k = 0; k < kind_count; ++k) {
       cudaFuncAttributes attr{};
-      check_cuda(kernels_.attributes(kinds[k], &attr), "cudaFuncGetAttributes(<kernel>)", __FILE__, __LINE__);
+      check_cuda(kernels_->attributes(kinds[k], &attr), "cudaFuncGetAttributes(<kernel>)", __FILE__, __LINE__);
       registers_ = std::max(registers_, attr.numRegs);
       if (bw_ * bh_ > attr.maxThreadsPerBlock)
-        throw BackendError(block + ": " + std::to_string(bw_ * bh_) + " threads per block, but the " + kernels_.variant +
+        throw BackendError(block + ": " + std::to_string(bw_ * bh_) + " threads per block, but the " + kernels_->variant +
                            " kernel of the " + pass_kind_name(kinds[k]) + " pass allows at most " +
                            std::to_string(attr.maxThreadsPerBlock) + " (it uses " + std::to_string(attr.numRegs) +
                            " registers per thread): use a smaller block");
@@ -87,7 +126,7 @@ class CudaBackend final : public Backend {
                            " per block, " + device_name_ + " allows at most " + format_bytes(double(optin)) +
                            ": use a smaller block");
     }
-    if (smem_bytes_ > (size_t(48) << 10)) kernels_.allow_shared_bytes(smem_bytes_);
+    if (smem_bytes_ > (size_t(48) << 10)) kernels_->allow_shared_bytes(smem_bytes_);
 
     // The card's copy bandwidth, once per process and before this run allocates anything.
     (void)copy_bandwidth(device_);
@@ -109,6 +148,13 @@ class CudaBackend final : public Backend {
     stream_ = std::make_unique<Stream>();
     start_ = std::make_unique<Event>();
     stop_ = std::make_unique<Event>();
+    // Each frame's drag, one entry per substep: written on the host, copied by the frame's first
+    // operation, read by its kernels.
+    const size_t drag_bytes = sizeof(SubstepDrag) * static_cast<size_t>(setup.substeps());
+    drag_host_ = PinnedBuffer(drag_bytes);
+    drag_device_ = DeviceBuffer(drag_bytes);
+    fixed_params_ = convert_params<float>(setup.base_params());
+    first_pos_ = bufs_.pos;
 
     if (interop) interop_ = std::make_unique<GlInteropBuffer>(*renderer_, frame_bytes);
     else if (renderer_) readback_ = PinnedBuffer(frame_bytes);
@@ -124,17 +170,31 @@ class CudaBackend final : public Backend {
       SB_CUDA_CHECK(cudaMemsetAsync(diag_scratch_.get(), 0, 16, s));
       SB_CUDA_CHECK(cudaStreamSynchronize(s));
     }
+    // The previous frame is done (step is blocking), so its copy of the drags has been read.
+    SubstepDrag* drags = drag_host_.get<SubstepDrag>();
+    for (int sub = 0; sub < setup_->substeps(); ++sub) drags[sub] = drag_of(setup_->params<float>(frame, sub));
+    // Buffers alternate between substeps; with an odd count a frame starts from either assignment,
+    // so there are two graphs, one per starting assignment.
+    StateBuffers after = bufs_;
+    auto enqueue_frame = [&] {
+      after = bufs_;
+      SB_CUDA_CHECK(cudaMemcpyAsync(drag_device_.get(), drags, drag_host_.bytes(), cudaMemcpyHostToDevice, s));
+      for_each_frame_pass(integrator_, after, setup_->substeps(), drag_device_.get<SubstepDrag>(),
+                          [&](const Pass& pass) { kernels_->launch(pass, fixed_params_, bw_, bh_, s); });
+    };
     SB_CUDA_CHECK(cudaEventRecord(start_->get(), s));
-    for (int sub = 0; sub < setup_->substeps(); ++sub) {
-      const ModelParams<float> p = setup_->params<float>(frame, sub);
-      Pass passes[4];
-      const int count = substep_passes(integrator_, bufs_, passes);
-      for (int k = 0; k < count; ++k) kernels_.launch(passes[k], p, bw_, bh_, s);
-      end_substep(bufs_);
+    if (use_graph_) {
+      FrameGraph& graph = graphs_[bufs_.pos == first_pos_ ? 0 : 1];
+      if (!graph.ready()) graph.capture(s, enqueue_frame);
+      else for_each_frame_pass(integrator_, after, setup_->substeps(), drag_device_.get<SubstepDrag>(), [](const Pass&) {});
+      graph.launch(s);
+    } else {
+      enqueue_frame();
     }
     SB_CUDA_CHECK(cudaEventRecord(stop_->get(), s));
     times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
     times_.render_ms = 0;
+    bufs_ = after;
   }
 
   void render() override {
@@ -173,7 +233,7 @@ class CudaBackend final : public Backend {
   std::map<std::string, std::string> run_attributes() const override {
     std::map<std::string, std::string> a = {
         {"precision", "float32"},
-        {"cuda_variant", std::string(kernels_.variant) + ": " + kernels_.description},
+        {"cuda_variant", std::string(kernels_->variant) + ": " + kernels_->description},
         {"block", shape_text(bw_, bh_)},
         {"grid_blocks", shape_text(blocks_x_, blocks_y_)},
         {"threads_per_block", std::to_string(bw_ * bh_)},
@@ -181,8 +241,12 @@ class CudaBackend final : public Backend {
         {"layout",
          "float4 positions (xyz + mass slot) and float4 velocities (Verlet: x_prev), array of structures, "
          "one device allocation, each array 256-byte aligned"},
-        {"timer", "CUDA events recorded on the backend's stream around the frame's kernels"},
-        {"cuda_fmad", fmad_description()},
+        {"timer", "CUDA events recorded on the backend's stream around the frame's work (the drag's upload and "
+                  "the kernels)"},
+        {"cuda_math", cuda_math_description(kernels_->math)},
+        {"cuda_graph", use_graph_ ? "on: each frame (the drag's upload and every pass of every substep) captured once "
+                                    "as a CUDA graph and replayed"
+                                  : "off: each frame's passes launched one by one"},
         {"cuda_device", device_name_},
         {"bytes_per_substep", std::to_string(static_cast<long long>(bytes_per_substep_))},
         {"bytes_model",
@@ -207,7 +271,9 @@ class CudaBackend final : public Backend {
   }
 
  private:
-  const KernelSet& kernels_;
+  const KernelSet& exact_;
+  const KernelSet& fast_;
+  const KernelSet* kernels_ = &exact_;  // the one --cuda-math chose
   std::string name_;
   const RunSetup* setup_ = nullptr;
   int n_ = 0;
@@ -224,6 +290,12 @@ class CudaBackend final : public Backend {
   double bytes_per_substep_ = 0;
   // Declared in release order's reverse: the interop buffer first, then pinned, events, stream, state.
   DeviceBuffer state_;
+  ModelParams<float> fixed_params_{};  // the run's parameters; each substep's drag comes from drag_device_
+  PinnedBuffer drag_host_;
+  DeviceBuffer drag_device_;
+  bool use_graph_ = true;
+  const F4* first_pos_ = nullptr;  // bufs_.pos at the start: which of the two graphs a frame replays
+  FrameGraph graphs_[2];
   bool diag_presync_ = false;
   DeviceBuffer diag_scratch_;
   StateBuffers bufs_;
@@ -235,15 +307,20 @@ class CudaBackend final : public Backend {
 
 }  // namespace
 
-BackendEntry make_cuda_entry(const KernelSet& kernels, const std::string& name, const std::string& description) {
+BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, const std::string& name,
+                             const std::string& description) {
   BackendEntry e;
   e.name = name;
   e.description = description;
   e.in_default_sweep = true;
   e.honours_render_path = true;  // interop or readback; readback runs are stored as <name>+readback
-  const KernelSet* k = &kernels;
+  const KernelSet* k = &exact;
+  const KernelSet* f = &fast;
   e.probe = [k](const BackendOptions&) { return probe_cuda(*k); };
-  e.create = [k, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, name)); };
+  e.create = [k, f, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, *f, name)); };
+  e.variant_suffix = [](const BackendOptions& o) {
+    return std::string(o.cuda_math == "fast" ? "+fast" : "") + (o.cuda_graph ? "" : "+nograph");
+  };
   e.environment = [k](const BackendOptions&) {
     if (!probe_cuda(*k).available) return std::map<std::string, std::string>{};
     return cuda_environment(0);

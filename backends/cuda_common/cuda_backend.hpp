@@ -11,8 +11,10 @@
 namespace sb {
 namespace gpu {
 
-// A registry entry for a CUDA backend running `kernels`.
-BackendEntry make_cuda_entry(const KernelSet& kernels, const std::string& name, const std::string& description);
+// A registry entry for a CUDA backend running `exact` or, with --cuda-math fast, `fast`: the same
+// kernels compiled with fast math (cuda/kernel_math.hpp).
+BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, const std::string& name,
+                             const std::string& description);
 
 }  // namespace gpu
 }  // namespace sb

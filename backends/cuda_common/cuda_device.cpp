@@ -9,9 +9,6 @@
 #include "cuda_check.hpp"
 #include "device_memory.hpp"
 
-#ifndef SB_CUDA_FMAD
-#define SB_CUDA_FMAD 0
-#endif
 #ifndef SB_CUDA_ARCHITECTURES
 #define SB_CUDA_ARCHITECTURES "?"
 #endif
@@ -173,16 +170,6 @@ void require_device_memory(size_t bytes, const std::string& what) {
   }
 }
 
-bool fmad_enabled() { return SB_CUDA_FMAD != 0; }
-
-std::string fmad_description() {
-  return fmad_enabled()
-             ? "on: device code built with nvcc's default -fmad=true (a*b+c may fuse into one rounding): results "
-               "differ from cpu_naive in the last bits"
-             : "off: device code built with -fmad=false and IEEE division and square root (no fast math), so the "
-               "GPU rounds every operation as cpu_naive (built with -ffp-contract=off) does";
-}
-
 std::map<std::string, std::string> cuda_environment(int device) {
   std::map<std::string, std::string> env;
   try {
@@ -215,7 +202,6 @@ std::map<std::string, std::string> cuda_environment(int device) {
     if (!smi.empty()) env["cuda_driver_version"] += " (driver " + smi.substr(0, smi.find('\n')) + ")";
     env["cuda_runtime_version"] = version_text(runtime);
     env["cuda_architectures_built"] = SB_CUDA_ARCHITECTURES;
-    env["cuda_fmad"] = fmad_description();
     const CopyBandwidth& bw = copy_bandwidth(device);
     if (bw.measured) {
       env["cuda_copy_bandwidth_gbs"] = fixed(bw.best_gbs, 1);

@@ -44,9 +44,6 @@ void require_device_memory(size_t bytes, const std::string& what);
 
 std::string device_name(int device);
 
-// Whether the device code was built with fused multiply-add (CMake option SPRINGBENCH_CUDA_FMAD).
-bool fmad_enabled();
-std::string fmad_description();
 
 }  // namespace gpu
 }  // namespace sb

@@ -7,7 +7,7 @@
 namespace sb {
 
 BackendEntry cuda_naive_entry() {
-  return gpu::make_cuda_entry(gpu::naive_kernels(), "cuda_naive", "CUDA, global memory, one thread per node");
+  return gpu::make_cuda_entry(gpu::naive_kernels_exact(), gpu::naive_kernels_fast(), "cuda_naive", "CUDA, global memory, one thread per node");
 }
 
 }  // namespace sb

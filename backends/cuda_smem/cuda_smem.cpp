@@ -9,7 +9,7 @@
 namespace sb {
 
 BackendEntry cuda_smem_entry() {
-  return gpu::make_cuda_entry(gpu::smem_kernels(), "cuda_smem", "CUDA, shared-memory tiles with a 2-node halo");
+  return gpu::make_cuda_entry(gpu::smem_kernels_exact(), gpu::smem_kernels_fast(), "cuda_smem", "CUDA, shared-memory tiles with a 2-node halo");
 }
 
 }  // namespace sb

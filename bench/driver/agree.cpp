@@ -155,7 +155,7 @@ int run_agree(const AgreePlan& plan) {
       std::vector<Track> tracks;
       for (const BackendEntry* e : plan.backends) {
         Track t;
-        t.backend = e->name;
+        t.backend = run_label(*e, plan.options);
         try {
           t.instance = e->create();
           t.instance->init(setup, plan.options, nullptr);

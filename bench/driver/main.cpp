@@ -47,6 +47,11 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          be made here, else off with a note)
   --render-path interop|readback   CUDA backends: CUDA-GL interop or copy to host + upload
   --block WxH            CUDA block shape (default 8x8)
+  --cuda-math exact|fast CUDA kernels compiled exact (bit-identical to cpu_naive, the default) or with
+                         fast math (fused multiply-add, approximate division and square root); fast
+                         runs are stored as <backend>+fast
+  --cuda-graph on|off    CUDA backends: replay each frame as one captured CUDA graph (default on) or
+                         launch its passes one by one (stored as <backend>+nograph)
   --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
   --workgroup N          gl_compute work-group size (default 256)
@@ -59,7 +64,7 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
 agree  Every selected backend x integrator x grid against the float64 CPU model and against
        cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
        backend, integrator, frame, node and both positions. Bounds: README "Agreement".
-  --scenario, --backend, --integrator, --threads, --gl-device, --block as for run
+  --scenario, --backend, --integrator, --threads, --gl-device, --block, --cuda-math as for run
   --grid N,...           grid sizes (default 32)
   --frames F             the checked horizon (default 50)
   --long-frames L        also run to frame L and report how the deviation grows (not checked)
@@ -144,6 +149,14 @@ void read_backend_options(Args& args, BackendOptions& o) {
   }
   if (args.get("--block", v)) parse_shape("--block", v, o.block_x, o.block_y, 1, 1024);
   if (o.block_x * o.block_y > 1024) usage_error("--block: " + v + " has more than 1024 threads");
+  if (args.get("--cuda-math", v)) {
+    if (v != "exact" && v != "fast") usage_error("--cuda-math: '" + v + "' is not exact or fast");
+    o.cuda_math = v;
+  }
+  if (args.get("--cuda-graph", v)) {
+    if (v != "on" && v != "off") usage_error("--cuda-graph: '" + v + "' is not on or off");
+    o.cuda_graph = v == "on";
+  }
   if (args.get("--gl-device", v)) o.gl_device = v;
   if (args.get("--resolution", v)) parse_shape("--resolution", v, o.resolution_x, o.resolution_y, 16, 16384);
   if (args.get("--workgroup", v)) o.gl_workgroup = static_cast<int>(parse_int("--workgroup", v, 1, 1024));

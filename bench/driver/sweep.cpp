@@ -84,8 +84,7 @@ SweepResult run_sweep(const SweepPlan& plan) {
       for (int n : plan.grids) {
         double cost = double(n) * n * integrator_info(in).force_evaluations * plan.scenario.substeps *
                       (plan.scenario.frames + plan.scenario.warmup);
-        bool readback = e->honours_render_path && plan.options.render && plan.options.render_path == "readback";
-        runs.push_back({e, e->name + (readback ? "+readback" : ""), in, n, cost});
+        runs.push_back({e, run_label(*e, plan.options), in, n, cost});
       }
   if (runs.empty()) throw UsageError("nothing to run: no available backend was selected");
 
