@@ -296,7 +296,7 @@ profile)
   step "interop presync" readback.log 40 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path interop \
     --out "$LOGS/interop_presync.h5"
   # Launch overhead: many substeps of a small grid, frames as CUDA graphs and launched pass by pass.
-  gp=(--backend cuda_naive,cuda_smem --integrator semi_implicit_euler,rk4 --grid 64,256 --substeps 16 --render off
+  gp=(--scenario stiff_cloth --backend cuda_naive,cuda_smem --integrator semi_implicit_euler,rk4 --grid 64,256 --render off
       --frames 60 --warmup 10 --final-states-max 0 --quiet --out "$OUT/graph_probe.h5")
   step "graph probe" graph.log 40 "$SB" run "${gp[@]}"
   step "graph probe" graph.log 40 "$SB" run "${gp[@]}" --cuda-graph off

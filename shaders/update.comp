@@ -8,7 +8,8 @@
 layout(local_size_x = WORKGROUP_SIZE) in;
 
 // Bindings 0-1: the start-of-step state; 2-3: the stage state (also what the forces read);
-// 4-5: RK4's accumulators; 6-9: the outputs; 10: the connectivity (three ivec4 per node).
+// 4-5: RK4's accumulators; 6-9: the outputs. Neighbour indices come from the node's grid position
+// (fetch_connectivity below), not from a buffer: 48 bytes a node and pass less to read.
 layout(std430, binding = 0) restrict readonly buffer InPosition { vec4 in_position[]; };
 layout(std430, binding = 1) restrict readonly buffer InVelocity { vec4 in_velocity[]; };
 #ifdef READS_STAGE_STATE
@@ -25,9 +26,24 @@ layout(std430, binding = 7) restrict writeonly buffer OutVelocity { vec4 out_vel
 layout(std430, binding = 8) restrict writeonly buffer OutAccumulatorX { vec4 out_accumulator_x[]; };
 layout(std430, binding = 9) restrict writeonly buffer OutAccumulatorV { vec4 out_accumulator_v[]; };
 #endif
-layout(std430, binding = 10) restrict readonly buffer Connectivity { ivec4 connectivity[]; };
+// physics.hpp's neighbour_offset, in its order: structural (+x, -x, +y, -y), shear, bend.
+const ivec2 kNeighbourOffsets[12] = ivec2[](ivec2(1, 0), ivec2(-1, 0), ivec2(0, 1), ivec2(0, -1), ivec2(1, 1),
+                                            ivec2(-1, -1), ivec2(1, -1), ivec2(-1, 1), ivec2(2, 0), ivec2(-2, 0),
+                                            ivec2(0, 2), ivec2(0, -2));
 
-ivec4 fetch_connectivity(int texel) { return connectivity[texel]; }
+// What gl_tf's connectivity buffer holds at `texel`: neighbours 4 (texel % 3) .. + 3 of node
+// texel / 3, each index or -1 outside the grid.
+ivec4 fetch_connectivity(int texel) {
+  int node = texel / 3;
+  int first = 4 * (texel - 3 * node);
+  ivec2 at = ivec2(node % p.n, node / p.n);
+  ivec4 neighbours;
+  for (int c = 0; c < 4; ++c) {
+    ivec2 j = at + kNeighbourOffsets[first + c];
+    neighbours[c] = all(greaterThanEqual(j, ivec2(0))) && all(lessThan(j, ivec2(p.n))) ? j.y * p.n + j.x : -1;
+  }
+  return neighbours;
+}
 
 // The forces read the stage state in a stage pass, else the start-of-step state (as gl_tf's
 // texture buffers do).

@@ -173,16 +173,17 @@ TEST(GlCompute, RecordsTheWorkGroupTheGlStringsTheTimerAndTheBytesMoved) {
   EXPECT_EQ(attrs["dispatch"], "4 x 1 work groups of 64 invocations (0 idle)");
   EXPECT_NE(attrs["variant"].find("4 dispatches"), std::string::npos) << attrs["variant"];
   const auto& info = sb::integrator_info(sb::Integrator::Rk4);
-  EXPECT_DOUBLE_EQ(b->bytes_per_substep(), 256.0 * (info.bytes_per_node + info.passes * 48.0));
+  // The state's bytes alone: neighbour indices come from the grid, not from a connectivity buffer.
+  EXPECT_DOUBLE_EQ(b->bytes_per_substep(), 256.0 * info.bytes_per_node);
   b->step(0);
   sb::FrameTimes t = b->last_frame_times();
   EXPECT_GT(t.sim_ms, 0.0);
   EXPECT_EQ(t.render_ms, 0.0);
-  // Memory: gl_tf's buffers (float4 x 4, midpoint x 6, RK4 x 12, and 48 bytes of connectivity).
+  // Memory: gl_tf's state buffers (float4 x 4, midpoint x 6, RK4 x 12), no connectivity.
   const size_t nodes = 64 * 64;
-  EXPECT_EQ(b->memory_need(64, sb::Integrator::ExplicitEuler).device_bytes, nodes * (4 * 16 + 48));
-  EXPECT_EQ(b->memory_need(64, sb::Integrator::Midpoint).device_bytes, nodes * (6 * 16 + 48));
-  EXPECT_EQ(b->memory_need(64, sb::Integrator::Rk4).device_bytes, nodes * (12 * 16 + 48));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::ExplicitEuler).device_bytes, nodes * (4 * 16));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::Midpoint).device_bytes, nodes * (6 * 16));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::Rk4).device_bytes, nodes * (12 * 16));
 }
 
 // The renderer draws straight from gl_compute's position buffer: the drawn pixels span the box

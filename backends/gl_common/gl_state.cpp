@@ -99,8 +99,24 @@ void GlBufferPool::release() {
   buffers_.clear();
 }
 
+// Neighbour k of node (ix, iy) in physics.hpp's order, or -1 outside the grid.
+GLuint upload_connectivity(GlBufferPool& pool, int n, const std::string& who) {
+  const size_t nodes = static_cast<size_t>(n) * static_cast<size_t>(n);
+  std::vector<GLint> connectivity(kNeighbourCount * nodes);
+  for (int iy = 0; iy < n; ++iy)
+    for (int ix = 0; ix < n; ++ix)
+      for (int k = 0; k < kNeighbourCount; ++k) {
+        int dx, dy;
+        neighbour_offset(k, dx, dy);
+        int jx = ix + dx, jy = iy + dy;
+        bool inside = jx >= 0 && jy >= 0 && jx < n && jy < n;
+        connectivity[(static_cast<size_t>(iy) * n + ix) * kNeighbourCount + k] = inside ? jy * n + jx : -1;
+      }
+  return pool.make(connectivity.size() * sizeof(GLint), connectivity.data(), GL_STATIC_DRAW, who);
+}
+
 GridBuffers upload_grid(GlBufferPool& pool, const RunSetup& setup, GLenum usage, bool copy_only,
-                        const std::string& who) {
+                        bool with_connectivity, const std::string& who) {
   const size_t nodes = setup.nodes();
   const int n = setup.n();
   const Integrator integrator = setup.integrator();
@@ -123,18 +139,7 @@ GridBuffers upload_grid(GlBufferPool& pool, const RunSetup& setup, GLenum usage,
   b.state[0] = state(&x, &v);
   b.state[1] = state(nullptr, nullptr);
 
-  // Neighbour k of node (ix, iy) in physics.hpp's order, or -1 outside the grid.
-  std::vector<GLint> connectivity(kNeighbourCount * nodes);
-  for (int iy = 0; iy < n; ++iy)
-    for (int ix = 0; ix < n; ++ix)
-      for (int k = 0; k < kNeighbourCount; ++k) {
-        int dx, dy;
-        neighbour_offset(k, dx, dy);
-        int jx = ix + dx, jy = iy + dy;
-        bool inside = jx >= 0 && jy >= 0 && jx < n && jy < n;
-        connectivity[(static_cast<size_t>(iy) * n + ix) * kNeighbourCount + k] = inside ? jy * n + jx : -1;
-      }
-  b.connectivity = pool.make(connectivity.size() * sizeof(GLint), connectivity.data(), GL_STATIC_DRAW, who);
+  if (with_connectivity) b.connectivity = upload_connectivity(pool, n, who);
 
   if (!copy_only && integrator == Integrator::Midpoint) b.stage[0] = state(nullptr, nullptr);
   if (!copy_only && integrator == Integrator::Rk4) {

@@ -88,9 +88,11 @@ class GlBufferPool {
 // Allocates every buffer of a run and uploads the initial state: state[0] holds the set-up's
 // initial positions (mass slot in w) and velocities (Verlet: x_prev, with the mass slot in w too,
 // as the CPU backends keep it), state[1] and the stage and accumulator sets are uninitialised, the
-// connectivity holds physics.hpp's neighbour order. `usage` for the state buffers (the paper's
-// GL_DYNAMIC_COPY); the connectivity is GL_STATIC_DRAW.
-GridBuffers upload_grid(GlBufferPool& pool, const RunSetup& setup, GLenum usage, bool copy_only, const std::string& who);
+// connectivity (only `with_connectivity`: gl_tf's texture buffer; gl_compute computes neighbour
+// indices from the grid) holds physics.hpp's neighbour order. `usage` for the state buffers (the
+// paper's GL_DYNAMIC_COPY); the connectivity is GL_STATIC_DRAW.
+GridBuffers upload_grid(GlBufferPool& pool, const RunSetup& setup, GLenum usage, bool copy_only,
+                        bool with_connectivity, const std::string& who);
 
 // Reads a state set back into `out` (Verlet's velocity slot converted to (x - x_prev) / h).
 // Callers that wrote the buffers from shaders issue the memory barrier first.

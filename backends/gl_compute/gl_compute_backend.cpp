@@ -115,8 +115,8 @@ class GlComputeBackend final : public Backend {
   MemoryNeed memory_need(int n, Integrator integrator) const override {
     size_t nodes = static_cast<size_t>(n) * n;
     MemoryNeed need;
-    need.device_bytes = nodes * (float4_buffer_count(integrator) * kFloat4 + kConnectivityBytesPerNode);
-    need.host_bytes = nodes * (2 * kFloat4 + kConnectivityBytesPerNode);  // staging for upload and download
+    need.device_bytes = nodes * float4_buffer_count(integrator) * kFloat4;
+    need.host_bytes = nodes * 2 * kFloat4;  // staging for upload and download
     return need;
   }
 
@@ -137,7 +137,7 @@ class GlComputeBackend final : public Backend {
                          " work groups of " + std::to_string(workgroup_) + ", more than a 2-D dispatch holds");
 
     // Written and read by the GL only: GL_DYNAMIC_COPY, as gl_tf's.
-    buffers_ = upload_grid(pool_, setup, GL_DYNAMIC_COPY, false, "gl_compute");
+    buffers_ = upload_grid(pool_, setup, GL_DYNAMIC_COPY, false, false, "gl_compute");
     build_passes();
     const ModelParams<float> first = setup.params<float>(0, 0);
     for (const ModelUniforms& program : programs_) set_model_uniforms(program, first);
@@ -162,7 +162,7 @@ class GlComputeBackend final : public Backend {
     timer_ = std::make_unique<GlTimer>(timer_choice_.kind);
     check_gl("gl_compute's timer check");
     const IntegratorInfo& info = integrator_info(integrator_);
-    bytes_per_substep_ = double(nodes_) * (info.bytes_per_node + double(info.passes) * kConnectivityBytesPerNode);
+    bytes_per_substep_ = double(nodes_) * info.bytes_per_node;
   }
 
   void step(long long frame) override {
@@ -205,8 +205,8 @@ class GlComputeBackend final : public Backend {
     a["precision"] = "float32";
     a["layout"] =
         "float4 positions (xyz + mass slot, -1 pinned) and float4 velocities (x_prev for Verlet) in ping-pong "
-        "shader storage buffer sets (std430, GL_DYNAMIC_COPY), 12 neighbour indices per node in a connectivity "
-        "shader storage buffer";
+        "shader storage buffer sets (std430, GL_DYNAMIC_COPY); neighbour indices computed from the node's grid "
+        "position (no connectivity buffer)";
     a["variant"] = "compute shader over shader storage buffers, " + std::to_string(info.passes) +
                    (info.passes > 1 ? " dispatches" : " dispatch") +
                    " per substep with a shader-storage memory barrier after each" +
@@ -219,8 +219,8 @@ class GlComputeBackend final : public Backend {
     a["timer"] = timer_text_;
     if (auto* gl_renderer = dynamic_cast<const GlRenderer*>(renderer_)) a["render_timer"] = gl_renderer->timer().describe();
     a["bytes_counted"] =
-        "the integrator's float4 state traffic plus 48 bytes of connectivity per node and pass; neighbour "
-        "fetches through the caches not counted";
+        "the integrator's float4 state traffic (every pass input read once and every output written once); "
+        "neighbour fetches through the caches not counted";
     return a;
   }
 
@@ -239,7 +239,7 @@ class GlComputeBackend final : public Backend {
   };
 
   void check_limits(const ComputeLimits& l) const {
-    const double biggest = double(nodes_) * double(kConnectivityBytesPerNode);  // the connectivity buffer
+    const double biggest = double(nodes_) * double(kFloat4);  // one state buffer
     if (biggest > double(l.max_block_bytes))
       throw BackendError("grid " + std::to_string(n_) + " needs a " + format_bytes(biggest) +
                          " shader storage block, more than GL_MAX_SHADER_STORAGE_BLOCK_SIZE " +
@@ -266,7 +266,7 @@ class GlComputeBackend final : public Backend {
       SubstepPlan plan = plan_substep(integrator_, buffers_, c);
       substeps_[c].end = plan.end;
       for (const PassPlan& p : plan.passes) {
-        Pass pass{p.kind, program_for(*p.kind), {{0, p.base.x}, {1, p.base.v}, {10, buffers_.connectivity}}};
+        Pass pass{p.kind, program_for(*p.kind), {{0, p.base.x}, {1, p.base.v}}};
         if (p.has_stage) pass.bindings.insert(pass.bindings.end(), {{2, p.stage.x}, {3, p.stage.v}});
         if (p.has_accumulator) pass.bindings.insert(pass.bindings.end(), {{4, p.accumulator.x}, {5, p.accumulator.v}});
         for (size_t i = 0; i < p.outputs.size(); ++i) pass.bindings.push_back({GLuint(6 + i), p.outputs[i]});

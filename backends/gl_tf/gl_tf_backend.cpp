@@ -78,7 +78,7 @@ class GlTfBackend final : public Backend {
     check_limits();
 
     // State buffers are written by transform feedback and read by the GL: GL_DYNAMIC_COPY (the paper's).
-    buffers_ = upload_grid(pool_, setup, GL_DYNAMIC_COPY, passthrough_, name_);
+    buffers_ = upload_grid(pool_, setup, GL_DYNAMIC_COPY, passthrough_, true, name_);
     connectivity_texture_ = texture_over(buffers_.connectivity, GL_RGBA32I);
     make_pass_framebuffer();
     build_passes();
