@@ -54,6 +54,11 @@ const std::vector<BackendEntry>& backend_registry() {
 std::unique_ptr<Renderer> create_renderer(const BackendOptions&) { throw BackendError(std::string("no renderer: ") + kNoGl); }
 #endif
 
+std::string renderer_name_problem(const std::string& name) {
+  if (name == "points" || name == "compute") return "";
+  return "--renderer: '" + name + "' is not points or compute";
+}
+
 const BackendEntry* find_backend(const std::string& name) {
   for (const auto& e : backend_registry())
     if (e.name == name) return &e;

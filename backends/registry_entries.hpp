@@ -3,6 +3,7 @@
 #pragma once
 
 #include <memory>
+#include <string>
 
 #include "core/backend.hpp"
 
@@ -20,5 +21,7 @@ BackendEntry cuda_smem_entry();
 // The renderer every backend draws through (backends/gl_common). Throws BackendError with the
 // reason when there is none: GL not built, or no EGL device that gives an OpenGL 4.x context.
 std::unique_ptr<Renderer> create_renderer(const BackendOptions& options);
+// "" when `name` is a renderer (--renderer points|compute), else the one-line reason.
+std::string renderer_name_problem(const std::string& name);
 
 }  // namespace sb

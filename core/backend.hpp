@@ -27,7 +27,9 @@ struct BackendError : std::runtime_error {
 struct BackendOptions {
   int threads = 0;                     // CPU threads (0: OMP_NUM_THREADS or every core)
   bool render = true;                  // draw every frame through the renderer
-  std::string render_path = "interop"; // CUDA backends: "interop" or "readback"
+  std::string render_path = "interop"; // CUDA backends: "interop", "external" or "readback"
+  std::string renderer = "points";     // "points" (GL_POINTS) or "compute" (compute-shader rasteriser)
+  bool raster_force_32bit = false;     // tests: the compute renderer's 32-bit fallback where 64-bit atomics exist
   int block_x = 8, block_y = 8;        // CUDA block shape (cuda_smem's tile)
   std::string gl_device = "auto";      // EGL device: auto, nvidia, llvmpipe (software), or an index
   int resolution_x = 1024, resolution_y = 1024;  // offscreen framebuffer
@@ -53,6 +55,8 @@ class Renderer {
   virtual void release_gl_buffer(unsigned buffer) = 0;
   // Writes the last frame drawn to a PNG file; throws std::runtime_error on failure.
   virtual void write_png(const std::string& path) = 0;
+  // What the run record says about the renderer (name -> value): which one, how it draws.
+  virtual std::map<std::string, std::string> run_attributes() const { return {}; }
 };
 
 struct FrameTimes {

@@ -128,6 +128,9 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
       {"folder does not exist", "--out " + dir + "/no/such/folder/x.h5", "does not exist"},
       {"unwritable path", "--out /proc/springbench.h5", "--out"},
       {"bad block", "--block 8by8 --out " + out, "--block: '8by8' is not WxH"},
+      {"bad renderer", "--renderer splats --out " + out, "--renderer: 'splats' is not points or compute"},
+      {"bad render path", "--render-path shared --out " + out,
+       "--render-path: 'shared' is not interop, external or readback"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.what);

@@ -6,8 +6,10 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <string>
 
+#include "core/h5.hpp"
 #include "gl_backend_checks.hpp"
 
 #if SPRINGBENCH_HAVE_GL
@@ -142,6 +144,164 @@ TEST(GlRenderer, TooLargeAResolutionIsABackendError) {
   } catch (const sb::BackendError& e) {
     EXPECT_NE(std::string(e.what()).find("--resolution"), std::string::npos) << e.what();
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The compute renderer against GL_POINTS.
+
+sb::BackendOptions with_renderer(const std::string& renderer, int side) {
+  sb::BackendOptions o;
+  o.renderer = renderer;
+  o.resolution_x = o.resolution_y = side;
+  o.threads = 1;
+  return o;
+}
+
+// Pixels that differ between two RGB8 images of the same size.
+size_t differing_pixels(const std::vector<unsigned char>& a, const std::vector<unsigned char>& b) {
+  size_t count = 0;
+  for (size_t i = 0; i + 2 < a.size(); i += 3) count += a[i] != b[i] || a[i + 1] != b[i + 1] || a[i + 2] != b[i + 2];
+  return count;
+}
+
+size_t drawn_pixels(const std::vector<unsigned char>& rgb) {
+  size_t count = 0;
+  for (size_t i = 0; i + 2 < rgb.size(); i += 3)
+    count += rgb[i] != sb::GlRenderer::kBackground[0] || rgb[i + 1] != sb::GlRenderer::kBackground[1] ||
+             rgb[i + 2] != sb::GlRenderer::kBackground[2];
+  return count;
+}
+
+// Both renderers draw the last frame of the same run of `backend`; the images must agree on at
+// least 99.9% of the pixels. Where GL_POINTS draws points of one pixel (below 768 x 768) the two
+// draw the same thing: the same projection, the nearest point, the same colour; they may differ
+// only where two points of a pixel tie in depth (GL_POINTS keeps the first drawn of depths
+// equal to its 24-bit depth buffer's precision, the compute renderer the nearest in float).
+void expect_compute_image_equals_points_image(const std::string& backend, int n, long long frames) {
+  const int side = 512;
+  sb::RunSetup setup(sbtest::builtin("paper"), n, sb::Integrator::SemiImplicitEuler);
+  std::map<std::string, std::vector<unsigned char>> images;
+  std::string variant;
+  for (const char* kind : {"points", "compute"}) {
+    sb::BackendOptions o = with_renderer(kind, side);
+    sb::GlRenderer renderer(o);
+    ASSERT_EQ(renderer.point_size(), 1.0f);
+    renderer.begin_run(setup);
+    sbtest::run_backend(backend, setup, frames, o, &renderer);
+    images[kind] = renderer.read_rgb();
+    if (renderer.compute()) variant = renderer.atomic64() ? "64-bit atomics" : "32-bit atomics";
+  }
+  const size_t pixels = size_t(side) * side, differ = differing_pixels(images["points"], images["compute"]);
+  const size_t drawn = drawn_pixels(images["points"]);
+  std::printf("[ images   ] %s %d^2: %zu of %zu pixels drawn by GL_POINTS, %zu by compute (%s); %zu differ (%.4f%%)\n",
+              backend.c_str(), n, drawn, pixels, drawn_pixels(images["compute"]), variant.c_str(), differ,
+              100.0 * differ / pixels);
+  // The picture is the cloth, not a speck: most nodes on pixels of their own, or most of the
+  // pixels the cloth covers drawn.
+  EXPECT_GT(drawn, std::min(size_t(n) * n, pixels / 8) / 2);
+  EXPECT_LE(differ, pixels / 1000) << backend << " " << n << "^2";
+  // Where the 64-bit variant ran (an NVIDIA GPU), the 32-bit one must draw the same picture too.
+  if (variant == "64-bit atomics") {
+    sb::BackendOptions o = with_renderer("compute", side);
+    o.raster_force_32bit = true;
+    sb::GlRenderer renderer(o);
+    renderer.begin_run(setup);
+    sbtest::run_backend(backend, setup, frames, o, &renderer);
+    const size_t differ32 = differing_pixels(images["points"], renderer.read_rgb());
+    std::printf("[ images   ] %s %d^2: the 32-bit variant differs from GL_POINTS on %zu pixels\n", backend.c_str(), n,
+                differ32);
+    EXPECT_LE(differ32, pixels / 1000) << backend << " " << n << "^2, 32-bit variant";
+  }
+}
+
+TEST(GlRenderer, ComputeImageEqualsPointsImageForEveryBackendAt64) {
+  SKIP_WITHOUT_GL();
+  for (const char* backend : {"cpu_naive", "cpu_omp", "gl_tf", "gl_compute"}) {
+    SCOPED_TRACE(backend);
+    expect_compute_image_equals_points_image(backend, 64, 40);
+  }
+}
+
+TEST(GlRenderer, ComputeImageEqualsPointsImageForEveryBackendAt256) {
+  SKIP_WITHOUT_GL();
+  for (const char* backend : {"cpu_naive", "cpu_omp", "gl_tf", "gl_compute"}) {
+    SCOPED_TRACE(backend);
+    expect_compute_image_equals_points_image(backend, 256, 12);
+  }
+}
+
+// Two points on one line of sight: the nearer one's colour is in the pixel, whichever is drawn
+// first, with either renderer (and the compute renderer's 32-bit variant too).
+TEST(GlRenderer, APointBehindAnotherIsHiddenInBothRenderers) {
+  SKIP_WITHOUT_GL();
+  struct Variant {
+    const char* renderer;
+    bool force_32bit;
+  };
+  for (Variant v : {Variant{"points", false}, Variant{"compute", false}, Variant{"compute", true}}) {
+    SCOPED_TRACE(std::string(v.renderer) + (v.force_32bit ? " (32-bit)" : ""));
+    sb::BackendOptions o = with_renderer(v.renderer, 64);
+    o.raster_force_32bit = v.force_32bit;
+    sb::GlRenderer renderer(o);
+    const int n = 4;
+    sb::RunSetup setup(sbtest::builtin("paper"), n, sb::Integrator::ExplicitEuler);
+    renderer.begin_run(setup);
+    const sb::dvec3 eye = renderer.eye(), towards = setup.layout_centre() - eye;
+    // Node 0 is pinned (drawn red), node 5 is not: two colours. Every other node lies behind the
+    // camera, where neither renderer draws it.
+    auto frame = [&](int front, int back, bool with_front, bool with_back) {
+      std::vector<float> xyzw(4 * n * n);
+      for (int i = 0; i < n * n; ++i) {
+        sb::dvec3 p = eye - towards;
+        if (i == front && with_front) p = eye + towards * 0.8;
+        if (i == back && with_back) p = eye + towards * 1.2;
+        xyzw[4 * i + 0] = float(p.x);
+        xyzw[4 * i + 1] = float(p.y);
+        xyzw[4 * i + 2] = float(p.z);
+        xyzw[4 * i + 3] = i == 0 ? -1.0f : 1.0f;
+      }
+      renderer.draw_host_positions(xyzw.data(), n);
+      return renderer.read_rgb();
+    };
+    for (auto [front, back] : {std::pair<int, int>{0, 5}, std::pair<int, int>{5, 0}}) {
+      SCOPED_TRACE("front node " + std::to_string(front) + ", back node " + std::to_string(back));
+      std::vector<unsigned char> front_alone = frame(front, back, true, false), back_alone = frame(front, back, false, true);
+      std::vector<unsigned char> both = frame(front, back, true, true);
+      // Each alone lights pixels (one, or GL_POINTS' square), the same ones, in different colours.
+      ASSERT_GT(drawn_pixels(front_alone), 0u);
+      ASSERT_EQ(drawn_pixels(front_alone), drawn_pixels(back_alone));
+      ASSERT_NE(differing_pixels(front_alone, back_alone), 0u);
+      EXPECT_EQ(differing_pixels(both, front_alone), 0u) << "the point behind shows through";
+    }
+  }
+}
+
+TEST(GlRenderer, RunAttributesNameTheRenderer) {
+  SKIP_WITHOUT_GL();
+  for (const char* kind : {"points", "compute"}) {
+    sb::GlRenderer renderer(with_renderer(kind, 64));
+    auto a = renderer.run_attributes();
+    EXPECT_EQ(a["renderer"], kind);
+    EXPECT_FALSE(a["renderer_detail"].empty());
+  }
+  sb::BackendOptions bad = with_renderer("splats", 64);
+  EXPECT_THROW(sb::GlRenderer renderer(bad), sb::BackendError);
+}
+
+// The driver: --renderer compute runs are stored as <backend>+compute with the renderer recorded.
+TEST(GlRenderer, SweepStoresComputeRunsApartAndRecordsTheRenderer) {
+  SKIP_WITHOUT_GL();
+  std::string dir = sbtest::temp_dir(), out = dir + "/out.h5";
+  for (const char* kind : {"points", "compute"}) {
+    auto r = sbtest::run_command(sbtest::springbench() + " run --quiet --backend cpu_naive --integrator verlet --grid 16 "
+                                 "--frames 3 --warmup 0 --resolution 64x64 --renderer " + kind + " --out " + out);
+    ASSERT_EQ(r.status, 0) << r.output;
+  }
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  EXPECT_EQ(f.open_group("runs/cpu_naive/verlet/16").string_attribute("renderer"), "points");
+  sb::h5::Location c = f.open_group("runs/cpu_naive+compute/verlet/16");
+  EXPECT_EQ(c.string_attribute("renderer"), "compute");
+  EXPECT_NE(c.string_attribute("renderer_detail").find("compute rasteriser"), std::string::npos);
 }
 
 // The driver's --snapshot: one PNG per run, named after it.

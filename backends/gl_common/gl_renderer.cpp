@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "backends/gl_compute/gl_compute.hpp"
 #include "backends/registry_entries.hpp"
 #include "gl_context.hpp"
 #include "png_writer.hpp"
@@ -48,10 +49,30 @@ Mat4 perspective(double fovy, double aspect, double near, double far) {
 // The draw the renderer's timer is chosen by: a grid of points over the whole framebuffer.
 constexpr int kTimerProbeSide = 256;
 
+// The compute renderer's work groups: nodes per group of the projection pass; the resolve pass
+// runs 16 x 16 pixels per group (raster_resolve.comp).
+constexpr int kProjectGroup = 256;
+constexpr int kResolveTile = 16;
+
+// point_colour.glsl's ramp runs from a node at rest to one this many layout extents away.
+constexpr double kDisplacementScale = 0.125;
+
+std::vector<NamedGlFunction> compute_raster_functions() {
+  return {SB_GL_FUNCTION(glDispatchCompute), SB_GL_FUNCTION(glMemoryBarrier), SB_GL_FUNCTION(glBindBufferBase),
+          SB_GL_FUNCTION(glBindImageTexture), SB_GL_FUNCTION(glTexStorage2D), SB_GL_FUNCTION(glClearBufferData),
+          SB_GL_FUNCTION(glGetIntegeri_v)};
+}
+
 }  // namespace
+
+bool compute_raster_has_atomic64(const std::function<bool(const std::string&)>& has_extension) {
+  return has_extension("GL_ARB_gpu_shader_int64") && has_extension("GL_NV_shader_atomic_int64");
+}
 
 GlRenderer::GlRenderer(const BackendOptions& options)
     : context_(GlContext::acquire(options.gl_device)), width_(options.resolution_x), height_(options.resolution_y) {
+  if (std::string why = renderer_name_problem(options.renderer); !why.empty()) throw BackendError(why);
+  compute_ = options.renderer == "compute";
   GLint max_size = 0, max_viewport[2] = {0, 0};
   glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &max_size);
   glGetIntegerv(GL_MAX_VIEWPORT_DIMS, max_viewport);
@@ -63,26 +84,38 @@ GlRenderer::GlRenderer(const BackendOptions& options)
   // Points of about 2 pixels at the default 1024 x 1024, whatever the resolution.
   point_size_ = static_cast<float>(std::max(1, static_cast<int>(std::lround(std::min(width_, height_) / 512.0))));
 
-  glGenRenderbuffers(1, &colour_);
-  glBindRenderbuffer(GL_RENDERBUFFER, colour_);
-  glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width_, height_);
+  // The colour target is a texture: the compute renderer's resolve pass writes it as an image.
+  glGenTextures(1, &colour_);
+  glBindTexture(GL_TEXTURE_2D, colour_);
+  glTexStorage2D(GL_TEXTURE_2D, 1, GL_RGBA8, width_, height_);
+  glBindTexture(GL_TEXTURE_2D, 0);
   glGenRenderbuffers(1, &depth_);
   glBindRenderbuffer(GL_RENDERBUFFER, depth_);
   glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, width_, height_);
   glBindRenderbuffer(GL_RENDERBUFFER, 0);
   glGenFramebuffers(1, &framebuffer_);
   glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_);
-  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, colour_);
+  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, colour_, 0);
   glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_);
   GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
   check_gl("creating the " + std::to_string(width_) + "x" + std::to_string(height_) + " framebuffer");
   if (status != GL_FRAMEBUFFER_COMPLETE)
     throw BackendError("the offscreen framebuffer is incomplete (status 0x" + std::to_string(status) + ")");
 
-  program_ = link_program("points", {compile_shader_files(GL_VERTEX_SHADER, {"points.vert"}),
+  program_ = link_program("points", {compile_shader_files(GL_VERTEX_SHADER, {"point_colour.glsl", "points.vert"}),
                                      compile_shader_files(GL_FRAGMENT_SHADER, {"points.frag"})});
-  view_projection_location_ = uniform_location(program_, "view_projection");
-  nodes_per_side_location_ = uniform_location(program_, "nodes_per_side");
+  points_uniforms_ = uniforms_of(program_);
+  if (compute_) {
+    const bool available = compute_raster_has_atomic64([&](const std::string& e) { return context_.has_extension(e); });
+    raster_.atomic64 = available && !options.raster_force_32bit;
+    if (!available) {
+      for (const char* e : {"GL_ARB_gpu_shader_int64", "GL_NV_shader_atomic_int64"})
+        if (!context_.has_extension(e)) raster_.why_32bit += (raster_.why_32bit.empty() ? "this context lacks " : ", ") + std::string(e);
+    } else if (!raster_.atomic64) {
+      raster_.why_32bit = "64-bit atomics available but the 32-bit variant was asked for";
+    }
+    create_compute_raster();
+  }
 
   // Identity camera until begin_run; the probe's points are laid out in clip space.
   for (int i = 0; i < 4; ++i) view_projection_[i * 5] = 1;
@@ -99,7 +132,7 @@ GlRenderer::GlRenderer(const BackendOptions& options)
   glBindBuffer(GL_ARRAY_BUFFER, probe_buffer);
   glBufferSubData(GL_ARRAY_BUFFER, 0, probe.size() * sizeof(float), probe.data());
   glBindBuffer(GL_ARRAY_BUFFER, 0);
-  timer_choice_ = pick_timer([&] { draw_points(probe_buffer, kTimerProbeSide, 16); });
+  timer_choice_ = pick_timer([&] { draw(probe_buffer, kTimerProbeSide, 16); });
   timer_ = std::make_unique<GlTimer>(timer_choice_.kind);
   release_gl_buffer(probe_buffer);
   drawn_ = false;
@@ -111,8 +144,12 @@ GlRenderer::~GlRenderer() {
   for (GLuint b : owned_buffers_) glDeleteBuffers(1, &b);
   if (upload_buffer_) glDeleteBuffers(1, &upload_buffer_);
   if (program_) glDeleteProgram(program_);
+  for (GLuint p : {raster_.project, raster_.project_index, raster_.resolve})
+    if (p) glDeleteProgram(p);
+  for (GLuint b : {raster_.depth, raster_.index})
+    if (b) glDeleteBuffers(1, &b);
   glDeleteFramebuffers(1, &framebuffer_);
-  glDeleteRenderbuffers(1, &colour_);
+  glDeleteTextures(1, &colour_);
   glDeleteRenderbuffers(1, &depth_);
   timer_.reset();
   while (glGetError() != GL_NO_ERROR) {
@@ -126,17 +163,27 @@ void GlRenderer::begin_run(const RunSetup& setup) {
   drawn_ = false;
 
   // A fixed camera that sees a sphere of one layout extent around the layout, centred a quarter
-  // extent below it (cloth hangs and falls), from the front and above.
+  // extent below it (cloth hangs and falls), from above, in front and to the side: obliquely, so
+  // that a sag or a fold changes the picture (a view along an axis flattens it).
   const double radius = setup.extent();
   const dvec3 target = setup.layout_centre() - dvec3{0, 0.25 * radius, 0};
-  const dvec3 view_direction = normalized(dvec3{0, 0.7, 1.0});  // from the target towards the eye
+  const dvec3 view_direction = normalized(dvec3{0.6, 0.5, 1.0});  // from the target towards the eye
   const double fovy = 40.0 * M_PI / 180.0;
   const double aspect = double(width_) / height_;
   const double half_angle = std::min(fovy / 2, std::atan(std::tan(fovy / 2) * aspect));
   const double distance = radius / std::sin(half_angle);
-  const dvec3 eye = target + view_direction * distance;
+  eye_ = target + view_direction * distance;
   const double near = std::max(distance - 3 * radius, 0.01 * distance), far = distance + 3 * radius;
-  view_projection_ = multiply(perspective(fovy, aspect, near, far), look_at(eye, target, dvec3{0, 1, 0}));
+  view_projection_ = multiply(perspective(fovy, aspect, near, far), look_at(eye_, target, dvec3{0, 1, 0}));
+
+  // The initial layout, for colouring each node by how far it has moved from its place in it.
+  const HostState& s0 = setup.initial_state();
+  const int n = setup.n();
+  auto to_float = [](dvec3 v) { return std::array<float, 3>{float(v.x), float(v.y), float(v.z)}; };
+  rest_origin_ = to_float(s0.x[0]);
+  rest_step_u_ = to_float(s0.x[1] - s0.x[0]);
+  rest_step_v_ = to_float(s0.x[static_cast<size_t>(n)] - s0.x[0]);
+  displacement_scale_ = static_cast<float>(kDisplacementScale * radius);
 }
 
 GlRenderer::ImagePoint GlRenderer::world_to_pixel(dvec3 p) const {
@@ -178,6 +225,49 @@ void GlRenderer::forget_vaos_of(GLuint buffer) {
   }
 }
 
+GlRenderer::Uniforms GlRenderer::uniforms_of(GLuint program) const {
+  Uniforms u;
+  u.view_projection = uniform_location(program, "view_projection");
+  u.nodes_per_side = uniform_location(program, "nodes_per_side");
+  u.rest_origin = uniform_location(program, "rest_origin");
+  u.rest_step_u = uniform_location(program, "rest_step_u");
+  u.rest_step_v = uniform_location(program, "rest_step_v");
+  u.displacement_scale = uniform_location(program, "displacement_scale");
+  u.grid_line_every = uniform_location(program, "grid_line_every");
+  u.grid_line_width = uniform_location(program, "grid_line_width");
+  u.image_size = uniform_location(program, "image_size");
+  u.position_stride = uniform_location(program, "position_stride");
+  u.subpixel_steps = uniform_location(program, "subpixel_steps");
+  u.background = uniform_location(program, "background");
+  return u;
+}
+
+// For the program in use. Uniforms a program does not have are at -1, which GL ignores.
+void GlRenderer::set_uniforms(const Uniforms& u, int n, int stride_bytes) const {
+  float vp[16];
+  for (int i = 0; i < 16; ++i) vp[i] = static_cast<float>(view_projection_[i]);
+  glUniformMatrix4fv(u.view_projection, 1, GL_FALSE, vp);
+  glUniform1i(u.nodes_per_side, n);
+  glUniform3fv(u.rest_origin, 1, rest_origin_.data());
+  glUniform3fv(u.rest_step_u, 1, rest_step_u_.data());
+  glUniform3fv(u.rest_step_v, 1, rest_step_v_.data());
+  glUniform1f(u.displacement_scale, displacement_scale_);
+  // About 16 lines across the grid, each about a 256th of it wide; none on small grids.
+  const int every = n >= 32 ? n / 16 : 0;
+  glUniform1i(u.grid_line_every, every);
+  glUniform1i(u.grid_line_width, std::max(1, every / 16));
+  glUniform2i(u.image_size, width_, height_);
+  glUniform1i(u.position_stride, stride_bytes / 16);
+  glUniform1f(u.subpixel_steps, raster_.subpixel_steps);
+  glUniform3f(u.background, kBackground[0] / 255.0f, kBackground[1] / 255.0f, kBackground[2] / 255.0f);
+}
+
+void GlRenderer::draw(GLuint buffer, int n, int stride_bytes) {
+  if (compute_) draw_compute(buffer, n, stride_bytes);
+  else draw_points(buffer, n, stride_bytes);
+  drawn_ = true;
+}
+
 void GlRenderer::draw_points(GLuint buffer, int n, int stride_bytes) {
   glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_);
   glViewport(0, 0, width_, height_);
@@ -185,16 +275,89 @@ void GlRenderer::draw_points(GLuint buffer, int n, int stride_bytes) {
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   glEnable(GL_DEPTH_TEST);
   glUseProgram(program_);
-  float vp[16];
-  for (int i = 0; i < 16; ++i) vp[i] = static_cast<float>(view_projection_[i]);
-  glUniformMatrix4fv(view_projection_location_, 1, GL_FALSE, vp);
-  glUniform1i(nodes_per_side_location_, n);
+  set_uniforms(points_uniforms_, n, stride_bytes);
   glPointSize(point_size_);
   glBindVertexArray(render_vao(buffer, stride_bytes));
   glDrawArrays(GL_POINTS, 0, n * n);
   glBindVertexArray(0);
   glUseProgram(0);
-  drawn_ = true;
+}
+
+void GlRenderer::create_compute_raster() {
+  if (context_.major_version() < 4 || (context_.major_version() == 4 && context_.minor_version() < 3))
+    throw BackendError("--renderer compute needs OpenGL 4.3 (compute shaders); this context is OpenGL " +
+                       std::to_string(context_.major_version()) + "." + std::to_string(context_.minor_version()));
+  require_gl_functions("--renderer compute", compute_raster_functions());
+  GLint bits = 0;
+  glGetIntegerv(GL_SUBPIXEL_BITS, &bits);
+  raster_.subpixel_steps = static_cast<float>(1 << std::clamp(bits, 0, 16));
+  glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_COUNT, 0, &raster_.max_groups_x);
+
+  const std::string variant = raster_.atomic64
+                                  ? "#extension GL_ARB_gpu_shader_int64 : require\n"
+                                    "#extension GL_NV_shader_atomic_int64 : require\n#define RASTER_ATOMIC64 1\n"
+                                  : "";
+  const std::string group = "#define WORKGROUP_SIZE " + std::to_string(kProjectGroup) + "\n";
+  // GLSL 4.50 where the context has it: glslang, for one, knows the 64-bit atomics from 4.50 on.
+  const bool glsl450 = context_.major_version() > 4 || context_.minor_version() >= 5;
+  auto program = [&](const std::string& name, const std::string& file, const std::string& defines) {
+    return link_program(name, {compile_shader_files(GL_COMPUTE_SHADER, {"point_colour.glsl", "raster_common.glsl", file},
+                                                    variant + defines, glsl450 ? "450 core" : "430 core")});
+  };
+  if (raster_.atomic64) {
+    raster_.project = program("raster_project", "raster_project.comp", group);
+  } else {
+    raster_.project = program("raster_project (depth pass)", "raster_project.comp", group + "#define DEPTH_PASS 1\n");
+    raster_.project_index = program("raster_project (index pass)", "raster_project.comp", group + "#define INDEX_PASS 1\n");
+    raster_.project_index_uniforms = uniforms_of(raster_.project_index);
+  }
+  raster_.resolve = program("raster_resolve", "raster_resolve.comp", "");
+  raster_.project_uniforms = uniforms_of(raster_.project);
+  raster_.resolve_uniforms = uniforms_of(raster_.resolve);
+
+  // The per-pixel buffers start empty (all bits set); each resolve leaves them so.
+  const size_t pixels = static_cast<size_t>(width_) * height_;
+  const GLuint empty = 0xFFFFFFFFu;
+  for (GLuint* b : {&raster_.depth, &raster_.index}) {
+    glGenBuffers(1, b);
+    glBindBuffer(GL_SHADER_STORAGE_BUFFER, *b);
+    glBufferData(GL_SHADER_STORAGE_BUFFER, static_cast<GLsizeiptr>(pixels * sizeof(GLuint) * (raster_.atomic64 ? 2 : 1)),
+                 nullptr, GL_DYNAMIC_COPY);
+    glClearBufferData(GL_SHADER_STORAGE_BUFFER, GL_R32UI, GL_RED_INTEGER, GL_UNSIGNED_INT, &empty);
+    if (raster_.atomic64) break;  // one buffer of 64-bit values
+  }
+  glBindBuffer(GL_SHADER_STORAGE_BUFFER, 0);
+  check_gl("creating the compute renderer's " + std::to_string(width_) + "x" + std::to_string(height_) +
+           " per-pixel buffers");
+}
+
+void GlRenderer::draw_compute(GLuint buffer, int n, int stride_bytes) {
+  if (stride_bytes % 16 != 0)
+    throw BackendError("--renderer compute reads positions as vec4s: a stride of " + std::to_string(stride_bytes) +
+                       " bytes is not a multiple of 16");
+  const DispatchShape nodes = gl_compute_dispatch_shape(static_cast<long long>(n) * n, kProjectGroup, raster_.max_groups_x);
+  // Positions a backend wrote with shader stores (gl_compute) must be visible to these reads.
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 0, buffer);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, raster_.depth);
+  if (raster_.index) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, raster_.index);
+  for (GLuint p : {raster_.project, raster_.project_index}) {
+    if (!p) continue;
+    glUseProgram(p);
+    set_uniforms(p == raster_.project ? raster_.project_uniforms : raster_.project_index_uniforms, n, stride_bytes);
+    glDispatchCompute(static_cast<GLuint>(nodes.x), static_cast<GLuint>(nodes.y), 1);
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  }
+  glUseProgram(raster_.resolve);
+  set_uniforms(raster_.resolve_uniforms, n, stride_bytes);
+  glBindImageTexture(0, colour_, 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
+  glDispatchCompute(static_cast<GLuint>((width_ + kResolveTile - 1) / kResolveTile),
+                    static_cast<GLuint>((height_ + kResolveTile - 1) / kResolveTile), 1);
+  // The next frame's projection reads the emptied pixels; read-back and snapshots read the texture.
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_FRAMEBUFFER_BARRIER_BIT | GL_TEXTURE_UPDATE_BARRIER_BIT |
+                  GL_TEXTURE_FETCH_BARRIER_BIT);
+  glUseProgram(0);
+  for (GLuint binding : {0u, 1u, 2u}) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, binding, 0);
 }
 
 double GlRenderer::draw_host_positions(const float* xyzw, int n) {
@@ -213,7 +376,7 @@ double GlRenderer::draw_host_positions(const float* xyzw, int n) {
   glBufferSubData(GL_ARRAY_BUFFER, 0, bytes, xyzw);
   glBindBuffer(GL_ARRAY_BUFFER, 0);
   double upload_call_ms = host_now_ms() - host_start;
-  draw_points(upload_buffer_, n, 4 * sizeof(float));
+  draw(upload_buffer_, n, 4 * sizeof(float));
   double ms = timer_->end_ms();
   check_gl("uploading and drawing the grid's points");
   // The query sees the GPU's side of the upload and the draw; the host's copy in the call is added.
@@ -222,7 +385,7 @@ double GlRenderer::draw_host_positions(const float* xyzw, int n) {
 
 double GlRenderer::draw_gl_buffer(unsigned buffer, int n, int stride_bytes) {
   timer_->begin();
-  draw_points(buffer, n, stride_bytes);
+  draw(buffer, n, stride_bytes);
   double ms = timer_->end_ms();
   check_gl("drawing the grid's points");
   return ms;
@@ -264,6 +427,22 @@ std::vector<unsigned char> GlRenderer::read_rgb() const {
 void GlRenderer::write_png(const std::string& path) {
   if (!drawn_) throw std::runtime_error("write_png " + path + ": no frame was drawn in this run");
   write_png_rgb(path, width_, height_, read_rgb());
+}
+
+std::map<std::string, std::string> GlRenderer::run_attributes() const {
+  const std::string resolution = std::to_string(width_) + "x" + std::to_string(height_);
+  if (!compute_)
+    return {{"renderer", "points"},
+            {"renderer_detail", "GL_POINTS of size " + std::to_string(static_cast<int>(point_size_)) + " px into a " +
+                                    resolution + " framebuffer, depth-tested (GL_LESS, 24-bit depth)"}};
+  return {{"renderer", "compute"},
+          {"renderer_detail",
+           std::string("compute rasteriser, one pixel per point into a ") + resolution + " framebuffer: " +
+               (raster_.atomic64
+                    ? "one pass of one 64-bit atomicMin of depth and colour per point (GL_ARB_gpu_shader_int64, "
+                      "GL_NV_shader_atomic_int64), then a resolve pass"
+                    : "a pass of a 32-bit atomicMin of depth, a pass of a 32-bit atomicMin of the index at that depth "
+                      "(" + raster_.why_32bit + "), then a resolve pass")}};
 }
 
 std::unique_ptr<Renderer> create_renderer(const BackendOptions& options) {

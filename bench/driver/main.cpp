@@ -45,7 +45,14 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          added to, never overwritten: a run already in it is an error
   --render on|off        draw every frame through the renderer (default: on when a renderer can
                          be made here, else off with a note)
-  --render-path interop|readback   CUDA backends: CUDA-GL interop or copy to host + upload
+  --render-path interop|external|readback
+                         CUDA backends: CUDA-GL interop (map, copy, unmap each frame; the default),
+                         external (a buffer shared once as external memory, ordered with external
+                         semaphores; needs GL_EXT_memory_object_fd, GL_EXT_semaphore_fd and Vulkan to
+                         export them) or copy to host + upload; runs are stored as <backend>+external
+                         and <backend>+readback
+  --renderer points|compute   draw with GL_POINTS (the paper's, the default) or the compute-shader
+                         rasteriser (one pixel per point; runs stored as <backend>+compute)
   --block WxH            CUDA block shape (default 8x8)
   --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
@@ -139,8 +146,13 @@ void read_backend_options(Args& args, BackendOptions& o) {
   std::string v;
   if (args.get("--threads", v)) o.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
   if (args.get("--render-path", v)) {
-    if (v != "interop" && v != "readback") usage_error("--render-path: '" + v + "' is not interop or readback");
+    if (v != "interop" && v != "external" && v != "readback")
+      usage_error("--render-path: '" + v + "' is not interop, external or readback");
     o.render_path = v;
+  }
+  if (args.get("--renderer", v)) {
+    if (std::string why = renderer_name_problem(v); !why.empty()) usage_error(why);
+    o.renderer = v;
   }
   if (args.get("--block", v)) parse_shape("--block", v, o.block_x, o.block_y, 1, 1024);
   if (o.block_x * o.block_y > 1024) usage_error("--block: " + v + " has more than 1024 threads");

@@ -66,6 +66,14 @@ constexpr size_t kDriverBytesPerNode = 3 * (2 * sizeof(dvec3) + sizeof(double)) 
 
 }  // namespace
 
+std::string run_label(const BackendEntry& backend, const BackendOptions& options) {
+  std::string label = backend.name;
+  if (!options.render) return label;
+  if (backend.honours_render_path && options.render_path != "interop") label += "+" + options.render_path;
+  if (options.renderer != "points") label += "+" + options.renderer;
+  return label;
+}
+
 double percentile(std::vector<double> values, double q) {
   if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
   std::sort(values.begin(), values.end());
@@ -84,8 +92,7 @@ SweepResult run_sweep(const SweepPlan& plan) {
       for (int n : plan.grids) {
         double cost = double(n) * n * integrator_info(in).force_evaluations * plan.scenario.substeps *
                       (plan.scenario.frames + plan.scenario.warmup);
-        bool readback = e->honours_render_path && plan.options.render && plan.options.render_path == "readback";
-        runs.push_back({e, e->name + (readback ? "+readback" : ""), in, n, cost});
+        runs.push_back({e, run_label(*e, plan.options), in, n, cost});
       }
   if (runs.empty()) throw UsageError("nothing to run: no available backend was selected");
 
@@ -199,6 +206,8 @@ SweepResult run_sweep(const SweepPlan& plan) {
     at.integer["diagnostics_every"] = sc.diagnostics_every;
     at.text["render"] = plan.options.render ? "on" : "off";
     if (pr.entry->honours_render_path && plan.options.render) at.text["render_path"] = plan.options.render_path;
+    if (renderer)
+      for (const auto& [k, v] : renderer->run_attributes()) at.text[k] = v;
     at.text["started"] = utc_timestamp();
 
     const long long total_frames = static_cast<long long>(sc.frames) + sc.warmup;

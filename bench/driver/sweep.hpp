@@ -49,6 +49,11 @@ struct SweepResult {
 // problems found before the first run (nothing is written then, except a new file's header).
 SweepResult run_sweep(const SweepPlan& plan);
 
+// The run's name under /runs/: the backend's, then, when rendering is on, "+readback" or
+// "+external" for a CUDA backend's render path other than interop and "+compute" for the compute
+// renderer (cuda_smem+external+compute), so that one file holds every combination.
+std::string run_label(const BackendEntry& backend, const BackendOptions& options);
+
 // The per-frame statistics every report uses: linear-interpolated percentile (numpy's default).
 double percentile(std::vector<double> values, double q);
 
