@@ -136,7 +136,7 @@ TEST(GlShaders, AnAssembledShaderNamesItsFilesAndAMissingFileIsAnError) {
   }
   EXPECT_THROW(sb::compile_shader_files(GL_VERTEX_SHADER, {"no_such_file.vert"}), sb::BackendError);
   // Every embedded shader the backends use compiles.
-  GLuint points = sb::compile_shader_files(GL_VERTEX_SHADER, {"points.vert"});
+  GLuint points = sb::compile_shader_files(GL_VERTEX_SHADER, {"point_colour.glsl", "points.vert"});
   EXPECT_NE(points, 0u);
   glDeleteShader(points);
 }
