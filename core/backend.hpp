@@ -52,6 +52,8 @@ class Renderer {
   // into it itself (CUDA-GL interop registers it). The renderer keeps ownership; it is freed by
   // release_gl_buffer or when the renderer is destroyed.
   virtual unsigned create_gl_buffer(size_t bytes) = 0;
+  // Frees a buffer of create_gl_buffer. Given a backend's own buffer that it drew from, forgets
+  // what it holds about it (the backend is about to delete it).
   virtual void release_gl_buffer(unsigned buffer) = 0;
   // Writes the last frame drawn to a PNG file; throws std::runtime_error on failure.
   virtual void write_png(const std::string& path) = 0;

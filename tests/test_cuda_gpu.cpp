@@ -6,6 +6,7 @@
 //   compute-sanitizer --tool racecheck build/tests/springbench_tests --gtest_filter=CudaGpu.SanitizerSmallGrid
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cfloat>
 #include <cmath>
 #include <cstdlib>
@@ -26,6 +27,12 @@
 #include <cuda_runtime_api.h>
 
 #include "backends/cuda_common/cuda_check.hpp"
+#include "backends/cuda_common/external_interop.hpp"
+#endif
+#if SPRINGBENCH_HAVE_GL
+#include "backends/gl_common/gl_context.hpp"
+#include "backends/gl_common/gl_external.hpp"
+#include "backends/gl_common/gl_renderer.hpp"
 #endif
 #ifndef SB_CUDA_FMAD
 #define SB_CUDA_FMAD 0
@@ -124,6 +131,34 @@ TEST(CudaCheck, MacrosNameTheErrorTheCallTheFileAndTheLine) {
   EXPECT_NO_THROW(SB_CUDA_CHECK(cudaSuccess));
 }
 #endif
+
+#if SPRINGBENCH_HAVE_CUDA && SPRINGBENCH_HAVE_GL
+// --render-path external where it cannot run (llvmpipe lacks GL_EXT_semaphore_fd, for one): the
+// reason, before anything runs, from the path's check and from the driver.
+TEST(CudaRegistry, ExternalPathIsRefusedUpFrontWithTheReason) {
+  sb::BackendOptions options;
+  options.render_path = "external";
+  sb::Availability gl = sb::GlContext::probe(options.gl_device);
+  const std::string why = sb::gpu::external_path_problem(options);
+  if (why.empty()) GTEST_SKIP() << "the external path can run here";
+  EXPECT_EQ(why.rfind("--render-path external: ", 0), 0u) << why;
+  EXPECT_EQ(why.find('\n'), std::string::npos) << why;
+  if (gl.available) {
+    // What the GL context lacks comes first; with all of it there, the exporter is what is missing.
+    std::string gl_why = sb::gl_external_memory_problem(sb::GlContext::acquire(options.gl_device));
+    if (!gl_why.empty()) {
+      EXPECT_NE(why.find(gl_why), std::string::npos) << why;
+    } else {
+      EXPECT_NE(why.find("Vulkan"), std::string::npos) << why;
+    }
+  }
+  auto r = sbtest::run_command(sbtest::springbench() + " run --quiet --backend cuda_naive --render-path external "
+                               "--grid 16 --frames 2 --out " + sbtest::temp_dir() + "/never.h5");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+}
+#endif
+
 
 // ---------------------------------------------------------------------------------------------
 // On a GPU.
@@ -334,6 +369,60 @@ TEST(CudaGpu, InteropAndReadbackDrawTheSameFrame) {
     EXPECT_TRUE(a == b) << "the interop and read-back frames differ: " << dir;
   }
 }
+
+#if SPRINGBENCH_HAVE_CUDA && SPRINGBENCH_HAVE_GL
+// The external path (memory and semaphores shared once, no map or unmap) draws the same image as
+// interop, frame after frame, with both renderers, and changes nothing in the simulation.
+TEST(CudaGpu, ExternalPathDrawsTheSameImageAsInterop) {
+  SKIP_WITHOUT_BACKEND("cuda_smem");
+  for (const char* kind : {"points", "compute"}) {
+    SCOPED_TRACE(kind);
+    sb::BackendOptions options;
+    options.render = true;
+    options.renderer = kind;
+    options.resolution_x = options.resolution_y = 256;
+    std::unique_ptr<sb::GlRenderer> renderer;
+    try {
+      renderer = std::make_unique<sb::GlRenderer>(options);
+    } catch (const sb::BackendError& e) {
+      GTEST_SKIP() << "no renderer: " << e.what();
+    }
+    options.render_path = "external";
+    if (std::string why = sb::gpu::external_path_problem(options); !why.empty()) GTEST_SKIP() << why;
+    for (const char* name : kCudaBackends) {
+      SCOPED_TRACE(name);
+      RunSetup setup(sbtest::builtin("paper"), 64, Integrator::SemiImplicitEuler);
+      HostState unrendered = sbtest::run_backend(name, setup, 8);
+      std::map<std::string, HostState> states;
+      std::map<std::string, std::vector<unsigned char>> images;
+      for (const char* path : {"interop", "external"}) {
+        options.render_path = path;
+        renderer->begin_run(setup);
+        try {
+          states[path] = sbtest::run_backend(name, setup, 8, options, renderer.get());
+        } catch (const sb::BackendError& e) {
+          std::string m = e.what();
+          if (m.find("not on a CUDA device") != std::string::npos) GTEST_SKIP() << m;
+          FAIL() << path << ": " << m;
+        }
+        images[path] = renderer->read_rgb();
+      }
+      EXPECT_TRUE(sbtest::compare_states(states["external"], unrendered).identical);
+      EXPECT_TRUE(sbtest::compare_states(states["external"], states["interop"]).identical);
+      size_t drawn = 0, differ = 0;
+      for (size_t i = 0; i + 2 < images["interop"].size(); i += 3) {
+        const unsigned char* a = &images["interop"][i];
+        const unsigned char* b = &images["external"][i];
+        drawn += a[0] != sb::GlRenderer::kBackground[0] || a[1] != sb::GlRenderer::kBackground[1] ||
+                 a[2] != sb::GlRenderer::kBackground[2];
+        differ += a[0] != b[0] || a[1] != b[1] || a[2] != b[2];
+      }
+      EXPECT_GT(drawn, 1000u);
+      EXPECT_EQ(differ, 0u) << "the external path's frame differs from interop's on " << differ << " pixels";
+    }
+  }
+}
+#endif
 
 TEST(CudaGpu, SweepThroughTheDriverRecordsBandwidth) {
   SKIP_WITHOUT_BACKEND("cuda_smem");

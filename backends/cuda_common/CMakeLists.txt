@@ -6,7 +6,8 @@ if(SPRINGBENCH_HAVE_CUDA)
     ${CMAKE_CURRENT_SOURCE_DIR}/cuda_backend.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/cuda_check.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/cuda_device.cpp
-    ${CMAKE_CURRENT_SOURCE_DIR}/gl_interop.cpp)
+    ${CMAKE_CURRENT_SOURCE_DIR}/gl_interop.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/external_interop.cpp)
   target_link_libraries(springbench_backends PUBLIC CUDA::cudart)
 
   # cuda_gl_interop.h includes GL/gl.h; without it the interop path reports that it was not built.

@@ -11,6 +11,7 @@
 #include "cuda_check.hpp"
 #include "cuda_device.hpp"
 #include "device_memory.hpp"
+#include "external_interop.hpp"
 #include "gl_interop.hpp"
 
 namespace sb {
@@ -26,6 +27,7 @@ class CudaBackend final : public Backend {
   ~CudaBackend() override {
     // The GL buffer goes back to the renderer before the device memory it was filled from.
     interop_.reset();
+    external_.reset();
   }
 
   MemoryNeed memory_need(int n, Integrator integrator) const override {
@@ -59,9 +61,10 @@ class CudaBackend final : public Backend {
     // The device: the GL context's card when interop draws, else device 0.
     renderer_ = options.render ? renderer : nullptr;
     render_path_ = renderer_ ? options.render_path : "none";
-    if (renderer_ && render_path_ != "interop" && render_path_ != "readback")
-      throw BackendError("--render-path " + render_path_ + ": not interop or readback");
-    device_ = renderer_ && render_path_ == "interop" ? gl_context_cuda_device() : 0;
+    if (renderer_ && render_path_ != "interop" && render_path_ != "external" && render_path_ != "readback")
+      throw BackendError("--render-path " + render_path_ + ": not interop, external or readback");
+    const bool shares_gl_buffer = renderer_ && (render_path_ == "interop" || render_path_ == "external");
+    device_ = shares_gl_buffer ? gl_context_cuda_device() : 0;
     SB_CUDA_CHECK(cudaSetDevice(device_));
     device_name_ = device_name(device_);
 
@@ -93,8 +96,7 @@ class CudaBackend final : public Backend {
 
     // Refuse a grid that does not fit before allocating anything.
     const size_t frame_bytes = nodes_ * sizeof(F4);
-    const bool interop = renderer_ && render_path_ == "interop";
-    require_device_memory(state_bytes(n_, integrator_) + (interop ? frame_bytes : 0), what);
+    require_device_memory(state_bytes(n_, integrator_) + (shares_gl_buffer ? frame_bytes : 0), what);
 
     state_ = DeviceBuffer(state_bytes(n_, integrator_));
     SB_CUDA_CHECK(cudaMemset(state_.get(), 0, state_.bytes()));  // also zeroes the RK4 accumulators
@@ -109,7 +111,9 @@ class CudaBackend final : public Backend {
     start_ = std::make_unique<Event>();
     stop_ = std::make_unique<Event>();
 
-    if (interop) interop_ = std::make_unique<GlInteropBuffer>(*renderer_, frame_bytes);
+    if (renderer_ && render_path_ == "interop") interop_ = std::make_unique<GlInteropBuffer>(*renderer_, frame_bytes);
+    else if (renderer_ && render_path_ == "external")
+      external_ = std::make_unique<ExternalInteropBuffer>(*renderer_, options, device_, frame_bytes);
     else if (renderer_) readback_ = PinnedBuffer(frame_bytes);
 
     bytes_per_substep_ = double(integrator_info(integrator_).bytes_per_node) * double(nodes_);
@@ -142,6 +146,13 @@ class CudaBackend final : public Backend {
       auto t1 = Clock::now();
       draw_ms = renderer_->draw_gl_buffer(interop_->gl_buffer(), n_, static_cast<int>(sizeof(F4)));
       times_.render_ms = std::chrono::duration<double, std::milli>(t1 - t0).count() + draw_ms;
+    } else if (external_) {
+      // Nothing waits on the host until the renderer's timer has the draw's end: the copy and
+      // both semaphores are ordered on the GPU, so the host clock spans the whole of it.
+      external_->write(bufs_.pos, bytes, s);
+      renderer_->draw_gl_buffer(external_->gl_buffer(), n_, static_cast<int>(sizeof(F4)));
+      external_->drawn();
+      times_.render_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     } else {
       SB_CUDA_CHECK(cudaMemcpyAsync(readback_.get(), bufs_.pos, bytes, cudaMemcpyDeviceToHost, s));
       SB_CUDA_CHECK(cudaStreamSynchronize(s));
@@ -188,6 +199,10 @@ class CudaBackend final : public Backend {
       a["render_timer"] =
           "host clock around cudaGraphicsMapResources + device-to-device copy + unmap, plus the renderer's GL time "
           "of the draw";
+    else if (render_path_ == "external")
+      a["render_timer"] =
+          "host clock from enqueuing the semaphore wait, device-to-device copy and signal on the CUDA stream to the "
+          "renderer's draw having finished (its GL timer's result read back) and GL's signal flushed";
     else if (render_path_ == "readback")
       a["render_timer"] =
           "host clock around the device-to-host copy (pinned), plus the renderer's GL time of the upload and draw";
@@ -222,6 +237,7 @@ class CudaBackend final : public Backend {
   std::unique_ptr<Event> start_, stop_;
   PinnedBuffer readback_;
   std::unique_ptr<GlInteropBuffer> interop_;
+  std::unique_ptr<ExternalInteropBuffer> external_;
 };
 
 }  // namespace
@@ -231,9 +247,15 @@ BackendEntry make_cuda_entry(const KernelSet& kernels, const std::string& name, 
   e.name = name;
   e.description = description;
   e.in_default_sweep = true;
-  e.honours_render_path = true;  // interop or readback; readback runs are stored as <name>+readback
+  e.honours_render_path = true;  // runs of external and readback are stored as <name>+external, <name>+readback
   const KernelSet* k = &kernels;
-  e.probe = [k](const BackendOptions&) { return probe_cuda(*k); };
+  e.probe = [k](const BackendOptions& options) {
+    Availability a = probe_cuda(*k);
+    // --render-path external is refused up front where this machine cannot share memory that way.
+    if (a.available && options.render && options.render_path == "external")
+      if (std::string why = external_path_problem(options); !why.empty()) return Availability{false, why};
+    return a;
+  };
   e.create = [k, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, name)); };
   e.environment = [k](const BackendOptions&) {
     if (!probe_cuda(*k).available) return std::map<std::string, std::string>{};

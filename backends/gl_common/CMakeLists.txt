@@ -15,6 +15,18 @@ target_include_directories(springbench_embedded_shaders PRIVATE ${PROJECT_SOURCE
 target_sources(springbench_backends PRIVATE
   ${CMAKE_CURRENT_SOURCE_DIR}/gl_context.cpp ${CMAKE_CURRENT_SOURCE_DIR}/gl_util.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/gl_renderer.cpp ${CMAKE_CURRENT_SOURCE_DIR}/gl_state.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/png_writer.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/png_writer.cpp ${CMAKE_CURRENT_SOURCE_DIR}/gl_external.cpp
   $<TARGET_OBJECTS:springbench_embedded_shaders>)
 target_link_libraries(springbench_backends PUBLIC OpenGL::OpenGL OpenGL::EGL GLEW::GLEW)
+
+# Vulkan, where found, only allocates and exports memory and semaphores that CUDA and GL import
+# (vulkan_export.hpp): the CUDA backends' --render-path external.
+find_package(Vulkan QUIET)
+if(Vulkan_FOUND)
+  target_sources(springbench_backends PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/vulkan_export.cpp)
+  target_link_libraries(springbench_backends PUBLIC Vulkan::Vulkan)
+  target_compile_definitions(springbench_backends PUBLIC SB_VULKAN_EXPORT=1)
+else()
+  message(STATUS "springbench: no Vulkan (libvulkan-dev): --render-path external is not built")
+  target_compile_definitions(springbench_backends PUBLIC SB_VULKAN_EXPORT=0)
+endif()

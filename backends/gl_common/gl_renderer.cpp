@@ -403,9 +403,9 @@ unsigned GlRenderer::create_gl_buffer(size_t bytes) {
 }
 
 void GlRenderer::release_gl_buffer(unsigned buffer) {
-  auto it = std::find(owned_buffers_.begin(), owned_buffers_.end(), buffer);
-  if (it == owned_buffers_.end()) return;
   forget_vaos_of(buffer);
+  auto it = std::find(owned_buffers_.begin(), owned_buffers_.end(), buffer);
+  if (it == owned_buffers_.end()) return;  // a backend's own buffer: forgotten here, deleted by its owner
   glDeleteBuffers(1, &buffer);
   owned_buffers_.erase(it);
 }
