@@ -7,7 +7,7 @@ python3-numpy, python3-h5py and python3-matplotlib); another `python3` on the PA
     /usr/bin/python3 scripts/report.py SWEEP.h5 [MORE.h5 ...] --out results/<name> [--notes NOTES.md]
 
 It writes DIR/REPORT.md, a CSV copy of each table beside it (table1.csv, table2.csv,
-table2_bandwidth.csv, table3_<backend>.csv, render_paths.csv, runs.csv), PNG plots, and copies of
+table2_bandwidth.csv, table3_<backend>.csv, render_paths.csv, renderers.csv, runs.csv), PNG plots, and copies of
 the snapshots it shows (DIR/snapshots/). Every number comes from the sweep files or from
 scripts/paper_tables.csv (a copy of ../shared/paper/tables.csv): nothing is typed in, interpolated
 or estimated. Each run's median and p10-p90 are recomputed from its `frame_ms` dataset (warm-up
@@ -67,6 +67,11 @@ BACKEND_ORDER = ["cpu_naive", "cpu_omp", "cpu_f64", "cuda_naive", "cuda_smem", "
 GPU_BACKENDS = {"cuda_naive", "cuda_smem", "gl_tf", "gl_compute"}
 CUDA_BACKENDS = ["cuda_naive", "cuda_smem"]
 READBACK = "+readback"
+# The CUDA backends' render paths (--render-path) and the renderers (--renderer): a run's label is
+# its backend's name, then "+external" or "+readback" for a path other than interop, then
+# "+compute" for the compute renderer (bench/driver/sweep.hpp, run_label).
+RENDER_PATHS = ["interop", "external", "readback"]
+COMPUTE = "+compute"
 # The backends whose ordering is compared with the paper's (interop paths only).
 ORDERED_BACKENDS = ["cpu_naive", "cpu_omp", "cuda_naive", "cuda_smem", "gl_tf", "gl_compute"]
 
@@ -753,34 +758,104 @@ def table3(data, paper, label):
     return t
 
 
+def path_label(base, path, renderer_suffix=""):
+    return base + ("" if path == "interop" else "+" + path) + renderer_suffix
+
+
 def render_path_table(data):
-    t = Table(["backend", "integrator", "N", "interop frame ms", "readback frame ms", "readback/interop",
-               "interop sim / render ms", "readback sim / render ms"],
-              ["backend", "integrator", "grid", "interop_status", "interop_median_ms", "readback_status",
-               "readback_median_ms", "readback_over_interop", "interop_median_sim_ms",
-               "interop_median_render_ms", "readback_median_sim_ms", "readback_median_render_ms"])
+    """The CUDA backends' three render paths side by side, per renderer, where a path other than
+    interop was run."""
+    md_h = ["backend", "renderer", "integrator", "N"] + [f"{p} frame ms" for p in RENDER_PATHS] + \
+        [f"{p}/interop" for p in RENDER_PATHS[1:]] + [f"{p} sim / render ms" for p in RENDER_PATHS]
+    cs_h = ["backend", "renderer", "integrator", "grid"]
+    for p in RENDER_PATHS:
+        cs_h += [f"{p}_status", f"{p}_median_ms"]
+    cs_h += [f"{p}_over_interop" for p in RENDER_PATHS[1:]]
+    for p in RENDER_PATHS:
+        cs_h += [f"{p}_median_sim_ms", f"{p}_median_render_ms"]
+    t = Table(md_h, cs_h)
     found = False
     for base in CUDA_BACKENDS:
-        rb = base + READBACK
-        if not data.has_label(rb):
+        for suffix, renderer in (("", "points"), (COMPUTE, "compute")):
+            others = [path_label(base, p, suffix) for p in RENDER_PATHS[1:] if data.has_label(path_label(base, p, suffix))]
+            if not others:
+                continue
+            found = True
+            keys = sorted({(r.integrator, r.n) for label in others for r in data.runs_of(label)},
+                          key=lambda k: (integrator_key(k[0]), k[1]))
+            for integ, n in keys:
+                cells = [Cell(data, path_label(base, p, suffix), integ, n) for p in RENDER_PATHS]
+                for c in cells:
+                    if c.kind == "not_available" and not data.unavailable_reason(c.label):
+                        c.kind, c.text = "not_run", "not run"  # a path not asked for, not one refused
+                split = []
+                for c in cells:
+                    ok = c.run is not None and c.run.ok
+                    split.append((c.run.stats["sim"][0], c.run.stats["render"][0]) if ok else (None, None))
+                ratios = [ratio(c.median, cells[0].median) for c in cells[1:]]
+                md = [base, renderer, integ, grid_name(n)] + [c.markdown(t.notes) for c in cells] + \
+                    [fmt_ratio(r) for r in ratios] + \
+                    [f"{fmt_ms(si)} / {fmt_ms(re_)}" if si is not None else "" for si, re_ in split]
+                cs = [base, renderer, integ, str(n)]
+                for c in cells:
+                    cs += [c.csv_status(), csv_num(c.median)]
+                cs += [csv_num(r) for r in ratios]
+                for si, re_ in split:
+                    cs += [csv_num(si), csv_num(re_)]
+                t.add(md, cs)
+    return t if found else None
+
+
+def renderers_table(data):
+    """Each backend's (and render path's) render_ms with GL_POINTS and with the compute renderer,
+    per grid, as points per second; explicit Euler runs with rendering on."""
+    t = Table(["backend", "N", "points render ms", "points G points/s", "compute render ms",
+               "compute G points/s", "points/compute", "compute sim ms", "compute render/sim"],
+              ["backend", "grid", "points_status", "points_median_render_ms", "points_gpoints_per_s",
+               "compute_status", "compute_median_render_ms", "compute_gpoints_per_s", "points_over_compute",
+               "compute_median_sim_ms", "compute_render_over_sim"])
+    bases = sorted({l[:-len(COMPUTE)] if l.endswith(COMPUTE) else l for l in data.labels
+                    if l != PASSTHROUGH_LABEL}, key=label_key)
+    found = False
+    for base in bases:
+        if not data.has_label(base + COMPUTE):
             continue
         found = True
-        keys = sorted({(r.integrator, r.n) for r in data.runs_of(rb)}, key=lambda k: (integrator_key(k[0]), k[1]))
-        for integ, n in keys:
-            a, b = Cell(data, base, integ, n), Cell(data, rb, integ, n)
-            sims = []
-            for c in (a, b):
-                r = c.run
-                ok = r is not None and r.ok
-                sims.append((r.stats["sim"][0] if ok else None, r.stats["render"][0] if ok else None))
-            rr = ratio(b.median, a.median)
-            t.add([base, integ, grid_name(n), a.markdown(t.notes), b.markdown(t.notes), fmt_ratio(rr),
-                   f"{fmt_ms(sims[0][0])} / {fmt_ms(sims[0][1])}" if sims[0][0] is not None else "",
-                   f"{fmt_ms(sims[1][0])} / {fmt_ms(sims[1][1])}" if sims[1][0] is not None else ""],
-                  [base, integ, str(n), a.csv_status(), csv_num(a.median), b.csv_status(), csv_num(b.median),
-                   csv_num(rr), csv_num(sims[0][0]), csv_num(sims[0][1]), csv_num(sims[1][0]),
-                   csv_num(sims[1][1])])
+        grids = sorted({r.n for l in (base, base + COMPUTE) for r in data.runs_of(l, TABLE_INTEGRATOR)})
+        for n in grids:
+            cells = [Cell(data, label, TABLE_INTEGRATOR, n, metric="render") for label in (base, base + COMPUTE)]
+            rates = [n * n / (c.median * 1e-3) / 1e9 if c.kind == "ok" and c.median > 0 else None for c in cells]
+            rendered = [c.run is not None and c.run.attrs.get("render") == "on" for c in cells]
+            for i, c in enumerate(cells):
+                if c.kind == "ok" and not rendered[i]:
+                    c.kind, c.text, c.median, rates[i] = "off", "rendering off", None, None
+            speedup = ratio(cells[0].median, cells[1].median)
+            sim = cells[1].run.stats["sim"][0] if cells[1].kind == "ok" else None
+            share = ratio(cells[1].median, sim)
+            t.add([base, grid_name(n), cells[0].markdown(t.notes), fmt_ratio(rates[0]), cells[1].markdown(t.notes),
+                   fmt_ratio(rates[1]), fmt_ratio(speedup), fmt_ms(sim), fmt_ratio(share)],
+                  [base, str(n), cells[0].csv_status(), csv_num(cells[0].median), csv_num(rates[0]),
+                   cells[1].csv_status(), csv_num(cells[1].median), csv_num(rates[1]), csv_num(speedup),
+                   csv_num(sim), csv_num(share)])
     return t if found else None
+
+
+def renderers_section(data, save):
+    """The renderers' section of REPORT.md (its table goes to renderers.csv through `save`)."""
+    out = ["## Renderers: GL_POINTS vs the compute rasteriser\n"]
+    t = renderers_table(data)
+    if t is None:
+        out.append("No `+compute` runs in the input (`springbench run --renderer compute`).\n")
+        return "\n".join(out)
+    out.append(f"{INTEGRATOR_TITLES[TABLE_INTEGRATOR]}, rendering on: median render_ms (p10-p90) over the measured "
+               "frames with each renderer (`points`: GL_POINTS, the paper's; `compute`: the compute-shader "
+               "rasteriser, one pixel per point), points per second = N² over that median, points/compute = the "
+               "ratio of the two medians, and the compute run's median sim_ms beside its render_ms. render_ms "
+               "includes what the backend's path to the renderer costs: the upload (CPU backends), the copy "
+               "(CUDA backends' interop and external paths), the read-back and upload (readback).\n")
+    out.append(t.markdown())
+    out.append(save(t, "renderers.csv"))
+    return "\n".join(out)
 
 
 def runs_table(data):
@@ -957,21 +1032,26 @@ def plot_sim_render(data, path):
 
 
 def plot_render_paths(data, path):
-    bases = [b for b in CUDA_BACKENDS if data.has_label(b + READBACK)]
-    if not bases:
+    panels = [(b, suffix) for b in CUDA_BACKENDS for suffix in ("", COMPUTE)
+              if any(data.has_label(path_label(b, p, suffix)) for p in RENDER_PATHS[1:])]
+    if not panels:
         return False
-    fig, axes = plt.subplots(1, len(bases), figsize=(6 * len(bases), 4.5), squeeze=False)
-    for ax, base in zip(axes.flat, bases):
-        integ = TABLE_INTEGRATOR if data.runs_of(base + READBACK, TABLE_INTEGRATOR) else \
-            data.integrators_of(base + READBACK)[0]
-        for label, style in ((base, "-"), (base + READBACK, ":")):
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 4.5), squeeze=False)
+    styles = {"interop": "-", "external": "--", "readback": ":"}
+    for ax, (base, suffix) in zip(axes.flat, panels):
+        labels = [path_label(base, p, suffix) for p in RENDER_PATHS]
+        present = [l for l in labels[1:] if data.has_label(l)]
+        integ = TABLE_INTEGRATOR if any(data.runs_of(l, TABLE_INTEGRATOR) for l in present) else \
+            data.integrators_of(present[0])[0]
+        for p, label in zip(RENDER_PATHS, labels):
             for metric, marker in (("frame", "o"), ("render", "^")):
                 xs, med, lo, hi = ok_series(data, label, integ, metric)
                 if xs and np.all(med > 0):
-                    ax.errorbar(xs, med, yerr=[med - lo, hi - med], fmt=marker + style, capsize=2,
+                    ax.errorbar(xs, med, yerr=[med - lo, hi - med], fmt=marker + styles[p], capsize=2,
                                 color=colour(label) if metric == "frame" else "tab:orange",
                                 label=f"{label}: {metric}_ms")
-        loglog_axes(ax, f"{base}, {integ}: interop (solid) vs readback (dotted)")
+        renderer = "compute renderer" if suffix else "GL_POINTS"
+        loglog_axes(ax, f"{base}, {integ}, {renderer}: interop (solid), external (dashed), readback (dotted)")
         ax.legend(fontsize=7)
     return save_figure(fig, path)
 
@@ -1189,14 +1269,15 @@ def reading(data, paper):
 
     lines = []
     for base in CUDA_BACKENDS:
-        rb = base + READBACK
-        parts = []
-        for r in data.runs_of(rb, TABLE_INTEGRATOR):
-            a = data.run(base, TABLE_INTEGRATOR, r.n)
-            if r.ok and a is not None and a.ok:
-                parts.append(f"{fmt_ratio(r.stats['frame'][0] / a.stats['frame'][0])}x at {grid_name(r.n)}")
-        if parts:
-            lines.append(f"- {base}: readback over interop frame time " + ", ".join(parts))
+        for suffix in ("", COMPUTE):
+            for path in RENDER_PATHS[1:]:
+                parts = []
+                for r in data.runs_of(path_label(base, path, suffix), TABLE_INTEGRATOR):
+                    a = data.run(base + suffix, TABLE_INTEGRATOR, r.n)
+                    if r.ok and a is not None and a.ok:
+                        parts.append(f"{fmt_ratio(r.stats['frame'][0] / a.stats['frame'][0])}x at {grid_name(r.n)}")
+                if parts:
+                    lines.append(f"- {base + suffix}: {path} over interop frame time " + ", ".join(parts))
     if lines:
         out.append("**Render paths**:\n\n" + "\n".join(lines))
 
@@ -1407,19 +1488,25 @@ def write_report(args, argv):
         md.append(save(t3, f"table3_{label}.csv"))
 
     rp = render_path_table(data)
-    md.append("## Render paths of the CUDA backends: interop vs readback\n")
+    md.append("## Render paths of the CUDA backends: interop, external, readback\n")
     if rp is None:
-        md.append("No `+readback` runs in the input (`springbench run --render-path readback`).\n")
+        md.append("No `+external` or `+readback` runs in the input (`springbench run --render-path external|readback`).\n")
     else:
+        md.append("interop maps, copies into and unmaps the renderer's buffer every frame; external shares it once "
+                  "(external memory, ordered by external semaphores); readback copies to the host and uploads. "
+                  "Median ms per frame (p10-p90), and the ratio of each path's median to interop's.\n")
         md.append(rp.markdown())
         md.append(save(rp, "render_paths.csv"))
+
+    md.append(renderers_section(data, save))
 
     md.append("## Plots\n")
     plots = [("plot_backends.png", "ms per frame against grid size, per backend, ours and the paper's",
               lambda p: plot_backends(data, paper, p)),
              ("plot_integrators.png", "the integrators, per backend", lambda p: plot_integrators(data, paper, p)),
              ("plot_sim_render.png", "the split between simulation and rendering", lambda p: plot_sim_render(data, p)),
-             ("plot_render_paths.png", "interop vs readback, CUDA backends", lambda p: plot_render_paths(data, p))]
+             ("plot_render_paths.png", "interop, external and readback, CUDA backends",
+              lambda p: plot_render_paths(data, p))]
     for name, caption, fn in plots:
         if fn(os.path.join(out, name)):
             written.append(name)

@@ -304,6 +304,17 @@ class CraftedGpu(unittest.TestCase):
                              sim=frames(rng, 2 * scale), render=frames(rng, 4.0), attrs={"render_path": "readback"}))
             runs.append(dict(label="gl_compute", integrator="explicit_euler", n=n, sim=frames(rng, 1.5 * scale),
                              render=frames(rng, 0.4)))
+            # The external path and the compute renderer (the latter only at 128 for gl_compute).
+            runs.append(dict(label="cuda_smem+external", backend="cuda_smem", integrator="explicit_euler", n=n,
+                             sim=frames(rng, 2 * scale), render=frames(rng, 0.3), attrs={"render_path": "external"}))
+            runs.append(dict(label="cuda_smem+compute", backend="cuda_smem", integrator="explicit_euler", n=n,
+                             sim=frames(rng, 2 * scale), render=frames(rng, 0.05),
+                             attrs={"render_path": "interop", "renderer": "compute"}))
+            runs.append(dict(label="cuda_smem+external+compute", backend="cuda_smem", integrator="explicit_euler",
+                             n=n, sim=frames(rng, 2 * scale), render=frames(rng, 0.02),
+                             attrs={"render_path": "external", "renderer": "compute"}))
+        runs.append(dict(label="gl_compute+compute", backend="gl_compute", integrator="explicit_euler", n=128,
+                         sim=frames(rng, 4.5), render=frames(rng, 0.01), attrs={"renderer": "compute"}))
         runs[2]["attrs"]["snapshot"] = snap  # cuda_smem 64
         runs.append(dict(label="gl_tf", integrator="explicit_euler", n=64, sim=frames(rng, 1.2),
                          render=frames(rng, 0.4)))
@@ -432,14 +443,53 @@ class CraftedGpu(unittest.TestCase):
         self.assertIn("of the card's measured copy bandwidth (2000 GB/s)", self.text)
 
     def test_render_paths(self):
-        rows = {(x["backend"], x["grid"]): x for x in read_csv(os.path.join(self.out, "render_paths.csv"))}
-        r = rows[("cuda_smem", "128")]
-        self.assertEqual(float(r["readback_over_interop"]),
-                         self.median("cuda_smem+readback", "explicit_euler", 128) /
-                         self.median("cuda_smem", "explicit_euler", 128))
-        self.assertNotIn(("cuda_naive", "64"), rows)  # no readback runs of cuda_naive
+        rows = {(x["backend"], x["renderer"], x["grid"]): x
+                for x in read_csv(os.path.join(self.out, "render_paths.csv"))}
+        r = rows[("cuda_smem", "points", "128")]
+        interop = self.median("cuda_smem", "explicit_euler", 128)
+        self.assertEqual(float(r["interop_median_ms"]), interop)
+        self.assertEqual(float(r["readback_over_interop"]), self.median("cuda_smem+readback", "explicit_euler", 128) /
+                         interop)
+        self.assertEqual(float(r["external_over_interop"]), self.median("cuda_smem+external", "explicit_euler", 128) /
+                         interop)
+        self.assertEqual(float(r["external_median_render_ms"]),
+                         self.median("cuda_smem+external", "explicit_euler", 128, "render"))
+        # The compute renderer's row: external beside interop, readback not run (not "not available").
+        c = rows[("cuda_smem", "compute", "64")]
+        self.assertEqual(float(c["external_over_interop"]),
+                         self.median("cuda_smem+external+compute", "explicit_euler", 64) /
+                         self.median("cuda_smem+compute", "explicit_euler", 64))
+        self.assertEqual(c["readback_status"], "not run")
+        self.assertEqual(c["readback_over_interop"], "")
+        self.assertNotIn(("cuda_naive", "points", "64"), rows)  # no other path of cuda_naive
+        header, body = markdown_table(self.text, "## Render paths of the CUDA backends: interop, external, readback")
+        self.assertEqual(header[4:7], ["interop frame ms", "external frame ms", "readback frame ms"])
         self.assertTrue(os.path.isfile(os.path.join(self.out, "plot_render_paths.png")))
-        self.assertIn("![interop vs readback, CUDA backends](plot_render_paths.png)", self.text)
+        self.assertIn("![interop, external and readback, CUDA backends](plot_render_paths.png)", self.text)
+        reading = self.text.split("## Reading\n", 1)[1].split("\n## ", 1)[0]
+        self.assertIn("- cuda_smem: external over interop frame time", reading)
+        self.assertIn("- cuda_smem+compute: external over interop frame time", reading)
+
+    def test_renderers_points_per_second(self):
+        rows = {(x["backend"], x["grid"]): x for x in read_csv(os.path.join(self.out, "renderers.csv"))}
+        for base, n in (("cuda_smem", 64), ("cuda_smem+external", 128), ("gl_compute", 128)):
+            r = rows[(base, str(n))]
+            points = self.median(base, "explicit_euler", n, "render")
+            compute = self.median(base + "+compute", "explicit_euler", n, "render")
+            self.assertEqual(float(r["points_median_render_ms"]), points)
+            self.assertEqual(float(r["compute_median_render_ms"]), compute)
+            self.assertAlmostEqual(float(r["points_gpoints_per_s"]), n * n / (points * 1e-3) / 1e9)
+            self.assertAlmostEqual(float(r["compute_gpoints_per_s"]), n * n / (compute * 1e-3) / 1e9)
+            self.assertAlmostEqual(float(r["points_over_compute"]), points / compute)
+            self.assertAlmostEqual(float(r["compute_render_over_sim"]),
+                                   compute / self.median(base + "+compute", "explicit_euler", n, "sim"))
+        # gl_compute has no compute run at 64: that side says so, with no rate.
+        r = rows[("gl_compute", "64")]
+        self.assertEqual(r["compute_status"], "not run")
+        self.assertEqual(r["compute_gpoints_per_s"], "")
+        self.assertNotIn(("cuda_naive", "64"), rows)  # no compute runs of cuda_naive
+        header, body = markdown_table(self.text, "## Renderers: GL_POINTS vs the compute rasteriser")
+        self.assertIn("compute G points/s", header)
 
     def test_snapshot_copied(self):
         self.assertTrue(os.path.isfile(os.path.join(self.out, "snapshots", "cuda_smem_explicit_euler_64.png")))
