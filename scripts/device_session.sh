@@ -17,6 +17,12 @@
 # PHASE baseline: the perf gate's baseline, a render-off sweep of the same benchmarks, block shapes
 #   and work-group sizes.
 # PHASE clocks: GL microbenchmarks with and without a CUDA context in the process, clocks sampled.
+# PHASE render (~150 s): the renderers and render paths (issue 13): the GL, GPU and external-path
+#   tests, then explicit Euler on the paper scenario at 64..2048 in one file (render.h5): both
+#   renderers (--renderer points|compute) for every GPU backend, with snapshots, and the CUDA
+#   backends' external and readback paths with both renderers. The targets read from it: at 2048^2
+#   the compute renderer's render_ms against sim_ms and GL_POINTS', at 64^2 a CUDA frame on the
+#   external path. Report: scripts/report.py render.h5 (sections "Render paths" and "Renderers").
 # PHASE rest: the CPU backends' sweep (a second file; the report merges them), the order and
 #   stability studies, compute-sanitizer racecheck, cuda_smem's block shapes and the perf gate's
 #   baseline (scripts/make_gpu_baseline.sh).
@@ -24,7 +30,7 @@
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|render}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -39,6 +45,19 @@ if [ -z "${__EGL_VENDOR_LIBRARY_FILENAMES:-}" ]; then
     if [ -e "$j" ]; then export __EGL_VENDOR_LIBRARY_FILENAMES=$j; break; fi
   done
 fi
+# --render-path external exports its shared memory from NVIDIA's Vulkan driver (it lives in
+# libGLX_nvidia): find its ICD file, or write one for the library, and say in egl.log what was found.
+if [ -z "${VK_ICD_FILENAMES:-}" ]; then
+  icd=$(find /etc/vulkan /usr/share/vulkan /usr/local/nvidia -name 'nvidia_icd*.json' 2>/dev/null | head -1)
+  if [ -z "$icd" ]; then
+    glx=$(find / \( -path /proc -o -path /sys -o -path /dev \) -prune -o -name 'libGLX_nvidia.so.0' -print 2>/dev/null | head -1)
+    if [ -n "$glx" ]; then
+      icd=$(mktemp --suffix=_nvidia_icd.json)
+      printf '{"file_format_version": "1.0.0", "ICD": {"library_path": "%s", "api_version": "1.3"}}\n' "$glx" >"$icd"
+    fi
+  fi
+  [ -n "$icd" ] && export VK_ICD_FILENAMES=$icd VK_DRIVER_FILES=$icd
+fi
 if ! ldconfig -p | grep -q libEGL_nvidia; then
   lib=$(find / \( -path /proc -o -path /sys -o -path /dev \) -prune -o -name 'libEGL_nvidia.so*' -print 2>/dev/null | head -1)
   [ -n "$lib" ] && export LD_LIBRARY_PATH="$(dirname "$lib")${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
@@ -46,6 +65,7 @@ fi
 {
   echo "__EGL_VENDOR_LIBRARY_FILENAMES=${__EGL_VENDOR_LIBRARY_FILENAMES:-}"
   echo "LD_LIBRARY_PATH=${LD_LIBRARY_PATH:-}"
+  echo "VK_ICD_FILENAMES=${VK_ICD_FILENAMES:-} ($(cat "${VK_ICD_FILENAMES:-/dev/null}" 2>/dev/null))"
   ls -la /usr/local/nvidia/share/glvnd/egl_vendor.d /usr/share/glvnd/egl_vendor.d 2>&1
   find / \( -path /proc -o -path /sys -o -path /dev \) -prune -o \( -name '*nvidia*.json' -o -name 'libEGL_nvidia*' \) -print 2>/dev/null | head -20
   ldconfig -p | grep -iE "libEGL|GLdispatch|nvidia-eglcore"
@@ -223,6 +243,26 @@ clocks)
   at "sweep"; step "sweep gl" clocks.log 40 "$SB" run --backend gl_compute,gl_tf --integrator explicit_euler \
     --grid 1024,2048 --render off --diagnostics-every 10 --final-states-max 0 --quiet --out "$OUT/sweep_gl.h5"
   kill "$clock_sampler" 2>/dev/null
+  ;;
+render)
+  # Issue 13. One file, one card: every combination is a label of its own in render.h5
+  # (<backend>[+external|+readback][+compute]). Diagnostics only at the first and last frame and
+  # no final states, so that the 2048^2 runs time frames, not downloads.
+  machine 30
+  step "render tests" tests.log 60 "$BIN/springbench_tests" --gtest_brief=1 \
+    --gtest_filter='GlRenderer.*:GlExternal.*:GlShaders.*:CudaRegistry.*:CudaGpu.ExternalPath*:CudaGpu.InteropAndReadback*'
+  rc=(run --integrator explicit_euler --grid $GRIDS --frames 60 --warmup 10 --diagnostics-every 70
+      --final-states-max 0 --quiet --out "$OUT/render.h5")
+  for renderer in compute points; do
+    step "render $renderer" sweep.log 35 "$SB" "${rc[@]}" --backend cuda_naive,cuda_smem,gl_tf,gl_compute \
+      --renderer "$renderer" --snapshot "$SNAP"
+  done
+  for path in external readback; do
+    for renderer in compute points; do
+      step "render $path $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_naive,cuda_smem \
+        --render-path "$path" --renderer "$renderer"
+    done
+  done
   ;;
 *)
   echo "unknown phase $phase" >&2
