@@ -54,6 +54,11 @@ const std::vector<BackendEntry>& backend_registry() {
 std::unique_ptr<Renderer> create_renderer(const BackendOptions&) { throw BackendError(std::string("no renderer: ") + kNoGl); }
 #endif
 
+std::string renderer_name_problem(const std::string& name) {
+  if (name == "points" || name == "compute") return "";
+  return "--renderer: '" + name + "' is not points or compute";
+}
+
 const BackendEntry* find_backend(const std::string& name) {
   for (const auto& e : backend_registry())
     if (e.name == name) return &e;
@@ -68,8 +73,12 @@ std::vector<std::pair<const BackendEntry*, Availability>> probe_every_backend(co
 }
 
 std::string run_label(const BackendEntry& entry, const BackendOptions& options) {
-  const bool readback = entry.honours_render_path && options.render && options.render_path == "readback";
-  return entry.name + (readback ? "+readback" : "") + (entry.variant_suffix ? entry.variant_suffix(options) : "");
+  std::string label = entry.name;
+  if (options.render) {
+    if (entry.honours_render_path && options.render_path != "interop") label += "+" + options.render_path;
+    if (options.renderer != "points") label += "+" + options.renderer;
+  }
+  return label + (entry.variant_suffix ? entry.variant_suffix(options) : "");
 }
 
 BackendEntry unbuilt_backend(const std::string& name, const std::string& description, const std::string& reason) {

@@ -27,7 +27,9 @@ struct BackendError : std::runtime_error {
 struct BackendOptions {
   int threads = 0;                     // CPU threads (0: OMP_NUM_THREADS or every core)
   bool render = true;                  // draw every frame through the renderer
-  std::string render_path = "interop"; // CUDA backends: "interop" or "readback"
+  std::string render_path = "interop"; // CUDA backends: "interop", "external" or "readback"
+  std::string renderer = "points";     // "points" (GL_POINTS) or "compute" (compute-shader rasteriser)
+  bool raster_force_32bit = false;     // tests: the compute renderer's 32-bit fallback where 64-bit atomics exist
   int block_x = 8, block_y = 8;        // CUDA block shape (cuda_smem's tile)
   std::string gl_device = "auto";      // EGL device: auto, nvidia, llvmpipe (software), or an index
   int resolution_x = 1024, resolution_y = 1024;  // offscreen framebuffer
@@ -52,9 +54,13 @@ class Renderer {
   // into it itself (CUDA-GL interop registers it). The renderer keeps ownership; it is freed by
   // release_gl_buffer or when the renderer is destroyed.
   virtual unsigned create_gl_buffer(size_t bytes) = 0;
+  // Frees a buffer of create_gl_buffer. Given a backend's own buffer that it drew from, forgets
+  // what it holds about it (the backend is about to delete it).
   virtual void release_gl_buffer(unsigned buffer) = 0;
   // Writes the last frame drawn to a PNG file; throws std::runtime_error on failure.
   virtual void write_png(const std::string& path) = 0;
+  // What the run record says about the renderer (name -> value): which one, how it draws.
+  virtual std::map<std::string, std::string> run_attributes() const { return {}; }
 };
 
 struct FrameTimes {
@@ -114,8 +120,10 @@ struct BackendEntry {
   std::function<std::string(const BackendOptions&)> variant_suffix = nullptr;
 };
 
-// The label a backend's runs are stored under with these options: its name, "+readback" where it
-// honours --render-path and renders that way, then its variant suffix.
+// The run's name under /runs/ with these options: the backend's, then, when rendering is on,
+// "+readback" or "+external" for a CUDA backend's render path other than interop and "+compute" for
+// the compute renderer, then the backend's variant suffix (cuda_smem+external+compute+fast), so
+// that one file holds every combination.
 std::string run_label(const BackendEntry& entry, const BackendOptions& options);
 
 // Every backend springbench knows of, built in or not, in a fixed order.

@@ -198,6 +198,8 @@ SweepResult run_sweep(const SweepPlan& plan) {
     at.integer["diagnostics_every"] = sc.diagnostics_every;
     at.text["render"] = plan.options.render ? "on" : "off";
     if (pr.entry->honours_render_path && plan.options.render) at.text["render_path"] = plan.options.render_path;
+    if (renderer)
+      for (const auto& [k, v] : renderer->run_attributes()) at.text[k] = v;
     at.text["started"] = utc_timestamp();
 
     const long long total_frames = static_cast<long long>(sc.frames) + sc.warmup;

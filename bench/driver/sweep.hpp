@@ -49,6 +49,7 @@ struct SweepResult {
 // problems found before the first run (nothing is written then, except a new file's header).
 SweepResult run_sweep(const SweepPlan& plan);
 
+
 // The per-frame statistics every report uses: linear-interpolated percentile (numpy's default).
 double percentile(std::vector<double> values, double q);
 
