@@ -46,6 +46,7 @@ const std::vector<BackendEntry>& backend_registry() {
       not_in_default_sweep(GL_BACKEND(gl_tf_passthrough_entry, "gl_tf_passthrough", "transform-feedback pass-through (gl_tf's cost without physics)")),
       CUDA_BACKEND(cuda_naive_entry, "cuda_naive", "CUDA, global memory, one thread per node"),
       CUDA_BACKEND(cuda_smem_entry, "cuda_smem", "CUDA, shared-memory tiles with a 2-node halo"),
+      CUDA_BACKEND(cuda_fused_entry, "cuda_fused", "CUDA, K substeps per launch (temporal blocking)"),
   };
   return entries;
 }

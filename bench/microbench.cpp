@@ -67,7 +67,7 @@ usage: springbench_microbench [options] [Google Benchmark flags]
                          initial state, so no timed frame lies past the scenario's run
   --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
   --block WxH            CUDA block shape (default 8x8)
-  --cuda-math exact|fast --cuda-graph on|off   as for springbench run
+  --cuda-math exact|fast --cuda-graph on|off --fuse K   as for springbench run
   --gl-device D          EGL device: auto, nvidia, llvmpipe, or an index
   --workgroup N          gl_compute work-group size (default 256)
   --help                 this text
@@ -110,7 +110,7 @@ Config parse_command_line(int argc, char** argv, bool& help) {
   c.passthrough.push_back(argv[0]);
   const std::set<std::string> valued = {"--backends", "--integrators", "--grids",  "--scenario", "--substeps",
                                         "--warmup",   "--threads",     "--block",  "--gl-device", "--workgroup",
-                                        "--cuda-math", "--cuda-graph"};
+                                        "--cuda-math", "--cuda-graph", "--fuse"};
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a.rfind("--benchmark_", 0) == 0 || a.rfind("--v=", 0) == 0) {
@@ -149,6 +149,7 @@ Config parse_command_line(int argc, char** argv, bool& help) {
       if (c.options.block_x * c.options.block_y > 1024) throw UsageError("--block: " + value + " has more than 1024 threads");
     } else if (flag == "--gl-device") c.options.gl_device = value;
     else if (flag == "--workgroup") c.options.gl_workgroup = static_cast<int>(parse_int(flag, value, 1, 1024));
+    else if (flag == "--fuse") c.options.fuse_substeps = static_cast<int>(parse_int(flag, value, 1, 64));
     else if (flag == "--cuda-math") {
       if (value != "exact" && value != "fast") throw UsageError("--cuda-math: '" + value + "' is not exact or fast");
       c.options.cuda_math = value;

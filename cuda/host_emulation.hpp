@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "core/model.hpp"
+#include "fused.hpp"
 #include "pass_schedule.hpp"
 #include "state_layout.hpp"
 #include "tile.hpp"
@@ -22,7 +23,7 @@
 namespace sb {
 namespace gpu {
 
-enum class KernelVariant { Naive, Smem };
+enum class KernelVariant { Naive, Smem, Fused };
 
 template <PassKind K>
 void emulate_naive_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
@@ -66,11 +67,33 @@ inline void emulate_pass(KernelVariant v, const Pass& pass, const ModelParams<fl
   dispatch_pass_kind(pass.kind, [&](auto kind) { emulate_pass<decltype(kind)::value>(v, p, pass.args, bw, bh); });
 }
 
+// One cuda_fused launch, block by block: each phase for every thread before the next phase (the
+// kernel's __syncthreads()), over a tile filled with NaN first so that a read of a cell no phase
+// wrote shows up in the results.
+inline void emulate_fused_launch(Integrator integrator, const FusedArgs& f, const ModelParams<float>& fixed, int bw,
+                                 int bh) {
+  const int blocks_x = (fixed.n + bw - 1) / bw, blocks_y = (fixed.n + bh - 1) / bh;
+  const float nan = std::nanf("");
+  std::vector<F4> smem(static_cast<size_t>(fused_tile_bytes(integrator, bw, bh, f.passes) / sizeof(F4)));
+  const int threads = bw * bh;
+  for (int by = 0; by < blocks_y; ++by)
+    for (int bx = 0; bx < blocks_x; ++bx) {
+      smem.assign(smem.size(), F4{nan, nan, nan, nan});
+      const FusedBlock b{bx, by, bw, bh, f.passes, fixed.n};
+      fused_block(b, integrator, f, fixed, smem.data(), [&](auto&& phase) {
+        for (int t = 0; t < threads; ++t) phase(t, threads);
+      });
+    }
+}
+
 // A whole run, as the CUDA backend does it, on host memory.
 class HostEmulator {
  public:
-  HostEmulator(KernelVariant variant, int block_x, int block_y) : variant_(variant), bw_(block_x), bh_(block_y) {
+  // fuse: cuda_fused's substeps per launch (the other variants ignore it).
+  HostEmulator(KernelVariant variant, int block_x, int block_y, int fuse = 4)
+      : variant_(variant), bw_(block_x), bh_(block_y), fuse_(fuse) {
     if (bw_ < 1 || bh_ < 1) throw std::invalid_argument("HostEmulator: block shape must be at least 1 x 1");
+    if (fuse_ < 1) throw std::invalid_argument("HostEmulator: at least 1 substep per launch");
   }
 
   void init(const RunSetup& setup) {
@@ -97,15 +120,20 @@ class HostEmulator {
     std::vector<SubstepDrag> drags(static_cast<size_t>(substeps));
     for (int sub = 0; sub < substeps; ++sub) drags[sub] = drag_of(setup_->params<float>(frame, sub));
     const ModelParams<float> fixed = convert_params<float>(setup_->base_params());
-    for_each_frame_pass(setup_->integrator(), bufs_, substeps, drags.data(),
-                        [&](const Pass& pass) { emulate_pass(variant_, pass, fixed, bw_, bh_); });
+    const Integrator integrator = setup_->integrator();
+    if (variant_ == KernelVariant::Fused)
+      for_each_frame_launch(integrator, bufs_, substeps, fuse_, drags.data(),
+                            [&](const FusedArgs& f) { emulate_fused_launch(integrator, f, fixed, bw_, bh_); });
+    else
+      for_each_frame_pass(integrator, bufs_, substeps, drags.data(),
+                          [&](const Pass& pass) { emulate_pass(variant_, pass, fixed, bw_, bh_); });
   }
 
   void download(HostState& out) const { arrays_to_host(*setup_, bufs_.pos, bufs_.vel, out); }
 
  private:
   KernelVariant variant_;
-  int bw_, bh_;
+  int bw_, bh_, fuse_;
   const RunSetup* setup_ = nullptr;
   std::vector<F4> memory_;
   StateBuffers bufs_;

@@ -7,6 +7,7 @@
 #include <cstddef>
 
 #include "core/physics.hpp"
+#include "fused.hpp"
 #include "pass_schedule.hpp"
 
 namespace sb {
@@ -38,17 +39,22 @@ inline const char* cuda_math_description(CudaMath m) {
 }
 
 struct KernelSet {
-  const char* variant;      // "naive" or "smem"
+  const char* variant;      // "naive", "smem" or "fused"
   const char* description;  // for run attributes
   CudaMath math;
-  // Launches one pass over the n x n grid with blocks of bw x bh threads on `stream`, and checks
-  // the launch (SB_CUDA_CHECK_LAUNCH). Asynchronous.
+  int default_block_x, default_block_y;  // the block shape without --block
+  // Per-pass sets (naive, smem): launches one pass over the n x n grid with blocks of bw x bh
+  // threads on `stream`, and checks the launch (SB_CUDA_CHECK_LAUNCH). Asynchronous. Null for fused.
   void (*launch)(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream);
-  // The compiled kernel of a pass kind, for its registers and limits; also tells whether this
-  // binary has a kernel image the current device can run.
-  cudaError_t (*attributes)(PassKind kind, cudaFuncAttributes* out);
-  // Dynamic shared memory per block (0 for naive).
-  size_t (*shared_bytes)(int bw, int bh);
+  // cuda_fused: one launch of args.substeps substeps (cuda/fused.hpp); checked, asynchronous. Null
+  // for the per-pass sets.
+  void (*launch_substeps)(Integrator integrator, const FusedArgs& args, const ModelParams<float>& p, int bw, int bh,
+                          cudaStream_t stream);
+  // The compiled kernel of a pass kind (fused: of the integrator), for its registers and limits;
+  // also tells whether this binary has a kernel image the current device can run.
+  cudaError_t (*attributes)(Integrator integrator, PassKind kind, cudaFuncAttributes* out);
+  // Dynamic shared memory per block (0 for naive; fused: for launches of `substeps_per_launch`).
+  size_t (*shared_bytes)(Integrator integrator, int bw, int bh, int substeps_per_launch);
   // Allows every kernel of the set `bytes` of dynamic shared memory per block (the opt-in that
   // blocks above 48 KiB need); checked.
   void (*allow_shared_bytes)(size_t bytes);
@@ -58,6 +64,8 @@ const KernelSet& naive_kernels_exact();
 const KernelSet& naive_kernels_fast();
 const KernelSet& smem_kernels_exact();
 const KernelSet& smem_kernels_fast();
+const KernelSet& fused_kernels_exact();
+const KernelSet& fused_kernels_fast();
 
 }  // namespace gpu
 }  // namespace sb

@@ -26,20 +26,20 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaS
   });
 }
 
-cudaError_t attributes(PassKind kind, cudaFuncAttributes* out) {
+cudaError_t attributes(Integrator, PassKind kind, cudaFuncAttributes* out) {
   cudaError_t e = cudaErrorInvalidValue;
   dispatch_pass_kind(kind, [&](auto k) { e = cudaFuncGetAttributes(out, naive_kernel<decltype(k)::value>); });
   return e;
 }
 
-size_t shared_bytes(int, int) { return 0; }
+size_t shared_bytes(Integrator, int, int, int) { return 0; }
 void allow_shared_bytes(size_t) {}
 
 }  // namespace
 
 const KernelSet& SB_KERNEL_SET(naive_kernels)() {
-  static const KernelSet set{"naive", "one thread per node, neighbours read from global memory", kKernelMath,
-                             launch, attributes, shared_bytes, allow_shared_bytes};
+  static const KernelSet set{"naive", "one thread per node, neighbours read from global memory", kKernelMath, 8, 8,
+                             launch, nullptr, attributes, shared_bytes, allow_shared_bytes};
   return set;
 }
 

@@ -143,11 +143,12 @@ SB_HD auto neighbour_fetch(const ModelParams<float>& p, const Source& src) {
 }
 
 // One pass for node (ix, iy): reads its own and its neighbours' stage state from `src`, the base
-// state and accumulators from global memory, and writes exactly what the CPU simulator writes.
-// The arithmetic is the physics core's; the writes and their w slots mirror CpuSimulator.
+// state and accumulators from a's arrays at index i, and writes exactly what the CPU simulator
+// writes there. The arithmetic is the physics core's; the writes and their w slots mirror
+// CpuSimulator. The arrays are the grid's in global memory (i = iy * n + ix) or cuda_fused's tile
+// planes in shared memory (i = the node's tile cell).
 template <PassKind K, class Source>
-SB_HD void node_pass(int ix, int iy, const ModelParams<float>& p, const PassArgs& a, const Source& src) {
-  const int i = iy * p.n + ix;
+SB_HD void node_pass(int ix, int iy, int i, const ModelParams<float>& p, const PassArgs& a, const Source& src) {
   F4 sp, sv;
   src.load(ix, iy, sp, sv);  // the node's own stage state
   auto fetch = neighbour_fetch<K>(p, src);
@@ -206,7 +207,7 @@ SB_HD void node_pass(int ix, int iy, const ModelParams<float>& p, const PassArgs
 template <PassKind K>
 SB_HD void naive_thread(int ix, int iy, const ModelParams<float>& p, const PassArgs& a) {
   if (ix >= p.n || iy >= p.n) return;
-  node_pass<K>(ix, iy, p, a, GlobalSource{a.src_pos, a.src_vel, p.n});
+  node_pass<K>(ix, iy, iy * p.n + ix, p, a, GlobalSource{a.src_pos, a.src_vel, p.n});
 }
 
 }  // namespace gpu

@@ -21,7 +21,7 @@ namespace gpu {
 // Calls f(std::integral_constant<PassKind, kind>{}): from a pass kind known at run time to the
 // template instance of a kernel or emulated pass.
 template <class F>
-void dispatch_pass_kind(PassKind kind, F&& f) {
+SB_HD void dispatch_pass_kind(PassKind kind, F&& f) {
   using K = PassKind;
   switch (kind) {
     case K::ExplicitEuler: f(std::integral_constant<K, K::ExplicitEuler>{}); return;
@@ -62,7 +62,7 @@ struct StateBuffers {
 
 // How many n x n float4 arrays an integrator needs: pos, vel and their outputs, plus the midpoint
 // state (2) or RK4's two stage states and two accumulators (6). As CpuSimulator::bytes_needed.
-inline int state_array_count(Integrator integrator) {
+SB_HD int state_array_count(Integrator integrator) {
   int arrays = 4;
   if (integrator == Integrator::Midpoint) arrays += 2;
   if (integrator == Integrator::Rk4) arrays += 6;
@@ -78,12 +78,11 @@ inline size_t state_bytes(int n, Integrator integrator) {
   return static_cast<size_t>(state_array_count(integrator)) * sizeof(F4) * padded_nodes(n);
 }
 
-// Hands out `state_array_count` arrays from one allocation of state_bytes(n, integrator), in a
-// fixed order.
-inline StateBuffers carve_state(F4* base, int n, Integrator integrator) {
+// Hands out `state_array_count` arrays of `stride` F4 each from `base`, in a fixed order: the
+// device's state (stride padded_nodes(n)) and cuda_fused's shared-memory tile (stride: its cells).
+SB_HD StateBuffers carve_planes(F4* base, size_t stride, Integrator integrator) {
   StateBuffers b;
   F4* next = base;
-  const size_t stride = padded_nodes(n);
   auto take = [&]() {
     F4* p = next;
     next += stride;
@@ -106,12 +105,17 @@ inline StateBuffers carve_state(F4* base, int n, Integrator integrator) {
   return b;
 }
 
+// The device's state: one allocation of state_bytes(n, integrator).
+inline StateBuffers carve_state(F4* base, int n, Integrator integrator) {
+  return carve_planes(base, padded_nodes(n), integrator);
+}
+
 struct Pass {
   PassKind kind;
   PassArgs args;
 };
 
-inline int substep_passes_without_drag(Integrator integrator, const StateBuffers& b, Pass (&out)[4]) {
+SB_HD int substep_passes_without_drag(Integrator integrator, const StateBuffers& b, Pass (&out)[4]) {
   PassArgs one{b.pos, b.vel, b.pos, b.vel, nullptr, nullptr, b.pos_out, b.vel_out, 0, nullptr};
   switch (integrator) {
     case Integrator::ExplicitEuler: out[0] = {PassKind::ExplicitEuler, one}; return 1;
@@ -142,14 +146,18 @@ inline int substep_passes_without_drag(Integrator integrator, const StateBuffers
   return 0;
 }
 
-inline void end_substep(StateBuffers& b) {
-  std::swap(b.pos, b.pos_out);
-  std::swap(b.vel, b.vel_out);
+SB_HD void end_substep(StateBuffers& b) {
+  F4* pos = b.pos;
+  F4* vel = b.vel;
+  b.pos = b.pos_out;
+  b.vel = b.vel_out;
+  b.pos_out = pos;
+  b.vel_out = vel;
 }
 
 // The passes of one substep, in order, into `out`; returns how many (1, 2 or 4). Each pass reads
 // the substep's drag from `drag`.
-inline int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&out)[4],
+SB_HD int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&out)[4],
                           const SubstepDrag* drag = nullptr) {
   const int count = substep_passes_without_drag(integrator, b, out);
   for (int k = 0; k < count; ++k) out[k].args.drag = drag;

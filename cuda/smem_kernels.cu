@@ -29,19 +29,19 @@ __global__ void smem_kernel(ModelParams<float> params, PassArgs a) {
   smem_compute_thread<K>(bx, by, tx, ty, bw, bh, p, a, tile);
 }
 
-size_t shared_bytes(int bw, int bh) { return static_cast<size_t>(tile_bytes(bw, bh)); }
+size_t shared_bytes(Integrator, int bw, int bh, int) { return static_cast<size_t>(tile_bytes(bw, bh)); }
 
 void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream) {
   const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
   const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
-  const size_t smem = shared_bytes(bw, bh);
+  const size_t smem = static_cast<size_t>(tile_bytes(bw, bh));
   dispatch_pass_kind(pass.kind, [&](auto kind) {
     smem_kernel<decltype(kind)::value><<<grid, block, smem, stream>>>(p, pass.args);
     SB_CUDA_CHECK_LAUNCH("smem_kernel", pass_kind_name(kind));
   });
 }
 
-cudaError_t attributes(PassKind kind, cudaFuncAttributes* out) {
+cudaError_t attributes(Integrator, PassKind kind, cudaFuncAttributes* out) {
   cudaError_t e = cudaErrorInvalidValue;
   dispatch_pass_kind(kind, [&](auto k) { e = cudaFuncGetAttributes(out, smem_kernel<decltype(k)::value>); });
   return e;
@@ -61,7 +61,7 @@ const KernelSet& SB_KERNEL_SET(smem_kernels)() {
   static const KernelSet set{"smem",
                              "2-D blocks stage their tile of positions and velocities plus a 2-node halo in shared "
                              "memory, compute each spring once there (F_ji = -F_ij), then every node from it",
-                             kKernelMath, launch, attributes, shared_bytes, allow_shared_bytes};
+                             kKernelMath, 8, 8, launch, nullptr, attributes, shared_bytes, allow_shared_bytes};
   return set;
 }
 

@@ -208,9 +208,9 @@ SB_HD void smem_compute_thread(int bx, int by, int tx, int ty, int bw, int bh, c
   const TileGeometry g = tile_geometry(bx, by, bw, bh);
   const TileSource state{tile, tile + g.cells(), g};
   if constexpr (kEvaluatesForcesOnce<K>) {
-    node_pass<K>(ix, iy, p, a, PairTileSource{state, tile + 2 * g.cells(), spring_box(bx, by, bw, bh)});
+    node_pass<K>(ix, iy, iy * p.n + ix, p, a, PairTileSource{state, tile + 2 * g.cells(), spring_box(bx, by, bw, bh)});
   } else {
-    node_pass<K>(ix, iy, p, a, state);
+    node_pass<K>(ix, iy, iy * p.n + ix, p, a, state);
   }
 }
 

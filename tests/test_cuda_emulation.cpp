@@ -293,8 +293,8 @@ struct Reference {
   std::map<std::pair<int, int>, HostState> states;  // (integrator, n) -> cpu_naive's final state
 };
 
-HostState emulate(KernelVariant v, const RunSetup& setup, long long frames, BlockShape b) {
-  sb::gpu::HostEmulator em(v, b.x, b.y);
+HostState emulate(KernelVariant v, const RunSetup& setup, long long frames, BlockShape b, int fuse = 4) {
+  sb::gpu::HostEmulator em(v, b.x, b.y, fuse);
   em.init(setup);
   for (long long f = 0; f < frames; ++f) em.step_frame(f);
   HostState out;
@@ -360,6 +360,71 @@ TEST(CudaEmulation, SmemKernelMatchesCpuNaiveBitForBitForEveryBlockShape) {
         expect_identical(ref, emulate(KernelVariant::Smem, setup, kFrames, b), what);
       }
     }
+}
+
+// cuda_fused: k substeps per launch from a tile whose halo is recomputed. Every integrator, several
+// k (one launch per substep, two, the whole frame, and 3 that does not divide the frame's 8
+// substeps), blocks that do and do not divide the grid, with the pinned corners, the drag and the
+// sphere and ground in and across tiles (the everything scenario). RK4 and midpoint run 4 and 2
+// passes per substep, so their halo grows fastest: they get the smaller k.
+TEST(CudaEmulation, FusedKernelMatchesCpuNaiveBitForBit) {
+  sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids()) {
+    const bool staged = in == Integrator::Rk4 || in == Integrator::Midpoint;
+    const std::vector<int> fuses = staged ? std::vector<int>{1, 2} : std::vector<int>{1, 2, 4};
+    RunSetup setup(sc, 20, in);
+    HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+    check_reference(setup, ref);
+    for (int fuse : fuses)
+      for (BlockShape b : {BlockShape{8, 8}, BlockShape{7, 5}}) {
+        std::string what = std::string("fused ") + sb::integrator_info(in).name + " k " + std::to_string(fuse) +
+                           " block " + b.text();
+        expect_identical(ref, emulate(KernelVariant::Fused, setup, kFrames, b, fuse), what);
+      }
+  }
+  // Eight substeps a frame: launches of 8 and of 3, 3, 2.
+  sc.substeps = 8;
+  for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Verlet, Integrator::ExplicitEuler}) {
+    RunSetup setup(sc, 37, in);
+    HostState ref = sbtest::run_backend("cpu_naive", setup, 6);
+    for (int fuse : {8, 3})
+      for (BlockShape b : {BlockShape{16, 4}, BlockShape{9, 9}}) {
+        std::string what = std::string("fused ") + sb::integrator_info(in).name + " 8 substeps, k " +
+                           std::to_string(fuse) + " block " + b.text();
+        expect_identical(ref, emulate(KernelVariant::Fused, setup, 6, b, fuse), what);
+      }
+  }
+}
+
+// The fused emulation's tile starts as NaN: a tile cell that the load skipped (here thread 0's
+// share) reaches the output region within the launch's passes, so a kernel that loaded too little
+// of its halo could not pass the comparisons above.
+TEST(CudaEmulation, AFusedCellNobodyLoadedWouldShowUp) {
+  RunSetup setup(sbtest::everything_scenario(), 37, Integrator::SemiImplicitEuler);
+  std::vector<F4> pos, vel;
+  sb::gpu::initial_arrays(setup, pos, vel);
+  const float nan = std::nanf("");
+  std::vector<F4> out_pos(pos.size(), F4{0, 0, 0, 0}), out_vel(vel.size(), F4{0, 0, 0, 0});
+  const sb::ModelParams<float> fixed = sb::convert_params<float>(setup.base_params());
+  std::vector<sb::gpu::SubstepDrag> drags(4, sb::gpu::drag_of(setup.params<float>(0, 0)));
+  const sb::gpu::FusedArgs f{pos.data(), vel.data(), out_pos.data(), out_vel.data(), drags.data(), 4, 4};
+  const int bw = 8, bh = 8, threads = bw * bh;
+  const sb::gpu::FusedBlock b{2, 2, bw, bh, f.passes, fixed.n};  // its tile edge is inside the grid
+  std::vector<F4> smem(sb::gpu::fused_tile_bytes(Integrator::SemiImplicitEuler, bw, bh, f.passes) / sizeof(F4),
+                       F4{nan, nan, nan, nan});
+  int phase_index = 0;
+  sb::gpu::fused_block(b, Integrator::SemiImplicitEuler, f, fixed, smem.data(), [&](auto&& phase) {
+    for (int t = phase_index == 0 ? 1 : 0; t < threads; ++t) phase(t, threads);  // the load skips thread 0
+    ++phase_index;
+  });
+  int nan_nodes = 0, stored = 0;
+  for (int y = 2 * bh; y < 3 * bh; ++y)
+    for (int x = 2 * bw; x < 3 * bw; ++x) {
+      ++stored;
+      if (std::isnan(out_pos[static_cast<size_t>(y) * fixed.n + x].x)) ++nan_nodes;
+    }
+  EXPECT_EQ(stored, bw * bh);
+  EXPECT_GT(nan_nodes, 0);
 }
 
 // The paper scenario (drag at uv (0.5, 1), pinned corners, one substep) through the smem emulation.

@@ -86,9 +86,12 @@ class CudaBackend final : public Backend {
     integrator_ = setup.integrator();
     const std::string what = "grid " + std::to_string(n_) + "^2 with " + name_ + "/" + integrator_info(integrator_).name;
 
-    // Block shape.
-    bw_ = options.block_x;
-    bh_ = options.block_y;
+    // Block shape, and for cuda_fused the substeps per launch.
+    bw_ = options.block_x > 0 ? options.block_x : kernels_->default_block_x;
+    bh_ = options.block_y > 0 ? options.block_y : kernels_->default_block_y;
+    fused_ = kernels_->launch_substeps != nullptr;
+    fuse_ = fused_ ? options.fuse_substeps : 1;
+    if (fuse_ < 1) throw BackendError("--fuse " + std::to_string(fuse_) + ": at least 1 substep per launch");
     const std::string block = "--block " + shape_text(bw_, bh_);
     if (bw_ < 1 || bh_ < 1 || bw_ * bh_ > 1024)
       throw BackendError(block + ": a CUDA block has 1 to 1024 threads");
@@ -113,11 +116,14 @@ class CudaBackend final : public Backend {
     const int kind_count = integrator_pass_kinds(integrator_, kinds);
     int optin = 0;
     SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device_));
-    smem_bytes_ = kernels_->shared_bytes(bw_, bh_);
+    // A launch runs at most the frame's substeps.
+    const int per_launch = std::min(fuse_, setup.substeps());
+    smem_bytes_ = kernels_->shared_bytes(integrator_, bw_, bh_, per_launch);
     registers_ = 0;
     for (int k = 0; k < kind_count; ++k) {
       cudaFuncAttributes attr{};
-      check_cuda(kernels_->attributes(kinds[k], &attr), "cudaFuncGetAttributes(<kernel>)", __FILE__, __LINE__);
+      check_cuda(kernels_->attributes(integrator_, kinds[k], &attr), "cudaFuncGetAttributes(<kernel>)", __FILE__,
+                 __LINE__);
       registers_ = std::max(registers_, attr.numRegs);
       if (bw_ * bh_ > attr.maxThreadsPerBlock)
         throw BackendError(block + ": " + std::to_string(bw_ * bh_) + " threads per block, but the " + kernels_->variant +
@@ -125,9 +131,10 @@ class CudaBackend final : public Backend {
                            std::to_string(attr.maxThreadsPerBlock) + " (it uses " + std::to_string(attr.numRegs) +
                            " registers per thread): use a smaller block");
       if (smem_bytes_ + attr.sharedSizeBytes > static_cast<size_t>(optin))
-        throw BackendError(block + ": the shared-memory tile needs " + format_bytes(double(smem_bytes_)) +
-                           " per block, " + device_name_ + " allows at most " + format_bytes(double(optin)) +
-                           ": use a smaller block");
+        throw BackendError(block + (fused_ ? " --fuse " + std::to_string(fuse_) : std::string()) +
+                           ": the shared-memory tile needs " + format_bytes(double(smem_bytes_)) + " per block, " +
+                           device_name_ + " allows at most " + format_bytes(double(optin)) + ": use a smaller block" +
+                           (fused_ ? " or fewer substeps per launch" : ""));
     }
     if (smem_bytes_ > (size_t(48) << 10)) kernels_->allow_shared_bytes(smem_bytes_);
 
@@ -183,14 +190,14 @@ class CudaBackend final : public Backend {
     auto enqueue_frame = [&] {
       after = bufs_;
       SB_CUDA_CHECK(cudaMemcpyAsync(drag_device_.get(), drags, drag_host_.bytes(), cudaMemcpyHostToDevice, s));
-      for_each_frame_pass(integrator_, after, setup_->substeps(), drag_device_.get<SubstepDrag>(),
-                          [&](const Pass& pass) { kernels_->launch(pass, fixed_params_, bw_, bh_, s); });
+      advance_frame(after, [&](const Pass& pass) { kernels_->launch(pass, fixed_params_, bw_, bh_, s); },
+                    [&](const FusedArgs& f) { kernels_->launch_substeps(integrator_, f, fixed_params_, bw_, bh_, s); });
     };
     SB_CUDA_CHECK(cudaEventRecord(start_->get(), s));
     if (use_graph_) {
       FrameGraph& graph = graphs_[bufs_.pos == first_pos_ ? 0 : 1];
       if (!graph.ready()) graph.capture(s, enqueue_frame);
-      else for_each_frame_pass(integrator_, after, setup_->substeps(), drag_device_.get<SubstepDrag>(), [](const Pass&) {});
+      else advance_frame(after, [](const Pass&) {}, [](const FusedArgs&) {});
       graph.launch(s);
     } else {
       enqueue_frame();
@@ -199,6 +206,15 @@ class CudaBackend final : public Backend {
     times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
     times_.render_ms = 0;
     bufs_ = after;
+  }
+
+  // The frame's work on `b` in order: each pass (per-pass kernel sets) or each launch of up to
+  // --fuse substeps (cuda_fused); b is left as after the frame.
+  template <class OnPass, class OnLaunch>
+  void advance_frame(StateBuffers& b, OnPass&& on_pass, OnLaunch&& on_launch) const {
+    const SubstepDrag* drags = drag_device_.get<SubstepDrag>();
+    if (fused_) for_each_frame_launch(integrator_, b, setup_->substeps(), fuse_, drags, on_launch);
+    else for_each_frame_pass(integrator_, b, setup_->substeps(), drags, on_pass);
   }
 
   void render() override {
@@ -245,6 +261,8 @@ class CudaBackend final : public Backend {
     std::map<std::string, std::string> a = {
         {"precision", "float32"},
         {"cuda_variant", std::string(kernels_->variant) + ": " + kernels_->description},
+        {"launches_per_frame", std::to_string(fused_ ? (setup_->substeps() + fuse_ - 1) / fuse_
+                                                     : setup_->substeps() * integrator_info(integrator_).passes)},
         {"block", shape_text(bw_, bh_)},
         {"grid_blocks", shape_text(blocks_x_, blocks_y_)},
         {"threads_per_block", std::to_string(bw_ * bh_)},
@@ -266,6 +284,7 @@ class CudaBackend final : public Backend {
     };
     if (render_path_ != "none") a["render_path"] = render_path_;
     if (smem_bytes_ > 0) a["shared_memory_per_block_bytes"] = std::to_string(smem_bytes_);
+    if (fused_) a["fuse_substeps"] = std::to_string(fuse_);
     if (render_path_ == "interop")
       a["render_timer"] =
           "host clock around cudaGraphicsMapResources + device-to-device copy + unmap, plus the renderer's GL time "
@@ -295,6 +314,8 @@ class CudaBackend final : public Backend {
   size_t nodes_ = 0;
   Integrator integrator_ = Integrator::ExplicitEuler;
   int bw_ = 8, bh_ = 8, blocks_x_ = 0, blocks_y_ = 0;
+  bool fused_ = false;  // cuda_fused: launches of up to fuse_ substeps
+  int fuse_ = 1;
   int device_ = 0;
   std::string device_name_;
   size_t smem_bytes_ = 0;
@@ -340,8 +361,14 @@ BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, cons
     return a;
   };
   e.create = [k, f, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, *f, name)); };
-  e.variant_suffix = [](const BackendOptions& o) {
-    return std::string(o.cuda_math == "fast" ? "+fast" : "") + (o.cuda_graph ? "" : "+nograph");
+  const bool fused = exact.launch_substeps != nullptr;
+  e.variant_suffix = [fused](const BackendOptions& o) {
+    const BackendOptions defaults;
+    std::string suffix;
+    if (fused && o.fuse_substeps != defaults.fuse_substeps) suffix += "+k" + std::to_string(o.fuse_substeps);
+    if (o.cuda_math == "fast") suffix += "+fast";
+    if (!o.cuda_graph) suffix += "+nograph";
+    return suffix;
   };
   e.environment = [k](const BackendOptions&) {
     if (!probe_cuda(*k).available) return std::map<std::string, std::string>{};

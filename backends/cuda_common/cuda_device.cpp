@@ -50,7 +50,7 @@ Availability probe_uncached(const KernelSet& kernels) {
   // Creates the context on device 0 and looks the kernel up: fails when the binary has no image
   // (and no PTX) for this architecture, or the device cannot be used.
   cudaFuncAttributes attr{};
-  e = kernels.attributes(PassKind::ExplicitEuler, &attr);
+  e = kernels.attributes(Integrator::ExplicitEuler, PassKind::ExplicitEuler, &attr);
   if (e != cudaSuccess) {
     (void)cudaGetLastError();
     return {false, std::string("CUDA device 0 (") + prop.name + ", compute capability " + cc +

@@ -53,12 +53,13 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          and <backend>+readback
   --renderer points|compute   draw with GL_POINTS (the paper's, the default) or the compute-shader
                          rasteriser (one pixel per point; runs stored as <backend>+compute)
-  --block WxH            CUDA block shape (default 8x8)
+  --block WxH            CUDA block shape (default 8x8; cuda_fused: the output region, 32x16)
   --cuda-math exact|fast CUDA kernels compiled exact (bit-identical to cpu_naive, the default) or with
                          fast math (fused multiply-add, approximate division and square root); fast
                          runs are stored as <backend>+fast
   --cuda-graph on|off    CUDA backends: replay each frame as one captured CUDA graph (default on) or
                          launch its passes one by one (stored as <backend>+nograph)
+  --fuse K               cuda_fused: substeps per launch (default 4; stored as cuda_fused+kK otherwise)
   --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
   --workgroup N          gl_compute work-group size (default 256)
@@ -71,7 +72,7 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
 agree  Every selected backend x integrator x grid against the float64 CPU model and against
        cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
        backend, integrator, frame, node and both positions. Bounds: README "Agreement".
-  --scenario, --backend, --integrator, --threads, --gl-device, --block, --cuda-math as for run
+  --scenario, --backend, --integrator, --threads, --gl-device, --block, --cuda-math, --fuse as for run
   --grid N,...           grid sizes (default 32)
   --frames F             the checked horizon (default 50)
   --long-frames L        also run to frame L and report how the deviation grows (not checked)
@@ -165,6 +166,7 @@ void read_backend_options(Args& args, BackendOptions& o) {
     if (v != "exact" && v != "fast") usage_error("--cuda-math: '" + v + "' is not exact or fast");
     o.cuda_math = v;
   }
+  if (args.get("--fuse", v)) o.fuse_substeps = static_cast<int>(parse_int("--fuse", v, 1, 64));
   if (args.get("--cuda-graph", v)) {
     if (v != "on" && v != "off") usage_error("--cuda-graph: '" + v + "' is not on or off");
     o.cuda_graph = v == "on";

@@ -1,0 +1,81 @@
+// cuda_fused: temporal blocking, k substeps per launch from a shared-memory tile with a halo of 2
+// nodes per pass (cuda/fused.hpp, whose fused_block the host emulation runs too). One kernel per
+// integrator: the substep schedule and each pass's kind are then known when it is compiled.
+// Compiled exact and, through fused_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
+#include "backends/cuda_common/cuda_check.hpp"
+#include "fused.hpp"
+#include "kernel_math.hpp"
+#include "kernels.hpp"
+
+namespace sb {
+namespace gpu {
+namespace {
+
+template <Integrator I>
+__global__ void fused_kernel(ModelParams<float> fixed, FusedArgs args) {
+  extern __shared__ float4 fused_tile[];  // fused_tile_bytes: the integrator's state planes over the tile
+  const FusedBlock b{static_cast<int>(blockIdx.x), static_cast<int>(blockIdx.y), static_cast<int>(blockDim.x),
+                     static_cast<int>(blockDim.y), args.passes, fixed.n};
+  const int t = static_cast<int>(threadIdx.y * blockDim.x + threadIdx.x);
+  const int threads = static_cast<int>(blockDim.x * blockDim.y);
+  fused_block(b, I, args, fixed, reinterpret_cast<F4*>(fused_tile), [&](auto&& phase) {
+    phase(t, threads);
+    __syncthreads();
+  });
+}
+
+// From an integrator known at run time to its kernel.
+template <class F>
+void dispatch_integrator(Integrator integrator, F&& f) {
+  switch (integrator) {
+    case Integrator::ExplicitEuler: f(fused_kernel<Integrator::ExplicitEuler>); return;
+    case Integrator::SemiImplicitEuler: f(fused_kernel<Integrator::SemiImplicitEuler>); return;
+    case Integrator::Midpoint: f(fused_kernel<Integrator::Midpoint>); return;
+    case Integrator::Rk4: f(fused_kernel<Integrator::Rk4>); return;
+    case Integrator::Verlet: f(fused_kernel<Integrator::Verlet>); return;
+    case Integrator::MidpointFrozen: f(fused_kernel<Integrator::MidpointFrozen>); return;
+    case Integrator::Rk4Frozen: f(fused_kernel<Integrator::Rk4Frozen>); return;
+  }
+}
+
+void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelParams<float>& p, int bw, int bh,
+                     cudaStream_t stream) {
+  const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
+  const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
+  const size_t smem = static_cast<size_t>(fused_tile_bytes(integrator, bw, bh, args.passes));
+  dispatch_integrator(integrator, [&](auto kernel) {
+    kernel<<<grid, block, smem, stream>>>(p, args);
+    SB_CUDA_CHECK_LAUNCH("fused_kernel", integrator_info(integrator).name);
+  });
+}
+
+cudaError_t attributes(Integrator integrator, PassKind, cudaFuncAttributes* out) {
+  cudaError_t e = cudaErrorInvalidValue;
+  dispatch_integrator(integrator, [&](auto kernel) { e = cudaFuncGetAttributes(out, kernel); });
+  return e;
+}
+
+size_t shared_bytes(Integrator integrator, int bw, int bh, int substeps_per_launch) {
+  return static_cast<size_t>(fused_tile_bytes(integrator, bw, bh, substeps_per_launch * passes_per_substep(integrator)));
+}
+
+void allow_shared_bytes(size_t bytes) {
+  for (const auto& info : all_integrators())
+    dispatch_integrator(info.id, [&](auto kernel) {
+      SB_CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, static_cast<int>(bytes)));
+    });
+}
+
+}  // namespace
+
+const KernelSet& SB_KERNEL_SET(fused_kernels)() {
+  static const KernelSet set{"fused",
+                             "temporal blocking: --fuse K substeps (every pass of each) per launch from a "
+                             "shared-memory tile with a halo of 2 nodes per pass, recomputed by every block that "
+                             "needs it; the state written once per launch",
+                             kKernelMath, 32, 16, nullptr, launch_substeps, attributes, shared_bytes, allow_shared_bytes};
+  return set;
+}
+
+}  // namespace gpu
+}  // namespace sb
