@@ -21,6 +21,13 @@
 #   CUDA kernel of each program in $PROFILE_PROGRAMS (label=path pairs, default the bundle's
 #   springbench), at $PROFILE_GRID (2048) for every integrator, then a render-off timing sweep of
 #   each program (timing_<label>.h5) and the SASS of each (in profile.tar.gz).
+# PHASE kernels (~540 s): issue 12's measurements on one card: the GPU tests; ncu over the kernels
+#   of the program before the change ($OLD_PROGRAM, if given) and of this one (exact and fast math,
+#   cuda_fused on stiff_cloth too); a render-off sweep of every CUDA backend and gl_compute for the
+#   roofline (sweep_roofline.h5: 256..2048 every integrator, 4096 and 8192 the two Euler methods,
+#   fast math beside exact); stiff_cloth's 16 substeps with frames as graphs and launched, and
+#   cuda_fused at K = 1, 2, 4, 8 (sweep_stiff.h5); the program before the change timed beside
+#   (sweep_old.h5); the readback probe (readback_probe.h5).
 # PHASE render (~150 s): the renderers and render paths (issue 13): the GL, GPU and external-path
 #   tests, then explicit Euler on the paper scenario at 64..2048 in one file (render.h5): both
 #   renderers (--renderer points|compute) for every GPU backend, with snapshots, and the CUDA
@@ -226,8 +233,8 @@ profile_programs() {
     i=$((i + 1))
   done
 }
-profile_pack() {  # reports of the first program only (they are large); raw CSVs and SASS for all
-  find "$LOGS/profile" -mindepth 2 -name '*.ncu-rep' ! -path "$LOGS/profile/$1/*" -delete
+profile_pack() {  # profile_pack GLOB: only the reports matching GLOB are kept (they are large); CSVs and SASS for all
+  find "$LOGS/profile" -mindepth 2 -name '*.ncu-rep' ! -path "$LOGS/profile/$1" -delete
   tar -czf "$OUT/profile.tar.gz" -C "$LOGS" profile
 }
 
@@ -320,7 +327,48 @@ profile)
       --frames 60 --warmup 10 --final-states-max 0 --quiet --out "$OUT/graph_probe.h5")
   step "graph probe" graph.log 40 "$SB" run "${gp[@]}"
   step "graph probe" graph.log 40 "$SB" run "${gp[@]}" --cuda-graph off
-  profile_pack "${programs[0]%%=*}"
+  profile_pack "${programs[0]%%=*}/*"
+  ;;
+kernels)
+  machine 20
+  gpu_tests 80
+  ro=(--render off --final-states-max 0 --quiet)
+  # ncu first (the profile before and after each change), within its own share of the budget.
+  ncu_until=$((SECONDS + ${NCU_BUDGET:-200}))
+  ncu_left() { [ $SECONDS -lt $ncu_until ]; }
+  [ -n "${OLD_PROGRAM:-}" ] && ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" \
+    PROFILE_INTEGRATORS="explicit_euler rk4" profile_one old "$OLD_PROGRAM"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem cuda_fused" \
+    PROFILE_INTEGRATORS="explicit_euler semi_implicit_euler rk4" profile_one current "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
+    PROFILE_RUN_OPTIONS="--cuda-math fast" profile_one fast "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_fused" PROFILE_INTEGRATORS="semi_implicit_euler" \
+    PROFILE_RUN_OPTIONS="--scenario stiff_cloth --fuse 8" profile_one fused8 "$SB"
+  # The roofline: every CUDA backend and gl_compute, rendering off, exact and fast math.
+  rf=(--backend cuda_naive,cuda_smem,cuda_fused,gl_compute --frames 40 --warmup 5 --diagnostics-every 15 "${ro[@]}"
+      --out "$OUT/sweep_roofline.h5")
+  step "roofline" sweep.log 150 "$SB" run "${rf[@]}" --grid 256,1024,2048
+  step "roofline fast" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast \
+    --integrator explicit_euler,semi_implicit_euler,rk4 --grid 256,1024,2048
+  step "roofline big" sweep.log 130 "$SB" run "${rf[@]}" --integrator explicit_euler,semi_implicit_euler \
+    --grid 4096,8192 --frames 15 --warmup 3 --diagnostics-every 18
+  # stiff_cloth: 16 substeps a frame; graphs against launches, cuda_fused's K.
+  st=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,2048 "${ro[@]}" --out "$OUT/sweep_stiff.h5")
+  step "stiff" sweep.log 40 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused
+  step "stiff nograph" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
+  for k in 1 2 8; do step "stiff k$k" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
+  for k in 4 8; do step "stiff fast k$k" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k --cuda-math fast; done
+  # Before and after on the same card.
+  [ -n "${OLD_PROGRAM:-}" ] && step "old program" sweep.log 40 "$OLD_PROGRAM" run --backend cuda_naive,cuda_smem \
+    --integrator explicit_euler,semi_implicit_euler,rk4 --grid 1024,2048 --frames 40 --warmup 5 "${ro[@]}" \
+    --out "$OUT/sweep_old.h5"
+  # The readback path's extra sim_ms: both paths, then with the CUDA context woken before the timer.
+  rb=(--backend cuda_naive --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --final-states-max 0 --quiet)
+  step "readback probe" readback.log 30 "$SB" run "${rb[@]}" --render-path interop --out "$OUT/readback_probe.h5"
+  step "readback probe" readback.log 30 "$SB" run "${rb[@]}" --render-path readback --out "$OUT/readback_probe.h5"
+  step "readback presync" readback.log 30 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path readback \
+    --out "$LOGS/readback_presync.h5"
+  [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
   ;;
 render)
   # Issue 13. One file, one card: every combination is a label of its own in render.h5
