@@ -734,6 +734,82 @@ def bandwidth_table(data):
     return t
 
 
+def roofline_table(data):
+    """Every ok GPU run as a point against the card's copy bandwidth: its cost per node-substep and per
+    substep, beside the floor a kernel that reads and writes the state once per substep cannot beat."""
+    t = Table(["backend", "integrator", "N", "substeps", "median sim ms", "ns per node-substep",
+               "G node-substeps/s", "MB per substep", "achieved GB/s", "card copy GB/s", "share of copy bandwidth",
+               "floor ms per substep", "ms per substep", "x floor"],
+              ["backend", "integrator", "grid", "substeps", "median_sim_ms", "ns_per_node_substep",
+               "node_substeps_per_s", "bytes_per_substep", "achieved_gbs", "copy_bandwidth_gbs", "share",
+               "floor_ms_per_substep", "ms_per_substep", "ratio_to_floor"])
+    for label in gpu_labels(data):
+        for integrator in data.integrators_of(label):
+            for run in data.runs_of(label, integrator):
+                if not run.ok or "sim" not in run.stats:
+                    continue
+                sim = run.stats["sim"][0]
+                substeps = number(run.attrs.get("substeps"))
+                bps = number(run.attrs.get("bytes_per_substep"))
+                gbs, copy, _, share, _ = bandwidth(data, run)
+                if not substeps or not bps or copy is None:
+                    continue
+                per_substep = sim / substeps
+                node_substeps = float(run.n) ** 2 * substeps
+                floor = bps / (copy * 1e9) * 1e3
+                t.add([label, integrator, grid_name(run.n), f"{substeps:g}", fmt_ms(sim),
+                       f"{sim * 1e6 / node_substeps:.4g}", f"{node_substeps / (sim * 1e-3) / 1e9:.4g}",
+                       f"{bps / 1e6:.4g}", fmt_ms(gbs), fmt_ms(copy), fmt_pct(share), fmt_ms(floor),
+                       fmt_ms(per_substep), f"{per_substep / floor:.3g}"],
+                      [label, integrator, str(run.n), csv_num(substeps), csv_num(sim),
+                       csv_num(sim * 1e6 / node_substeps), csv_num(node_substeps / (sim * 1e-3)), csv_num(bps),
+                       csv_num(gbs), csv_num(copy), csv_num(share), csv_num(floor), csv_num(per_substep),
+                       csv_num(per_substep / floor)])
+    return t if t.md_rows else None
+
+
+def roofline_flatness(data):
+    """Per backend and integrator, the spread of the cost per node-substep over grids of 1024^2 and up:
+    a kernel bound by bandwidth costs the same per node at every size."""
+    lines = []
+    for label in gpu_labels(data):
+        for integrator in data.integrators_of(label):
+            costs = {}
+            for run in data.runs_of(label, integrator):
+                substeps = number(run.attrs.get("substeps"))
+                if run.ok and "sim" in run.stats and substeps and run.n >= 1024:
+                    costs[run.n] = run.stats["sim"][0] * 1e6 / (float(run.n) ** 2 * substeps)
+            if len(costs) < 2:
+                continue
+            lo, hi = min(costs.values()), max(costs.values())
+            grids = ", ".join(f"{grid_name(n)} {c:.4g}" for n, c in sorted(costs.items()))
+            lines.append(f"- {label} {integrator}: ns per node-substep {grids}; largest / smallest "
+                         f"{hi / lo:.3g} ({'within' if hi / lo <= 1.10 else 'more than'} 10%)")
+    return lines
+
+
+def roofline_section(data, save):
+    t = roofline_table(data)
+    out = ["## Roofline of the GPU runs\n"]
+    if t is None:
+        out.append("No ok GPU run with a measured copy bandwidth in the input.\n")
+        return "\n".join(out)
+    out.append("Every ok GPU run: its median simulation time per substep against the floor, the time the run's bytes "
+               "model (`bytes_per_substep`: the integrator's passes each read their inputs and write their outputs "
+               "once, float4 state, 64 B per node for a one-pass method; neighbour re-reads served by caches not "
+               "counted) takes at the card's measured copy bandwidth. A kernel that writes the state every substep "
+               "cannot run below the floor (x floor >= 1); cuda_fused writes it once per launch of --fuse K "
+               "substeps, so its achieved GB/s is an effective rate on the same per-substep model and may exceed "
+               "the copy bandwidth.\n")
+    out.append(t.markdown())
+    out.append(save(t, "roofline.csv"))
+    flat = roofline_flatness(data)
+    if flat:
+        out.append("Cost per node-substep from 1024² up (a bandwidth-bound kernel's is flat):\n")
+        out.append("\n".join(flat) + "\n")
+    return "\n".join(out)
+
+
 def table3(data, paper, label):
     with_paper = label == "gl_tf"
     integrators = list(INTEGRATORS) + [i for i in APPROXIMATIONS if i in data.integrators_of(label)]
@@ -1474,6 +1550,8 @@ def write_report(args, argv):
               "(`cuda_copy_bandwidth_gbs`, bytes read + written).\n")
     md.append(bt.markdown())
     md.append(save(bt, "table2_bandwidth.csv"))
+
+    md.append(roofline_section(data, save))
 
     md.append("## Table 3: the integrators\n")
     md.append("The paper timed the five integrators on transform feedback only, so the paper's numbers stand beside "

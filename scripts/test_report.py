@@ -703,6 +703,49 @@ class AttributeForms(unittest.TestCase):
             self.assertEqual(float(row["share"]), float(row["achieved_gbs"]) / 1800.0)
 
 
+class Roofline(unittest.TestCase):
+    """The roofline table: every ok GPU run's time per substep against the floor its bytes model
+    sets at the card's copy bandwidth, recomputed here from the file."""
+
+    def test_rows_against_the_floor_and_the_flatness_lines(self):
+        rng = np.random.default_rng(3)
+        copy = 3000.0
+        runs = []
+        for n, scale in ((1024, 1.0), (2048, 4.1)):
+            for label, substeps, cost in (("cuda_smem", 1, 0.06), ("cuda_fused", 16, 0.5)):
+                bps = n * n * 64.0
+                runs.append(dict(label=label, integrator="semi_implicit_euler", n=n, sim=frames(rng, cost * scale),
+                                 render=np.zeros(12), attrs={"substeps": substeps, "bytes_per_substep": bps}))
+        runs.append(dict(label="cuda_fused", integrator="rk4", n=1024, sim=frames(rng, 1.0), status="diverged",
+                         frame=3, attrs={"substeps": 16, "bytes_per_substep": 1024 * 1024 * 448.0}))
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = os.path.join(tmp, "s.h5")
+            write_file(h5, runs, sweep_attrs={"cuda_copy_bandwidth_gbs": str(copy)})
+            out = os.path.join(tmp, "r")
+            status, err = run_report([h5, "--out", out])
+            self.assertEqual(status, 0, err)
+            rows = {(x["backend"], x["integrator"], x["grid"]): x for x in read_csv(os.path.join(out, "roofline.csv"))}
+            with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
+                text = fh.read()
+            with h5py.File(h5, "r") as f:
+                for (label, integrator, grid), r in rows.items():
+                    g = f[f"runs/{label}/{integrator}/{grid}"]
+                    sim = float(np.percentile(g["sim_ms"][()][int(g.attrs["warmup"]):], 50))
+                    substeps, bps = float(g.attrs["substeps"]), float(g.attrs["bytes_per_substep"])
+                    floor = bps / (copy * 1e9) * 1e3
+                    self.assertAlmostEqual(float(r["ms_per_substep"]), sim / substeps, places=12)
+                    self.assertAlmostEqual(float(r["floor_ms_per_substep"]), floor, places=12)
+                    self.assertAlmostEqual(float(r["ratio_to_floor"]), sim / substeps / floor, places=9)
+                    node_substeps = int(grid) ** 2 * substeps
+                    self.assertAlmostEqual(float(r["ns_per_node_substep"]), sim * 1e6 / node_substeps, places=9)
+            self.assertEqual(len(rows), 4)  # the diverged run has no row
+            self.assertNotIn(("cuda_fused", "rk4", "1024"), rows)
+            self.assertIn("## Roofline of the GPU runs", text)
+            # 4.1 x the time for 4 x the nodes: the cost per node-substep grows by 2.5%, within 10%.
+            self.assertRegex(text, r"- cuda_smem semi_implicit_euler: ns per node-substep 1024² [0-9.e-]+, 2048² "
+                                   r"[0-9.e-]+; largest / smallest 1\.0[0-9]* \(within 10%\)")
+
+
 class PaperTable(unittest.TestCase):
     def test_copy_of_the_papers_numbers(self):
         paper = report.load_paper(report.DEFAULT_PAPER_CSV)
