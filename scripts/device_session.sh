@@ -330,38 +330,40 @@ profile)
   profile_pack "${programs[0]%%=*}/*"
   ;;
 kernels)
+  # The most important first: every step's limit is cut to what is left of the budget.
   machine 20
-  gpu_tests 80
+  gpu_tests 60
   ro=(--render off --final-states-max 0 --quiet)
-  # ncu first (the profile before and after each change), within its own share of the budget.
-  ncu_until=$((SECONDS + ${NCU_BUDGET:-200}))
+  # The roofline: every CUDA backend and the GL backends, rendering off, exact math.
+  rf=(--backend cuda_naive,cuda_smem,cuda_fused,gl_compute,gl_tf --frames 40 --warmup 5 --diagnostics-every 15
+      "${ro[@]}" --out "$OUT/sweep_roofline.h5")
+  step "roofline" sweep.log 150 "$SB" run "${rf[@]}" --grid 256,1024,2048
+  # stiff_cloth: 16 substeps a frame; graphs against launches, cuda_fused's K, fast math.
+  st=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,2048 "${ro[@]}" --out "$OUT/sweep_stiff.h5")
+  step "stiff" sweep.log 40 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused
+  step "stiff nograph" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
+  for k in 1 2 8; do step "stiff k$k" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
+  step "stiff fast" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast
+  step "stiff fast k8" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse 8 --cuda-math fast
+  # ncu (the profile before and after the change), within its own share of the budget.
+  ncu_until=$((SECONDS + ${NCU_BUDGET:-150}))
   ncu_left() { [ $SECONDS -lt $ncu_until ]; }
   [ -n "${OLD_PROGRAM:-}" ] && ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" \
     PROFILE_INTEGRATORS="explicit_euler rk4" profile_one old "$OLD_PROGRAM"
   ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem cuda_fused" \
     PROFILE_INTEGRATORS="explicit_euler semi_implicit_euler rk4" profile_one current "$SB"
-  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
-    PROFILE_RUN_OPTIONS="--cuda-math fast" profile_one fast "$SB"
   ncu_left && PROFILE_BACKENDS="cuda_fused" PROFILE_INTEGRATORS="semi_implicit_euler" \
     PROFILE_RUN_OPTIONS="--scenario stiff_cloth --fuse 8" profile_one fused8 "$SB"
-  # The roofline: every CUDA backend and gl_compute, rendering off, exact and fast math.
-  rf=(--backend cuda_naive,cuda_smem,cuda_fused,gl_compute --frames 40 --warmup 5 --diagnostics-every 15 "${ro[@]}"
-      --out "$OUT/sweep_roofline.h5")
-  step "roofline" sweep.log 150 "$SB" run "${rf[@]}" --grid 256,1024,2048
-  step "roofline fast" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast \
-    --integrator explicit_euler,semi_implicit_euler,rk4 --grid 256,1024,2048
-  step "roofline big" sweep.log 130 "$SB" run "${rf[@]}" --integrator explicit_euler,semi_implicit_euler \
-    --grid 4096,8192 --frames 15 --warmup 3 --diagnostics-every 18
-  # stiff_cloth: 16 substeps a frame; graphs against launches, cuda_fused's K.
-  st=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,2048 "${ro[@]}" --out "$OUT/sweep_stiff.h5")
-  step "stiff" sweep.log 40 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused
-  step "stiff nograph" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
-  for k in 1 2 8; do step "stiff k$k" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
-  for k in 4 8; do step "stiff fast k$k" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k --cuda-math fast; done
-  # Before and after on the same card.
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
+    PROFILE_RUN_OPTIONS="--cuda-math fast" profile_one fast "$SB"
+  # Bigger grids (the two Euler methods), the program before the change on the same card, fast math.
+  step "roofline big" sweep.log 90 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused,gl_compute \
+    --integrator explicit_euler,semi_implicit_euler --grid 4096,8192 --frames 15 --warmup 3 --diagnostics-every 18
   [ -n "${OLD_PROGRAM:-}" ] && step "old program" sweep.log 40 "$OLD_PROGRAM" run --backend cuda_naive,cuda_smem \
     --integrator explicit_euler,semi_implicit_euler,rk4 --grid 1024,2048 --frames 40 --warmup 5 "${ro[@]}" \
     --out "$OUT/sweep_old.h5"
+  step "roofline fast" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast \
+    --integrator explicit_euler,semi_implicit_euler,rk4 --grid 256,1024,2048
   # The readback path's extra sim_ms: both paths, then with the CUDA context woken before the timer.
   rb=(--backend cuda_naive --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --final-states-max 0 --quiet)
   step "readback probe" readback.log 30 "$SB" run "${rb[@]}" --render-path interop --out "$OUT/readback_probe.h5"
