@@ -26,6 +26,7 @@ struct BackendError : std::runtime_error {
 // What the command line passes to backends. Each backend reads the options that concern it.
 struct BackendOptions {
   int threads = 0;                     // CPU threads (0: OMP_NUM_THREADS or every core)
+  std::string cpu_simd = "auto";       // cpu_omp's vector kernel: auto, scalar, avx2 or avx512
   bool render = true;                  // draw every frame through the renderer
   std::string render_path = "interop"; // CUDA backends: "interop" or "readback"
   int block_x = 8, block_y = 8;        // CUDA block shape (cuda_smem's tile)

@@ -1,4 +1,6 @@
-// cpu_naive, cpu_omp and cpu_f64: the CPU simulator behind the Backend interface.
+// cpu_naive, cpu_omp and cpu_f64 behind the Backend interface: cpu_naive and cpu_f64 run
+// CpuSimulator (the paper's unoptimised loops; cpu_f64 over OpenMP threads in double), cpu_omp runs
+// CpuOmpSimulator (vectorised, pinned threads; bit-identical to cpu_naive).
 #include <chrono>
 #include <memory>
 #include <thread>
@@ -10,6 +12,7 @@
 #include "backends/registry_entries.hpp"
 #include "core/backend.hpp"
 #include "cpu_simulator.hpp"
+#include "simd_simulator.hpp"
 
 namespace sb {
 namespace {
@@ -73,6 +76,9 @@ class CpuBackend final : public Backend {
     return {{"precision", sizeof(T) == 4 ? "float32" : "float64"},
             {"threads", std::to_string(parallel_ ? threads_ : 1)},
             {"layout", "float4 positions (xyz + mass slot) and float4 velocities, array of structures"},
+            {"cpu_simd", "scalar"},
+            {"cpu_simd_lanes", "1"},
+            {"cpu_simd_detail", "scalar: every node through the physics core's scalar functions (no explicit SIMD)"},
             {"timer", "std::chrono::steady_clock around the frame's passes"}};
   }
 
@@ -88,6 +94,62 @@ class CpuBackend final : public Backend {
   double bytes_per_substep_ = 0;
 };
 
+// cpu_omp: CpuOmpSimulator behind the same interface.
+class CpuOmpBackend final : public Backend {
+ public:
+  MemoryNeed memory_need(int n, Integrator integrator) const override {
+    size_t render = 4 * sizeof(float) * static_cast<size_t>(n) * n;
+    return {CpuOmpSimulator::bytes_needed(n, integrator) + render, 0};
+  }
+
+  void init(const RunSetup& setup, const BackendOptions& options, Renderer* renderer) override {
+    threads_ = options.threads > 0 ? options.threads : default_thread_count();
+    bool is_auto = true;
+    cpu_simd::SimdPath path = cpu_simd::SimdPath::Scalar;
+    std::string why_not;
+    if (!cpu_simd::parse_path(options.cpu_simd, is_auto, path))
+      throw BackendError("--cpu-simd: '" + options.cpu_simd + "' is not " + cpu_simd::kPathChoices);
+    if (!cpu_simd::path_supported(path, &why_not)) throw BackendError("--cpu-simd " + options.cpu_simd + ": " + why_not);
+    renderer_ = renderer;
+    n_ = setup.n();
+    sim_.init(setup, threads_, path, is_auto);
+  }
+
+  void step(long long frame) override {
+    auto t0 = std::chrono::steady_clock::now();
+    sim_.step_frame(frame);
+    auto t1 = std::chrono::steady_clock::now();
+    times_.sim_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    times_.render_ms = 0;
+  }
+
+  void render() override {
+    if (!renderer_) return;
+    sim_.copy_positions_xyzw(staging_);
+    times_.render_ms = renderer_->draw_host_positions(staging_.data(), n_);
+  }
+
+  void download(HostState& out) override { sim_.download(out); }
+  FrameTimes last_frame_times() const override { return times_; }
+  double bytes_per_substep() const override { return sim_.bytes_per_substep(); }
+
+  std::map<std::string, std::string> run_attributes() const override {
+    std::map<std::string, std::string> a = sim_.attributes();
+    a["precision"] = "float32";
+    a["threads"] = std::to_string(threads_);
+    a["timer"] = "std::chrono::steady_clock around the frame's passes";
+    return a;
+  }
+
+ private:
+  int threads_ = 1;
+  int n_ = 0;
+  Renderer* renderer_ = nullptr;
+  CpuOmpSimulator sim_;
+  FrameTimes times_;
+  std::vector<float> staging_;
+};
+
 Availability always_available(const char* what) { return {true, what}; }
 
 }  // namespace
@@ -99,17 +161,27 @@ BackendEntry cpu_naive_entry() {
 }
 
 BackendEntry cpu_omp_entry() {
-  return {"cpu_omp", "OpenMP CPU, float32, rows split over threads (the paper's OpenMP code)", true,
+  return {"cpu_omp",
+          "OpenMP CPU, float32, vectorised across the nodes of a row (AVX-512 or AVX2), rows in static blocks over "
+          "pinned threads",
+          true,
           [](const BackendOptions& o) {
 #ifdef _OPENMP
+            bool is_auto = true;
+            cpu_simd::SimdPath path = cpu_simd::SimdPath::Scalar;
+            std::string why_not;
+            if (!cpu_simd::parse_path(o.cpu_simd, is_auto, path))
+              return Availability{false, "--cpu-simd '" + o.cpu_simd + "' is not " + cpu_simd::kPathChoices};
+            if (!cpu_simd::path_supported(path, &why_not)) return Availability{false, "--cpu-simd " + o.cpu_simd + ": " + why_not};
             int t = o.threads > 0 ? o.threads : default_thread_count();
-            return Availability{true, std::to_string(t) + " OpenMP threads"};
+            return Availability{true, std::to_string(t) + " OpenMP threads, " + cpu_simd::path_name(path) + " (" +
+                                          std::to_string(cpu_simd::path_lanes(path)) + " float lanes)"};
 #else
             (void)o;
             return Availability{false, "built without OpenMP"};
 #endif
           },
-          [] { return std::unique_ptr<Backend>(new CpuBackend<float>(true)); }, nullptr};
+          [] { return std::unique_ptr<Backend>(new CpuOmpBackend()); }, nullptr};
 }
 
 BackendEntry cpu_f64_entry() {

@@ -46,4 +46,11 @@ inline void parse_shape(const std::string& flag, const std::string& value, int& 
   h = static_cast<int>(parse_int(flag, value.substr(x + 1), lo, hi));
 }
 
+// --cpu-simd: cpu_omp's vector kernel. Whether this CPU has it is the backend's to say (probe).
+inline std::string parse_cpu_simd(const std::string& flag, const std::string& value) {
+  for (const char* known : {"auto", "scalar", "avx2", "avx512"})
+    if (value == known) return value;
+  usage_error(flag + ": '" + value + "' is not auto, scalar, avx2 or avx512");
+}
+
 }  // namespace sb

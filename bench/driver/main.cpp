@@ -41,6 +41,8 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --warmup W             warm-up frames run first and left out of the statistics (default: the scenario's)
   --substeps S           substeps per frame (default: the scenario's)
   --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
+  --cpu-simd P           cpu_omp's vector kernel: auto (the widest this CPU has: avx512, else avx2,
+                         else scalar), scalar, avx2 or avx512; one this CPU lacks is an error
   --out FILE.h5          output file (default: results/sweep-<UTC time>.h5); an existing file is
                          added to, never overwritten: a run already in it is an error
   --render on|off        draw every frame through the renderer (default: on when a renderer can
@@ -59,7 +61,7 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
 agree  Every selected backend x integrator x grid against the float64 CPU model and against
        cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
        backend, integrator, frame, node and both positions. Bounds: README "Agreement".
-  --scenario, --backend, --integrator, --threads, --gl-device, --block as for run
+  --scenario, --backend, --integrator, --threads, --cpu-simd, --gl-device, --block as for run
   --grid N,...           grid sizes (default 32)
   --frames F             the checked horizon (default 50)
   --long-frames L        also run to frame L and report how the deviation grows (not checked)
@@ -138,6 +140,7 @@ class Args {
 void read_backend_options(Args& args, BackendOptions& o) {
   std::string v;
   if (args.get("--threads", v)) o.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
+  if (args.get("--cpu-simd", v)) o.cpu_simd = parse_cpu_simd("--cpu-simd", v);
   if (args.get("--render-path", v)) {
     if (v != "interop" && v != "readback") usage_error("--render-path: '" + v + "' is not interop or readback");
     o.render_path = v;

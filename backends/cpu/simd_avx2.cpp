@@ -1,0 +1,43 @@
+// cpu_omp's AVX2 kernel: 8 nodes per vector. Built with -mavx2 (and without -mfma: nothing here may
+// fuse a multiply and an add); called only where the CPU has AVX2 (simd_simulator.cpp).
+#include <immintrin.h>
+
+#include "simd_kernels.hpp"
+
+namespace sb {
+namespace cpu_simd {
+namespace {
+
+// __m256 without its may_alias attribute, which a template argument would drop (with a warning).
+typedef float F8 __attribute__((vector_size(32)));
+
+struct Avx2 {
+  using V = F8;
+  using M = F8;  // a lane mask: all ones or all zeros per lane, as the compare instructions give
+  static constexpr int W = 8;
+  static V set1(float v) { return _mm256_set1_ps(v); }
+  static V zero() { return _mm256_setzero_ps(); }
+  static V load(const float* p) { return _mm256_loadu_ps(p); }
+  static void store(float* p, V v) { _mm256_storeu_ps(p, v); }
+  static void store_masked(float* p, V v, M m) { _mm256_maskstore_ps(p, _mm256_castps_si256(m), v); }
+  static V sqrt(V v) { return _mm256_sqrt_ps(v); }
+  static M gt(V a, V b) { return _mm256_cmp_ps(a, b, _CMP_GT_OQ); }
+  static M lt(V a, V b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
+  static M land(M a, M b) { return _mm256_and_ps(a, b); }
+  static bool any(M m) { return _mm256_movemask_ps(m) != 0; }
+  static V select(M m, V a, V b) { return _mm256_blendv_ps(b, a, m); }  // a where m
+  static V zero_unless(M m, V a) { return _mm256_and_ps(m, a); }        // +0 where not m
+  static M lanes_from(int first) {  // lanes first .. W-1
+    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    return _mm256_castsi256_ps(_mm256_cmpgt_epi32(lane, _mm256_set1_epi32(first - 1)));
+  }
+};
+
+}  // namespace
+
+void span_avx2(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count) {
+  Kernel<Avx2>::run(c, a, pass, first, count);
+}
+
+}  // namespace cpu_simd
+}  // namespace sb

@@ -1,0 +1,42 @@
+// cpu_omp's AVX-512 kernel: 16 nodes per vector. Built with -mavx512f (AVX-512 Foundation only);
+// called only where the CPU and the OS have it (simd_simulator.cpp). Host code is compiled with
+// -ffp-contract=off, so although -mavx512f allows FMA instructions, no multiply and add fuse.
+#include <immintrin.h>
+
+#include "simd_kernels.hpp"
+
+namespace sb {
+namespace cpu_simd {
+namespace {
+
+// __m512 without its may_alias attribute, which a template argument would drop (with a warning).
+typedef float F16 __attribute__((vector_size(64)));
+
+struct Avx512 {
+  using V = F16;
+  using M = __mmask16;
+  static constexpr int W = 16;
+  static V set1(float v) { return _mm512_set1_ps(v); }
+  static V zero() { return _mm512_setzero_ps(); }
+  static V load(const float* p) { return _mm512_loadu_ps(p); }
+  static void store(float* p, V v) { _mm512_storeu_ps(p, v); }
+  static void store_masked(float* p, V v, M m) { _mm512_mask_storeu_ps(p, m, v); }
+  // Every lane; the maskz form because GCC 12 warns about _mm512_sqrt_ps's undefined pass-through.
+  static V sqrt(V v) { return _mm512_maskz_sqrt_ps(0xFFFF, v); }
+  static M gt(V a, V b) { return _mm512_cmp_ps_mask(a, b, _CMP_GT_OQ); }
+  static M lt(V a, V b) { return _mm512_cmp_ps_mask(a, b, _CMP_LT_OQ); }
+  static M land(M a, M b) { return static_cast<M>(a & b); }
+  static bool any(M m) { return m != 0; }
+  static V select(M m, V a, V b) { return _mm512_mask_blend_ps(m, b, a); }  // a where m
+  static V zero_unless(M m, V a) { return _mm512_maskz_mov_ps(m, a); }      // +0 where not m
+  static M lanes_from(int first) { return static_cast<M>(0xFFFFu << first); }  // lanes first .. W-1
+};
+
+}  // namespace
+
+void span_avx512(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count) {
+  Kernel<Avx512>::run(c, a, pass, first, count);
+}
+
+}  // namespace cpu_simd
+}  // namespace sb

@@ -1,0 +1,71 @@
+// What cpu_omp's generic code (simd_simulator.cpp) hands to its vector kernels (simd_avx2.cpp,
+// simd_avx512.cpp): plain structs of numbers and pointers, no functions. The kernels are built with
+// -mavx2 / -mavx512f in their own translation units, so nothing with external linkage may be
+// shared with them: an inline function instantiated there would be emitted with AVX instructions
+// and the linker could pick that copy for the rest of the program.
+#pragma once
+
+#include <cstddef>
+
+namespace sb {
+namespace cpu_simd {
+
+// One pass over the grid, as the physics core's integrator functions (core/physics.hpp) define it.
+enum class Pass : int {
+  ExplicitEuler,
+  SemiImplicitEuler,
+  MidpointFrozen,
+  Rk4Frozen,
+  Verlet,     // velocity arrays hold x_prev
+  Midpoint1,  // writes the midpoint state into the output arrays
+  Midpoint2,  // reads the midpoint state from the stage arrays
+  Rk4Stage,   // stage Constants::rk4_stage of 4; accumulators updated in place
+};
+
+// A substep's parameters, float, for every node of the interior: each value computed on the host
+// by the same float operation the physics core does per node (h * 0.5, h * h, h * (1 / 6), ...).
+struct Constants {
+  int n;
+  long long offset[12];  // index of neighbour k minus the node's index: dy * n + dx
+  float ks[12], kd[12], rest[12];  // per neighbour k (its kind's ks and kd)
+  float gravity[3];
+  float damping;
+  float h, inv_h, half_h, h_squared, h6;
+  float rk4_step;  // rk4_next_stage_fraction(stage) * h
+  int rk4_stage;   // 1..4
+  int ground_enabled;
+  float ground_y;
+  int sphere_enabled;
+  float sphere_centre[3];
+  float sphere_radius, sphere_radius2;
+};
+
+// Structure of arrays: one float array per coordinate. Which arrays a pass reads and writes:
+//   every pass  reads x, y, z, w (mass slot) and vx, vy, vz (the start-of-substep state);
+//   Midpoint2   reads the midpoint state from s*; Rk4Stage reads its stage state from s*
+//               (stage 1: the start-of-substep arrays) and updates a* in place;
+//   every pass  writes o* (Verlet: ov* = the new x_prev).
+struct Arrays {
+  const float *x, *y, *z, *w;
+  const float *vx, *vy, *vz;
+  const float *sx, *sy, *sz, *svx, *svy, *svz;
+  float *ax, *ay, *az, *avx, *avy, *avz;
+  float *ox, *oy, *oz, *ovx, *ovy, *ovz;
+};
+
+// Updates the nodes first .. first + count - 1 of one row. The caller guarantees that every one of
+// them is free (not pinned, not dragged), has all 12 neighbours inside the grid (columns and rows
+// 2 .. n-3), and that count >= the kernel's lane count. A tail shorter than a vector is done by
+// one more vector that ends at the span's end, storing only the lanes not yet written.
+using SpanKernel = void (*)(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count);
+
+#if defined(__x86_64__) || defined(__i386__)
+#define SB_CPU_SIMD_X86 1
+void span_avx2(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count);
+void span_avx512(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count);
+#else
+#define SB_CPU_SIMD_X86 0
+#endif
+
+}  // namespace cpu_simd
+}  // namespace sb

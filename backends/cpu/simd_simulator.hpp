@@ -1,0 +1,102 @@
+// cpu_omp's simulator: the grid in a structure of arrays, rows in static blocks over pinned OpenMP
+// threads, and each row's interior updated by a vector kernel (AVX-512 or AVX2, whichever the CPU
+// has, or as --cpu-simd asks), the rest by the physics core's own per-node functions. Bit-identical
+// to cpu_naive for every integrator: the vector lanes do the physics core's operations in its order
+// (simd_kernels.hpp), and every node the kernels do not take (the two edge rows and columns on each
+// side, pinned and dragged nodes, spans shorter than a vector) calls the same function cpu_naive
+// calls.
+#pragma once
+
+#include <cstddef>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "core/model.hpp"
+#include "simd_pass.hpp"
+#include "thread_pinning.hpp"
+
+namespace sb {
+namespace cpu_simd {
+
+enum class SimdPath { Scalar, Avx2, Avx512 };
+
+const char* path_name(SimdPath path);  // "scalar", "avx2", "avx512"
+int path_lanes(SimdPath path);         // floats per vector: 1, 8, 16
+// Whether this CPU (and its OS) can run the path; why not, if not.
+bool path_supported(SimdPath path, std::string* why_not = nullptr);
+// The widest path this CPU has.
+SimdPath best_path();
+// "auto", "scalar", "avx2" or "avx512" (the --cpu-simd values); false for anything else.
+bool parse_path(const std::string& text, bool& is_auto, SimdPath& path);
+// For messages and attributes: "avx512, avx2, scalar" (widest first).
+std::string supported_paths_text();
+constexpr const char* kPathChoices = "auto, scalar, avx2 or avx512";
+
+}  // namespace cpu_simd
+
+class CpuOmpSimulator {
+ public:
+  CpuOmpSimulator() = default;
+  CpuOmpSimulator(const CpuOmpSimulator&) = delete;
+  CpuOmpSimulator& operator=(const CpuOmpSimulator&) = delete;
+  ~CpuOmpSimulator();
+
+  // threads >= 1. `path` must be supported here (path_supported).
+  void init(const RunSetup& setup, int threads, cpu_simd::SimdPath path, bool path_was_auto);
+  void step_frame(long long frame);
+  void download(HostState& out) const;
+  // x, y, z and the mass slot of every node, 4 floats a node (for the renderer).
+  void copy_positions_xyzw(std::vector<float>& out) const;
+
+  static size_t bytes_needed(int n, Integrator integrator);
+  double bytes_per_substep() const;
+  std::map<std::string, std::string> attributes() const;
+
+ private:
+  // One float per node, 64-byte aligned, not initialised: first touched by the thread that owns
+  // the row (init).
+  struct FloatArray {
+    float* p = nullptr;
+    ~FloatArray();
+    void allocate(size_t count);
+  };
+  struct State {  // positions and velocities (Verlet: x_prev)
+    FloatArray x, y, z, vx, vy, vz;
+    void allocate(size_t count);
+    void swap(State& other);
+    float* const* arrays() const;
+  };
+
+  void substep(const ModelParams<float>& p);
+  void run_pass(cpu_simd::Pass pass, const ModelParams<float>& p, const cpu_simd::Constants& c,
+                const cpu_simd::Arrays& a);
+  template <cpu_simd::Pass P>
+  void run_pass(const ModelParams<float>& p, const cpu_simd::Constants& c, const cpu_simd::Arrays& a);
+  template <cpu_simd::Pass P>
+  void row(int iy, const ModelParams<float>& p, const cpu_simd::Constants& c, const cpu_simd::Arrays& a) const;
+  template <cpu_simd::Pass P>
+  void span(int iy, int from, int to, const ModelParams<float>& p, const cpu_simd::Constants& c,
+            const cpu_simd::Arrays& a) const;
+  template <cpu_simd::Pass P>
+  void scalar_node(int ix, int iy, const ModelParams<float>& p, const cpu_simd::Constants& c,
+                   const cpu_simd::Arrays& a) const;
+  cpu_simd::Arrays arrays(const State& base, const State* stage, State* acc, State& out) const;
+
+  const RunSetup* setup_ = nullptr;
+  int n_ = 0;
+  int threads_ = 1;
+  Integrator integrator_ = Integrator::ExplicitEuler;
+  cpu_simd::SimdPath path_ = cpu_simd::SimdPath::Scalar;
+  bool path_was_auto_ = true;
+  cpu_simd::SpanKernel kernel_ = nullptr;
+  int lanes_ = 1;
+  FloatArray w_;  // the mass slot (-1: pinned); the same for the whole run
+  State cur_, out_, stage_a_, stage_b_, acc_;
+  // Pinned columns of each row (sorted): row iy's are pinned_cols_[pinned_row_start_[iy] ..
+  // pinned_row_start_[iy + 1]).
+  std::vector<int> pinned_row_start_, pinned_cols_;
+  ThreadPinning pinning_;
+};
+
+}  // namespace sb
