@@ -1,7 +1,8 @@
 target_sources(springbench_backends PRIVATE
   ${CMAKE_CURRENT_SOURCE_DIR}/cpu_backend.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/simd_simulator.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/thread_pinning.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/thread_pinning.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/host_triad.cpp)
 # cpu_omp's vector kernels: each in its own file, built for its instruction set and called only
 # where the CPU has it (simd_simulator.cpp asks at run time). Not -mfma for AVX2: nothing may fuse.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64|i[3-6]86)$")

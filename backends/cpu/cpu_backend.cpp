@@ -12,6 +12,7 @@
 #include "backends/registry_entries.hpp"
 #include "core/backend.hpp"
 #include "cpu_simulator.hpp"
+#include "host_triad.hpp"
 #include "simd_simulator.hpp"
 
 namespace sb {
@@ -151,13 +152,14 @@ class CpuOmpBackend final : public Backend {
 };
 
 Availability always_available(const char* what) { return {true, what}; }
+std::map<std::string, std::string> host_environment(const BackendOptions&) { return cpu_environment(); }
 
 }  // namespace
 
 BackendEntry cpu_naive_entry() {
   return {"cpu_naive", "single-thread CPU, float32 (the paper's unoptimised CPU code)", true,
           [](const BackendOptions&) { return always_available("one CPU thread"); },
-          [] { return std::unique_ptr<Backend>(new CpuBackend<float>(false)); }, nullptr};
+          [] { return std::unique_ptr<Backend>(new CpuBackend<float>(false)); }, host_environment};
 }
 
 BackendEntry cpu_omp_entry() {
@@ -181,13 +183,13 @@ BackendEntry cpu_omp_entry() {
             return Availability{false, "built without OpenMP"};
 #endif
           },
-          [] { return std::unique_ptr<Backend>(new CpuOmpBackend()); }, nullptr};
+          [] { return std::unique_ptr<Backend>(new CpuOmpBackend()); }, host_environment};
 }
 
 BackendEntry cpu_f64_entry() {
   return {"cpu_f64", "OpenMP CPU in float64: the reference for agreement checks (not in default sweeps)", false,
           [](const BackendOptions&) { return always_available("float64 reference"); },
-          [] { return std::unique_ptr<Backend>(new CpuBackend<double>(true)); }, nullptr};
+          [] { return std::unique_ptr<Backend>(new CpuBackend<double>(true)); }, host_environment};
 }
 
 }  // namespace sb
