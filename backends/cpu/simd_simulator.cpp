@@ -278,27 +278,32 @@ void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, 
   for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
 }
 
-// Row iy: the vector kernel over the interior columns 2 .. n-3 of the interior rows, split around
-// pinned and dragged nodes; everything else node by node through the physics core.
-template <Pass P>
-void CpuOmpSimulator::row(int iy, const ModelParams<float>& p, const Constants& c, const Arrays& a) const {
+// Row iy in pieces: on_span(from, to) for each run of free interior nodes (columns 2 .. n-3 of rows
+// 2 .. n-3) at least a vector long, the vector kernel's; on_node(ix) for every other node, in
+// column order: the edges, pinned nodes, the dragged node (drag_col, -1 for none) and short runs.
+template <class OnSpan, class OnNode>
+void CpuOmpSimulator::split_row(int iy, int drag_col, OnSpan&& on_span, OnNode&& on_node) const {
   const int n = n_;
   const int last = n - 2;  // one past the last interior column
   if (!kernel_ || iy < 2 || iy >= n - 2 || last - 2 < lanes_) {
-    for (int ix = 0; ix < n; ++ix) scalar_node<P>(ix, iy, p, c, a);
+    for (int ix = 0; ix < n; ++ix) on_node(ix);
     return;
   }
-  scalar_node<P>(0, iy, p, c, a);
-  scalar_node<P>(1, iy, p, c, a);
-  const int drag_col = p.drag_node >= 0 && p.drag_node / n == iy ? p.drag_node % n : -1;
   int from = 2;
-  // A kinematic node in the interior: the free span before it by the kernel, itself node by node.
+  auto free_run = [&](int to) {
+    if (to - from >= lanes_) on_span(from, to);
+    else
+      for (int ix = from; ix < to; ++ix) on_node(ix);
+  };
+  // A kinematic node in the interior ends the free run before it.
   auto kinematic = [&](int col) {
     if (col < from || col >= last) return;  // an edge column (done node by node anyway) or done already
-    span<P>(iy, from, col, p, c, a);
-    scalar_node<P>(col, iy, p, c, a);
+    free_run(col);
+    on_node(col);
     from = col + 1;
   };
+  on_node(0);
+  on_node(1);
   bool drag_done = drag_col < 0;
   for (int k = pinned_row_start_[iy]; k < pinned_row_start_[iy + 1]; ++k) {
     int col = pinned_cols_[k];
@@ -309,20 +314,25 @@ void CpuOmpSimulator::row(int iy, const ModelParams<float>& p, const Constants& 
     kinematic(col);
   }
   if (!drag_done) kinematic(drag_col);
-  span<P>(iy, from, last, p, c, a);
-  scalar_node<P>(n - 2, iy, p, c, a);
-  scalar_node<P>(n - 1, iy, p, c, a);
+  free_run(last);
+  on_node(n - 2);
+  on_node(n - 1);
 }
 
-// Free interior nodes from .. to - 1 of row iy.
 template <Pass P>
-void CpuOmpSimulator::span(int iy, int from, int to, const ModelParams<float>& p, const Constants& c,
-                           const Arrays& a) const {
-  if (to - from >= lanes_) {
-    kernel_(c, a, P, static_cast<size_t>(iy) * n_ + from, to - from);
-    return;
-  }
-  for (int ix = from; ix < to; ++ix) scalar_node<P>(ix, iy, p, c, a);
+void CpuOmpSimulator::row(int iy, const ModelParams<float>& p, const Constants& c, const Arrays& a) const {
+  const int n = n_;
+  const int drag_col = p.drag_node >= 0 && p.drag_node / n == iy ? p.drag_node % n : -1;
+  split_row(
+      iy, drag_col,
+      [&](int from, int to) { kernel_(c, a, P, static_cast<size_t>(iy) * n + from, to - from); },
+      [&](int ix) { scalar_node<P>(ix, iy, p, c, a); });
+}
+
+long long CpuOmpSimulator::kernel_nodes_per_pass() const {
+  long long nodes = 0;
+  for (int iy = 0; iy < n_; ++iy) split_row(iy, -1, [&](int from, int to) { nodes += to - from; }, [](int) {});
+  return nodes;
 }
 
 namespace {
@@ -448,6 +458,9 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
       {"cpu_simd", cpu_simd::path_name(path_)},
       {"cpu_simd_lanes", lanes},
       {"cpu_simd_detail", simd},
+      {"cpu_simd_kernel_nodes", std::to_string(kernel_nodes_per_pass()) + " of " +
+                                    std::to_string(static_cast<long long>(n_) * n_) +
+                                    " nodes per pass by the vector kernel (the dragged node aside)"},
       {"cpu_pinning", pinning_.description()},
       {"cpu_schedule",
        "rows in static blocks (OpenMP schedule(static) over the rows, one contiguous block per thread, each pass); "

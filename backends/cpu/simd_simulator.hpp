@@ -51,6 +51,8 @@ class CpuOmpSimulator {
 
   static size_t bytes_needed(int n, Integrator integrator);
   double bytes_per_substep() const;
+  // Nodes of a pass that the vector kernel updates (0 on the scalar path), the dragged node aside.
+  long long kernel_nodes_per_pass() const;
   std::map<std::string, std::string> attributes() const;
 
  private:
@@ -75,9 +77,8 @@ class CpuOmpSimulator {
   void run_pass(const ModelParams<float>& p, const cpu_simd::Constants& c, const cpu_simd::Arrays& a);
   template <cpu_simd::Pass P>
   void row(int iy, const ModelParams<float>& p, const cpu_simd::Constants& c, const cpu_simd::Arrays& a) const;
-  template <cpu_simd::Pass P>
-  void span(int iy, int from, int to, const ModelParams<float>& p, const cpu_simd::Constants& c,
-            const cpu_simd::Arrays& a) const;
+  template <class OnSpan, class OnNode>
+  void split_row(int iy, int drag_col, OnSpan&& on_span, OnNode&& on_node) const;
   template <cpu_simd::Pass P>
   void scalar_node(int ix, int iy, const ModelParams<float>& p, const cpu_simd::Constants& c,
                    const cpu_simd::Arrays& a) const;
