@@ -24,7 +24,9 @@
 #include <benchmark/benchmark.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -39,6 +41,7 @@
 
 #include "backends/registry_entries.hpp"
 #include "bench/driver/cli_parse.hpp"
+#include "bench/scalar_reference.hpp"
 #include "core/backend.hpp"
 #include "core/environment.hpp"
 #include "core/integrators.hpp"
@@ -57,7 +60,11 @@ usage: springbench_microbench [options] [Google Benchmark flags]
                          --warmup 3 and a minimum time of 0.03 s per repetition
   --backends LIST        backend names, "gpu" (every available backend of the default sweep
                          except cpu_*: the default), or "all" (every available backend of the
-                         default sweep); an unavailable backend is skipped with a note on stderr
+                         default sweep, and cpu_scalar_reference); an unavailable backend is
+                         skipped with a note on stderr. cpu_scalar_reference is not a backend: a
+                         plain scalar gather loop of the same semi-implicit Euler step (float4
+                         state, no SIMD, no constraints), timed for semi_implicit_euler only, so
+                         that cpu_omp can be set against it (the ratio is printed at the end)
   --integrators LIST     integrator names or "all" (default: the paper's five)
   --grids LIST           grid sizes N of N x N grids (default 64,128,256,512,1024,2048)
   --scenario NAME|FILE   built-in scenario or JSON file (default: paper)
@@ -76,6 +83,10 @@ Google Benchmark flags pass through; these defaults are added when not given:
   --benchmark_repetitions=9 (the gate needs 9 or more)   --benchmark_min_time=0.05 (0.03 with --short)
 Useful ones: --benchmark_out=FILE.json --benchmark_out_format=json --benchmark_filter=REGEX
              --benchmark_list_tests=true
+
+cpu_omp against plain scalar code, one thread, 512^2, in one run:
+  springbench_microbench --backends cpu_omp,cpu_scalar_reference --integrators semi_implicit_euler
+      --grids 512 --threads 1 --benchmark_enable_random_interleaving=true
 
 Each benchmark is frame/<backend>/<integrator>/<N>/manual_time; its real_time is the mean over
 the repetition's frames of the backend's own frame time (CUDA events, GL timer queries, or
@@ -158,6 +169,94 @@ bool has_flag(const std::vector<std::string>& args, const std::string& name) {
   for (const auto& a : args)
     if (a.rfind(name + "=", 0) == 0 || a == name) return true;
   return false;
+}
+
+// ---- cpu_scalar_reference: bench/scalar_reference.hpp behind the Backend interface, so that it
+// runs in the same episodes and is timed the same way as the CPU backends. Not in the registry.
+
+constexpr const char* kScalarReference = "cpu_scalar_reference";
+
+class ScalarReferenceBench final : public Backend {
+ public:
+  MemoryNeed memory_need(int n, Integrator) const override {
+    return {4 * sizeof(ScalarReference::Float4) * static_cast<size_t>(n) * n, 0};
+  }
+  void init(const RunSetup& setup, const BackendOptions&, Renderer*) override {
+    if (setup.integrator() != Integrator::SemiImplicitEuler)
+      throw BackendError(std::string(kScalarReference) + " runs semi_implicit_euler only");
+    sim_ = std::make_unique<ScalarReference>(setup);
+    nodes_ = double(setup.nodes());
+  }
+  void step(long long) override {
+    auto t0 = std::chrono::steady_clock::now();
+    sim_->step_frame();
+    auto t1 = std::chrono::steady_clock::now();
+    times_.sim_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+  }
+  void render() override {}
+  void download(HostState& out) override { sim_->download(out); }
+  FrameTimes last_frame_times() const override { return times_; }
+  double bytes_per_substep() const override { return ScalarReference::kBytesPerNode * nodes_; }
+  std::map<std::string, std::string> run_attributes() const override {
+    return {{"threads", "1"}, {"cpu_simd", "scalar"}, {"precision", "float32"}};
+  }
+
+ private:
+  std::unique_ptr<ScalarReference> sim_;
+  FrameTimes times_;
+  double nodes_ = 0;
+};
+
+const BackendEntry& scalar_reference_entry() {
+  static const BackendEntry entry = [] {
+    BackendEntry e;
+    e.name = kScalarReference;
+    e.description = "a plain scalar gather loop of the semi-implicit Euler step (not a backend)";
+    e.in_default_sweep = false;
+    e.probe = [](const BackendOptions&) { return Availability{true, "plain scalar code, one thread"}; };
+    e.create = [] { return std::unique_ptr<Backend>(new ScalarReferenceBench()); };
+    return e;
+  }();
+  return entry;
+}
+
+// The display reporter Google Benchmark would make (it honours --benchmark_format), keeping each
+// benchmark's median (or only) real time for the ratio printed at the end.
+class MedianKeepingReporter final : public benchmark::BenchmarkReporter {
+ public:
+  MedianKeepingReporter() : inner_(benchmark::CreateDefaultDisplayReporter()) {}
+  bool ReportContext(const Context& context) override { return inner_->ReportContext(context); }
+  void ReportRuns(const std::vector<Run>& runs) override {
+    for (const Run& r : runs) {
+      if (r.error_occurred) continue;
+      const std::string name = r.run_name.function_name;
+      if (r.run_type == Run::RT_Aggregate && r.aggregate_name == "median") medians_[name] = r.GetAdjustedRealTime();
+      else if (r.run_type == Run::RT_Iteration && r.repetitions <= 1) medians_[name] = r.GetAdjustedRealTime();
+    }
+    inner_->ReportRuns(runs);
+  }
+  void Finalize() override { inner_->Finalize(); }
+  const std::map<std::string, double>& medians() const { return medians_; }
+
+ private:
+  std::unique_ptr<benchmark::BenchmarkReporter> inner_;
+  std::map<std::string, double> medians_;  // frame/<backend>/<integrator>/<N> -> ms per frame
+};
+
+// cpu_omp's speed over cpu_scalar_reference's wherever both ran at one grid size.
+void print_reference_ratios(const std::map<std::string, double>& medians, const std::string& omp_label) {
+  const std::string prefix = std::string("frame/") + kScalarReference + "/semi_implicit_euler/";
+  for (const auto& [name, ref_ms] : medians) {
+    if (name.rfind(prefix, 0) != 0) continue;
+    const std::string n = name.substr(prefix.size());
+    auto omp = medians.find("frame/cpu_omp/semi_implicit_euler/" + n);
+    if (omp == medians.end() || !(omp->second > 0)) continue;
+    std::fprintf(stderr,
+                 "springbench_microbench: cpu_omp over %s, semi_implicit_euler %s^2: %.2fx the node updates per "
+                 "second (median ms per frame: %s %.4g, cpu_omp %.4g; cpu_omp %s)\n",
+                 kScalarReference, n.c_str(), ref_ms / omp->second, kScalarReference, ref_ms, omp->second,
+                 omp_label.c_str());
+  }
 }
 
 // ---- The benchmarks.
@@ -348,10 +447,13 @@ int run(int argc, char** argv) {
   if (cfg.backends == "gpu" || cfg.backends == "all") {
     for (const auto& e : backend_registry())
       if (e.in_default_sweep && (cfg.backends == "all" || e.name.rfind("cpu_", 0) != 0)) selected.push_back(&e);
+    if (cfg.backends == "all") selected.push_back(&scalar_reference_entry());
   } else {
     for (const auto& name : split_list(cfg.backends)) {
-      const BackendEntry* e = find_backend(name);
-      if (!e) throw UsageError("--backends: unknown backend '" + name + "' (known: " + known + ", or gpu, all)");
+      const BackendEntry* e = name == kScalarReference ? &scalar_reference_entry() : find_backend(name);
+      if (!e)
+        throw UsageError("--backends: unknown backend '" + name + "' (known: " + known + ", " + kScalarReference +
+                         ", or gpu, all)");
       selected.push_back(e);
     }
     if (selected.empty()) throw UsageError("--backends: none given");
@@ -411,6 +513,7 @@ int run(int argc, char** argv) {
   // GPU clock (probe_every_backend says why).
   std::map<std::string, Availability> availability;
   for (const auto& [e, a] : probe_every_backend(g_options)) availability[e->name] = a;
+  availability[kScalarReference] = scalar_reference_entry().probe(g_options);
   g_sample_sm_clock = !nvidia_smi_query("clocks.sm").empty();
 
   size_t registered = 0;
@@ -427,8 +530,12 @@ int run(int argc, char** argv) {
     if (e->environment)
       for (const auto& [k, v] : e->environment(g_options)) benchmark::AddCustomContext(e->name + "." + k, v);
     std::unique_ptr<Backend> probe = e->create();
+    const bool reference = e == &scalar_reference_entry();
+    if (reference && std::find(integrators.begin(), integrators.end(), Integrator::SemiImplicitEuler) == integrators.end())
+      std::fprintf(stderr, "springbench_microbench: skipping %s: it runs semi_implicit_euler only\n", kScalarReference);
     for (Integrator in : integrators)
       for (int n : grids) {
+        if (reference && in != Integrator::SemiImplicitEuler) continue;
         Case c{e, in, n, "frame/" + e->name + "/" + integrator_info(in).name + "/" + std::to_string(n)};
         MemoryNeed need = probe->memory_need(n, in);
         if (double(need.host_bytes) > double(host_available)) {
@@ -450,9 +557,11 @@ int run(int argc, char** argv) {
     return 1;
   }
 
-  benchmark::RunSpecifiedBenchmarks();
+  MedianKeepingReporter reporter;
+  benchmark::RunSpecifiedBenchmarks(&reporter);
   g_live.reset();  // free the last backend before the libraries' own teardown at exit
   benchmark::Shutdown();
+  print_reference_ratios(reporter.medians(), availability["cpu_omp"].reason);
   if (!g_failed.empty()) {
     std::fprintf(stderr, "springbench_microbench: %zu benchmark(s) failed:", g_failed.size());
     for (const auto& [n, why] : g_failed) std::fprintf(stderr, " %s", n.c_str());

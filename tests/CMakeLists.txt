@@ -7,6 +7,9 @@ target_link_libraries(springbench_tests PRIVATE springbench_driver GTest::gtest 
 target_compile_definitions(springbench_tests PRIVATE SPRINGBENCH_BINARY="$<TARGET_FILE:springbench>"
                                                    SPRINGBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(springbench_tests springbench)
+if(TARGET springbench_microbench)
+  add_dependencies(springbench_tests springbench_microbench)  # test_scalar_reference.cpp runs it
+endif()
 include(GoogleTest)
 gtest_discover_tests(springbench_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
 
