@@ -5,9 +5,11 @@ Run it with Debian's interpreter, /usr/bin/python3 (it has numpy, h5py and matpl
 python3-numpy, python3-h5py and python3-matplotlib); another `python3` on the PATH may lack them:
 
     /usr/bin/python3 scripts/report.py SWEEP.h5 [MORE.h5 ...] --out results/<name> [--notes NOTES.md]
+        [--scaling CPU_OMP_T1.h5 --scaling CPU_OMP_T2.h5 ...]
 
 It writes DIR/REPORT.md, a CSV copy of each table beside it (table1.csv, table2.csv,
-table2_bandwidth.csv, table3_<backend>.csv, render_paths.csv, runs.csv), PNG plots, and copies of
+table2_bandwidth.csv, cpu_bandwidth.csv, table3_<backend>.csv, render_paths.csv, thread_scaling.csv,
+runs.csv), PNG plots, and copies of
 the snapshots it shows (DIR/snapshots/). Every number comes from the sweep files or from
 scripts/paper_tables.csv (a copy of ../shared/paper/tables.csv): nothing is typed in, interpolated
 or estimated. Each run's median and p10-p90 are recomputed from its `frame_ms` dataset (warm-up
@@ -1272,6 +1274,151 @@ def environment(data):
 
 
 # ---------------------------------------------------------------------------------------------
+# The CPU (issue 14): what the CPU rows ran on, their bandwidth against the host's triad, and
+# cpu_omp's thread scaling from files made one per thread count.
+
+
+def is_cpu_label(label):
+    return base_of(label).startswith("cpu_")
+
+
+def cpu_setup_text(data, labels):
+    """Markdown lines under a table: for each CPU backend of the table, the CPU's model and cores and
+    the threads and SIMD width its runs used (from the run and sweep attributes)."""
+    lines = []
+    for label in labels:
+        if not is_cpu_label(label):
+            continue
+        groups = {}
+        for run in data.runs_of(label, TABLE_INTEGRATOR):
+            sweep = run.sweep.attrs if run.sweep is not None else {}
+            lanes = run.attrs.get("cpu_simd_lanes")
+            simd = run.attrs.get("cpu_simd")
+            simd_text = (f"{simd}, {lanes} float lane{'' if str(lanes) == '1' else 's'}" if simd and lanes
+                         else simd or "SIMD not recorded")
+            key = (str(sweep.get("cpu_model") or "CPU not recorded"), str(sweep.get("cpu_cores") or "?"),
+                   str(run.attrs.get("threads") or "?"), simd_text)
+            groups.setdefault(key, []).append(run.n)
+        for (model, cores, threads, simd_text), grids in groups.items():
+            at = ", ".join(grid_name(n) for n in sorted(grids))
+            lines.append(f"- {label}: {md_escape(model)} ({cores} cores); {threads} thread{'' if threads == '1' else 's'}; "
+                         f"SIMD {md_escape(simd_text)} ({at})")
+    if not lines:
+        return ""
+    return "The CPU rows ran on (`cpu_model`, `cpu_cores`, the runs' `threads` and `cpu_simd`):\n\n" + "\n".join(lines) + "\n"
+
+
+def host_triad(run):
+    """(triad GB/s with one thread per CPU, its thread count, one thread's triad GB/s, the sweep) for a
+    run: its own sweep's, else another sweep of the same file on the same host."""
+    sweep = run.sweep
+    if sweep is None:
+        return None, None, None, None
+    candidates = [sweep] + [s for s in sorted(run.source.sweeps.values(), key=lambda s: s.index)
+                            if s is not sweep and s.get("host") == sweep.get("host")]
+    for s in candidates:
+        v = number(s.own_attrs.get("host_triad_gbs"))
+        if v is not None:
+            return v, s.own_attrs.get("host_triad_threads"), number(s.own_attrs.get("host_triad_one_thread_gbs")), s
+    return None, None, None, None
+
+
+def cpu_bandwidth_table(data):
+    t = Table(["backend", "N", "status", "threads", "SIMD", "median sim ms", "MB per frame", "achieved GB/s",
+               "host triad GB/s (threads)", "share of triad", "one thread's triad GB/s", "share of one thread's"],
+              ["backend", "grid", "status", "threads", "cpu_simd", "median_sim_ms", "bytes_per_frame",
+               "achieved_gbs", "host_triad_gbs", "host_triad_threads", "share", "host_triad_one_thread_gbs",
+               "share_one_thread", "triad_sweep"])
+    for label in [l for l in data.labels if is_cpu_label(l)]:
+        for run in data.runs_of(label, TABLE_INTEGRATOR):
+            gbs = number(run.attrs.get("achieved_gbs")) if run.ok else None
+            sim = run.stats["sim"][0] if run.ok and "sim" in run.stats else None
+            bpf = number(run.attrs.get("bytes_per_frame"))
+            triad, triad_threads, one, source = host_triad(run)
+            share, share_one = ratio(gbs, triad), ratio(gbs, one)
+            status = "ok" if run.ok else run.state_text()
+            where = f" ({source.name})" if source is not None and source is not run.sweep else ""
+            triad_md = "not recorded" if triad is None else f"{fmt_ms(triad)} ({triad_threads}){where}"
+            t.add([label, grid_name(run.n), md_escape(status), md_escape(run.attrs.get("threads", "")),
+                   md_escape(run.attrs.get("cpu_simd", "")), fmt_ms(sim), "" if bpf is None else f"{bpf / 1e6:.4g}",
+                   fmt_ms(gbs), triad_md, fmt_pct(share), fmt_ms(one), fmt_pct(share_one)],
+                  [label, str(run.n), status, run.attrs.get("threads", ""), run.attrs.get("cpu_simd", ""),
+                   csv_num(sim), csv_num(bpf), csv_num(gbs), csv_num(triad), triad_threads or "", csv_num(share),
+                   csv_num(one), csv_num(share_one), source.name if source is not None else ""])
+    return t if t.md_rows else None
+
+
+def load_scaling(paths):
+    """cpu_omp's runs in thread-scaling files (one sweep file per thread count, each read and checked
+    as the inputs are): (integrator, N) -> {threads: run}."""
+    out = {}
+    for path in paths:
+        for (label, integrator, n), run in sorted(load([path]).runs.items()):
+            if label != "cpu_omp":
+                continue
+            threads = number(run.attrs.get("threads"))
+            if threads is None:
+                raise ReportError(f"{path}: {run.path} has no threads attribute")
+            runs = out.setdefault((integrator, n), {})
+            if int(threads) in runs:
+                raise ReportError(f"{run.path} at {int(threads)} threads is in both {runs[int(threads)].source.path} "
+                                  f"and {path}: one run per thread count")
+            runs[int(threads)] = run
+    return out
+
+
+def scaling_table(scaling):
+    """One row per cpu_omp run of the scaling files: time, node updates per second, speed-up over one
+    thread and parallel efficiency (speed-up / threads), achieved GB/s and its share of the host's triad."""
+    t = Table(["N", "integrator", "threads", "SIMD", "median sim ms (p10-p90)", "M node updates/s",
+               "speed-up over 1 thread", "parallel efficiency", "achieved GB/s", "share of host triad", "pinned by"],
+              ["grid", "integrator", "threads", "cpu_simd", "status", "median_sim_ms", "p10_sim_ms", "p90_sim_ms",
+               "node_updates_per_s", "speedup", "efficiency", "achieved_gbs", "host_triad_gbs", "share", "input"])
+    summary = []
+    for (integrator, n) in sorted(scaling, key=lambda k: (k[1], integrator_key(k[0]))):
+        runs = scaling[(integrator, n)]
+        one = runs.get(1)
+        t1 = one.stats["sim"][0] if one is not None and one.ok else None
+        last = None
+        for threads in sorted(runs):
+            run = runs[threads]
+            simd = run.attrs.get("cpu_simd", "")
+            if not run.ok:
+                t.add([grid_name(n), integrator, str(threads), md_escape(simd), md_escape(run.state_text()), "", "", "",
+                       "", "", ""],
+                      [str(n), integrator, str(threads), simd, run.state_text(), "", "", "", "", "", "", "", "", "",
+                       run.source.path])
+                continue
+            med, p10, p90 = run.stats["sim"]
+            substeps = number(run.attrs.get("substeps")) or 1
+            rate = n * n * substeps / (med * 1e-3) if med > 0 else None
+            speedup = ratio(t1, med)
+            efficiency = None if speedup is None else speedup / threads
+            gbs = number(run.attrs.get("achieved_gbs"))
+            triad, _, _, _ = host_triad(run)
+            share = ratio(gbs, triad)
+            pinning = str(run.attrs.get("cpu_pinning", ""))
+            pinned = ("springbench" if pinning.startswith("pinned by springbench") else
+                      "OpenMP binding" if pinning.startswith("bound by OpenMP") else
+                      "no" if pinning.startswith("not pinned") else "not recorded" if not pinning else "see cpu_pinning")
+            t.add([grid_name(n), integrator, str(threads), md_escape(simd),
+                   f"{fmt_ms(med)} ({fmt_ms(p10)}-{fmt_ms(p90)})", "" if rate is None else f"{rate / 1e6:.4g}",
+                   fmt_ratio(speedup), fmt_pct(efficiency), fmt_ms(gbs), fmt_pct(share),
+                   pinned],
+                  [str(n), integrator, str(threads), simd, "ok", csv_num(med), csv_num(p10), csv_num(p90), csv_num(rate),
+                   csv_num(speedup), csv_num(efficiency), csv_num(gbs), csv_num(triad), csv_num(share),
+                   run.source.path])
+            if efficiency is not None:
+                last = (threads, speedup, efficiency)
+        if last is not None and last[0] > 1:
+            summary.append(f"- {grid_name(n)}, {integrator}: {fmt_ratio(last[1])}x on {last[0]} threads, "
+                           f"parallel efficiency {fmt_pct(last[2])}")
+        elif t1 is None:
+            summary.append(f"- {grid_name(n)}, {integrator}: no one-thread run, so no speed-up")
+    return t, summary
+
+
+# ---------------------------------------------------------------------------------------------
 # Main
 
 
@@ -1311,6 +1458,9 @@ def parse_args(argv):
     p.add_argument("--section", action="append", default=[], metavar="FILE.md",
                    help="a generated section copied verbatim under \"Agreement, accuracy and stability\": "
                         "springbench study's <kind>.md, plot_agreement.py's agreement.md (repeatable)")
+    p.add_argument("--scaling", action="append", default=[], metavar="FILE.h5",
+                   help="a sweep of cpu_omp at one thread count (springbench run --threads T), for the thread-scaling "
+                        "table; one file per thread count (repeatable). Read apart from the inputs")
     p.add_argument("--title", help="report title (default: the output folder's name)")
     p.add_argument("--paper", default=DEFAULT_PAPER_CSV, metavar="CSV",
                    help="the paper's tables (default: scripts/paper_tables.csv)")
@@ -1344,7 +1494,12 @@ def write_report(args, argv):
             raise ReportError(f"--section {path}: no such file")
         with open(path, encoding="utf-8") as f:
             sections.append((path, f.read()))
-    remove_previous_outputs(out, args.inputs + ([args.notes] if args.notes else []) + list(args.section))
+    for path in args.scaling:
+        if not os.path.isfile(path):
+            raise ReportError(f"--scaling {path}: no such file")
+    scaling = load_scaling(args.scaling)
+    remove_previous_outputs(out, args.inputs + ([args.notes] if args.notes else []) + list(args.section) +
+                            list(args.scaling))
     written = []
     title = args.title or os.path.basename(os.path.normpath(out))
 
@@ -1370,6 +1525,7 @@ def write_report(args, argv):
     t1 = table1(data, paper)
     md.append("## Table 1: unoptimised CPU (a) vs OpenMP CPU (b)\n")
     md.append(t1.markdown())
+    md.append(cpu_setup_text(data, [l for _, l in TABLE1]))
     md.append(save(t1, "table1.csv"))
 
     t2 = table2(data, paper)
@@ -1377,6 +1533,7 @@ def write_report(args, argv):
         TABLE2_EXTRA[1]) else ""
     md.append(f"## Table 2: OpenMP CPU (a), naive CUDA (b), shared-memory CUDA (c), transform feedback (d){extra}\n")
     md.append(t2.markdown())
+    md.append(cpu_setup_text(data, [l for _, l in TABLE2]))
     pt, verbatim = passthrough_values(data)
     if pt:
         md.append("The pass-through column is the measured cost of a transform-feedback pass that only copies the "
@@ -1393,6 +1550,29 @@ def write_report(args, argv):
               "(`cuda_copy_bandwidth_gbs`, bytes read + written).\n")
     md.append(bt.markdown())
     md.append(save(bt, "table2_bandwidth.csv"))
+
+    cbt = cpu_bandwidth_table(data)
+    if cbt is not None:
+        md.append("### Achieved bandwidth of the CPU rows (explicit Euler)\n")
+        md.append("Achieved GB/s = the bytes a frame must move (`bytes_per_frame`, the backend's own layout) over the "
+                  "median simulation time; the shares are that over the host's STREAM triad measured in the same "
+                  "sweep (`host_triad_gbs` with one pinned thread per CPU, and `host_triad_one_thread_gbs`).\n")
+        md.append(cbt.markdown())
+        md.append(save(cbt, "cpu_bandwidth.csv"))
+
+    md.append("## Thread scaling of cpu_omp\n")
+    if args.scaling:
+        st, summary = scaling_table(scaling)
+        md.append("From " + ", ".join(f"`{p}`" for p in args.scaling) + " (one sweep per thread count, rendering as "
+                  "recorded in each run): median simulation ms per frame over the measured frames, speed-up = the "
+                  "one-thread median over this one, parallel efficiency = speed-up / threads.\n")
+        md.append(st.markdown())
+        if summary:
+            md.append("At the most threads measured:\n\n" + "\n".join(summary) + "\n")
+        md.append(save(st, "thread_scaling.csv"))
+    else:
+        md.append("_No thread-scaling files were given (`--scaling FILE.h5`, one `springbench run --threads T` sweep "
+                  "per thread count; `scripts/device_session.sh cpu` makes them)._\n")
 
     md.append("## Table 3: the integrators\n")
     md.append("The paper timed the five integrators on transform feedback only, so the paper's numbers stand beside "

@@ -665,6 +665,110 @@ class PaperTable(unittest.TestCase):
             self.assertEqual(report.load_paper(shared), paper)
 
 
+class CpuRows(unittest.TestCase):
+    """Issue 14: the CPU set-up under Tables 1 and 2, the CPU rows' share of the host's triad, and the
+    thread-scaling table built from one file per thread count."""
+
+    TRIAD = {"host_triad_gbs": "40.5", "host_triad_threads": "16", "host_triad_one_thread_gbs": "12.25"}
+
+    @staticmethod
+    def omp(n, sim, threads, simd="avx512", lanes="16"):
+        return dict(label="cpu_omp", integrator="semi_implicit_euler" if n > 100 else "explicit_euler", n=n,
+                    sim=np.asarray(sim, dtype=np.float64),
+                    attrs={"threads": str(threads), "cpu_simd": simd, "cpu_simd_lanes": lanes,
+                           "cpu_pinning": "pinned by springbench (pthread_setaffinity_np): thread t -> CPU 0,1"})
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="report_cpu_")
+        rng = np.random.default_rng(3)
+        main = [dict(label="cpu_naive", integrator="explicit_euler", n=64, sim=frames(rng, 40.0),
+                     attrs={"cpu_simd": "scalar", "cpu_simd_lanes": "1"}),
+                cls.omp(64, frames(rng, 2.0), 16)]
+        cls.main = os.path.join(cls.tmp, "main.h5")
+        write_file(cls.main, main, sweep_attrs=cls.TRIAD)
+        # One file per thread count; the 4-thread one also has a diverged run.
+        cls.scaling = []
+        for threads, ms in ((1, 8.0), (2, 4.2), (4, 2.5)):
+            runs = [cls.omp(1024, [20.0, 20.0] + [ms] * 9, threads)]
+            if threads == 4:
+                runs.append(dict(cls.omp(2048, [9.0] * 10, threads), status="diverged", frame=3, reason="x"))
+            path = os.path.join(cls.tmp, f"t{threads}.h5")
+            write_file(path, runs, sweep_attrs=cls.TRIAD)
+            cls.scaling.append(path)
+        cls.out = os.path.join(cls.tmp, "report")
+        args = [cls.main, "--out", cls.out]
+        for p in cls.scaling:
+            args += ["--scaling", p]
+        cls.status, cls.err = run_report(args)
+        with open(os.path.join(cls.out, "REPORT.md"), encoding="utf-8") as fh:
+            cls.text = fh.read()
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def test_succeeds(self):
+        self.assertEqual(self.status, 0, self.err)
+
+    def test_tables_1_and_2_state_the_cpu_threads_and_simd_width(self):
+        naive = "- cpu_naive: Test CPU 9000 (16 cores); 1 thread; SIMD scalar, 1 float lane (64²)"
+        omp = "- cpu_omp: Test CPU 9000 (16 cores); 16 threads; SIMD avx512, 16 float lanes (64²)"
+        t1 = self.text.index("## Table 1")
+        t2 = self.text.index("## Table 2")
+        t3 = self.text.index("### Achieved bandwidth of the GPU rows")
+        self.assertIn(naive, self.text[t1:t2])
+        self.assertIn(omp, self.text[t1:t2])
+        self.assertNotIn(naive, self.text[t2:t3])  # Table 2 has cpu_omp only
+        self.assertIn(omp, self.text[t2:t3])
+
+    def test_cpu_rows_share_of_the_host_triad(self):
+        rows = {r["backend"]: r for r in read_csv(os.path.join(self.out, "cpu_bandwidth.csv"))}
+        with h5py.File(self.main, "r") as f:
+            for label in ("cpu_naive", "cpu_omp"):
+                gbs = float(f[f"runs/{label}/explicit_euler/64"].attrs["achieved_gbs"])
+                self.assertEqual(float(rows[label]["achieved_gbs"]), gbs)
+                self.assertEqual(float(rows[label]["share"]), gbs / 40.5)
+                self.assertEqual(float(rows[label]["share_one_thread"]), gbs / 12.25)
+                self.assertEqual(rows[label]["host_triad_threads"], "16")
+        self.assertEqual(rows["cpu_omp"]["cpu_simd"], "avx512")
+        header, body = markdown_table(self.text, "### Achieved bandwidth of the CPU rows (explicit Euler)")
+        self.assertEqual(row_for(body, "cpu_omp")[header.index("host triad GB/s (threads)")], "40.5 (16)")
+
+    def test_thread_scaling_from_one_file_per_thread_count(self):
+        rows = {(int(r["grid"]), int(r["threads"])): r for r in read_csv(os.path.join(self.out, "thread_scaling.csv"))}
+        for threads, ms in ((1, 8.0), (2, 4.2), (4, 2.5)):
+            r = rows[(1024, threads)]
+            self.assertEqual(float(r["median_sim_ms"]), ms)  # the warm-up frames (20 ms) are left out
+            self.assertEqual(float(r["speedup"]), 8.0 / ms)
+            self.assertEqual(float(r["efficiency"]), 8.0 / ms / threads)
+            self.assertEqual(float(r["node_updates_per_s"]), 1024 * 1024 / (ms * 1e-3))
+            self.assertTrue(r["input"].endswith(f"t{threads}.h5"))
+        self.assertEqual(rows[(2048, 4)]["status"], "diverged at frame 3")
+        self.assertEqual(rows[(2048, 4)]["speedup"], "")
+        self.assertIn("- 1024², semi_implicit_euler: 3.2x on 4 threads, parallel efficiency 80.0%", self.text)
+        self.assertIn("- 2048², semi_implicit_euler: no one-thread run, so no speed-up", self.text)
+        header, body = markdown_table(self.text, "## Thread scaling of cpu_omp")
+        self.assertEqual(body[0][header.index("pinned by")], "springbench")
+
+    def test_a_thread_count_twice_or_a_missing_file_is_an_error(self):
+        out = os.path.join(self.tmp, "again")
+        status, err = run_report([self.main, "--out", out, "--scaling", self.scaling[1], "--scaling", self.scaling[1]])
+        self.assertEqual(status, 1)
+        self.assertIn("at 2 threads is in both", err)
+        self.assertFalse(os.path.exists(os.path.join(out, "REPORT.md")))
+        status, err = run_report([self.main, "--out", out, "--scaling", os.path.join(self.tmp, "none.h5")])
+        self.assertEqual(status, 1)
+        self.assertIn("--scaling", err)
+
+    def test_without_scaling_files_the_section_says_how_to_make_them(self):
+        out = os.path.join(self.tmp, "plain")
+        status, err = run_report([self.main, "--out", out])
+        self.assertEqual(status, 0, err)
+        with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
+            self.assertIn("No thread-scaling files were given", fh.read())
+
+
 class CommandLine(unittest.TestCase):
     def test_help_names_the_interpreter(self):
         with open(REPORT_PY) as fh:
