@@ -20,11 +20,18 @@
 # PHASE rest: the CPU backends' sweep (a second file; the report merges them), the order and
 #   stability studies, compute-sanitizer racecheck, cuda_smem's block shapes and the perf gate's
 #   baseline (scripts/make_gpu_baseline.sh).
+# PHASE cpu (about two minutes, no GPU work): the host CPU (lscpu, springbench list: the triad and
+#   cpu_omp's vector paths); cpu_omp on one thread beside the plain scalar loop at 512^2 in one
+#   microbenchmark run (cpu_reference.json, the ratio in cpu.log); cpu_omp's thread scaling at
+#   1024^2 and 2048^2, semi-implicit Euler, rendering off, threads pinned, one file per thread count
+#   (scaling_t<T>.h5, for report.py --scaling). libgomp's default wait policy (a short spin, then
+#   sleep) instead of this script's passive one: passive wakes every thread at every pass, and an
+#   active policy would leave the triad's idle threads spinning beside a one-thread run.
 #
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|cpu}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -99,6 +106,7 @@ finish() {
   grep -hE "^\[  (PASSED|FAILED|SKIPPED) |^\[  FAILED  \]|FAILED TEST" "$LOGS"/tests.log 2>/dev/null | head -30
   grep -hE "ERROR SUMMARY|RACECHECK SUMMARY" "$LOGS"/sanitizer.log 2>/dev/null
   tail -n 2 "$LOGS"/agree.log 2>/dev/null
+  grep -h "over cpu_scalar_reference" "$LOGS"/cpu.log 2>/dev/null
   echo "=== steps"
   printf '%s\n' "${steps[@]}"
 }
@@ -223,6 +231,23 @@ clocks)
   at "sweep"; step "sweep gl" clocks.log 40 "$SB" run --backend gl_compute,gl_tf --integrator explicit_euler \
     --grid 1024,2048 --render off --diagnostics-every 10 --final-states-max 0 --quiet --out "$OUT/sweep_gl.h5"
   kill "$clock_sampler" 2>/dev/null
+  ;;
+cpu)
+  cpu_deadline=$((SECONDS + 120))
+  [ "$cpu_deadline" -lt "$deadline" ] && deadline=$cpu_deadline
+  MB=$BIN/springbench_microbench
+  step lscpu machine.log 10 lscpu
+  step list machine.log 30 "$SB" list
+  step "cpu_omp vs scalar reference" cpu.log 40 env -u OMP_WAIT_POLICY "$MB" \
+    --backends cpu_omp,cpu_scalar_reference --integrators semi_implicit_euler --grids 512 --threads 1 \
+    --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
+    --benchmark_out="$OUT/cpu_reference.json" --benchmark_out_format=json
+  # One thread and all 16 first: the two the efficiency needs.
+  for t in 1 16 8 4 2; do
+    step "cpu_omp scaling $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
+      --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 10 \
+      --diagnostics-every 25 --final-states-max 0 --quiet --out "$OUT/scaling_t$t.h5"
+  done
   ;;
 *)
   echo "unknown phase $phase" >&2
