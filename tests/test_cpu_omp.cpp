@@ -31,13 +31,13 @@ const Integrator kEvery[] = {Integrator::ExplicitEuler, Integrator::SemiImplicit
 
 // A 1 x 1 horizontal cloth at y = 0 with a sphere bulging up through its middle and the ground just
 // under it; pinned nodes at two corners and, where the grid has room, in the interior (two of them
-// side by side, one in the first and one in the last interior column); the middle node dragged for
-// 8 frames and then released.
+// side by side, one in the first and one in the last interior column) and in an edge row on each
+// side; the middle node dragged for 8 frames and then released.
 sb::Scenario edge_case_scenario(int n) {
   std::string pins = "[0, 0], [-1, 0]";
   if (n >= 12)
     pins += ", [5, 5], [6, 5], [" + std::to_string(n / 2) + ", " + std::to_string(n / 3) + "], [2, 7], [" +
-            std::to_string(n - 3) + ", 8]";
+            std::to_string(n - 3) + ", 8], [" + std::to_string(n / 2) + ", 0], [7, -2]";
   std::string json = R"({
     "name": "edges", "grid_sizes": [16],
     "layout": {"orientation": "horizontal", "origin": [0, 0, 0], "extent": [1, 1]},
@@ -129,20 +129,19 @@ TEST(CpuOmpSimd, TheEdgeCaseGridTouchesBothCollidersInTheInterior) {
   EXPECT_GT(on_ground, 10);
   EXPECT_GT(on_sphere, 10);
   for (size_t i : setup.pinned_nodes()) EXPECT_EQ(s.x[i].x, double(float(setup.initial_state().x[i].x)));
-  EXPECT_EQ(setup.pinned_nodes().size(), 7u);
+  EXPECT_EQ(setup.pinned_nodes().size(), 9u);
 
   const SimdPath best = sb::cpu_simd::best_path();
   if (best == SimdPath::Scalar) GTEST_SKIP() << "no vector path on this CPU: " << sb::cpu_simd::supported_paths_text();
   auto b = sb::find_backend("cpu_omp")->create();
   b->init(setup, with_path("auto", 1), nullptr);
-  // 33 x 33 interior nodes, 5 of them pinned; rows 5, 7 and 8 are cut by pins into runs that the
-  // kernel still takes when they are at least a vector long.
+  // The kernel takes columns 2 .. 34 of all 37 rows (1221 nodes) but the 7 pinned ones there, and
+  // leaves the runs shorter than a vector (8 or 16 nodes) that pins cut off: columns 2 .. 4 of row
+  // 5 and 2 .. 6 of row 35. Every other run (rows 0, 7, 8, 12) is at least 16 long.
   auto attrs = b->run_attributes();
   EXPECT_EQ(attrs["cpu_simd"], sb::cpu_simd::path_name(best));
   EXPECT_EQ(attrs["cpu_simd_lanes"], std::to_string(sb::cpu_simd::path_lanes(best)));
-  long long kernel_nodes = std::stoll(attrs["cpu_simd_kernel_nodes"]);
-  EXPECT_GT(kernel_nodes, 33 * 33 / 2);
-  EXPECT_LE(kernel_nodes, 33 * 33 - 5);
+  EXPECT_EQ(attrs["cpu_simd_kernel_nodes"].rfind("1206 of 1369 ", 0), 0u) << attrs["cpu_simd_kernel_nodes"];
 }
 
 TEST(CpuOmpSimd, ScalarPathLeavesNothingToTheKernel) {

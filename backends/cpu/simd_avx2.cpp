@@ -35,8 +35,8 @@ struct Avx2 {
 
 }  // namespace
 
-void span_avx2(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count) {
-  Kernel<Avx2>::run(c, a, pass, first, count);
+void span_avx2(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count, unsigned neighbours) {
+  Kernel<Avx2>::run(c, a, pass, first, count, neighbours);
   // Back to code built for SSE with the upper halves of the vector registers clean: GCC leaves them
   // dirty after a call whose argument is a vector (the tail's lane mask), and every legacy SSE
   // instruction after that paid for it (the scalar code after the AVX2 kernel ran 4x slower here).

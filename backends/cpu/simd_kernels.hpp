@@ -7,8 +7,10 @@
 // core's order (host code is compiled with -ffp-contract=off, so no multiply-add fuses; vsqrtps and
 // vdivps round correctly, as sqrtss and divss do). A branch of the physics core becomes a select of
 // both results by the lane's condition, with the same comparison (NaN compares false both ways).
-// Kinematic nodes, edges and short spans never come here (simd_simulator.cpp does them with the
-// physics core's own functions).
+// Kinematic nodes, the two edge columns on each side and short spans never come here
+// (simd_simulator.cpp does them with the physics core's own functions); in the two edge rows on
+// each side the springs that leave the grid are the same for every node of the row, and are skipped
+// for the whole vector.
 //
 // Everything here has internal linkage (anonymous namespace): see simd_pass.hpp.
 #pragma once
@@ -88,11 +90,13 @@ struct Kernel {
             Isa::zero_unless(has_direction, f.z)};
   }
 
-  // sb::node_acceleration in the interior: every one of the 12 springs exists.
+  // sb::node_acceleration for nodes whose springs that exist are the bits of `neighbours`.
   template <class Fetch>
-  static Vec node_acceleration(const Constants& c, std::size_t i, Vec xi, Vec vi, V mass, const Fetch& fetch) {
+  static Vec node_acceleration(const Constants& c, std::size_t i, Vec xi, Vec vi, V mass, const Fetch& fetch,
+                               unsigned neighbours) {
     Vec f = splat3(c.gravity) * mass - vi * splat(c.damping);
     for (int k = 0; k < 12; ++k) {
+      if (!((neighbours >> k) & 1u)) continue;  // outside the grid: no spring, nothing added
       Vec xj, vj;
       fetch(static_cast<std::size_t>(static_cast<long long>(i) + c.offset[k]), c, xj, vj);
       f = f + spring_force(xi, vi, xj, vj, splat(c.ks[k]), splat(c.kd[k]), splat(c.rest[k]));
@@ -129,7 +133,7 @@ struct Kernel {
   // One vector of nodes starting at index i; in the tail, lanes outside `m` are computed but not
   // stored.
   template <Pass P, bool Tail>
-  static void nodes(const Constants& c, const Arrays& a, std::size_t i, M m) {
+  static void nodes(const Constants& c, const Arrays& a, std::size_t i, M m, unsigned nb) {
     const V mass = Isa::load(a.w + i);
     const Vec x = load3(a.x, a.y, a.z, i);
     const Vec v = load3(a.vx, a.vy, a.vz, i);
@@ -137,21 +141,21 @@ struct Kernel {
     const FetchState base{a.x, a.y, a.z, a.vx, a.vy, a.vz};
     Vec x1, v1;
     if constexpr (P == Pass::ExplicitEuler) {
-      Vec acc = node_acceleration(c, i, x, v, mass, base);
+      Vec acc = node_acceleration(c, i, x, v, mass, base, nb);
       x1 = x + v * h;
       v1 = v + acc * h;
       apply_colliders(c, x1, v1, true);
     } else if constexpr (P == Pass::SemiImplicitEuler) {
-      Vec acc = node_acceleration(c, i, x, v, mass, base);
+      Vec acc = node_acceleration(c, i, x, v, mass, base, nb);
       v1 = v + acc * h;
       x1 = x + v1 * h;
       apply_colliders(c, x1, v1, true);
     } else if constexpr (P == Pass::MidpointFrozen) {
       const V half_h = splat(c.half_h);
-      Vec a1 = node_acceleration(c, i, x, v, mass, base);
+      Vec a1 = node_acceleration(c, i, x, v, mass, base, nb);
       Vec xm = x + v * half_h;
       Vec vm = v + a1 * half_h;
-      Vec a2 = node_acceleration(c, i, xm, vm, mass, base);
+      Vec a2 = node_acceleration(c, i, xm, vm, mass, base, nb);
       v1 = v + a2 * h;
       x1 = x + vm * h;
       apply_colliders(c, x1, v1, true);
@@ -159,16 +163,16 @@ struct Kernel {
       const V half_h = splat(c.half_h);
       const V two = splat(2.0f);
       Vec k1x = v;
-      Vec k1v = node_acceleration(c, i, x, v, mass, base);
+      Vec k1v = node_acceleration(c, i, x, v, mass, base, nb);
       Vec x2 = x + k1x * half_h, v2 = v + k1v * half_h;
       Vec k2x = v2;
-      Vec k2v = node_acceleration(c, i, x2, v2, mass, base);
+      Vec k2v = node_acceleration(c, i, x2, v2, mass, base, nb);
       Vec x3 = x + k2x * half_h, v3 = v + k2v * half_h;
       Vec k3x = v3;
-      Vec k3v = node_acceleration(c, i, x3, v3, mass, base);
+      Vec k3v = node_acceleration(c, i, x3, v3, mass, base, nb);
       Vec x4 = x + k3x * h, v4 = v + k3v * h;
       Vec k4x = v4;
-      Vec k4v = node_acceleration(c, i, x4, v4, mass, base);
+      Vec k4v = node_acceleration(c, i, x4, v4, mass, base, nb);
       const V h6 = splat(c.h6);
       Vec acc_x = k1x + k2x * two + k3x * two;
       Vec acc_v = k1v + k2v * two + k3v * two;
@@ -179,20 +183,20 @@ struct Kernel {
       // The velocity arrays hold x_prev; the pass writes x' and the new x_prev (= x).
       const FetchVerlet fetch{a.x, a.y, a.z, a.vx, a.vy, a.vz};
       Vec vel = (x - v) * splat(c.inv_h);
-      Vec acc = node_acceleration(c, i, x, vel, mass, fetch);
+      Vec acc = node_acceleration(c, i, x, vel, mass, fetch, nb);
       x1 = x + x - v + acc * splat(c.h_squared);
       Vec unused_v = vel;
       apply_colliders(c, x1, unused_v, false);
       v1 = x;
     } else if constexpr (P == Pass::Midpoint1) {
       const V half_h = splat(c.half_h);
-      Vec acc = node_acceleration(c, i, x, v, mass, base);
+      Vec acc = node_acceleration(c, i, x, v, mass, base, nb);
       x1 = x + v * half_h;
       v1 = v + acc * half_h;
     } else if constexpr (P == Pass::Midpoint2) {
       const FetchState mid{a.sx, a.sy, a.sz, a.svx, a.svy, a.svz};
       Vec xm = load3(a.sx, a.sy, a.sz, i), vm = load3(a.svx, a.svy, a.svz, i);
-      Vec acc = node_acceleration(c, i, xm, vm, mass, mid);
+      Vec acc = node_acceleration(c, i, xm, vm, mass, mid, nb);
       v1 = v + acc * h;
       x1 = x + vm * h;
       apply_colliders(c, x1, v1, true);
@@ -200,7 +204,7 @@ struct Kernel {
       const FetchState stage{a.sx, a.sy, a.sz, a.svx, a.svy, a.svz};
       Vec xs = load3(a.sx, a.sy, a.sz, i), vs = load3(a.svx, a.svy, a.svz, i);
       Vec kx = vs;
-      Vec kv = node_acceleration(c, i, xs, vs, mass, stage);
+      Vec kv = node_acceleration(c, i, xs, vs, mass, stage, nb);
       if (c.rk4_stage == 4) {
         // The accumulators stay as they are.
         const V h6 = splat(c.h6);
@@ -230,30 +234,30 @@ struct Kernel {
   }
 
   template <Pass P>
-  static void span(const Constants& c, const Arrays& a, std::size_t first, int count) {
+  static void span(const Constants& c, const Arrays& a, std::size_t first, int count, unsigned nb) {
     const std::size_t end = first + static_cast<std::size_t>(count);
     for (std::size_t i = first; i < end; i += W) {
       if (i + W <= end) {
-        nodes<P, false>(c, a, i, M{});
+        nodes<P, false>(c, a, i, M{}, nb);
       } else {
         // The tail: the last W nodes of the span, storing only the lanes not done yet. Those
         // lanes read only their own accumulator (RK4), which the vector before did not write.
         const std::size_t start = end - W;
-        nodes<P, true>(c, a, start, Isa::lanes_from(static_cast<int>(i - start)));
+        nodes<P, true>(c, a, start, Isa::lanes_from(static_cast<int>(i - start)), nb);
       }
     }
   }
 
-  static void run(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count) {
+  static void run(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count, unsigned nb) {
     switch (pass) {
-      case Pass::ExplicitEuler: span<Pass::ExplicitEuler>(c, a, first, count); break;
-      case Pass::SemiImplicitEuler: span<Pass::SemiImplicitEuler>(c, a, first, count); break;
-      case Pass::MidpointFrozen: span<Pass::MidpointFrozen>(c, a, first, count); break;
-      case Pass::Rk4Frozen: span<Pass::Rk4Frozen>(c, a, first, count); break;
-      case Pass::Verlet: span<Pass::Verlet>(c, a, first, count); break;
-      case Pass::Midpoint1: span<Pass::Midpoint1>(c, a, first, count); break;
-      case Pass::Midpoint2: span<Pass::Midpoint2>(c, a, first, count); break;
-      case Pass::Rk4Stage: span<Pass::Rk4Stage>(c, a, first, count); break;
+      case Pass::ExplicitEuler: span<Pass::ExplicitEuler>(c, a, first, count, nb); break;
+      case Pass::SemiImplicitEuler: span<Pass::SemiImplicitEuler>(c, a, first, count, nb); break;
+      case Pass::MidpointFrozen: span<Pass::MidpointFrozen>(c, a, first, count, nb); break;
+      case Pass::Rk4Frozen: span<Pass::Rk4Frozen>(c, a, first, count, nb); break;
+      case Pass::Verlet: span<Pass::Verlet>(c, a, first, count, nb); break;
+      case Pass::Midpoint1: span<Pass::Midpoint1>(c, a, first, count, nb); break;
+      case Pass::Midpoint2: span<Pass::Midpoint2>(c, a, first, count, nb); break;
+      case Pass::Rk4Stage: span<Pass::Rk4Stage>(c, a, first, count, nb); break;
     }
   }
 };

@@ -54,15 +54,19 @@ struct Arrays {
 };
 
 // Updates the nodes first .. first + count - 1 of one row. The caller guarantees that every one of
-// them is free (not pinned, not dragged), has all 12 neighbours inside the grid (columns and rows
-// 2 .. n-3), and that count >= the kernel's lane count. A tail shorter than a vector is done by
-// one more vector that ends at the span's end, storing only the lanes not yet written.
-using SpanKernel = void (*)(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count);
+// them is free (not pinned, not dragged), lies in the columns 2 .. n-3 (so no spring leaves the
+// grid sideways), and that count >= the kernel's lane count. Bit k of `neighbours` says whether
+// neighbour k is inside the grid, the same for the whole span (it depends on the row only: all 12
+// in rows 2 .. n-3, fewer in the two edge rows on each side); a missing spring is skipped, as the
+// physics core skips it. A tail shorter than a vector is done by one more vector that ends at the
+// span's end, storing only the lanes not yet written.
+using SpanKernel = void (*)(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count,
+                            unsigned neighbours);
 
 #if defined(__x86_64__) || defined(__i386__)
 #define SB_CPU_SIMD_X86 1
-void span_avx2(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count);
-void span_avx512(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count);
+void span_avx2(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count, unsigned neighbours);
+void span_avx512(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count, unsigned neighbours);
 #else
 #define SB_CPU_SIMD_X86 0
 #endif

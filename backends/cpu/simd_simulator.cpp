@@ -278,14 +278,14 @@ void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, 
   for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
 }
 
-// Row iy in pieces: on_span(from, to) for each run of free interior nodes (columns 2 .. n-3 of rows
-// 2 .. n-3) at least a vector long, the vector kernel's; on_node(ix) for every other node, in
-// column order: the edges, pinned nodes, the dragged node (drag_col, -1 for none) and short runs.
+// Row iy in pieces: on_span(from, to) for each run of free nodes in the columns 2 .. n-3 at least a
+// vector long, the vector kernel's; on_node(ix) for every other node, in column order: the two edge
+// columns on each side, pinned nodes, the dragged node (drag_col, -1 for none) and short runs.
 template <class OnSpan, class OnNode>
 void CpuOmpSimulator::split_row(int iy, int drag_col, OnSpan&& on_span, OnNode&& on_node) const {
   const int n = n_;
-  const int last = n - 2;  // one past the last interior column
-  if (!kernel_ || iy < 2 || iy >= n - 2 || last - 2 < lanes_) {
+  const int last = n - 2;  // one past the last column whose springs all stay in the grid sideways
+  if (!kernel_ || last - 2 < lanes_) {
     for (int ix = 0; ix < n; ++ix) on_node(ix);
     return;
   }
@@ -319,13 +319,25 @@ void CpuOmpSimulator::split_row(int iy, int drag_col, OnSpan&& on_span, OnNode&&
   on_node(n - 1);
 }
 
+// Bit k: neighbour k of a node of row iy in the columns 2 .. n-3 is inside the grid.
+unsigned CpuOmpSimulator::row_neighbours(int iy) const {
+  unsigned bits = 0;
+  for (int k = 0; k < kNeighbourCount; ++k) {
+    int dx = 0, dy = 0;
+    neighbour_offset(k, dx, dy);
+    if (iy + dy >= 0 && iy + dy < n_) bits |= 1u << k;
+  }
+  return bits;
+}
+
 template <Pass P>
 void CpuOmpSimulator::row(int iy, const ModelParams<float>& p, const Constants& c, const Arrays& a) const {
   const int n = n_;
   const int drag_col = p.drag_node >= 0 && p.drag_node / n == iy ? p.drag_node % n : -1;
+  const unsigned neighbours = row_neighbours(iy);
   split_row(
       iy, drag_col,
-      [&](int from, int to) { kernel_(c, a, P, static_cast<size_t>(iy) * n + from, to - from); },
+      [&](int from, int to) { kernel_(c, a, P, static_cast<size_t>(iy) * n + from, to - from, neighbours); },
       [&](int ix) { scalar_node<P>(ix, iy, p, c, a); });
 }
 
@@ -446,8 +458,9 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
   std::string simd;
   if (kernel_) {
     simd = std::string(path_ == SimdPath::Avx512 ? "AVX-512F" : "AVX2") + " kernel, " + lanes +
-           " float lanes (one node each), over the free nodes of the interior (rows and columns 2 .. N-3); the "
-           "two edge rows and columns on each side, pinned and dragged nodes and spans shorter than " + lanes +
+           " float lanes (one node each), over the free nodes of the columns 2 .. N-3 of every row (in the two "
+           "edge rows on each side the springs that leave the grid are skipped for the whole vector); the two "
+           "edge columns on each side, pinned and dragged nodes and spans shorter than " + lanes +
            " nodes go node by node through the physics core's scalar functions";
   } else {
     simd = "scalar: every node through the physics core's scalar functions";

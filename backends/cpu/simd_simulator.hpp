@@ -1,10 +1,10 @@
 // cpu_omp's simulator: the grid in a structure of arrays, rows in static blocks over pinned OpenMP
-// threads, and each row's interior updated by a vector kernel (AVX-512 or AVX2, whichever the CPU
-// has, or as --cpu-simd asks), the rest by the physics core's own per-node functions. Bit-identical
-// to cpu_naive for every integrator: the vector lanes do the physics core's operations in its order
-// (simd_kernels.hpp), and every node the kernels do not take (the two edge rows and columns on each
-// side, pinned and dragged nodes, spans shorter than a vector) calls the same function cpu_naive
-// calls.
+// threads, and each row's columns 2 .. N-3 updated by a vector kernel (AVX-512 or AVX2, whichever
+// the CPU has, or as --cpu-simd asks), the rest by the physics core's own per-node functions.
+// Bit-identical to cpu_naive for every integrator: the vector lanes do the physics core's
+// operations in its order (simd_kernels.hpp), and every node the kernels do not take (the two edge
+// columns on each side, pinned and dragged nodes, spans shorter than a vector) calls the same
+// function cpu_naive calls.
 #pragma once
 
 #include <cstddef>
@@ -79,6 +79,7 @@ class CpuOmpSimulator {
   void row(int iy, const ModelParams<float>& p, const cpu_simd::Constants& c, const cpu_simd::Arrays& a) const;
   template <class OnSpan, class OnNode>
   void split_row(int iy, int drag_col, OnSpan&& on_span, OnNode&& on_node) const;
+  unsigned row_neighbours(int iy) const;
   template <cpu_simd::Pass P>
   void scalar_node(int ix, int iy, const ModelParams<float>& p, const cpu_simd::Constants& c,
                    const cpu_simd::Arrays& a) const;
