@@ -1,5 +1,5 @@
 // cpu_omp's vector paths against cpu_naive, bit for bit, on grids made to reach every edge of the
-// vectorised code: widths that are not a multiple of a vector (and interiors shorter than one),
+// vectorised code: widths that are not a multiple of a vector (and rows shorter than one),
 // pinned nodes inside the interior and beside each other, the dragged node inside it, coincident
 // neighbours, both colliders touched in the interior; and what the runs say about themselves
 // (the path, the pinning, the host's measured bandwidth).
@@ -89,9 +89,11 @@ void expect_path_equals_cpu_naive(SimdPath path) {
   const std::string name = sb::cpu_simd::path_name(path);
   std::string why;
   if (!sb::cpu_simd::path_supported(path, &why)) GTEST_SKIP() << "no " << name << " path here: " << why;
-  // Interiors (n - 4 columns) of 33, 19, 16, 15, 9, 2, 1 and 0 nodes: tails of every length, one
-  // exact vector, shorter than a vector, none.
-  for (int n : {37, 23, 20, 19, 13, 6, 5, 4})
+  // Rows of one or more vectors with a last vector overlapping by every amount, rows of exactly one
+  // vector of 8 or 16, rows shorter than a vector (every node through the physics core); the first
+  // and last vectors of a row reach every edge column, and at 8, 9 (AVX2) and 16, 17 (AVX-512)
+  // one vector reaches both sides of the row.
+  for (int n : {37, 23, 20, 19, 17, 16, 13, 9, 8, 6, 5, 4})
     for (Integrator in : kEvery) {
       SCOPED_TRACE(std::string(sb::integrator_info(in).name) + " at " + std::to_string(n) + "^2");
       RunSetup setup = edge_case_setup(n, in);
@@ -135,13 +137,11 @@ TEST(CpuOmpSimd, TheEdgeCaseGridTouchesBothCollidersInTheInterior) {
   if (best == SimdPath::Scalar) GTEST_SKIP() << "no vector path on this CPU: " << sb::cpu_simd::supported_paths_text();
   auto b = sb::find_backend("cpu_omp")->create();
   b->init(setup, with_path("auto", 1), nullptr);
-  // The kernel takes columns 2 .. 34 of all 37 rows (1221 nodes) but the 7 pinned ones there, and
-  // leaves the runs shorter than a vector (8 or 16 nodes) that pins cut off: columns 2 .. 4 of row
-  // 5 and 2 .. 6 of row 35. Every other run (rows 0, 7, 8, 12) is at least 16 long.
+  // The kernel takes every node but the 9 pinned ones (and the dragged one while it is dragged).
   auto attrs = b->run_attributes();
   EXPECT_EQ(attrs["cpu_simd"], sb::cpu_simd::path_name(best));
   EXPECT_EQ(attrs["cpu_simd_lanes"], std::to_string(sb::cpu_simd::path_lanes(best)));
-  EXPECT_EQ(attrs["cpu_simd_kernel_nodes"].rfind("1206 of 1369 ", 0), 0u) << attrs["cpu_simd_kernel_nodes"];
+  EXPECT_EQ(attrs["cpu_simd_kernel_nodes"].rfind("1360 of 1369 ", 0), 0u) << attrs["cpu_simd_kernel_nodes"];
 }
 
 TEST(CpuOmpSimd, ScalarPathLeavesNothingToTheKernel) {

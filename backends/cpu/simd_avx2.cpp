@@ -27,19 +27,26 @@ struct Avx2 {
   static bool any(M m) { return _mm256_movemask_ps(m) != 0; }
   static V select(M m, V a, V b) { return _mm256_blendv_ps(b, a, m); }  // a where m
   static V zero_unless(M m, V a) { return _mm256_and_ps(m, a); }        // +0 where not m
-  static M lanes_from(int first) {  // lanes first .. W-1
+  static M lanes_between(int lo, int hi) {  // lanes lo .. hi-1
     const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    return _mm256_castsi256_ps(_mm256_cmpgt_epi32(lane, _mm256_set1_epi32(first - 1)));
+    return _mm256_castsi256_ps(_mm256_and_si256(_mm256_cmpgt_epi32(lane, _mm256_set1_epi32(lo - 1)),
+                                                _mm256_cmpgt_epi32(_mm256_set1_epi32(hi), lane)));
+  }
+  static M lanes_of(unsigned bits) {  // lane l where bit l is set
+    const __m256i bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+    return _mm256_castsi256_ps(
+        _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(static_cast<int>(bits)), bit), bit));
   }
 };
 
 }  // namespace
 
-void span_avx2(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count, unsigned neighbours) {
-  Kernel<Avx2>::run(c, a, pass, first, count, neighbours);
+void row_avx2(const Constants& c, const Arrays& a, Pass pass, int iy, const int* pinned, int pinned_count,
+              int drag_col) {
+  Kernel<Avx2>::run(c, a, pass, iy, pinned, pinned_count, drag_col);
   // Back to code built for SSE with the upper halves of the vector registers clean: GCC leaves them
-  // dirty after a call whose argument is a vector (the tail's lane mask), and every legacy SSE
-  // instruction after that paid for it (the scalar code after the AVX2 kernel ran 4x slower here).
+  // dirty after a call whose argument is a vector (a lane mask), and every legacy SSE instruction
+  // after that paid for it (the scalar code after the AVX2 kernel ran 4x slower here).
   _mm256_zeroupper();
 }
 

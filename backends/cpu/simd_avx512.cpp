@@ -29,16 +29,20 @@ struct Avx512 {
   static bool any(M m) { return m != 0; }
   static V select(M m, V a, V b) { return _mm512_mask_blend_ps(m, b, a); }  // a where m
   static V zero_unless(M m, V a) { return _mm512_maskz_mov_ps(m, a); }      // +0 where not m
-  static M lanes_from(int first) { return static_cast<M>(0xFFFFu << first); }  // lanes first .. W-1
+  static M lanes_between(int lo, int hi) {  // lanes lo .. hi-1
+    return hi <= lo ? M(0) : static_cast<M>((0xFFFFu << lo) & (0xFFFFu >> (16 - hi)));
+  }
+  static M lanes_of(unsigned bits) { return static_cast<M>(bits); }  // lane l where bit l is set
 };
 
 }  // namespace
 
-void span_avx512(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count, unsigned neighbours) {
-  Kernel<Avx512>::run(c, a, pass, first, count, neighbours);
+void row_avx512(const Constants& c, const Arrays& a, Pass pass, int iy, const int* pinned, int pinned_count,
+                int drag_col) {
+  Kernel<Avx512>::run(c, a, pass, iy, pinned, pinned_count, drag_col);
   // Back to code built for SSE with the upper halves of the vector registers clean: GCC leaves them
-  // dirty after a call whose argument is a vector (the tail's lane mask), and every legacy SSE
-  // instruction after that paid for it (the scalar code after the AVX2 kernel ran 4x slower here).
+  // dirty after a call whose argument is a vector (a lane mask), and every legacy SSE instruction
+  // after that paid for it (the scalar code after the AVX2 kernel ran 4x slower here).
   _mm256_zeroupper();
 }
 

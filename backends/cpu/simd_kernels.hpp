@@ -7,10 +7,10 @@
 // core's order (host code is compiled with -ffp-contract=off, so no multiply-add fuses; vsqrtps and
 // vdivps round correctly, as sqrtss and divss do). A branch of the physics core becomes a select of
 // both results by the lane's condition, with the same comparison (NaN compares false both ways).
-// Kinematic nodes, the two edge columns on each side and short spans never come here
-// (simd_simulator.cpp does them with the physics core's own functions); in the two edge rows on
-// each side the springs that leave the grid are the same for every node of the row, and are skipped
-// for the whole vector.
+// Kinematic nodes never come here (simd_simulator.cpp does them with the physics core's own
+// functions); a spring that leaves the grid is skipped, as the physics core skips it: for the
+// whole vector in the two edge rows on each side, by a select lane by lane (f unchanged where the
+// spring is missing) in a row's first and last vectors.
 //
 // Everything here has internal linkage (anonymous namespace): see simd_pass.hpp.
 #pragma once
@@ -90,16 +90,34 @@ struct Kernel {
             Isa::zero_unless(has_direction, f.z)};
   }
 
-  // sb::node_acceleration for nodes whose springs that exist are the bits of `neighbours`.
-  template <class Fetch>
+  // Which springs of a vector of nodes exist: every one (Interior); those of the row's bits
+  // (EdgeRow: the row is one of the two first or last); and, for the first and last vectors of a
+  // row, per lane for the springs that go sideways (EdgeColumns: sideways[dx + 2] holds the lanes
+  // whose neighbour at column offset dx is inside the grid).
+  enum class Reach { Interior, EdgeRow, EdgeColumns };
+  struct Springs {
+    unsigned row_bits;  // bit k: neighbour k's row is inside the grid
+    M sideways[5];
+  };
+
+  // sb::node_acceleration for a vector of nodes whose existing springs `s` describes.
+  template <Reach R, class Fetch>
   static Vec node_acceleration(const Constants& c, std::size_t i, Vec xi, Vec vi, V mass, const Fetch& fetch,
-                               unsigned neighbours) {
+                               const Springs& s) {
     Vec f = splat3(c.gravity) * mass - vi * splat(c.damping);
     for (int k = 0; k < 12; ++k) {
-      if (!((neighbours >> k) & 1u)) continue;  // outside the grid: no spring, nothing added
+      if constexpr (R != Reach::Interior)
+        if (!((s.row_bits >> k) & 1u)) continue;  // outside the grid: no spring, nothing added
       Vec xj, vj;
       fetch(static_cast<std::size_t>(static_cast<long long>(i) + c.offset[k]), c, xj, vj);
-      f = f + spring_force(xi, vi, xj, vj, splat(c.ks[k]), splat(c.kd[k]), splat(c.rest[k]));
+      Vec force = spring_force(xi, vi, xj, vj, splat(c.ks[k]), splat(c.kd[k]), splat(c.rest[k]));
+      if constexpr (R == Reach::EdgeColumns) {
+        if (c.dx[k] != 0) {  // f stays as it is in the lanes whose neighbour is outside the grid
+          f = select3(s.sideways[c.dx[k] + 2], f + force, f);
+          continue;
+        }
+      }
+      f = f + force;
     }
     return f * (splat(1.0f) / mass);
   }
@@ -132,8 +150,8 @@ struct Kernel {
 
   // One vector of nodes starting at index i; in the tail, lanes outside `m` are computed but not
   // stored.
-  template <Pass P, bool Tail>
-  static void nodes(const Constants& c, const Arrays& a, std::size_t i, M m, unsigned nb) {
+  template <Pass P, bool Tail, Reach R>
+  static void nodes(const Constants& c, const Arrays& a, std::size_t i, M m, const Springs& nb) {
     const V mass = Isa::load(a.w + i);
     const Vec x = load3(a.x, a.y, a.z, i);
     const Vec v = load3(a.vx, a.vy, a.vz, i);
@@ -141,21 +159,21 @@ struct Kernel {
     const FetchState base{a.x, a.y, a.z, a.vx, a.vy, a.vz};
     Vec x1, v1;
     if constexpr (P == Pass::ExplicitEuler) {
-      Vec acc = node_acceleration(c, i, x, v, mass, base, nb);
+      Vec acc = node_acceleration<R>(c, i, x, v, mass, base, nb);
       x1 = x + v * h;
       v1 = v + acc * h;
       apply_colliders(c, x1, v1, true);
     } else if constexpr (P == Pass::SemiImplicitEuler) {
-      Vec acc = node_acceleration(c, i, x, v, mass, base, nb);
+      Vec acc = node_acceleration<R>(c, i, x, v, mass, base, nb);
       v1 = v + acc * h;
       x1 = x + v1 * h;
       apply_colliders(c, x1, v1, true);
     } else if constexpr (P == Pass::MidpointFrozen) {
       const V half_h = splat(c.half_h);
-      Vec a1 = node_acceleration(c, i, x, v, mass, base, nb);
+      Vec a1 = node_acceleration<R>(c, i, x, v, mass, base, nb);
       Vec xm = x + v * half_h;
       Vec vm = v + a1 * half_h;
-      Vec a2 = node_acceleration(c, i, xm, vm, mass, base, nb);
+      Vec a2 = node_acceleration<R>(c, i, xm, vm, mass, base, nb);
       v1 = v + a2 * h;
       x1 = x + vm * h;
       apply_colliders(c, x1, v1, true);
@@ -163,16 +181,16 @@ struct Kernel {
       const V half_h = splat(c.half_h);
       const V two = splat(2.0f);
       Vec k1x = v;
-      Vec k1v = node_acceleration(c, i, x, v, mass, base, nb);
+      Vec k1v = node_acceleration<R>(c, i, x, v, mass, base, nb);
       Vec x2 = x + k1x * half_h, v2 = v + k1v * half_h;
       Vec k2x = v2;
-      Vec k2v = node_acceleration(c, i, x2, v2, mass, base, nb);
+      Vec k2v = node_acceleration<R>(c, i, x2, v2, mass, base, nb);
       Vec x3 = x + k2x * half_h, v3 = v + k2v * half_h;
       Vec k3x = v3;
-      Vec k3v = node_acceleration(c, i, x3, v3, mass, base, nb);
+      Vec k3v = node_acceleration<R>(c, i, x3, v3, mass, base, nb);
       Vec x4 = x + k3x * h, v4 = v + k3v * h;
       Vec k4x = v4;
-      Vec k4v = node_acceleration(c, i, x4, v4, mass, base, nb);
+      Vec k4v = node_acceleration<R>(c, i, x4, v4, mass, base, nb);
       const V h6 = splat(c.h6);
       Vec acc_x = k1x + k2x * two + k3x * two;
       Vec acc_v = k1v + k2v * two + k3v * two;
@@ -183,20 +201,20 @@ struct Kernel {
       // The velocity arrays hold x_prev; the pass writes x' and the new x_prev (= x).
       const FetchVerlet fetch{a.x, a.y, a.z, a.vx, a.vy, a.vz};
       Vec vel = (x - v) * splat(c.inv_h);
-      Vec acc = node_acceleration(c, i, x, vel, mass, fetch, nb);
+      Vec acc = node_acceleration<R>(c, i, x, vel, mass, fetch, nb);
       x1 = x + x - v + acc * splat(c.h_squared);
       Vec unused_v = vel;
       apply_colliders(c, x1, unused_v, false);
       v1 = x;
     } else if constexpr (P == Pass::Midpoint1) {
       const V half_h = splat(c.half_h);
-      Vec acc = node_acceleration(c, i, x, v, mass, base, nb);
+      Vec acc = node_acceleration<R>(c, i, x, v, mass, base, nb);
       x1 = x + v * half_h;
       v1 = v + acc * half_h;
     } else if constexpr (P == Pass::Midpoint2) {
       const FetchState mid{a.sx, a.sy, a.sz, a.svx, a.svy, a.svz};
       Vec xm = load3(a.sx, a.sy, a.sz, i), vm = load3(a.svx, a.svy, a.svz, i);
-      Vec acc = node_acceleration(c, i, xm, vm, mass, mid, nb);
+      Vec acc = node_acceleration<R>(c, i, xm, vm, mass, mid, nb);
       v1 = v + acc * h;
       x1 = x + vm * h;
       apply_colliders(c, x1, v1, true);
@@ -204,7 +222,7 @@ struct Kernel {
       const FetchState stage{a.sx, a.sy, a.sz, a.svx, a.svy, a.svz};
       Vec xs = load3(a.sx, a.sy, a.sz, i), vs = load3(a.svx, a.svy, a.svz, i);
       Vec kx = vs;
-      Vec kv = node_acceleration(c, i, xs, vs, mass, stage, nb);
+      Vec kv = node_acceleration<R>(c, i, xs, vs, mass, stage, nb);
       if (c.rk4_stage == 4) {
         // The accumulators stay as they are.
         const V h6 = splat(c.h6);
@@ -233,31 +251,64 @@ struct Kernel {
     store3<Tail>(a.ovx, a.ovy, a.ovz, i, v1, m);
   }
 
-  template <Pass P>
-  static void span(const Constants& c, const Arrays& a, std::size_t first, int count, unsigned nb) {
-    const std::size_t end = first + static_cast<std::size_t>(count);
-    for (std::size_t i = first; i < end; i += W) {
-      if (i + W <= end) {
-        nodes<P, false>(c, a, i, M{}, nb);
-      } else {
-        // The tail: the last W nodes of the span, storing only the lanes not done yet. Those
-        // lanes read only their own accumulator (RK4), which the vector before did not write.
-        const std::size_t start = end - W;
-        nodes<P, true>(c, a, start, Isa::lanes_from(static_cast<int>(i - start)), nb);
-      }
+  template <Pass P, bool Tail>
+  static void vector(const Constants& c, const Arrays& a, std::size_t i, M m, const Springs& s, Reach reach) {
+    switch (reach) {
+      case Reach::Interior: return nodes<P, Tail, Reach::Interior>(c, a, i, m, s);
+      case Reach::EdgeRow: return nodes<P, Tail, Reach::EdgeRow>(c, a, i, m, s);
+      case Reach::EdgeColumns: return nodes<P, Tail, Reach::EdgeColumns>(c, a, i, m, s);
     }
   }
 
-  static void run(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count, unsigned nb) {
+  // Lanes of the vector at column `start` whose columns are listed (sorted) or are `col`.
+  static unsigned kinematic_lanes(int start, const int* pinned, int count, int col) {
+    unsigned bits = 0;
+    const int* p = pinned;
+    const int* end = pinned + count;
+    while (p != end && *p < start) ++p;  // a row's pins are few, except a pinned edge row
+    for (; p != end && *p < start + W; ++p) bits |= 1u << (*p - start);
+    if (col >= start && col < start + W) bits |= 1u << (col - start);
+    return bits;
+  }
+
+  template <Pass P>
+  static void row(const Constants& c, const Arrays& a, int iy, const int* pinned, int pinned_count, int drag_col) {
+    const int n = c.n;
+    Springs s{};
+    for (int k = 0; k < 12; ++k)
+      if (iy + c.dy[k] >= 0 && iy + c.dy[k] < n) s.row_bits |= 1u << k;
+    const bool edge_row = s.row_bits != 0xFFFu;
+    const unsigned all = (1u << W) - 1;
+    for (int done = 0; done < n; done += W) {
+      const int start = done + W <= n ? done : n - W;  // the last vector ends at column n-1
+      unsigned store = all & ~((1u << (done - start)) - 1);  // lanes of columns before `done` are done
+      store &= ~kinematic_lanes(start, pinned, pinned_count, drag_col);
+      if (store == 0) continue;
+      Reach reach = edge_row ? Reach::EdgeRow : Reach::Interior;
+      if (start < 2 || start + W > n - 2) {
+        reach = Reach::EdgeColumns;
+        for (int dx = -2; dx <= 2; ++dx) {  // the lanes whose column + dx is inside the row
+          const int lo = -dx - start, hi = n - dx - start;
+          s.sideways[dx + 2] = Isa::lanes_between(lo > 0 ? lo : 0, hi < W ? hi : W);
+        }
+      }
+      const std::size_t i = static_cast<std::size_t>(iy) * n + start;
+      if (store == all) vector<P, false>(c, a, i, M{}, s, reach);
+      else vector<P, true>(c, a, i, Isa::lanes_of(store), s, reach);
+    }
+  }
+
+  static void run(const Constants& c, const Arrays& a, Pass pass, int iy, const int* pinned, int pinned_count,
+                  int drag_col) {
     switch (pass) {
-      case Pass::ExplicitEuler: span<Pass::ExplicitEuler>(c, a, first, count, nb); break;
-      case Pass::SemiImplicitEuler: span<Pass::SemiImplicitEuler>(c, a, first, count, nb); break;
-      case Pass::MidpointFrozen: span<Pass::MidpointFrozen>(c, a, first, count, nb); break;
-      case Pass::Rk4Frozen: span<Pass::Rk4Frozen>(c, a, first, count, nb); break;
-      case Pass::Verlet: span<Pass::Verlet>(c, a, first, count, nb); break;
-      case Pass::Midpoint1: span<Pass::Midpoint1>(c, a, first, count, nb); break;
-      case Pass::Midpoint2: span<Pass::Midpoint2>(c, a, first, count, nb); break;
-      case Pass::Rk4Stage: span<Pass::Rk4Stage>(c, a, first, count, nb); break;
+      case Pass::ExplicitEuler: return row<Pass::ExplicitEuler>(c, a, iy, pinned, pinned_count, drag_col);
+      case Pass::SemiImplicitEuler: return row<Pass::SemiImplicitEuler>(c, a, iy, pinned, pinned_count, drag_col);
+      case Pass::MidpointFrozen: return row<Pass::MidpointFrozen>(c, a, iy, pinned, pinned_count, drag_col);
+      case Pass::Rk4Frozen: return row<Pass::Rk4Frozen>(c, a, iy, pinned, pinned_count, drag_col);
+      case Pass::Verlet: return row<Pass::Verlet>(c, a, iy, pinned, pinned_count, drag_col);
+      case Pass::Midpoint1: return row<Pass::Midpoint1>(c, a, iy, pinned, pinned_count, drag_col);
+      case Pass::Midpoint2: return row<Pass::Midpoint2>(c, a, iy, pinned, pinned_count, drag_col);
+      case Pass::Rk4Stage: return row<Pass::Rk4Stage>(c, a, iy, pinned, pinned_count, drag_col);
     }
   }
 };

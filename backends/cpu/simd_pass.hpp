@@ -27,6 +27,7 @@ enum class Pass : int {
 struct Constants {
   int n;
   long long offset[12];  // index of neighbour k minus the node's index: dy * n + dx
+  int dx[12], dy[12];     // neighbour k's column and row offsets
   float ks[12], kd[12], rest[12];  // per neighbour k (its kind's ks and kd)
   float gravity[3];
   float damping;
@@ -53,20 +54,24 @@ struct Arrays {
   float *ox, *oy, *oz, *ovx, *ovy, *ovz;
 };
 
-// Updates the nodes first .. first + count - 1 of one row. The caller guarantees that every one of
-// them is free (not pinned, not dragged), lies in the columns 2 .. n-3 (so no spring leaves the
-// grid sideways), and that count >= the kernel's lane count. Bit k of `neighbours` says whether
-// neighbour k is inside the grid, the same for the whole span (it depends on the row only: all 12
-// in rows 2 .. n-3, fewer in the two edge rows on each side); a missing spring is skipped, as the
-// physics core skips it. A tail shorter than a vector is done by one more vector that ends at the
-// span's end, storing only the lanes not yet written.
-using SpanKernel = void (*)(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count,
-                            unsigned neighbours);
+// Updates every node of row iy but the kinematic ones (pinned: the sorted columns pinned[0 ..
+// pinned_count-1]; the dragged node: column drag_col, or -1), which the caller does after, node by
+// node. Needs n >= the kernel's lane count. The row goes in vectors at columns 0, W, 2W, ..., the
+// last one ending at column n-1 and storing only the lanes not yet done. A spring that leaves the
+// grid is skipped, as the physics core skips it: for the whole vector where the row decides
+// (the two edge rows on each side), lane by lane in the first and last vectors of a row. Those
+// lanes' loads of the missing neighbours read up to 2 floats before or after a row: the arrays
+// have a guard of kArrayGuard zeroed floats on each side.
+using RowKernel = void (*)(const Constants& c, const Arrays& a, Pass pass, int iy, const int* pinned,
+                           int pinned_count, int drag_col);
+constexpr int kArrayGuard = 16;
 
 #if defined(__x86_64__) || defined(__i386__)
 #define SB_CPU_SIMD_X86 1
-void span_avx2(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count, unsigned neighbours);
-void span_avx512(const Constants& c, const Arrays& a, Pass pass, std::size_t first, int count, unsigned neighbours);
+void row_avx2(const Constants& c, const Arrays& a, Pass pass, int iy, const int* pinned, int pinned_count,
+              int drag_col);
+void row_avx512(const Constants& c, const Arrays& a, Pass pass, int iy, const int* pinned, int pinned_count,
+                int drag_col);
 #else
 #define SB_CPU_SIMD_X86 0
 #endif

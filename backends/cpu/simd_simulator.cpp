@@ -63,10 +63,10 @@ std::string supported_paths_text() {
 
 namespace {
 
-SpanKernel kernel_for(SimdPath path) {
+RowKernel kernel_for(SimdPath path) {
 #if SB_CPU_SIMD_X86
-  if (path == SimdPath::Avx512) return span_avx512;
-  if (path == SimdPath::Avx2) return span_avx2;
+  if (path == SimdPath::Avx512) return row_avx512;
+  if (path == SimdPath::Avx2) return row_avx2;
 #endif
   (void)path;
   return nullptr;
@@ -80,6 +80,8 @@ Constants make_constants(const ModelParams<float>& p, int rk4_stage) {
     int dx = 0, dy = 0;
     neighbour_offset(k, dx, dy);
     c.offset[k] = static_cast<long long>(dy) * p.n + dx;
+    c.dx[k] = dx;
+    c.dy[k] = dy;
     int kind = neighbour_kind(k);
     c.ks[k] = p.ks[kind];
     c.kd[k] = p.kd[kind];
@@ -117,15 +119,24 @@ using cpu_simd::SimdPath;
 
 // ---- Storage.
 
-CpuOmpSimulator::FloatArray::~FloatArray() { std::free(p); }
+CpuOmpSimulator::FloatArray::~FloatArray() {
+  if (p) std::free(p - cpu_simd::kArrayGuard);
+}
 
+// count floats, 64-byte aligned, with kArrayGuard zeroed floats before and after (the edge lanes'
+// loads of missing neighbours read there and are discarded); the floats themselves are left for
+// their row's thread to touch first.
 void CpuOmpSimulator::FloatArray::allocate(size_t count) {
-  std::free(p);
+  if (p) std::free(p - cpu_simd::kArrayGuard);
   p = nullptr;
   if (count == 0) return;
-  size_t bytes = (count * sizeof(float) + 63) / 64 * 64;
-  p = static_cast<float*>(std::aligned_alloc(64, bytes));
-  if (!p) throw std::bad_alloc();
+  const size_t guard = cpu_simd::kArrayGuard;
+  size_t bytes = ((count + 2 * guard) * sizeof(float) + 63) / 64 * 64;
+  float* base = static_cast<float*>(std::aligned_alloc(64, bytes));
+  if (!base) throw std::bad_alloc();
+  p = base + guard;
+  std::fill(base, p, 0.0f);
+  std::fill(p + count, base + bytes / sizeof(float), 0.0f);
 }
 
 void CpuOmpSimulator::State::allocate(size_t count) {
@@ -278,73 +289,28 @@ void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, 
   for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
 }
 
-// Row iy in pieces: on_span(from, to) for each run of free nodes in the columns 2 .. n-3 at least a
-// vector long, the vector kernel's; on_node(ix) for every other node, in column order: the two edge
-// columns on each side, pinned nodes, the dragged node (drag_col, -1 for none) and short runs.
-template <class OnSpan, class OnNode>
-void CpuOmpSimulator::split_row(int iy, int drag_col, OnSpan&& on_span, OnNode&& on_node) const {
-  const int n = n_;
-  const int last = n - 2;  // one past the last column whose springs all stay in the grid sideways
-  if (!kernel_ || last - 2 < lanes_) {
-    for (int ix = 0; ix < n; ++ix) on_node(ix);
-    return;
-  }
-  int from = 2;
-  auto free_run = [&](int to) {
-    if (to - from >= lanes_) on_span(from, to);
-    else
-      for (int ix = from; ix < to; ++ix) on_node(ix);
-  };
-  // A kinematic node in the interior ends the free run before it.
-  auto kinematic = [&](int col) {
-    if (col < from || col >= last) return;  // an edge column (done node by node anyway) or done already
-    free_run(col);
-    on_node(col);
-    from = col + 1;
-  };
-  on_node(0);
-  on_node(1);
-  bool drag_done = drag_col < 0;
-  for (int k = pinned_row_start_[iy]; k < pinned_row_start_[iy + 1]; ++k) {
-    int col = pinned_cols_[k];
-    if (!drag_done && drag_col <= col) {
-      if (drag_col < col) kinematic(drag_col);
-      drag_done = true;
-    }
-    kinematic(col);
-  }
-  if (!drag_done) kinematic(drag_col);
-  free_run(last);
-  on_node(n - 2);
-  on_node(n - 1);
-}
-
-// Bit k: neighbour k of a node of row iy in the columns 2 .. n-3 is inside the grid.
-unsigned CpuOmpSimulator::row_neighbours(int iy) const {
-  unsigned bits = 0;
-  for (int k = 0; k < kNeighbourCount; ++k) {
-    int dx = 0, dy = 0;
-    neighbour_offset(k, dx, dy);
-    if (iy + dy >= 0 && iy + dy < n_) bits |= 1u << k;
-  }
-  return bits;
-}
-
+// Row iy: the vector kernel for every node but the kinematic ones, then those through the physics
+// core; without a kernel (or a row shorter than a vector), every node through the physics core.
 template <Pass P>
 void CpuOmpSimulator::row(int iy, const ModelParams<float>& p, const Constants& c, const Arrays& a) const {
   const int n = n_;
+  if (!kernel_ || n < lanes_) {
+    for (int ix = 0; ix < n; ++ix) scalar_node<P>(ix, iy, p, c, a);
+    return;
+  }
+  const int* pinned = pinned_cols_.data() + pinned_row_start_[iy];
+  const int pinned_count = pinned_row_start_[iy + 1] - pinned_row_start_[iy];
   const int drag_col = p.drag_node >= 0 && p.drag_node / n == iy ? p.drag_node % n : -1;
-  const unsigned neighbours = row_neighbours(iy);
-  split_row(
-      iy, drag_col,
-      [&](int from, int to) { kernel_(c, a, P, static_cast<size_t>(iy) * n + from, to - from, neighbours); },
-      [&](int ix) { scalar_node<P>(ix, iy, p, c, a); });
+  kernel_(c, a, P, iy, pinned, pinned_count, drag_col);
+  // Each node writes only itself, so the order does not matter (the kernel left these alone).
+  for (int k = 0; k < pinned_count; ++k) scalar_node<P>(pinned[k], iy, p, c, a);
+  if (drag_col >= 0 && !std::binary_search(pinned, pinned + pinned_count, drag_col))
+    scalar_node<P>(drag_col, iy, p, c, a);
 }
 
 long long CpuOmpSimulator::kernel_nodes_per_pass() const {
-  long long nodes = 0;
-  for (int iy = 0; iy < n_; ++iy) split_row(iy, -1, [&](int from, int to) { nodes += to - from; }, [](int) {});
-  return nodes;
+  if (!kernel_ || n_ < lanes_) return 0;
+  return static_cast<long long>(n_) * n_ - static_cast<long long>(pinned_cols_.size());
 }
 
 namespace {
@@ -458,10 +424,10 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
   std::string simd;
   if (kernel_) {
     simd = std::string(path_ == SimdPath::Avx512 ? "AVX-512F" : "AVX2") + " kernel, " + lanes +
-           " float lanes (one node each), over the free nodes of the columns 2 .. N-3 of every row (in the two "
-           "edge rows on each side the springs that leave the grid are skipped for the whole vector); the two "
-           "edge columns on each side, pinned and dragged nodes and spans shorter than " + lanes +
-           " nodes go node by node through the physics core's scalar functions";
+           " float lanes (one node each), over every free node of each row (springs that leave the grid skipped "
+           "for the whole vector in the two edge rows on each side, lane by lane in a row's first and last "
+           "vectors); pinned and dragged nodes" + (n_ < lanes_ ? " and rows shorter than a vector" : "") +
+           " go node by node through the physics core's scalar functions";
   } else {
     simd = "scalar: every node through the physics core's scalar functions";
   }

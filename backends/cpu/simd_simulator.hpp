@@ -1,10 +1,9 @@
 // cpu_omp's simulator: the grid in a structure of arrays, rows in static blocks over pinned OpenMP
-// threads, and each row's columns 2 .. N-3 updated by a vector kernel (AVX-512 or AVX2, whichever
-// the CPU has, or as --cpu-simd asks), the rest by the physics core's own per-node functions.
+// threads, and each row updated by a vector kernel (AVX-512 or AVX2, whichever the CPU has, or as
+// --cpu-simd asks), its pinned and dragged nodes by the physics core's own per-node functions.
 // Bit-identical to cpu_naive for every integrator: the vector lanes do the physics core's
-// operations in its order (simd_kernels.hpp), and every node the kernels do not take (the two edge
-// columns on each side, pinned and dragged nodes, spans shorter than a vector) calls the same
-// function cpu_naive calls.
+// operations in its order (simd_kernels.hpp), and every node the kernels do not take calls the
+// same function cpu_naive calls.
 #pragma once
 
 #include <cstddef>
@@ -56,8 +55,8 @@ class CpuOmpSimulator {
   std::map<std::string, std::string> attributes() const;
 
  private:
-  // One float per node, 64-byte aligned, not initialised: first touched by the thread that owns
-  // the row (init).
+  // One float per node, 64-byte aligned, not initialised (first touched by the thread that owns
+  // the row, in init), with a zeroed guard on each side (simd_pass.hpp).
   struct FloatArray {
     float* p = nullptr;
     ~FloatArray();
@@ -77,9 +76,6 @@ class CpuOmpSimulator {
   void run_pass(const ModelParams<float>& p, const cpu_simd::Constants& c, const cpu_simd::Arrays& a);
   template <cpu_simd::Pass P>
   void row(int iy, const ModelParams<float>& p, const cpu_simd::Constants& c, const cpu_simd::Arrays& a) const;
-  template <class OnSpan, class OnNode>
-  void split_row(int iy, int drag_col, OnSpan&& on_span, OnNode&& on_node) const;
-  unsigned row_neighbours(int iy) const;
   template <cpu_simd::Pass P>
   void scalar_node(int ix, int iy, const ModelParams<float>& p, const cpu_simd::Constants& c,
                    const cpu_simd::Arrays& a) const;
@@ -91,7 +87,7 @@ class CpuOmpSimulator {
   Integrator integrator_ = Integrator::ExplicitEuler;
   cpu_simd::SimdPath path_ = cpu_simd::SimdPath::Scalar;
   bool path_was_auto_ = true;
-  cpu_simd::SpanKernel kernel_ = nullptr;
+  cpu_simd::RowKernel kernel_ = nullptr;
   int lanes_ = 1;
   FloatArray w_;  // the mass slot (-1: pinned); the same for the whole run
   State cur_, out_, stage_a_, stage_b_, acc_;
