@@ -46,6 +46,7 @@ const std::vector<BackendEntry>& backend_registry() {
       not_in_default_sweep(GL_BACKEND(gl_tf_passthrough_entry, "gl_tf_passthrough", "transform-feedback pass-through (gl_tf's cost without physics)")),
       CUDA_BACKEND(cuda_naive_entry, "cuda_naive", "CUDA, global memory, one thread per node"),
       CUDA_BACKEND(cuda_smem_entry, "cuda_smem", "CUDA, shared-memory tiles with a 2-node halo"),
+      CUDA_BACKEND(cuda_fused_entry, "cuda_fused", "CUDA, K substeps per launch (temporal blocking)"),
   };
   return entries;
 }
@@ -53,6 +54,11 @@ const std::vector<BackendEntry>& backend_registry() {
 #if !SPRINGBENCH_HAVE_GL
 std::unique_ptr<Renderer> create_renderer(const BackendOptions&) { throw BackendError(std::string("no renderer: ") + kNoGl); }
 #endif
+
+std::string renderer_name_problem(const std::string& name) {
+  if (name == "points" || name == "compute") return "";
+  return "--renderer: '" + name + "' is not points or compute";
+}
 
 const BackendEntry* find_backend(const std::string& name) {
   for (const auto& e : backend_registry())
@@ -65,6 +71,15 @@ std::vector<std::pair<const BackendEntry*, Availability>> probe_every_backend(co
   for (const auto& e : backend_registry())
     out.emplace_back(&e, e.probe ? e.probe(options) : Availability{false, "no probe"});
   return out;
+}
+
+std::string run_label(const BackendEntry& entry, const BackendOptions& options) {
+  std::string label = entry.name;
+  if (options.render) {
+    if (entry.honours_render_path && options.render_path != "interop") label += "+" + options.render_path;
+    if (options.renderer != "points") label += "+" + options.renderer;
+  }
+  return label + (entry.variant_suffix ? entry.variant_suffix(options) : "");
 }
 
 BackendEntry unbuilt_backend(const std::string& name, const std::string& description, const std::string& reason) {

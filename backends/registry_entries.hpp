@@ -3,6 +3,7 @@
 #pragma once
 
 #include <memory>
+#include <string>
 
 #include "core/backend.hpp"
 
@@ -16,9 +17,12 @@ BackendEntry gl_compute_entry();
 BackendEntry gl_tf_passthrough_entry();
 BackendEntry cuda_naive_entry();
 BackendEntry cuda_smem_entry();
+BackendEntry cuda_fused_entry();
 
 // The renderer every backend draws through (backends/gl_common). Throws BackendError with the
 // reason when there is none: GL not built, or no EGL device that gives an OpenGL 4.x context.
 std::unique_ptr<Renderer> create_renderer(const BackendOptions& options);
+// "" when `name` is a renderer (--renderer points|compute), else the one-line reason.
+std::string renderer_name_problem(const std::string& name);
 
 }  // namespace sb

@@ -75,6 +75,7 @@ usage: springbench_microbench [options] [Google Benchmark flags]
   --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
   --cpu-simd P           cpu_omp's vector kernel: auto (default), scalar, avx2 or avx512
   --block WxH            CUDA block shape (default 8x8)
+  --cuda-math exact|fast --cuda-graph on|off --fuse K   as for springbench run
   --gl-device D          EGL device: auto, nvidia, llvmpipe, or an index
   --workgroup N          gl_compute work-group size (default 256)
   --help                 this text
@@ -121,7 +122,7 @@ Config parse_command_line(int argc, char** argv, bool& help) {
   c.passthrough.push_back(argv[0]);
   const std::set<std::string> valued = {"--backends", "--integrators", "--grids",  "--scenario", "--substeps",
                                         "--warmup",   "--threads",     "--block",  "--gl-device", "--workgroup",
-                                        "--cpu-simd"};
+                                        "--cpu-simd", "--cuda-math", "--cuda-graph", "--fuse"};
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a.rfind("--benchmark_", 0) == 0 || a.rfind("--v=", 0) == 0) {
@@ -161,6 +162,14 @@ Config parse_command_line(int argc, char** argv, bool& help) {
       if (c.options.block_x * c.options.block_y > 1024) throw UsageError("--block: " + value + " has more than 1024 threads");
     } else if (flag == "--gl-device") c.options.gl_device = value;
     else if (flag == "--workgroup") c.options.gl_workgroup = static_cast<int>(parse_int(flag, value, 1, 1024));
+    else if (flag == "--fuse") c.options.fuse_substeps = static_cast<int>(parse_int(flag, value, 1, 64));
+    else if (flag == "--cuda-math") {
+      if (value != "exact" && value != "fast") throw UsageError("--cuda-math: '" + value + "' is not exact or fast");
+      c.options.cuda_math = value;
+    } else if (flag == "--cuda-graph") {
+      if (value != "on" && value != "off") throw UsageError("--cuda-graph: '" + value + "' is not on or off");
+      c.options.cuda_graph = value == "on";
+    }
   }
   return c;
 }
@@ -536,7 +545,7 @@ int run(int argc, char** argv) {
     for (Integrator in : integrators)
       for (int n : grids) {
         if (reference && in != Integrator::SemiImplicitEuler) continue;
-        Case c{e, in, n, "frame/" + e->name + "/" + integrator_info(in).name + "/" + std::to_string(n)};
+        Case c{e, in, n, "frame/" + run_label(*e, g_options) + "/" + integrator_info(in).name + "/" + std::to_string(n)};
         MemoryNeed need = probe->memory_need(n, in);
         if (double(need.host_bytes) > double(host_available)) {
           std::fprintf(stderr, "springbench_microbench: skipping %s: needs %s of host memory, %s is available\n",

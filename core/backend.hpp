@@ -28,11 +28,16 @@ struct BackendOptions {
   int threads = 0;                     // CPU threads (0: OMP_NUM_THREADS or every core)
   std::string cpu_simd = "auto";       // cpu_omp's vector kernel: auto, scalar, avx2 or avx512
   bool render = true;                  // draw every frame through the renderer
-  std::string render_path = "interop"; // CUDA backends: "interop" or "readback"
-  int block_x = 8, block_y = 8;        // CUDA block shape (cuda_smem's tile)
+  std::string render_path = "interop"; // CUDA backends: "interop", "external" or "readback"
+  std::string renderer = "points";     // "points" (GL_POINTS) or "compute" (compute-shader rasteriser)
+  bool raster_force_32bit = false;     // tests: the compute renderer's 32-bit fallback where 64-bit atomics exist
+  int block_x = 0, block_y = 0;        // CUDA block shape; 0 x 0: the backend's own default
+  int fuse_substeps = 4;               // cuda_fused: substeps per launch (--fuse K)
   std::string gl_device = "auto";      // EGL device: auto, nvidia, llvmpipe (software), or an index
   int resolution_x = 1024, resolution_y = 1024;  // offscreen framebuffer
   int gl_workgroup = 256;              // gl_compute work-group size
+  std::string cuda_math = "exact";     // CUDA backends: "exact" (bit-identical to cpu_naive) or "fast"
+  bool cuda_graph = true;              // CUDA backends: each frame replayed as one CUDA graph
 };
 
 // Draws a grid. Implemented by the GL renderer (backends/gl_common); a backend either hands it
@@ -51,9 +56,13 @@ class Renderer {
   // into it itself (CUDA-GL interop registers it). The renderer keeps ownership; it is freed by
   // release_gl_buffer or when the renderer is destroyed.
   virtual unsigned create_gl_buffer(size_t bytes) = 0;
+  // Frees a buffer of create_gl_buffer. Given a backend's own buffer that it drew from, forgets
+  // what it holds about it (the backend is about to delete it).
   virtual void release_gl_buffer(unsigned buffer) = 0;
   // Writes the last frame drawn to a PNG file; throws std::runtime_error on failure.
   virtual void write_png(const std::string& path) = 0;
+  // What the run record says about the renderer (name -> value): which one, how it draws.
+  virtual std::map<std::string, std::string> run_attributes() const { return {}; }
 };
 
 struct FrameTimes {
@@ -107,7 +116,17 @@ struct BackendEntry {
   // It renders through either path of --render-path; runs made with `readback` are then stored
   // under the label <name>+readback so that one file holds both.
   bool honours_render_path = false;
+  // What the options make of this backend's runs beyond the render path, as a suffix of the label
+  // its runs are stored under ("+fast" for the CUDA backends' fast math, "" for the default), so
+  // that one file can hold a backend's variants side by side.
+  std::function<std::string(const BackendOptions&)> variant_suffix = nullptr;
 };
+
+// The run's name under /runs/ with these options: the backend's, then, when rendering is on,
+// "+readback" or "+external" for a CUDA backend's render path other than interop and "+compute" for
+// the compute renderer, then the backend's variant suffix (cuda_smem+external+compute+fast), so
+// that one file holds every combination.
+std::string run_label(const BackendEntry& entry, const BackendOptions& options);
 
 // Every backend springbench knows of, built in or not, in a fixed order.
 const std::vector<BackendEntry>& backend_registry();

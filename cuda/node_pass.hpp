@@ -13,6 +13,8 @@
 // (cuda_smem, cuda/tile.hpp).
 #pragma once
 
+#include <type_traits>
+
 #include "core/physics.hpp"
 
 namespace sb {
@@ -57,6 +59,25 @@ enum class PassKind : int {
 };
 constexpr int kPassKindCount = 8;
 
+// The scripted drag of one substep, read by the kernels from device memory: the only model
+// parameter that changes between a frame's substeps and between frames, so a frame's kernels have
+// fixed arguments and can be captured once as a CUDA graph. with_drag puts it into the pass's
+// ModelParams before the node's work; without one (nullptr) the parameters are used as they are.
+struct SubstepDrag {
+  int node;  // -1: no node is dragged
+  vec3<float> pos;
+  vec3<float> vel;
+};
+inline SubstepDrag drag_of(const ModelParams<float>& p) { return SubstepDrag{p.drag_node, p.drag_pos, p.drag_vel}; }
+SB_HD ModelParams<float> with_drag(ModelParams<float> p, const SubstepDrag* d) {
+  if (d) {
+    p.drag_node = d->node;
+    p.drag_pos = d->pos;
+    p.drag_vel = d->vel;
+  }
+  return p;
+}
+
 // The buffers of one pass. src_* is what neighbours (and the node's own stage state) are read from;
 // base_* is the start-of-substep state, read by the staged passes (midpoint 2, RK4 2..4) for the
 // node itself. For one-pass methods and first stages src == base.
@@ -70,6 +91,7 @@ struct PassArgs {
   F4* out_pos;
   F4* out_vel;
   int stage;  // RK4: 1..4
+  const SubstepDrag* drag = nullptr;  // the substep's drag (nullptr: the ModelParams' own)
 };
 
 // Neighbours straight from global memory.
@@ -84,33 +106,58 @@ struct GlobalSource {
   }
 };
 
-// One pass for node (ix, iy): reads its own and its neighbours' stage state from `src`, the base
-// state and accumulators from global memory, and writes exactly what the CPU simulator writes.
-// The arithmetic is the physics core's; the writes and their w slots mirror CpuSimulator.
+// The single-pass approximations evaluate a node's forces at several states of its own against
+// neighbours held at the start of the step; every other pass evaluates them once, at the stage state
+// every node reads, so a spring's force there is the same seen from either end.
+template <PassKind K>
+constexpr bool kEvaluatesForcesOnce = K != PassKind::MidpointFrozen && K != PassKind::Rk4Frozen;
+// A Source that also holds the pass's spring forces (cuda_smem's pair tile) says so.
+template <class S, class = void>
+struct holds_spring_forces : std::false_type {};
+template <class S>
+struct holds_spring_forces<S, std::void_t<decltype(S::kHoldsSpringForces)>> : std::bool_constant<S::kHoldsSpringForces> {};
+
+// What a pass's node function reads its neighbours through (node_acceleration's `fetch`): the
+// Source's precomputed spring forces where it has them and the pass evaluates forces once;
+// otherwise the neighbours' stage state (for Verlet, the position and the velocity estimate from
+// x_prev, which the velocity slot holds).
 template <PassKind K, class Source>
-SB_HD void node_pass(int ix, int iy, const ModelParams<float>& p, const PassArgs& a, const Source& src) {
-  const int i = iy * p.n + ix;
-  F4 sp, sv;
-  src.load(ix, iy, sp, sv);  // the node's own stage state
-  if constexpr (K == PassKind::Verlet) {
-    // The velocity slot holds x_prev; neighbours' velocities are the backward-difference estimate.
-    auto fetch = [&](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {
+SB_HD auto neighbour_fetch(const ModelParams<float>& p, const Source& src) {
+  if constexpr (holds_spring_forces<Source>::value && kEvaluatesForcesOnce<K>) {
+    return src.springs();
+  } else if constexpr (K == PassKind::Verlet) {
+    return [&p, &src](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {
       F4 q, r;
       src.load(jx, jy, q, r);
       xj = xyz(q);
       vj = verlet_velocity(p, xyz(q), xyz(r));
     };
-    vec3<float> x1, xp1;
-    verlet_node(ix, iy, p, xyz(sp), xyz(sv), sp.w, fetch, x1, xp1);
-    store4(a.out_pos + i, with_w(x1, sp.w));
-    store4(a.out_vel + i, with_w(xp1, sp.w));
   } else {
-    auto fetch = [&](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {
+    return [&src](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {
       F4 q, r;
       src.load(jx, jy, q, r);
       xj = xyz(q);
       vj = xyz(r);
     };
+  }
+}
+
+// One pass for node (ix, iy): reads its own and its neighbours' stage state from `src`, the base
+// state and accumulators from a's arrays at index i, and writes exactly what the CPU simulator
+// writes there. The arithmetic is the physics core's; the writes and their w slots mirror
+// CpuSimulator. The arrays are the grid's in global memory (i = iy * n + ix) or cuda_fused's tile
+// planes in shared memory (i = the node's tile cell).
+template <PassKind K, class Source>
+SB_HD void node_pass(int ix, int iy, int i, const ModelParams<float>& p, const PassArgs& a, const Source& src) {
+  F4 sp, sv;
+  src.load(ix, iy, sp, sv);  // the node's own stage state
+  auto fetch = neighbour_fetch<K>(p, src);
+  if constexpr (K == PassKind::Verlet) {
+    vec3<float> x1, xp1;
+    verlet_node(ix, iy, p, xyz(sp), xyz(sv), sp.w, fetch, x1, xp1);
+    store4(a.out_pos + i, with_w(x1, sp.w));
+    store4(a.out_vel + i, with_w(xp1, sp.w));
+  } else {
     if constexpr (K == PassKind::ExplicitEuler || K == PassKind::SemiImplicitEuler ||
                   K == PassKind::MidpointFrozen || K == PassKind::Rk4Frozen || K == PassKind::MidpointStage1) {
       NodeState<float> s{xyz(sp), xyz(sv), sp.w};
@@ -160,7 +207,7 @@ SB_HD void node_pass(int ix, int iy, const ModelParams<float>& p, const PassArgs
 template <PassKind K>
 SB_HD void naive_thread(int ix, int iy, const ModelParams<float>& p, const PassArgs& a) {
   if (ix >= p.n || iy >= p.n) return;
-  node_pass<K>(ix, iy, p, a, GlobalSource{a.src_pos, a.src_vel, p.n});
+  node_pass<K>(ix, iy, iy * p.n + ix, p, a, GlobalSource{a.src_pos, a.src_vel, p.n});
 }
 
 }  // namespace gpu

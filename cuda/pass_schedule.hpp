@@ -21,7 +21,7 @@ namespace gpu {
 // Calls f(std::integral_constant<PassKind, kind>{}): from a pass kind known at run time to the
 // template instance of a kernel or emulated pass.
 template <class F>
-void dispatch_pass_kind(PassKind kind, F&& f) {
+SB_HD void dispatch_pass_kind(PassKind kind, F&& f) {
   using K = PassKind;
   switch (kind) {
     case K::ExplicitEuler: f(std::integral_constant<K, K::ExplicitEuler>{}); return;
@@ -62,7 +62,7 @@ struct StateBuffers {
 
 // How many n x n float4 arrays an integrator needs: pos, vel and their outputs, plus the midpoint
 // state (2) or RK4's two stage states and two accumulators (6). As CpuSimulator::bytes_needed.
-inline int state_array_count(Integrator integrator) {
+SB_HD int state_array_count(Integrator integrator) {
   int arrays = 4;
   if (integrator == Integrator::Midpoint) arrays += 2;
   if (integrator == Integrator::Rk4) arrays += 6;
@@ -78,12 +78,11 @@ inline size_t state_bytes(int n, Integrator integrator) {
   return static_cast<size_t>(state_array_count(integrator)) * sizeof(F4) * padded_nodes(n);
 }
 
-// Hands out `state_array_count` arrays from one allocation of state_bytes(n, integrator), in a
-// fixed order.
-inline StateBuffers carve_state(F4* base, int n, Integrator integrator) {
+// Hands out `state_array_count` arrays of `stride` F4 each from `base`, in a fixed order: the
+// device's state (stride padded_nodes(n)) and cuda_fused's shared-memory tile (stride: its cells).
+SB_HD StateBuffers carve_planes(F4* base, size_t stride, Integrator integrator) {
   StateBuffers b;
   F4* next = base;
-  const size_t stride = padded_nodes(n);
   auto take = [&]() {
     F4* p = next;
     next += stride;
@@ -106,14 +105,18 @@ inline StateBuffers carve_state(F4* base, int n, Integrator integrator) {
   return b;
 }
 
+// The device's state: one allocation of state_bytes(n, integrator).
+inline StateBuffers carve_state(F4* base, int n, Integrator integrator) {
+  return carve_planes(base, padded_nodes(n), integrator);
+}
+
 struct Pass {
   PassKind kind;
   PassArgs args;
 };
 
-// The passes of one substep, in order, into `out`; returns how many (1, 2 or 4).
-inline int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&out)[4]) {
-  PassArgs one{b.pos, b.vel, b.pos, b.vel, nullptr, nullptr, b.pos_out, b.vel_out, 0};
+SB_HD int substep_passes_without_drag(Integrator integrator, const StateBuffers& b, Pass (&out)[4]) {
+  PassArgs one{b.pos, b.vel, b.pos, b.vel, nullptr, nullptr, b.pos_out, b.vel_out, 0, nullptr};
   switch (integrator) {
     case Integrator::ExplicitEuler: out[0] = {PassKind::ExplicitEuler, one}; return 1;
     case Integrator::SemiImplicitEuler: out[0] = {PassKind::SemiImplicitEuler, one}; return 1;
@@ -122,9 +125,9 @@ inline int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&o
     case Integrator::Verlet: out[0] = {PassKind::Verlet, one}; return 1;
     case Integrator::Midpoint:
       out[0] = {PassKind::MidpointStage1,
-                PassArgs{b.pos, b.vel, b.pos, b.vel, nullptr, nullptr, b.stage_pos[0], b.stage_vel[0], 0}};
-      out[1] = {PassKind::MidpointStage2,
-                PassArgs{b.pos, b.vel, b.stage_pos[0], b.stage_vel[0], nullptr, nullptr, b.pos_out, b.vel_out, 0}};
+                PassArgs{b.pos, b.vel, b.pos, b.vel, nullptr, nullptr, b.stage_pos[0], b.stage_vel[0], 0, nullptr}};
+      out[1] = {PassKind::MidpointStage2, PassArgs{b.pos, b.vel, b.stage_pos[0], b.stage_vel[0], nullptr, nullptr,
+                                                   b.pos_out, b.vel_out, 0, nullptr}};
       return 2;
     case Integrator::Rk4: {
       const F4* in_pos = b.pos;
@@ -132,7 +135,8 @@ inline int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&o
       for (int stage = 1; stage <= 4; ++stage) {
         F4* op = stage == 4 ? b.pos_out : b.stage_pos[stage % 2 ? 0 : 1];
         F4* ov = stage == 4 ? b.vel_out : b.stage_vel[stage % 2 ? 0 : 1];
-        out[stage - 1] = {PassKind::Rk4Stage, PassArgs{b.pos, b.vel, in_pos, in_vel, b.acc_x, b.acc_v, op, ov, stage}};
+        out[stage - 1] = {PassKind::Rk4Stage,
+                          PassArgs{b.pos, b.vel, in_pos, in_vel, b.acc_x, b.acc_v, op, ov, stage, nullptr}};
         in_pos = op;
         in_vel = ov;
       }
@@ -142,9 +146,35 @@ inline int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&o
   return 0;
 }
 
-inline void end_substep(StateBuffers& b) {
-  std::swap(b.pos, b.pos_out);
-  std::swap(b.vel, b.vel_out);
+SB_HD void end_substep(StateBuffers& b) {
+  F4* pos = b.pos;
+  F4* vel = b.vel;
+  b.pos = b.pos_out;
+  b.vel = b.vel_out;
+  b.pos_out = pos;
+  b.vel_out = vel;
+}
+
+// The passes of one substep, in order, into `out`; returns how many (1, 2 or 4). Each pass reads
+// the substep's drag from `drag`.
+SB_HD int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&out)[4],
+                          const SubstepDrag* drag = nullptr) {
+  const int count = substep_passes_without_drag(integrator, b, out);
+  for (int k = 0; k < count; ++k) out[k].args.drag = drag;
+  return count;
+}
+
+// Every pass of a frame of `substeps` substeps, in order: f(pass) for each, substep s reading its
+// drag from drags + s, the buffers swapped after each substep (b is left as after the frame). The
+// CUDA backends launch or capture exactly this sequence, and the host emulation runs it.
+template <class F>
+void for_each_frame_pass(Integrator integrator, StateBuffers& b, int substeps, const SubstepDrag* drags, F&& f) {
+  for (int sub = 0; sub < substeps; ++sub) {
+    Pass passes[4];
+    const int count = substep_passes(integrator, b, passes, drags + sub);
+    for (int k = 0; k < count; ++k) f(passes[k]);
+    end_substep(b);
+  }
 }
 
 }  // namespace gpu

@@ -17,6 +17,23 @@
 # PHASE baseline: the perf gate's baseline, a render-off sweep of the same benchmarks, block shapes
 #   and work-group sizes.
 # PHASE clocks: GL microbenchmarks with and without a CUDA context in the process, clocks sampled.
+# PHASE profile: Nsight Compute (ncu, hardware counters: works on the H100 machines) over every
+#   CUDA kernel of each program in $PROFILE_PROGRAMS (label=path pairs, default the bundle's
+#   springbench), at $PROFILE_GRID (2048) for every integrator, then a render-off timing sweep of
+#   each program (timing_<label>.h5) and the SASS of each (in profile.tar.gz).
+# PHASE kernels (~540 s): issue 12's measurements on one card: the GPU tests; ncu over the kernels
+#   of the program before the change ($OLD_PROGRAM, if given) and of this one (exact and fast math,
+#   cuda_fused on stiff_cloth too); a render-off sweep of every CUDA backend and gl_compute for the
+#   roofline (sweep_roofline.h5: 256..2048 every integrator, 4096 and 8192 the two Euler methods,
+#   fast math beside exact); stiff_cloth's 16 substeps with frames as graphs and launched, and
+#   cuda_fused at K = 1, 2, 4, 8 (sweep_stiff.h5); the program before the change timed beside
+#   (sweep_old.h5); the readback probe (readback_probe.h5).
+# PHASE render (~150 s): the renderers and render paths (issue 13): the GL, GPU and external-path
+#   tests, then explicit Euler on the paper scenario at 64..2048 in one file (render.h5): both
+#   renderers (--renderer points|compute) for every GPU backend, with snapshots, and the CUDA
+#   backends' external and readback paths with both renderers. The targets read from it: at 2048^2
+#   the compute renderer's render_ms against sim_ms and GL_POINTS', at 64^2 a CUDA frame on the
+#   external path. Report: scripts/report.py render.h5 (sections "Render paths" and "Renderers").
 # PHASE rest: the CPU backends' sweep (a second file; the report merges them), the order and
 #   stability studies, compute-sanitizer racecheck, cuda_smem's block shapes and the perf gate's
 #   baseline (scripts/make_gpu_baseline.sh).
@@ -31,7 +48,7 @@
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|cpu}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|render|profile|kernels|cpu}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -46,6 +63,19 @@ if [ -z "${__EGL_VENDOR_LIBRARY_FILENAMES:-}" ]; then
     if [ -e "$j" ]; then export __EGL_VENDOR_LIBRARY_FILENAMES=$j; break; fi
   done
 fi
+# --render-path external exports its shared memory from NVIDIA's Vulkan driver (it lives in
+# libGLX_nvidia): find its ICD file, or write one for the library, and say in egl.log what was found.
+if [ -z "${VK_ICD_FILENAMES:-}" ]; then
+  icd=$(find /etc/vulkan /usr/share/vulkan /usr/local/nvidia -name 'nvidia_icd*.json' 2>/dev/null | head -1)
+  if [ -z "$icd" ]; then
+    glx=$(find / \( -path /proc -o -path /sys -o -path /dev \) -prune -o -name 'libGLX_nvidia.so.0' -print 2>/dev/null | head -1)
+    if [ -n "$glx" ]; then
+      icd=$(mktemp --suffix=_nvidia_icd.json)
+      printf '{"file_format_version": "1.0.0", "ICD": {"library_path": "%s", "api_version": "1.3"}}\n' "$glx" >"$icd"
+    fi
+  fi
+  [ -n "$icd" ] && export VK_ICD_FILENAMES=$icd VK_DRIVER_FILES=$icd
+fi
 if ! ldconfig -p | grep -q libEGL_nvidia; then
   lib=$(find / \( -path /proc -o -path /sys -o -path /dev \) -prune -o -name 'libEGL_nvidia.so*' -print 2>/dev/null | head -1)
   [ -n "$lib" ] && export LD_LIBRARY_PATH="$(dirname "$lib")${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
@@ -53,6 +83,7 @@ fi
 {
   echo "__EGL_VENDOR_LIBRARY_FILENAMES=${__EGL_VENDOR_LIBRARY_FILENAMES:-}"
   echo "LD_LIBRARY_PATH=${LD_LIBRARY_PATH:-}"
+  echo "VK_ICD_FILENAMES=${VK_ICD_FILENAMES:-} ($(cat "${VK_ICD_FILENAMES:-/dev/null}" 2>/dev/null))"
   ls -la /usr/local/nvidia/share/glvnd/egl_vendor.d /usr/share/glvnd/egl_vendor.d 2>&1
   find / \( -path /proc -o -path /sys -o -path /dev \) -prune -o \( -name '*nvidia*.json' -o -name 'libEGL_nvidia*' \) -print 2>/dev/null | head -20
   ldconfig -p | grep -iE "libEGL|GLdispatch|nvidia-eglcore"
@@ -162,6 +193,59 @@ baseline() {  # baseline LIMIT [make_gpu_baseline.sh options]
   cp "$LOGS"/baseline/*.json "$LOGS"/baseline/*.md "$OUT/" 2>/dev/null
 }
 
+# ncu over one program's CUDA kernels: every pass of every integrator of both kernel sets at
+# PROFILE_GRID, one frame each after a warm-up frame (ncu --clock-control none: the card's clocks
+# are left as they are). Reports, their raw metrics as CSV and the SASS go into profile.tar.gz.
+ncu_bin=$(command -v ncu 2>/dev/null || ls /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
+profile_one() {  # profile_one LABEL PROGRAM
+  local label=$1 prog=$2 dir=$LOGS/profile/$1
+  mkdir -p "$dir"
+  command -v cuobjdump >/dev/null && cuobjdump --dump-sass "$prog" 2>&1 | gzip >"$dir/sass.txt.gz"
+  "$prog" --version >"$dir/version.txt" 2>&1
+  local backend integrator passes
+  for backend in ${PROFILE_BACKENDS:-cuda_naive cuda_smem}; do
+    for integrator in ${PROFILE_INTEGRATORS:-explicit_euler semi_implicit_euler verlet midpoint rk4}; do
+      case $integrator in midpoint) passes=2 ;; rk4) passes=4 ;; *) passes=1 ;; esac
+      step "ncu $label $backend $integrator" profile.log 90 "$ncu_bin" --clock-control none --set full \
+        --import-source no -k "regex:${PROFILE_KERNELS:-_kernel}" --launch-skip "$passes" --launch-count "$passes" \
+        -f -o "$dir/${backend}_${integrator}" "$prog" run --backend "$backend" --integrator "$integrator" \
+        --grid "${PROFILE_GRID:-2048}" --frames 1 --warmup 1 --render off --final-states-max 0 --quiet \
+        ${PROFILE_RUN_OPTIONS:-} --out "$dir/${backend}_${integrator}.h5"
+      rm -f "$dir/${backend}_${integrator}.h5"
+      [ -f "$dir/${backend}_${integrator}.ncu-rep" ] &&
+        "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page raw --csv 2>&1 |
+        gzip >"$dir/${backend}_${integrator}.raw.csv.gz" &&
+        "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page details --csv 2>&1 |
+        gzip >"$dir/${backend}_${integrator}.details.csv.gz"
+    done
+  done
+}
+profile_timing() {  # profile_timing LABEL PROGRAM: a render-off sweep of the CUDA backends
+  step "timing $1" sweep.log 90 "$2" run --backend cuda_naive,cuda_smem \
+    --integrator explicit_euler,semi_implicit_euler,midpoint,rk4,verlet --grid 256,1024,2048 --render off \
+    --frames 60 --warmup 10 --diagnostics-every 10 --final-states-max 0 --quiet ${PROFILE_RUN_OPTIONS:-} \
+    --out "$OUT/timing_$1.h5"
+}
+# profile_programs LABEL=PROGRAM ...: the first two programs profiled for every integrator, a timing
+# sweep of each, then the others profiled for explicit Euler only (as time allows).
+profile_programs() {
+  local pair i=0
+  for pair in "$@"; do
+    [ $i -lt 2 ] && profile_one "${pair%%=*}" "${pair#*=}"
+    i=$((i + 1))
+  done
+  for pair in "$@"; do profile_timing "${pair%%=*}" "${pair#*=}"; done
+  i=0
+  for pair in "$@"; do
+    [ $i -ge 2 ] && PROFILE_INTEGRATORS=explicit_euler profile_one "${pair%%=*}" "${pair#*=}"
+    i=$((i + 1))
+  done
+}
+profile_pack() {  # profile_pack GLOB: only the reports matching GLOB are kept (they are large); CSVs and SASS for all
+  find "$LOGS/profile" -mindepth 2 -name '*.ncu-rep' ! -path "$LOGS/profile/$1" -delete
+  tar -czf "$OUT/profile.tar.gz" -C "$LOGS" profile
+}
+
 case "$phase" in
 all)
   # One call for everything, when device starts are scarce: the most important steps first, each
@@ -231,6 +315,88 @@ clocks)
   at "sweep"; step "sweep gl" clocks.log 40 "$SB" run --backend gl_compute,gl_tf --integrator explicit_euler \
     --grid 1024,2048 --render off --diagnostics-every 10 --final-states-max 0 --quiet --out "$OUT/sweep_gl.h5"
   kill "$clock_sampler" 2>/dev/null
+  ;;
+profile)
+  machine 30
+  gpu_tests 60
+  programs=(${PROFILE_PROGRAMS:-current=$SB})
+  profile_programs "${programs[@]}"
+  # Readback's extra sim_ms: the two render paths side by side, then readback with the CUDA context
+  # woken before the frame's timer starts (a diagnostic of the context switch from GL to CUDA).
+  rb=(--backend cuda_naive --integrator explicit_euler --grid 64,2048 --frames 60 --warmup 10 --final-states-max 0 --quiet)
+  step "readback probe" readback.log 40 "$SB" run "${rb[@]}" --render-path interop --out "$OUT/readback_probe.h5"
+  step "readback probe" readback.log 40 "$SB" run "${rb[@]}" --render-path readback --out "$OUT/readback_probe.h5"
+  step "readback presync" readback.log 40 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path readback \
+    --out "$LOGS/readback_presync.h5"
+  step "interop presync" readback.log 40 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path interop \
+    --out "$LOGS/interop_presync.h5"
+  # Launch overhead: many substeps of a small grid, frames as CUDA graphs and launched pass by pass.
+  gp=(--scenario stiff_cloth --backend cuda_naive,cuda_smem --integrator semi_implicit_euler,rk4 --grid 64,256 --render off
+      --frames 60 --warmup 10 --final-states-max 0 --quiet --out "$OUT/graph_probe.h5")
+  step "graph probe" graph.log 40 "$SB" run "${gp[@]}"
+  step "graph probe" graph.log 40 "$SB" run "${gp[@]}" --cuda-graph off
+  profile_pack "${programs[0]%%=*}/*"
+  ;;
+kernels)
+  machine 20
+  gpu_tests 80
+  ro=(--render off --final-states-max 0 --quiet)
+  # ncu first (the profile before and after each change), within its own share of the budget.
+  ncu_until=$((SECONDS + ${NCU_BUDGET:-200}))
+  ncu_left() { [ $SECONDS -lt $ncu_until ]; }
+  [ -n "${OLD_PROGRAM:-}" ] && ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" \
+    PROFILE_INTEGRATORS="explicit_euler rk4" profile_one old "$OLD_PROGRAM"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem cuda_fused" \
+    PROFILE_INTEGRATORS="explicit_euler semi_implicit_euler rk4" profile_one current "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
+    PROFILE_RUN_OPTIONS="--cuda-math fast" profile_one fast "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_fused" PROFILE_INTEGRATORS="semi_implicit_euler" \
+    PROFILE_RUN_OPTIONS="--scenario stiff_cloth --fuse 8" profile_one fused8 "$SB"
+  # The roofline: every CUDA backend and gl_compute, rendering off, exact and fast math.
+  rf=(--backend cuda_naive,cuda_smem,cuda_fused,gl_compute --frames 40 --warmup 5 --diagnostics-every 15 "${ro[@]}"
+      --out "$OUT/sweep_roofline.h5")
+  step "roofline" sweep.log 150 "$SB" run "${rf[@]}" --grid 256,1024,2048
+  step "roofline fast" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast \
+    --integrator explicit_euler,semi_implicit_euler,rk4 --grid 256,1024,2048
+  step "roofline big" sweep.log 130 "$SB" run "${rf[@]}" --integrator explicit_euler,semi_implicit_euler \
+    --grid 4096,8192 --frames 15 --warmup 3 --diagnostics-every 18
+  # stiff_cloth: 16 substeps a frame; graphs against launches, cuda_fused's K.
+  st=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,2048 "${ro[@]}" --out "$OUT/sweep_stiff.h5")
+  step "stiff" sweep.log 40 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused
+  step "stiff nograph" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
+  for k in 1 2 8; do step "stiff k$k" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
+  for k in 4 8; do step "stiff fast k$k" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k --cuda-math fast; done
+  # Before and after on the same card.
+  [ -n "${OLD_PROGRAM:-}" ] && step "old program" sweep.log 40 "$OLD_PROGRAM" run --backend cuda_naive,cuda_smem \
+    --integrator explicit_euler,semi_implicit_euler,rk4 --grid 1024,2048 --frames 40 --warmup 5 "${ro[@]}" \
+    --out "$OUT/sweep_old.h5"
+  # The readback path's extra sim_ms: both paths, then with the CUDA context woken before the timer.
+  rb=(--backend cuda_naive --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --final-states-max 0 --quiet)
+  step "readback probe" readback.log 30 "$SB" run "${rb[@]}" --render-path interop --out "$OUT/readback_probe.h5"
+  step "readback probe" readback.log 30 "$SB" run "${rb[@]}" --render-path readback --out "$OUT/readback_probe.h5"
+  step "readback presync" readback.log 30 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path readback \
+    --out "$LOGS/readback_presync.h5"
+  [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
+  ;;
+render)
+  # Issue 13. One file, one card: every combination is a label of its own in render.h5
+  # (<backend>[+external|+readback][+compute]). Diagnostics only at the first and last frame and
+  # no final states, so that the 2048^2 runs time frames, not downloads.
+  machine 30
+  step "render tests" tests.log 60 "$BIN/springbench_tests" --gtest_brief=1 \
+    --gtest_filter='GlRenderer.*:GlExternal.*:GlShaders.*:CudaRegistry.*:CudaGpu.ExternalPath*:CudaGpu.InteropAndReadback*'
+  rc=(run --integrator explicit_euler --grid $GRIDS --frames 60 --warmup 10 --diagnostics-every 70
+      --final-states-max 0 --quiet --out "$OUT/render.h5")
+  for renderer in compute points; do
+    step "render $renderer" sweep.log 35 "$SB" "${rc[@]}" --backend cuda_naive,cuda_smem,gl_tf,gl_compute \
+      --renderer "$renderer" --snapshot "$SNAP"
+  done
+  for path in external readback; do
+    for renderer in compute points; do
+      step "render $path $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_naive,cuda_smem \
+        --render-path "$path" --renderer "$renderer"
+    done
+  done
   ;;
 cpu)
   cpu_deadline=$((SECONDS + 120))

@@ -8,6 +8,8 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
+#include <random>
 #include <map>
 #include <set>
 #include <vector>
@@ -105,10 +107,123 @@ TEST(CudaTile, EveryInGridCellIsCopiedOnceByTheRightThreadAndCoversEveryNeighbou
     for (const BlockShape& b : shapes) check_tiling(n, b);
 }
 
+// The spring planes: for every node a block computes and every in-grid neighbour k, the spring's
+// origin (the node for even k, the neighbour for odd k) is in the box and in the range of plane
+// k / 2, and exactly one thread of the block computes that spring; no thread computes a spring
+// outside the grid. The range of a plane is the bounding rectangle of the block and the block
+// shifted back, so for a block of at least 2 x 2 inside the grid the only springs computed but not
+// read are the two corners of each diagonal plane's range.
+void check_springs(int n, BlockShape b) {
+  SCOPED_TRACE("n " + std::to_string(n) + ", block " + b.text());
+  const int blocks_x = (n + b.x - 1) / b.x, blocks_y = (n + b.y - 1) / b.y;
+  for (int by = 0; by < blocks_y; ++by)
+    for (int bx = 0; bx < blocks_x; ++bx) {
+      const sb::gpu::SpringBox box = sb::gpu::spring_box(bx, by, b.x, b.y);
+      // Which (plane, origin cell) pairs the block's threads compute: replay each thread's loop.
+      std::map<std::pair<int, int>, int> computed;
+      for (int c = 0; c < box.cells(); ++c) {
+        const int x = box.ox + c % box.sw, y = box.oy + c / box.sw;
+        if (x < 0 || y < 0 || x >= n || y >= n) continue;
+        for (int plane = 0; plane < sb::gpu::kSpringPlanes; ++plane) {
+          int xa, xb, ya, yb;
+          sb::gpu::spring_origin_range(2 * plane, bx, by, b.x, b.y, xa, xb, ya, yb);
+          int dx, dy;
+          sb::neighbour_offset(2 * plane, dx, dy);
+          if (x < xa || x >= xb || y < ya || y >= yb || x + dx < 0 || y + dy < 0 || x + dx >= n || y + dy >= n)
+            continue;
+          ++computed[{plane, c}];
+        }
+      }
+      std::set<std::pair<int, int>> read;
+      for (int ty = 0; ty < b.y; ++ty)
+        for (int tx = 0; tx < b.x; ++tx) {
+          const int ix = bx * b.x + tx, iy = by * b.y + ty;
+          if (ix >= n || iy >= n) continue;
+          for (int k = 0; k < sb::kNeighbourCount; ++k) {
+            int dx, dy;
+            sb::neighbour_offset(k, dx, dy);
+            const int jx = ix + dx, jy = iy + dy;
+            if (jx < 0 || jy < 0 || jx >= n || jy >= n) continue;
+            const int ox = k % 2 ? jx : ix, oy = k % 2 ? jy : iy;
+            ASSERT_TRUE(ox >= box.ox && oy >= box.oy && ox < box.ox + box.sw && oy < box.oy + box.sh)
+                << "node (" << ix << ", " << iy << ") spring " << k << ": origin outside the box";
+            const std::pair<int, int> key{k / 2, box.cell(ox, oy)};
+            EXPECT_EQ(computed.count(key), 1u) << "node (" << ix << ", " << iy << ") spring " << k << " not computed";
+            read.insert(key);
+          }
+        }
+      std::map<int, int> unread;  // plane -> springs computed but never read
+      for (const auto& [key, times] : computed) {
+        EXPECT_EQ(times, 1) << "spring computed " << times << " times";
+        if (read.count(key) == 0) ++unread[key.first];
+      }
+      const bool interior = b.x >= 2 && b.y >= 2 && bx * b.x >= 2 && by * b.y >= 2 && (bx + 1) * b.x + 2 <= n &&
+                            (by + 1) * b.y + 3 <= n;
+      if (!interior) continue;
+      for (const auto& [plane, count] : unread) {
+        int dx, dy;
+        sb::neighbour_offset(2 * plane, dx, dy);
+        EXPECT_TRUE(dx != 0 && dy != 0) << "plane " << plane << ": " << count << " springs computed, never read";
+        EXPECT_LE(count, 2) << "plane " << plane;
+      }
+    }
+}
+
+TEST(CudaTile, EverySpringABlockReadsIsComputedOnceAtItsOrigin) {
+  std::vector<BlockShape> shapes = sbtest::test_block_shapes();
+  shapes.push_back({1, 1});
+  shapes.push_back({32, 16});
+  for (int n : {4, 5, 20, 37, 64})
+    for (const BlockShape& b : shapes) check_springs(n, b);
+}
+
+// The opposite of neighbour k is k ^ 1, and the two springs have the same rest length: what lets a
+// block hand a spring's force, negated, to its far end.
+TEST(CudaTile, OppositeNeighboursNegateTheirOffsetAndShareTheRestLength) {
+  sb::RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
+  const sb::ModelParams<float> p = setup.params<float>(0, 0);
+  for (int k = 0; k < sb::kNeighbourCount; k += 2) {
+    int dx, dy, ox, oy;
+    sb::neighbour_offset(k, dx, dy);
+    sb::neighbour_offset(sb::opposite_neighbour(k), ox, oy);
+    EXPECT_EQ(ox, -dx);
+    EXPECT_EQ(oy, -dy);
+    EXPECT_EQ(p.rest[k], p.rest[k + 1]);
+    EXPECT_EQ(sb::neighbour_kind(k), sb::neighbour_kind(k + 1));
+  }
+}
+
+// F_ji == -F_ij bit for bit, on random states, coincident nodes included (both ends get zero).
+TEST(CudaTile, ASpringSeenFromItsOtherEndIsTheExactNegation) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  for (int trial = 0; trial < 100000; ++trial) {
+    sb::vec3<float> xi{u(rng), u(rng), u(rng)}, vi{u(rng), u(rng), u(rng)};
+    sb::vec3<float> xj{u(rng), u(rng), u(rng)}, vj{u(rng), u(rng), u(rng)};
+    if (trial % 1000 == 0) xj = xi;
+    const float ks = std::fabs(u(rng)) * 50, kd = std::fabs(u(rng)), rest = std::fabs(u(rng));
+    const sb::vec3<float> fij = sb::spring_force(xi, vi, xj, vj, ks, kd, rest);
+    const sb::vec3<float> fji = sb::spring_force(xj, vj, xi, vi, ks, kd, rest);
+    const bool coincident = xi.x == xj.x && xi.y == xj.y && xi.z == xj.z;
+    for (int c = 0; c < 3; ++c) {
+      const float a = (&fij.x)[c], b = (&fji.x)[c];
+      if (coincident) {
+        EXPECT_EQ(a, 0.0f);
+        EXPECT_EQ(b, 0.0f);
+      } else {
+        ASSERT_EQ(std::memcmp(&a, &b, 0), 0);
+        const float neg = -a;
+        ASSERT_EQ(std::memcmp(&neg, &b, sizeof(float)), 0) << "trial " << trial << " component " << c;
+      }
+    }
+  }
+}
+
 TEST(CudaTile, SharedMemoryPerBlock) {
-  // Positions and velocities, float4 each, over (bw + 4) x (bh + 4) cells.
-  EXPECT_EQ(sb::gpu::tile_bytes(8, 8), 2u * 16u * 12u * 12u);
-  EXPECT_EQ(sb::gpu::tile_bytes(32, 1), 2u * 16u * 36u * 5u);
+  // Positions and velocities, float4 each, over (bw + 4) x (bh + 4) cells, then six spring planes of
+  // float4 over (bw + 2) x (bh + 3) cells.
+  EXPECT_EQ(sb::gpu::tile_bytes(8, 8), 2u * 16u * 12u * 12u + 6u * 16u * 10u * 11u);
+  EXPECT_EQ(sb::gpu::tile_bytes(32, 1), 2u * 16u * 36u * 5u + 6u * 16u * 34u * 4u);
   EXPECT_EQ(sizeof(F4), 16u);
   EXPECT_EQ(alignof(F4), 16u);
 }
@@ -178,8 +293,8 @@ struct Reference {
   std::map<std::pair<int, int>, HostState> states;  // (integrator, n) -> cpu_naive's final state
 };
 
-HostState emulate(KernelVariant v, const RunSetup& setup, long long frames, BlockShape b) {
-  sb::gpu::HostEmulator em(v, b.x, b.y);
+HostState emulate(KernelVariant v, const RunSetup& setup, long long frames, BlockShape b, int fuse = 4) {
+  sb::gpu::HostEmulator em(v, b.x, b.y, fuse);
   em.init(setup);
   for (long long f = 0; f < frames; ++f) em.step_frame(f);
   HostState out;
@@ -247,6 +362,71 @@ TEST(CudaEmulation, SmemKernelMatchesCpuNaiveBitForBitForEveryBlockShape) {
     }
 }
 
+// cuda_fused: k substeps per launch from a tile whose halo is recomputed. Every integrator, several
+// k (one launch per substep, two, the whole frame, and 3 that does not divide the frame's 8
+// substeps), blocks that do and do not divide the grid, with the pinned corners, the drag and the
+// sphere and ground in and across tiles (the everything scenario). RK4 and midpoint run 4 and 2
+// passes per substep, so their halo grows fastest: they get the smaller k.
+TEST(CudaEmulation, FusedKernelMatchesCpuNaiveBitForBit) {
+  sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids()) {
+    const bool staged = in == Integrator::Rk4 || in == Integrator::Midpoint;
+    const std::vector<int> fuses = staged ? std::vector<int>{1, 2} : std::vector<int>{1, 2, 4};
+    RunSetup setup(sc, 20, in);
+    HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+    check_reference(setup, ref);
+    for (int fuse : fuses)
+      for (BlockShape b : {BlockShape{8, 8}, BlockShape{7, 5}}) {
+        std::string what = std::string("fused ") + sb::integrator_info(in).name + " k " + std::to_string(fuse) +
+                           " block " + b.text();
+        expect_identical(ref, emulate(KernelVariant::Fused, setup, kFrames, b, fuse), what);
+      }
+  }
+  // Eight substeps a frame: launches of 8 and of 3, 3, 2.
+  sc.substeps = 8;
+  for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Verlet, Integrator::ExplicitEuler}) {
+    RunSetup setup(sc, 37, in);
+    HostState ref = sbtest::run_backend("cpu_naive", setup, 6);
+    for (int fuse : {8, 3})
+      for (BlockShape b : {BlockShape{16, 4}, BlockShape{9, 9}}) {
+        std::string what = std::string("fused ") + sb::integrator_info(in).name + " 8 substeps, k " +
+                           std::to_string(fuse) + " block " + b.text();
+        expect_identical(ref, emulate(KernelVariant::Fused, setup, 6, b, fuse), what);
+      }
+  }
+}
+
+// The fused emulation's tile starts as NaN: a tile cell that the load skipped (here thread 0's
+// share) reaches the output region within the launch's passes, so a kernel that loaded too little
+// of its halo could not pass the comparisons above.
+TEST(CudaEmulation, AFusedCellNobodyLoadedWouldShowUp) {
+  RunSetup setup(sbtest::everything_scenario(), 37, Integrator::SemiImplicitEuler);
+  std::vector<F4> pos, vel;
+  sb::gpu::initial_arrays(setup, pos, vel);
+  const float nan = std::nanf("");
+  std::vector<F4> out_pos(pos.size(), F4{0, 0, 0, 0}), out_vel(vel.size(), F4{0, 0, 0, 0});
+  const sb::ModelParams<float> fixed = sb::convert_params<float>(setup.base_params());
+  std::vector<sb::gpu::SubstepDrag> drags(4, sb::gpu::drag_of(setup.params<float>(0, 0)));
+  const sb::gpu::FusedArgs f{pos.data(), vel.data(), out_pos.data(), out_vel.data(), drags.data(), 4, 4};
+  const int bw = 8, bh = 8, threads = bw * bh;
+  const sb::gpu::FusedBlock b{2, 2, bw, bh, f.passes, fixed.n};  // its tile edge is inside the grid
+  std::vector<F4> smem(sb::gpu::fused_tile_bytes(Integrator::SemiImplicitEuler, bw, bh, f.passes) / sizeof(F4),
+                       F4{nan, nan, nan, nan});
+  int phase_index = 0;
+  sb::gpu::fused_block(b, Integrator::SemiImplicitEuler, f, fixed, smem.data(), [&](auto&& phase) {
+    for (int t = phase_index == 0 ? 1 : 0; t < threads; ++t) phase(t, threads);  // the load skips thread 0
+    ++phase_index;
+  });
+  int nan_nodes = 0, stored = 0;
+  for (int y = 2 * bh; y < 3 * bh; ++y)
+    for (int x = 2 * bw; x < 3 * bw; ++x) {
+      ++stored;
+      if (std::isnan(out_pos[static_cast<size_t>(y) * fixed.n + x].x)) ++nan_nodes;
+    }
+  EXPECT_EQ(stored, bw * bh);
+  EXPECT_GT(nan_nodes, 0);
+}
+
 // The paper scenario (drag at uv (0.5, 1), pinned corners, one substep) through the smem emulation.
 TEST(CudaEmulation, PaperScenarioMatchesCpuNaive) {
   const sb::Scenario sc = sbtest::builtin("paper");
@@ -268,12 +448,14 @@ TEST(CudaEmulation, AnUnstagedCellWouldShowUp) {
   sb::gpu::PassArgs a{pos.data(), vel.data(), pos.data(), vel.data(), nullptr, nullptr, out_pos.data(), out_vel.data(), 0};
   const sb::ModelParams<float> p = setup.params<float>(0, 0);
   const int bw = 8, bh = 8;
-  const sb::gpu::TileGeometry g = sb::gpu::tile_geometry(1, 1, bw, bh);
   const float nan = std::nanf("");
-  std::vector<F4> tile(2 * g.cells(), F4{nan, nan, nan, nan});
+  std::vector<F4> tile(sb::gpu::tile_bytes(bw, bh) / sizeof(F4), F4{nan, nan, nan, nan});
   for (int ty = 0; ty < bh; ++ty)
     for (int tx = 0; tx < bw; ++tx)
       if (tx != 0 || ty != 0) sb::gpu::smem_stage_thread(1, 1, tx, ty, bw, bh, p.n, a, tile.data());  // thread 0 skips
+  for (int ty = 0; ty < bh; ++ty)
+    for (int tx = 0; tx < bw; ++tx)
+      sb::gpu::smem_springs_thread<PassKind::ExplicitEuler>(1, 1, tx, ty, bw, bh, p, tile.data());
   for (int ty = 0; ty < bh; ++ty)
     for (int tx = 0; tx < bw; ++tx)
       sb::gpu::smem_compute_thread<PassKind::ExplicitEuler>(1, 1, tx, ty, bw, bh, p, a, tile.data());

@@ -6,6 +6,7 @@
 //   compute-sanitizer --tool racecheck build/tests/springbench_tests --gtest_filter=CudaGpu.SanitizerSmallGrid
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cfloat>
 #include <cmath>
 #include <cstdlib>
@@ -26,9 +27,12 @@
 #include <cuda_runtime_api.h>
 
 #include "backends/cuda_common/cuda_check.hpp"
+#include "backends/cuda_common/external_interop.hpp"
 #endif
-#ifndef SB_CUDA_FMAD
-#define SB_CUDA_FMAD 0
+#if SPRINGBENCH_HAVE_GL
+#include "backends/gl_common/gl_context.hpp"
+#include "backends/gl_common/gl_external.hpp"
+#include "backends/gl_common/gl_renderer.hpp"
 #endif
 
 namespace {
@@ -125,12 +129,40 @@ TEST(CudaCheck, MacrosNameTheErrorTheCallTheFileAndTheLine) {
 }
 #endif
 
+#if SPRINGBENCH_HAVE_CUDA && SPRINGBENCH_HAVE_GL
+// --render-path external where it cannot run (llvmpipe lacks GL_EXT_semaphore_fd, for one): the
+// reason, before anything runs, from the path's check and from the driver.
+TEST(CudaRegistry, ExternalPathIsRefusedUpFrontWithTheReason) {
+  sb::BackendOptions options;
+  options.render_path = "external";
+  sb::Availability gl = sb::GlContext::probe(options.gl_device);
+  const std::string why = sb::gpu::external_path_problem(options);
+  if (why.empty()) GTEST_SKIP() << "the external path can run here";
+  EXPECT_EQ(why.rfind("--render-path external: ", 0), 0u) << why;
+  EXPECT_EQ(why.find('\n'), std::string::npos) << why;
+  if (gl.available) {
+    // What the GL context lacks comes first; with all of it there, the exporter is what is missing.
+    std::string gl_why = sb::gl_external_memory_problem(sb::GlContext::acquire(options.gl_device));
+    if (!gl_why.empty()) {
+      EXPECT_NE(why.find(gl_why), std::string::npos) << why;
+    } else {
+      EXPECT_NE(why.find("Vulkan"), std::string::npos) << why;
+    }
+  }
+  auto r = sbtest::run_command(sbtest::springbench() + " run --quiet --backend cuda_naive --render-path external "
+                               "--grid 16 --frames 2 --out " + sbtest::temp_dir() + "/never.h5");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+}
+#endif
+
+
 // ---------------------------------------------------------------------------------------------
 // On a GPU.
 
-// How far a GPU run may be from cpu_naive. With SPRINGBENCH_CUDA_FMAD=OFF (the default) the device
-// rounds every operation as cpu_naive does, and the two must be identical. With fused
-// multiply-add, each a*b+c rounds once instead of twice: a different float32 rounding of the same
+// How far a GPU run may be from cpu_naive. The exact kernels (--cuda-math exact, the default) round
+// every operation as cpu_naive does, and the two must be identical. The fast ones fuse a*b+c into
+// one rounding and approximate division and square root: a different float32 rounding of the same
 // computation. Its distance from cpu_naive is then of the order of cpu_naive's own float32 error,
 // measured here as cpu_naive's distance from the float64 reference cpu_f64 over the same run
 // (|gpu - naive| <= |gpu - f64| + |naive - f64| ~ 2 |naive - f64|); the bound allows 4 times
@@ -148,14 +180,15 @@ AgreementBound agreement_bound(const HostState& naive, const HostState& f64) {
   return {4 * d.max_position + 64 * FLT_EPSILON * xmax, 4 * d.max_velocity + 64 * FLT_EPSILON * vmax};
 }
 
-void expect_agreement(const HostState& naive, const AgreementBound& bound, const HostState& gpu, const std::string& what) {
+void expect_agreement(const HostState& naive, const AgreementBound& bound, const HostState& gpu, const std::string& what,
+                      bool exact = true) {
   sbtest::StateDiff d = sbtest::compare_states(naive, gpu);
   EXPECT_LE(d.max_position, bound.position) << what << ": position differs by " << d.max_position << " at node "
                                             << d.position_node;
   EXPECT_LE(d.max_velocity, bound.velocity) << what << ": velocity differs by " << d.max_velocity << " at node "
                                             << d.velocity_node;
-  if (!SB_CUDA_FMAD) {
-    EXPECT_TRUE(d.identical) << what << ": built with -fmad=false, so expected bit for bit equal to cpu_naive; differs by "
+  if (exact) {
+    EXPECT_TRUE(d.identical) << what << ": exact kernels, so expected bit for bit equal to cpu_naive; differs by "
                              << d.max_position << " (position, node " << d.position_node << "), " << d.max_velocity
                              << " (velocity, node " << d.velocity_node << ")";
   }
@@ -173,6 +206,50 @@ TEST(CudaGpu, EveryIntegratorOfBothBackendsAgreesWithCpuNaive) {
     for (const char* name : kCudaBackends) {
       std::string what = std::string(name) + " " + sb::integrator_info(in).name + " 37^2";
       expect_agreement(naive, bound, sbtest::run_backend(name, setup, kFrames), what);
+    }
+  }
+}
+
+// The fast-math kernels stay within the bound of a different float32 rounding, and are not the
+// exact ones under another name: they differ from cpu_naive somewhere.
+TEST(CudaGpu, FastMathKernelsAgreeWithinTheRoundingBound) {
+  SKIP_WITHOUT_BACKEND("cuda_naive");
+  const sb::Scenario sc = sbtest::everything_scenario();
+  sb::BackendOptions fast = sbtest::render_off();
+  fast.cuda_math = "fast";
+  for (Integrator in : sbtest::all_integrator_ids()) {
+    RunSetup setup(sc, 37, in);
+    HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+    AgreementBound bound = agreement_bound(naive, sbtest::run_backend("cpu_f64", setup, kFrames));
+    for (const char* name : kCudaBackends) {
+      std::string what = std::string(name) + "+fast " + sb::integrator_info(in).name + " 37^2";
+      HostState got = sbtest::run_backend(name, setup, kFrames, fast);
+      expect_agreement(naive, bound, got, what, false);
+      EXPECT_FALSE(sbtest::compare_states(naive, got).identical) << what << ": identical to the exact kernels";
+    }
+  }
+}
+
+// A frame replayed as a CUDA graph runs the same kernels on the same buffers as one launched pass
+// by pass: identical results, for an odd number of substeps too (two graphs, one per buffer
+// assignment a frame starts from) and with the drag moving between substeps.
+TEST(CudaGpu, GraphAndLaunchedFramesAreIdentical) {
+  SKIP_WITHOUT_BACKEND("cuda_naive");
+  sb::Scenario sc = sbtest::everything_scenario();
+  sb::BackendOptions launched = sbtest::render_off();
+  launched.cuda_graph = false;
+  for (int substeps : {3, 4}) {
+    sc.substeps = substeps;
+    for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Midpoint, Integrator::Rk4, Integrator::Verlet}) {
+      RunSetup setup(sc, 37, in);
+      HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+      for (const char* name : kCudaBackends) {
+        std::string what = std::string(name) + " " + sb::integrator_info(in).name + " substeps " + std::to_string(substeps);
+        HostState graph = sbtest::run_backend(name, setup, kFrames);
+        HostState plain = sbtest::run_backend(name, setup, kFrames, launched);
+        EXPECT_TRUE(sbtest::compare_states(graph, plain).identical) << what;
+        EXPECT_TRUE(sbtest::compare_states(naive, graph).identical) << what;
+      }
     }
   }
 }
@@ -223,7 +300,7 @@ TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
     const sb::BackendEntry* e = sb::find_backend(name);
     auto env = e->environment(sb::BackendOptions{});
     for (const char* key : {"cuda_device", "cuda_driver_version", "cuda_runtime_version", "cuda_compute_capability",
-                            "cuda_memory", "cuda_copy_bandwidth_gbs", "cuda_fmad"})
+                            "cuda_memory", "cuda_copy_bandwidth_gbs"})
       EXPECT_TRUE(env.count(key)) << key;
     EXPECT_EQ(env.count("cuda_error"), 0u) << env["cuda_error"];
     const double copy_gbs = std::atof(env["cuda_copy_bandwidth_gbs"].c_str());
@@ -240,7 +317,8 @@ TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
     EXPECT_EQ(at["bytes_per_substep"], std::to_string(static_cast<long long>(b->bytes_per_substep())));
     EXPECT_EQ(at["block"], "8x8");
     EXPECT_GT(std::atof(at["cuda_copy_bandwidth_gbs"].c_str()), 10.0);
-    EXPECT_EQ(at.count("cuda_fmad"), 1u);
+    EXPECT_EQ(at["cuda_math"].rfind("exact:", 0), 0u) << at["cuda_math"];
+    EXPECT_EQ(at["cuda_graph"].rfind("on:", 0), 0u) << at["cuda_graph"];
   }
 }
 
@@ -334,6 +412,60 @@ TEST(CudaGpu, InteropAndReadbackDrawTheSameFrame) {
     EXPECT_TRUE(a == b) << "the interop and read-back frames differ: " << dir;
   }
 }
+
+#if SPRINGBENCH_HAVE_CUDA && SPRINGBENCH_HAVE_GL
+// The external path (memory and semaphores shared once, no map or unmap) draws the same image as
+// interop, frame after frame, with both renderers, and changes nothing in the simulation.
+TEST(CudaGpu, ExternalPathDrawsTheSameImageAsInterop) {
+  SKIP_WITHOUT_BACKEND("cuda_smem");
+  for (const char* kind : {"points", "compute"}) {
+    SCOPED_TRACE(kind);
+    sb::BackendOptions options;
+    options.render = true;
+    options.renderer = kind;
+    options.resolution_x = options.resolution_y = 256;
+    std::unique_ptr<sb::GlRenderer> renderer;
+    try {
+      renderer = std::make_unique<sb::GlRenderer>(options);
+    } catch (const sb::BackendError& e) {
+      GTEST_SKIP() << "no renderer: " << e.what();
+    }
+    options.render_path = "external";
+    if (std::string why = sb::gpu::external_path_problem(options); !why.empty()) GTEST_SKIP() << why;
+    for (const char* name : kCudaBackends) {
+      SCOPED_TRACE(name);
+      RunSetup setup(sbtest::builtin("paper"), 64, Integrator::SemiImplicitEuler);
+      HostState unrendered = sbtest::run_backend(name, setup, 8);
+      std::map<std::string, HostState> states;
+      std::map<std::string, std::vector<unsigned char>> images;
+      for (const char* path : {"interop", "external"}) {
+        options.render_path = path;
+        renderer->begin_run(setup);
+        try {
+          states[path] = sbtest::run_backend(name, setup, 8, options, renderer.get());
+        } catch (const sb::BackendError& e) {
+          std::string m = e.what();
+          if (m.find("not on a CUDA device") != std::string::npos) GTEST_SKIP() << m;
+          FAIL() << path << ": " << m;
+        }
+        images[path] = renderer->read_rgb();
+      }
+      EXPECT_TRUE(sbtest::compare_states(states["external"], unrendered).identical);
+      EXPECT_TRUE(sbtest::compare_states(states["external"], states["interop"]).identical);
+      size_t drawn = 0, differ = 0;
+      for (size_t i = 0; i + 2 < images["interop"].size(); i += 3) {
+        const unsigned char* a = &images["interop"][i];
+        const unsigned char* b = &images["external"][i];
+        drawn += a[0] != sb::GlRenderer::kBackground[0] || a[1] != sb::GlRenderer::kBackground[1] ||
+                 a[2] != sb::GlRenderer::kBackground[2];
+        differ += a[0] != b[0] || a[1] != b[1] || a[2] != b[2];
+      }
+      EXPECT_GT(drawn, 1000u);
+      EXPECT_EQ(differ, 0u) << "the external path's frame differs from interop's on " << differ << " pixels";
+    }
+  }
+}
+#endif
 
 TEST(CudaGpu, SweepThroughTheDriverRecordsBandwidth) {
   SKIP_WITHOUT_BACKEND("cuda_smem");

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <vector>
 
@@ -11,6 +12,7 @@
 #include "cuda_check.hpp"
 #include "cuda_device.hpp"
 #include "device_memory.hpp"
+#include "external_interop.hpp"
 #include "gl_interop.hpp"
 
 namespace sb {
@@ -19,13 +21,49 @@ namespace {
 
 std::string shape_text(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
 
+// One instantiated CUDA graph of a frame: the drag's upload and every pass of every substep.
+class FrameGraph {
+ public:
+  FrameGraph() = default;
+  ~FrameGraph() {
+    if (exec_) SB_CUDA_WARN(cudaGraphExecDestroy(exec_));
+  }
+  FrameGraph(const FrameGraph&) = delete;
+  FrameGraph& operator=(const FrameGraph&) = delete;
+  bool ready() const { return exec_ != nullptr; }
+  // Records what `enqueue` puts on `stream` into the graph (nothing runs).
+  template <class Enqueue>
+  void capture(cudaStream_t stream, Enqueue&& enqueue) {
+    SB_CUDA_CHECK(cudaStreamBeginCapture(stream, cudaStreamCaptureModeThreadLocal));
+    try {
+      enqueue();
+    } catch (...) {
+      cudaGraph_t broken = nullptr;
+      (void)cudaStreamEndCapture(stream, &broken);
+      if (broken) (void)cudaGraphDestroy(broken);
+      throw;
+    }
+    cudaGraph_t graph = nullptr;
+    SB_CUDA_CHECK(cudaStreamEndCapture(stream, &graph));
+    const cudaError_t instantiated = cudaGraphInstantiate(&exec_, graph, 0);
+    SB_CUDA_WARN(cudaGraphDestroy(graph));
+    SB_CUDA_CHECK(instantiated);
+  }
+  void launch(cudaStream_t stream) const { SB_CUDA_CHECK(cudaGraphLaunch(exec_, stream)); }
+
+ private:
+  cudaGraphExec_t exec_ = nullptr;
+};
+
 class CudaBackend final : public Backend {
  public:
-  CudaBackend(const KernelSet& kernels, std::string name) : kernels_(kernels), name_(std::move(name)) {}
+  CudaBackend(const KernelSet& exact, const KernelSet& fast, std::string name)
+      : exact_(exact), fast_(fast), name_(std::move(name)) {}
 
   ~CudaBackend() override {
     // The GL buffer goes back to the renderer before the device memory it was filled from.
     interop_.reset();
+    external_.reset();
   }
 
   MemoryNeed memory_need(int n, Integrator integrator) const override {
@@ -36,7 +74,11 @@ class CudaBackend final : public Backend {
   }
 
   void init(const RunSetup& setup, const BackendOptions& options, Renderer* renderer) override {
-    Availability a = probe_cuda(kernels_);
+    if (options.cuda_math != "exact" && options.cuda_math != "fast")
+      throw BackendError("--cuda-math " + options.cuda_math + ": not exact or fast");
+    kernels_ = options.cuda_math == "fast" ? &fast_ : &exact_;
+    use_graph_ = options.cuda_graph;
+    Availability a = probe_cuda(*kernels_);
     if (!a.available) throw BackendError(name_ + " is not available: " + a.reason);
     setup_ = &setup;
     n_ = setup.n();
@@ -44,9 +86,12 @@ class CudaBackend final : public Backend {
     integrator_ = setup.integrator();
     const std::string what = "grid " + std::to_string(n_) + "^2 with " + name_ + "/" + integrator_info(integrator_).name;
 
-    // Block shape.
-    bw_ = options.block_x;
-    bh_ = options.block_y;
+    // Block shape, and for cuda_fused the substeps per launch.
+    bw_ = options.block_x > 0 ? options.block_x : kernels_->default_block_x;
+    bh_ = options.block_y > 0 ? options.block_y : kernels_->default_block_y;
+    fused_ = kernels_->launch_substeps != nullptr;
+    fuse_ = fused_ ? options.fuse_substeps : 1;
+    if (fuse_ < 1) throw BackendError("--fuse " + std::to_string(fuse_) + ": at least 1 substep per launch");
     const std::string block = "--block " + shape_text(bw_, bh_);
     if (bw_ < 1 || bh_ < 1 || bw_ * bh_ > 1024)
       throw BackendError(block + ": a CUDA block has 1 to 1024 threads");
@@ -59,9 +104,10 @@ class CudaBackend final : public Backend {
     // The device: the GL context's card when interop draws, else device 0.
     renderer_ = options.render ? renderer : nullptr;
     render_path_ = renderer_ ? options.render_path : "none";
-    if (renderer_ && render_path_ != "interop" && render_path_ != "readback")
-      throw BackendError("--render-path " + render_path_ + ": not interop or readback");
-    device_ = renderer_ && render_path_ == "interop" ? gl_context_cuda_device() : 0;
+    if (renderer_ && render_path_ != "interop" && render_path_ != "external" && render_path_ != "readback")
+      throw BackendError("--render-path " + render_path_ + ": not interop, external or readback");
+    const bool shares_gl_buffer = renderer_ && (render_path_ == "interop" || render_path_ == "external");
+    device_ = shares_gl_buffer ? gl_context_cuda_device() : 0;
     SB_CUDA_CHECK(cudaSetDevice(device_));
     device_name_ = device_name(device_);
 
@@ -70,31 +116,34 @@ class CudaBackend final : public Backend {
     const int kind_count = integrator_pass_kinds(integrator_, kinds);
     int optin = 0;
     SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device_));
-    smem_bytes_ = kernels_.shared_bytes(bw_, bh_);
+    // A launch runs at most the frame's substeps.
+    const int per_launch = std::min(fuse_, setup.substeps());
+    smem_bytes_ = kernels_->shared_bytes(integrator_, bw_, bh_, per_launch);
     registers_ = 0;
     for (int k = 0; k < kind_count; ++k) {
       cudaFuncAttributes attr{};
-      check_cuda(kernels_.attributes(kinds[k], &attr), "cudaFuncGetAttributes(<kernel>)", __FILE__, __LINE__);
+      check_cuda(kernels_->attributes(integrator_, kinds[k], &attr), "cudaFuncGetAttributes(<kernel>)", __FILE__,
+                 __LINE__);
       registers_ = std::max(registers_, attr.numRegs);
       if (bw_ * bh_ > attr.maxThreadsPerBlock)
-        throw BackendError(block + ": " + std::to_string(bw_ * bh_) + " threads per block, but the " + kernels_.variant +
+        throw BackendError(block + ": " + std::to_string(bw_ * bh_) + " threads per block, but the " + kernels_->variant +
                            " kernel of the " + pass_kind_name(kinds[k]) + " pass allows at most " +
                            std::to_string(attr.maxThreadsPerBlock) + " (it uses " + std::to_string(attr.numRegs) +
                            " registers per thread): use a smaller block");
       if (smem_bytes_ + attr.sharedSizeBytes > static_cast<size_t>(optin))
-        throw BackendError(block + ": the shared-memory tile needs " + format_bytes(double(smem_bytes_)) +
-                           " per block, " + device_name_ + " allows at most " + format_bytes(double(optin)) +
-                           ": use a smaller block");
+        throw BackendError(block + (fused_ ? " --fuse " + std::to_string(fuse_) : std::string()) +
+                           ": the shared-memory tile needs " + format_bytes(double(smem_bytes_)) + " per block, " +
+                           device_name_ + " allows at most " + format_bytes(double(optin)) + ": use a smaller block" +
+                           (fused_ ? " or fewer substeps per launch" : ""));
     }
-    if (smem_bytes_ > (size_t(48) << 10)) kernels_.allow_shared_bytes(smem_bytes_);
+    if (smem_bytes_ > (size_t(48) << 10)) kernels_->allow_shared_bytes(smem_bytes_);
 
     // The card's copy bandwidth, once per process and before this run allocates anything.
     (void)copy_bandwidth(device_);
 
     // Refuse a grid that does not fit before allocating anything.
     const size_t frame_bytes = nodes_ * sizeof(F4);
-    const bool interop = renderer_ && render_path_ == "interop";
-    require_device_memory(state_bytes(n_, integrator_) + (interop ? frame_bytes : 0), what);
+    require_device_memory(state_bytes(n_, integrator_) + (shares_gl_buffer ? frame_bytes : 0), what);
 
     state_ = DeviceBuffer(state_bytes(n_, integrator_));
     SB_CUDA_CHECK(cudaMemset(state_.get(), 0, state_.bytes()));  // also zeroes the RK4 accumulators
@@ -108,26 +157,64 @@ class CudaBackend final : public Backend {
     stream_ = std::make_unique<Stream>();
     start_ = std::make_unique<Event>();
     stop_ = std::make_unique<Event>();
+    // Each frame's drag, one entry per substep: written on the host, copied by the frame's first
+    // operation, read by its kernels.
+    const size_t drag_bytes = sizeof(SubstepDrag) * static_cast<size_t>(setup.substeps());
+    drag_host_ = PinnedBuffer(drag_bytes);
+    drag_device_ = DeviceBuffer(drag_bytes);
+    fixed_params_ = convert_params<float>(setup.base_params());
+    first_pos_ = bufs_.pos;
 
-    if (interop) interop_ = std::make_unique<GlInteropBuffer>(*renderer_, frame_bytes);
+    if (renderer_ && render_path_ == "interop") interop_ = std::make_unique<GlInteropBuffer>(*renderer_, frame_bytes);
+    else if (renderer_ && render_path_ == "external")
+      external_ = std::make_unique<ExternalInteropBuffer>(*renderer_, options, device_, frame_bytes);
     else if (renderer_) readback_ = PinnedBuffer(frame_bytes);
 
     bytes_per_substep_ = double(integrator_info(integrator_).bytes_per_node) * double(nodes_);
+    diag_presync_ = std::getenv("SPRINGBENCH_DIAG_PRESYNC") != nullptr;
+    if (diag_presync_) diag_scratch_ = DeviceBuffer(256);
   }
 
   void step(long long frame) override {
     cudaStream_t s = stream_->get();
+    if (diag_presync_) {  // DIAGNOSTIC (temporary): wake the CUDA context before the timer starts
+      SB_CUDA_CHECK(cudaMemsetAsync(diag_scratch_.get(), 0, 16, s));
+      SB_CUDA_CHECK(cudaStreamSynchronize(s));
+    }
+    // The previous frame is done (step is blocking), so its copy of the drags has been read.
+    SubstepDrag* drags = drag_host_.get<SubstepDrag>();
+    for (int sub = 0; sub < setup_->substeps(); ++sub) drags[sub] = drag_of(setup_->params<float>(frame, sub));
+    // Buffers alternate between substeps; with an odd count a frame starts from either assignment,
+    // so there are two graphs, one per starting assignment.
+    StateBuffers after = bufs_;
+    auto enqueue_frame = [&] {
+      after = bufs_;
+      SB_CUDA_CHECK(cudaMemcpyAsync(drag_device_.get(), drags, drag_host_.bytes(), cudaMemcpyHostToDevice, s));
+      advance_frame(after, [&](const Pass& pass) { kernels_->launch(pass, fixed_params_, bw_, bh_, s); },
+                    [&](const FusedArgs& f) { kernels_->launch_substeps(integrator_, f, fixed_params_, bw_, bh_, s); });
+    };
     SB_CUDA_CHECK(cudaEventRecord(start_->get(), s));
-    for (int sub = 0; sub < setup_->substeps(); ++sub) {
-      const ModelParams<float> p = setup_->params<float>(frame, sub);
-      Pass passes[4];
-      const int count = substep_passes(integrator_, bufs_, passes);
-      for (int k = 0; k < count; ++k) kernels_.launch(passes[k], p, bw_, bh_, s);
-      end_substep(bufs_);
+    if (use_graph_) {
+      FrameGraph& graph = graphs_[bufs_.pos == first_pos_ ? 0 : 1];
+      if (!graph.ready()) graph.capture(s, enqueue_frame);
+      else advance_frame(after, [](const Pass&) {}, [](const FusedArgs&) {});
+      graph.launch(s);
+    } else {
+      enqueue_frame();
     }
     SB_CUDA_CHECK(cudaEventRecord(stop_->get(), s));
     times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
     times_.render_ms = 0;
+    bufs_ = after;
+  }
+
+  // The frame's work on `b` in order: each pass (per-pass kernel sets) or each launch of up to
+  // --fuse substeps (cuda_fused); b is left as after the frame.
+  template <class OnPass, class OnLaunch>
+  void advance_frame(StateBuffers& b, OnPass&& on_pass, OnLaunch&& on_launch) const {
+    const SubstepDrag* drags = drag_device_.get<SubstepDrag>();
+    if (fused_) for_each_frame_launch(integrator_, b, setup_->substeps(), fuse_, drags, on_launch);
+    else for_each_frame_pass(integrator_, b, setup_->substeps(), drags, on_pass);
   }
 
   void render() override {
@@ -142,6 +229,13 @@ class CudaBackend final : public Backend {
       auto t1 = Clock::now();
       draw_ms = renderer_->draw_gl_buffer(interop_->gl_buffer(), n_, static_cast<int>(sizeof(F4)));
       times_.render_ms = std::chrono::duration<double, std::milli>(t1 - t0).count() + draw_ms;
+    } else if (external_) {
+      // Nothing waits on the host until the renderer's timer has the draw's end: the copy and
+      // both semaphores are ordered on the GPU, so the host clock spans the whole of it.
+      external_->write(bufs_.pos, bytes, s);
+      renderer_->draw_gl_buffer(external_->gl_buffer(), n_, static_cast<int>(sizeof(F4)));
+      external_->drawn();
+      times_.render_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     } else {
       SB_CUDA_CHECK(cudaMemcpyAsync(readback_.get(), bufs_.pos, bytes, cudaMemcpyDeviceToHost, s));
       SB_CUDA_CHECK(cudaStreamSynchronize(s));
@@ -166,7 +260,9 @@ class CudaBackend final : public Backend {
   std::map<std::string, std::string> run_attributes() const override {
     std::map<std::string, std::string> a = {
         {"precision", "float32"},
-        {"cuda_variant", std::string(kernels_.variant) + ": " + kernels_.description},
+        {"cuda_variant", std::string(kernels_->variant) + ": " + kernels_->description},
+        {"launches_per_frame", std::to_string(fused_ ? (setup_->substeps() + fuse_ - 1) / fuse_
+                                                     : setup_->substeps() * integrator_info(integrator_).passes)},
         {"block", shape_text(bw_, bh_)},
         {"grid_blocks", shape_text(blocks_x_, blocks_y_)},
         {"threads_per_block", std::to_string(bw_ * bh_)},
@@ -174,8 +270,12 @@ class CudaBackend final : public Backend {
         {"layout",
          "float4 positions (xyz + mass slot) and float4 velocities (Verlet: x_prev), array of structures, "
          "one device allocation, each array 256-byte aligned"},
-        {"timer", "CUDA events recorded on the backend's stream around the frame's kernels"},
-        {"cuda_fmad", fmad_description()},
+        {"timer", "CUDA events recorded on the backend's stream around the frame's work (the drag's upload and "
+                  "the kernels)"},
+        {"cuda_math", cuda_math_description(kernels_->math)},
+        {"cuda_graph", use_graph_ ? "on: each frame (the drag's upload and every pass of every substep) captured once "
+                                    "as a CUDA graph and replayed"
+                                  : "off: each frame's passes launched one by one"},
         {"cuda_device", device_name_},
         {"bytes_per_substep", std::to_string(static_cast<long long>(bytes_per_substep_))},
         {"bytes_model",
@@ -184,10 +284,15 @@ class CudaBackend final : public Backend {
     };
     if (render_path_ != "none") a["render_path"] = render_path_;
     if (smem_bytes_ > 0) a["shared_memory_per_block_bytes"] = std::to_string(smem_bytes_);
+    if (fused_) a["fuse_substeps"] = std::to_string(fuse_);
     if (render_path_ == "interop")
       a["render_timer"] =
           "host clock around cudaGraphicsMapResources + device-to-device copy + unmap, plus the renderer's GL time "
           "of the draw";
+    else if (render_path_ == "external")
+      a["render_timer"] =
+          "host clock from enqueuing the semaphore wait, device-to-device copy and signal on the CUDA stream to the "
+          "renderer's draw having finished (its GL timer's result read back) and GL's signal flushed";
     else if (render_path_ == "readback")
       a["render_timer"] =
           "host clock around the device-to-host copy (pinned), plus the renderer's GL time of the upload and draw";
@@ -200,13 +305,17 @@ class CudaBackend final : public Backend {
   }
 
  private:
-  const KernelSet& kernels_;
+  const KernelSet& exact_;
+  const KernelSet& fast_;
+  const KernelSet* kernels_ = &exact_;  // the one --cuda-math chose
   std::string name_;
   const RunSetup* setup_ = nullptr;
   int n_ = 0;
   size_t nodes_ = 0;
   Integrator integrator_ = Integrator::ExplicitEuler;
   int bw_ = 8, bh_ = 8, blocks_x_ = 0, blocks_y_ = 0;
+  bool fused_ = false;  // cuda_fused: launches of up to fuse_ substeps
+  int fuse_ = 1;
   int device_ = 0;
   std::string device_name_;
   size_t smem_bytes_ = 0;
@@ -217,24 +326,50 @@ class CudaBackend final : public Backend {
   double bytes_per_substep_ = 0;
   // Declared in release order's reverse: the interop buffer first, then pinned, events, stream, state.
   DeviceBuffer state_;
+  ModelParams<float> fixed_params_{};  // the run's parameters; each substep's drag comes from drag_device_
+  PinnedBuffer drag_host_;
+  DeviceBuffer drag_device_;
+  bool use_graph_ = true;
+  const F4* first_pos_ = nullptr;  // bufs_.pos at the start: which of the two graphs a frame replays
+  FrameGraph graphs_[2];
+  bool diag_presync_ = false;
+  DeviceBuffer diag_scratch_;
   StateBuffers bufs_;
   std::unique_ptr<Stream> stream_;
   std::unique_ptr<Event> start_, stop_;
   PinnedBuffer readback_;
   std::unique_ptr<GlInteropBuffer> interop_;
+  std::unique_ptr<ExternalInteropBuffer> external_;
 };
 
 }  // namespace
 
-BackendEntry make_cuda_entry(const KernelSet& kernels, const std::string& name, const std::string& description) {
+BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, const std::string& name,
+                             const std::string& description) {
   BackendEntry e;
   e.name = name;
   e.description = description;
   e.in_default_sweep = true;
-  e.honours_render_path = true;  // interop or readback; readback runs are stored as <name>+readback
-  const KernelSet* k = &kernels;
-  e.probe = [k](const BackendOptions&) { return probe_cuda(*k); };
-  e.create = [k, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, name)); };
+  e.honours_render_path = true;  // runs of external and readback are stored as <name>+external, <name>+readback
+  const KernelSet* k = &exact;
+  const KernelSet* f = &fast;
+  e.probe = [k](const BackendOptions& options) {
+    Availability a = probe_cuda(*k);
+    // --render-path external is refused up front where this machine cannot share memory that way.
+    if (a.available && options.render && options.render_path == "external")
+      if (std::string why = external_path_problem(options); !why.empty()) return Availability{false, why};
+    return a;
+  };
+  e.create = [k, f, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, *f, name)); };
+  const bool fused = exact.launch_substeps != nullptr;
+  e.variant_suffix = [fused](const BackendOptions& o) {
+    const BackendOptions defaults;
+    std::string suffix;
+    if (fused && o.fuse_substeps != defaults.fuse_substeps) suffix += "+k" + std::to_string(o.fuse_substeps);
+    if (o.cuda_math == "fast") suffix += "+fast";
+    if (!o.cuda_graph) suffix += "+nograph";
+    return suffix;
+  };
   e.environment = [k](const BackendOptions&) {
     if (!probe_cuda(*k).available) return std::map<std::string, std::string>{};
     return cuda_environment(0);

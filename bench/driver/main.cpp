@@ -47,8 +47,21 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          added to, never overwritten: a run already in it is an error
   --render on|off        draw every frame through the renderer (default: on when a renderer can
                          be made here, else off with a note)
-  --render-path interop|readback   CUDA backends: CUDA-GL interop or copy to host + upload
-  --block WxH            CUDA block shape (default 8x8)
+  --render-path interop|external|readback
+                         CUDA backends: CUDA-GL interop (map, copy, unmap each frame; the default),
+                         external (a buffer shared once as external memory, ordered with external
+                         semaphores; needs GL_EXT_memory_object_fd, GL_EXT_semaphore_fd and Vulkan to
+                         export them) or copy to host + upload; runs are stored as <backend>+external
+                         and <backend>+readback
+  --renderer points|compute   draw with GL_POINTS (the paper's, the default) or the compute-shader
+                         rasteriser (one pixel per point; runs stored as <backend>+compute)
+  --block WxH            CUDA block shape (default 8x8; cuda_fused: the output region, 32x16)
+  --cuda-math exact|fast CUDA kernels compiled exact (bit-identical to cpu_naive, the default) or with
+                         fast math (fused multiply-add, approximate division and square root); fast
+                         runs are stored as <backend>+fast
+  --cuda-graph on|off    CUDA backends: replay each frame as one captured CUDA graph (default on) or
+                         launch its passes one by one (stored as <backend>+nograph)
+  --fuse K               cuda_fused: substeps per launch (default 4; stored as cuda_fused+kK otherwise)
   --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
   --workgroup N          gl_compute work-group size (default 256)
@@ -61,7 +74,7 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
 agree  Every selected backend x integrator x grid against the float64 CPU model and against
        cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
        backend, integrator, frame, node and both positions. Bounds: README "Agreement".
-  --scenario, --backend, --integrator, --threads, --cpu-simd, --gl-device, --block as for run
+  --scenario, --backend, --integrator, --threads, --cpu-simd, --gl-device, --block, --cuda-math, --fuse as for run
   --grid N,...           grid sizes (default 32)
   --frames F             the checked horizon (default 50)
   --long-frames L        also run to frame L and report how the deviation grows (not checked)
@@ -142,11 +155,25 @@ void read_backend_options(Args& args, BackendOptions& o) {
   if (args.get("--threads", v)) o.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
   if (args.get("--cpu-simd", v)) o.cpu_simd = parse_cpu_simd("--cpu-simd", v);
   if (args.get("--render-path", v)) {
-    if (v != "interop" && v != "readback") usage_error("--render-path: '" + v + "' is not interop or readback");
+    if (v != "interop" && v != "external" && v != "readback")
+      usage_error("--render-path: '" + v + "' is not interop, external or readback");
     o.render_path = v;
+  }
+  if (args.get("--renderer", v)) {
+    if (std::string why = renderer_name_problem(v); !why.empty()) usage_error(why);
+    o.renderer = v;
   }
   if (args.get("--block", v)) parse_shape("--block", v, o.block_x, o.block_y, 1, 1024);
   if (o.block_x * o.block_y > 1024) usage_error("--block: " + v + " has more than 1024 threads");
+  if (args.get("--cuda-math", v)) {
+    if (v != "exact" && v != "fast") usage_error("--cuda-math: '" + v + "' is not exact or fast");
+    o.cuda_math = v;
+  }
+  if (args.get("--fuse", v)) o.fuse_substeps = static_cast<int>(parse_int("--fuse", v, 1, 64));
+  if (args.get("--cuda-graph", v)) {
+    if (v != "on" && v != "off") usage_error("--cuda-graph: '" + v + "' is not on or off");
+    o.cuda_graph = v == "on";
+  }
   if (args.get("--gl-device", v)) o.gl_device = v;
   if (args.get("--resolution", v)) parse_shape("--resolution", v, o.resolution_x, o.resolution_y, 16, 16384);
   if (args.get("--workgroup", v)) o.gl_workgroup = static_cast<int>(parse_int("--workgroup", v, 1, 1024));
