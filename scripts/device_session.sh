@@ -337,6 +337,61 @@ profile)
   step "graph probe" graph.log 40 "$SB" run "${gp[@]}" --cuda-graph off
   profile_pack "${programs[0]%%=*}/*"
   ;;
+session)
+  # Everything one call can hold when starts are scarce, the most important first, each step cut
+  # to what is left of $BUDGET: the GPU tests, the roofline of every CUDA backend and gl_compute,
+  # stiff_cloth's graphs and cuda_fused's K, ncu before and after, the renderers at 64^2 and 2048^2,
+  # cpu_omp's thread scaling, the big grids, the readback probe, the agreement check.
+  machine 20
+  gpu_tests 60
+  ro=(--render off --final-states-max 0 --quiet)
+  rf=(--backend cuda_naive,cuda_smem,cuda_fused,gl_compute --frames 30 --warmup 5 --diagnostics-every 12 "${ro[@]}"
+      --out "$OUT/sweep_roofline.h5")
+  step "roofline" sweep.log 90 "$SB" run "${rf[@]}" --grid 256,1024,2048
+  st=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,2048 --frames 40 --warmup 5 "${ro[@]}"
+      --out "$OUT/sweep_stiff.h5")
+  step "stiff" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused
+  step "stiff nograph" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
+  for k in 1 2 8; do step "stiff k$k" sweep.log 15 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
+  step "stiff fast" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_smem,cuda_fused --cuda-math fast
+  step "stiff fast k8" sweep.log 15 "$SB" run "${st[@]}" --backend cuda_fused --fuse 8 --cuda-math fast
+  ncu_until=$((SECONDS + ${NCU_BUDGET:-80}))
+  ncu_left() { [ $SECONDS -lt $ncu_until ]; }
+  [ -n "${OLD_PROGRAM:-}" ] && ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" \
+    PROFILE_INTEGRATORS="explicit_euler" profile_one old "$OLD_PROGRAM"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem cuda_fused" \
+    PROFILE_INTEGRATORS="explicit_euler semi_implicit_euler" profile_one current "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_fused" PROFILE_INTEGRATORS="semi_implicit_euler" \
+    PROFILE_RUN_OPTIONS="--scenario stiff_cloth --fuse 8" profile_one fused8 "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
+    PROFILE_RUN_OPTIONS="--cuda-math fast" profile_one fast "$SB"
+  # Renderers (issue 13): both, at the two sizes the targets name, CUDA on interop and external.
+  rc=(run --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --diagnostics-every 50
+      --final-states-max 0 --quiet --out "$OUT/render.h5")
+  for renderer in compute points; do
+    step "render $renderer" sweep.log 25 "$SB" "${rc[@]}" --backend cuda_smem,gl_compute --renderer "$renderer" \
+      --snapshot "$SNAP"
+    step "render external $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_smem,cuda_fused \
+      --render-path external --renderer "$renderer"
+  done
+  # cpu_omp's thread scaling on this host (issue 14): 1 and 16 threads, the two the efficiency needs.
+  for t in 1 16; do
+    step "cpu_omp $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
+      --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 20 --warmup 3 \
+      --diagnostics-every 25 --final-states-max 0 --quiet --out "$OUT/scaling_t$t.h5"
+  done
+  step "roofline big" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused \
+    --integrator explicit_euler,semi_implicit_euler --grid 4096,8192 --frames 10 --warmup 2 --diagnostics-every 12
+  rb=(--backend cuda_smem --integrator explicit_euler --grid 64,2048 --frames 30 --warmup 5 --final-states-max 0 --quiet)
+  step "readback probe" readback.log 20 "$SB" run "${rb[@]}" --render-path readback --out "$LOGS/readback.h5"
+  step "readback presync" readback.log 20 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path readback \
+    --out "$LOGS/readback_presync.h5"
+  step agree agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused --grid 32 --frames 50 \
+    --out "$LOGS/agree_exact.h5"
+  step "agree fast" agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast --grid 32 \
+    --frames 50 --out "$LOGS/agree_fast.h5"
+  [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
+  ;;
 kernels)
   # The most important first: every step's limit is cut to what is left of the budget.
   machine 20
