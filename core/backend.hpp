@@ -32,7 +32,7 @@ struct BackendOptions {
   std::string renderer = "points";     // "points" (GL_POINTS) or "compute" (compute-shader rasteriser)
   bool raster_force_32bit = false;     // tests: the compute renderer's 32-bit fallback where 64-bit atomics exist
   int block_x = 0, block_y = 0;        // CUDA block shape; 0 x 0: the backend's own default
-  int fuse_substeps = 4;               // cuda_fused: substeps per launch (--fuse K)
+  int fuse_substeps = 0;               // cuda_fused: substeps per launch (--fuse K); 0: up to 4, as fits
   std::string gl_device = "auto";      // EGL device: auto, nvidia, llvmpipe (software), or an index
   int resolution_x = 1024, resolution_y = 1024;  // offscreen framebuffer
   int gl_workgroup = 256;              // gl_compute work-group size

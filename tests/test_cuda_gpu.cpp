@@ -42,7 +42,7 @@ using sb::Integrator;
 using sb::RunSetup;
 using sbtest::BlockShape;
 
-const char* const kCudaBackends[] = {"cuda_naive", "cuda_smem"};
+const char* const kCudaBackends[] = {"cuda_naive", "cuda_smem", "cuda_fused"};
 
 sb::BackendOptions with_block(BlockShape b) {
   sb::BackendOptions o = sbtest::render_off();
@@ -254,6 +254,33 @@ TEST(CudaGpu, GraphAndLaunchedFramesAreIdentical) {
   }
 }
 
+// Without --block and --fuse, cuda_fused takes the most substeps per launch and the largest shape
+// whose tile fits the card's shared memory: for RK4 (ten state planes over a halo of 8 nodes per
+// substep) on a 4-substep frame that is one substep at 16 x 16 (32 x 16 needs 240 KiB, two substeps
+// at 8 x 8 256 KiB, more than an H100's or H200's 227 KiB).
+TEST(CudaGpu, FusedPicksALaunchThatFitsWhenNoneIsGiven) {
+  SKIP_WITHOUT_BACKEND("cuda_fused");
+  RunSetup setup(sbtest::everything_scenario(), 37, Integrator::Rk4);
+  std::unique_ptr<sb::Backend> b = sb::find_backend("cuda_fused")->create();
+  b->init(setup, sbtest::render_off(), nullptr);
+  auto attrs = b->run_attributes();
+  EXPECT_EQ(attrs["block"], "16x16");
+  EXPECT_EQ(attrs["fuse_substeps"], "1");
+  for (long long f = 0; f < kFrames; ++f) b->step(f);
+  HostState got;
+  b->download(got);
+  EXPECT_TRUE(sbtest::compare_states(sbtest::run_backend("cpu_naive", setup, kFrames), got).identical);
+  // A given --fuse is kept, and refused with the numbers when no shape fits.
+  sb::BackendOptions two = sbtest::render_off();
+  two.fuse_substeps = 2;
+  try {
+    sb::find_backend("cuda_fused")->create()->init(setup, two, nullptr);
+    FAIL() << "--fuse 2 with RK4 accepted";
+  } catch (const sb::BackendError& e) {
+    EXPECT_NE(std::string(e.what()).find("--fuse 2"), std::string::npos) << e.what();
+  }
+}
+
 TEST(CudaGpu, SmemAgreesForBlockShapesThatDoNotDivideTheGrid) {
   SKIP_WITHOUT_BACKEND("cuda_smem");
   const sb::Scenario sc = sbtest::everything_scenario();
@@ -325,7 +352,7 @@ TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
 TEST(CudaGpu, BadBlockShapesAreRefusedWithTheReason) {
   SKIP_WITHOUT_BACKEND("cuda_smem");
   RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
-  for (BlockShape b : {BlockShape{0, 8}, BlockShape{64, 32}}) {
+  for (BlockShape b : {BlockShape{1025, 1}, BlockShape{64, 32}}) {
     std::unique_ptr<sb::Backend> be = sb::find_backend("cuda_smem")->create();
     try {
       be->init(setup, with_block(b), nullptr);

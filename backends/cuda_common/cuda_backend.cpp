@@ -86,21 +86,6 @@ class CudaBackend final : public Backend {
     integrator_ = setup.integrator();
     const std::string what = "grid " + std::to_string(n_) + "^2 with " + name_ + "/" + integrator_info(integrator_).name;
 
-    // Block shape, and for cuda_fused the substeps per launch.
-    bw_ = options.block_x > 0 ? options.block_x : kernels_->default_block_x;
-    bh_ = options.block_y > 0 ? options.block_y : kernels_->default_block_y;
-    fused_ = kernels_->launch_substeps != nullptr;
-    fuse_ = fused_ ? options.fuse_substeps : 1;
-    if (fuse_ < 1) throw BackendError("--fuse " + std::to_string(fuse_) + ": at least 1 substep per launch");
-    const std::string block = "--block " + shape_text(bw_, bh_);
-    if (bw_ < 1 || bh_ < 1 || bw_ * bh_ > 1024)
-      throw BackendError(block + ": a CUDA block has 1 to 1024 threads");
-    blocks_x_ = (n_ + bw_ - 1) / bw_;
-    blocks_y_ = (n_ + bh_ - 1) / bh_;
-    if (blocks_y_ > 65535)
-      throw BackendError(block + ": " + what + " needs " + std::to_string(blocks_y_) +
-                         " blocks along y, CUDA allows 65535: use a taller block");
-
     // The device: the GL context's card when interop draws, else device 0.
     renderer_ = options.render ? renderer : nullptr;
     render_path_ = renderer_ ? options.render_path : "none";
@@ -111,13 +96,31 @@ class CudaBackend final : public Backend {
     SB_CUDA_CHECK(cudaSetDevice(device_));
     device_name_ = device_name(device_);
 
+    // Block shape, and for cuda_fused the substeps per launch (a launch runs at most the frame's
+    // substeps). Without --block, cuda_fused's tile of a deep launch (RK4's four passes per substep,
+    // say) may not fit the card's shared memory at the default shape: then the largest of a few
+    // smaller shapes that fits.
+    int optin = 0;
+    SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device_));
+    fused_ = kernels_->launch_substeps != nullptr;
+    fuse_ = fused_ ? options.fuse_substeps : 1;
+    if (fuse_ < 0) throw BackendError("--fuse " + std::to_string(fuse_) + ": at least 1 substep per launch");
+    bw_ = options.block_x > 0 ? options.block_x : kernels_->default_block_x;
+    bh_ = options.block_y > 0 ? options.block_y : kernels_->default_block_y;
+    if (fused_) choose_fused_shape(options, setup.substeps(), static_cast<size_t>(optin));
+    const int per_launch = std::min(fuse_, setup.substeps());
+    const std::string block = "--block " + shape_text(bw_, bh_);
+    if (bw_ < 1 || bh_ < 1 || bw_ * bh_ > 1024)
+      throw BackendError(block + ": a CUDA block has 1 to 1024 threads");
+    blocks_x_ = (n_ + bw_ - 1) / bw_;
+    blocks_y_ = (n_ + bh_ - 1) / bh_;
+    if (blocks_y_ > 65535)
+      throw BackendError(block + ": " + what + " needs " + std::to_string(blocks_y_) +
+                         " blocks along y, CUDA allows 65535: use a taller block");
+
     // What the kernels of this integrator allow for this block shape.
     PassKind kinds[2];
     const int kind_count = integrator_pass_kinds(integrator_, kinds);
-    int optin = 0;
-    SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device_));
-    // A launch runs at most the frame's substeps.
-    const int per_launch = std::min(fuse_, setup.substeps());
     smem_bytes_ = kernels_->shared_bytes(integrator_, bw_, bh_, per_launch);
     registers_ = 0;
     for (int k = 0; k < kind_count; ++k) {
@@ -171,16 +174,11 @@ class CudaBackend final : public Backend {
     else if (renderer_) readback_ = PinnedBuffer(frame_bytes);
 
     bytes_per_substep_ = double(integrator_info(integrator_).bytes_per_node) * double(nodes_);
-    diag_presync_ = std::getenv("SPRINGBENCH_DIAG_PRESYNC") != nullptr;
-    if (diag_presync_) diag_scratch_ = DeviceBuffer(256);
+    if (readback_.get()) handback_scratch_ = DeviceBuffer(256);
   }
 
   void step(long long frame) override {
     cudaStream_t s = stream_->get();
-    if (diag_presync_) {  // DIAGNOSTIC (temporary): wake the CUDA context before the timer starts
-      SB_CUDA_CHECK(cudaMemsetAsync(diag_scratch_.get(), 0, 16, s));
-      SB_CUDA_CHECK(cudaStreamSynchronize(s));
-    }
     // The previous frame is done (step is blocking), so its copy of the drags has been read.
     SubstepDrag* drags = drag_host_.get<SubstepDrag>();
     for (int sub = 0; sub < setup_->substeps(); ++sub) drags[sub] = drag_of(setup_->params<float>(frame, sub));
@@ -206,6 +204,31 @@ class CudaBackend final : public Backend {
     times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
     times_.render_ms = 0;
     bufs_ = after;
+  }
+
+  // cuda_fused without --fuse (0) or --block: the most substeps per launch, up to kAutoFuse, and the
+  // largest of a few shapes, whose tile fits the card's shared memory (a deep launch of RK4's four
+  // passes per substep needs ten state planes over a halo of 8 nodes per substep). Given values
+  // are kept, and a tile that does not fit is refused below with the numbers.
+  void choose_fused_shape(const BackendOptions& options, int substeps, size_t optin) {
+    constexpr int kAutoFuse = 4;
+    const bool auto_block = options.block_x <= 0 && options.block_y <= 0;
+    std::vector<int> fuses;
+    if (fuse_ > 0) fuses.push_back(fuse_);
+    else
+      for (int k = std::min(kAutoFuse, substeps); k >= 1; --k) fuses.push_back(k);
+    std::vector<std::pair<int, int>> shapes = {{bw_, bh_}};
+    if (auto_block) shapes.insert(shapes.end(), {{16, 16}, {16, 8}, {8, 8}});
+    for (int k : fuses)
+      for (const auto& [w, h] : shapes)
+        if (kernels_->shared_bytes(integrator_, w, h, std::min(k, substeps)) <= optin) {
+          fuse_ = k;
+          bw_ = w;
+          bh_ = h;
+          return;
+        }
+    if (fuse_ == 0) fuse_ = 1;  // nothing fits: the refusal below names the smallest launch
+    if (auto_block) bw_ = bh_ = 8;
   }
 
   // The frame's work on `b` in order: each pass (per-pass kernel sets) or each launch of up to
@@ -241,7 +264,16 @@ class CudaBackend final : public Backend {
       SB_CUDA_CHECK(cudaStreamSynchronize(s));
       auto t1 = Clock::now();
       draw_ms = renderer_->draw_host_positions(readback_.get<float>(), n_);
-      times_.render_ms = std::chrono::duration<double, std::milli>(t1 - t0).count() + draw_ms;
+      // Hand the GPU back to CUDA inside the render timer: after GL's upload and draw, the first
+      // CUDA work waits about 0.16 ms for its context (measured on an H200, results/h200-20261215:
+      // the next frame's sim_ms was 0.171 ms at 64^2 on this path against 0.010 ms with interop, and
+      // 0.017 ms once a tiny CUDA operation had run first). That cost comes from rendering this
+      // way, so it belongs to render_ms, not to the kernels' sim_ms.
+      auto t2 = Clock::now();
+      SB_CUDA_CHECK(cudaMemsetAsync(handback_scratch_.get(), 0, 16, s));
+      SB_CUDA_CHECK(cudaStreamSynchronize(s));
+      times_.render_ms = std::chrono::duration<double, std::milli>(t1 - t0).count() + draw_ms +
+                         std::chrono::duration<double, std::milli>(Clock::now() - t2).count();
     }
   }
 
@@ -295,7 +327,9 @@ class CudaBackend final : public Backend {
           "renderer's draw having finished (its GL timer's result read back) and GL's signal flushed";
     else if (render_path_ == "readback")
       a["render_timer"] =
-          "host clock around the device-to-host copy (pinned), plus the renderer's GL time of the upload and draw";
+          "host clock around the device-to-host copy (pinned), plus the renderer's GL time of the upload and draw, "
+          "plus the host clock around a 16-byte cudaMemsetAsync and stream synchronisation after the draw (the "
+          "GPU's switch back to the CUDA context, which the next frame's kernels would otherwise wait for)";
     if (const CopyBandwidth* bw = copy_bandwidth_if_measured(device_)) {
       char buf[32];
       std::snprintf(buf, sizeof buf, "%.1f", bw->best_gbs);
@@ -332,8 +366,7 @@ class CudaBackend final : public Backend {
   bool use_graph_ = true;
   const F4* first_pos_ = nullptr;  // bufs_.pos at the start: which of the two graphs a frame replays
   FrameGraph graphs_[2];
-  bool diag_presync_ = false;
-  DeviceBuffer diag_scratch_;
+  DeviceBuffer handback_scratch_;  // readback: the tiny CUDA operation that ends render()
   StateBuffers bufs_;
   std::unique_ptr<Stream> stream_;
   std::unique_ptr<Event> start_, stop_;

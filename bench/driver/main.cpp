@@ -61,7 +61,8 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          runs are stored as <backend>+fast
   --cuda-graph on|off    CUDA backends: replay each frame as one captured CUDA graph (default on) or
                          launch its passes one by one (stored as <backend>+nograph)
-  --fuse K               cuda_fused: substeps per launch (default 4; stored as cuda_fused+kK otherwise)
+  --fuse K               cuda_fused: substeps per launch (default: up to 4, as many as the card's shared
+                         memory holds for the integrator; a given K is stored as cuda_fused+kK)
   --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
   --workgroup N          gl_compute work-group size (default 256)

@@ -1,0 +1,127 @@
+#!/usr/bin/python3
+"""A short table of what Nsight Compute measured, from the CSV exports device_session.sh writes
+(`ncu --import R.ncu-rep --page details --csv`, gzipped): one row per profiled kernel launch with
+its duration, throughputs, occupancy, the top warp stall reasons and the instruction mix.
+
+    /usr/bin/python3 scripts/ncu_summary.py DIR [DIR ...] > summary.md
+
+Each DIR holds <backend>_<integrator>.details.csv.gz (and .raw.csv.gz for the instruction mix and
+the stall reasons); a malformed or truncated file is one line naming it and exit status 2."""
+import csv
+import glob
+import gzip
+import io
+import os
+import sys
+
+DETAILS = [("Duration", "GPU Speed Of Light Throughput", "Duration"),
+           ("SM %", "GPU Speed Of Light Throughput", "Compute (SM) Throughput"),
+           ("memory %", "GPU Speed Of Light Throughput", "Memory Throughput"),
+           ("DRAM %", "GPU Speed Of Light Throughput", "DRAM Throughput"),
+           ("L1/TEX %", "GPU Speed Of Light Throughput", "L1/TEX Cache Throughput"),
+           ("L2 %", "GPU Speed Of Light Throughput", "L2 Cache Throughput"),
+           ("DRAM GB/s", "Memory Workload Analysis", "Memory Throughput"),
+           ("issue slots busy %", "Compute Workload Analysis", "Issue Slots Busy"),
+           ("executed IPC", "Compute Workload Analysis", "Executed Ipc Active"),
+           ("registers", "Launch Statistics", "Registers Per Thread"),
+           ("achieved occupancy %", "Occupancy", "Achieved Occupancy"),
+           ("theoretical occupancy %", "Occupancy", "Theoretical Occupancy"),
+           ("shared memory per block", "Launch Statistics", "Dynamic Shared Memory Per Block"),
+           ("executed instructions (warp)", "Instruction Statistics", "Executed Instructions"),
+           ("threads", "Launch Statistics", "Threads")]
+
+
+class Bad(Exception):
+    pass
+
+
+def read_csv_gz(path):
+    try:
+        with gzip.open(path, "rt", newline="") as f:
+            text = f.read()
+    except (OSError, EOFError, UnicodeDecodeError) as e:
+        raise Bad(f"{path}: cannot read: {e}")
+    start = text.find('"ID"')
+    if start < 0:
+        raise Bad(f"{path}: no ncu CSV header (ncu's import failed?): {text[:120]!r}")
+    return list(csv.reader(io.StringIO(text[start:])))
+
+
+def details(path):
+    rows = read_csv_gz(path)
+    head = rows[0]
+    col = {name: i for i, name in enumerate(head)}
+    kernels = {}
+    for r in rows[1:]:
+        if len(r) <= col["Metric Value"]:
+            continue
+        key = (r[col["ID"]], r[col["Kernel Name"]])
+        k = kernels.setdefault(key, {"block": r[col["Block Size"]], "grid": r[col["Grid Size"]]})
+        k[(r[col["Section Name"]], r[col["Metric Name"]])] = (r[col["Metric Value"]], r[col["Metric Unit"]])
+    return kernels
+
+
+def raw(path):
+    """ID -> {metric: value} from the raw page (two header rows: names, units)."""
+    rows = read_csv_gz(path)
+    names, units = rows[0], rows[1]
+    out = {}
+    for r in rows[2:]:
+        if len(r) == len(names):
+            out[r[0]] = {n: (v, u) for n, v, u in zip(names, r, units)}
+    return out
+
+
+def num(v):
+    try:
+        return float(str(v).replace(",", ""))
+    except ValueError:
+        return None
+
+
+def stalls(metrics, top=3):
+    """The largest warp stall reasons (cycles per issued instruction)."""
+    prefix = "smsp__average_warps_issue_stalled_"
+    suffix = "_per_issue_active.ratio"
+    found = []
+    for name, (v, _) in metrics.items():
+        if name.startswith(prefix) and name.endswith(suffix):
+            x = num(v)
+            if x is not None and x > 0:
+                found.append((x, name[len(prefix):-len(suffix)]))
+    return ", ".join(f"{n} {x:.2g}" for x, n in sorted(found, reverse=True)[:top])
+
+
+def main(argv):
+    if not argv:
+        print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
+        return 2
+    out = ["| program | kernel | block | " + " | ".join(d[0] for d in DETAILS) + " | thread instructions per thread | "
+           "top stalls (cycles per issue) |", "|" + "---|" * (len(DETAILS) + 5)]
+    try:
+        for d in argv:
+            for path in sorted(glob.glob(os.path.join(d, "*.details.csv.gz"))):
+                case = os.path.basename(path)[: -len(".details.csv.gz")]
+                k = details(path)
+                rawpath = path.replace(".details.csv.gz", ".raw.csv.gz")
+                r = raw(rawpath) if os.path.isfile(rawpath) else {}
+                for (kid, name), m in sorted(k.items(), key=lambda x: int(x[0][0])):
+                    cells = []
+                    for _, section, metric in DETAILS:
+                        v = m.get((section, metric))
+                        cells.append("" if v is None else f"{v[0]} {v[1]}".strip())
+                    executed = num((m.get(("Instruction Statistics", "Executed Instructions")) or ("",))[0])
+                    threads = num((m.get(("Launch Statistics", "Threads")) or ("",))[0])
+                    cells.append(f"{executed * 32 / threads:.4g}" if executed and threads else "")
+                    short = name.split("::")[-1].split("(")[0]
+                    out.append(f"| {os.path.basename(os.path.normpath(d))} | {case}: {short} | {m['block']} | "
+                               + " | ".join(cells) + f" | {stalls(r.get(kid, {}))} |")
+    except Bad as e:
+        print(f"ncu_summary.py: error: {e}", file=sys.stderr)
+        return 2
+    print("\n".join(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
