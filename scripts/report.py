@@ -753,6 +753,8 @@ def roofline_table(data):
                 sim = run.stats["sim"][0]
                 substeps = number(run.attrs.get("substeps"))
                 bps = number(run.attrs.get("bytes_per_substep"))
+                if bps is None and substeps and number(run.attrs.get("bytes_per_frame")) is not None:
+                    bps = number(run.attrs.get("bytes_per_frame")) / substeps  # backends that record the frame's
                 gbs, copy, _, share, _ = bandwidth(data, run)
                 if not substeps or not bps or copy is None:
                     continue
