@@ -47,13 +47,37 @@ Uuid to_uuid(const uint8_t* bytes) {
   return u;
 }
 
+// One Vulkan instance for the whole process, made on first use and never destroyed (the OS reclaims
+// it at exit). On an H200 (results/h200-20261215/notes.md) every GL call of a process that had made
+// and destroyed a Vulkan instance of the NVIDIA driver (the external path's probe) failed with
+// eglMakeCurrent: EGL_NOT_INITIALIZED; the instance and the GL context share the driver's core
+// library. Whether its destruction is the cause is not established: keeping one instance for the
+// process's life takes that step out.
+VkInstance process_instance() {
+  static VkInstance instance = VK_NULL_HANDLE;
+  static VkResult made = VK_NOT_READY;
+  if (made == VK_NOT_READY) {
+    auto app = vk_struct<VkApplicationInfo>(VK_STRUCTURE_TYPE_APPLICATION_INFO);
+    app.pApplicationName = "springbench";
+    app.apiVersion = VK_API_VERSION_1_1;  // external memory and semaphores, device UUIDs: core in 1.1
+    auto ici = vk_struct<VkInstanceCreateInfo>(VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO);
+    ici.pApplicationInfo = &app;
+    made = vkCreateInstance(&ici, nullptr, &instance);
+    if (made == VK_NOT_READY) made = VK_ERROR_INITIALIZATION_FAILED;
+  }
+  if (made != VK_SUCCESS)
+    throw BackendError(std::string("no Vulkan instance to export the shared memory from (vkCreateInstance: ") +
+                       vk_result_name(made) + "; is the GPU driver's Vulkan ICD installed?)");
+  return instance;
+}
+
 constexpr VkBufferUsageFlags kUsage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_VERTEX_BUFFER_BIT |
                                       VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
 
 }  // namespace
 
 struct VulkanExporter::Vulkan {
-  VkInstance instance = VK_NULL_HANDLE;
+  VkInstance instance = VK_NULL_HANDLE;  // the process's (process_instance), not destroyed here
   VkPhysicalDevice physical = VK_NULL_HANDLE;
   VkDevice device = VK_NULL_HANDLE;
   std::string name;
@@ -73,21 +97,10 @@ struct VulkanExporter::Vulkan {
       if (memory) vkFreeMemory(device, memory, nullptr);
       vkDestroyDevice(device, nullptr);
     }
-    if (instance) vkDestroyInstance(instance, nullptr);
   }
 
   void find_device(const Uuid& device_uuid, const Uuid& driver_uuid) {
-    auto app = vk_struct<VkApplicationInfo>(VK_STRUCTURE_TYPE_APPLICATION_INFO);
-    app.pApplicationName = "springbench";
-    app.apiVersion = VK_API_VERSION_1_1;  // external memory and semaphores, device UUIDs: core in 1.1
-    auto ici = vk_struct<VkInstanceCreateInfo>(VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO);
-    ici.pApplicationInfo = &app;
-    VkResult r = vkCreateInstance(&ici, nullptr, &instance);
-    if (r != VK_SUCCESS) {
-      instance = VK_NULL_HANDLE;
-      throw BackendError(std::string("no Vulkan instance to export the shared memory from (vkCreateInstance: ") +
-                         vk_result_name(r) + "; is the GPU driver's Vulkan ICD installed?)");
-    }
+    instance = process_instance();
     uint32_t count = 0;
     SB_VK_CHECK(vkEnumeratePhysicalDevices(instance, &count, nullptr));
     std::vector<VkPhysicalDevice> devices(count);
