@@ -17,17 +17,12 @@
 # PHASE baseline: the perf gate's baseline, a render-off sweep of the same benchmarks, block shapes
 #   and work-group sizes.
 # PHASE clocks: GL microbenchmarks with and without a CUDA context in the process, clocks sampled.
-# PHASE profile: Nsight Compute (ncu, hardware counters: works on the H100 machines) over every
-#   CUDA kernel of each program in $PROFILE_PROGRAMS (label=path pairs, default the bundle's
-#   springbench), at $PROFILE_GRID (2048) for every integrator, then a render-off timing sweep of
-#   each program (timing_<label>.h5) and the SASS of each (in profile.tar.gz).
-# PHASE kernels (~540 s): issue 12's measurements on one card: the GPU tests; ncu over the kernels
-#   of the program before the change ($OLD_PROGRAM, if given) and of this one (exact and fast math,
-#   cuda_fused on stiff_cloth too); a render-off sweep of every CUDA backend and gl_compute for the
-#   roofline (sweep_roofline.h5: 256..2048 every integrator, 4096 and 8192 the two Euler methods,
-#   fast math beside exact); stiff_cloth's 16 substeps with frames as graphs and launched, and
-#   cuda_fused at K = 1, 2, 4, 8 (sweep_stiff.h5); the program before the change timed beside
-#   (sweep_old.h5); the readback probe (readback_probe.h5).
+# PHASE session (~540 s): the essentials of issues 12, 13 and 14 in one call, the most important
+#   first: the GPU tests; the roofline of every CUDA backend and gl_compute (sweep_roofline.h5);
+#   stiff_cloth's 16 substeps with frames as graphs and launched and cuda_fused's K
+#   (sweep_stiff.h5); ncu before ($OLD_PROGRAM, if given) and after (profile.tar.gz); both renderers
+#   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1 and 16 threads
+#   (scaling_t*.h5); the big grids; the readback path; springbench agree, exact and fast.
 # PHASE render (~150 s): the renderers and render paths (issue 13): the GL, GPU and external-path
 #   tests, then explicit Euler on the paper scenario at 64..2048 in one file (render.h5): both
 #   renderers (--renderer points|compute) for every GPU backend, with snapshots, and the CUDA
@@ -48,7 +43,7 @@
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|render|profile|kernels|cpu}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|render|cpu}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -220,27 +215,6 @@ profile_one() {  # profile_one LABEL PROGRAM
     done
   done
 }
-profile_timing() {  # profile_timing LABEL PROGRAM: a render-off sweep of the CUDA backends
-  step "timing $1" sweep.log 90 "$2" run --backend cuda_naive,cuda_smem \
-    --integrator explicit_euler,semi_implicit_euler,midpoint,rk4,verlet --grid 256,1024,2048 --render off \
-    --frames 60 --warmup 10 --diagnostics-every 10 --final-states-max 0 --quiet ${PROFILE_RUN_OPTIONS:-} \
-    --out "$OUT/timing_$1.h5"
-}
-# profile_programs LABEL=PROGRAM ...: the first two programs profiled for every integrator, a timing
-# sweep of each, then the others profiled for explicit Euler only (as time allows).
-profile_programs() {
-  local pair i=0
-  for pair in "$@"; do
-    [ $i -lt 2 ] && profile_one "${pair%%=*}" "${pair#*=}"
-    i=$((i + 1))
-  done
-  for pair in "$@"; do profile_timing "${pair%%=*}" "${pair#*=}"; done
-  i=0
-  for pair in "$@"; do
-    [ $i -ge 2 ] && PROFILE_INTEGRATORS=explicit_euler profile_one "${pair%%=*}" "${pair#*=}"
-    i=$((i + 1))
-  done
-}
 profile_pack() {  # profile_pack GLOB: only the reports matching GLOB are kept (they are large); CSVs and SASS for all
   find "$LOGS/profile" -mindepth 2 -name '*.ncu-rep' ! -path "$LOGS/profile/$1" -delete
   tar -czf "$OUT/profile.tar.gz" -C "$LOGS" profile
@@ -316,27 +290,6 @@ clocks)
     --grid 1024,2048 --render off --diagnostics-every 10 --final-states-max 0 --quiet --out "$OUT/sweep_gl.h5"
   kill "$clock_sampler" 2>/dev/null
   ;;
-profile)
-  machine 30
-  gpu_tests 60
-  programs=(${PROFILE_PROGRAMS:-current=$SB})
-  profile_programs "${programs[@]}"
-  # Readback's extra sim_ms: the two render paths side by side, then readback with the CUDA context
-  # woken before the frame's timer starts (a diagnostic of the context switch from GL to CUDA).
-  rb=(--backend cuda_naive --integrator explicit_euler --grid 64,2048 --frames 60 --warmup 10 --final-states-max 0 --quiet)
-  step "readback probe" readback.log 40 "$SB" run "${rb[@]}" --render-path interop --out "$OUT/readback_probe.h5"
-  step "readback probe" readback.log 40 "$SB" run "${rb[@]}" --render-path readback --out "$OUT/readback_probe.h5"
-  step "readback presync" readback.log 40 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path readback \
-    --out "$LOGS/readback_presync.h5"
-  step "interop presync" readback.log 40 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path interop \
-    --out "$LOGS/interop_presync.h5"
-  # Launch overhead: many substeps of a small grid, frames as CUDA graphs and launched pass by pass.
-  gp=(--scenario stiff_cloth --backend cuda_naive,cuda_smem --integrator semi_implicit_euler,rk4 --grid 64,256 --render off
-      --frames 60 --warmup 10 --final-states-max 0 --quiet --out "$OUT/graph_probe.h5")
-  step "graph probe" graph.log 40 "$SB" run "${gp[@]}"
-  step "graph probe" graph.log 40 "$SB" run "${gp[@]}" --cuda-graph off
-  profile_pack "${programs[0]%%=*}/*"
-  ;;
 session)
   # Everything one call can hold when starts are scarce, the most important first, each step cut
   # to what is left of $BUDGET: the GPU tests, the roofline of every CUDA backend and gl_compute,
@@ -366,7 +319,8 @@ session)
   ncu_left && PROFILE_BACKENDS="cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
     PROFILE_RUN_OPTIONS="--cuda-math fast" profile_one fast "$SB"
   # Renderers (issue 13): both, at the two sizes the targets name, CUDA on interop and external.
-  rc=(run --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --diagnostics-every 50
+  # --render on: a sweep that cannot make a GL context fails instead of running with rendering off.
+  rc=(run --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --diagnostics-every 50 --render on
       --final-states-max 0 --quiet --out "$OUT/render.h5")
   for renderer in compute points; do
     step "render $renderer" sweep.log 25 "$SB" "${rc[@]}" --backend cuda_smem,gl_compute --renderer "$renderer" \
@@ -382,57 +336,12 @@ session)
   done
   step "roofline big" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused \
     --integrator explicit_euler,semi_implicit_euler --grid 4096,8192 --frames 10 --warmup 2 --diagnostics-every 12
-  rb=(--backend cuda_smem --integrator explicit_euler --grid 64,2048 --frames 30 --warmup 5 --final-states-max 0 --quiet)
-  step "readback probe" readback.log 20 "$SB" run "${rb[@]}" --render-path readback --out "$LOGS/readback.h5"
-  step "readback presync" readback.log 20 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path readback \
-    --out "$LOGS/readback_presync.h5"
+  step "readback" readback.log 20 "$SB" run --backend cuda_smem --integrator explicit_euler --grid 64,2048 \
+    --frames 30 --warmup 5 --final-states-max 0 --quiet --render on --render-path readback --out "$LOGS/readback.h5"
   step agree agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused --grid 32 --frames 50 \
     --out "$LOGS/agree_exact.h5"
   step "agree fast" agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast --grid 32 \
     --frames 50 --out "$LOGS/agree_fast.h5"
-  [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
-  ;;
-kernels)
-  # The most important first: every step's limit is cut to what is left of the budget.
-  machine 20
-  gpu_tests 60
-  ro=(--render off --final-states-max 0 --quiet)
-  # The roofline: every CUDA backend and the GL backends, rendering off, exact math.
-  rf=(--backend cuda_naive,cuda_smem,cuda_fused,gl_compute,gl_tf --frames 40 --warmup 5 --diagnostics-every 15
-      "${ro[@]}" --out "$OUT/sweep_roofline.h5")
-  step "roofline" sweep.log 150 "$SB" run "${rf[@]}" --grid 256,1024,2048
-  # stiff_cloth: 16 substeps a frame; graphs against launches, cuda_fused's K, fast math.
-  st=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,2048 "${ro[@]}" --out "$OUT/sweep_stiff.h5")
-  step "stiff" sweep.log 40 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused
-  step "stiff nograph" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
-  for k in 1 2 8; do step "stiff k$k" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
-  step "stiff fast" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast
-  step "stiff fast k8" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse 8 --cuda-math fast
-  # ncu (the profile before and after the change), within its own share of the budget.
-  ncu_until=$((SECONDS + ${NCU_BUDGET:-150}))
-  ncu_left() { [ $SECONDS -lt $ncu_until ]; }
-  [ -n "${OLD_PROGRAM:-}" ] && ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" \
-    PROFILE_INTEGRATORS="explicit_euler rk4" profile_one old "$OLD_PROGRAM"
-  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem cuda_fused" \
-    PROFILE_INTEGRATORS="explicit_euler semi_implicit_euler rk4" profile_one current "$SB"
-  ncu_left && PROFILE_BACKENDS="cuda_fused" PROFILE_INTEGRATORS="semi_implicit_euler" \
-    PROFILE_RUN_OPTIONS="--scenario stiff_cloth --fuse 8" profile_one fused8 "$SB"
-  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
-    PROFILE_RUN_OPTIONS="--cuda-math fast" profile_one fast "$SB"
-  # Bigger grids (the two Euler methods), the program before the change on the same card, fast math.
-  step "roofline big" sweep.log 90 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused,gl_compute \
-    --integrator explicit_euler,semi_implicit_euler --grid 4096,8192 --frames 15 --warmup 3 --diagnostics-every 18
-  [ -n "${OLD_PROGRAM:-}" ] && step "old program" sweep.log 40 "$OLD_PROGRAM" run --backend cuda_naive,cuda_smem \
-    --integrator explicit_euler,semi_implicit_euler,rk4 --grid 1024,2048 --frames 40 --warmup 5 "${ro[@]}" \
-    --out "$OUT/sweep_old.h5"
-  step "roofline fast" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast \
-    --integrator explicit_euler,semi_implicit_euler,rk4 --grid 256,1024,2048
-  # The readback path's extra sim_ms: both paths, then with the CUDA context woken before the timer.
-  rb=(--backend cuda_naive --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --final-states-max 0 --quiet)
-  step "readback probe" readback.log 30 "$SB" run "${rb[@]}" --render-path interop --out "$OUT/readback_probe.h5"
-  step "readback probe" readback.log 30 "$SB" run "${rb[@]}" --render-path readback --out "$OUT/readback_probe.h5"
-  step "readback presync" readback.log 30 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path readback \
-    --out "$LOGS/readback_presync.h5"
   [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
   ;;
 render)
