@@ -329,6 +329,13 @@ int run(int argc, char** argv) {
   std::vector<int> grids;
   for (const auto& g : split_list(cfg.grids)) grids.push_back(static_cast<int>(parse_int("--grids", g, 4, 32768)));
   if (grids.empty()) throw UsageError("--grids: no sizes given");
+  for (int n : grids) {
+    try {
+      check_nodes_fit(g_scenario, n);
+    } catch (const ScenarioError& e) {
+      throw UsageError(e.what());
+    }
+  }
 
   std::vector<Integrator> integrators;
   if (cfg.integrators.empty()) {

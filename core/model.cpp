@@ -20,6 +20,7 @@ double norm(dvec3 a) { return std::sqrt(dot(a, a)); }
 RunSetup::RunSetup(const Scenario& scenario, int n, Integrator integrator)
     : scenario_(scenario), n_(n), integrator_(integrator) {
   if (n < 4) throw ScenarioError("grid size " + std::to_string(n) + " is too small (at least 4)");
+  check_nodes_fit(scenario, n);
   const Scenario& s = scenario_;
   double du = s.size_by_extent ? s.extent[0] / (n - 1) : s.spacing[0];
   double dv = s.size_by_extent ? s.extent[1] / (n - 1) : s.spacing[1];

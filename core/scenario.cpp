@@ -138,6 +138,7 @@ class FieldReader {
 
 NodeRef parse_node_ref(const FieldReader& r, const json& v, const std::string& where) {
   NodeRef ref;
+  ref.field = where;
   if (v.is_array() && v.size() == 2 && v[0].is_number_integer() && v[1].is_number_integer()) {
     ref.index = {v[0].get<long long>(), v[1].get<long long>()};
     return ref;
@@ -276,7 +277,7 @@ std::string scenario_to_json(const Scenario& s) {
   j["sphere"] = {{"enabled", s.sphere_enabled}, {"centre", s.sphere_centre}, {"radius", s.sphere_radius}};
   j["convergence_threshold"] = s.convergence_threshold;
   j["diagnostics_every"] = s.diagnostics_every;
-  j["divergence_distance"] = s.divergence_distance;
+  if (s.divergence_distance > 0) j["divergence_distance"] = s.divergence_distance;
   return j.dump();
 }
 
@@ -301,6 +302,8 @@ Scenario parse_scenario(const std::string& json_text, const std::string& source)
   for (const auto& v : sizes) {
     if (!v.is_number_integer() || v.get<long long>() < 4 || v.get<long long>() > 65536)
       r.fail("grid_sizes", "each size must be an integer from 4 to 65536 (got " + v.dump() + ")");
+    if (std::count(s.grid_sizes.begin(), s.grid_sizes.end(), v.get<int>()))
+      r.fail("grid_sizes", v.dump() + " is given twice (each size runs once)");
     s.grid_sizes.push_back(v.get<int>());
   }
 
@@ -337,10 +340,29 @@ Scenario parse_scenario(const std::string& json_text, const std::string& source)
   }
   s.convergence_threshold = r.number("convergence_threshold", 0.001, 0, 1e12);
   s.diagnostics_every = r.integer("diagnostics_every", 1, 1, 100000000);
-  s.divergence_distance = r.number("divergence_distance", 0, 0, 1e300);
+  // Optional; when given it must be a distance (0 would call every state diverged, or, read as
+  // "derive it", hide a typo).
+  s.divergence_distance = r.number("divergence_distance", 0, 0, 1e300, true);
   r.reject_unknown();
   s.json = scenario_to_json(s);
   return s;
+}
+
+void check_nodes_fit(const Scenario& s, int n) {
+  auto check = [&](const NodeRef& ref) {
+    if (ref.fractional) return;  // fractions in 0..1 name a node of every grid
+    for (long long i : ref.index)
+      if (i < -n || i >= n) {
+        std::ostringstream why;
+        why << "scenario " << s.source << ": " << ref.field << ": [" << ref.index[0] << ", " << ref.index[1]
+            << "] is outside the " << n << " x " << n << " grid (indices 0.." << n - 1 << ", or -" << n
+            << "..-1 counting from the far end)";
+        throw ScenarioError(why.str());
+      }
+  };
+  if (s.pin_pattern == Scenario::PinPattern::Nodes)
+    for (const auto& ref : s.pin_nodes) check(ref);
+  if (s.drag_enabled && !s.drag_keyframes.empty()) check(s.drag_node);
 }
 
 std::vector<BuiltinScenario> builtin_scenarios() {

@@ -24,6 +24,7 @@ struct SpringConstants {
 // A grid node named in a way that works for every grid size: integer indices (negative ones count
 // from the far end, -1 is the last) or fractions of the way across (0..1).
 struct NodeRef {
+  std::string field;  // where the scenario names it ("pinned.nodes[0]", "drag.node"), for error messages
   bool fractional = false;
   std::array<long long, 2> index{0, 0};
   std::array<double, 2> fraction{0, 0};
@@ -78,8 +79,14 @@ struct Scenario {
 
   double convergence_threshold = 0.001;  // largest per-frame displacement, as in the paper
   int diagnostics_every = 1;             // energies and the divergence check every k frames
-  double divergence_distance = 0;        // a node this far from the layout's centre has blown up (0: auto)
+  double divergence_distance = 0;        // a node this far from the layout's centre has blown up (0: not
+                                         // given, derived per grid: RunSetup::divergence_distance)
 };
+
+// Throws ScenarioError naming the field and the grid when a pinned or dragged node given by
+// index lies outside an n x n grid: whether it fits depends on n, so this is checked for every
+// grid size a command plans, before anything runs.
+void check_nodes_fit(const Scenario& s, int n);
 
 // Parses and validates; throws ScenarioError naming the field and the problem.
 Scenario parse_scenario(const std::string& json_text, const std::string& source);

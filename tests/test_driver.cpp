@@ -131,6 +131,45 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
       {"bad renderer", "--renderer splats --out " + out, "--renderer: 'splats' is not points or compute"},
       {"bad render path", "--render-path shared --out " + out,
        "--render-path: 'shared' is not interop, external or readback"},
+      // A repeated name or size would run twice and fail the second time ("already holds"), after
+      // the first had run: refused before anything runs.
+      {"repeated grid", "--backend cpu_naive --grid 8,12,8 --out " + out, "--grid: 8 is given twice"},
+      {"repeated backend", "--backend cpu_naive,cpu_omp,cpu_naive --grid 8 --out " + out,
+       "--backend: cpu_naive is given twice"},
+      {"repeated integrator", "--backend cpu_naive --integrator rk4,verlet,rk4 --grid 8 --out " + out,
+       "--integrator: rk4 is given twice"},
+      {"integrator in all and by name", "--backend cpu_naive --integrator all,rk4 --grid 8 --out " + out,
+       "--integrator: rk4 is given twice"},
+      {"repeated scenario grid",
+       "--scenario " + scenario_file("g.json", with("\"grid_sizes\": [16]", "\"grid_sizes\": [16, 8, 16]")) +
+           " --backend cpu_naive --out " + out,
+       "grid_sizes: 16 is given twice"},
+      // Whether a node index fits depends on the grid: checked for every planned size, before any
+      // runs (the 128^2 run would fit; 16^2 does not).
+      {"pinned node outside the grid",
+       "--scenario " +
+           scenario_file("h.json", with("{\"pattern\": \"top_corners\"}", "{\"pattern\": \"nodes\", \"nodes\": [[0, 0], [100, 100]]}")) +
+           " --backend cpu_naive --grid 128,16 --out " + out,
+       "pinned.nodes[1]: [100, 100] is outside the 16 x 16 grid (indices 0..15, or -16..-1"},
+      {"pinned node outside, counted from the far end",
+       "--scenario " +
+           scenario_file("i.json", with("{\"pattern\": \"top_corners\"}", "{\"pattern\": \"nodes\", \"nodes\": [[-17, 0]]}")) +
+           " --backend cpu_naive --out " + out,
+       "pinned.nodes[0]: [-17, 0] is outside the 16 x 16 grid"},
+      {"drag node outside the grid",
+       "--scenario " +
+           scenario_file("j.json", with("\"pinned\"", "\"drag\": {\"node\": [3, 40], \"keyframes\": [{\"frame\": 0, "
+                                                   "\"offset\": [0, 0, 0]}, {\"frame\": 5, \"offset\": [0, -1, 0]}]}, \"pinned\"")) +
+           " --backend cpu_naive --grid 8 --out " + out,
+       "drag.node: [3, 40] is outside the 8 x 8 grid"},
+      {"zero divergence distance",
+       "--scenario " + scenario_file("k.json", with("\"damping\"", "\"divergence_distance\": 0, \"damping\"")) +
+           " --backend cpu_naive --out " + out,
+       "divergence_distance: must be > 0"},
+      {"negative divergence distance",
+       "--scenario " + scenario_file("l.json", with("\"damping\"", "\"divergence_distance\": -5, \"damping\"")) +
+           " --backend cpu_naive --out " + out,
+       "divergence_distance: must be > 0"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.what);
@@ -141,6 +180,24 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
     EXPECT_NE(r.output.find(c.message), std::string::npos) << r.output;
     EXPECT_FALSE(fs::exists(out)) << "an output file was written";
   }
+}
+
+TEST(Driver, AStoredScenarioRunsAgainWithTheSameDivergenceDistance) {
+  std::string dir = sbtest::temp_dir();
+  std::string first = dir + "/first.h5", again = dir + "/again.h5", scenario = dir + "/stored.json";
+  ASSERT_EQ(run_command(sb_run("--backend cpu_naive --integrator verlet --grid 8 --frames 3 --out " + first)).status, 0);
+  double distance;
+  {
+    sb::h5::File f = sb::h5::File::open_read_only(first);
+    sb::h5::Location g = f.open_group("runs/cpu_naive/verlet/8");
+    distance = g.double_attribute("divergence_distance");
+    EXPECT_GT(distance, 0);
+    std::ofstream(scenario) << g.string_attribute("scenario");
+  }
+  auto r = run_command(sb_run("--scenario " + scenario + " --backend cpu_naive --integrator verlet --grid 8 --out " + again));
+  ASSERT_EQ(r.status, 0) << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(again);
+  EXPECT_EQ(f.open_group("runs/cpu_naive/verlet/8").double_attribute("divergence_distance"), distance);
 }
 
 TEST(Driver, NotAnHdf5FileIsLeftAlone) {

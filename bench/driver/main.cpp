@@ -1,4 +1,5 @@
 // springbench: the driver. `springbench --help` says what it does.
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -37,6 +38,8 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --backend a,b          backends (default: every available backend of the default sweep)
   --integrator x,y       integrators, or "all" (default: the paper's five)
   --grid 64,128,...      grid sizes N of N x N grids (default: the scenario's grid_sizes)
+                         A name or size given twice in --backend, --integrator or --grid is an
+                         error, before anything runs.
   --frames F             measured frames per run (default: the scenario's)
   --warmup W             warm-up frames run first and left out of the statistics (default: the scenario's)
   --substeps S           substeps per frame (default: the scenario's)
@@ -192,6 +195,10 @@ std::vector<Integrator> select_integrators(Args& args) {
     out.push_back(*id);
   }
   if (out.empty()) usage_error("--integrator: none given");
+  for (size_t i = 0; i < out.size(); ++i)
+    if (std::count(out.begin(), out.begin() + i, out[i]))
+      usage_error(std::string("--integrator: ") + integrator_info(out[i]).name + " is given twice (" + v +
+                  "); each integrator runs once");
   return out;
 }
 
@@ -199,9 +206,19 @@ std::vector<int> select_grids(Args& args, const std::vector<int>& fallback) {
   std::string v;
   if (!args.get("--grid", v)) return fallback;
   std::vector<int> out;
-  for (const auto& g : split_list(v)) out.push_back(static_cast<int>(parse_int("--grid", g, 4, 32768)));
+  for (const auto& g : split_list(v)) {
+    int n = static_cast<int>(parse_int("--grid", g, 4, 32768));
+    if (std::count(out.begin(), out.end(), n))
+      usage_error("--grid: " + std::to_string(n) + " is given twice (" + v + "); each size runs once");
+    out.push_back(n);
+  }
   if (out.empty()) usage_error("--grid: no sizes given");
   return out;
+}
+
+// A pinned or dragged node named by index must lie inside every planned grid.
+void check_nodes_fit_every_grid(const Scenario& scenario, const std::vector<int>& grids) {
+  for (int n : grids) check_nodes_fit(scenario, n);
 }
 
 // Named backends must exist and be available here; without --backend, every available backend
@@ -221,9 +238,12 @@ std::vector<const BackendEntry*> select_backends(Args& args, const BackendOption
   std::string known;
   for (const auto& e : backend_registry()) known += (known.empty() ? "" : ", ") + e.name;
   std::vector<const BackendEntry*> out;
-  for (const auto& name : names) {
+  for (size_t i = 0; i < names.size(); ++i) {
+    const std::string& name = names[i];
     const BackendEntry* e = find_backend(name);
     if (!e) usage_error("unknown backend '" + name + "' (known: " + known + ")");
+    if (std::count(names.begin(), names.begin() + i, name))
+      usage_error("--backend: " + name + " is given twice (" + v + "); each backend runs once");
     Availability a = e->probe(options);
     if (!a.available) {
       if (explicit_backends) usage_error("backend " + name + " is not available here: " + a.reason);
@@ -273,6 +293,7 @@ int command_run(Args& args, const std::string& command_line) {
   read_backend_options(args, plan.options);
 
   plan.grids = select_grids(args, sc.grid_sizes);
+  check_nodes_fit_every_grid(sc, plan.grids);
   plan.integrators = select_integrators(args);
   plan.backends = select_backends(args, plan.options, plan.notes);
 
@@ -333,6 +354,7 @@ int command_agree(Args& args, const std::string& command_line) {
   read_backend_options(args, plan.options);
   plan.options.render = false;
   plan.grids = select_grids(args, {32});
+  check_nodes_fit_every_grid(plan.scenario, plan.grids);
   plan.integrators = select_integrators(args);
   std::vector<std::string> notes;
   plan.backends = select_backends(args, plan.options, notes);
@@ -364,6 +386,7 @@ int command_study(int argc, char** argv, const std::string& command_line) {
   if (args.get("--frames", v)) plan.scenario.frames = static_cast<int>(parse_int("--frames", v, 1, 100000000));
   if (args.get("--warmup", v)) plan.scenario.warmup = static_cast<int>(parse_int("--warmup", v, 0, 100000000));
   plan.grids = select_grids(args, plan.kind == "order" ? std::vector<int>{16} : std::vector<int>{32, 128});
+  check_nodes_fit_every_grid(plan.scenario, plan.grids);
   plan.integrators = select_integrators(args);
   if (args.get("--threads", v)) plan.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
   if (args.get("--out", v)) plan.out_dir = v;

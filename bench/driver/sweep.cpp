@@ -214,6 +214,7 @@ SweepResult run_sweep(const SweepPlan& plan) {
     try {
       RunSetup setup(sc, pr.n, pr.integrator);
       if (renderer) renderer->begin_run(setup);
+      at.number["divergence_distance"] = setup.divergence_distance();
       backend->init(setup, plan.options, renderer.get());
       for (const auto& [k, v] : backend->run_attributes()) at.text[k] = v;
       previous = setup.initial_state();
