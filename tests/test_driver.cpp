@@ -7,6 +7,8 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <set>
+#include <sstream>
 #include <thread>
 
 #include "core/h5.hpp"
@@ -33,6 +35,40 @@ TEST(Driver, HelpAndListDescribeTheTool) {
   EXPECT_EQ(list.status, 0);
   for (const char* expected : {"cpu_naive", "cpu_omp", "available", "rk4", "verlet", "paper", "drape"})
     EXPECT_NE(list.output.find(expected), std::string::npos) << expected;
+}
+
+// Every backend's status and description start in the same columns, whatever its name's length
+// (gl_tf_passthrough is the longest), and what GL backends run on is printed once, not per backend.
+TEST(Driver, ListAlignsItsColumnsAndPrintsSharedDeviceStringsOnce) {
+  auto list = run_command(sbtest::springbench() + " list");
+  ASSERT_EQ(list.status, 0) << list.output;
+  std::istringstream lines(list.output.substr(0, list.output.find("\nintegrators:")));
+  std::string line;
+  std::set<size_t> status_columns, description_columns;
+  int backends = 0;
+  while (std::getline(lines, line)) {
+    if (line.size() < 3 || line.rfind("  ", 0) != 0 || line[2] == ' ') continue;  // not a backend's first line
+    if (line.find(" available ") == std::string::npos && line.find(" unavailable ") == std::string::npos) continue;
+    ++backends;
+    size_t name_end = line.find(' ', 2);
+    size_t status = line.find_first_not_of(' ', name_end);
+    size_t description = line.find_first_not_of(' ', line.find(' ', status));
+    status_columns.insert(status);
+    description_columns.insert(description);
+  }
+  EXPECT_GE(backends, 8) << list.output;
+  EXPECT_EQ(status_columns.size(), 1u) << list.output;
+  EXPECT_EQ(description_columns.size(), 1u) << list.output;
+  EXPECT_NE(list.output.find("  gl_tf_passthrough "), std::string::npos) << list.output;
+  auto count = [&](const std::string& what) {
+    int k = 0;
+    for (size_t at = list.output.find(what); at != std::string::npos; at = list.output.find(what, at + 1)) ++k;
+    return k;
+  };
+  // In CI the GL backends run on llvmpipe: its strings appear exactly once.
+  int gl_available = count("runs on: the device listed below");
+  EXPECT_EQ(count("gl_renderer"), gl_available > 0 ? 1 : 0) << list.output;
+  EXPECT_LE(count("llvmpipe ("), 1) << list.output;
 }
 
 TEST(Driver, SweepWritesEveryRunWithItsDataAndPrintsASummary) {

@@ -259,13 +259,36 @@ int command_list(Args& args) {
   BackendOptions options;
   read_backend_options(args, options);
   args.reject_unused();
+  // Columns as wide as the longest name; what several backends run on (one GL context, one CUDA
+  // device) is printed once, under the backends that share it.
+  size_t width = 0;
+  for (const auto& e : backend_registry()) width = std::max(width, e.name.size());
+  const int name_width = static_cast<int>(width), status_width = 13;
+  const std::string indent(2 + width + 1 + status_width + 1, ' ');
+  using Environment = std::map<std::string, std::string>;
+  std::vector<std::pair<Environment, std::vector<std::string>>> shared;  // environment, its backends
   std::printf("backends:\n");
   for (const auto& e : backend_registry()) {
     Availability a = e.probe(options);
-    std::printf("  %-11s %-13s %s\n", e.name.c_str(), a.available ? "available" : "unavailable", e.description.c_str());
-    std::printf("  %-11s %-13s %s%s\n", "", "", a.available ? "" : "reason: ", a.reason.c_str());
-    if (a.available && e.environment)
-      for (const auto& [k, val] : e.environment(options)) std::printf("  %-25s %s: %s\n", "", k.c_str(), val.c_str());
+    std::printf("  %-*s %-*s %s\n", name_width, e.name.c_str(), status_width, a.available ? "available" : "unavailable",
+                e.description.c_str());
+    Environment env = a.available && e.environment ? e.environment(options) : Environment{};
+    if (env.empty()) {
+      std::printf("%s%s%s\n", indent.c_str(), a.available ? "" : "reason: ", a.reason.c_str());
+      continue;
+    }
+    auto group = std::find_if(shared.begin(), shared.end(), [&](const auto& g) { return g.first == env; });
+    if (group == shared.end()) group = shared.insert(shared.end(), {env, {}});
+    group->second.push_back(e.name);
+    std::printf("%sruns on: the device listed below\n", indent.c_str());
+  }
+  for (const auto& [env, names] : shared) {
+    std::string who;
+    for (const auto& n : names) who += (who.empty() ? "" : ", ") + n;
+    size_t key_width = 0;
+    for (const auto& kv : env) key_width = std::max(key_width, kv.first.size());
+    std::printf("\nwhat %s run%s on:\n", who.c_str(), names.size() == 1 ? "s" : "");
+    for (const auto& [k, val] : env) std::printf("  %-*s %s\n", static_cast<int>(key_width), k.c_str(), val.c_str());
   }
   std::printf("\nintegrators:\n");
   for (const auto& i : all_integrators())
