@@ -1074,23 +1074,32 @@ def resolve_snapshot(run, recorded):
 
 
 def snapshots(data, out_dir, written):
-    """Copies one or two snapshots per backend (smallest and largest grid, explicit Euler preferred)
-    into out_dir/snapshots; returns markdown."""
-    lines, missing = [], []
+    """Copies one or two snapshots per backend (smallest and largest grid of those found, explicit
+    Euler preferred) into out_dir/snapshots; returns markdown. Snapshots that runs recorded but
+    that were not kept (written to a scratch folder of the machine that ran them) are counted in
+    one sentence."""
+    lines, recorded, not_kept, lost_folders = [], 0, 0, []
     for label in data.labels:
-        runs = [r for r in data.runs_of(label) if r.ok and r.attrs.get("snapshot")]
-        if not runs:
-            continue
-        preferred = [r for r in runs if r.integrator == TABLE_INTEGRATOR]
-        runs = preferred or [r for r in runs if r.integrator == sorted({r.integrator for r in runs},
-                                                                          key=integrator_key)[0]]
-        chosen = [runs[0]] if len(runs) == 1 else [runs[0], runs[-1]]
-        cells = []
-        for run in chosen:
-            src = resolve_snapshot(run, str(run.attrs["snapshot"]))
-            if src is None:
-                missing.append(f"{run.path}: {run.attrs['snapshot']}")
+        found = []
+        for run in data.runs_of(label):
+            if not (run.ok and run.attrs.get("snapshot")):
                 continue
+            recorded += 1
+            src = resolve_snapshot(run, str(run.attrs["snapshot"]))
+            if src is not None:
+                found.append((run, src))
+                continue
+            not_kept += 1
+            folder = os.path.dirname(str(run.attrs["snapshot"])) or "."
+            if folder not in lost_folders:
+                lost_folders.append(folder)
+        if not found:
+            continue
+        first = sorted({r.integrator for r, _ in found}, key=integrator_key)[0]
+        found = [f for f in found if f[0].integrator == first]  # explicit Euler where it was found
+        chosen = [found[0]] if len(found) == 1 else [found[0], found[-1]]
+        cells = []
+        for run, src in chosen:
             rel = os.path.join("snapshots", f"{run.label}_{run.integrator}_{run.n}.png")
             dst = os.path.join(out_dir, rel)
             os.makedirs(os.path.dirname(dst), exist_ok=True)
@@ -1099,11 +1108,16 @@ def snapshots(data, out_dir, written):
                 written.append(rel)  # a copy of ours; a snapshot already in place is the driver's, never removed
             cells.append(f'<img src="{rel}" width="320" alt="{run.label} {run.integrator} {run.n}x{run.n}"><br>'
                          f"{run.label}, {run.integrator}, {grid_name(run.n)}")
-        if cells:
-            lines.append("| " + " | ".join(cells) + " |\n|" + "|".join("---" for _ in cells) + "|\n")
-    out = "\n".join(lines) if lines else "No run in the input has a snapshot (`springbench run --snapshot DIR`).\n"
-    if missing:
-        out += "\nSnapshots recorded but not found: " + "; ".join(f"`{m}`" for m in missing) + "\n"
+        lines.append("| " + " | ".join(cells) + " |\n|" + "|".join("---" for _ in cells) + "|\n")
+    if not recorded:
+        return "No run in the input has a snapshot (`springbench run --snapshot DIR`).\n"
+    out = "\n".join(lines)
+    if not_kept:
+        kept = recorded - not_kept
+        out += (("\n" if out else "") + f"{not_kept} of the {recorded} snapshots that the runs recorded were not "
+                f"kept: they were written to {', '.join(f'`{d}`' for d in lost_folders)}, and no copy of them is "
+                "beside the sweep files" +
+                (f"; the pictures above are chosen from the {kept} that were.\n" if kept else ".\n"))
     return out
 
 
@@ -1300,6 +1314,35 @@ def reading(data, paper):
 # Environment
 
 
+NUMBER_IN_TEXT = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def timers(runs):
+    """One line per distinct timer of these runs: its text with each number (the calibration's
+    readings) shown as the range over the runs, the labels that used it and how many runs."""
+    groups = {}  # the text with its numbers taken out -> [labels, count, [numbers of each run]]
+    for r in sorted(runs, key=lambda r: label_key(r.label)):
+        v = r.attrs.get("timer")
+        if v in (None, ""):
+            continue
+        text = str(v)
+        g = groups.setdefault(NUMBER_IN_TEXT.sub("#", text), [[], 0, []])
+        if r.label not in g[0]:
+            g[0].append(r.label)
+        g[1] += 1
+        g[2].append(NUMBER_IN_TEXT.findall(text))
+    lines = []
+    for template, (labels, count, numbers) in groups.items():
+        pieces = template.split("#")
+        text = pieces[0]
+        for slot, piece in enumerate(pieces[1:]):
+            values = [row[slot] for row in numbers]
+            lo, hi = min(values, key=float), max(values, key=float)
+            text += (lo if float(lo) == float(hi) else f"{lo} to {hi}") + piece
+        lines.append(f"{text} ({', '.join(labels)}; {count} run{'s' if count != 1 else ''})")
+    return "\n".join(lines)
+
+
 def environment(data):
     out = []
     for sweep in data.sweeps:
@@ -1336,7 +1379,7 @@ def environment(data):
             ("commit", a.get("git_commit", "")),
             ("springbench", a.get("springbench_version", "")),
             ("scenario", a.get("scenario_name", "")),
-            ("timers", per_label("timer")),
+            ("timers", timers(runs)),
             ("precision", per_label("precision")),
             ("render path", per_label("render_path")),
             ("unavailable backends", "<br>".join(md_escape(x) for x in str(a.get("unavailable_backends")).splitlines())

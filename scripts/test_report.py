@@ -547,6 +547,70 @@ class SnapshotInPlace(unittest.TestCase):
                 self.assertIn('src="snapshots/gl_tf_explicit_euler_64.png"', fh.read())
 
 
+class SnapshotsNotKept(unittest.TestCase):
+    """Snapshots a run recorded in a scratch folder that is gone: the report shows those it finds
+    (smallest and largest grid of them) and says once how many were not kept, naming no file."""
+
+    def write(self, tmp, kept_grids):
+        import matplotlib.pyplot as plt
+        os.makedirs(os.path.join(tmp, "snapshots"))
+        runs = []
+        for n in (64, 128, 256, 512):
+            name = f"gl_tf_explicit_euler_{n}.png"
+            if n in kept_grids:
+                plt.imsave(os.path.join(tmp, "snapshots", name), np.zeros((4, 4)))
+            runs.append(dict(label="gl_tf", integrator="explicit_euler", n=n, sim=[1.0, 2.0, 3.0, 4.0],
+                             attrs={"snapshot": f"/tmp/tmp.gone1234/{name}"}))
+        h5 = os.path.join(tmp, "sweep.h5")
+        write_file(h5, runs)
+        out = os.path.join(tmp, "r")
+        status, err = run_report([h5, "--out", out])
+        self.assertEqual(status, 0, err)
+        with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
+            text = fh.read()
+        return text[text.index("## Snapshots"):text.index("## Reading")]
+
+    def test_those_found_are_shown_and_the_rest_counted_once(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            section = self.write(tmp, kept_grids=(128, 256))
+        self.assertIn('src="snapshots/gl_tf_explicit_euler_128.png"', section)
+        self.assertIn('src="snapshots/gl_tf_explicit_euler_256.png"', section)
+        self.assertNotIn("_64.png", section)
+        self.assertNotIn("_512.png", section)
+        self.assertEqual(section.count("not kept"), 1, section)
+        self.assertIn("2 of the 4 snapshots that the runs recorded were not kept: they were written to "
+                      "`/tmp/tmp.gone1234`", section)
+
+    def test_none_kept(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            section = self.write(tmp, kept_grids=())
+        self.assertNotIn("<img", section)
+        self.assertNotIn("No run in the input has a snapshot", section)
+        self.assertIn("4 of the 4 snapshots that the runs recorded were not kept", section)
+
+
+class TimersInTheEnvironment(unittest.TestCase):
+    def test_one_line_per_timer_with_its_count_and_the_range_of_its_readings(self):
+        calibrations = [("20.65", "21.0"), ("16.75", "17.3"), ("1.256", "1.6"), ("82.58", "82.9"), ("18.01", "18.6")]
+        runs = [dict(label="gl_tf", integrator="explicit_euler", n=16 << k, sim=[1.0, 2.0, 3.0, 4.0],
+                     attrs={"timer": f"GL_TIME_ELAPSED query (it read {a} ms over a calibration of {b} ms wall time)"})
+                for k, (a, b) in enumerate(calibrations)]
+        runs += [dict(label="cpu_omp", integrator="explicit_euler", n=n, sim=[1.0, 2.0, 3.0, 4.0]) for n in (16, 32)]
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = os.path.join(tmp, "s.h5")
+            write_file(h5, runs)
+            status, err = run_report([h5, "--out", os.path.join(tmp, "r")])
+            self.assertEqual(status, 0, err)
+            with open(os.path.join(tmp, "r", "REPORT.md"), encoding="utf-8") as fh:
+                cell = [line for line in fh if line.startswith("| timers |")]
+        self.assertEqual(len(cell), 1)
+        lines = cell[0][len("| timers | "):].rstrip(" |\n").split("<br>")
+        self.assertEqual(lines, [
+            "test timer (cpu_omp; 2 runs)",
+            "GL_TIME_ELAPSED query (it read 1.256 to 82.58 ms over a calibration of 1.6 to 82.9 ms wall time) "
+            "(gl_tf; 5 runs)"])
+
+
 class TwoSweepsOneFile(unittest.TestCase):
     def test_copy_bandwidth_from_the_other_sweep_on_the_same_card(self):
         with tempfile.TemporaryDirectory() as tmp:
