@@ -1,9 +1,15 @@
 #include "h5.hpp"
 
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <chrono>
 #include <cstring>
+#include <thread>
 
 namespace sb::h5 {
 
@@ -20,10 +26,39 @@ void check_status(herr_t status, const std::string& what) {
 void silence_hdf5_errors() {
   static bool done = false;
   if (!done) {
+    H5dont_atexit();
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
     done = true;
   }
 }
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+// How long an open waits for another process's lock: the longest a run's write takes, with room.
+constexpr auto kLockWait = std::chrono::seconds(300);
+
+// Whether another process holds a lock on `path` that an HDF5 open for writing (exclusive) or
+// reading (shared) would conflict with. The probe's own lock goes with its descriptor.
+bool locked_by_another(const std::string& path, bool for_writing) {
+  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  bool locked = flock(fd, (for_writing ? LOCK_EX : LOCK_SH) | LOCK_NB) != 0 && errno == EWOULDBLOCK;
+  ::close(fd);
+  return locked;
+}
+
+// A file that another process has locked, or has only just created (still empty: HDF5 locks it
+// a moment after creating it): worth waiting for.
+bool busy(const std::string& path, bool for_writing, Clock::time_point since) {
+  struct stat st {};
+  bool just_created = stat(path.c_str(), &st) == 0 && st.st_size == 0 && Clock::now() - since < std::chrono::seconds(2);
+  return just_created || locked_by_another(path, for_writing);
+}
+
+void pause_before_retry() { std::this_thread::sleep_for(std::chrono::milliseconds(10 + std::rand() % 20)); }
+
+}  // namespace
 
 Handle::Handle(hid_t id, Closer closer, const std::string& what) : id_(check(id, what)), closer_(closer) {}
 
@@ -230,31 +265,69 @@ std::vector<float> Location::read_floats(const std::string& name, std::vector<hs
 
 File File::open_or_create(const std::string& path) {
   silence_hdf5_errors();
-  struct stat st {};
-  hid_t id;
-  if (stat(path.c_str(), &st) == 0) {
-    if (H5Fis_hdf5(path.c_str()) <= 0)
-      throw H5Error("output " + path + " exists and is not an HDF5 file; not touching it");
-    id = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    if (id < 0) throw H5Error("cannot open " + path + " for writing (permissions, or another process has it open)");
-  } else {
+  const auto start = Clock::now(), deadline = start + kLockWait;
+  for (;;) {
+    const bool waited_long = Clock::now() > deadline;
+    struct stat st {};
+    if (stat(path.c_str(), &st) == 0) {
+      if (busy(path, true, start) && !waited_long) {
+        pause_before_retry();
+        continue;
+      }
+      if (H5Fis_hdf5(path.c_str()) <= 0)
+        throw H5Error("output " + path + " exists and is not an HDF5 file; not touching it");
+      hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+      if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
+      if (busy(path, true, start) && !waited_long) continue;  // another process got there first
+      throw H5Error("cannot open " + path + " for writing (permissions, or another process has kept it open for " +
+                    std::to_string(kLockWait.count()) + " s)");
+    }
     // H5F_ACC_EXCL: never truncate a file that appeared in the meantime.
-    id = H5Fcreate(path.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
-    if (id < 0) throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
+    hid_t id = H5Fcreate(path.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
+    if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
+    if (stat(path.c_str(), &st) == 0 && !waited_long) continue;  // another process created it first
+    throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
   }
-  return File(Handle(id, H5Fclose, "opening " + path));
 }
 
 File File::open_read_only(const std::string& path) {
   silence_hdf5_errors();
+  const auto start = Clock::now(), deadline = start + kLockWait;
+  while (busy(path, false, start) && Clock::now() < deadline) pause_before_retry();
   struct stat st {};
   if (stat(path.c_str(), &st) == 0 && H5Fis_hdf5(path.c_str()) <= 0)
     throw H5Error(path + " exists and is not an HDF5 file; not touching it");
-  hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
-  if (id < 0) throw H5Error("cannot open " + path + " as an HDF5 file");
-  return File(Handle(id, H5Fclose, "opening " + path));
+  for (;;) {
+    hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
+    if (!busy(path, false, start) || Clock::now() > deadline) throw H5Error("cannot open " + path + " as an HDF5 file");
+    pause_before_retry();
+  }
 }
 
-void File::flush() const { check_status(H5Fflush(id(), H5F_SCOPE_GLOBAL), "flushing the file"); }
+void File::abandon() { Location::release(); }
+
+void File::flush() const {
+  // Room beyond the end of allocation in case the flush places more (measured: it only gives
+  // back what its aggregators did not use); the file is trimmed back to that end afterwards.
+  constexpr hsize_t kSlack = 64 * 1024;
+  haddr_t eoa = 0;
+  check_status(H5Fget_eoa(id(), &eoa), "reading the file's end of allocation");
+  int fd = ::open(path_.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd < 0) throw H5Error("HDF5: flushing " + path_ + ": cannot open it to make room: " + std::strerror(errno));
+  struct stat st {};
+  int err = fstat(fd, &st) != 0 ? errno : 0;
+  if (!err && static_cast<hsize_t>(st.st_size) < eoa + kSlack)
+    err = posix_fallocate(fd, st.st_size, static_cast<off_t>(eoa + kSlack - st.st_size));
+  if (err) {
+    ::close(fd);
+    throw H5Error("HDF5: no room to flush " + path_ + ": " + std::strerror(err));
+  }
+  herr_t flushed = H5Fflush(id(), H5F_SCOPE_GLOBAL);
+  if (flushed >= 0 && H5Fget_eoa(id(), &eoa) >= 0 && fstat(fd, &st) == 0 && static_cast<hsize_t>(st.st_size) > eoa)
+    (void)!ftruncate(fd, static_cast<off_t>(eoa));
+  ::close(fd);
+  check_status(flushed, "flushing the file");
+}
 
 }  // namespace sb::h5

@@ -29,6 +29,8 @@ class Handle {
   hid_t id() const { return id_; }
   bool valid() const { return id_ >= 0; }
   void reset();
+  // Forgets the id without closing it (File::abandon).
+  void release() { id_ = -1; }
 
  private:
   hid_t id_ = -1;
@@ -69,22 +71,40 @@ class Location {
                     int deflate_level) const;
   std::vector<float> read_floats(const std::string& name, std::vector<hsize_t>* shape = nullptr) const;
 
+ protected:
+  void release() { h_.release(); }
+
  private:
   Handle h_;
 };
 
 class File : public Location {
  public:
-  // Opens an existing file for writing, or creates it. Throws H5Error naming the path.
+  // Opens an existing file for writing, or creates it. Throws H5Error naming the path. HDF5
+  // locks a file it opens (flock: exclusive for writing, shared for reading) and fails at once
+  // while another process holds a conflicting lock; both opens wait for such a lock to go (two
+  // sweeps appending to one file take turns, each holding it only while it writes a run).
   static File open_or_create(const std::string& path);
   static File open_read_only(const std::string& path);
+  // Writes what HDF5 holds in memory. The file is first grown, its blocks allocated, to where
+  // HDF5 has placed everything (its end of allocation, and some room): HDF5 rewrites some of its
+  // metadata in place, so a flush that ran out of room half-way (ulimit -f, a full disk) could
+  // leave a file it no longer opens. A flush that cannot get that room throws and writes nothing.
   void flush() const;
+  // After a write failed half-way: leaves the file open and never closes it, so that HDF5 does
+  // not flush the metadata it holds for the half-written part. Closing would write what fits
+  // in place and could leave a file that HDF5 no longer opens, losing what was in it before;
+  // abandoned, the file stays as it was at its last flush. Call it only on a way out.
+  void abandon();
 
  private:
-  using Location::Location;
+  File(Handle h, std::string path) : Location(std::move(h)), path_(std::move(path)) {}
+  std::string path_;
 };
 
-// Turns HDF5's automatic error printing off (once); the wrappers report errors themselves.
+// Once, before the first HDF5 call: HDF5's automatic error printing off (the wrappers report
+// errors themselves), and no HDF5 clean-up at exit (it would flush an abandoned file, and HDF5
+// 1.10 crashes closing a file whose close has failed); every file is closed where it is used.
 void silence_hdf5_errors();
 
 }  // namespace sb::h5

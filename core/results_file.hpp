@@ -10,6 +10,7 @@
 #pragma once
 
 #include <map>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -39,10 +40,20 @@ struct RunRecord {
 
 std::string run_path(const std::string& backend, const std::string& integrator, int n);
 
+// The output has no room for a write: it would pass the file-size limit (ulimit -f) or the disk
+// is full. Found before HDF5 touches the file, which then still holds every run written before.
+struct OutputFullError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 class ResultsFile {
  public:
   // Opens or creates the file, writes the root provenance if it is new and records this sweep
   // under /sweeps/<k>. Throws (one line) if the path cannot be written: called before any run.
+  //
+  // Every write first makes sure of its room (OutputFullError otherwise): HDF5 cannot take back
+  // a write that fails half-way, and the file it leaves may not open again. A write that fails
+  // all the same leaves the file abandoned (h5::File::abandon), as it was at its last flush.
   ResultsFile(const std::string& path, const Attributes& provenance, int deflate_level);
 
   const std::string& path() const { return path_; }

@@ -289,6 +289,112 @@ TEST(Driver, InterruptedSweepKeepsEveryFinishedRunAndNoHalfWrittenOne) {
   EXPECT_FALSE(f.has_child("incomplete"));
 }
 
+// A finished run as the sweep wrote it: every dataset readable, of the planned length.
+void expect_whole_run(const sb::h5::File& f, const std::string& path, size_t frames, int n) {
+  SCOPED_TRACE(path);
+  ASSERT_TRUE(f.has_child(path));
+  sb::h5::Location g = f.open_group(path);
+  EXPECT_EQ(g.string_attribute("status"), "ok");
+  for (const char* d : {"sim_ms", "render_ms", "frame_ms", "max_displacement", "kinetic_energy", "potential_energy"})
+    EXPECT_EQ(g.read_doubles(d).size(), frames) << d;
+  std::vector<hsize_t> shape;
+  EXPECT_EQ(g.read_floats("final_positions", &shape).size(), size_t(n) * n * 3);
+  EXPECT_EQ(g.read_floats("final_velocities").size(), size_t(n) * n * 3);
+}
+
+// What other readers make of the file: h5dump reads all of it, h5py opens it and every run.
+void expect_readers_open(const std::string& path) {
+  auto dump = run_command("h5dump " + path + " > /dev/null");
+  EXPECT_EQ(dump.status, 0) << dump.output;
+  auto py = run_command("/usr/bin/python3 -c \"import h5py, sys; f = h5py.File(sys.argv[1], 'r'); "
+                        "f.visititems(lambda name, obj: obj[()] if isinstance(obj, h5py.Dataset) else None)\" " + path);
+  EXPECT_EQ(py.status, 0) << py.output;
+}
+
+TEST(Driver, FileSizeLimitFailsTheRunInProgressAndKeepsEveryFinishedRun) {
+  std::string dir = sbtest::temp_dir();
+  std::string out = dir + "/full.h5";
+  // 600 blocks (300 or 600 KiB: dash counts 512-byte blocks, bash 1024): room for the 8^2 and
+  // 16^2 runs, not for the 200^2 run's final states (960 KB).
+  auto r = run_command("ulimit -f 600 && " + sb_run("--backend cpu_naive --integrator explicit_euler --grid 8,16,200,24 "
+                                                    "--frames 3 --warmup 1 --out " + out));
+  EXPECT_EQ(r.status, 1) << r.output;  // not 128 + SIGXFSZ: the process reports the full file itself
+  EXPECT_EQ(count_lines(r.output), 1) << r.output;
+  EXPECT_EQ(r.output.rfind("springbench: error: writing cpu_naive explicit_euler 200^2 to " + out +
+                               ": it would pass the file-size limit (ulimit -f: ", 0), 0u) << r.output;
+  EXPECT_NE(r.output.find("the 2 runs finished before it are in the file"), std::string::npos) << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  expect_whole_run(f, "runs/cpu_naive/explicit_euler/8", 4, 8);
+  expect_whole_run(f, "runs/cpu_naive/explicit_euler/16", 4, 16);
+  EXPECT_FALSE(f.has_child("runs/cpu_naive/explicit_euler/200"));
+  EXPECT_FALSE(f.has_child("runs/cpu_naive/explicit_euler/24"));  // the sweep ends at the full file
+  EXPECT_FALSE(f.has_child("incomplete"));
+  expect_readers_open(out);
+}
+
+TEST(Driver, KilledSweepLeavesAFileThatOpensWithEveryFinishedRun) {
+  std::string dir = sbtest::temp_dir();
+  // SIGKILL cannot be caught: what protects the file is how runs are written (under /incomplete/,
+  // with the file closed between runs). First during a long run's frames ...
+  {
+    std::string out = dir + "/k.h5", log = dir + "/k.log";
+    pid_t pid = sbtest::start_in_background(sbtest::springbench() + " run --render off --backend cpu_naive --integrator "
+                                            "rk4,verlet --grid 8,400 --frames 3000 --warmup 0 --out " + out, log);
+    ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: ok")) << sbtest::read_file(log);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    sbtest::stop_process(pid, SIGKILL);
+    sb::h5::File f = sb::h5::File::open_read_only(out);
+    expect_whole_run(f, "runs/cpu_naive/rk4/8", 3000, 8);
+    EXPECT_FALSE(f.has_child("runs/cpu_naive/rk4/400"));
+    expect_readers_open(out);
+  }
+  // ... then at several moments of a sweep that spends most of its time writing final states.
+  for (int delay_ms : {150, 300, 450, 600}) {
+    SCOPED_TRACE("killed after " + std::to_string(delay_ms) + " ms");
+    std::string out = dir + "/w" + std::to_string(delay_ms) + ".h5", log = out + ".log";
+    pid_t pid = sbtest::start_in_background(sbtest::springbench() + " run --render off --backend cpu_omp --integrator "
+                                            "all --grid 96,100,104 --frames 2 --warmup 0 --out " + out, log);
+    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
+    sbtest::stop_process(pid, SIGKILL);
+    std::string text = sbtest::read_file(log);
+    if (!std::filesystem::exists(out)) continue;  // killed before it made the file
+    sb::h5::File f = sb::h5::File::open_read_only(out);
+    // Every run the sweep reported finished is there, whole.
+    for (size_t at = text.find(": ok, median"); at != std::string::npos; at = text.find(": ok, median", at + 1)) {
+      size_t start = text.rfind("] cpu_omp ", at) + 10;
+      std::istringstream words(text.substr(start, at - start));
+      std::string integrator, grid;
+      words >> integrator >> grid;
+      int n = std::stoi(grid);
+      expect_whole_run(f, "runs/cpu_omp/" + integrator + "/" + std::to_string(n), 2, n);
+    }
+    expect_readers_open(out);
+  }
+}
+
+// Two sweeps appending to one new file at the same time take turns at it (each holds it only
+// while it writes a run): both keep every run, each has its record under /sweeps.
+TEST(Driver, TwoSweepsAppendingToOneFileAtOnceKeepAllTheirRuns) {
+  std::string dir = sbtest::temp_dir();
+  std::string out = dir + "/shared.h5";
+  const std::string grids = "8,9,10,11,12,13";
+  pid_t a = sbtest::start_in_background(sb_run("--backend cpu_naive --integrator all --grid " + grids +
+                                               " --frames 3 --warmup 0 --out " + out), dir + "/a.log");
+  pid_t b = sbtest::start_in_background(sb_run("--backend cpu_omp --integrator all --grid " + grids +
+                                               " --frames 3 --warmup 0 --out " + out), dir + "/b.log");
+  for (int i = 0; i < 1200 && (kill(a, 0) == 0 || kill(b, 0) == 0); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_NE(sbtest::read_file(dir + "/a.log").find("42 runs written to"), std::string::npos) << sbtest::read_file(dir + "/a.log");
+  EXPECT_NE(sbtest::read_file(dir + "/b.log").find("42 runs written to"), std::string::npos) << sbtest::read_file(dir + "/b.log");
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  EXPECT_EQ(f.open_group("sweeps").children().size(), 2u);
+  for (const char* backend : {"cpu_naive", "cpu_omp"})
+    for (const auto& integrator : {"explicit_euler", "semi_implicit_euler", "midpoint", "rk4", "verlet",
+                                   "midpoint_frozen", "rk4_frozen"})
+      for (int n = 8; n <= 13; ++n)
+        expect_whole_run(f, std::string("runs/") + backend + "/" + integrator + "/" + std::to_string(n), 3, n);
+}
+
 TEST(Driver, ConvergedFrameFollowsTheDisplacementRecord) {
   std::string out = sbtest::temp_dir() + "/c.h5";
   auto r = run_command(sb_run("--scenario drape --backend cpu_omp --integrator semi_implicit_euler --grid 16 "

@@ -1,6 +1,11 @@
 // The HDF5 output: a run record round-trips, runs accumulate, nothing is overwritten.
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -95,6 +100,50 @@ TEST(OutputFile, LaterSweepsAddRunsAndKeepEarlierOnes) {
   // The root keeps the creating sweep's provenance; each sweep has its own record.
   EXPECT_EQ(f.string_attribute("command_line"), "springbench run --test");
   EXPECT_EQ(f.open_group("sweeps/1").string_attribute("command_line"), "springbench run --second");
+}
+
+// A write that runs out of room half-way (here: past the file-size limit, in a child process):
+// the file is left as it was at its last flush, every run written before still there. Once
+// when the data does not fit, once when the data fits but the flush's room does not.
+TEST(OutputFile, AWriteThatRunsOutOfRoomLeavesTheFileAsItWas) {
+  for (size_t values : {size_t(200000), size_t(2000)}) {
+    SCOPED_TRACE(std::to_string(values) + " values");
+    std::string path = sbtest::temp_dir() + "/r.h5";
+    {
+      sb::ResultsFile out(path, provenance(), 0);
+      out.write_run(sample_run("cpu_naive", 6));
+    }
+    off_t size = static_cast<off_t>(std::filesystem::file_size(path));
+    pid_t child = fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      signal(SIGXFSZ, SIG_IGN);
+      struct rlimit limit {static_cast<rlim_t>(size + 24 * 1024), static_cast<rlim_t>(size + 24 * 1024)};
+      setrlimit(RLIMIT_FSIZE, &limit);
+      int code = 3;
+      try {
+        sb::h5::File file = sb::h5::File::open_or_create(path);
+        try {
+          sb::h5::Location g = file.require_groups("incomplete/x");
+          g.write_doubles("big", std::vector<double>(values, 1.5));
+          file.flush();
+          code = 4;  // it fitted: the test's sizes are wrong
+        } catch (const sb::h5::H5Error&) {
+          file.abandon();
+          code = 0;
+        }
+      } catch (...) {
+      }
+      _exit(code);
+    }
+    int status = 0;
+    waitpid(child, &status, 0);
+    ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "child status " << status;
+    sb::h5::File f = sb::h5::File::open_read_only(path);
+    EXPECT_TRUE(f.has_child("runs/cpu_naive/rk4/6"));
+    EXPECT_EQ(f.open_group("runs/cpu_naive/rk4/6").read_floats("final_positions"), sample_run("cpu_naive", 6).final_positions);
+    EXPECT_FALSE(f.has_child("incomplete"));
+  }
 }
 
 TEST(OutputFile, RefusesAFileThatIsNotHdf5AndAnUnwritablePlace) {

@@ -1,5 +1,6 @@
 // springbench: the driver. `springbench --help` says what it does.
 #include <algorithm>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -89,8 +90,9 @@ study  order: each integrator's error against a float64 RK4 reference at h = dt/
   --grid N,...           (default 16 for order, 32,128 for stability)
   --out DIR              write <kind>.csv and <kind>.md there
 
-Exit status: 0 when every run finished (ok or diverged), 1 when a run failed, 2 for a usage error,
-130 when interrupted. Errors are one line on stderr.
+Exit status: 0 when every run finished (ok or diverged), 1 when a run failed or the output file
+had no room for one (the runs before it are kept), 2 for a usage error, 130 when interrupted.
+Errors are one line on stderr.
 )";
 
 std::string join_command_line(int argc, char** argv) {
@@ -423,6 +425,9 @@ int command_study(int argc, char** argv, const std::string& command_line) {
 
 int main(int argc, char** argv) {
   using namespace sb;
+  // A write past the file-size limit (ulimit -f) then fails with EFBIG, which is reported,
+  // instead of killing the process half-way through the write.
+  std::signal(SIGXFSZ, SIG_IGN);
   std::string command_line = join_command_line(argc, argv);
   try {
     if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h") || !std::strcmp(argv[1], "help")) {

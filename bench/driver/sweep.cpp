@@ -135,6 +135,8 @@ SweepResult run_sweep(const SweepPlan& plan) {
       out = std::make_unique<ResultsFile>(plan.out_path, prov, plan.deflate_level);
     } catch (const h5::H5Error& e) {
       throw UsageError(std::string("--out: ") + e.what());
+    } catch (const OutputFullError& e) {
+      throw UsageError("--out " + plan.out_path + ": " + e.what());
     }
   }
 
@@ -148,7 +150,11 @@ SweepResult run_sweep(const SweepPlan& plan) {
     for (const BackendEntry* e : plan.backends)
       if (e->environment)
         for (const auto& [k, v] : e->environment(plan.options)) sweep_attrs.text[k] = v;
-    out->add_sweep_attributes(sweep_attrs);
+    try {
+      out->add_sweep_attributes(sweep_attrs);
+    } catch (const std::exception& e) {
+      throw UsageError("--out " + plan.out_path + ": " + e.what());
+    }
   }
 
   // One renderer for the whole sweep, when rendering is on.
@@ -353,7 +359,9 @@ SweepResult run_sweep(const SweepPlan& plan) {
     try {
       out->write_run(rec);
     } catch (const std::exception& e) {
-      throw std::runtime_error(std::string("writing ") + label + ": " + e.what());
+      // The file is full or failed: the sweep ends here, with the runs already in the file kept.
+      throw std::runtime_error("writing " + label + " to " + plan.out_path + ": " + e.what() + "; that run is lost, the " +
+                               std::to_string(result.runs.size()) + " runs finished before it are in the file");
     }
     if (!plan.quiet) {
       if (summary.status == "ok")
