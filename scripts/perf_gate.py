@@ -178,6 +178,8 @@ def read_json(path):
         doc = json.loads(text)
     except json.JSONDecodeError as e:
         raise InputError(f"{path}: not valid JSON (line {e.lineno}, column {e.colno}: {e.msg})")
+    except RecursionError:
+        raise InputError(f"{path}: not valid JSON (nested too deeply to be a benchmark file)")
     if not isinstance(doc, dict) or not isinstance(doc.get("benchmarks"), list):
         raise InputError(f"{path}: not a Google Benchmark JSON file (no \"benchmarks\" list)")
     return doc

@@ -26,14 +26,40 @@ def attr(f, name):
     return v.decode() if isinstance(v, bytes) else str(v)
 
 
-def collect(f):
-    """{(integrator, n): {backend: group}}"""
-    out = {}
-    for backend in f["agree"]:
-        for integrator in f["agree"][backend]:
-            for n in f["agree"][backend][integrator]:
-                out.setdefault((integrator, int(n)), {})[backend] = f["agree"][backend][integrator][n]
-    return out
+# What h5py raises for a file that is damaged inside (a truncated or overwritten part).
+DAMAGED = (OSError, RuntimeError, KeyError, ValueError)
+
+
+def first_line(e):
+    text = str(e.args[0] if isinstance(e, KeyError) and e.args else e).strip()  # KeyError's str() quotes it
+    return text.splitlines()[0] if text else type(e).__name__
+
+
+def read(path):
+    """The checked horizon, the command line and {(integrator, n): {backend: (deviation, bound,
+    status, worst ratio)}}: everything, read before anything is written, so that a damaged file
+    is one line and no half-made output."""
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        sys.exit(f"plot_agreement: error: {path}: not a readable HDF5 file ({first_line(e)})")
+    with f:
+        if "agree" not in f:
+            sys.exit(f"plot_agreement: error: {path} holds no /agree group (not a springbench agree file)")
+        where = "/"
+        try:
+            checked, command_line, cases = int(f.attrs["frames"]), attr(f, "command_line"), {}
+            for backend in f["agree"]:
+                for integrator in f["agree"][backend]:
+                    for n in f["agree"][backend][integrator]:
+                        where = f"/agree/{backend}/{integrator}/{n}"
+                        g = f["agree"][backend][integrator][n]
+                        cases.setdefault((integrator, int(n)), {})[backend] = (
+                            np.asarray(g["max_deviation"][()]), np.asarray(g["bound"][()]), attr(g, "status"),
+                            float(g.attrs["worst_ratio"]))
+        except DAMAGED as e:
+            sys.exit(f"plot_agreement: error: {path}: damaged, cannot read {where} ({first_line(e)})")
+    return checked, command_line, cases
 
 
 def main(argv):
@@ -41,30 +67,21 @@ def main(argv):
     p.add_argument("agree_file")
     p.add_argument("--out", required=True, help="folder for the PNGs and agreement.md")
     a = p.parse_args(argv)
-    try:
-        f = h5py.File(a.agree_file, "r")
-    except OSError as e:
-        sys.exit(f"plot_agreement: cannot read {a.agree_file}: {e}")
-    if "agree" not in f:
-        sys.exit(f"plot_agreement: {a.agree_file} holds no /agree group (not a springbench agree file)")
+    checked, command_line, cases = read(a.agree_file)
     os.makedirs(a.out, exist_ok=True)
-    checked = int(f.attrs["frames"])
     rows = []
     pictures = []
-    for (integrator, n), backends in sorted(collect(f).items(), key=lambda kv: (kv[0][1], kv[0][0])):
+    for (integrator, n), backends in sorted(cases.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         fig, ax = plt.subplots(figsize=(7, 4.2))
         bound = None
-        for backend, g in sorted(backends.items()):
-            dev = g["max_deviation"][:]
+        for backend, (dev, own_bound, status, worst) in sorted(backends.items()):
             if len(dev):
                 ax.semilogy(np.arange(len(dev)), np.maximum(dev, 1e-12), label=backend)
-            if bound is None and len(g["bound"]):
-                bound = g["bound"][:]
-            status = attr(g, "status")
+            if bound is None and len(own_bound):
+                bound = own_bound
             k = min(checked, len(dev)) - 1
             rows.append((integrator, n, backend, status, dev[k] if k >= 0 else float("nan"),
-                         g["bound"][k] if k >= 0 and len(g["bound"]) > k else float("nan"),
-                         float(g.attrs["worst_ratio"])))
+                         own_bound[k] if k >= 0 and len(own_bound) > k else float("nan"), worst))
         if bound is not None:
             ax.semilogy(np.arange(len(bound)), bound, "k--", label="bound")
         ax.axvline(checked - 1, color="grey", lw=0.8)
@@ -81,7 +98,7 @@ def main(argv):
         md.write("## Agreement with the float64 CPU model\n\n"
                  f"Largest position deviation from the float64 model relative to the grid's extent, checked over "
                  f"{checked} frames against the bound `springbench agree` derives from float32 rounding (README, "
-                 f"\"Agreement between backends\"). Made by `{attr(f, 'command_line')}`.\n\n")
+                 f"\"Agreement between backends\"). Made by `{command_line}`.\n\n")
         md.write(f"| integrator | N | backend | status | deviation at frame {checked - 1} | bound | "
                  "worst deviation/bound |\n|---|---|---|---|---|---|---|\n")
         for r in rows:

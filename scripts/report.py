@@ -171,6 +171,7 @@ class Source:
         self.root_attrs = {}
         self.sweeps = {}
         self.run_count = 0
+        self.reading = ""  # the HDF5 path being read, for the message if the file is damaged
 
 
 class Run:
@@ -267,6 +268,15 @@ def check_run(run, problems):
                                 f"{value!r} recomputed from {metric}_ms[{warmup}:]")
 
 
+# What h5py raises for a file that is damaged inside (a truncated or overwritten part).
+DAMAGED = (OSError, RuntimeError, KeyError, ValueError)
+
+
+def first_line(e):
+    text = str(e.args[0] if isinstance(e, KeyError) and e.args else e).strip()  # KeyError's str() quotes it
+    return text.splitlines()[0] if text else type(e).__name__
+
+
 def load(paths):
     problems = []
     sources, runs, where = [], {}, {}
@@ -279,56 +289,73 @@ def load(paths):
         try:
             f = h5py.File(path, "r")
         except OSError as e:
-            raise ReportError(f"{path}: not a readable HDF5 file ({e})")
-        with f:
-            source.root_attrs = read_attrs(f)
-            schema = source.root_attrs.get("schema_version")
-            if schema != 1:
-                print(f"report.py: warning: {path} has schema_version {schema!r}; this report was written "
-                      "for schema version 1", file=sys.stderr)
-            if "sweeps" in f:
-                for k in f["sweeps"]:
-                    try:
-                        idx = int(k)
-                    except ValueError:
-                        continue
-                    source.sweeps[idx] = Sweep(source, idx, read_attrs(f["sweeps"][k]), source.root_attrs)
-            if not source.sweeps:  # a file from before /sweeps existed: the root is its only sweep
-                source.sweeps[0] = Sweep(source, 0, {}, source.root_attrs)
-            if "runs" not in f:
-                continue
-            for label in f["runs"]:
-                for integrator in f["runs"][label]:
-                    for n_name in f["runs"][label][integrator]:
-                        g = f["runs"][label][integrator][n_name]
-                        if not isinstance(g, h5py.Group):
-                            continue
-                        attrs = read_attrs(g)
-                        n = attrs.get("n")
-                        if not isinstance(n, int):
-                            try:
-                                n = int(n_name)
-                            except ValueError:
-                                problems.append(f"{path}: /runs/{label}/{integrator}/{n_name}: no grid size")
-                                continue
-                        data = {}
-                        for metric in Run.METRICS:
-                            ds = g.get(f"{metric}_ms")
-                            if isinstance(ds, h5py.Dataset):
-                                data[metric] = np.asarray(ds[()], dtype=np.float64).reshape(-1)
-                        sweep = source.sweeps.get(attrs.get("sweep"))
-                        run = Run(source, label, integrator, n, attrs, data, sweep)
-                        key = (label, integrator, n)
-                        if key in runs:
-                            raise ReportError(f"run {run.path} is in both {where[key]} and {path}: "
-                                              "each run may come from one input file only")
-                        runs[key] = run
-                        where[key] = path
-                        source.run_count += 1
-                        check_run(run, problems)
+            raise ReportError(f"{path}: not a readable HDF5 file ({first_line(e)})")
+        try:
+            with f:
+                for run in read_runs(f, source, problems):
+                    key = (run.label, run.integrator, run.n)
+                    if key in runs:
+                        raise ReportError(f"run {run.path} is in both {where[key]} and {path}: "
+                                          "each run may come from one input file only")
+                    runs[key] = run
+                    where[key] = path
+                    source.run_count += 1
+                    check_run(run, problems)
+        except DAMAGED as e:
+            raise ReportError(f"{path}: damaged, cannot read {source.reading} ({first_line(e)})")
     if problems:
         raise ReportError("the files do not agree with themselves:\n  " + "\n  ".join(problems))
     return Data(sources, runs)
+
+
+def read_runs(f, source, problems):
+    """Reads one sweep file's provenance into `source` and yields each run. Everything a report
+    needs is read here, so that a damaged file stops the report before it writes anything;
+    source.reading says where it is."""
+    path = source.path
+    source.reading = "/"
+    source.root_attrs = read_attrs(f)
+    schema = source.root_attrs.get("schema_version")
+    if schema != 1:
+        print(f"report.py: warning: {path} has schema_version {schema!r}; this report was written "
+              "for schema version 1", file=sys.stderr)
+    if "sweeps" in f:
+        for k in f["sweeps"]:
+            try:
+                idx = int(k)
+            except ValueError:
+                continue
+            source.reading = f"/sweeps/{k}"
+            source.sweeps[idx] = Sweep(source, idx, read_attrs(f["sweeps"][k]), source.root_attrs)
+    if not source.sweeps:  # a file from before /sweeps existed: the root is its only sweep
+        source.sweeps[0] = Sweep(source, 0, {}, source.root_attrs)
+    source.reading = "/runs"
+    if "runs" not in f:
+        return
+    for label in f["runs"]:
+        source.reading = f"/runs/{label}"
+        for integrator in f["runs"][label]:
+            source.reading = f"/runs/{label}/{integrator}"
+            for n_name in f["runs"][label][integrator]:
+                group_path = source.reading = f"/runs/{label}/{integrator}/{n_name}"
+                g = f["runs"][label][integrator][n_name]
+                if not isinstance(g, h5py.Group):
+                    continue
+                attrs = read_attrs(g)
+                n = attrs.get("n")
+                if not isinstance(n, int):
+                    try:
+                        n = int(n_name)
+                    except ValueError:
+                        problems.append(f"{path}: {group_path}: no grid size")
+                        continue
+                data = {}
+                names = set(g)  # listed first: a damaged group raises here rather than looking empty
+                for metric in Run.METRICS:
+                    if f"{metric}_ms" in names and isinstance(g[f"{metric}_ms"], h5py.Dataset):
+                        data[metric] = np.asarray(g[f"{metric}_ms"][()], dtype=np.float64).reshape(-1)
+                sweep = source.sweeps.get(attrs.get("sweep"))
+                yield Run(source, label, integrator, n, attrs, data, sweep)
 
 
 class Data:

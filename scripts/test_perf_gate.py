@@ -274,6 +274,24 @@ class Gate(unittest.TestCase):
             rc, _, err = run_gate(fixture(name), fixture("baseline.json"))
             self.assertEqual(rc, 2, err)
 
+    def test_truncated_or_overwritten_file_is_a_one_line_error(self):
+        with open(fixture("baseline.json"), "rb") as fh:
+            data = fh.read()
+        with tempfile.TemporaryDirectory() as d:
+            cases = {"truncated.json": (data[:len(data) // 2], "not valid JSON"),
+                     "overwritten.json": (data[:200] + bytes(range(128, 256)) * 4 + data[712:], "not UTF-8 text"),
+                     "nested.json": (b"[" * 100000 + b"]" * 100000, "not valid JSON")}
+            for name, (content, what) in cases.items():
+                path = os.path.join(d, name)
+                with open(path, "wb") as fh:
+                    fh.write(content)
+                for args in ((fixture("baseline.json"), path), (path, fixture("baseline.json"))):
+                    rc, out, err = run_gate_process(*args)
+                    self.assertEqual(rc, 2, (name, out, err))
+                    self.assertEqual(len(err.strip().splitlines()), 1, err)
+                    self.assertTrue(err.startswith(f"perf_gate: error: {path}: "), err)
+                    self.assertIn(what, err)
+
     def test_bad_entries_are_errors(self):
         with tempfile.TemporaryDirectory() as d:
             cases = [

@@ -37,6 +37,31 @@ class PlotAgreement(unittest.TestCase):
                     self.assertEqual(cells[4], f"{g['max_deviation'][9]:.3g}")
                     self.assertEqual(cells[5], f"{g['bound'][9]:.3g}")
 
+    def test_damaged_file_is_one_line_and_no_output(self):
+        with tempfile.TemporaryDirectory() as d:
+            agree = os.path.join(d, "a.h5")
+            subprocess.run([BINARY, "agree", "--backend", "cpu_naive", "--integrator", "rk4,verlet", "--grid", "8",
+                            "--frames", "10", "--out", agree], check=True, capture_output=True)
+            with open(agree, "rb") as fh:
+                data = fh.read()
+            truncated = os.path.join(d, "truncated.h5")
+            with open(truncated, "wb") as fh:
+                fh.write(data[:len(data) // 2])
+            overwritten = os.path.join(d, "overwritten.h5")
+            with h5py.File(agree, "r") as f:
+                addr = h5py.h5o.get_info(f["agree/cpu_naive/verlet/8/max_deviation"].id).addr
+            with open(overwritten, "wb") as fh:
+                fh.write(data[:addr] + b"\xff" * 64 + data[addr + 64:])
+            for bad, message in ((truncated, "not a readable HDF5 file (Unable to open file (truncated file"),
+                                 (overwritten, "damaged, cannot read /agree/cpu_naive/verlet/8 (")):
+                out = os.path.join(d, "plots_" + os.path.basename(bad))
+                r = subprocess.run([sys.executable, os.path.join(HERE, "plot_agreement.py"), bad, "--out", out],
+                                   capture_output=True, text=True)
+                self.assertEqual(r.returncode, 1, r.stderr)
+                self.assertEqual(len(r.stderr.strip().splitlines()), 1, r.stderr)
+                self.assertTrue(r.stderr.startswith(f"plot_agreement: error: {bad}: {message}"), r.stderr)
+                self.assertFalse(os.path.exists(out), "nothing is written for a damaged file")
+
     def test_not_an_agree_file_is_a_clear_error(self):
         with tempfile.TemporaryDirectory() as d:
             path = os.path.join(d, "x.h5")

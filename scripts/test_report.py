@@ -611,6 +611,49 @@ class TimersInTheEnvironment(unittest.TestCase):
             "(gl_tf; 5 runs)"])
 
 
+def damaged_copy(src, dst, obj=None):
+    """A copy of an HDF5 file cut to half its length (obj None), or with the header of object
+    `obj` overwritten: what a disk, a copy or a killed writer may leave."""
+    if obj is None:
+        with open(src, "rb") as fh:
+            data = fh.read()
+        with open(dst, "wb") as fh:
+            fh.write(data[:len(data) // 2])
+        return dst
+    with h5py.File(src, "r") as f:
+        addr = h5py.h5o.get_info(f[obj].id).addr
+    shutil.copyfile(src, dst)
+    with open(dst, "r+b") as fh:
+        fh.seek(addr)
+        fh.write(b"\xff" * 16)
+    return dst
+
+
+class DamagedInput(unittest.TestCase):
+    """A truncated or overwritten file: one line naming it, exit 1, no traceback, no report."""
+
+    def test_one_line_naming_the_file(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            good = os.path.join(tmp, "good.h5")
+            write_file(good, [dict(label="cpu_omp", integrator=i, n=n, sim=[1.0, 2.0, 3.0, 4.0])
+                              for i in ("explicit_euler", "rk4") for n in (64, 128)])
+            cases = [(None, "not a readable HDF5 file (Unable to open file (truncated file"),
+                     ("runs/cpu_omp/rk4", "damaged, cannot read /runs/cpu_omp/"),
+                     ("runs/cpu_omp/rk4/128", "damaged, cannot read /runs/cpu_omp/rk4/"),
+                     ("runs/cpu_omp/rk4/128/frame_ms", "damaged, cannot read /runs/cpu_omp/rk4/128 ("),
+                     ("sweeps/0", "damaged, cannot read /sweeps/0 (")]
+            for k, (obj, message) in enumerate(cases):
+                with self.subTest(damaged=obj or "truncated"):
+                    bad = damaged_copy(good, os.path.join(tmp, f"bad{k}.h5"), obj)
+                    out = os.path.join(tmp, f"r{k}")
+                    p = subprocess.run([PYTHON, REPORT_PY, bad, "--out", out], capture_output=True, text=True,
+                                       timeout=120)
+                    self.assertEqual(p.returncode, 1, p.stderr)
+                    self.assertEqual(len(p.stderr.strip().splitlines()), 1, p.stderr)
+                    self.assertTrue(p.stderr.startswith(f"report.py: error: {bad}: {message}"), p.stderr)
+                    self.assertFalse(os.path.exists(os.path.join(out, "REPORT.md")))
+
+
 class TwoSweepsOneFile(unittest.TestCase):
     def test_copy_bandwidth_from_the_other_sweep_on_the_same_card(self):
         with tempfile.TemporaryDirectory() as tmp:
