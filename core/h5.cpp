@@ -48,14 +48,6 @@ bool locked_by_another(const std::string& path, bool for_writing) {
   return locked;
 }
 
-// A file that another process has locked, or has only just created (still empty: HDF5 locks it
-// a moment after creating it): worth waiting for.
-bool busy(const std::string& path, bool for_writing, Clock::time_point since) {
-  struct stat st {};
-  bool just_created = stat(path.c_str(), &st) == 0 && st.st_size == 0 && Clock::now() - since < std::chrono::seconds(2);
-  return just_created || locked_by_another(path, for_writing);
-}
-
 void pause_before_retry() { std::this_thread::sleep_for(std::chrono::milliseconds(10 + std::rand() % 20)); }
 
 }  // namespace
@@ -265,12 +257,12 @@ std::vector<float> Location::read_floats(const std::string& name, std::vector<hs
 
 File File::open_or_create(const std::string& path) {
   silence_hdf5_errors();
-  const auto start = Clock::now(), deadline = start + kLockWait;
+  const auto deadline = Clock::now() + kLockWait;
   for (;;) {
     const bool waited_long = Clock::now() > deadline;
     struct stat st {};
     if (stat(path.c_str(), &st) == 0) {
-      if (busy(path, true, start) && !waited_long) {
+      if (locked_by_another(path, true) && !waited_long) {
         pause_before_retry();
         continue;
       }
@@ -278,29 +270,45 @@ File File::open_or_create(const std::string& path) {
         throw H5Error("output " + path + " exists and is not an HDF5 file; not touching it");
       hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
       if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
-      if (busy(path, true, start) && !waited_long) continue;  // another process got there first
+      if (locked_by_another(path, true) && !waited_long) continue;  // another process got there first
       throw H5Error("cannot open " + path + " for writing (permissions, or another process has kept it open for " +
                     std::to_string(kLockWait.count()) + " s)");
     }
-    // H5F_ACC_EXCL: never truncate a file that appeared in the meantime.
-    hid_t id = H5Fcreate(path.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
-    if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
-    if (stat(path.c_str(), &st) == 0 && !waited_long) continue;  // another process created it first
-    throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
+    // A new file appears whole, so that no reader or other writer meets one without its header:
+    // made under a temporary name and linked into place, which fails if another process got
+    // there first (H5F_ACC_EXCL and link() never replace a file that appeared in the meantime).
+    std::string temp = path + ".creating-" + std::to_string(getpid());
+    hid_t id = H5Fcreate(temp.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
+    if (id < 0) throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
+    if (H5Fclose(id) < 0) {
+      ::unlink(temp.c_str());
+      throw H5Error("cannot create " + path + ": HDF5 could not write its header");
+    }
+    int linked = ::link(temp.c_str(), path.c_str()), err = errno;
+    ::unlink(temp.c_str());
+    if (linked != 0 && err == EEXIST) continue;  // another process created it first: open that one
+    if (linked != 0 && err != EPERM && err != EOPNOTSUPP)
+      throw H5Error("cannot create " + path + ": " + std::strerror(err));
+    if (linked != 0) {  // a file system without hard links: created in place
+      id = H5Fcreate(path.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
+      if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
+      if (stat(path.c_str(), &st) == 0 && !waited_long) continue;
+      throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
+    }
   }
 }
 
 File File::open_read_only(const std::string& path) {
   silence_hdf5_errors();
-  const auto start = Clock::now(), deadline = start + kLockWait;
-  while (busy(path, false, start) && Clock::now() < deadline) pause_before_retry();
+  const auto deadline = Clock::now() + kLockWait;
+  while (locked_by_another(path, false) && Clock::now() < deadline) pause_before_retry();
   struct stat st {};
   if (stat(path.c_str(), &st) == 0 && H5Fis_hdf5(path.c_str()) <= 0)
     throw H5Error(path + " exists and is not an HDF5 file; not touching it");
   for (;;) {
     hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
     if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
-    if (!busy(path, false, start) || Clock::now() > deadline) throw H5Error("cannot open " + path + " as an HDF5 file");
+    if (!locked_by_another(path, false) || Clock::now() > deadline) throw H5Error("cannot open " + path + " as an HDF5 file");
     pause_before_retry();
   }
 }
