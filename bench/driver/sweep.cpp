@@ -76,8 +76,11 @@ double percentile(std::vector<double> values, double q) {
   return values[lo] + (values[hi] - values[lo]) * frac;
 }
 
-SweepResult run_sweep(const SweepPlan& plan) {
-  // ---- Checks before anything runs.
+namespace {
+
+// ---- The plan's checks, before anything is written.
+
+std::vector<PlannedRun> plan_runs(const SweepPlan& plan) {
   std::vector<PlannedRun> runs;
   for (const BackendEntry* e : plan.backends)
     for (Integrator in : plan.integrators)
@@ -87,7 +90,10 @@ SweepResult run_sweep(const SweepPlan& plan) {
         runs.push_back({e, run_label(*e, plan.options), in, n, cost});
       }
   if (runs.empty()) throw UsageError("nothing to run: no available backend was selected");
+  return runs;
+}
 
+void check_host_memory(const SweepPlan& plan) {
   size_t available = host_memory_available();
   for (const BackendEntry* e : plan.backends) {
     std::unique_ptr<Backend> probe = e->create();
@@ -101,261 +107,340 @@ SweepResult run_sweep(const SweepPlan& plan) {
                            " is available");
       }
   }
-  if (!plan.snapshot_dir.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(plan.snapshot_dir, ec);
-    if (ec || access(plan.snapshot_dir.c_str(), W_OK) != 0)
-      throw UsageError("--snapshot " + plan.snapshot_dir + ": cannot create or write this folder");
-  }
+}
 
-  // The output file: created (or opened) now, so that an unwritable path fails before any run,
-  // and checked for runs that are already there: earlier results are never overwritten.
-  std::unique_ptr<ResultsFile> out;
-  {
-    std::error_code ec;
-    auto parent = std::filesystem::path(plan.out_path).parent_path();
-    if (!parent.empty() && !std::filesystem::is_directory(parent, ec))
-      throw UsageError("--out " + plan.out_path + ": folder " + parent.string() + " does not exist");
-    bool existed = std::filesystem::exists(plan.out_path, ec);
-    if (existed) {
-      try {
-        h5::File f = h5::File::open_read_only(plan.out_path);
-        for (const auto& r : runs)
-          if (f.has_child(run_path(r.label, integrator_info(r.integrator).name, r.n)))
-            throw UsageError("--out " + plan.out_path + " already holds /" +
-                             run_path(r.label, integrator_info(r.integrator).name, r.n) +
-                             "; results already written are never overwritten: choose another --out");
-      } catch (const h5::H5Error& e) {
-        throw UsageError(std::string("--out: ") + e.what());
-      }
-    }
+void check_snapshot_folder(const SweepPlan& plan) {
+  if (plan.snapshot_dir.empty()) return;
+  std::error_code ec;
+  std::filesystem::create_directories(plan.snapshot_dir, ec);
+  if (ec || access(plan.snapshot_dir.c_str(), W_OK) != 0)
+    throw UsageError("--snapshot " + plan.snapshot_dir + ": cannot create or write this folder");
+}
+
+// ---- The output file.
+
+// Created (or opened) before any run, so that an unwritable path fails first, and checked for
+// runs that are already there: earlier results are never overwritten.
+std::unique_ptr<ResultsFile> open_output(const SweepPlan& plan, const std::vector<PlannedRun>& runs) {
+  std::error_code ec;
+  auto parent = std::filesystem::path(plan.out_path).parent_path();
+  if (!parent.empty() && !std::filesystem::is_directory(parent, ec))
+    throw UsageError("--out " + plan.out_path + ": folder " + parent.string() + " does not exist");
+  if (std::filesystem::exists(plan.out_path, ec)) {
     try {
-      Attributes prov = provenance_attributes(plan.command_line);
-      prov.text["scenario_name"] = plan.scenario.name;
-      out = std::make_unique<ResultsFile>(plan.out_path, prov, plan.deflate_level);
+      h5::File f = h5::File::open_read_only(plan.out_path);
+      for (const auto& r : runs)
+        if (f.has_child(run_path(r.label, integrator_info(r.integrator).name, r.n)))
+          throw UsageError("--out " + plan.out_path + " already holds /" +
+                           run_path(r.label, integrator_info(r.integrator).name, r.n) +
+                           "; results already written are never overwritten: choose another --out");
     } catch (const h5::H5Error& e) {
       throw UsageError(std::string("--out: ") + e.what());
-    } catch (const OutputFullError& e) {
-      throw UsageError("--out " + plan.out_path + ": " + e.what());
     }
   }
+  try {
+    Attributes prov = provenance_attributes(plan.command_line);
+    prov.text["scenario_name"] = plan.scenario.name;
+    return std::make_unique<ResultsFile>(plan.out_path, prov, plan.deflate_level);
+  } catch (const h5::H5Error& e) {
+    throw UsageError(std::string("--out: ") + e.what());
+  } catch (const OutputFullError& e) {
+    throw UsageError("--out " + plan.out_path + ": " + e.what());
+  }
+}
 
-  // Unavailable backends and the hardware the available ones run on go into this sweep's record.
-  {
-    Attributes sweep_attrs;
-    std::string unavailable;
-    for (const auto& [e, a] : probe_every_backend(plan.options))
-      if (!a.available) unavailable += (unavailable.empty() ? "" : "\n") + e->name + ": " + a.reason;
-    sweep_attrs.text["unavailable_backends"] = unavailable;
-    for (const BackendEntry* e : plan.backends)
-      if (e->environment)
-        for (const auto& [k, v] : e->environment(plan.options)) sweep_attrs.text[k] = v;
-    try {
-      out->add_sweep_attributes(sweep_attrs);
-    } catch (const std::exception& e) {
-      throw UsageError("--out " + plan.out_path + ": " + e.what());
-    }
+// Unavailable backends and the hardware the available ones run on go into this sweep's record.
+void record_sweep_environment(const SweepPlan& plan, ResultsFile& out) {
+  Attributes sweep_attrs;
+  std::string unavailable;
+  for (const auto& [e, a] : probe_every_backend(plan.options))
+    if (!a.available) unavailable += (unavailable.empty() ? "" : "\n") + e->name + ": " + a.reason;
+  sweep_attrs.text["unavailable_backends"] = unavailable;
+  for (const BackendEntry* e : plan.backends)
+    if (e->environment)
+      for (const auto& [k, v] : e->environment(plan.options)) sweep_attrs.text[k] = v;
+  try {
+    out.add_sweep_attributes(sweep_attrs);
+  } catch (const std::exception& e) {
+    throw UsageError("--out " + plan.out_path + ": " + e.what());
+  }
+}
+
+// One renderer for the whole sweep, when rendering is on.
+std::unique_ptr<Renderer> make_renderer(const SweepPlan& plan) {
+  if (!plan.options.render) return nullptr;
+  try {
+    return create_renderer(plan.options);
+  } catch (const BackendError& e) {
+    throw UsageError(std::string(e.what()) + " (use --render off to measure the simulation alone)");
+  }
+}
+
+// ---- Each run.
+
+// The progress lines on stderr: run i of n, frames per second, the time left in the run and in
+// the sweep (from the runs' cost estimates).
+class Progress {
+ public:
+  Progress(const SweepPlan& plan, const std::vector<PlannedRun>& runs)
+      : quiet_(plan.quiet), tty_(isatty(STDERR_FILENO)), count_(runs.size()), sweep_start_(Clock::now()) {
+    for (const auto& r : runs) total_cost_ += r.cost;
+  }
+  void start_run(size_t index, const PlannedRun& run, const std::string& label, long long total_frames, int warmup) {
+    index_ = index;
+    cost_ = run.cost;
+    label_ = label;
+    total_frames_ = total_frames;
+    run_start_ = last_print_ = Clock::now();
+    if (!quiet_)
+      std::fprintf(stderr, "[run %zu/%zu] %s: starting (%lld frames, %d warm-up)\n", index_ + 1, count_, label_.c_str(),
+                   total_frames_, warmup);
+  }
+  // After frame f: a line every half second on a terminal (redrawn in place), every 10 s elsewhere.
+  void frame_done(long long f) {
+    auto now = Clock::now();
+    if (quiet_ || std::chrono::duration<double>(now - last_print_).count() <= (tty_ ? 0.5 : 10.0)) return;
+    last_print_ = now;
+    double elapsed = std::chrono::duration<double>(now - run_start_).count();
+    double fps = (f + 1) / elapsed;
+    double run_left = (total_frames_ - f - 1) / fps;
+    double run_fraction = double(f + 1) / total_frames_;
+    double sweep_elapsed = std::chrono::duration<double>(now - sweep_start_).count();
+    double progress = (done_cost_ + cost_ * run_fraction) / total_cost_;
+    double sweep_left = progress > 0 ? sweep_elapsed * (1 - progress) / progress : std::nan("");
+    std::fprintf(stderr, "%s[run %zu/%zu] %s: frame %lld/%lld, %.1f frames/s, run left %s, sweep left ~%s%s",
+                 tty_ ? "\r" : "", index_ + 1, count_, label_.c_str(), f + 1, total_frames_, fps,
+                 format_duration(run_left).c_str(), format_duration(sweep_left).c_str(), tty_ ? "   " : "\n");
+  }
+  void end_frames() {
+    if (tty_ && !quiet_) std::fprintf(stderr, "\r\033[K");
+  }
+  void run_written(const RunSummary& s) {
+    done_cost_ += cost_;
+    if (quiet_) return;
+    if (s.status == "ok")
+      std::fprintf(stderr, "[run %zu/%zu] %s: ok, median %.3f ms/frame sim, %.3f ms render\n", index_ + 1, count_,
+                   label_.c_str(), s.median_sim_ms, s.median_render_ms);
+    else
+      std::fprintf(stderr, "[run %zu/%zu] %s: %s%s: %s\n", index_ + 1, count_, label_.c_str(), s.status.c_str(),
+                   s.status_frame >= 0 ? (" at frame " + std::to_string(s.status_frame)).c_str() : "", s.reason.c_str());
   }
 
-  // One renderer for the whole sweep, when rendering is on.
-  std::unique_ptr<Renderer> renderer;
-  if (plan.options.render) {
-    try {
-      renderer = create_renderer(plan.options);
-    } catch (const BackendError& e) {
-      throw UsageError(std::string(e.what()) + " (use --render off to measure the simulation alone)");
+ private:
+  bool quiet_, tty_;
+  size_t count_, index_ = 0;
+  double total_cost_ = 0, done_cost_ = 0, cost_ = 0;
+  std::string label_;
+  long long total_frames_ = 0;
+  Clock::time_point sweep_start_, run_start_, last_print_;
+};
+
+// What a run's record says before it runs: its identity, the scenario and the settings.
+RunRecord start_record(const SweepPlan& plan, const PlannedRun& pr, const Renderer* renderer) {
+  const IntegratorInfo& info = integrator_info(pr.integrator);
+  const Scenario& sc = plan.scenario;
+  RunRecord rec;
+  rec.backend = pr.entry->name;
+  rec.label = pr.label;
+  rec.integrator = info.name;
+  rec.n = pr.n;
+  Attributes& at = rec.attributes;
+  at.text["scenario"] = sc.json;
+  at.text["scenario_name"] = sc.name;
+  at.text["integrator_description"] = info.description;
+  at.text["stages"] = info.coupled_stages ? (info.passes > 1 ? "coupled: one pass per stage over the whole grid"
+                                                             : "single stage")
+                                          : "frozen neighbours: an approximation, one pass";
+  at.integer["approximation"] = info.approximation ? 1 : 0;
+  at.integer["passes_per_substep"] = info.passes;
+  at.number["dt"] = sc.dt;
+  at.number["h"] = sc.dt / sc.substeps;
+  at.integer["substeps"] = sc.substeps;
+  at.integer["frames"] = sc.frames;
+  at.integer["warmup"] = sc.warmup;
+  at.integer["diagnostics_every"] = sc.diagnostics_every;
+  at.text["render"] = plan.options.render ? "on" : "off";
+  if (pr.entry->honours_render_path && plan.options.render) at.text["render_path"] = plan.options.render_path;
+  if (renderer)
+    for (const auto& [k, v] : renderer->run_attributes()) at.text[k] = v;
+  at.text["started"] = utc_timestamp();
+  return rec;
+}
+
+// The frames of one run: each frame's times, and every diagnostics_every frames (and the last)
+// the state's energies, its displacement, the divergence check and the converged frame. On
+// return `previous` holds the last checked state (`current` the diverged one). False if a signal
+// ended the run.
+bool run_frames(const SweepPlan& plan, const RunSetup& setup, Backend& backend, Progress& progress, RunRecord& rec,
+                RunSummary& summary, HostState& current, HostState& previous) {
+  const Scenario& sc = plan.scenario;
+  const long long total_frames = static_cast<long long>(sc.frames) + sc.warmup;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  long long release_frame = 0;
+  bool moved = false;
+  if (sc.drag_enabled && setup.drag_node() >= 0)
+    release_frame = static_cast<long long>(std::ceil(sc.drag_keyframes.back().frame));
+  for (long long f = 0; f < total_frames; ++f) {
+    if (g_signal.load()) return false;
+    backend.step(f);
+    if (plan.options.render) backend.render();
+    FrameTimes t = backend.last_frame_times();
+    rec.sim_ms.push_back(t.sim_ms);
+    rec.render_ms.push_back(plan.options.render ? t.render_ms : 0.0);
+    rec.frame_ms.push_back(t.sim_ms + (plan.options.render ? t.render_ms : 0.0));
+    bool check = (f % sc.diagnostics_every == 0) || f == total_frames - 1;
+    if (!check) {
+      rec.max_displacement.push_back(nan);
+      rec.kinetic_energy.push_back(nan);
+      rec.potential_energy.push_back(nan);
+      progress.frame_done(f);
+      continue;
+    }
+    backend.download(current);
+    size_t bad = 0;
+    if (!state_is_bounded(current, setup.layout_centre(), setup.divergence_distance(), bad)) {
+      summary.status = "diverged";
+      summary.status_frame = f;
+      std::ostringstream why;
+      const dvec3& x = current.x[bad];
+      why << "node " << bad << " (ix " << bad % setup.n() << ", iy " << bad / setup.n() << ") at (" << x.x << ", "
+          << x.y << ", " << x.z << ") is non-finite or beyond " << setup.divergence_distance()
+          << " of the layout's centre";
+      summary.reason = why.str();
+      rec.attributes.integer["status_node"] = static_cast<long long>(bad);
+      rec.max_displacement.push_back(nan);
+      rec.kinetic_energy.push_back(nan);
+      rec.potential_energy.push_back(nan);
+      return true;
+    }
+    MaxDeviation md = max_displacement(current, previous);
+    Energies e = compute_energies(setup.base_params(), current);
+    rec.max_displacement.push_back(md.value);
+    rec.kinetic_energy.push_back(e.kinetic);
+    rec.potential_energy.push_back(e.potential);
+    // Converged: the first frame from the drag's release on whose displacement is under the
+    // threshold, once the grid has moved by more than it at least once.
+    if (md.value >= sc.convergence_threshold) moved = true;
+    if (summary.converged_frame < 0 && moved && f >= release_frame && md.value < sc.convergence_threshold)
+      summary.converged_frame = f;
+    std::swap(previous, current);
+    progress.frame_done(f);
+  }
+  return true;
+}
+
+// After the frames: an ok run's final state (up to --final-states-max) and snapshot, and the
+// bytes a frame moves.
+void record_final_state(const SweepPlan& plan, const PlannedRun& pr, const HostState& final_state, Backend& backend,
+                        Renderer* renderer, const RunSummary& summary, RunRecord& rec) {
+  if (pr.n <= plan.final_states_max && summary.status == "ok") {
+    rec.final_positions.resize(final_state.nodes() * 3);
+    rec.final_velocities.resize(final_state.nodes() * 3);
+    for (size_t i = 0; i < final_state.nodes(); ++i) {
+      rec.final_positions[3 * i + 0] = static_cast<float>(final_state.x[i].x);
+      rec.final_positions[3 * i + 1] = static_cast<float>(final_state.x[i].y);
+      rec.final_positions[3 * i + 2] = static_cast<float>(final_state.x[i].z);
+      rec.final_velocities[3 * i + 0] = static_cast<float>(final_state.v[i].x);
+      rec.final_velocities[3 * i + 1] = static_cast<float>(final_state.v[i].y);
+      rec.final_velocities[3 * i + 2] = static_cast<float>(final_state.v[i].z);
     }
   }
+  if (!plan.snapshot_dir.empty() && renderer && summary.status == "ok") {
+    std::string png = plan.snapshot_dir + "/" + pr.label + "_" + integrator_info(pr.integrator).name + "_" +
+                      std::to_string(pr.n) + ".png";
+    renderer->write_png(png);
+    rec.attributes.text["snapshot"] = png;
+  }
+  double bytes = backend.bytes_per_substep() * plan.scenario.substeps;
+  if (bytes > 0) rec.attributes.number["bytes_per_frame"] = bytes;
+}
 
+// Sets up and runs one run; a failure once started is the run's status. False if a signal ended it.
+bool execute_run(const SweepPlan& plan, const PlannedRun& pr, Renderer* renderer, Progress& progress, RunRecord& rec,
+                 RunSummary& summary) {
+  std::unique_ptr<Backend> backend = pr.entry->create();
+  try {
+    RunSetup setup(plan.scenario, pr.n, pr.integrator);
+    if (renderer) renderer->begin_run(setup);
+    rec.attributes.number["divergence_distance"] = setup.divergence_distance();
+    backend->init(setup, plan.options, renderer);
+    for (const auto& [k, v] : backend->run_attributes()) rec.attributes.text[k] = v;
+    HostState current, previous = setup.initial_state();
+    if (!run_frames(plan, setup, *backend, progress, rec, summary, current, previous)) return false;
+    // The final state: the last downloaded one (the last frame is always checked).
+    record_final_state(plan, pr, summary.status == "diverged" ? current : previous, *backend, renderer, summary, rec);
+  } catch (const std::exception& e) {
+    summary.status = "failed";
+    summary.reason = e.what();
+  }
+  return true;
+}
+
+// ---- Its record.
+
+// The status, and for an ok run the statistics over the measured frames (warm-up dropped; never
+// over a diverged run), into the record's attributes and the summary.
+void record_outcome(const Scenario& sc, RunRecord& rec, RunSummary& summary) {
+  Attributes& at = rec.attributes;
+  at.text["status"] = summary.status;
+  at.text["status_reason"] = summary.reason;
+  at.integer["status_frame"] = summary.status_frame;
+  at.integer["converged_frame"] = summary.converged_frame;
+  at.text["finished"] = utc_timestamp();
+  if (summary.status != "ok") return;
+  std::vector<double> sim(rec.sim_ms.begin() + sc.warmup, rec.sim_ms.end());
+  std::vector<double> ren(rec.render_ms.begin() + sc.warmup, rec.render_ms.end());
+  std::vector<double> frm(rec.frame_ms.begin() + sc.warmup, rec.frame_ms.end());
+  summary.median_sim_ms = percentile(sim, 0.5);
+  summary.p10_sim_ms = percentile(sim, 0.1);
+  summary.p90_sim_ms = percentile(sim, 0.9);
+  summary.median_render_ms = percentile(ren, 0.5);
+  summary.median_frame_ms = percentile(frm, 0.5);
+  at.number["median_sim_ms"] = summary.median_sim_ms;
+  at.number["p10_sim_ms"] = summary.p10_sim_ms;
+  at.number["p90_sim_ms"] = summary.p90_sim_ms;
+  at.number["median_render_ms"] = summary.median_render_ms;
+  at.number["p10_render_ms"] = percentile(ren, 0.1);
+  at.number["p90_render_ms"] = percentile(ren, 0.9);
+  at.number["median_frame_ms"] = summary.median_frame_ms;
+  at.number["p10_frame_ms"] = percentile(frm, 0.1);
+  at.number["p90_frame_ms"] = percentile(frm, 0.9);
+  if (at.number.count("bytes_per_frame") && summary.median_sim_ms > 0) {
+    summary.achieved_gbs = at.number["bytes_per_frame"] / (summary.median_sim_ms * 1e-3) / 1e9;
+    at.number["achieved_gbs"] = summary.achieved_gbs;
+  }
+}
+
+}  // namespace
+
+SweepResult run_sweep(const SweepPlan& plan) {
+  std::vector<PlannedRun> runs = plan_runs(plan);
+  check_host_memory(plan);
+  check_snapshot_folder(plan);
+  std::unique_ptr<ResultsFile> out = open_output(plan, runs);
+  record_sweep_environment(plan, *out);
+  std::unique_ptr<Renderer> renderer = make_renderer(plan);
   for (const auto& note : plan.notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
 
-  // ---- The runs.
   SignalGuard signals;
   SweepResult result;
-  double total_cost = 0, done_cost = 0;
-  for (const auto& r : runs) total_cost += r.cost;
-  auto sweep_start = Clock::now();
-  const bool tty = isatty(STDERR_FILENO);
-
+  Progress progress(plan, runs);
   for (size_t ri = 0; ri < runs.size(); ++ri) {
     const PlannedRun& pr = runs[ri];
-    const IntegratorInfo& info = integrator_info(pr.integrator);
     const Scenario& sc = plan.scenario;
-    RunSummary summary{pr.label, info.name, pr.n, "ok", "", -1};
-    RunRecord rec;
-    rec.backend = pr.entry->name;
-    rec.label = pr.label;
-    rec.integrator = info.name;
-    rec.n = pr.n;
-    Attributes& at = rec.attributes;
-    at.text["scenario"] = sc.json;
-    at.text["scenario_name"] = sc.name;
-    at.text["integrator_description"] = info.description;
-    at.text["stages"] = info.coupled_stages ? (info.passes > 1 ? "coupled: one pass per stage over the whole grid"
-                                                               : "single stage")
-                                            : "frozen neighbours: an approximation, one pass";
-    at.integer["approximation"] = info.approximation ? 1 : 0;
-    at.integer["passes_per_substep"] = info.passes;
-    at.number["dt"] = sc.dt;
-    at.number["h"] = sc.dt / sc.substeps;
-    at.integer["substeps"] = sc.substeps;
-    at.integer["frames"] = sc.frames;
-    at.integer["warmup"] = sc.warmup;
-    at.integer["diagnostics_every"] = sc.diagnostics_every;
-    at.text["render"] = plan.options.render ? "on" : "off";
-    if (pr.entry->honours_render_path && plan.options.render) at.text["render_path"] = plan.options.render_path;
-    if (renderer)
-      for (const auto& [k, v] : renderer->run_attributes()) at.text[k] = v;
-    at.text["started"] = utc_timestamp();
-
-    const long long total_frames = static_cast<long long>(sc.frames) + sc.warmup;
-    std::string label = pr.label + " " + info.name + " " + std::to_string(pr.n) + "^2";
-    if (!plan.quiet)
-      std::fprintf(stderr, "[run %zu/%zu] %s: starting (%lld frames, %d warm-up)\n", ri + 1, runs.size(),
-                   label.c_str(), total_frames, sc.warmup);
-
-    std::unique_ptr<Backend> backend = pr.entry->create();
-    HostState current, previous;
-    bool interrupted = false;
-    try {
-      RunSetup setup(sc, pr.n, pr.integrator);
-      if (renderer) renderer->begin_run(setup);
-      at.number["divergence_distance"] = setup.divergence_distance();
-      backend->init(setup, plan.options, renderer.get());
-      for (const auto& [k, v] : backend->run_attributes()) at.text[k] = v;
-      previous = setup.initial_state();
-      const double nan = std::numeric_limits<double>::quiet_NaN();
-      auto run_start = Clock::now();
-      auto last_print = run_start;
-      long long release_frame = 0;
-      bool moved = false;
-      if (sc.drag_enabled && setup.drag_node() >= 0)
-        release_frame = static_cast<long long>(std::ceil(sc.drag_keyframes.back().frame));
-      for (long long f = 0; f < total_frames; ++f) {
-        if (g_signal.load()) {
-          interrupted = true;
-          break;
-        }
-        backend->step(f);
-        if (plan.options.render) backend->render();
-        FrameTimes t = backend->last_frame_times();
-        rec.sim_ms.push_back(t.sim_ms);
-        rec.render_ms.push_back(plan.options.render ? t.render_ms : 0.0);
-        rec.frame_ms.push_back(t.sim_ms + (plan.options.render ? t.render_ms : 0.0));
-        bool check = (f % sc.diagnostics_every == 0) || f == total_frames - 1;
-        if (check) {
-          backend->download(current);
-          size_t bad = 0;
-          if (!state_is_bounded(current, setup.layout_centre(), setup.divergence_distance(), bad)) {
-            summary.status = "diverged";
-            summary.status_frame = f;
-            std::ostringstream why;
-            const dvec3& x = current.x[bad];
-            why << "node " << bad << " (ix " << bad % pr.n << ", iy " << bad / pr.n << ") at (" << x.x << ", " << x.y
-                << ", " << x.z << ") is non-finite or beyond " << setup.divergence_distance()
-                << " of the layout's centre";
-            summary.reason = why.str();
-            at.integer["status_node"] = static_cast<long long>(bad);
-            rec.max_displacement.push_back(nan);
-            rec.kinetic_energy.push_back(nan);
-            rec.potential_energy.push_back(nan);
-            break;
-          }
-          MaxDeviation md = max_displacement(current, previous);
-          Energies e = compute_energies(setup.base_params(), current);
-          rec.max_displacement.push_back(md.value);
-          rec.kinetic_energy.push_back(e.kinetic);
-          rec.potential_energy.push_back(e.potential);
-          // Converged: the first frame from the drag's release on whose displacement is under the
-          // threshold, once the grid has moved by more than it at least once.
-          if (md.value >= sc.convergence_threshold) moved = true;
-          if (summary.converged_frame < 0 && moved && f >= release_frame && md.value < sc.convergence_threshold)
-            summary.converged_frame = f;
-          std::swap(previous, current);
-        } else {
-          rec.max_displacement.push_back(nan);
-          rec.kinetic_energy.push_back(nan);
-          rec.potential_energy.push_back(nan);
-        }
-        auto now = Clock::now();
-        if (!plan.quiet && std::chrono::duration<double>(now - last_print).count() > (tty ? 0.5 : 10.0)) {
-          last_print = now;
-          double elapsed = std::chrono::duration<double>(now - run_start).count();
-          double fps = (f + 1) / elapsed;
-          double run_left = (total_frames - f - 1) / fps;
-          double run_fraction = double(f + 1) / total_frames;
-          double sweep_elapsed = std::chrono::duration<double>(now - sweep_start).count();
-          double progress = (done_cost + pr.cost * run_fraction) / total_cost;
-          double sweep_left = progress > 0 ? sweep_elapsed * (1 - progress) / progress : nan;
-          std::fprintf(stderr, "%s[run %zu/%zu] %s: frame %lld/%lld, %.1f frames/s, run left %s, sweep left ~%s%s",
-                       tty ? "\r" : "", ri + 1, runs.size(), label.c_str(), f + 1, total_frames, fps,
-                       format_duration(run_left).c_str(), format_duration(sweep_left).c_str(), tty ? "   " : "\n");
-        }
-      }
-      if (!interrupted) {
-        // The final state: the last downloaded one (the last frame is always checked).
-        const HostState& final_state = summary.status == "diverged" ? current : previous;
-        if (pr.n <= plan.final_states_max && summary.status == "ok") {
-          rec.final_positions.resize(final_state.nodes() * 3);
-          rec.final_velocities.resize(final_state.nodes() * 3);
-          for (size_t i = 0; i < final_state.nodes(); ++i) {
-            rec.final_positions[3 * i + 0] = static_cast<float>(final_state.x[i].x);
-            rec.final_positions[3 * i + 1] = static_cast<float>(final_state.x[i].y);
-            rec.final_positions[3 * i + 2] = static_cast<float>(final_state.x[i].z);
-            rec.final_velocities[3 * i + 0] = static_cast<float>(final_state.v[i].x);
-            rec.final_velocities[3 * i + 1] = static_cast<float>(final_state.v[i].y);
-            rec.final_velocities[3 * i + 2] = static_cast<float>(final_state.v[i].z);
-          }
-        }
-        if (!plan.snapshot_dir.empty() && renderer && summary.status == "ok") {
-          std::string png = plan.snapshot_dir + "/" + pr.label + "_" + info.name + "_" + std::to_string(pr.n) + ".png";
-          renderer->write_png(png);
-          at.text["snapshot"] = png;
-        }
-        double bytes = backend->bytes_per_substep() * sc.substeps;
-        if (bytes > 0) at.number["bytes_per_frame"] = bytes;
-      }
-    } catch (const std::exception& e) {
-      summary.status = "failed";
-      summary.reason = e.what();
-    }
-    if (tty && !plan.quiet) std::fprintf(stderr, "\r\033[K");
-    if (interrupted) {
+    std::string label = pr.label + " " + integrator_info(pr.integrator).name + " " + std::to_string(pr.n) + "^2";
+    RunSummary summary{pr.label, integrator_info(pr.integrator).name, pr.n, "ok", "", -1};
+    RunRecord rec = start_record(plan, pr, renderer.get());
+    progress.start_run(ri, pr, label, static_cast<long long>(sc.frames) + sc.warmup, sc.warmup);
+    bool finished = execute_run(plan, pr, renderer.get(), progress, rec, summary);
+    progress.end_frames();
+    if (!finished) {
       result.interrupted = true;
       std::fprintf(stderr, "springbench: interrupted during %s; that run is dropped, %zu finished runs are in %s\n",
                    label.c_str(), result.runs.size(), plan.out_path.c_str());
       break;
     }
-
-    // Statistics over the measured frames only (warm-up dropped), never over a diverged run.
-    at.text["status"] = summary.status;
-    at.text["status_reason"] = summary.reason;
-    at.integer["status_frame"] = summary.status_frame;
-    at.integer["converged_frame"] = summary.converged_frame;
-    at.text["finished"] = utc_timestamp();
-    if (summary.status == "ok") {
-      std::vector<double> sim(rec.sim_ms.begin() + sc.warmup, rec.sim_ms.end());
-      std::vector<double> ren(rec.render_ms.begin() + sc.warmup, rec.render_ms.end());
-      std::vector<double> frm(rec.frame_ms.begin() + sc.warmup, rec.frame_ms.end());
-      summary.median_sim_ms = percentile(sim, 0.5);
-      summary.p10_sim_ms = percentile(sim, 0.1);
-      summary.p90_sim_ms = percentile(sim, 0.9);
-      summary.median_render_ms = percentile(ren, 0.5);
-      summary.median_frame_ms = percentile(frm, 0.5);
-      at.number["median_sim_ms"] = summary.median_sim_ms;
-      at.number["p10_sim_ms"] = summary.p10_sim_ms;
-      at.number["p90_sim_ms"] = summary.p90_sim_ms;
-      at.number["median_render_ms"] = summary.median_render_ms;
-      at.number["p10_render_ms"] = percentile(ren, 0.1);
-      at.number["p90_render_ms"] = percentile(ren, 0.9);
-      at.number["median_frame_ms"] = summary.median_frame_ms;
-      at.number["p10_frame_ms"] = percentile(frm, 0.1);
-      at.number["p90_frame_ms"] = percentile(frm, 0.9);
-      if (at.number.count("bytes_per_frame") && summary.median_sim_ms > 0) {
-        summary.achieved_gbs = at.number["bytes_per_frame"] / (summary.median_sim_ms * 1e-3) / 1e9;
-        at.number["achieved_gbs"] = summary.achieved_gbs;
-      }
-    }
+    record_outcome(sc, rec, summary);
     try {
       out->write_run(rec);
     } catch (const std::exception& e) {
@@ -363,17 +448,8 @@ SweepResult run_sweep(const SweepPlan& plan) {
       throw std::runtime_error("writing " + label + " to " + plan.out_path + ": " + e.what() + "; that run is lost, the " +
                                std::to_string(result.runs.size()) + " runs finished before it are in the file");
     }
-    if (!plan.quiet) {
-      if (summary.status == "ok")
-        std::fprintf(stderr, "[run %zu/%zu] %s: ok, median %.3f ms/frame sim, %.3f ms render\n", ri + 1, runs.size(),
-                     label.c_str(), summary.median_sim_ms, summary.median_render_ms);
-      else
-        std::fprintf(stderr, "[run %zu/%zu] %s: %s%s: %s\n", ri + 1, runs.size(), label.c_str(), summary.status.c_str(),
-                     summary.status_frame >= 0 ? (" at frame " + std::to_string(summary.status_frame)).c_str() : "",
-                     summary.reason.c_str());
-    }
+    progress.run_written(summary);
     result.runs.push_back(summary);
-    done_cost += pr.cost;
   }
   return result;
 }
