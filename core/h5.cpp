@@ -277,7 +277,8 @@ File File::open_or_create(const std::string& path) {
     // A new file appears whole, so that no reader or other writer meets one without its header:
     // made under a temporary name and linked into place, which fails if another process got
     // there first (H5F_ACC_EXCL and link() never replace a file that appeared in the meantime).
-    std::string temp = path + ".creating-" + std::to_string(getpid());
+    auto slash = path.rfind('/');
+    std::string temp = path.substr(0, slash + 1) + "." + path.substr(slash + 1) + ".creating-" + std::to_string(getpid());
     hid_t id = H5Fcreate(temp.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
     if (id < 0) throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
     if (H5Fclose(id) < 0) {
