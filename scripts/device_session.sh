@@ -21,6 +21,13 @@
 #   CUDA kernel of each program in $PROFILE_PROGRAMS (label=path pairs, default the bundle's
 #   springbench), at $PROFILE_GRID (2048) for every integrator, then a render-off timing sweep of
 #   each program (timing_<label>.h5) and the SASS of each (in profile.tar.gz).
+# PHASE kernels (~540 s): issue 12's measurements on one card: the GPU tests; ncu over the kernels
+#   of the program before the change ($OLD_PROGRAM, if given) and of this one (exact and fast math,
+#   cuda_fused on stiff_cloth too); a render-off sweep of every CUDA backend and gl_compute for the
+#   roofline (sweep_roofline.h5: 256..2048 every integrator, 4096 and 8192 the two Euler methods,
+#   fast math beside exact); stiff_cloth's 16 substeps with frames as graphs and launched, and
+#   cuda_fused at K = 1, 2, 4, 8 (sweep_stiff.h5); the program before the change timed beside
+#   (sweep_old.h5); the readback probe (readback_probe.h5).
 # PHASE render (~150 s): the renderers and render paths (issue 13): the GL, GPU and external-path
 #   tests, then explicit Euler on the paper scenario at 64..2048 in one file (render.h5): both
 #   renderers (--renderer points|compute) for every GPU backend, with snapshots, and the CUDA
@@ -30,11 +37,18 @@
 # PHASE rest: the CPU backends' sweep (a second file; the report merges them), the order and
 #   stability studies, compute-sanitizer racecheck, cuda_smem's block shapes and the perf gate's
 #   baseline (scripts/make_gpu_baseline.sh).
+# PHASE cpu (about two minutes, no GPU work): the host CPU (lscpu, springbench list: the triad and
+#   cpu_omp's vector paths); cpu_omp on one thread beside the plain scalar loop at 512^2 in one
+#   microbenchmark run (cpu_reference.json, the ratio in cpu.log); cpu_omp's thread scaling at
+#   1024^2 and 2048^2, semi-implicit Euler, rendering off, threads pinned, one file per thread count
+#   (scaling_t<T>.h5, for report.py --scaling). libgomp's default wait policy (a short spin, then
+#   sleep) instead of this script's passive one: passive wakes every thread at every pass, and an
+#   active policy would leave the triad's idle threads spinning beside a one-thread run.
 #
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|render}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|render|profile|kernels|cpu}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -123,6 +137,7 @@ finish() {
   grep -hE "^\[  (PASSED|FAILED|SKIPPED) |^\[  FAILED  \]|FAILED TEST" "$LOGS"/tests.log 2>/dev/null | head -30
   grep -hE "ERROR SUMMARY|RACECHECK SUMMARY" "$LOGS"/sanitizer.log 2>/dev/null
   tail -n 2 "$LOGS"/agree.log 2>/dev/null
+  grep -h "over cpu_scalar_reference" "$LOGS"/cpu.log 2>/dev/null
   echo "=== steps"
   printf '%s\n' "${steps[@]}"
 }
@@ -226,8 +241,8 @@ profile_programs() {
     i=$((i + 1))
   done
 }
-profile_pack() {  # reports of the first program only (they are large); raw CSVs and SASS for all
-  find "$LOGS/profile" -mindepth 2 -name '*.ncu-rep' ! -path "$LOGS/profile/$1/*" -delete
+profile_pack() {  # profile_pack GLOB: only the reports matching GLOB are kept (they are large); CSVs and SASS for all
+  find "$LOGS/profile" -mindepth 2 -name '*.ncu-rep' ! -path "$LOGS/profile/$1" -delete
   tar -czf "$OUT/profile.tar.gz" -C "$LOGS" profile
 }
 
@@ -320,7 +335,105 @@ profile)
       --frames 60 --warmup 10 --final-states-max 0 --quiet --out "$OUT/graph_probe.h5")
   step "graph probe" graph.log 40 "$SB" run "${gp[@]}"
   step "graph probe" graph.log 40 "$SB" run "${gp[@]}" --cuda-graph off
-  profile_pack "${programs[0]%%=*}"
+  profile_pack "${programs[0]%%=*}/*"
+  ;;
+session)
+  # Everything one call can hold when starts are scarce, the most important first, each step cut
+  # to what is left of $BUDGET: the GPU tests, the roofline of every CUDA backend and gl_compute,
+  # stiff_cloth's graphs and cuda_fused's K, ncu before and after, the renderers at 64^2 and 2048^2,
+  # cpu_omp's thread scaling, the big grids, the readback probe, the agreement check.
+  machine 20
+  gpu_tests 60
+  ro=(--render off --final-states-max 0 --quiet)
+  rf=(--backend cuda_naive,cuda_smem,cuda_fused,gl_compute --frames 30 --warmup 5 --diagnostics-every 12 "${ro[@]}"
+      --out "$OUT/sweep_roofline.h5")
+  step "roofline" sweep.log 90 "$SB" run "${rf[@]}" --grid 256,1024,2048
+  st=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,2048 --frames 40 --warmup 5 "${ro[@]}"
+      --out "$OUT/sweep_stiff.h5")
+  step "stiff" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused
+  step "stiff nograph" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
+  for k in 1 2 8; do step "stiff k$k" sweep.log 15 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
+  step "stiff fast" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_smem,cuda_fused --cuda-math fast
+  step "stiff fast k8" sweep.log 15 "$SB" run "${st[@]}" --backend cuda_fused --fuse 8 --cuda-math fast
+  ncu_until=$((SECONDS + ${NCU_BUDGET:-80}))
+  ncu_left() { [ $SECONDS -lt $ncu_until ]; }
+  [ -n "${OLD_PROGRAM:-}" ] && ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" \
+    PROFILE_INTEGRATORS="explicit_euler" profile_one old "$OLD_PROGRAM"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem cuda_fused" \
+    PROFILE_INTEGRATORS="explicit_euler semi_implicit_euler" profile_one current "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_fused" PROFILE_INTEGRATORS="semi_implicit_euler" \
+    PROFILE_RUN_OPTIONS="--scenario stiff_cloth --fuse 8" profile_one fused8 "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
+    PROFILE_RUN_OPTIONS="--cuda-math fast" profile_one fast "$SB"
+  # Renderers (issue 13): both, at the two sizes the targets name, CUDA on interop and external.
+  rc=(run --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --diagnostics-every 50
+      --final-states-max 0 --quiet --out "$OUT/render.h5")
+  for renderer in compute points; do
+    step "render $renderer" sweep.log 25 "$SB" "${rc[@]}" --backend cuda_smem,gl_compute --renderer "$renderer" \
+      --snapshot "$SNAP"
+    step "render external $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_smem,cuda_fused \
+      --render-path external --renderer "$renderer"
+  done
+  # cpu_omp's thread scaling on this host (issue 14): 1 and 16 threads, the two the efficiency needs.
+  for t in 1 16; do
+    step "cpu_omp $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
+      --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 20 --warmup 3 \
+      --diagnostics-every 25 --final-states-max 0 --quiet --out "$OUT/scaling_t$t.h5"
+  done
+  step "roofline big" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused \
+    --integrator explicit_euler,semi_implicit_euler --grid 4096,8192 --frames 10 --warmup 2 --diagnostics-every 12
+  rb=(--backend cuda_smem --integrator explicit_euler --grid 64,2048 --frames 30 --warmup 5 --final-states-max 0 --quiet)
+  step "readback probe" readback.log 20 "$SB" run "${rb[@]}" --render-path readback --out "$LOGS/readback.h5"
+  step "readback presync" readback.log 20 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path readback \
+    --out "$LOGS/readback_presync.h5"
+  step agree agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused --grid 32 --frames 50 \
+    --out "$LOGS/agree_exact.h5"
+  step "agree fast" agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast --grid 32 \
+    --frames 50 --out "$LOGS/agree_fast.h5"
+  [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
+  ;;
+kernels)
+  # The most important first: every step's limit is cut to what is left of the budget.
+  machine 20
+  gpu_tests 60
+  ro=(--render off --final-states-max 0 --quiet)
+  # The roofline: every CUDA backend and the GL backends, rendering off, exact math.
+  rf=(--backend cuda_naive,cuda_smem,cuda_fused,gl_compute,gl_tf --frames 40 --warmup 5 --diagnostics-every 15
+      "${ro[@]}" --out "$OUT/sweep_roofline.h5")
+  step "roofline" sweep.log 150 "$SB" run "${rf[@]}" --grid 256,1024,2048
+  # stiff_cloth: 16 substeps a frame; graphs against launches, cuda_fused's K, fast math.
+  st=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,2048 "${ro[@]}" --out "$OUT/sweep_stiff.h5")
+  step "stiff" sweep.log 40 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused
+  step "stiff nograph" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
+  for k in 1 2 8; do step "stiff k$k" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
+  step "stiff fast" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast
+  step "stiff fast k8" sweep.log 25 "$SB" run "${st[@]}" --backend cuda_fused --fuse 8 --cuda-math fast
+  # ncu (the profile before and after the change), within its own share of the budget.
+  ncu_until=$((SECONDS + ${NCU_BUDGET:-150}))
+  ncu_left() { [ $SECONDS -lt $ncu_until ]; }
+  [ -n "${OLD_PROGRAM:-}" ] && ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" \
+    PROFILE_INTEGRATORS="explicit_euler rk4" profile_one old "$OLD_PROGRAM"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem cuda_fused" \
+    PROFILE_INTEGRATORS="explicit_euler semi_implicit_euler rk4" profile_one current "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_fused" PROFILE_INTEGRATORS="semi_implicit_euler" \
+    PROFILE_RUN_OPTIONS="--scenario stiff_cloth --fuse 8" profile_one fused8 "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
+    PROFILE_RUN_OPTIONS="--cuda-math fast" profile_one fast "$SB"
+  # Bigger grids (the two Euler methods), the program before the change on the same card, fast math.
+  step "roofline big" sweep.log 90 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused,gl_compute \
+    --integrator explicit_euler,semi_implicit_euler --grid 4096,8192 --frames 15 --warmup 3 --diagnostics-every 18
+  [ -n "${OLD_PROGRAM:-}" ] && step "old program" sweep.log 40 "$OLD_PROGRAM" run --backend cuda_naive,cuda_smem \
+    --integrator explicit_euler,semi_implicit_euler,rk4 --grid 1024,2048 --frames 40 --warmup 5 "${ro[@]}" \
+    --out "$OUT/sweep_old.h5"
+  step "roofline fast" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast \
+    --integrator explicit_euler,semi_implicit_euler,rk4 --grid 256,1024,2048
+  # The readback path's extra sim_ms: both paths, then with the CUDA context woken before the timer.
+  rb=(--backend cuda_naive --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --final-states-max 0 --quiet)
+  step "readback probe" readback.log 30 "$SB" run "${rb[@]}" --render-path interop --out "$OUT/readback_probe.h5"
+  step "readback probe" readback.log 30 "$SB" run "${rb[@]}" --render-path readback --out "$OUT/readback_probe.h5"
+  step "readback presync" readback.log 30 env SPRINGBENCH_DIAG_PRESYNC=1 "$SB" run "${rb[@]}" --render-path readback \
+    --out "$LOGS/readback_presync.h5"
+  [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
   ;;
 render)
   # Issue 13. One file, one card: every combination is a label of its own in render.h5
@@ -340,6 +453,23 @@ render)
       step "render $path $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_naive,cuda_smem \
         --render-path "$path" --renderer "$renderer"
     done
+  done
+  ;;
+cpu)
+  cpu_deadline=$((SECONDS + 120))
+  [ "$cpu_deadline" -lt "$deadline" ] && deadline=$cpu_deadline
+  MB=$BIN/springbench_microbench
+  step lscpu machine.log 10 lscpu
+  step list machine.log 30 "$SB" list
+  step "cpu_omp vs scalar reference" cpu.log 40 env -u OMP_WAIT_POLICY "$MB" \
+    --backends cpu_omp,cpu_scalar_reference --integrators semi_implicit_euler --grids 512 --threads 1 \
+    --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
+    --benchmark_out="$OUT/cpu_reference.json" --benchmark_out_format=json
+  # One thread and all 16 first: the two the efficiency needs.
+  for t in 1 16 8 4 2; do
+    step "cpu_omp scaling $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
+      --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 10 \
+      --diagnostics-every 25 --final-states-max 0 --quiet --out "$OUT/scaling_t$t.h5"
   done
   ;;
 *)

@@ -66,7 +66,7 @@ TEST(Driver, ListAlignsItsColumnsAndPrintsSharedDeviceStringsOnce) {
     return k;
   };
   // In CI the GL backends run on llvmpipe: its strings appear exactly once.
-  int gl_available = count("runs on: the device listed below");
+  int gl_available = count("  gl_tf             available ");
   EXPECT_EQ(count("gl_renderer"), gl_available > 0 ? 1 : 0) << list.output;
   EXPECT_LE(count("llvmpipe ("), 1) << list.output;
 }

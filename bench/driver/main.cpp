@@ -45,6 +45,8 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --warmup W             warm-up frames run first and left out of the statistics (default: the scenario's)
   --substeps S           substeps per frame (default: the scenario's)
   --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
+  --cpu-simd P           cpu_omp's vector kernel: auto (the widest this CPU has: avx512, else avx2,
+                         else scalar), scalar, avx2 or avx512; one this CPU lacks is an error
   --out FILE.h5          output file (default: results/sweep-<UTC time>.h5); an existing file is
                          added to, never overwritten: a run already in it is an error
   --render on|off        draw every frame through the renderer (default: on when a renderer can
@@ -57,12 +59,13 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          and <backend>+readback
   --renderer points|compute   draw with GL_POINTS (the paper's, the default) or the compute-shader
                          rasteriser (one pixel per point; runs stored as <backend>+compute)
-  --block WxH            CUDA block shape (default 8x8)
+  --block WxH            CUDA block shape (default 8x8; cuda_fused: the output region, 32x16)
   --cuda-math exact|fast CUDA kernels compiled exact (bit-identical to cpu_naive, the default) or with
                          fast math (fused multiply-add, approximate division and square root); fast
                          runs are stored as <backend>+fast
   --cuda-graph on|off    CUDA backends: replay each frame as one captured CUDA graph (default on) or
                          launch its passes one by one (stored as <backend>+nograph)
+  --fuse K               cuda_fused: substeps per launch (default 4; stored as cuda_fused+kK otherwise)
   --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
   --workgroup N          gl_compute work-group size (default 256)
@@ -75,7 +78,7 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
 agree  Every selected backend x integrator x grid against the float64 CPU model and against
        cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
        backend, integrator, frame, node and both positions. Bounds: README "Agreement".
-  --scenario, --backend, --integrator, --threads, --gl-device, --block, --cuda-math as for run
+  --scenario, --backend, --integrator, --threads, --cpu-simd, --gl-device, --block, --cuda-math, --fuse as for run
   --grid N,...           grid sizes (default 32)
   --frames F             the checked horizon (default 50)
   --long-frames L        also run to frame L and report how the deviation grows (not checked)
@@ -155,6 +158,7 @@ class Args {
 void read_backend_options(Args& args, BackendOptions& o) {
   std::string v;
   if (args.get("--threads", v)) o.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
+  if (args.get("--cpu-simd", v)) o.cpu_simd = parse_cpu_simd("--cpu-simd", v);
   if (args.get("--render-path", v)) {
     if (v != "interop" && v != "external" && v != "readback")
       usage_error("--render-path: '" + v + "' is not interop, external or readback");
@@ -170,6 +174,7 @@ void read_backend_options(Args& args, BackendOptions& o) {
     if (v != "exact" && v != "fast") usage_error("--cuda-math: '" + v + "' is not exact or fast");
     o.cuda_math = v;
   }
+  if (args.get("--fuse", v)) o.fuse_substeps = static_cast<int>(parse_int("--fuse", v, 1, 64));
   if (args.get("--cuda-graph", v)) {
     if (v != "on" && v != "off") usage_error("--cuda-graph: '" + v + "' is not on or off");
     o.cuda_graph = v == "on";
@@ -275,14 +280,18 @@ int command_list(Args& args) {
     std::printf("  %-*s %-*s %s\n", name_width, e.name.c_str(), status_width, a.available ? "available" : "unavailable",
                 e.description.c_str());
     Environment env = a.available && e.environment ? e.environment(options) : Environment{};
-    if (env.empty()) {
-      std::printf("%s%s%s\n", indent.c_str(), a.available ? "" : "reason: ", a.reason.c_str());
-      continue;
-    }
+    // An availability line that names the device (GL's renderer, version and EGL device) would
+    // repeat what the environment block says: it holds one of its longer values (a short one,
+    // such as a thread count, may occur in it by chance).
+    bool repeats = std::any_of(env.begin(), env.end(), [&](const auto& kv) {
+      return kv.second.size() >= 12 && a.reason.find(kv.second) != std::string::npos;
+    });
+    std::printf("%s%s%s\n", indent.c_str(), a.available ? "" : "reason: ",
+                repeats ? "runs on: the device listed below" : a.reason.c_str());
+    if (env.empty()) continue;
     auto group = std::find_if(shared.begin(), shared.end(), [&](const auto& g) { return g.first == env; });
     if (group == shared.end()) group = shared.insert(shared.end(), {env, {}});
     group->second.push_back(e.name);
-    std::printf("%sruns on: the device listed below\n", indent.c_str());
   }
   for (const auto& [env, names] : shared) {
     std::string who;
