@@ -50,8 +50,9 @@ void ensure_room(const std::string& path, double bytes) {
   struct rlimit limit {};
   if (getrlimit(RLIMIT_FSIZE, &limit) == 0 && limit.rlim_cur != RLIM_INFINITY && size + bytes > double(limit.rlim_cur))
     throw OutputFullError("it would pass the file-size limit (ulimit -f: " + std::to_string(limit.rlim_cur) +
-                          " bytes): the file holds " + std::to_string(static_cast<long long>(size)) + " bytes and this write needs up to " +
-                          std::to_string(static_cast<long long>(bytes)) + " more");
+                          " bytes): the file holds " + std::to_string(static_cast<long long>(size)) +
+                          " bytes and this write needs up to " + std::to_string(static_cast<long long>(bytes)) +
+                          " more");
   std::string folder = std::filesystem::path(path).parent_path().string();
   auto free_bytes = [&] {
     struct statvfs fs {};
@@ -87,18 +88,9 @@ void release_room(const std::string& path, double bytes) {
 // nothing) and `write`, and closes the file; a write that throws leaves the file abandoned.
 template <class Check, class Write>
 void write_with_room(const std::string& path, double room, Check check, Write write) {
-  const bool created = !std::filesystem::exists(path);
-  if (created) ensure_room(path, room);  // the file-size limit, before a file is made
+  if (!std::filesystem::exists(path)) ensure_room(path, room);  // the file-size limit, before a file is made
   h5::File file = h5::File::open_or_create(path);
-  try {
-    ensure_room(path, room);  // now that this process holds the file: from where other writers left it
-  } catch (const OutputFullError&) {
-    if (created) {  // no room for even the new file's header: it is this process's and empty
-      file.abandon();
-      std::filesystem::remove(path);
-    }
-    throw;
-  }
+  ensure_room(path, room);  // now that this process holds the file: from where other writers left it
   check(file);
   try {
     write(file);
