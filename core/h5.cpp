@@ -268,9 +268,14 @@ File File::open_or_create(const std::string& path) {
       }
       if (H5Fis_hdf5(path.c_str()) <= 0)
         throw H5Error("output " + path + " exists and is not an HDF5 file; not touching it");
+      errno = 0;
       hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
       if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
-      if (locked_by_another(path, true) && !waited_long) continue;  // another process got there first
+      // Another process got there first (HDF5's flock failed: EWOULDBLOCK), and may be gone already.
+      if ((errno == EWOULDBLOCK || locked_by_another(path, true)) && !waited_long) {
+        pause_before_retry();
+        continue;
+      }
       throw H5Error("cannot open " + path + " for writing (permissions, or another process has kept it open for " +
                     std::to_string(kLockWait.count()) + " s)");
     }
@@ -307,9 +312,11 @@ File File::open_read_only(const std::string& path) {
   if (stat(path.c_str(), &st) == 0 && H5Fis_hdf5(path.c_str()) <= 0)
     throw H5Error(path + " exists and is not an HDF5 file; not touching it");
   for (;;) {
+    errno = 0;
     hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
     if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
-    if (!locked_by_another(path, false) || Clock::now() > deadline) throw H5Error("cannot open " + path + " as an HDF5 file");
+    bool locked = errno == EWOULDBLOCK || locked_by_another(path, false);
+    if (!locked || Clock::now() > deadline) throw H5Error("cannot open " + path + " as an HDF5 file");
     pause_before_retry();
   }
 }
