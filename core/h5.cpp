@@ -1,9 +1,15 @@
 #include "h5.hpp"
 
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <chrono>
 #include <cstring>
+#include <thread>
 
 namespace sb::h5 {
 
@@ -20,10 +26,31 @@ void check_status(herr_t status, const std::string& what) {
 void silence_hdf5_errors() {
   static bool done = false;
   if (!done) {
+    H5dont_atexit();
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
     done = true;
   }
 }
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+// How long an open waits for another process's lock: the longest a run's write takes, with room.
+constexpr auto kLockWait = std::chrono::seconds(300);
+
+// Whether another process holds a lock on `path` that an HDF5 open for writing (exclusive) or
+// reading (shared) would conflict with. The probe's own lock goes with its descriptor.
+bool locked_by_another(const std::string& path, bool for_writing) {
+  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  bool locked = flock(fd, (for_writing ? LOCK_EX : LOCK_SH) | LOCK_NB) != 0 && errno == EWOULDBLOCK;
+  ::close(fd);
+  return locked;
+}
+
+void pause_before_retry() { std::this_thread::sleep_for(std::chrono::milliseconds(10 + std::rand() % 20)); }
+
+}  // namespace
 
 Handle::Handle(hid_t id, Closer closer, const std::string& what) : id_(check(id, what)), closer_(closer) {}
 
@@ -230,31 +257,93 @@ std::vector<float> Location::read_floats(const std::string& name, std::vector<hs
 
 File File::open_or_create(const std::string& path) {
   silence_hdf5_errors();
-  struct stat st {};
-  hid_t id;
-  if (stat(path.c_str(), &st) == 0) {
-    if (H5Fis_hdf5(path.c_str()) <= 0)
-      throw H5Error("output " + path + " exists and is not an HDF5 file; not touching it");
-    id = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    if (id < 0) throw H5Error("cannot open " + path + " for writing (permissions, or another process has it open)");
-  } else {
-    // H5F_ACC_EXCL: never truncate a file that appeared in the meantime.
-    id = H5Fcreate(path.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
+  const auto deadline = Clock::now() + kLockWait;
+  for (;;) {
+    const bool waited_long = Clock::now() > deadline;
+    struct stat st {};
+    if (stat(path.c_str(), &st) == 0) {
+      if (locked_by_another(path, true) && !waited_long) {
+        pause_before_retry();
+        continue;
+      }
+      if (H5Fis_hdf5(path.c_str()) <= 0)
+        throw H5Error("output " + path + " exists and is not an HDF5 file; not touching it");
+      errno = 0;
+      hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+      if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
+      // Another process got there first (HDF5's flock failed: EWOULDBLOCK), and may be gone already.
+      if ((errno == EWOULDBLOCK || locked_by_another(path, true)) && !waited_long) {
+        pause_before_retry();
+        continue;
+      }
+      throw H5Error("cannot open " + path + " for writing (permissions, or another process has kept it open for " +
+                    std::to_string(kLockWait.count()) + " s)");
+    }
+    // A new file appears whole, so that no reader or other writer meets one without its header:
+    // made under a temporary name and linked into place, which fails if another process got
+    // there first (H5F_ACC_EXCL and link() never replace a file that appeared in the meantime).
+    auto slash = path.rfind('/');
+    std::string temp = path.substr(0, slash + 1) + "." + path.substr(slash + 1) + ".creating-" + std::to_string(getpid());
+    hid_t id = H5Fcreate(temp.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
     if (id < 0) throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
+    if (H5Fclose(id) < 0) {
+      ::unlink(temp.c_str());
+      throw H5Error("cannot create " + path + ": HDF5 could not write its header");
+    }
+    int linked = ::link(temp.c_str(), path.c_str()), err = errno;
+    ::unlink(temp.c_str());
+    if (linked != 0 && err == EEXIST) continue;  // another process created it first: open that one
+    if (linked != 0 && err != EPERM && err != EOPNOTSUPP)
+      throw H5Error("cannot create " + path + ": " + std::strerror(err));
+    if (linked != 0) {  // a file system without hard links: created in place
+      id = H5Fcreate(path.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
+      if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
+      if (stat(path.c_str(), &st) == 0 && !waited_long) continue;
+      throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
+    }
   }
-  return File(Handle(id, H5Fclose, "opening " + path));
 }
 
 File File::open_read_only(const std::string& path) {
   silence_hdf5_errors();
+  const auto deadline = Clock::now() + kLockWait;
+  while (locked_by_another(path, false) && Clock::now() < deadline) pause_before_retry();
   struct stat st {};
   if (stat(path.c_str(), &st) == 0 && H5Fis_hdf5(path.c_str()) <= 0)
     throw H5Error(path + " exists and is not an HDF5 file; not touching it");
-  hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
-  if (id < 0) throw H5Error("cannot open " + path + " as an HDF5 file");
-  return File(Handle(id, H5Fclose, "opening " + path));
+  for (;;) {
+    errno = 0;
+    hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
+    bool locked = errno == EWOULDBLOCK || locked_by_another(path, false);
+    if (!locked || Clock::now() > deadline) throw H5Error("cannot open " + path + " as an HDF5 file");
+    pause_before_retry();
+  }
 }
 
-void File::flush() const { check_status(H5Fflush(id(), H5F_SCOPE_GLOBAL), "flushing the file"); }
+void File::abandon() { Location::release(); }
+
+void File::flush() const {
+  // Room beyond the end of allocation in case the flush places more (measured: it only gives
+  // back what its aggregators did not use); the file is trimmed back to that end afterwards.
+  constexpr hsize_t kSlack = 64 * 1024;
+  haddr_t eoa = 0;
+  check_status(H5Fget_eoa(id(), &eoa), "reading the file's end of allocation");
+  int fd = ::open(path_.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd < 0) throw H5Error("HDF5: flushing " + path_ + ": cannot open it to make room: " + std::strerror(errno));
+  struct stat st {};
+  int err = fstat(fd, &st) != 0 ? errno : 0;
+  if (!err && static_cast<hsize_t>(st.st_size) < eoa + kSlack)
+    err = posix_fallocate(fd, st.st_size, static_cast<off_t>(eoa + kSlack - st.st_size));
+  if (err) {
+    ::close(fd);
+    throw H5Error("HDF5: no room to flush " + path_ + ": " + std::strerror(err));
+  }
+  herr_t flushed = H5Fflush(id(), H5F_SCOPE_GLOBAL);
+  if (flushed >= 0 && H5Fget_eoa(id(), &eoa) >= 0 && fstat(fd, &st) == 0 && static_cast<hsize_t>(st.st_size) > eoa)
+    (void)!ftruncate(fd, static_cast<off_t>(eoa));
+  ::close(fd);
+  check_status(flushed, "flushing the file");
+}
 
 }  // namespace sb::h5

@@ -547,6 +547,113 @@ class SnapshotInPlace(unittest.TestCase):
                 self.assertIn('src="snapshots/gl_tf_explicit_euler_64.png"', fh.read())
 
 
+class SnapshotsNotKept(unittest.TestCase):
+    """Snapshots a run recorded in a scratch folder that is gone: the report shows those it finds
+    (smallest and largest grid of them) and says once how many were not kept, naming no file."""
+
+    def write(self, tmp, kept_grids):
+        import matplotlib.pyplot as plt
+        os.makedirs(os.path.join(tmp, "snapshots"))
+        runs = []
+        for n in (64, 128, 256, 512):
+            name = f"gl_tf_explicit_euler_{n}.png"
+            if n in kept_grids:
+                plt.imsave(os.path.join(tmp, "snapshots", name), np.zeros((4, 4)))
+            runs.append(dict(label="gl_tf", integrator="explicit_euler", n=n, sim=[1.0, 2.0, 3.0, 4.0],
+                             attrs={"snapshot": f"/tmp/tmp.gone1234/{name}"}))
+        h5 = os.path.join(tmp, "sweep.h5")
+        write_file(h5, runs)
+        out = os.path.join(tmp, "r")
+        status, err = run_report([h5, "--out", out])
+        self.assertEqual(status, 0, err)
+        with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
+            text = fh.read()
+        return text[text.index("## Snapshots"):text.index("## Reading")]
+
+    def test_those_found_are_shown_and_the_rest_counted_once(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            section = self.write(tmp, kept_grids=(128, 256))
+        self.assertIn('src="snapshots/gl_tf_explicit_euler_128.png"', section)
+        self.assertIn('src="snapshots/gl_tf_explicit_euler_256.png"', section)
+        self.assertNotIn("_64.png", section)
+        self.assertNotIn("_512.png", section)
+        self.assertEqual(section.count("not kept"), 1, section)
+        self.assertIn("2 of the 4 snapshots that the runs recorded were not kept: they were written to "
+                      "`/tmp/tmp.gone1234`", section)
+
+    def test_none_kept(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            section = self.write(tmp, kept_grids=())
+        self.assertNotIn("<img", section)
+        self.assertNotIn("No run in the input has a snapshot", section)
+        self.assertIn("4 of the 4 snapshots that the runs recorded were not kept", section)
+
+
+class TimersInTheEnvironment(unittest.TestCase):
+    def test_one_line_per_timer_with_its_count_and_the_range_of_its_readings(self):
+        calibrations = [("20.65", "21.0"), ("16.75", "17.3"), ("1.256", "1.6"), ("82.58", "82.9"), ("18.01", "18.6")]
+        runs = [dict(label="gl_tf", integrator="explicit_euler", n=16 << k, sim=[1.0, 2.0, 3.0, 4.0],
+                     attrs={"timer": f"GL_TIME_ELAPSED query (it read {a} ms over a calibration of {b} ms wall time)"})
+                for k, (a, b) in enumerate(calibrations)]
+        runs += [dict(label="cpu_omp", integrator="explicit_euler", n=n, sim=[1.0, 2.0, 3.0, 4.0]) for n in (16, 32)]
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = os.path.join(tmp, "s.h5")
+            write_file(h5, runs)
+            status, err = run_report([h5, "--out", os.path.join(tmp, "r")])
+            self.assertEqual(status, 0, err)
+            with open(os.path.join(tmp, "r", "REPORT.md"), encoding="utf-8") as fh:
+                cell = [line for line in fh if line.startswith("| timers |")]
+        self.assertEqual(len(cell), 1)
+        lines = cell[0][len("| timers | "):].rstrip(" |\n").split("<br>")
+        self.assertEqual(lines, [
+            "test timer (cpu_omp; 2 runs)",
+            "GL_TIME_ELAPSED query (it read 1.256 to 82.58 ms over a calibration of 1.6 to 82.9 ms wall time) "
+            "(gl_tf; 5 runs)"])
+
+
+def damaged_copy(src, dst, obj=None):
+    """A copy of an HDF5 file cut to half its length (obj None), or with the header of object
+    `obj` overwritten: what a disk, a copy or a killed writer may leave."""
+    if obj is None:
+        with open(src, "rb") as fh:
+            data = fh.read()
+        with open(dst, "wb") as fh:
+            fh.write(data[:len(data) // 2])
+        return dst
+    with h5py.File(src, "r") as f:
+        addr = h5py.h5o.get_info(f[obj].id).addr
+    shutil.copyfile(src, dst)
+    with open(dst, "r+b") as fh:
+        fh.seek(addr)
+        fh.write(b"\xff" * 16)
+    return dst
+
+
+class DamagedInput(unittest.TestCase):
+    """A truncated or overwritten file: one line naming it, exit 1, no traceback, no report."""
+
+    def test_one_line_naming_the_file(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            good = os.path.join(tmp, "good.h5")
+            write_file(good, [dict(label="cpu_omp", integrator=i, n=n, sim=[1.0, 2.0, 3.0, 4.0])
+                              for i in ("explicit_euler", "rk4") for n in (64, 128)])
+            cases = [(None, "not a readable HDF5 file (Unable to open file (truncated file"),
+                     ("runs/cpu_omp/rk4", "damaged, cannot read /runs/cpu_omp/"),
+                     ("runs/cpu_omp/rk4/128", "damaged, cannot read /runs/cpu_omp/rk4/"),
+                     ("runs/cpu_omp/rk4/128/frame_ms", "damaged, cannot read /runs/cpu_omp/rk4/128 ("),
+                     ("sweeps/0", "damaged, cannot read /sweeps/0 (")]
+            for k, (obj, message) in enumerate(cases):
+                with self.subTest(damaged=obj or "truncated"):
+                    bad = damaged_copy(good, os.path.join(tmp, f"bad{k}.h5"), obj)
+                    out = os.path.join(tmp, f"r{k}")
+                    p = subprocess.run([PYTHON, REPORT_PY, bad, "--out", out], capture_output=True, text=True,
+                                       timeout=120)
+                    self.assertEqual(p.returncode, 1, p.stderr)
+                    self.assertEqual(len(p.stderr.strip().splitlines()), 1, p.stderr)
+                    self.assertTrue(p.stderr.startswith(f"report.py: error: {bad}: {message}"), p.stderr)
+                    self.assertFalse(os.path.exists(os.path.join(out, "REPORT.md")))
+
+
 class TwoSweepsOneFile(unittest.TestCase):
     def test_copy_bandwidth_from_the_other_sweep_on_the_same_card(self):
         with tempfile.TemporaryDirectory() as tmp:

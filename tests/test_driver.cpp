@@ -7,6 +7,8 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <set>
+#include <sstream>
 #include <thread>
 
 #include "core/h5.hpp"
@@ -33,6 +35,40 @@ TEST(Driver, HelpAndListDescribeTheTool) {
   EXPECT_EQ(list.status, 0);
   for (const char* expected : {"cpu_naive", "cpu_omp", "available", "rk4", "verlet", "paper", "drape"})
     EXPECT_NE(list.output.find(expected), std::string::npos) << expected;
+}
+
+// Every backend's status and description start in the same columns, whatever its name's length
+// (gl_tf_passthrough is the longest), and what GL backends run on is printed once, not per backend.
+TEST(Driver, ListAlignsItsColumnsAndPrintsSharedDeviceStringsOnce) {
+  auto list = run_command(sbtest::springbench() + " list");
+  ASSERT_EQ(list.status, 0) << list.output;
+  std::istringstream lines(list.output.substr(0, list.output.find("\nintegrators:")));
+  std::string line;
+  std::set<size_t> status_columns, description_columns;
+  int backends = 0;
+  while (std::getline(lines, line)) {
+    if (line.size() < 3 || line.rfind("  ", 0) != 0 || line[2] == ' ') continue;  // not a backend's first line
+    if (line.find(" available ") == std::string::npos && line.find(" unavailable ") == std::string::npos) continue;
+    ++backends;
+    size_t name_end = line.find(' ', 2);
+    size_t status = line.find_first_not_of(' ', name_end);
+    size_t description = line.find_first_not_of(' ', line.find(' ', status));
+    status_columns.insert(status);
+    description_columns.insert(description);
+  }
+  EXPECT_GE(backends, 8) << list.output;
+  EXPECT_EQ(status_columns.size(), 1u) << list.output;
+  EXPECT_EQ(description_columns.size(), 1u) << list.output;
+  EXPECT_NE(list.output.find("  gl_tf_passthrough "), std::string::npos) << list.output;
+  auto count = [&](const std::string& what) {
+    int k = 0;
+    for (size_t at = list.output.find(what); at != std::string::npos; at = list.output.find(what, at + 1)) ++k;
+    return k;
+  };
+  // In CI the GL backends run on llvmpipe: its strings appear exactly once.
+  int gl_available = count("  gl_tf             available ");
+  EXPECT_EQ(count("gl_renderer"), gl_available > 0 ? 1 : 0) << list.output;
+  EXPECT_LE(count("llvmpipe ("), 1) << list.output;
 }
 
 TEST(Driver, SweepWritesEveryRunWithItsDataAndPrintsASummary) {
@@ -131,6 +167,45 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
       {"bad renderer", "--renderer splats --out " + out, "--renderer: 'splats' is not points or compute"},
       {"bad render path", "--render-path shared --out " + out,
        "--render-path: 'shared' is not interop, external or readback"},
+      // A repeated name or size would run twice and fail the second time ("already holds"), after
+      // the first had run: refused before anything runs.
+      {"repeated grid", "--backend cpu_naive --grid 8,12,8 --out " + out, "--grid: 8 is given twice"},
+      {"repeated backend", "--backend cpu_naive,cpu_omp,cpu_naive --grid 8 --out " + out,
+       "--backend: cpu_naive is given twice"},
+      {"repeated integrator", "--backend cpu_naive --integrator rk4,verlet,rk4 --grid 8 --out " + out,
+       "--integrator: rk4 is given twice"},
+      {"integrator in all and by name", "--backend cpu_naive --integrator all,rk4 --grid 8 --out " + out,
+       "--integrator: rk4 is given twice"},
+      {"repeated scenario grid",
+       "--scenario " + scenario_file("g.json", with("\"grid_sizes\": [16]", "\"grid_sizes\": [16, 8, 16]")) +
+           " --backend cpu_naive --out " + out,
+       "grid_sizes: 16 is given twice"},
+      // Whether a node index fits depends on the grid: checked for every planned size, before any
+      // runs (the 128^2 run would fit; 16^2 does not).
+      {"pinned node outside the grid",
+       "--scenario " +
+           scenario_file("h.json", with("{\"pattern\": \"top_corners\"}", "{\"pattern\": \"nodes\", \"nodes\": [[0, 0], [100, 100]]}")) +
+           " --backend cpu_naive --grid 128,16 --out " + out,
+       "pinned.nodes[1]: [100, 100] is outside the 16 x 16 grid (indices 0..15, or -16..-1"},
+      {"pinned node outside, counted from the far end",
+       "--scenario " +
+           scenario_file("i.json", with("{\"pattern\": \"top_corners\"}", "{\"pattern\": \"nodes\", \"nodes\": [[-17, 0]]}")) +
+           " --backend cpu_naive --out " + out,
+       "pinned.nodes[0]: [-17, 0] is outside the 16 x 16 grid"},
+      {"drag node outside the grid",
+       "--scenario " +
+           scenario_file("j.json", with("\"pinned\"", "\"drag\": {\"node\": [3, 40], \"keyframes\": [{\"frame\": 0, "
+                                                   "\"offset\": [0, 0, 0]}, {\"frame\": 5, \"offset\": [0, -1, 0]}]}, \"pinned\"")) +
+           " --backend cpu_naive --grid 8 --out " + out,
+       "drag.node: [3, 40] is outside the 8 x 8 grid"},
+      {"zero divergence distance",
+       "--scenario " + scenario_file("k.json", with("\"damping\"", "\"divergence_distance\": 0, \"damping\"")) +
+           " --backend cpu_naive --out " + out,
+       "divergence_distance: must be > 0"},
+      {"negative divergence distance",
+       "--scenario " + scenario_file("l.json", with("\"damping\"", "\"divergence_distance\": -5, \"damping\"")) +
+           " --backend cpu_naive --out " + out,
+       "divergence_distance: must be > 0"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.what);
@@ -141,6 +216,24 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
     EXPECT_NE(r.output.find(c.message), std::string::npos) << r.output;
     EXPECT_FALSE(fs::exists(out)) << "an output file was written";
   }
+}
+
+TEST(Driver, AStoredScenarioRunsAgainWithTheSameDivergenceDistance) {
+  std::string dir = sbtest::temp_dir();
+  std::string first = dir + "/first.h5", again = dir + "/again.h5", scenario = dir + "/stored.json";
+  ASSERT_EQ(run_command(sb_run("--backend cpu_naive --integrator verlet --grid 8 --frames 3 --out " + first)).status, 0);
+  double distance;
+  {
+    sb::h5::File f = sb::h5::File::open_read_only(first);
+    sb::h5::Location g = f.open_group("runs/cpu_naive/verlet/8");
+    distance = g.double_attribute("divergence_distance");
+    EXPECT_GT(distance, 0);
+    std::ofstream(scenario) << g.string_attribute("scenario");
+  }
+  auto r = run_command(sb_run("--scenario " + scenario + " --backend cpu_naive --integrator verlet --grid 8 --out " + again));
+  ASSERT_EQ(r.status, 0) << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(again);
+  EXPECT_EQ(f.open_group("runs/cpu_naive/verlet/8").double_attribute("divergence_distance"), distance);
 }
 
 TEST(Driver, NotAnHdf5FileIsLeftAlone) {
@@ -194,6 +287,112 @@ TEST(Driver, InterruptedSweepKeepsEveryFinishedRunAndNoHalfWrittenOne) {
   EXPECT_FALSE(f.has_child("runs/cpu_naive/rk4/400"));
   EXPECT_EQ(f.open_group("runs/cpu_naive/rk4/8").string_attribute("status"), "ok");
   EXPECT_FALSE(f.has_child("incomplete"));
+}
+
+// A finished run as the sweep wrote it: every dataset readable, of the planned length.
+void expect_whole_run(const sb::h5::File& f, const std::string& path, size_t frames, int n) {
+  SCOPED_TRACE(path);
+  ASSERT_TRUE(f.has_child(path));
+  sb::h5::Location g = f.open_group(path);
+  EXPECT_EQ(g.string_attribute("status"), "ok");
+  for (const char* d : {"sim_ms", "render_ms", "frame_ms", "max_displacement", "kinetic_energy", "potential_energy"})
+    EXPECT_EQ(g.read_doubles(d).size(), frames) << d;
+  std::vector<hsize_t> shape;
+  EXPECT_EQ(g.read_floats("final_positions", &shape).size(), size_t(n) * n * 3);
+  EXPECT_EQ(g.read_floats("final_velocities").size(), size_t(n) * n * 3);
+}
+
+// What other readers make of the file: h5dump reads all of it, h5py opens it and every run.
+void expect_readers_open(const std::string& path) {
+  auto dump = run_command("h5dump " + path + " > /dev/null");
+  EXPECT_EQ(dump.status, 0) << dump.output;
+  auto py = run_command("/usr/bin/python3 -c \"import h5py, sys; f = h5py.File(sys.argv[1], 'r'); "
+                        "f.visititems(lambda name, obj: obj[()] if isinstance(obj, h5py.Dataset) else None)\" " + path);
+  EXPECT_EQ(py.status, 0) << py.output;
+}
+
+TEST(Driver, FileSizeLimitFailsTheRunInProgressAndKeepsEveryFinishedRun) {
+  std::string dir = sbtest::temp_dir();
+  std::string out = dir + "/full.h5";
+  // 600 blocks (300 or 600 KiB: dash counts 512-byte blocks, bash 1024): room for the 8^2 and
+  // 16^2 runs, not for the 200^2 run's final states (960 KB).
+  auto r = run_command("ulimit -f 600 && " + sb_run("--backend cpu_naive --integrator explicit_euler --grid 8,16,200,24 "
+                                                    "--frames 3 --warmup 1 --out " + out));
+  EXPECT_EQ(r.status, 1) << r.output;  // not 128 + SIGXFSZ: the process reports the full file itself
+  EXPECT_EQ(count_lines(r.output), 1) << r.output;
+  EXPECT_EQ(r.output.rfind("springbench: error: writing cpu_naive explicit_euler 200^2 to " + out +
+                               ": it would pass the file-size limit (ulimit -f: ", 0), 0u) << r.output;
+  EXPECT_NE(r.output.find("the 2 runs finished before it are in the file"), std::string::npos) << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  expect_whole_run(f, "runs/cpu_naive/explicit_euler/8", 4, 8);
+  expect_whole_run(f, "runs/cpu_naive/explicit_euler/16", 4, 16);
+  EXPECT_FALSE(f.has_child("runs/cpu_naive/explicit_euler/200"));
+  EXPECT_FALSE(f.has_child("runs/cpu_naive/explicit_euler/24"));  // the sweep ends at the full file
+  EXPECT_FALSE(f.has_child("incomplete"));
+  expect_readers_open(out);
+}
+
+TEST(Driver, KilledSweepLeavesAFileThatOpensWithEveryFinishedRun) {
+  std::string dir = sbtest::temp_dir();
+  // SIGKILL cannot be caught: what protects the file is how runs are written (under /incomplete/,
+  // with the file closed between runs). First during a long run's frames ...
+  {
+    std::string out = dir + "/k.h5", log = dir + "/k.log";
+    pid_t pid = sbtest::start_in_background(sbtest::springbench() + " run --render off --backend cpu_naive --integrator "
+                                            "rk4,verlet --grid 8,400 --frames 3000 --warmup 0 --out " + out, log);
+    ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: ok")) << sbtest::read_file(log);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    sbtest::stop_process(pid, SIGKILL);
+    sb::h5::File f = sb::h5::File::open_read_only(out);
+    expect_whole_run(f, "runs/cpu_naive/rk4/8", 3000, 8);
+    EXPECT_FALSE(f.has_child("runs/cpu_naive/rk4/400"));
+    expect_readers_open(out);
+  }
+  // ... then at several moments of a sweep that spends most of its time writing final states.
+  for (int delay_ms : {150, 300, 450, 600}) {
+    SCOPED_TRACE("killed after " + std::to_string(delay_ms) + " ms");
+    std::string out = dir + "/w" + std::to_string(delay_ms) + ".h5", log = out + ".log";
+    pid_t pid = sbtest::start_in_background(sbtest::springbench() + " run --render off --backend cpu_omp --integrator "
+                                            "all --grid 96,100,104 --frames 2 --warmup 0 --out " + out, log);
+    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
+    sbtest::stop_process(pid, SIGKILL);
+    std::string text = sbtest::read_file(log);
+    if (!std::filesystem::exists(out)) continue;  // killed before it made the file
+    sb::h5::File f = sb::h5::File::open_read_only(out);
+    // Every run the sweep reported finished is there, whole.
+    for (size_t at = text.find(": ok, median"); at != std::string::npos; at = text.find(": ok, median", at + 1)) {
+      size_t start = text.rfind("] cpu_omp ", at) + 10;
+      std::istringstream words(text.substr(start, at - start));
+      std::string integrator, grid;
+      words >> integrator >> grid;
+      int n = std::stoi(grid);
+      expect_whole_run(f, "runs/cpu_omp/" + integrator + "/" + std::to_string(n), 2, n);
+    }
+    expect_readers_open(out);
+  }
+}
+
+// Two sweeps appending to one new file at the same time take turns at it (each holds it only
+// while it writes a run): both keep every run, each has its record under /sweeps.
+TEST(Driver, TwoSweepsAppendingToOneFileAtOnceKeepAllTheirRuns) {
+  std::string dir = sbtest::temp_dir();
+  std::string out = dir + "/shared.h5";
+  const std::string grids = "8,9,10,11,12,13";
+  pid_t a = sbtest::start_in_background(sb_run("--backend cpu_naive --integrator all --grid " + grids +
+                                               " --frames 3 --warmup 0 --out " + out), dir + "/a.log");
+  pid_t b = sbtest::start_in_background(sb_run("--backend cpu_omp --integrator all --grid " + grids +
+                                               " --frames 3 --warmup 0 --out " + out), dir + "/b.log");
+  for (int i = 0; i < 1200 && (kill(a, 0) == 0 || kill(b, 0) == 0); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_NE(sbtest::read_file(dir + "/a.log").find("42 runs written to"), std::string::npos) << sbtest::read_file(dir + "/a.log");
+  EXPECT_NE(sbtest::read_file(dir + "/b.log").find("42 runs written to"), std::string::npos) << sbtest::read_file(dir + "/b.log");
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  EXPECT_EQ(f.open_group("sweeps").children().size(), 2u);
+  for (const char* backend : {"cpu_naive", "cpu_omp"})
+    for (const auto& integrator : {"explicit_euler", "semi_implicit_euler", "midpoint", "rk4", "verlet",
+                                   "midpoint_frozen", "rk4_frozen"})
+      for (int n = 8; n <= 13; ++n)
+        expect_whole_run(f, std::string("runs/") + backend + "/" + integrator + "/" + std::to_string(n), 3, n);
 }
 
 TEST(Driver, ConvergedFrameFollowsTheDisplacementRecord) {

@@ -1,4 +1,6 @@
 // springbench: the driver. `springbench --help` says what it does.
+#include <algorithm>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -37,6 +39,8 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --backend a,b          backends (default: every available backend of the default sweep)
   --integrator x,y       integrators, or "all" (default: the paper's five)
   --grid 64,128,...      grid sizes N of N x N grids (default: the scenario's grid_sizes)
+                         A name or size given twice in --backend, --integrator or --grid is an
+                         error, before anything runs.
   --frames F             measured frames per run (default: the scenario's)
   --warmup W             warm-up frames run first and left out of the statistics (default: the scenario's)
   --substeps S           substeps per frame (default: the scenario's)
@@ -90,8 +94,9 @@ study  order: each integrator's error against a float64 RK4 reference at h = dt/
   --grid N,...           (default 16 for order, 32,128 for stability)
   --out DIR              write <kind>.csv and <kind>.md there
 
-Exit status: 0 when every run finished (ok or diverged), 1 when a run failed, 2 for a usage error,
-130 when interrupted. Errors are one line on stderr.
+Exit status: 0 when every run finished (ok or diverged), 1 when a run failed or the output file
+had no room for one (the runs before it are kept), 2 for a usage error, 130 when interrupted.
+Errors are one line on stderr.
 )";
 
 std::string join_command_line(int argc, char** argv) {
@@ -198,6 +203,10 @@ std::vector<Integrator> select_integrators(Args& args) {
     out.push_back(*id);
   }
   if (out.empty()) usage_error("--integrator: none given");
+  for (size_t i = 0; i < out.size(); ++i)
+    if (std::count(out.begin(), out.begin() + i, out[i]))
+      usage_error(std::string("--integrator: ") + integrator_info(out[i]).name + " is given twice (" + v +
+                  "); each integrator runs once");
   return out;
 }
 
@@ -205,9 +214,19 @@ std::vector<int> select_grids(Args& args, const std::vector<int>& fallback) {
   std::string v;
   if (!args.get("--grid", v)) return fallback;
   std::vector<int> out;
-  for (const auto& g : split_list(v)) out.push_back(static_cast<int>(parse_int("--grid", g, 4, 32768)));
+  for (const auto& g : split_list(v)) {
+    int n = static_cast<int>(parse_int("--grid", g, 4, 32768));
+    if (std::count(out.begin(), out.end(), n))
+      usage_error("--grid: " + std::to_string(n) + " is given twice (" + v + "); each size runs once");
+    out.push_back(n);
+  }
   if (out.empty()) usage_error("--grid: no sizes given");
   return out;
+}
+
+// A pinned or dragged node named by index must lie inside every planned grid.
+void check_nodes_fit_every_grid(const Scenario& scenario, const std::vector<int>& grids) {
+  for (int n : grids) check_nodes_fit(scenario, n);
 }
 
 // Named backends must exist and be available here; without --backend, every available backend
@@ -227,9 +246,12 @@ std::vector<const BackendEntry*> select_backends(Args& args, const BackendOption
   std::string known;
   for (const auto& e : backend_registry()) known += (known.empty() ? "" : ", ") + e.name;
   std::vector<const BackendEntry*> out;
-  for (const auto& name : names) {
+  for (size_t i = 0; i < names.size(); ++i) {
+    const std::string& name = names[i];
     const BackendEntry* e = find_backend(name);
     if (!e) usage_error("unknown backend '" + name + "' (known: " + known + ")");
+    if (std::count(names.begin(), names.begin() + i, name))
+      usage_error("--backend: " + name + " is given twice (" + v + "); each backend runs once");
     Availability a = e->probe(options);
     if (!a.available) {
       if (explicit_backends) usage_error("backend " + name + " is not available here: " + a.reason);
@@ -245,13 +267,40 @@ int command_list(Args& args) {
   BackendOptions options;
   read_backend_options(args, options);
   args.reject_unused();
+  // Columns as wide as the longest name; what several backends run on (one GL context, one CUDA
+  // device) is printed once, under the backends that share it.
+  size_t width = 0;
+  for (const auto& e : backend_registry()) width = std::max(width, e.name.size());
+  const int name_width = static_cast<int>(width), status_width = 13;
+  const std::string indent(2 + width + 1 + status_width + 1, ' ');
+  using Environment = std::map<std::string, std::string>;
+  std::vector<std::pair<Environment, std::vector<std::string>>> shared;  // environment, its backends
   std::printf("backends:\n");
   for (const auto& e : backend_registry()) {
     Availability a = e.probe(options);
-    std::printf("  %-11s %-13s %s\n", e.name.c_str(), a.available ? "available" : "unavailable", e.description.c_str());
-    std::printf("  %-11s %-13s %s%s\n", "", "", a.available ? "" : "reason: ", a.reason.c_str());
-    if (a.available && e.environment)
-      for (const auto& [k, val] : e.environment(options)) std::printf("  %-25s %s: %s\n", "", k.c_str(), val.c_str());
+    std::printf("  %-*s %-*s %s\n", name_width, e.name.c_str(), status_width, a.available ? "available" : "unavailable",
+                e.description.c_str());
+    Environment env = a.available && e.environment ? e.environment(options) : Environment{};
+    // An availability line that names the device (GL's renderer, version and EGL device) would
+    // repeat what the environment block says: it holds one of its longer values (a short one,
+    // such as a thread count, may occur in it by chance).
+    bool repeats = std::any_of(env.begin(), env.end(), [&](const auto& kv) {
+      return kv.second.size() >= 12 && a.reason.find(kv.second) != std::string::npos;
+    });
+    std::printf("%s%s%s\n", indent.c_str(), a.available ? "" : "reason: ",
+                repeats ? "runs on: the device listed below" : a.reason.c_str());
+    if (env.empty()) continue;
+    auto group = std::find_if(shared.begin(), shared.end(), [&](const auto& g) { return g.first == env; });
+    if (group == shared.end()) group = shared.insert(shared.end(), {env, {}});
+    group->second.push_back(e.name);
+  }
+  for (const auto& [env, names] : shared) {
+    std::string who;
+    for (const auto& n : names) who += (who.empty() ? "" : ", ") + n;
+    size_t key_width = 0;
+    for (const auto& kv : env) key_width = std::max(key_width, kv.first.size());
+    std::printf("\nwhat %s run%s on:\n", who.c_str(), names.size() == 1 ? "s" : "");
+    for (const auto& [k, val] : env) std::printf("  %-*s %s\n", static_cast<int>(key_width), k.c_str(), val.c_str());
   }
   std::printf("\nintegrators:\n");
   for (const auto& i : all_integrators())
@@ -279,6 +328,7 @@ int command_run(Args& args, const std::string& command_line) {
   read_backend_options(args, plan.options);
 
   plan.grids = select_grids(args, sc.grid_sizes);
+  check_nodes_fit_every_grid(sc, plan.grids);
   plan.integrators = select_integrators(args);
   plan.backends = select_backends(args, plan.options, plan.notes);
 
@@ -339,6 +389,7 @@ int command_agree(Args& args, const std::string& command_line) {
   read_backend_options(args, plan.options);
   plan.options.render = false;
   plan.grids = select_grids(args, {32});
+  check_nodes_fit_every_grid(plan.scenario, plan.grids);
   plan.integrators = select_integrators(args);
   std::vector<std::string> notes;
   plan.backends = select_backends(args, plan.options, notes);
@@ -370,6 +421,7 @@ int command_study(int argc, char** argv, const std::string& command_line) {
   if (args.get("--frames", v)) plan.scenario.frames = static_cast<int>(parse_int("--frames", v, 1, 100000000));
   if (args.get("--warmup", v)) plan.scenario.warmup = static_cast<int>(parse_int("--warmup", v, 0, 100000000));
   plan.grids = select_grids(args, plan.kind == "order" ? std::vector<int>{16} : std::vector<int>{32, 128});
+  check_nodes_fit_every_grid(plan.scenario, plan.grids);
   plan.integrators = select_integrators(args);
   if (args.get("--threads", v)) plan.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
   if (args.get("--out", v)) plan.out_dir = v;
@@ -383,6 +435,9 @@ int command_study(int argc, char** argv, const std::string& command_line) {
 
 int main(int argc, char** argv) {
   using namespace sb;
+  // A write past the file-size limit (ulimit -f) then fails with EFBIG, which is reported,
+  // instead of killing the process half-way through the write.
+  std::signal(SIGXFSZ, SIG_IGN);
   std::string command_line = join_command_line(argc, argv);
   try {
     if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h") || !std::strcmp(argv[1], "help")) {
