@@ -30,7 +30,7 @@
 #   the compute renderer's render_ms against sim_ms and GL_POINTS', at 64^2 a CUDA frame on the
 #   external path. Report: scripts/report.py render.h5 (sections "Render paths" and "Renderers").
 # PHASE rest: the CPU backends' sweep (a second file; the report merges them), the order and
-#   stability studies, compute-sanitizer racecheck, cuda_smem's block shapes and the perf gate's
+#   stability studies, compute-sanitizer racecheck, synccheck and initcheck (once in scripts/gpu_check_cuda.sh, folded in here), cuda_smem's block shapes and the perf gate's
 #   baseline (scripts/make_gpu_baseline.sh).
 # PHASE cpu (about two minutes, no GPU work): the host CPU (lscpu, springbench list: the triad and
 #   cpu_omp's vector paths); cpu_omp on one thread beside the plain scalar loop at 512^2 in one
@@ -247,7 +247,7 @@ rest)
   sweep_cpu 150 $GRIDS 64,128,256,512
   step "study order" study.log 40 "$SB" study order --quiet --out "$LOGS/study"
   step "study stability" study.log 60 "$SB" study stability --quiet --out "$LOGS/study"
-  sanitizer 90 racecheck
+  sanitizer 120 racecheck synccheck initcheck
   step blocks blocks.log 60 bash -c "for b in 8x8 16x8 32x8 16x16 32x4 7x5; do \
     $SB run --backend cuda_smem --integrator explicit_euler,rk4 --grid 2048 --frames 30 --warmup 5 \
       --render off --block \$b --diagnostics-every 50 --final-states-max 0 --quiet --out $LOGS/blocks_\$b.h5 || exit 1; done"
