@@ -21,8 +21,9 @@
 #   first: the GPU tests; the roofline of every CUDA backend and gl_compute (sweep_roofline.h5);
 #   stiff_cloth's 16 substeps with frames as graphs and launched and cuda_fused's K
 #   (sweep_stiff.h5); ncu before ($OLD_PROGRAM, if given) and after (profile.tar.gz); both renderers
-#   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1 and 16 threads
-#   (scaling_t*.h5); the big grids; the readback path; springbench agree, exact and fast.
+#   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads
+#   (logs: scaling_t*.h5); the big grids; the readback path; springbench agree, exact and fast;
+#   cpu_omp against the scalar reference at 512^2 on one thread (logs: cpu_reference.json).
 # PHASE render (~150 s): the renderers and render paths (issue 13): the GL, GPU and external-path
 #   tests, then explicit Euler on the paper scenario at 64..2048 in one file (render.h5): both
 #   renderers (--renderer points|compute) for every GPU backend, with snapshots, and the CUDA
@@ -328,11 +329,13 @@ session)
     step "render external $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_smem,cuda_fused \
       --render-path external --renderer "$renderer"
   done
-  # cpu_omp's thread scaling on this host (issue 14): 1 and 16 threads, the two the efficiency needs.
-  for t in 1 16; do
+  # cpu_omp's thread scaling on this host (issue 14): 1 and 16 threads first (the efficiency), then
+  # 8, 4, 2 for the table; the files go into logs.tar.gz (the tool brings back 8 files).
+  step lscpu machine.log 10 lscpu
+  for t in 1 16 8 4 2; do
     step "cpu_omp $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
-      --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 20 --warmup 3 \
-      --diagnostics-every 25 --final-states-max 0 --quiet --out "$OUT/scaling_t$t.h5"
+      --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 5 \
+      --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
   done
   step "roofline big" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused \
     --integrator explicit_euler,semi_implicit_euler --grid 4096,8192 --frames 10 --warmup 2 --diagnostics-every 12
@@ -342,6 +345,10 @@ session)
     --out "$LOGS/agree_exact.h5"
   step "agree fast" agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast --grid 32 \
     --frames 50 --out "$LOGS/agree_fast.h5"
+  step "cpu_omp vs scalar reference" cpu.log 40 env -u OMP_WAIT_POLICY "$BIN/springbench_microbench" \
+    --backends cpu_omp,cpu_scalar_reference --integrators semi_implicit_euler --grids 512 --threads 1 \
+    --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
+    --benchmark_out="$LOGS/cpu_reference.json" --benchmark_out_format=json
   [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
   ;;
 render)
