@@ -47,6 +47,7 @@ const std::vector<BackendEntry>& backend_registry() {
       CUDA_BACKEND(cuda_naive_entry, "cuda_naive", "CUDA, global memory, one thread per node"),
       CUDA_BACKEND(cuda_smem_entry, "cuda_smem", "CUDA, shared-memory tiles with a 2-node halo"),
       CUDA_BACKEND(cuda_fused_entry, "cuda_fused", "CUDA, K substeps per launch (temporal blocking)"),
+      CUDA_BACKEND(cuda_march_entry, "cuda_march", "CUDA, warps marching down column strips, springs once in registers"),
   };
   return entries;
 }

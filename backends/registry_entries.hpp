@@ -18,6 +18,7 @@ BackendEntry gl_tf_passthrough_entry();
 BackendEntry cuda_naive_entry();
 BackendEntry cuda_smem_entry();
 BackendEntry cuda_fused_entry();
+BackendEntry cuda_march_entry();
 
 // The renderer every backend draws through (backends/gl_common). Throws BackendError with the
 // reason when there is none: GL not built, or no EGL device that gives an OpenGL 4.x context.

@@ -132,31 +132,50 @@ template <class F, class = void>
 struct yields_spring_forces : std::false_type {};
 template <class F>
 struct yields_spring_forces<F, std::void_t<decltype(F::kSpringForces)>> : std::bool_constant<F::kSpringForces> {};
+// A type that declares `static constexpr bool kForceSum = true` yields the node's whole force instead,
+// force_sum(): node_base_force plus the twelve spring forces added in neighbour order (a spring to a
+// node outside the grid as -0.0f, which leaves every float as it is: x + -0 == x). cuda_march sums
+// them that way as its marching window produces them.
+template <class F, class = void>
+struct yields_force_sum : std::false_type {};
+template <class F>
+struct yields_force_sum<F, std::void_t<decltype(F::kForceSum)>> : std::bool_constant<F::kForceSum> {};
+
+// The force on a node before its springs: gravity and the global damping.
+template <class T>
+SB_HD vec3<T> node_base_force(const ModelParams<T>& p, vec3<T> vi, T mass) {
+  return p.gravity * mass - vi * p.damping;
+}
 
 // Acceleration of node (ix, iy) given its own stage state and `fetch` (above). Springs to nodes
 // outside the grid do not exist. The twelve forces are summed in neighbour order.
 template <class T, class Fetch>
 SB_HD vec3<T> node_acceleration(int ix, int iy, const ModelParams<T>& p, vec3<T> xi, vec3<T> vi, T mass,
                                 Fetch&& fetch) {
-  vec3<T> f = p.gravity * mass - vi * p.damping;
+  using FetchType = std::remove_cv_t<std::remove_reference_t<Fetch>>;
+  if constexpr (yields_force_sum<FetchType>::value) {
+    return fetch.force_sum() * (T(1) / mass);
+  } else {
+    vec3<T> f = node_base_force(p, vi, mass);
 #if defined(__CUDA_ARCH__)
 #pragma unroll
 #endif
-  for (int k = 0; k < kNeighbourCount; ++k) {
-    int dx, dy;
-    neighbour_offset(k, dx, dy);
-    int jx = ix + dx, jy = iy + dy;
-    if (jx < 0 || jy < 0 || jx >= p.n || jy >= p.n) continue;
-    if constexpr (yields_spring_forces<std::remove_cv_t<std::remove_reference_t<Fetch>>>::value) {
-      f += fetch.spring(k, ix, iy, jx, jy);
-    } else {
-      vec3<T> xj, vj;
-      fetch(jx, jy, xj, vj);
-      int kind = neighbour_kind(k);
-      f += spring_force(xi, vi, xj, vj, p.ks[kind], p.kd[kind], p.rest[k]);
+    for (int k = 0; k < kNeighbourCount; ++k) {
+      int dx, dy;
+      neighbour_offset(k, dx, dy);
+      int jx = ix + dx, jy = iy + dy;
+      if (jx < 0 || jy < 0 || jx >= p.n || jy >= p.n) continue;
+      if constexpr (yields_spring_forces<FetchType>::value) {
+        f += fetch.spring(k, ix, iy, jx, jy);
+      } else {
+        vec3<T> xj, vj;
+        fetch(jx, jy, xj, vj);
+        int kind = neighbour_kind(k);
+        f += spring_force(xi, vi, xj, vj, p.ks[kind], p.kd[kind], p.rest[k]);
+      }
     }
+    return f * (T(1) / mass);
   }
-  return f * (T(1) / mass);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -11,11 +11,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <type_traits>
 #include <stdexcept>
 #include <vector>
 
 #include "core/model.hpp"
 #include "fused.hpp"
+#include "march.hpp"
 #include "pass_schedule.hpp"
 #include "state_layout.hpp"
 #include "tile.hpp"
@@ -23,7 +26,7 @@
 namespace sb {
 namespace gpu {
 
-enum class KernelVariant { Naive, Smem, Fused };
+enum class KernelVariant { Naive, Smem, Fused, March };
 
 template <PassKind K>
 void emulate_naive_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
@@ -57,9 +60,59 @@ void emulate_smem_pass(const ModelParams<float>& params, const PassArgs& a, int 
     }
 }
 
+// The Warp of march_warp on the host: 32 lanes' registers, each phase run for every lane in turn (the
+// warp's lockstep), a move reading every lane's source before writing any destination, NaN where
+// the source lane is outside the warp (the device's shuffle would return the lane's own value: no
+// lane may use it either way). The lanes start as NaN, so a register read before it was set shows.
+struct HostWarp {
+  MarchLane lanes[kWarpLanes];
+  HostWarp() {
+    static_assert(std::is_trivially_copyable_v<MarchLane> && sizeof(MarchLane) % sizeof(float) == 0,
+                  "a lane's registers are floats");
+    const float nan = std::nanf("");
+    for (MarchLane& l : lanes)
+      for (size_t k = 0; k < sizeof(MarchLane) / sizeof(float); ++k)
+        std::memcpy(reinterpret_cast<char*>(&l) + k * sizeof(float), &nan, sizeof(float));
+  }
+  template <class F>
+  void each(F&& f) {
+    for (int l = 0; l < kWarpLanes; ++l) f(lanes[l], l);
+  }
+  template <class Dst, class Src>
+  void move(Dst&& dst, Src&& src, int delta) {
+    const float nan = std::nanf("");
+    vec3<float> in[kWarpLanes];
+    for (int l = 0; l < kWarpLanes; ++l) {
+      const int from = l + delta;
+      in[l] = from >= 0 && from < kWarpLanes ? src(lanes[from]) : vec3<float>{nan, nan, nan};
+    }
+    for (int l = 0; l < kWarpLanes; ++l) dst(lanes[l]) = in[l];
+  }
+};
+
+// cuda_march: every warp of the pass in turn (the frozen passes one node at a time, as its
+// per-node kernel does). The block shape only groups warps on the device and changes nothing here.
+template <PassKind K>
+void emulate_march_pass(const ModelParams<float>& params, const PassArgs& a) {
+  const ModelParams<float> p = with_drag(params, a.drag);  // as march_kernel does
+  if constexpr (!kEvaluatesForcesOnce<K>) {
+    for (int iy = 0; iy < p.n; ++iy)
+      for (int ix = 0; ix < p.n; ++ix) naive_thread<K>(ix, iy, p, a);
+  } else {
+    for (int wy = 0; wy < march_strips_y(p.n); ++wy)
+      for (int wx = 0; wx < march_warps_x(p.n); ++wx) {
+        const MarchStrip s = march_strip(wx, wy);
+        HostWarp w;
+        if (march_interior(s, p.n)) march_warp<K, false>(w, s, p, a);
+        else march_warp<K, true>(w, s, p, a);
+      }
+  }
+}
+
 template <PassKind K>
 void emulate_pass(KernelVariant v, const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
   if (v == KernelVariant::Naive) emulate_naive_pass<K>(p, a, bw, bh);
+  else if (v == KernelVariant::March) emulate_march_pass<K>(p, a);
   else emulate_smem_pass<K>(p, a, bw, bh);
 }
 

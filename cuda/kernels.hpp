@@ -39,7 +39,7 @@ inline const char* cuda_math_description(CudaMath m) {
 }
 
 struct KernelSet {
-  const char* variant;      // "naive", "smem" or "fused"
+  const char* variant;      // "naive", "smem", "fused" or "march"
   const char* description;  // for run attributes
   CudaMath math;
   int default_block_x, default_block_y;  // the block shape without --block
@@ -58,6 +58,10 @@ struct KernelSet {
   // Allows every kernel of the set `bytes` of dynamic shared memory per block (the opt-in that
   // blocks above 48 KiB need); checked.
   void (*allow_shared_bytes)(size_t bytes);
+  // cuda_march: the only block width its kernels run with (a warp; 0: any), and the launch's grid of
+  // blocks for n (null: ceil(n / bw) x ceil(n / bh)).
+  int required_block_x = 0;
+  void (*grid_blocks)(int n, int bw, int bh, int& blocks_x, int& blocks_y) = nullptr;
 };
 
 const KernelSet& naive_kernels_exact();
@@ -66,6 +70,8 @@ const KernelSet& smem_kernels_exact();
 const KernelSet& smem_kernels_fast();
 const KernelSet& fused_kernels_exact();
 const KernelSet& fused_kernels_fast();
+const KernelSet& march_kernels_exact();
+const KernelSet& march_kernels_fast();
 
 }  // namespace gpu
 }  // namespace sb

@@ -116,14 +116,22 @@ template <class S, class = void>
 struct holds_spring_forces : std::false_type {};
 template <class S>
 struct holds_spring_forces<S, std::void_t<decltype(S::kHoldsSpringForces)>> : std::bool_constant<S::kHoldsSpringForces> {};
+// A Source that holds the node's whole force sum (cuda_march's registers, cuda/march.hpp) says so.
+template <class S, class = void>
+struct holds_force_sum : std::false_type {};
+template <class S>
+struct holds_force_sum<S, std::void_t<decltype(S::kHoldsForceSum)>> : std::bool_constant<S::kHoldsForceSum> {};
 
 // What a pass's node function reads its neighbours through (node_acceleration's `fetch`): the
-// Source's precomputed spring forces where it has them and the pass evaluates forces once;
+// Source's precomputed force sum or spring forces where it has them and the pass evaluates forces once;
 // otherwise the neighbours' stage state (for Verlet, the position and the velocity estimate from
 // x_prev, which the velocity slot holds).
 template <PassKind K, class Source>
 SB_HD auto neighbour_fetch(const ModelParams<float>& p, const Source& src) {
-  if constexpr (holds_spring_forces<Source>::value && kEvaluatesForcesOnce<K>) {
+  if constexpr (holds_force_sum<Source>::value) {
+    static_assert(kEvaluatesForcesOnce<K>, "a force sum is one evaluation of the node's forces");
+    return src.force();
+  } else if constexpr (holds_spring_forces<Source>::value && kEvaluatesForcesOnce<K>) {
     return src.springs();
   } else if constexpr (K == PassKind::Verlet) {
     return [&p, &src](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {

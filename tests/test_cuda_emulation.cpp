@@ -17,6 +17,7 @@
 #include "core/backend.hpp"
 #include "core/model.hpp"
 #include "cuda/host_emulation.hpp"
+#include "cuda/march.hpp"
 #include "cuda/pass_schedule.hpp"
 #include "cuda/tile.hpp"
 #include "test_cuda_util.hpp"
@@ -362,6 +363,27 @@ TEST(CudaEmulation, SmemKernelMatchesCpuNaiveBitForBitForEveryBlockShape) {
     }
 }
 
+// cuda_march: warps of 28 columns and 16 rows. 20 and 37 have only warps that touch an edge (the
+// masked program); 64 and 93 also interior ones (the unmasked one), and 93 is a multiple of neither.
+TEST(CudaEmulation, MarchKernelMatchesCpuNaiveBitForBit) {
+  for (int n : {64, 93}) {
+    int interior = 0;
+    for (int wy = 0; wy < sb::gpu::march_strips_y(n); ++wy)
+      for (int wx = 0; wx < sb::gpu::march_warps_x(n); ++wx)
+        interior += sb::gpu::march_interior(sb::gpu::march_strip(wx, wy), n) ? 1 : 0;
+    EXPECT_GT(interior, 0) << "n " << n << ": no warp runs the unmasked program";
+  }
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : {20, 37, 64, 93}) {
+      RunSetup setup(sc, n, in);
+      HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      check_reference(setup, ref);
+      std::string what = std::string("march ") + sb::integrator_info(in).name + " n " + std::to_string(n);
+      expect_identical(ref, emulate(KernelVariant::March, setup, kFrames, {32, 4}), what);
+    }
+}
+
 // cuda_fused: k substeps per launch from a tile whose halo is recomputed. Every integrator, several
 // k (one launch per substep, two, the whole frame, and 3 that does not divide the frame's 8
 // substeps), blocks that do and do not divide the grid, with the pinned corners, the drag and the
@@ -427,7 +449,8 @@ TEST(CudaEmulation, AFusedCellNobodyLoadedWouldShowUp) {
   EXPECT_GT(nan_nodes, 0);
 }
 
-// The paper scenario (drag at uv (0.5, 1), pinned corners, one substep) through the smem emulation.
+// The paper scenario (drag at uv (0.5, 1), pinned corners, one substep) through the smem, naive and
+// march emulations.
 TEST(CudaEmulation, PaperScenarioMatchesCpuNaive) {
   const sb::Scenario sc = sbtest::builtin("paper");
   for (Integrator in : sbtest::all_integrator_ids()) {
@@ -435,6 +458,7 @@ TEST(CudaEmulation, PaperScenarioMatchesCpuNaive) {
     HostState ref = sbtest::run_backend("cpu_naive", setup, 20);
     expect_identical(ref, emulate(KernelVariant::Smem, setup, 20, {8, 8}), sb::integrator_info(in).name);
     expect_identical(ref, emulate(KernelVariant::Naive, setup, 20, {16, 4}), sb::integrator_info(in).name);
+    expect_identical(ref, emulate(KernelVariant::March, setup, 20, {32, 4}), sb::integrator_info(in).name);
   }
 }
 

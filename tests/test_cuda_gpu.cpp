@@ -42,7 +42,9 @@ using sb::Integrator;
 using sb::RunSetup;
 using sbtest::BlockShape;
 
-const char* const kCudaBackends[] = {"cuda_naive", "cuda_smem", "cuda_fused"};
+const char* const kCudaBackends[] = {"cuda_naive", "cuda_smem", "cuda_fused", "cuda_march"};
+// cuda_march runs blocks one warp wide only (--block 32xH).
+bool march_backend(const std::string& name) { return name == "cuda_march"; }
 
 sb::BackendOptions with_block(BlockShape b) {
   sb::BackendOptions o = sbtest::render_off();
@@ -312,8 +314,9 @@ TEST(CudaGpu, SanitizerSmallGrid) {
     RunSetup setup(sc, 20, in);
     HostState naive = sbtest::run_backend("cpu_naive", setup, 3);
     AgreementBound bound = agreement_bound(naive, sbtest::run_backend("cpu_f64", setup, 3));
-    for (BlockShape b : {BlockShape{7, 5}, BlockShape{1, 32}, BlockShape{8, 8}})
-      for (const char* name : kCudaBackends) {
+    for (const char* name : kCudaBackends)
+      for (BlockShape b : march_backend(name) ? std::vector<BlockShape>{{32, 1}, {32, 3}}
+                                              : std::vector<BlockShape>{{7, 5}, {1, 32}, {8, 8}}) {
         std::string what = std::string(name) + " " + sb::integrator_info(in).name + " block " + b.text();
         expect_agreement(naive, bound, sbtest::run_backend(name, setup, 3, with_block(b)), what);
       }
@@ -342,7 +345,7 @@ TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
     EXPECT_EQ(b->bytes_per_substep(), double(sb::integrator_info(Integrator::Rk4).bytes_per_node) * 256 * 256);
     auto at = b->run_attributes();
     EXPECT_EQ(at["bytes_per_substep"], std::to_string(static_cast<long long>(b->bytes_per_substep())));
-    EXPECT_EQ(at["block"], "8x8");
+    EXPECT_EQ(at["block"], march_backend(name) ? "32x4" : "8x8");
     EXPECT_GT(std::atof(at["cuda_copy_bandwidth_gbs"].c_str()), 10.0);
     EXPECT_EQ(at["cuda_math"].rfind("exact:", 0), 0u) << at["cuda_math"];
     EXPECT_EQ(at["cuda_graph"].rfind("on:", 0), 0u) << at["cuda_graph"];
@@ -360,6 +363,21 @@ TEST(CudaGpu, BadBlockShapesAreRefusedWithTheReason) {
     } catch (const sb::BackendError& e) {
       EXPECT_NE(std::string(e.what()).find("--block " + b.text()), std::string::npos) << e.what();
     }
+  }
+}
+
+// cuda_march's warps are the rows of its block: any other width is refused before anything runs.
+TEST(CudaGpu, MarchRefusesABlockThatIsNotOneWarpWide) {
+  SKIP_WITHOUT_BACKEND("cuda_march");
+  RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
+  std::unique_ptr<sb::Backend> be = sb::find_backend("cuda_march")->create();
+  try {
+    be->init(setup, with_block({16, 4}), nullptr);
+    FAIL() << "16x4 accepted";
+  } catch (const sb::BackendError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("--block 16x4"), std::string::npos) << m;
+    EXPECT_NE(m.find("32 threads wide"), std::string::npos) << m;
   }
 }
 
@@ -498,7 +516,7 @@ TEST(CudaGpu, SweepThroughTheDriverRecordsBandwidth) {
   SKIP_WITHOUT_BACKEND("cuda_smem");
   const std::string out = sbtest::temp_dir() + "/cuda.h5";
   auto r = sbtest::run_command(sbtest::springbench() +
-                               " run --backend cuda_naive,cuda_smem --integrator all --grid 37,64 --frames 4 --warmup 1 "
+                               " run --backend cuda_naive,cuda_smem,cuda_fused,cuda_march --integrator all --grid 37,64 --frames 4 --warmup 1 "
                                "--render off --quiet --out " + out);
   ASSERT_EQ(r.status, 0) << r.output;
   sb::h5::File f = sb::h5::File::open_read_only(out);

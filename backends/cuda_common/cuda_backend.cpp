@@ -112,8 +112,15 @@ class CudaBackend final : public Backend {
     const std::string block = "--block " + shape_text(bw_, bh_);
     if (bw_ < 1 || bh_ < 1 || bw_ * bh_ > 1024)
       throw BackendError(block + ": a CUDA block has 1 to 1024 threads");
-    blocks_x_ = (n_ + bw_ - 1) / bw_;
-    blocks_y_ = (n_ + bh_ - 1) / bh_;
+    if (kernels_->required_block_x > 0 && bw_ != kernels_->required_block_x)
+      throw BackendError(block + ": the " + std::string(kernels_->variant) + " kernel runs blocks " +
+                         std::to_string(kernels_->required_block_x) + " threads wide (one warp per row of the block)");
+    if (kernels_->grid_blocks) {
+      kernels_->grid_blocks(n_, bw_, bh_, blocks_x_, blocks_y_);
+    } else {
+      blocks_x_ = (n_ + bw_ - 1) / bw_;
+      blocks_y_ = (n_ + bh_ - 1) / bh_;
+    }
     if (blocks_y_ > 65535)
       throw BackendError(block + ": " + what + " needs " + std::to_string(blocks_y_) +
                          " blocks along y, CUDA allows 65535: use a taller block");

@@ -1,0 +1,16 @@
+// cuda_march: not in the paper. One warp per strip of 28 columns and 16 rows marches down its
+// columns with the stage state of three rows in registers; each spring is computed once and handed
+// to the neighbouring lane by warp shuffles, no shared memory (--block 32xH: H warps per block).
+// Bit-identical to cpu_naive. The kernel is cuda/march_kernels.cu, its warp program cuda/march.hpp;
+// the backend code it shares with the other CUDA backends is backends/cuda_common.
+#include "backends/cuda_common/cuda_backend.hpp"
+#include "backends/registry_entries.hpp"
+
+namespace sb {
+
+BackendEntry cuda_march_entry() {
+  return gpu::make_cuda_entry(gpu::march_kernels_exact(), gpu::march_kernels_fast(), "cuda_march",
+                              "CUDA, warps marching down column strips, springs once in registers and shuffles");
+}
+
+}  // namespace sb

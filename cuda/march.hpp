@@ -1,0 +1,265 @@
+// cuda_march's warp program, as __host__ __device__ functions: each spring of a pass computed once,
+// in registers, with no shared memory and no per-spring boundary tests inside the grid.
+//
+// A warp owns kMarchColumns = 28 columns and kMarchRows rows of the grid. Lane l holds column
+// x0 + l (x0 = 28 wx - 2: two lanes of halo on each side) and marches down the rows t = y0 - 2 ..
+// y0 + kMarchRows + 1, keeping three rows of its column's stage state in registers. At row t it
+// computes, at their origin (the node of the even direction k), the springs whose far end is row t:
+//   S2(t-1) = (c, t-1)-(c, t)        S4(t-1) = (c, t-1)-(c+1, t)     S6(t) = (c, t)-(c+1, t-1)
+//   S0(t-1) = (c, t-1)-(c+1, t-1)    S8(t-1) = (c, t-1)-(c+2, t-1)   S10(t-2) = (c, t-2)-(c, t)
+// the neighbouring lanes' states coming by warp shuffles (__shfl_down_sync) and the far ends' share
+// by shuffles the other way (F_ji == -F_ij bit for bit, since d and u negate exactly). With those,
+// node (c, t-1) has its force through spring 9 and node (c, t-2) its whole force, added in
+// node_acceleration's order (core/physics.hpp, kForceSum); node_pass then does the integrator's
+// update and the writes, as for every other kernel. Lanes 0, 1, 30 and 31 compute springs for
+// their neighbours only and write nothing.
+//
+// Inside the grid a warp tests nothing per spring (march_interior); a warp that touches an edge runs
+// the same program with masks: a spring with an end outside the grid becomes -0.0f at its origin and
+// +0.0f (negated: -0.0f) at its far end, which leaves every force sum as it was (x + -0 == x), so the
+// sums are node_acceleration's, which skips such springs.
+//
+// The program is written once over a Warp: each(f) runs a phase for this lane (device) or for every
+// lane in turn (the host emulation), move(dst, src, delta) is a shuffle: lane l's dst becomes lane
+// (l + delta)'s src (device: __shfl_down/up_sync; host: NaN where l + delta is outside the warp, so a
+// lane that used such a value would show it).
+#pragma once
+
+#include "node_pass.hpp"
+
+namespace sb {
+namespace gpu {
+
+constexpr int kWarpLanes = 32;
+constexpr int kMarchHalo = 2;                                  // lanes on each side that own no column
+constexpr int kMarchColumns = kWarpLanes - 2 * kMarchHalo;     // columns a warp owns
+constexpr int kMarchRows = 16;                                 // rows a warp owns
+
+// Warps over an n x n grid: march_warps_x(n) column strips, march_strips_y(n) row strips.
+SB_HD int march_warps_x(int n) { return (n + kMarchColumns - 1) / kMarchColumns; }
+SB_HD int march_strips_y(int n) { return (n + kMarchRows - 1) / kMarchRows; }
+
+struct MarchStrip {
+  int x0;  // column of lane 0
+  int y0;  // first row the warp owns
+};
+SB_HD MarchStrip march_strip(int wx, int wy) { return MarchStrip{wx * kMarchColumns - kMarchHalo, wy * kMarchRows}; }
+// Every column a lane holds and every row the march loads lies in the grid: no masks needed.
+SB_HD bool march_interior(const MarchStrip& s, int n) {
+  return s.x0 >= 0 && s.x0 + kWarpLanes <= n && s.y0 - 2 >= 0 && s.y0 + kMarchRows + 2 <= n;
+}
+SB_HD bool march_owns_lane(int lane) { return lane >= kMarchHalo && lane < kWarpLanes - kMarchHalo; }
+
+SB_HD vec3<float> neg(vec3<float> a) { return vec3<float>{-a.x, -a.y, -a.z}; }
+
+// One row of a lane's column: the stage state as read (position with the mass slot; velocity or,
+// for Verlet, x_prev) and the velocity the springs see (Verlet: the estimate from x_prev).
+struct MarchRow {
+  F4 p, v;
+  vec3<float> vs;
+};
+
+// A lane's registers while it marches; at row t:
+struct MarchLane {
+  MarchRow r2, r1, r0;        // rows t-2 (read again at row t), t-1, t of the lane's column
+  vec3<float> xk, vk;         // lane+1's row t-1 (its x and spring velocity)
+  vec3<float> x1, v1;         // shuffled in: lane+1's row t
+  vec3<float> x2, v2;         // shuffled in: lane+2's row t-1
+  vec3<float> s0, s2, s4, s6, s8, s10;  // this row's springs (above)
+  vec3<float> s0l, s4l, s6l, s8l;       // shuffled in: lane-1's s0, s4, s6 and lane-2's s8
+  vec3<float> s2p, s4lp, s6p;           // the previous row's s2, s4l and s6
+  vec3<float> fsum;                     // node (c, t-2)'s force through spring 9
+  vec3<float> s10a, s10b;               // S10(t-4) and S10(t-3)
+};
+
+// The kinds of step: rows y0-2 and y0-1 are only loaded; row y0 computes the springs that node
+// (c, y0) shares with row y0-1; rows y0+1 .. y0+kMarchRows also sum a node's springs, and from y0+2
+// on finish one; the last row only completes S10 and the last node.
+enum class MarchStep { Load, First, Second, Main, Last };
+
+template <PassKind K>
+SB_HD MarchRow march_row(const ModelParams<float>& p, F4 pos, F4 vel) {
+  MarchRow r{pos, vel, xyz(vel)};
+  if constexpr (K == PassKind::Verlet) r.vs = verlet_velocity(p, xyz(pos), xyz(vel));
+  return r;
+}
+
+// The spring from (xi, vi) at the origin to (xj, vj); with Edge, one with an end outside the grid is
+// the signed zero that leaves both ends' sums as they were.
+template <bool Edge>
+SB_HD vec3<float> march_spring(bool origin_in, bool far_in, vec3<float> xi, vec3<float> vi, vec3<float> xj,
+                               vec3<float> vj, const ModelParams<float>& p, int k) {
+  const int kind = neighbour_kind(k);
+  if constexpr (Edge) {
+    if (!(origin_in && far_in)) {
+      const float z = origin_in ? -0.0f : 0.0f;
+      return vec3<float>{z, z, z};
+    }
+  }
+  return spring_force(xi, vi, xj, vj, p.ks[kind], p.kd[kind], p.rest[k]);
+}
+
+SB_HD bool in_grid(int x, int y, int n) { return x >= 0 && y >= 0 && x < n && y < n; }
+
+// What node_pass reads for the node being finished: its own stage state from the registers and its
+// force sum (core/physics.hpp, kForceSum).
+struct MarchSource {
+  F4 p, v;
+  vec3<float> f;
+  struct Force {
+    static constexpr bool kForceSum = true;
+    vec3<float> f;
+    SB_HD vec3<float> force_sum() const { return f; }
+  };
+  static constexpr bool kHoldsForceSum = true;
+  SB_HD void load(int, int, F4& q, F4& r) const {
+    q = p;
+    r = v;
+  }
+  SB_HD Force force() const { return Force{f}; }
+};
+
+// Row t: shift the rows and read row t of the lane's column, and row t-2 again (an L1 hit: this warp
+// read it two rows ago), which costs fewer instructions than keeping it in registers costs in
+// occupancy. Outside the grid: zeros on the device, NaN in the host emulation, read by no spring
+// the masks let through.
+template <PassKind K, bool Edge>
+SB_HD MarchRow march_read(int c, int t, const ModelParams<float>& p, const PassArgs& a) {
+  if (!Edge || in_grid(c, t, p.n)) {
+    const int i = t * p.n + c;
+    return march_row<K>(p, load4(a.src_pos + i), load4(a.src_vel + i));
+  }
+#if defined(__CUDA_ARCH__)
+  const float z = 0.0f;
+#else
+  const float z = __builtin_nanf("");
+#endif
+  return MarchRow{F4{z, z, z, z}, F4{z, z, z, z}, vec3<float>{z, z, z}};
+}
+
+template <PassKind K, bool Edge, MarchStep S>
+SB_HD void march_load(MarchLane& L, int lane, const MarchStrip& s, int t, const ModelParams<float>& p,
+                      const PassArgs& a) {
+  const int c = s.x0 + lane;
+  L.r1 = L.r0;
+  L.r0 = march_read<K, Edge>(c, t, p, a);
+  if constexpr (S != MarchStep::Load) L.r2 = march_read<K, Edge>(c, t - 2, p, a);
+}
+
+// After exchange_states: the springs whose far end is row t.
+template <PassKind K, bool Edge, MarchStep S>
+SB_HD void march_springs(MarchLane& L, int lane, const MarchStrip& s, int t, const ModelParams<float>& p) {
+  const int c = s.x0 + lane, n = p.n;
+  const vec3<float> xa = xyz(L.r2.p), xb = xyz(L.r1.p), x = xyz(L.r0.p);
+  if constexpr (S == MarchStep::Last) {
+    L.s10 = march_spring<Edge>(in_grid(c, t - 2, n), in_grid(c, t, n), xa, L.r2.vs, x, L.r0.vs, p, 10);
+  } else {
+    const bool b_in = in_grid(c, t - 1, n);
+    L.s2 = march_spring<Edge>(b_in, in_grid(c, t, n), xb, L.r1.vs, x, L.r0.vs, p, 2);
+    L.s4 = march_spring<Edge>(b_in, in_grid(c + 1, t, n), xb, L.r1.vs, L.x1, L.v1, p, 4);
+    L.s6 = march_spring<Edge>(in_grid(c, t, n), in_grid(c + 1, t - 1, n), x, L.r0.vs, L.xk, L.vk, p, 6);
+    if constexpr (S == MarchStep::Second || S == MarchStep::Main) {
+      L.s0 = march_spring<Edge>(b_in, in_grid(c + 1, t - 1, n), xb, L.r1.vs, L.xk, L.vk, p, 0);
+      L.s8 = march_spring<Edge>(b_in, in_grid(c + 2, t - 1, n), xb, L.r1.vs, L.x2, L.v2, p, 8);
+    }
+    L.s10 = march_spring<Edge>(in_grid(c, t - 2, n), in_grid(c, t, n), xa, L.r2.vs, x, L.r0.vs, p, 10);
+  }
+}
+
+// After exchange_springs: node (c, t-1)'s force through spring 9, node (c, t-2) finished and
+// written, and the registers moved on by a row.
+template <PassKind K, bool Edge, MarchStep S>
+SB_HD void march_sum(MarchLane& L, int lane, const MarchStrip& s, int t, const ModelParams<float>& p,
+                     const PassArgs& a) {
+  const int c = s.x0 + lane, n = p.n;
+  if constexpr (S == MarchStep::Main || S == MarchStep::Last) {
+    const int y = t - 2;
+    if (march_owns_lane(lane) && (!Edge || (c < n && y < n))) {
+      vec3<float> f = L.fsum;
+      f += L.s10;        // spring 10: (c, y) -> (c, y+2)
+      f += neg(L.s10a);  // spring 11: S10(y-2) from its far end
+      node_pass<K>(c, y, y * n + c, p, a, MarchSource{L.r2.p, L.r2.v, f});
+    }
+  }
+  if constexpr (S == MarchStep::Second || S == MarchStep::Main) {
+    vec3<float> f = node_base_force(p, L.r1.vs, L.r1.p.w);
+    f += L.s0;         // 0: +x
+    f += neg(L.s0l);   // 1: -x
+    f += L.s2;         // 2: +y
+    f += neg(L.s2p);   // 3: -y
+    f += L.s4;         // 4: (+1, +1)
+    f += neg(L.s4lp);  // 5: (-1, -1)
+    f += L.s6p;        // 6: (+1, -1)
+    f += neg(L.s6l);   // 7: (-1, +1)
+    f += L.s8;         // 8: +2x
+    f += neg(L.s8l);   // 9: -2x
+    L.fsum = f;
+  }
+  L.s2p = L.s2;
+  L.s4lp = L.s4l;
+  L.s6p = L.s6;
+  L.s10a = L.s10b;
+  L.s10b = L.s10;
+  L.xk = L.x1;
+  L.vk = L.v1;
+}
+
+template <class Warp>
+SB_HD void exchange_states(Warp& w) {
+  w.move([](MarchLane& l) -> vec3<float>& { return l.x1; }, [](const MarchLane& l) { return xyz(l.r0.p); }, 1);
+  w.move([](MarchLane& l) -> vec3<float>& { return l.v1; }, [](const MarchLane& l) { return l.r0.vs; }, 1);
+  w.move([](MarchLane& l) -> vec3<float>& { return l.x2; }, [](const MarchLane& l) { return l.xk; }, 1);
+  w.move([](MarchLane& l) -> vec3<float>& { return l.v2; }, [](const MarchLane& l) { return l.vk; }, 1);
+}
+
+template <MarchStep S, class Warp>
+SB_HD void exchange_springs(Warp& w) {
+  if constexpr (S == MarchStep::Last) return;
+  if constexpr (S == MarchStep::Second || S == MarchStep::Main) {
+    w.move([](MarchLane& l) -> vec3<float>& { return l.s0l; }, [](const MarchLane& l) { return l.s0; }, -1);
+    w.move([](MarchLane& l) -> vec3<float>& { return l.s8l; }, [](const MarchLane& l) { return l.s8; }, -2);
+  }
+  if constexpr (S != MarchStep::Load && S != MarchStep::Last) {
+    w.move([](MarchLane& l) -> vec3<float>& { return l.s4l; }, [](const MarchLane& l) { return l.s4; }, -1);
+    w.move([](MarchLane& l) -> vec3<float>& { return l.s6l; }, [](const MarchLane& l) { return l.s6; }, -1);
+  }
+}
+
+template <PassKind K, bool Edge, MarchStep S, class Warp>
+SB_HD void march_step(Warp& w, const MarchStrip& s, int t, const ModelParams<float>& p, const PassArgs& a) {
+  w.each([&](MarchLane& L, int lane) { march_load<K, Edge, S>(L, lane, s, t, p, a); });
+  if constexpr (S == MarchStep::Load) {
+    // Row y0-1 still needs lane+1's state as "row t-1 of lane+1" at row y0.
+    exchange_states(w);
+    w.each([&](MarchLane& L, int) {
+      L.xk = L.x1;
+      L.vk = L.v1;
+    });
+    return;
+  } else {
+    exchange_states(w);
+    w.each([&](MarchLane& L, int lane) { march_springs<K, Edge, S>(L, lane, s, t, p); });
+    exchange_springs<S>(w);
+    w.each([&](MarchLane& L, int lane) { march_sum<K, Edge, S>(L, lane, s, t, p, a); });
+  }
+}
+
+// The warp's whole pass: rows y0-2 .. y0+kMarchRows+1, nodes (x0+2 .. x0+29, y0 .. y0+kMarchRows-1)
+// written. Passes that evaluate forces once only (kEvaluatesForcesOnce).
+template <PassKind K, bool Edge, class Warp>
+SB_HD void march_warp(Warp& w, const MarchStrip& s, const ModelParams<float>& p, const PassArgs& a) {
+  static_assert(kEvaluatesForcesOnce<K>, "the frozen passes evaluate forces at several states of a node");
+  const int y0 = s.y0;
+  march_step<K, Edge, MarchStep::Load>(w, s, y0 - 2, p, a);
+  march_step<K, Edge, MarchStep::Load>(w, s, y0 - 1, p, a);
+  march_step<K, Edge, MarchStep::First>(w, s, y0, p, a);
+  march_step<K, Edge, MarchStep::Second>(w, s, y0 + 1, p, a);
+#if defined(__CUDA_ARCH__)
+#pragma unroll 1
+#endif
+  for (int t = y0 + 2; t <= y0 + kMarchRows; ++t) march_step<K, Edge, MarchStep::Main>(w, s, t, p, a);
+  march_step<K, Edge, MarchStep::Last>(w, s, y0 + kMarchRows + 1, p, a);
+}
+
+}  // namespace gpu
+}  // namespace sb

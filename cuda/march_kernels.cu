@@ -1,0 +1,109 @@
+// cuda_march: one warp per strip of 28 columns and kMarchRows rows, marching down its columns with
+// three rows of state in registers; each spring computed once and shared with the neighbouring lane
+// by warp shuffles (cuda/march.hpp, whose march_warp the host emulation runs too). No shared memory.
+// The frozen approximations evaluate a node's forces at several of its own states and keep the
+// per-node path (naive_thread). Compiled exact and, through march_kernels_fast.cu, with
+// --use_fast_math (kernel_math.hpp).
+#include "backends/cuda_common/cuda_check.hpp"
+#include "kernel_math.hpp"
+#include "kernels.hpp"
+#include "march.hpp"
+
+namespace sb {
+namespace gpu {
+namespace {
+
+// The Warp of march_warp on the device: this lane's registers; a move is a shuffle.
+struct DeviceWarp {
+  MarchLane L;
+  int lane;
+  template <class F>
+  __device__ __forceinline__ void each(F&& f) {
+    f(L, lane);
+  }
+  template <class Dst, class Src>
+  __device__ __forceinline__ void move(Dst&& dst, Src&& src, int delta) {
+    const vec3<float> v = src(L);
+    vec3<float>& d = dst(L);
+    if (delta > 0) {
+      d.x = __shfl_down_sync(0xffffffffu, v.x, delta);
+      d.y = __shfl_down_sync(0xffffffffu, v.y, delta);
+      d.z = __shfl_down_sync(0xffffffffu, v.z, delta);
+    } else {
+      d.x = __shfl_up_sync(0xffffffffu, v.x, -delta);
+      d.y = __shfl_up_sync(0xffffffffu, v.y, -delta);
+      d.z = __shfl_up_sync(0xffffffffu, v.z, -delta);
+    }
+  }
+};
+
+constexpr int kBlockWarps = 4;  // the default block: 32 x 4 threads, four row strips
+
+// Block (bx, by) of 32 x bh threads: column strip bx, row strips by * bh .. by * bh + bh - 1.
+template <PassKind K>
+__global__ void __launch_bounds__(32 * kBlockWarps) march_kernel(ModelParams<float> params, PassArgs a) {
+  const ModelParams<float> p = with_drag(params, a.drag);
+  const int wy = static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y);
+  if (wy >= march_strips_y(p.n)) return;  // the whole warp
+  const MarchStrip s = march_strip(static_cast<int>(blockIdx.x), wy);
+  DeviceWarp w{MarchLane{}, static_cast<int>(threadIdx.x)};
+  if (march_interior(s, p.n)) march_warp<K, false>(w, s, p, a);
+  else march_warp<K, true>(w, s, p, a);
+}
+
+// The frozen approximations: one thread per node, as cuda_naive.
+template <PassKind K>
+__global__ void march_node_kernel(ModelParams<float> p, PassArgs a) {
+  naive_thread<K>(static_cast<int>(blockIdx.x * blockDim.x + threadIdx.x),
+                  static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y), with_drag(p, a.drag), a);
+}
+
+void grid_blocks(int n, int, int bh, int& blocks_x, int& blocks_y) {
+  blocks_x = march_warps_x(n);
+  blocks_y = (march_strips_y(n) + bh - 1) / bh;
+}
+
+void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream) {
+  const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
+  dispatch_pass_kind(pass.kind, [&](auto kind) {
+    constexpr PassKind K = decltype(kind)::value;
+    if constexpr (kEvaluatesForcesOnce<K>) {
+      int gx = 0, gy = 0;
+      grid_blocks(p.n, bw, bh, gx, gy);
+      march_kernel<K><<<dim3(static_cast<unsigned>(gx), static_cast<unsigned>(gy)), block, 0, stream>>>(p, pass.args);
+      SB_CUDA_CHECK_LAUNCH("march_kernel", pass_kind_name(kind));
+    } else {
+      const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
+      march_node_kernel<K><<<grid, block, 0, stream>>>(p, pass.args);
+      SB_CUDA_CHECK_LAUNCH("march_node_kernel", pass_kind_name(kind));
+    }
+  });
+}
+
+cudaError_t attributes(Integrator, PassKind kind, cudaFuncAttributes* out) {
+  cudaError_t e = cudaErrorInvalidValue;
+  dispatch_pass_kind(kind, [&](auto k) {
+    constexpr PassKind K = decltype(k)::value;
+    if constexpr (kEvaluatesForcesOnce<K>) e = cudaFuncGetAttributes(out, march_kernel<K>);
+    else e = cudaFuncGetAttributes(out, march_node_kernel<K>);
+  });
+  return e;
+}
+
+size_t shared_bytes(Integrator, int, int, int) { return 0; }
+void allow_shared_bytes(size_t) {}
+
+}  // namespace
+
+const KernelSet& SB_KERNEL_SET(march_kernels)() {
+  static const KernelSet set{"march",
+                             "one warp per strip of 28 columns and 16 rows marching down its columns, three rows "
+                             "of state in registers; each spring computed once and handed to the neighbouring "
+                             "lane by warp shuffles (F_ji = -F_ij); no shared memory",
+                             kKernelMath, 32, kBlockWarps, launch, nullptr, attributes, shared_bytes,
+                             allow_shared_bytes, 32, grid_blocks};
+  return set;
+}
+
+}  // namespace gpu
+}  // namespace sb
