@@ -38,10 +38,15 @@ struct DeviceWarp {
 };
 
 constexpr int kBlockWarps = 4;  // the default block: 32 x 4 threads, four row strips
+// Left to itself ptxas gives the exact kernels 107-116 registers (4 blocks, 16 warps per SM); asked
+// for 5 blocks it fits the one-pass kernels in 96 without spilling (20 warps), but not midpoint's
+// second and RK4's stages, which read the base state and accumulators too. Not yet timed.
+template <PassKind K>
+constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4Stage ? 4 : 5;
 
 // Block (bx, by) of 32 x bh threads: column strip bx, row strips by * bh .. by * bh + bh - 1.
 template <PassKind K>
-__global__ void __launch_bounds__(32 * kBlockWarps) march_kernel(ModelParams<float> params, PassArgs a) {
+__global__ void __launch_bounds__(32 * kBlockWarps, kMinBlocks<K>) march_kernel(ModelParams<float> params, PassArgs a) {
   const ModelParams<float> p = with_drag(params, a.drag);
   const int wy = static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y);
   if (wy >= march_strips_y(p.n)) return;  // the whole warp

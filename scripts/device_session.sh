@@ -298,12 +298,12 @@ session)
   machine 20
   gpu_tests 60
   ro=(--render off --final-states-max 0 --quiet)
-  rf=(--backend cuda_naive,cuda_smem,cuda_fused,gl_compute --frames 30 --warmup 5 --diagnostics-every 12 "${ro[@]}"
+  rf=(--backend cuda_naive,cuda_smem,cuda_fused,cuda_march,gl_compute --frames 30 --warmup 5 --diagnostics-every 12 "${ro[@]}"
       --out "$OUT/sweep_roofline.h5")
   step "roofline" sweep.log 90 "$SB" run "${rf[@]}" --grid 256,1024,2048
   st=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,2048 --frames 40 --warmup 5 "${ro[@]}"
       --out "$OUT/sweep_stiff.h5")
-  step "stiff" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused
+  step "stiff" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused,cuda_march
   step "stiff nograph" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
   for k in 1 2 8; do step "stiff k$k" sweep.log 15 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
   step "stiff fast" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_smem,cuda_fused --cuda-math fast
@@ -312,7 +312,7 @@ session)
   ncu_left() { [ $SECONDS -lt $ncu_until ]; }
   [ -n "${OLD_PROGRAM:-}" ] && ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" \
     PROFILE_INTEGRATORS="explicit_euler" profile_one old "$OLD_PROGRAM"
-  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem cuda_fused" \
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem cuda_fused cuda_march" \
     PROFILE_INTEGRATORS="explicit_euler semi_implicit_euler" profile_one current "$SB"
   ncu_left && PROFILE_BACKENDS="cuda_fused" PROFILE_INTEGRATORS="semi_implicit_euler" \
     PROFILE_RUN_OPTIONS="--scenario stiff_cloth --fuse 8" profile_one fused8 "$SB"
@@ -334,13 +334,13 @@ session)
       --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 20 --warmup 3 \
       --diagnostics-every 25 --final-states-max 0 --quiet --out "$OUT/scaling_t$t.h5"
   done
-  step "roofline big" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused \
+  step "roofline big" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused,cuda_march \
     --integrator explicit_euler,semi_implicit_euler --grid 4096,8192 --frames 10 --warmup 2 --diagnostics-every 12
   step "readback" readback.log 20 "$SB" run --backend cuda_smem --integrator explicit_euler --grid 64,2048 \
     --frames 30 --warmup 5 --final-states-max 0 --quiet --render on --render-path readback --out "$LOGS/readback.h5"
-  step agree agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused --grid 32 --frames 50 \
+  step agree agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused,cuda_march --grid 32 --frames 50 \
     --out "$LOGS/agree_exact.h5"
-  step "agree fast" agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused --cuda-math fast --grid 32 \
+  step "agree fast" agree.log 40 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused,cuda_march --cuda-math fast --grid 32 \
     --frames 50 --out "$LOGS/agree_fast.h5"
   [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
   ;;
