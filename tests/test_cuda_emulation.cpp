@@ -382,6 +382,14 @@ TEST(CudaEmulation, MarchKernelMatchesCpuNaiveBitForBit) {
       std::string what = std::string("march ") + sb::integrator_info(in).name + " n " + std::to_string(n);
       expect_identical(ref, emulate(KernelVariant::March, setup, kFrames, {32, 4}), what);
     }
+  // The smallest grids (at least 4), narrower than one warp's columns and shorter than its rows.
+  for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::Verlet})
+    for (int n : {4, 5}) {
+      RunSetup setup(sc, n, in);
+      HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      std::string what = std::string("march ") + sb::integrator_info(in).name + " n " + std::to_string(n);
+      expect_identical(ref, emulate(KernelVariant::March, setup, kFrames, {32, 4}), what);
+    }
 }
 
 // cuda_fused: k substeps per launch from a tile whose halo is recomputed. Every integrator, several

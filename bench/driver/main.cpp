@@ -59,7 +59,8 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          and <backend>+readback
   --renderer points|compute   draw with GL_POINTS (the paper's, the default) or the compute-shader
                          rasteriser (one pixel per point; runs stored as <backend>+compute)
-  --block WxH            CUDA block shape (default 8x8; cuda_fused: the output region, 32x16)
+  --block WxH            CUDA block shape (default 8x8; cuda_fused: the output region, 32x16;
+                         cuda_march: 32xH, H warps per block, default 32x4)
   --cuda-math exact|fast CUDA kernels compiled exact (bit-identical to cpu_naive, the default) or with
                          fast math (fused multiply-add, approximate division and square root); fast
                          runs are stored as <backend>+fast
