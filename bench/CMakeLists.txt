@@ -1,4 +1,4 @@
-add_library(springbench_driver STATIC driver/sweep.cpp driver/agree.cpp driver/study.cpp)
+add_library(springbench_driver STATIC driver/sweep.cpp driver/agree.cpp driver/study.cpp driver/merge.cpp)
 target_link_libraries(springbench_driver PUBLIC springbench_backends)
 
 add_executable(springbench driver/main.cpp)

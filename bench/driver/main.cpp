@@ -15,6 +15,7 @@
 #include "core/environment.hpp"
 #include "core/h5.hpp"
 #include "agree.hpp"
+#include "merge.hpp"
 #include "sweep.hpp"
 
 namespace sb {
@@ -26,6 +27,8 @@ Pipeline", 2012) over several backends.
 usage:
   springbench list [--gl-device D]
   springbench run [options]
+  springbench plan [run options]
+  springbench merge [--shards N] OUT.h5 IN.h5 ...
   springbench agree [options]
   springbench study order|stability [options]
   springbench --help | --version
@@ -74,7 +77,22 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --final-states-max N   store final positions and velocities only for grids up to N (default: all)
   --compress L           deflate level 0-9 for the final states (default 0: none)
   --diagnostics-every K  energies, displacement and the divergence check every K frames (default: the scenario's)
+  --shard K/N            run only the K-th (1..N) of N disjoint parts of the plan, balanced by
+                         estimated cost (node-substeps x force evaluations); N shards with the same
+                         options run every planned run once (the shard is recorded in /sweeps/<k>)
   --quiet                no progress on stderr
+
+plan   The runs that run would make with the same options (--shard K/N: that shard's), one JSON
+       object per line: the run's backend, integrator, N and every option that shapes it. Nothing
+       runs, nothing is written; stderr says the plan's digest and run count.
+
+merge  OUT.h5 (a new file, never an existing one; written whole under a temporary name, then
+       renamed) with every run and every sweep's provenance of the inputs: /sweeps/<k> renumbered
+       in input order, each run's sweep attribute following its sweep. A run in two inputs is an
+       error naming both files, unless the two are identical (then kept once). Inputs are only read.
+  --shards N             the inputs are the N shards of one plan (run --shard K/N): every shard
+                         must be there, complete and of the same plan, else the missing or
+                         incomplete shards are named and nothing is written
 
 agree  Every selected backend x integrator x grid against the float64 CPU model and against
        cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
@@ -310,7 +328,9 @@ int command_list(Args& args) {
   return 0;
 }
 
-int command_run(Args& args, const std::string& command_line) {
+// The options of run (and plan, which prints what run would do): one parser for both, so that
+// a plan is exactly what the same options run.
+SweepPlan read_sweep_plan(Args& args, const std::string& command_line) {
   SweepPlan plan;
   plan.command_line = command_line;
   std::string v;
@@ -360,6 +380,7 @@ int command_run(Args& args, const std::string& command_line) {
     plan.final_states_max = static_cast<int>(parse_int("--final-states-max", v, 0, 1 << 30));
   if (args.get("--compress", v)) plan.deflate_level = static_cast<int>(parse_int("--compress", v, 0, 9));
   plan.quiet = args.has("--quiet");
+  if (args.get("--shard", v)) parse_shard("--shard", v, plan.shard_index, plan.shard_count);
 
   if (args.get("--out", v)) {
     plan.out_path = v;
@@ -372,13 +393,66 @@ int command_run(Args& args, const std::string& command_line) {
     plan.out_path = buf;
   }
   args.reject_unused();
+  return plan;
+}
 
+int command_run(Args& args, const std::string& command_line) {
+  SweepPlan plan = read_sweep_plan(args, command_line);
   SweepResult result = run_sweep(plan);
   print_summary_table(result, plan.out_path);
   if (result.interrupted) return 130;
   for (const auto& r : result.runs)
     if (r.status == "failed") return 1;
   return 0;
+}
+
+// The plan (or one shard of it) as JSON lines on stdout; nothing runs and nothing is written.
+int command_plan(Args& args, const std::string& command_line) {
+  SweepPlan plan = read_sweep_plan(args, command_line);
+  std::vector<PlannedRun> runs = plan_runs(plan);
+  std::string shard;
+  if (plan.shard_count > 0) {
+    shard = std::to_string(plan.shard_index) + "/" + std::to_string(plan.shard_count);
+    std::vector<PlannedRun> mine = shard_runs(runs, plan.shard_index, plan.shard_count);
+    for (size_t i = 0; i < runs.size(); ++i)
+      for (const auto& m : mine)
+        if (m.entry == runs[i].entry && m.integrator == runs[i].integrator && m.n == runs[i].n)
+          std::printf("%s\n", plan_run_json(plan, runs[i], i + 1).c_str());
+  } else {
+    for (size_t i = 0; i < runs.size(); ++i) std::printf("%s\n", plan_run_json(plan, runs[i], i + 1).c_str());
+  }
+  if (!plan.quiet) {
+    for (const auto& note : plan.notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
+    std::fprintf(stderr, "springbench: plan %s: %zu runs%s\n", plan_digest(plan, runs).c_str(), runs.size(),
+                 shard.empty() ? "" : (", shown: shard " + shard).c_str());
+  }
+  return 0;
+}
+
+int command_merge(int argc, char** argv, const std::string& command_line) {
+  MergePlan plan;
+  plan.command_line = command_line;
+  std::vector<std::string> positional;
+  for (int i = 2; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--shards" || a.rfind("--shards=", 0) == 0) {
+      std::string v = a == "--shards" ? (i + 1 < argc ? argv[++i] : "") : a.substr(9);
+      plan.expect_shards = static_cast<int>(parse_int("--shards", v, 1, 1000000));
+    } else if (a == "--quiet") {
+      plan.quiet = true;
+    } else if (a == "--help") {
+      std::fputs(kHelp, stdout);
+      std::exit(0);
+    } else if (a.rfind("--", 0) == 0) {
+      usage_error("unknown option " + a + " (springbench merge [--shards N] OUT.h5 IN.h5 ...)");
+    } else {
+      positional.push_back(a);
+    }
+  }
+  if (positional.size() < 2) usage_error("merge needs an output and at least one input: springbench merge OUT.h5 IN.h5 ...");
+  plan.out_path = positional[0];
+  plan.inputs.assign(positional.begin() + 1, positional.end());
+  return run_merge(plan);
 }
 
 int command_agree(Args& args, const std::string& command_line) {
@@ -450,6 +524,7 @@ int main(int argc, char** argv) {
     }
     std::string command = argv[1];
     if (command == "study") return command_study(argc, argv, command_line);
+    if (command == "merge") return command_merge(argc, argv, command_line);
     Args args(argc, argv, 2);
     if (args.has("--help")) {
       std::fputs(kHelp, stdout);
@@ -457,8 +532,9 @@ int main(int argc, char** argv) {
     }
     if (command == "list") return command_list(args);
     if (command == "run") return command_run(args, command_line);
+    if (command == "plan") return command_plan(args, command_line);
     if (command == "agree") return command_agree(args, command_line);
-    throw UsageError("unknown command '" + command + "' (list, run, agree, study; see springbench --help)");
+    throw UsageError("unknown command '" + command + "' (list, run, plan, merge, agree, study; see springbench --help)");
   } catch (const UsageError& e) {
     std::fprintf(stderr, "springbench: error: %s\n", e.what());
     return 2;

@@ -12,6 +12,8 @@
 #include <limits>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "backends/registry_entries.hpp"
 #include "core/environment.hpp"
 #include "core/h5.hpp"
@@ -52,14 +54,6 @@ std::string format_duration(double seconds) {
   return buf;
 }
 
-struct PlannedRun {
-  const BackendEntry* entry;
-  std::string label;  // name under /runs/
-  Integrator integrator;
-  int n;
-  double cost;  // relative cost estimate (node-force-evaluations), for the time left
-};
-
 // The driver's own host memory per node: the run's initial state and two downloaded states
 // (current and previous frame), each three dvec3/double arrays, and the float copies of the final state.
 constexpr size_t kDriverBytesPerNode = 3 * (2 * sizeof(dvec3) + sizeof(double)) + 6 * sizeof(float);
@@ -76,22 +70,100 @@ double percentile(std::vector<double> values, double q) {
   return values[lo] + (values[hi] - values[lo]) * frac;
 }
 
-namespace {
-
-// ---- The plan's checks, before anything is written.
-
 std::vector<PlannedRun> plan_runs(const SweepPlan& plan) {
   std::vector<PlannedRun> runs;
   for (const BackendEntry* e : plan.backends)
     for (Integrator in : plan.integrators)
       for (int n : plan.grids) {
         double cost = double(n) * n * integrator_info(in).force_evaluations * plan.scenario.substeps *
-                      (plan.scenario.frames + plan.scenario.warmup);
+                      (double(plan.scenario.frames) + plan.scenario.warmup);
         runs.push_back({e, run_label(*e, plan.options), in, n, cost});
       }
   if (runs.empty()) throw UsageError("nothing to run: no available backend was selected");
   return runs;
 }
+
+std::vector<PlannedRun> shard_runs(const std::vector<PlannedRun>& runs, int k, int count) {
+  std::vector<size_t> order(runs.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return runs[a].cost > runs[b].cost; });
+  std::vector<double> load(static_cast<size_t>(count), 0.0);
+  std::vector<int> owner(runs.size(), 0);
+  for (size_t i : order) {
+    size_t least = static_cast<size_t>(std::min_element(load.begin(), load.end()) - load.begin());
+    load[least] += runs[i].cost;
+    owner[i] = static_cast<int>(least) + 1;
+  }
+  std::vector<PlannedRun> out;
+  for (size_t i = 0; i < runs.size(); ++i)
+    if (owner[i] == k) out.push_back(runs[i]);
+  return out;
+}
+
+void parse_shard(const std::string& flag, const std::string& value, int& k, int& count) {
+  auto slash = value.find('/');
+  auto digits = [](const std::string& s) {
+    return !s.empty() && s.size() <= 6 && s.find_first_not_of("0123456789") == std::string::npos;
+  };
+  if (slash != std::string::npos && digits(value.substr(0, slash)) && digits(value.substr(slash + 1))) {
+    k = std::stoi(value.substr(0, slash));
+    count = std::stoi(value.substr(slash + 1));
+    if (k >= 1 && count >= 1 && k <= count) return;
+  }
+  usage_error(flag + ": '" + value + "' is not K/N with 1 <= K <= N (shard K of N, e.g. 1/4)");
+}
+
+std::string plan_run_json(const SweepPlan& plan, const PlannedRun& run, size_t index) {
+  const BackendOptions& o = plan.options;
+  const Scenario& sc = plan.scenario;
+  auto shape = [](int w, int h) { return w > 0 && h > 0 ? std::to_string(w) + "x" + std::to_string(h) : "default"; };
+  nlohmann::ordered_json j;
+  j["index"] = index;
+  j["label"] = run.label;
+  j["backend"] = run.entry->name;
+  j["integrator"] = integrator_info(run.integrator).name;
+  j["n"] = run.n;
+  j["cost"] = run.cost;
+  j["scenario_name"] = sc.name;
+  j["frames"] = sc.frames;
+  j["warmup"] = sc.warmup;
+  j["substeps"] = sc.substeps;
+  j["diagnostics_every"] = sc.diagnostics_every;
+  j["render"] = o.render;
+  j["renderer"] = o.renderer;
+  j["render_path"] = o.render_path;
+  j["resolution"] = shape(o.resolution_x, o.resolution_y);
+  j["gl_device"] = o.gl_device;
+  j["threads"] = o.threads;
+  j["cpu_simd"] = o.cpu_simd;
+  j["block"] = shape(o.block_x, o.block_y);
+  j["fuse"] = o.fuse_substeps;
+  j["cuda_math"] = o.cuda_math;
+  j["cuda_graph"] = o.cuda_graph;
+  j["workgroup"] = o.gl_workgroup;
+  j["final_states"] = run.n <= plan.final_states_max;
+  j["compress"] = plan.deflate_level;
+  j["snapshot"] = !plan.snapshot_dir.empty();
+  j["scenario"] = nlohmann::ordered_json::parse(sc.json);
+  return j.dump();
+}
+
+std::string plan_digest(const SweepPlan& plan, const std::vector<PlannedRun>& runs) {
+  // FNV-1a over every run's line: the same on every machine that plans the same runs.
+  unsigned long long h = 1469598103934665603ull;
+  for (size_t i = 0; i < runs.size(); ++i)
+    for (char c : plan_run_json(plan, runs[i], i + 1) + "\n") {
+      h ^= static_cast<unsigned char>(c);
+      h *= 1099511628211ull;
+    }
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", h);
+  return buf;
+}
+
+namespace {
+
+// ---- The plan's checks, before anything is written.
 
 void check_host_memory(const SweepPlan& plan) {
   size_t available = host_memory_available();
@@ -121,7 +193,8 @@ void check_snapshot_folder(const SweepPlan& plan) {
 
 // Created (or opened) before any run, so that an unwritable path fails first, and checked for
 // runs that are already there: earlier results are never overwritten.
-std::unique_ptr<ResultsFile> open_output(const SweepPlan& plan, const std::vector<PlannedRun>& runs) {
+std::unique_ptr<ResultsFile> open_output(const SweepPlan& plan, const std::vector<PlannedRun>& runs,
+                                         const Attributes& shard) {
   std::error_code ec;
   auto parent = std::filesystem::path(plan.out_path).parent_path();
   if (!parent.empty() && !std::filesystem::is_directory(parent, ec))
@@ -141,6 +214,8 @@ std::unique_ptr<ResultsFile> open_output(const SweepPlan& plan, const std::vecto
   try {
     Attributes prov = provenance_attributes(plan.command_line);
     prov.text["scenario_name"] = plan.scenario.name;
+    for (const auto& [k, v] : shard.text) prov.text[k] = v;
+    for (const auto& [k, v] : shard.integer) prov.integer[k] = v;
     return std::make_unique<ResultsFile>(plan.out_path, prov, plan.deflate_level);
   } catch (const h5::H5Error& e) {
     throw UsageError(std::string("--out: ") + e.what());
@@ -415,9 +490,24 @@ void record_outcome(const Scenario& sc, RunRecord& rec, RunSummary& summary) {
 
 SweepResult run_sweep(const SweepPlan& plan) {
   std::vector<PlannedRun> runs = plan_runs(plan);
+  // A shard's record says which part of which plan it ran, for springbench merge --shards.
+  Attributes shard;
+  if (plan.shard_count > 0) {
+    size_t planned = runs.size();
+    shard.text["shard"] = std::to_string(plan.shard_index) + "/" + std::to_string(plan.shard_count);
+    shard.integer["shard_index"] = plan.shard_index;
+    shard.integer["shard_count"] = plan.shard_count;
+    shard.integer["plan_runs"] = static_cast<long long>(planned);
+    shard.text["plan_digest"] = plan_digest(plan, runs);
+    runs = shard_runs(runs, plan.shard_index, plan.shard_count);
+    shard.integer["shard_runs"] = static_cast<long long>(runs.size());
+    if (!plan.quiet)
+      std::fprintf(stderr, "springbench: shard %d/%d: %zu of the plan's %zu runs\n", plan.shard_index,
+                   plan.shard_count, runs.size(), planned);
+  }
   check_host_memory(plan);
   check_snapshot_folder(plan);
-  std::unique_ptr<ResultsFile> out = open_output(plan, runs);
+  std::unique_ptr<ResultsFile> out = open_output(plan, runs, shard);
   record_sweep_environment(plan, *out);
   std::unique_ptr<Renderer> renderer = make_renderer(plan);
   for (const auto& note : plan.notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());

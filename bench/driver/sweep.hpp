@@ -26,7 +26,39 @@ struct SweepPlan {
   // Messages about the plan (a skipped backend, rendering off), printed once the up-front checks
   // have passed, so that an error stays one line.
   std::vector<std::string> notes;
+  // --shard K/N: run only the K-th (1..N) of N disjoint parts of the plan; 0/0 runs all of it.
+  int shard_index = 0, shard_count = 0;
 };
+
+// One run of a plan, in the plan's order (backend, then integrator, then grid size).
+struct PlannedRun {
+  const BackendEntry* entry;
+  std::string label;  // name under /runs/
+  Integrator integrator;
+  int n;
+  // Estimated cost: node-substeps (warm-up frames included) x force evaluations per node and
+  // substep (the passes, for every integrator but the frozen ones, which do all four in one). It
+  // balances shards and estimates the time left.
+  double cost;
+};
+
+// Every run of the plan, in its order. Throws UsageError if there is none.
+std::vector<PlannedRun> plan_runs(const SweepPlan& plan);
+
+// The runs of shard k (1..count) of `runs`, in plan order. Deterministic, disjoint, and together
+// every run once: the runs are taken by cost, highest first (ties in plan order), each given to
+// the shard with the least cost so far (ties to the lowest k): longest-processing-time first.
+std::vector<PlannedRun> shard_runs(const std::vector<PlannedRun>& runs, int k, int count);
+
+// "K/N" -> k, count; anything else (0/4, 5/4, x) is a UsageError.
+void parse_shard(const std::string& flag, const std::string& value, int& k, int& count);
+
+// A planned run as one JSON object on one line: its identity and every option that shapes it.
+std::string plan_run_json(const SweepPlan& plan, const PlannedRun& run, size_t index);
+
+// A digest of the whole plan's runs (every shard's), recorded with each shard so that a merge
+// can tell shards of one plan from shards of another.
+std::string plan_digest(const SweepPlan& plan, const std::vector<PlannedRun>& runs);
 
 struct RunSummary {
   std::string backend, integrator;
