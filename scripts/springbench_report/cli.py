@@ -15,6 +15,7 @@ from .plots import plot_backends, plot_integrators, plot_render_paths, plot_sim_
 from .snapshots import snapshots
 from .reading import reading
 from .environment import environment
+from .cards import cross_card_report
 
 
 MANIFEST = ".report_files"
@@ -81,6 +82,9 @@ def write_report(args, argv):
             notes_text = f.read()
     paper = load_paper(args.paper)
     data = load(args.inputs)
+    if data.cards is not None and args.scaling:
+        raise ReportError("--scaling: the inputs come from several machines; the thread-scaling table belongs to "
+                          "one machine's report (give that machine's files alone)")
     out = args.out
     os.makedirs(out, exist_ok=True)
     sections = []
@@ -103,11 +107,16 @@ def write_report(args, argv):
         written.append(name)
         return f"CSV: [{name}]({name})\n"
 
+    cmd = " ".join(a if re.fullmatch(r"[\w@%+=:,./-]+", a) else "'" + a.replace("'", "'\\''") + "'" for a in argv)
+    if data.cards is not None:
+        finish(out, cross_card_report(data, paper, title, cmd, save, notes_text, args.notes, sections), written,
+               f"{sum(len(d.runs) for d in data.cards.values())} runs on {len(data.cards)} machines from "
+               f"{len(data.sources)} file(s)")
+        return
     md = [f"# springbench report: {md_escape(title)}\n"]
     md.append("Made by `scripts/report.py` from these sweep files:\n")
     for s in data.sources:
         md.append(f"- `{s.path}`: {s.run_count} runs, {len(s.sweeps)} sweep(s), {s.size} bytes, sha256 `{s.sha256}`")
-    cmd = " ".join(a if re.fullmatch(r"[\w@%+=:,./-]+", a) else "'" + a.replace("'", "'\\''") + "'" for a in argv)
     md.append(f"\nThe report's command: `/usr/bin/python3 scripts/report.py {cmd}`\n")
     md.append("How to read a cell: **our median ms per frame (p10-p90)** over the measured frames of the run "
               "(warm-up frames dropped), recomputed from its `frame_ms` dataset (= `sim_ms` + `render_ms`) and "
@@ -243,9 +252,13 @@ def write_report(args, argv):
     md.append(rt.markdown())
     md.append(save(rt, "runs.csv"))
 
+    finish(out, md, written, f"{len(data.runs)} runs from {len(data.sources)} file(s)")
+
+
+def finish(out, md, written, what):
     with open(os.path.join(out, "REPORT.md"), "w", encoding="utf-8") as f:
         f.write("\n".join(md))
     written.append("REPORT.md")
     with open(os.path.join(out, MANIFEST), "w") as f:
         f.write("\n".join(written) + "\n")
-    print(f"report.py: wrote {os.path.join(out, 'REPORT.md')} ({len(data.runs)} runs from {len(data.sources)} file(s))")
+    print(f"report.py: wrote {os.path.join(out, 'REPORT.md')} ({what})")

@@ -186,9 +186,28 @@ def first_line(e):
     return text.splitlines()[0] if text else type(e).__name__
 
 
+def card_of(attrs):
+    """(card, driver) of a sweep's machine, from its provenance: the GPU that nvidia-smi named
+    ("name, driver" per card), else the CPU of a machine without one."""
+    gpu = str(attrs.get("gpu") or "").strip()
+    names, drivers = [], []
+    if gpu and not gpu.startswith("none found"):
+        for line in gpu.splitlines():
+            name, _, driver = line.rpartition(",")
+            name, driver = (name, driver) if name else (driver, "")
+            if name.strip() not in names:
+                names.append(name.strip())
+            if driver.strip() and driver.strip() not in drivers:
+                drivers.append(driver.strip())
+    if not names:
+        return (f"no GPU: {attrs.get('cpu_model') or 'unknown CPU'}", "")
+    return (" + ".join(names), ", ".join(drivers))
+
+
 def load(paths):
     problems = []
     sources, runs, where = [], {}, {}
+    by_card = {}  # (card, driver) -> {(label, integrator, n): run}, in the order first met
     multiple = len(paths) > 1
     for position, path in enumerate(paths, 1):
         if not os.path.isfile(path):
@@ -202,19 +221,23 @@ def load(paths):
         try:
             with f:
                 for run in read_runs(f, source, problems):
+                    # The same run may come from two machines (cards), never twice from one.
+                    card = card_of(run.sweep.attrs if run.sweep is not None else source.root_attrs)
                     key = (run.label, run.integrator, run.n)
-                    if key in runs:
-                        raise ReportError(f"run {run.path} is in both {where[key]} and {path}: "
+                    if (card, key) in where:
+                        raise ReportError(f"run {run.path} is in both {where[(card, key)]} and {path}: "
                                           "each run may come from one input file only")
-                    runs[key] = run
-                    where[key] = path
+                    by_card.setdefault(card, {})[key] = run
+                    where[(card, key)] = path
                     source.run_count += 1
                     check_run(run, problems)
         except DAMAGED as e:
             raise ReportError(f"{path}: damaged, cannot read {source.reading} ({first_line(e)})")
     if problems:
         raise ReportError("the files do not agree with themselves:\n  " + "\n  ".join(problems))
-    return Data(sources, runs)
+    if len(by_card) > 1:
+        return Data(sources, {}, cards=by_card)
+    return Data(sources, next(iter(by_card.values()), {}))
 
 
 def read_runs(f, source, problems):
@@ -268,11 +291,23 @@ def read_runs(f, source, problems):
 
 
 class Data:
-    def __init__(self, sources, runs):
+    """The runs of the inputs. From one machine, `runs` holds them all and `cards` is None; from
+    several, `cards` holds one Data per machine ((card, driver) -> Data, in the order the inputs
+    name them), each with that machine's runs and sweeps, and `runs` is empty."""
+
+    def __init__(self, sources, runs, cards=None, sweeps=None):
         self.sources = sources
         self.runs = runs
         self.labels = sorted({k[0] for k in runs}, key=label_key)
-        self.sweeps = [s for src in sources for _, s in sorted(src.sweeps.items())]
+        self.sweeps = sweeps if sweeps is not None else [s for src in sources for _, s in sorted(src.sweeps.items())]
+        self.cards = None
+        if cards:
+            every = self.sweeps
+            self.cards = {}
+            for card, card_runs in cards.items():
+                own = [s for s in every if card_of(s.attrs) == card]
+                used = {id(r.source) for r in card_runs.values()}
+                self.cards[card] = Data([src for src in sources if id(src) in used], card_runs, sweeps=own)
         # base backend -> [(sweep, reason)] from every sweep's unavailable_backends
         self.unavailable = {}
         for sweep in self.sweeps:
