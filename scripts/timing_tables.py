@@ -50,9 +50,13 @@ def measured_sim(run):
 
 def load_sweeps(paths):
     try:
-        return report.load(paths)
+        data = report.load(paths)
     except report.ReportError as e:
         raise TableError(str(e).splitlines()[0])
+    if data.cards is not None:  # these tables compare runs of one machine
+        raise TableError("the sweeps come from several machines (" + "; ".join(c for c, _ in data.cards) +
+                         "): give one machine's files")
+    return data
 
 
 def microbench_vs_sweep(baseline_path, sweep_paths):
