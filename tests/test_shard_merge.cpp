@@ -54,6 +54,9 @@ std::set<std::string> run_paths(const std::string& path) {
 }
 
 TEST(DriverShard, PlanPrintsEveryRunWithTheOptionsThatShapeIt) {
+  auto help = run_command(sbtest::springbench() + " run --help");
+  for (const char* documented : {"springbench plan [run options]", "springbench merge [--shards N] OUT.h5", "--shard K/N"})
+    EXPECT_NE(help.output.find(documented), std::string::npos) << documented;
   std::vector<nlohmann::json> plan = plan_lines("");
   ASSERT_EQ(plan.size(), 2u * 3u * 3u);
   std::set<std::string> seen;
