@@ -138,6 +138,13 @@ value() { sed -n "s/^$1=//p" "$2"; }
 
 sweep=(--backend cpu_naive,cpu_omp --integrator explicit_euler,rk4 --grid 16,32 --frames 5 --warmup 2 --render off --quiet)
 
+# ---- 0. Bad run options are refused before anything is submitted.
+if scripts/slurm/submit.sh --results "$work/bad" --springbench "$springbench" -- --grid 3 > "$work/bad.out" 2>&1; then
+  fail "submit.sh submitted a sweep with --grid 3"
+fi
+grep -q -- "--grid: 3 is out of range" "$work/bad.out" || fail "submit.sh: $(cat "$work/bad.out")"
+[ ! -e "$work/bad" ] && [ -z "$(squeue -h)" ] || fail "submit.sh left a results folder or a job after refusing"
+
 # ---- 1. The sweep in 4 shards, merged and reported.
 scripts/slurm/submit.sh --shards 4 --results "$work/results" --cpus-per-task 1 --springbench "$springbench" \
   -- "${sweep[@]}" > "$work/submit.out"

@@ -22,6 +22,7 @@
 # The run options are checked here first with `springbench plan` (written to DIR/plan.jsonl):
 # a typo fails now, not in every task. Name --backend and --render explicitly: a node plans with
 # what it has, and `springbench merge --shards N` refuses shards of different plans.
+# The tasks run in the folder submit.sh was run from (relative paths in the run options hold).
 # Prints the array's and the merge job's ids (array_job=ID, merge_job=ID).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -45,7 +46,7 @@ while [ $# -gt 0 ]; do
     --no-report) report=0; shift ;;
     --skip-plan-check) plan_check=0; shift ;;
     --) shift; break ;;
-    -h|--help) sed -n '2,27p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"; exit 0 ;;
     *) die "unknown option $1 (springbench's options go after --; see --help)" ;;
   esac
 done
@@ -58,18 +59,23 @@ command -v sbatch >/dev/null || die "sbatch is not on the PATH (no Slurm here?)"
 [ -x "$springbench" ] || die "$springbench is not an executable (build it, or give --springbench)"
 springbench=$(cd "$(dirname "$springbench")" && pwd)/$(basename "$springbench")
 [ -n "$results" ] || results="$root/results/slurm-$(date -u +%Y%m%dT%H%M%SZ)"
+created=0
+[ -e "$results" ] || created=1
 mkdir -p "$results/logs"
 results=$(cd "$results" && pwd)
 for f in "$results"/shard-*-of-*.h5 "$results/sweep.h5"; do
   [ -e "$f" ] && die "$results already holds $(basename "$f"): results are never overwritten; choose another --results"
 done
 if [ $plan_check = 1 ]; then
-  "$springbench" plan "$@" > "$results/plan.jsonl" || die "springbench plan refused the run options (above)"
+  if ! "$springbench" plan "$@" > "$results/plan.jsonl"; then
+    [ $created = 1 ] && rm -rf "$results"  # nothing submitted: leave no empty results folder
+    die "springbench plan refused the run options (above); nothing submitted"
+  fi
 fi
 common=()
 [ -n "$time_limit" ] && common+=(--time "$time_limit")
 array_opts=(--parsable --array "1-$shards" --job-name springbench-sweep --cpus-per-task "$cpus"
-            --output "$results/logs/shard-%a.out" --chdir "$root")
+            --output "$results/logs/shard-%a.out")
 [ -n "$gres" ] && array_opts+=(--gres "$gres")
 [ -n "$partition" ] && array_opts+=(--partition "$partition")
 env_vars="ALL,SPRINGBENCH=$springbench,SPRINGBENCH_SHARDS=$shards,SPRINGBENCH_ROOT=$root,SPRINGBENCH_REPORT=$report"
@@ -77,7 +83,7 @@ array_job=$(sbatch "${array_opts[@]}" "${common[@]}" "${extra[@]}" --export "$en
             "$root/scripts/slurm/sweep.sbatch" "$results" "$@")
 array_job=${array_job%%;*}
 merge_opts=(--parsable --dependency "afterok:$array_job" --job-name springbench-merge --cpus-per-task 1
-            --output "$results/logs/merge.out" --chdir "$root")
+            --output "$results/logs/merge.out")
 mp=${merge_partition:-$partition}
 [ -n "$mp" ] && merge_opts+=(--partition "$mp")
 merge_job=$(sbatch "${merge_opts[@]}" "${common[@]}" --export "$env_vars" "$root/scripts/slurm/merge.sbatch" "$results" "$shards")
