@@ -206,7 +206,7 @@ TEST(DriverMerge, ARunInTwoInputsIsAnErrorNamingBothUnlessIdentical) {
   EXPECT_EQ(count_lines(r.output), 1) << r.output;
   EXPECT_NE(r.output.find("/runs/cpu_naive/rk4/8 is in both " + a + " and " + b), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(dir + "/m.h5"));
-  // The same run twice (a file given twice, or a shard and a merge that holds it) is kept once.
+  // The same run in two files (a shard, and a merge that holds it) is kept once.
   std::string m1 = dir + "/m1.h5", m2 = dir + "/m2.h5";
   ASSERT_EQ(run_command(sbtest::springbench() + " merge --quiet " + m1 + " " + a + " " + c).status, 0);
   auto folded = run_command(sbtest::springbench() + " merge " + m2 + " " + m1 + " " + a);
@@ -244,6 +244,8 @@ TEST(DriverMerge, RefusesAnExistingOutputAndDamagedOrMissingInputsWithOneLine) {
       {"not HDF5", out + " " + a + " " + garbage, garbage},
       {"truncated", out + " " + a + " " + truncated, truncated},
       {"no inputs", out, "at least one input"},
+      {"an input twice", out + " " + a + " " + dir + "/../" + fs::path(dir).filename().string() + "/a.h5",
+       "is given twice (as " + a + ")"},
       {"folder missing", dir + "/no/such/out.h5 " + a, "does not exist"},
       {"bad shard count", "--shards 0 " + out + " " + a, "--shards: 0 is out of range"},
       {"not a shard", "--shards 2 " + out + " " + a, "is not a shard"},

@@ -314,7 +314,13 @@ int run_merge(const MergePlan& plan) {
     usage_error("merge: " + plan.out_path + ": folder " + folder + " does not exist");
 
   std::vector<Input> inputs;
-  for (const auto& path : plan.inputs) inputs.push_back(catalogue(path));
+  std::map<std::pair<dev_t, ino_t>, std::string> files;  // the same file under two names is one input
+  for (const auto& path : plan.inputs) {
+    inputs.push_back(catalogue(path));
+    stat(path.c_str(), &st);
+    auto [it, fresh] = files.emplace(std::make_pair(st.st_dev, st.st_ino), path);
+    if (!fresh) usage_error("merge: input " + path + " is given twice (as " + it->second + "); give each file once");
+  }
 
   // Every run once: a run in two inputs is kept once if the two are identical, else an error.
   std::vector<Kept> kept;
