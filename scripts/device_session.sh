@@ -44,7 +44,7 @@
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|render|cpu}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|brief|render|cpu}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -350,6 +350,40 @@ session)
     --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
     --benchmark_out="$LOGS/cpu_reference.json" --benchmark_out_format=json
   [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
+  ;;
+brief)
+  # When little device time is left (~330 s): the session phase's essentials, the most important
+  # first: the GPU tests (bit-identity of every CUDA backend, cuda_march included), the roofline at
+  # 1024^2 and 2048^2, ncu of cuda_march and cuda_naive, both renderers and the external path,
+  # stiff_cloth with graphs, the agreement check, cpu_omp at 1 and 16 threads.
+  step nvidia-smi machine.log 20 nvidia-smi
+  gpu_tests 60
+  ro=(--render off --final-states-max 0 --quiet)
+  step "roofline" sweep.log 60 "$SB" run --backend cuda_naive,cuda_smem,cuda_march,gl_compute --frames 30 --warmup 5 \
+    --diagnostics-every 12 --integrator explicit_euler,semi_implicit_euler,midpoint,rk4 --grid 1024,2048 "${ro[@]}" \
+    --out "$OUT/sweep_roofline.h5"
+  ncu_until=$((SECONDS + ${NCU_BUDGET:-40}))
+  ncu_left() { [ $SECONDS -lt $ncu_until ]; }
+  ncu_left && PROFILE_BACKENDS="cuda_march cuda_naive" PROFILE_INTEGRATORS="explicit_euler" profile_one current "$SB"
+  rc=(run --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --diagnostics-every 50 --render on
+      --final-states-max 0 --quiet --out "$OUT/render.h5")
+  for renderer in compute points; do
+    step "render $renderer" sweep.log 25 "$SB" "${rc[@]}" --backend cuda_march,gl_compute --renderer "$renderer" \
+      --snapshot "$SNAP"
+    step "render external $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_march --render-path external \
+      --renderer "$renderer"
+  done
+  step "stiff" sweep.log 30 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64,2048 \
+    --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march,cuda_fused --out "$OUT/sweep_stiff.h5"
+  step agree agree.log 30 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused,cuda_march --grid 32 --frames 50 \
+    --out "$LOGS/agree_exact.h5"
+  step lscpu machine.log 10 lscpu
+  for t in 1 16; do
+    step "cpu_omp $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
+      --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 5 \
+      --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
+  done
+  [ -d "$LOGS/profile" ] && profile_pack "current/*"
   ;;
 render)
   # Issue 13. One file, one card: every combination is a label of its own in render.h5
