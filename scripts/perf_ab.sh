@@ -259,6 +259,8 @@ save_out() {
 }
 
 t1=$SECONDS
+# A --work folder used before holds that run's reports: they must not be read as this one's.
+rm -rf "$work"/first-* "$work"/confirm[0-9]* "$work"/runs-*
 say "$label_a against $label_b: $rounds interleaved rounds x $reps repetitions, min time $min_time s, cpu_omp threads $threads, filter $filter"
 measure "$filter" first
 rc=0
