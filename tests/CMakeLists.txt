@@ -22,3 +22,8 @@ foreach(py IN LISTS py_tests)
   set_tests_properties(py_${name} PROPERTIES ENVIRONMENT
     "SPRINGBENCH_BINARY=$<TARGET_FILE:springbench>;SPRINGBENCH_SOURCE_DIR=${PROJECT_SOURCE_DIR}" TIMEOUT 900)
 endforeach()
+# perf_ab.sh's own test builds two commits and times them against each other: alone, so that
+# no other test shares its cores while it measures.
+if(TEST py_test_perf_ab)
+  set_tests_properties(py_test_perf_ab PROPERTIES RUN_SERIAL TRUE)
+endif()

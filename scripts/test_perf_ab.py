@@ -1,0 +1,141 @@
+#!/usr/bin/python3
+"""Tests of scripts/perf_ab.sh, the A/B perf gate, on this machine for real: a scratch repository
+holds this checkout's HEAD as one commit and, on top of it, the planted regression
+(scripts/fixtures/perf_ab_planted_regression.patch: cpu_omp computes every third row twice, about
+25-35% more time per frame); perf_ab.sh builds both and must FAIL the planted commit against its
+parent, and PASS the parent against itself. Restricted to cpu_omp at 64^2 (explicit and
+semi-implicit Euler) to stay within a few minutes: two builds (the second, and any later run's,
+mostly ccache hits) and three benchmark phases. Also: a bad ref, a bad option and programs that
+refuse the options are one line and exit 2.
+
+    /usr/bin/python3 scripts/test_perf_ab.py
+    /usr/bin/python3 scripts/test_perf_ab.py PerfAbPlanted.test_same_commit_passes
+
+CTest runs it alone (RUN_SERIAL, tests/CMakeLists.txt): its timings share no core with another test.
+"""
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SRC = os.path.dirname(HERE)
+PERF_AB = os.path.join(HERE, "perf_ab.sh")
+PATCH = os.path.join(HERE, "fixtures", "perf_ab_planted_regression.patch")
+# The planted slow-down is in cpu_omp's row loop; these two one-pass integrators show it most.
+FILTER = "^frame/cpu_omp/(explicit_euler|semi_implicit_euler)/64/"
+GIT_ID = ["-c", "user.name=perf_ab test", "-c", "user.email=perf_ab@test.invalid", "-c", "commit.gpgsign=false"]
+
+
+def git(*args, cwd):
+    return subprocess.run(["git", *GIT_ID, *args], cwd=cwd, check=True, capture_output=True, text=True).stdout
+
+
+def is_git_checkout():
+    return subprocess.run(["git", "-C", SRC, "rev-parse", "--verify", "-q", "HEAD"], capture_output=True).returncode == 0
+
+
+def run_perf_ab(*args, cwd):
+    p = subprocess.run([PERF_AB, *args], cwd=cwd, capture_output=True, text=True)
+    print(f"\n$ perf_ab.sh {' '.join(args)}  -> exit {p.returncode}\n{p.stdout}{p.stderr}", file=sys.stderr)
+    return p
+
+
+class PerfAbErrors(unittest.TestCase):
+    """Bad input: one line on stderr, exit 2, before anything is built."""
+
+    def check_error(self, args, needle, cwd=SRC):
+        p = subprocess.run([PERF_AB, *args], cwd=cwd, capture_output=True, text=True)
+        self.assertEqual(p.returncode, 2, (args, p.stdout, p.stderr))
+        self.assertEqual(len(p.stderr.strip().splitlines()), 1, (args, p.stderr))
+        self.assertTrue(p.stderr.startswith("perf_ab: error: "), p.stderr)
+        self.assertIn(needle, p.stderr)
+
+    @unittest.skipUnless(is_git_checkout(), "the source folder is not a git checkout")
+    def test_bad_refs(self):
+        self.check_error(["no-such-ref-xyz"], "BASE_REF 'no-such-ref-xyz' is not a commit")
+        self.check_error(["HEAD", "no-such-ref-xyz"], "HEAD_REF 'no-such-ref-xyz' is not a commit")
+        self.check_error(["HEAD", "HEAD", "HEAD"], "too many refs")
+
+    def test_bad_options(self):
+        self.check_error(["--bogus", "HEAD"], "unknown option '--bogus'")
+        self.check_error(["--rounds", "2", "--reps", "2", "HEAD"], "the gate needs at least 9")
+        self.check_error(["--rounds", "x", "HEAD"], "--rounds: 'x' is not a whole number")
+        self.check_error(["--grids", "64,abc", "HEAD"], "--grids: 'abc' is not a grid size")
+        self.check_error(["--binaries", "/nonexistent/a", "/nonexistent/b"], "is not an executable file")
+        with tempfile.TemporaryDirectory() as d:
+            self.check_error(["--out", d, "HEAD"], "exists already")
+            self.check_error(["HEAD"], "not inside a git repository", cwd=d)
+
+    def test_a_program_that_refuses_the_options(self):
+        # /bin/false exits 1 without writing anything: no results is an error, not a pass.
+        self.check_error(["--binaries", "/bin/false", "/bin/false"], "wrote no results")
+
+
+@unittest.skipUnless(is_git_checkout(), "the source folder is not a git checkout (perf_ab.sh builds commits)")
+@unittest.skipUnless(shutil.which("cmake") and shutil.which("ninja"), "cmake or ninja is not installed")
+class PerfAbPlanted(unittest.TestCase):
+    """The real thing: two commits built and timed interleaved on this machine."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="perf_ab_test_")
+        cls.repo = os.path.join(cls.tmp, "repo")
+        os.makedirs(cls.repo)
+        # HEAD's committed tree (what CI tests), not the working tree's edits.
+        archive = subprocess.run(["git", "-C", SRC, "archive", "HEAD"], check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", cls.repo], input=archive, check=True)
+        git("init", "-q", cwd=cls.repo)
+        git("add", "-A", cwd=cls.repo)
+        git("commit", "-q", "-m", "base: this checkout's HEAD", cwd=cls.repo)
+        git("apply", PATCH, cwd=cls.repo)
+        git("commit", "-q", "-a", "-m", "planted: cpu_omp computes every third row twice", cwd=cls.repo)
+        # One scratch folder for every run: the base is built once.
+        cls.work = os.path.join(cls.tmp, "work")
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def perf_ab(self, *refs, out=None):
+        args = ["--work", self.work, "--filter", FILTER, "--grids", "64"]
+        if out:
+            args += ["--out", out]
+        return run_perf_ab(*args, *refs, cwd=self.repo)
+
+    def test_planted_regression_fails(self):
+        out = os.path.join(self.tmp, "planted")
+        p = self.perf_ab("HEAD~1", "HEAD", out=out)
+        self.assertEqual(p.returncode, 1, "the planted cpu_omp slow-down passed the A/B gate")
+        self.assertRegex(p.stdout, r"(?m)^perf_ab: FAIL: \d regression\(s\) of B = HEAD")
+        first = [l for l in p.stdout.splitlines() if l.startswith("REGRESSION: frame/cpu_omp/")]
+        self.assertTrue(first, p.stdout)
+        for l in first:
+            self.assertRegex(l, r"^REGRESSION: frame/cpu_omp/(explicit|semi_implicit)_euler/64/manual_time: "
+                                r"old .*, new .*, \+\d+\.\d%, p = ")
+        # The confirmation ran and its report was kept beside the first one.
+        self.assertTrue(os.path.isfile(os.path.join(out, "confirm1-gate.txt")), os.listdir(out))
+        for name in ("base.json", "head.json", "gate.txt"):
+            self.assertTrue(os.path.isfile(os.path.join(out, name)), name)
+        # Each side has 6 rounds x 2 repetitions of each benchmark.
+        with open(os.path.join(out, "gate.txt")) as f:
+            self.assertRegex(f.read(), r"frame/cpu_omp/semi_implicit_euler/64/manual_time .* 12/12 ")
+
+    def test_same_commit_passes(self):
+        p = self.perf_ab("HEAD~1", "HEAD~1")
+        self.assertEqual(p.returncode, 0, "the A/B gate failed a commit against itself")
+        self.assertRegex(p.stdout, r"(?m)^perf_gate: 2 compared, .* -- pass$")
+        self.assertRegex(p.stdout, r"(?m)^perf_ab: pass: ")
+        # Only the two commits were ever built in the shared scratch folder (one commit, once).
+        shas = {git("rev-parse", r, cwd=self.repo).strip() for r in ("HEAD~1", "HEAD")}
+        built = {d for d in os.listdir(self.work) if os.path.isfile(os.path.join(self.work, d, "built"))}
+        self.assertIn(git("rev-parse", "HEAD~1", cwd=self.repo).strip(), built)
+        self.assertLessEqual(built, shas)
+        # The worktrees the builds used are gone again.
+        self.assertEqual(git("worktree", "list", "--porcelain", cwd=self.repo).count("worktree "), 1)
+
+
+if __name__ == "__main__":
+    unittest.main()
