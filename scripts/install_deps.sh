@@ -3,7 +3,7 @@
 # README's two commands; safe to run again: it only asks apt-get for what is not installed.
 set -euo pipefail
 packages=(
-  cmake ninja-build g++ git pkg-config
+  cmake ninja-build g++ git pkg-config ccache
   libhdf5-dev hdf5-tools nlohmann-json3-dev
   libglew-dev libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libstb-dev libvulkan-dev mesa-vulkan-drivers
   libbenchmark-dev libgtest-dev
