@@ -6,6 +6,7 @@
 #
 #   scripts/perf_ab.sh [options] BASE_REF [HEAD_REF]     HEAD_REF defaults to HEAD
 #   scripts/perf_ab.sh [options] --binaries A_BIN B_BIN  two programs built already (a GPU machine)
+#   scripts/perf_ab.sh [--cuda] --build-only DIR BASE_REF [HEAD_REF]   only build, for such a machine
 #
 # Run it from inside the git repository whose commits it builds. Each side is the commit's
 # committed code (a worktree of it, removed after the build), built in its own folder with the
@@ -39,6 +40,9 @@
 #   --confirm C          confirmation phases for flagged benchmarks (default 1; 0: the first gate decides)
 #   --cuda               build with CUDA (SPRINGBENCH_CUDA=ON; also PERF_AB_CUDA=1)
 #   --binaries A B       skip the builds: time these two springbench_microbench programs
+#   --build-only DIR     build both sides, copy them to DIR/springbench_microbench_base and
+#                        DIR/springbench_microbench_head (with DIR/commits.txt), and stop: for a GPU
+#                        machine that cannot build (results/baselines/README.md, "A/B on a GPU runner")
 #   --work DIR           scratch folder (default: a new one under $TMPDIR, removed at the end);
 #                        kept when given, and a side already built there is reused
 #   --out DIR            write base.json, head.json (the merged repetitions), gate.txt and, after a
@@ -53,13 +57,18 @@
 set -euo pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
-PY=/usr/bin/python3
 GATE="$here/perf_gate.py"
 
 die() {
   echo "perf_ab: error: $*" >&2
   exit 2
 }
+# A Python with numpy for perf_gate.py: PYTHON, else python3 in PATH, else /usr/bin/python3 (as
+# make_gpu_baseline.sh finds it; on this project's Debian machines the first python3 in PATH lacks numpy).
+PY=""
+for p in ${PYTHON:-} "$(command -v python3 2>/dev/null)" /usr/bin/python3; do
+  if [ -n "$p" ] && [ -x "$p" ] && "$p" -c "import numpy" 2>/dev/null; then PY=$p; break; fi
+done
 say() { echo "perf_ab: $*"; }
 
 backends=cpu_omp,cpu_naive,gl_tf,gl_compute
@@ -74,6 +83,7 @@ confirm=1
 cuda=${PERF_AB_CUDA:-0}
 bin_a=""
 bin_b=""
+build_only=""
 work=""
 out=""
 gate_opts=()
@@ -98,6 +108,7 @@ while [ $# -gt 0 ]; do
     --cuda) cuda=1; shift ;;
     --binaries) [ $# -ge 3 ] || die "--binaries needs two programs"; bin_a=$2; bin_b=$3; shift 3 ;;
     --work) need_value "$@"; work=$2; shift 2 ;;
+    --build-only) need_value "$@"; build_only=$2; shift 2 ;;
     --out) need_value "$@"; out=$2; shift 2 ;;
     --threshold | --alpha) need_value "$@"; gate_opts+=("$1" "$2"); shift 2 ;;
     --) shift; extra=("$@"); break ;;
@@ -110,7 +121,13 @@ done
 [ $((rounds * reps)) -ge 9 ] || die "--rounds $rounds x --reps $reps = $((rounds * reps)) repetitions per side; the gate needs at least 9"
 [ -n "$out" ] && [ -e "$out" ] && die "--out $out exists already (results are never overwritten): name a new folder"
 for n in ${grids//,/ }; do [[ "$n" =~ ^[0-9]+$ ]] || die "--grids: '$n' is not a grid size"; done
-[ -x "$PY" ] || die "$PY not found (Debian's python3 with numpy runs perf_gate.py)"
+[ -n "$PY" ] || die "no python3 with numpy found (perf_gate.py needs it): set PYTHON"
+if [ -n "$build_only" ]; then
+  [ -z "$bin_a" ] || die "--build-only builds from refs: it takes no --binaries"
+  for f in springbench_microbench_base springbench_microbench_head commits.txt; do
+    [ -e "$build_only/$f" ] && die "--build-only: $build_only/$f exists already (never overwritten): name a new folder"
+  done
+fi
 
 # ---- The two programs: given, or built from the two commits.
 if [ -n "$bin_a" ]; then
@@ -193,6 +210,14 @@ if [ -z "$bin_a" ]; then
   build_commit "$head_sha"  # the same commit twice: the build just made
   bin_b=$built_bin
   say "built: A in ${t_a} s, B in $((SECONDS - t0 - t_a)) s"
+  if [ -n "$build_only" ]; then
+    mkdir -p "$build_only" || die "cannot make $build_only"
+    cp "$bin_a" "$build_only/springbench_microbench_base"
+    cp "$bin_b" "$build_only/springbench_microbench_head"
+    printf 'base %s %s\nhead %s %s\ncuda %s\n' "$base_ref" "$base_sha" "$head_ref" "$head_sha" "$cuda" >"$build_only/commits.txt"
+    say "built only: $build_only/springbench_microbench_base ($base_ref, ${base_sha:0:12}) and $build_only/springbench_microbench_head ($head_ref, ${head_sha:0:12})"
+    exit 0
+  fi
 fi
 
 # ---- The benchmark phase.

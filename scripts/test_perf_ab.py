@@ -13,6 +13,7 @@ refuse the options are one line and exit 2.
 
 CTest runs it alone (RUN_SERIAL, tests/CMakeLists.txt): its timings share no core with another test.
 """
+import json
 import os
 import shutil
 import subprocess
@@ -74,6 +75,96 @@ class PerfAbErrors(unittest.TestCase):
         self.check_error(["--binaries", "/bin/false", "/bin/false"], "wrote no results")
 
 
+# A stand-in for springbench_microbench (--binaries): writes Google Benchmark JSON for the names of
+# its spec that the filter matches, each repetition at the spec's time times a small jitter (or
+# times "slow" in the calls listed in "slow_calls"), and logs each call: the orchestration of
+# perf_ab.sh, deterministic and in a second.
+FAKE = r"""#!/usr/bin/python3
+import json, random, re, sys
+spec = json.load(open(sys.argv[0] + ".json"))
+args = dict(a.split("=", 1) for a in sys.argv[1:] if a.startswith("--benchmark_") and "=" in a)
+with open(spec["log"], "a") as f:
+    f.write(spec["side"] + " " + args["--benchmark_filter"] + "\n")
+calls = sum(1 for l in open(spec["log"]) if l.split()[0] == spec["side"])
+rng = random.Random(calls * 7 + len(spec["side"]))
+out = []
+for name, t in spec["names"].items():
+    full = name + "/manual_time"
+    if not re.search(args["--benchmark_filter"], full):
+        continue
+    k = spec.get("slow", {}).get(name, 1.0) if calls in spec.get("slow_calls", []) or spec.get("always_slow") else 1.0
+    for i in range(int(args["--benchmark_repetitions"])):
+        out.append({"name": full, "run_name": full, "run_type": "iteration", "repetitions": 2, "repetition_index": i,
+                    "iterations": 100, "real_time": t * k * (1 + 0.02 * rng.random()), "cpu_time": t, "time_unit": "ms"})
+json.dump({"context": {"fake": spec["side"]}, "benchmarks": out}, open(args["--benchmark_out"], "w"))
+"""
+
+
+class PerfAbOrchestration(unittest.TestCase):
+    """perf_ab.sh --binaries with stand-in programs: interleaving, one-sided benchmarks, confirmation."""
+
+    NAMES = {"frame/cpu_omp/rk4/64": 0.1, "frame/gl_tf/rk4/64": 0.5}
+
+    def setUp(self):
+        self.dir = tempfile.mkdtemp(prefix="perf_ab_fake_")
+        self.log = os.path.join(self.dir, "calls.log")
+
+    def tearDown(self):
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def fake(self, side, **spec):
+        path = os.path.join(self.dir, "fake_" + side)
+        with open(path, "w") as f:
+            f.write(FAKE)
+        os.chmod(path, 0o755)
+        with open(path + ".json", "w") as f:
+            json.dump({"side": side, "log": self.log, "names": dict(self.NAMES), **spec}, f)
+        return path
+
+    def run_ab(self, a, b, *args):
+        p = subprocess.run([PERF_AB, "--binaries", a, b, "--backends", "cpu_omp,gl_tf,new_one",
+                            "--integrators", "rk4", *args], capture_output=True, text=True)
+        with open(self.log) as f:
+            calls = [l.split(" ", 1) for l in f.read().splitlines()]
+        return p, calls
+
+    def test_interleaved_and_one_sided_benchmarks_listed(self):
+        b_spec = {"names": {**self.NAMES, "frame/new_one/rk4/64": 0.2}}
+        p, calls = self.run_ab(self.fake("a"), self.fake("b", **b_spec))
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        # Six rounds, the order alternating: A B, B A, A B, ...
+        self.assertEqual("".join(side for side, _ in calls), "abbaabbaabba")
+        self.assertIn("added (not in the baseline, not compared): frame/new_one/rk4/64/manual_time", p.stdout)
+        self.assertRegex(p.stdout, r"(?m)^perf_gate: 2 compared, 0 regression\(s\).*1 added.* -- pass$")
+        self.assertRegex(p.stdout, r"(?m)^perf_ab: pass: no regression")
+
+    def test_a_flag_that_does_not_reproduce_passes(self):
+        # B is 40% slower in its first phase only (its calls 1-6): noise, as far as the gate can tell.
+        b = self.fake("b", slow={"frame/cpu_omp/rk4/64": 1.4}, slow_calls=[1, 2, 3, 4, 5, 6])
+        p, calls = self.run_ab(self.fake("a"), b)
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        self.assertIn("REGRESSION: frame/cpu_omp/rk4/64/manual_time", p.stdout)  # the first gate's
+        self.assertRegex(p.stdout, r"(?m)^perf_ab: pass: what the first gate flagged did not reproduce")
+        # The confirmation measured the flagged benchmark alone, interleaved again.
+        self.assertEqual([f for _, f in calls[12:]], ["^(frame/cpu_omp/rk4/64)(/|$)"] * 12)
+        self.assertEqual("".join(side for side, _ in calls[12:]), "abbaabbaabba")
+        # Without the confirmation the first gate decides.
+        os.remove(self.log)
+        p, _ = self.run_ab(self.fake("a"), b, "--confirm", "0")
+        self.assertEqual(p.returncode, 1, p.stdout)
+
+    def test_a_regression_that_reproduces_fails(self):
+        b = self.fake("b", slow={"frame/gl_tf/rk4/64": 1.3}, always_slow=True)
+        out = os.path.join(self.dir, "out")
+        p, calls = self.run_ab(self.fake("a"), b, "--out", out)
+        self.assertEqual(p.returncode, 1, p.stdout + p.stderr)
+        self.assertRegex(p.stdout, r"(?m)^REGRESSION: frame/gl_tf/rk4/64/manual_time: old 5\d\d\.\d us, new 6\d\d\.\d us, \+")
+        self.assertRegex(p.stdout, r"(?m)^perf_ab: FAIL: 1 regression\(s\) .*reproduced in 1 confirmation\(s\): frame/gl_tf/rk4/64$")
+        self.assertEqual(len(calls), 24)
+        self.assertEqual(sorted(os.listdir(out)), ["base.json", "confirm1-base.json", "confirm1-gate.txt",
+                                                   "confirm1-head.json", "gate.txt", "head.json"])
+
+
 @unittest.skipUnless(is_git_checkout(), "the source folder is not a git checkout (perf_ab.sh builds commits)")
 @unittest.skipUnless(shutil.which("cmake") and shutil.which("ninja"), "cmake or ninja is not installed")
 class PerfAbPlanted(unittest.TestCase):
@@ -104,6 +195,29 @@ class PerfAbPlanted(unittest.TestCase):
         if out:
             args += ["--out", out]
         return run_perf_ab(*args, *refs, cwd=self.repo)
+
+    def test_build_only_hands_over_both_programs(self):
+        # The GPU path: both sides built here, timed elsewhere with --binaries.
+        d = os.path.join(self.tmp, "bundle")
+        p = run_perf_ab("--work", self.work, "--build-only", d, "HEAD~1", "HEAD", cwd=self.repo)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        for side in ("base", "head"):
+            prog = os.path.join(d, "springbench_microbench_" + side)
+            self.assertTrue(os.access(prog, os.X_OK), prog)
+            q = subprocess.run([prog, "--backends", "cpu_omp", "--grids", "64", "--benchmark_list_tests=true"],
+                               capture_output=True, text=True)
+            self.assertIn("frame/cpu_omp/semi_implicit_euler/64/manual_time", q.stdout)
+        with open(os.path.join(d, "commits.txt")) as f:
+            text = f.read()
+        for ref in ("HEAD~1", "HEAD"):
+            self.assertIn(git("rev-parse", ref, cwd=self.repo).strip(), text)
+        # The two programs differ (the planted patch), and a second call never overwrites them.
+        with open(os.path.join(d, "springbench_microbench_base"), "rb") as a, \
+                open(os.path.join(d, "springbench_microbench_head"), "rb") as b:
+            self.assertNotEqual(a.read(), b.read())
+        p = run_perf_ab("--work", self.work, "--build-only", d, "HEAD~1", "HEAD", cwd=self.repo)
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("exists already", p.stderr)
 
     def test_planted_regression_fails(self):
         out = os.path.join(self.tmp, "planted")
