@@ -42,7 +42,7 @@
 #   --binaries A B       skip the builds: time these two springbench_microbench programs
 #   --build-only DIR     build both sides, copy them to DIR/springbench_microbench_base and
 #                        DIR/springbench_microbench_head (with DIR/commits.txt), and stop: for a GPU
-#                        machine that cannot build (results/baselines/README.md, "A/B on a GPU runner")
+#                        machine that cannot build (results/baselines/README.md, "The second way")
 #   --work DIR           scratch folder (default: a new one under $TMPDIR, removed at the end);
 #                        kept when given, and a side already built there is reused
 #   --out DIR            write base.json, head.json (the merged repetitions), gate.txt and, after a
