@@ -24,6 +24,9 @@
 #   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads
 #   (logs: scaling_t*.h5); the big grids; the readback path; springbench agree, exact and fast;
 #   cpu_omp against the scalar reference at 512^2 on one thread (logs: cpu_reference.json).
+# PHASE brief (~330 s): the session's essentials when little device time is left: the GPU tests,
+#   the roofline at 1024^2 and 2048^2 (cuda_march included), ncu of cuda_march and cuda_naive, both
+#   renderers and the external path, stiff_cloth, the agreement check, cpu_omp at 1 and 16 threads.
 # PHASE render (~150 s): the renderers and render paths (issue 13): the GL, GPU and external-path
 #   tests, then explicit Euler on the paper scenario at 64..2048 in one file (render.h5): both
 #   renderers (--renderer points|compute) for every GPU backend, with snapshots, and the CUDA
