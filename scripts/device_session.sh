@@ -6,6 +6,11 @@
 #   ../shared/device/prepare.sh build-gpu/bench/springbench build-gpu/tests/springbench_tests \
 #       build-gpu/bench/springbench_microbench
 #   device run: "bash scripts/device_session.sh PHASE", carry [".device"]
+# The tracked files (~31 MB) and the bundle (~43 MB stripped) together exceed the 64 MiB the device
+# tool carries; packed with xz the bundle is ~11 MB:
+#   strip .device/bin/* && tar -cf - .device | xz -T2 -6 >/tmp/bundle.tar.xz
+#   rm -rf .device && mkdir .device && mv /tmp/bundle.tar.xz .device/
+#   device run: "tar -xJf .device/bundle.tar.xz && bash scripts/device_session.sh PHASE", carry [".device"]
 #
 # PHASE all does the most important steps of both in one call. Otherwise two calls, each ending
 # inside the device tool's 10 minutes (every step's time limit is cut to
