@@ -412,16 +412,14 @@ int command_plan(Args& args, const std::string& command_line) {
   SweepPlan plan = read_sweep_plan(args, command_line);
   std::vector<PlannedRun> runs = plan_runs(plan);
   std::string shard;
+  std::vector<int> owner;  // empty: every run is shown
   if (plan.shard_count > 0) {
     shard = std::to_string(plan.shard_index) + "/" + std::to_string(plan.shard_count);
-    std::vector<PlannedRun> mine = shard_runs(runs, plan.shard_index, plan.shard_count);
-    for (size_t i = 0; i < runs.size(); ++i)
-      for (const auto& m : mine)
-        if (m.entry == runs[i].entry && m.integrator == runs[i].integrator && m.n == runs[i].n)
-          std::printf("%s\n", plan_run_json(plan, runs[i], i + 1).c_str());
-  } else {
-    for (size_t i = 0; i < runs.size(); ++i) std::printf("%s\n", plan_run_json(plan, runs[i], i + 1).c_str());
+    owner = shard_owners(runs, plan.shard_count);
   }
+  for (size_t i = 0; i < runs.size(); ++i)
+    if (owner.empty() || owner[i] == plan.shard_index)
+      std::printf("%s\n", plan_run_json(plan, runs[i], i + 1).c_str());
   if (!plan.quiet) {
     for (const auto& note : plan.notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
     std::fprintf(stderr, "springbench: plan %s: %zu runs%s\n", plan_digest(plan, runs).c_str(), runs.size(),

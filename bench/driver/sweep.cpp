@@ -83,7 +83,7 @@ std::vector<PlannedRun> plan_runs(const SweepPlan& plan) {
   return runs;
 }
 
-std::vector<PlannedRun> shard_runs(const std::vector<PlannedRun>& runs, int k, int count) {
+std::vector<int> shard_owners(const std::vector<PlannedRun>& runs, int count) {
   std::vector<size_t> order(runs.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return runs[a].cost > runs[b].cost; });
@@ -94,6 +94,11 @@ std::vector<PlannedRun> shard_runs(const std::vector<PlannedRun>& runs, int k, i
     load[least] += runs[i].cost;
     owner[i] = static_cast<int>(least) + 1;
   }
+  return owner;
+}
+
+std::vector<PlannedRun> shard_runs(const std::vector<PlannedRun>& runs, int k, int count) {
+  std::vector<int> owner = shard_owners(runs, count);
   std::vector<PlannedRun> out;
   for (size_t i = 0; i < runs.size(); ++i)
     if (owner[i] == k) out.push_back(runs[i]);

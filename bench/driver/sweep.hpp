@@ -45,9 +45,12 @@ struct PlannedRun {
 // Every run of the plan, in its order. Throws UsageError if there is none.
 std::vector<PlannedRun> plan_runs(const SweepPlan& plan);
 
-// The runs of shard k (1..count) of `runs`, in plan order. Deterministic, disjoint, and together
-// every run once: the runs are taken by cost, highest first (ties in plan order), each given to
-// the shard with the least cost so far (ties to the lowest k): longest-processing-time first.
+// The shard (1..count) of each of `runs`. Deterministic, disjoint, and together every run once:
+// the runs are taken by cost, highest first (ties in plan order), each given to the shard with the
+// least cost so far (ties to the lowest k): longest-processing-time first.
+std::vector<int> shard_owners(const std::vector<PlannedRun>& runs, int count);
+
+// The runs of shard k (1..count) of `runs` (shard_owners), in plan order.
 std::vector<PlannedRun> shard_runs(const std::vector<PlannedRun>& runs, int k, int count);
 
 // "K/N" -> k, count; anything else (0/4, 5/4, x) is a UsageError.
