@@ -53,11 +53,9 @@ if ! command -v springbench_microbench >/dev/null 2>&1 && [ -f .device/env.sh ];
 fi
 mb=${MICROBENCH:-$(command -v springbench_microbench 2>/dev/null || ls build*/bench/springbench_microbench 2>/dev/null | head -1)}
 [ -n "$mb" ] && [ -x "$mb" ] || die "springbench_microbench not found (source .device/env.sh, or set MICROBENCH)"
-# A Python with numpy for perf_gate.py (PYTHON, else python3 in PATH, else /usr/bin/python3).
-python=""
-for p in ${PYTHON:-} "$(command -v python3 2>/dev/null)" /usr/bin/python3; do
-  if [ -n "$p" ] && [ -x "$p" ] && "$p" -c "import numpy" 2>/dev/null; then python=$p; break; fi
-done
+# shellcheck source=numpy_python.sh
+source scripts/numpy_python.sh
+python=$(numpy_python)
 [ -n "$python" ] || die "no python3 with numpy found (perf_gate.py merges the per-backend files); set PYTHON"
 
 cuda_version=$(nvidia-smi 2>/dev/null | sed -n 's/.*CUDA Version: *\([0-9.]*\).*/\1/p' | head -1)

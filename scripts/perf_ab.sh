@@ -63,12 +63,10 @@ die() {
   echo "perf_ab: error: $*" >&2
   exit 2
 }
-# A Python with numpy for perf_gate.py: PYTHON, else python3 in PATH, else /usr/bin/python3 (as
-# make_gpu_baseline.sh finds it; on this project's Debian machines the first python3 in PATH lacks numpy).
-PY=""
-for p in ${PYTHON:-} "$(command -v python3 2>/dev/null)" /usr/bin/python3; do
-  if [ -n "$p" ] && [ -x "$p" ] && "$p" -c "import numpy" 2>/dev/null; then PY=$p; break; fi
-done
+# A Python with numpy for perf_gate.py.
+# shellcheck source=numpy_python.sh
+source "$here/numpy_python.sh"
+PY=$(numpy_python)
 say() { echo "perf_ab: $*"; }
 
 backends=cpu_omp,cpu_naive,gl_tf,gl_compute
