@@ -240,7 +240,9 @@ class PerfAbPlanted(unittest.TestCase):
     def test_same_commit_passes(self):
         p = self.perf_ab("HEAD~1", "HEAD~1")
         self.assertEqual(p.returncode, 0, "the A/B gate failed a commit against itself")
-        self.assertRegex(p.stdout, r"(?m)^perf_gate: 2 compared, .* -- pass$")
+        # Both benchmarks were gated. Under load the first gate may flag one, which the confirmation
+        # phase (the gate as CI runs it) must then clear: either way the verdict is a pass.
+        self.assertRegex(p.stdout, r"(?m)^perf_gate: 2 compared, ")
         self.assertRegex(p.stdout, r"(?m)^perf_ab: pass: ")
         # Only the two commits were ever built in the shared scratch folder (one commit, once).
         shas = {git("rev-parse", r, cwd=self.repo).strip() for r in ("HEAD~1", "HEAD")}
