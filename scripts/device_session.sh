@@ -32,6 +32,8 @@
 # PHASE brief (~330 s): the session's essentials when little device time is left: the GPU tests,
 #   the roofline at 1024^2 and 2048^2 (cuda_march included), ncu of cuda_march and cuda_naive, both
 #   renderers and the external path, stiff_cloth, the agreement check, cpu_omp at 1 and 16 threads.
+# PHASE minimal (~200 s): the least that answers the open issues, for the last minutes of device
+#   time: the GPU tests, cuda_march at 2048^2, both renderers and the external path, cpu_omp 1/16.
 # PHASE render (~150 s): the renderers and render paths (issue 13): the GL, GPU and external-path
 #   tests, then explicit Euler on the paper scenario at 64..2048 in one file (render.h5): both
 #   renderers (--renderer points|compute) for every GPU backend, with snapshots, and the CUDA
@@ -52,7 +54,7 @@
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
 # the baseline's JSON and notes.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|brief|render|cpu}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|brief|minimal|render|cpu}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -358,6 +360,33 @@ session)
     --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
     --benchmark_out="$LOGS/cpu_reference.json" --benchmark_out_format=json
   [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
+  ;;
+minimal)
+  # The least that answers the open issues' questions (~200 s, for a start on the last minutes of
+  # device time): the GPU tests (cuda_march bit for bit), cuda_march against cuda_naive and
+  # gl_compute at 2048^2, both renderers and the external path at 64^2 and 2048^2, stiff_cloth at
+  # 64^2 with graphs, lscpu and cpu_omp at 1 and 16 threads at 1024^2.
+  step nvidia-smi machine.log 15 nvidia-smi
+  gpu_tests 40
+  ro=(--render off --final-states-max 0 --quiet)
+  step "roofline" sweep.log 30 "$SB" run --backend cuda_naive,cuda_march,gl_compute --frames 30 --warmup 5 \
+    --diagnostics-every 12 --integrator explicit_euler,semi_implicit_euler --grid 2048 "${ro[@]}" \
+    --out "$OUT/sweep_roofline.h5"
+  rc=(run --integrator explicit_euler --grid 64,2048 --frames 30 --warmup 5 --diagnostics-every 50 --render on
+      --final-states-max 0 --quiet --out "$OUT/render.h5")
+  for renderer in compute points; do
+    step "render $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_march,gl_compute --renderer "$renderer"
+    step "render external $renderer" sweep.log 15 "$SB" "${rc[@]}" --backend cuda_march --render-path external \
+      --renderer "$renderer"
+  done
+  step lscpu machine.log 10 lscpu
+  for t in 1 16; do
+    step "cpu_omp $t threads" cpu.log 20 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
+      --integrator semi_implicit_euler --grid 1024 --threads "$t" --render off --frames 30 --warmup 5 \
+      --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
+  done
+  step "stiff" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64 \
+    --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march --out "$OUT/sweep_stiff.h5"
   ;;
 brief)
   # When little device time is left (~330 s): the session phase's essentials, the most important
