@@ -2,10 +2,19 @@
 
 #include <unistd.h>
 
+#include <dirent.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cstdlib>
+#include <cstring>
 #include <cstdio>
 #include <ctime>
 #include <fstream>
+#include <map>
 #include <memory>
+#include <set>
+#include <sstream>
 #include <thread>
 
 #include "build_info.hpp"  // generated: SB_GIT_COMMIT, SB_VERSION, SB_CUDA_COMPILER
@@ -48,6 +57,76 @@ std::string cpu_model() {
 
 int cpu_cores() { return static_cast<int>(std::thread::hardware_concurrency()); }
 
+std::vector<int> parse_cpu_list(const std::string& text) {
+  std::vector<int> cpus;
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    while (!item.empty() && std::isspace(static_cast<unsigned char>(item.back()))) item.pop_back();
+    if (item.empty()) continue;
+    int lo = 0, hi = 0;
+    char dash = 0, extra = 0;
+    int fields = std::sscanf(item.c_str(), "%d%c%d%c", &lo, &dash, &hi, &extra);
+    if (fields == 1) hi = lo;
+    else if (fields != 3 || dash != '-') return {};
+    if (lo < 0 || hi < lo || hi - lo > 1 << 16) return {};
+    for (int c = lo; c <= hi; ++c) cpus.push_back(c);
+  }
+  return cpus;
+}
+
+namespace {
+std::string first_line(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);
+  while (!line.empty() && std::isspace(static_cast<unsigned char>(line.back()))) line.pop_back();
+  return line;
+}
+}  // namespace
+
+CpuTopology cpu_topology(const std::string& sys_root) {
+  CpuTopology t;
+  const std::string cpu_dir = sys_root + "/cpu";
+  std::vector<int> online = parse_cpu_list(first_line(cpu_dir + "/online"));
+  t.logical_cpus = static_cast<int>(online.size());
+  std::map<std::pair<int, int>, int> per_core;  // (package, core) -> logical CPUs on it
+  std::set<int> packages;
+  bool complete = !online.empty();
+  for (int cpu : online) {
+    const std::string topo = cpu_dir + "/cpu" + std::to_string(cpu) + "/topology/";
+    std::string pkg = first_line(topo + "physical_package_id"), core = first_line(topo + "core_id");
+    if (pkg.empty() || core.empty()) {
+      complete = false;
+      break;
+    }
+    int p = std::atoi(pkg.c_str()), c = std::atoi(core.c_str());
+    ++per_core[{p, c}];
+    packages.insert(p);
+  }
+  if (complete) {
+    t.physical_cores = static_cast<int>(per_core.size());
+    t.sockets = static_cast<int>(packages.size());
+    for (const auto& kv : per_core) t.threads_per_core = std::max(t.threads_per_core, kv.second);
+  }
+  if (!online.empty())
+    for (int index = 0; index < 8; ++index) {
+      const std::string cache = cpu_dir + "/cpu" + std::to_string(online.front()) + "/cache/index" + std::to_string(index);
+      if (first_line(cache + "/level") == "3") {
+        t.l3_cache = first_line(cache + "/size");
+        break;
+      }
+    }
+  if (DIR* d = opendir((sys_root + "/node").c_str())) {
+    while (dirent* e = readdir(d)) {
+      const char* name = e->d_name;
+      if (std::strncmp(name, "node", 4) == 0 && name[4] && std::isdigit(static_cast<unsigned char>(name[4]))) ++t.numa_nodes;
+    }
+    closedir(d);
+  }
+  return t;
+}
+
 std::string utc_timestamp() {
   std::time_t now = std::time(nullptr);
   std::tm tm{};
@@ -79,6 +158,14 @@ Attributes provenance_attributes(const std::string& command_line) {
   a.text["host"] = host_name();
   a.text["cpu_model"] = cpu_model();
   a.integer["cpu_cores"] = cpu_cores();
+  const CpuTopology topo = cpu_topology();
+  if (topo.physical_cores > 0) {
+    a.integer["cpu_physical_cores"] = topo.physical_cores;
+    a.integer["cpu_sockets"] = topo.sockets;
+    a.integer["cpu_threads_per_core"] = topo.threads_per_core;
+  }
+  if (topo.numa_nodes > 0) a.integer["numa_nodes"] = topo.numa_nodes;
+  if (!topo.l3_cache.empty()) a.text["cpu_l3_cache"] = topo.l3_cache;
   a.text["compiler"] = compiler_description();
   a.text["command_line"] = command_line;
   std::string gpu = nvidia_smi_query("name,driver_version");

@@ -961,12 +961,68 @@ class CpuRows(unittest.TestCase):
         self.assertEqual(status, 1)
         self.assertIn("--scaling", err)
 
+    def test_sweeps_without_a_recorded_topology_claim_none(self):
+        self.assertNotIn("The host:", self.text)
+        self.assertNotIn("physical core", self.text)
+        self.assertIn("| CPU topology | not recorded |", self.text)
+
     def test_without_scaling_files_the_section_says_how_to_make_them(self):
         out = os.path.join(self.tmp, "plain")
         status, err = run_report([self.main, "--out", out])
         self.assertEqual(status, 0, err)
         with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
             self.assertIn("No thread-scaling files were given", fh.read())
+
+
+class CpuTopology(unittest.TestCase):
+    """Issue 14: the host's topology (physical cores, SMT, sockets) recorded in the sweeps is stated
+    under Tables 1 and 2, in the environment and beside the thread-scaling table, which says when the
+    largest team shared physical cores; sweeps without it read as before."""
+
+    TOPOLOGY = {"cpu_physical_cores": 8, "cpu_sockets": 1, "cpu_threads_per_core": 2, "numa_nodes": 1,
+                "cpu_l3_cache": "107520K"}
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="report_topo_")
+        rng = np.random.default_rng(5)
+        cls.main = os.path.join(cls.tmp, "main.h5")
+        write_file(cls.main, [CpuRows.omp(64, frames(rng, 2.0), 16)], sweep_attrs=dict(CpuRows.TRIAD, **cls.TOPOLOGY))
+        cls.scaling = []
+        for threads, ms in ((1, 8.0), (8, 1.2), (16, 0.9)):
+            path = os.path.join(cls.tmp, f"t{threads}.h5")
+            write_file(path, [CpuRows.omp(1024, [20.0, 20.0] + [ms] * 9, threads)],
+                       sweep_attrs=dict(CpuRows.TRIAD, **cls.TOPOLOGY))
+            cls.scaling.append(path)
+        cls.out = os.path.join(cls.tmp, "report")
+        args = [cls.main, "--out", cls.out]
+        for p in cls.scaling:
+            args += ["--scaling", p]
+        cls.status, cls.err = run_report(args)
+        with open(os.path.join(cls.out, "REPORT.md"), encoding="utf-8") as fh:
+            cls.text = fh.read()
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    PHRASE = ("8 physical cores on 1 socket, 2 threads per core (SMT), 16 logical CPUs, 1 NUMA node, "
+              "L3 107520K (per the first CPU's cache)")
+
+    def test_succeeds(self):
+        self.assertEqual(self.status, 0, self.err)
+
+    def test_the_scaling_section_names_the_topology_and_the_shared_cores(self):
+        section = self.text[self.text.index("## Thread scaling of cpu_omp"):]
+        section = section[:section.index("\n## ", 1)]
+        self.assertIn("The host: " + self.PHRASE + ".", section)
+        self.assertIn("At 16 threads some threads share a physical core", section)
+        self.assertIn("above 8 threads", section)
+
+    def test_tables_and_environment_state_it(self):
+        t1, t2 = self.text.index("## Table 1"), self.text.index("## Table 2")
+        self.assertIn("- cpu_omp: Test CPU 9000 (16 cores: " + self.PHRASE + "); 16 threads;", self.text[t1:t2])
+        self.assertIn("| CPU topology | " + self.PHRASE + " |", self.text)
 
 
 class CommandLine(unittest.TestCase):

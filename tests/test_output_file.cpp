@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/environment.hpp"
 #include "core/h5.hpp"
 #include "core/results_file.hpp"
 #include "test_util.hpp"
@@ -158,3 +159,69 @@ TEST(OutputFile, RefusesAFileThatIsNotHdf5AndAnUnwritablePlace) {
 }
 
 }  // namespace
+
+// The CPU topology recorded in every sweep, read from a sysfs tree written here: 2 sockets, 3
+// cores each, 2 SMT threads per core, one CPU offline (so its core has one thread online).
+namespace {
+void write_text(const std::string& path, const std::string& text) {
+  std::filesystem::create_directories(std::filesystem::path(path).parent_path());
+  std::ofstream(path) << text << "\n";
+}
+}  // namespace
+
+TEST(Provenance, CpuTopologyCountsCoresSocketsAndSmtFromSysfs) {
+  const std::string root = sbtest::temp_dir() + "/system";
+  write_text(root + "/cpu/online", "0-10");  // CPU 11 offline
+  for (int cpu = 0; cpu < 12; ++cpu) {
+    const std::string topo = root + "/cpu/cpu" + std::to_string(cpu) + "/topology/";
+    write_text(topo + "physical_package_id", std::to_string(cpu / 6));
+    write_text(topo + "core_id", std::to_string(cpu % 3));  // cpu and cpu+3 are siblings
+  }
+  write_text(root + "/cpu/cpu0/cache/index0/level", "1");
+  write_text(root + "/cpu/cpu0/cache/index0/size", "48K");
+  write_text(root + "/cpu/cpu0/cache/index3/level", "3");
+  write_text(root + "/cpu/cpu0/cache/index3/size", "107520K");
+  std::filesystem::create_directories(root + "/node/node0");
+  std::filesystem::create_directories(root + "/node/node1");
+  write_text(root + "/node/possible", "0-1");  // a file, not a node
+  const sb::CpuTopology t = sb::cpu_topology(root);
+  EXPECT_EQ(t.logical_cpus, 11);
+  EXPECT_EQ(t.physical_cores, 6);
+  EXPECT_EQ(t.sockets, 2);
+  EXPECT_EQ(t.threads_per_core, 2);
+  EXPECT_EQ(t.numa_nodes, 2);
+  EXPECT_EQ(t.l3_cache, "107520K");
+}
+
+TEST(Provenance, CpuTopologyLeavesWhatSysfsLacksUnknown) {
+  const std::string root = sbtest::temp_dir() + "/system";
+  write_text(root + "/cpu/online", "0-1");
+  write_text(root + "/cpu/cpu0/topology/physical_package_id", "0");  // no core_id anywhere
+  const sb::CpuTopology t = sb::cpu_topology(root);
+  EXPECT_EQ(t.logical_cpus, 2);
+  EXPECT_EQ(t.physical_cores, 0);
+  EXPECT_EQ(t.threads_per_core, 0);
+  EXPECT_EQ(t.numa_nodes, 0);
+  EXPECT_TRUE(t.l3_cache.empty());
+}
+
+TEST(Provenance, CpuListsParseAsSysfsWritesThem) {
+  EXPECT_EQ(sb::parse_cpu_list("0-3,8,10-11"), (std::vector<int>{0, 1, 2, 3, 8, 10, 11}));
+  EXPECT_EQ(sb::parse_cpu_list("5"), (std::vector<int>{5}));
+  EXPECT_TRUE(sb::parse_cpu_list("").empty());
+  EXPECT_TRUE(sb::parse_cpu_list("3-1").empty());
+  EXPECT_TRUE(sb::parse_cpu_list("0-x").empty());
+}
+
+TEST(Provenance, ThisMachinesTopologyIsConsistent) {
+  // On the real sysfs: the counts agree with each other and with the logical CPUs.
+  const sb::CpuTopology t = sb::cpu_topology();
+  if (t.physical_cores == 0) GTEST_SKIP() << "this machine's sysfs gives no CPU topology";
+  EXPECT_GE(t.logical_cpus, t.physical_cores);
+  EXPECT_LE(t.logical_cpus, t.physical_cores * t.threads_per_core);
+  EXPECT_GE(t.physical_cores, t.sockets);
+  EXPECT_GE(t.sockets, 1);
+  const sb::Attributes a = sb::provenance_attributes("test");
+  EXPECT_EQ(a.integer.at("cpu_physical_cores"), t.physical_cores);
+  EXPECT_EQ(a.integer.at("cpu_threads_per_core"), t.threads_per_core);
+}

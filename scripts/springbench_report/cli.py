@@ -9,7 +9,7 @@ import sys
 from .common import (agreement_section, DEFAULT_PAPER_CSV, PASSTHROUGH_LABEL, ReportError, TABLE1, TABLE2, TABLE2_EXTRA,
     grid_name, md_escape)
 from .files import load, load_paper, load_scaling
-from .tables import (bandwidth_table, cpu_bandwidth_table, cpu_setup_text, passthrough_values,
+from .tables import (scaling_topology, bandwidth_table, cpu_bandwidth_table, cpu_setup_text, passthrough_values,
     render_path_table, renderers_section, roofline_section, runs_table, scaling_table, table1, table2, table3)
 from .plots import plot_backends, plot_integrators, plot_render_paths, plot_sim_render
 from .snapshots import snapshots
@@ -171,6 +171,9 @@ def write_report(args, argv):
                   "recorded in each run): median simulation ms per frame over the measured frames, speed-up = the "
                   "one-thread median over this one, parallel efficiency = speed-up / threads.\n")
         md.append(st.markdown())
+        topology = scaling_topology(scaling)
+        if topology:
+            md.append("\n".join(topology) + "\n")
         if summary:
             md.append("At the most threads measured:\n\n" + "\n".join(summary) + "\n")
         md.append(save(st, "thread_scaling.csv"))

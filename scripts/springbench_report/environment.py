@@ -3,11 +3,13 @@
 import re
 
 from .common import label_key, md_escape
+from .tables import cpu_topology_text
 
 
 # Sweep attributes shown in the environment section under their own names; any other is listed.
 KNOWN_SWEEP_ATTRS = [
-    "date", "host", "cpu_model", "cpu_cores", "gpu", "cuda_device", "cuda_driver_version",
+    "date", "host", "cpu_model", "cpu_cores", "cpu_physical_cores", "cpu_sockets", "cpu_threads_per_core",
+    "numa_nodes", "cpu_l3_cache", "gpu", "cuda_device", "cuda_driver_version",
     "cuda_copy_bandwidth_gbs", "gl_vendor", "gl_renderer", "gl_version", "compiler", "git_commit",
     "springbench_version", "scenario_name", "unavailable_backends", "command_line",
 ]
@@ -66,6 +68,7 @@ def environment(data):
             ("host", a.get("host", "")),
             ("CPU", a.get("cpu_model", "")),
             ("cores", a.get("cpu_cores", "")),
+            ("CPU topology", cpu_topology_text(a) or ""),
             ("threads used", per_label("threads")),
             ("GPU (nvidia-smi: name, driver)", a.get("gpu", "")),
             ("CUDA device", a.get("cuda_device", "")),

@@ -564,12 +564,14 @@ def cpu_setup_text(data, labels):
             simd = run.attrs.get("cpu_simd")
             simd_text = (f"{simd}, {lanes} float lane{'' if str(lanes) == '1' else 's'}" if simd and lanes
                          else simd or "SIMD not recorded")
+            topology = cpu_topology_text(sweep)
             key = (str(sweep.get("cpu_model") or "CPU not recorded"), str(sweep.get("cpu_cores") or "?"),
-                   str(run.attrs.get("threads") or "?"), simd_text)
+                   str(run.attrs.get("threads") or "?"), simd_text, topology)
             groups.setdefault(key, []).append(run.n)
-        for (model, cores, threads, simd_text), grids in groups.items():
+        for (model, cores, threads, simd_text, topology), grids in groups.items():
             at = ", ".join(grid_name(n) for n in sorted(grids))
-            lines.append(f"- {label}: {md_escape(model)} ({cores} cores); {threads} thread{'' if threads == '1' else 's'}; "
+            where = f"{cores} cores" + (f": {md_escape(topology)}" if topology else "")
+            lines.append(f"- {label}: {md_escape(model)} ({where}); {threads} thread{'' if threads == '1' else 's'}; "
                          f"SIMD {md_escape(simd_text)} ({at})")
     if not lines:
         return ""
@@ -614,6 +616,56 @@ def cpu_bandwidth_table(data):
                    csv_num(sim), csv_num(bpf), csv_num(gbs), csv_num(triad), triad_threads or "", csv_num(share),
                    csv_num(one), csv_num(share_one), source.name if source is not None else ""])
     return t if t.md_rows else None
+
+
+def cpu_topology_text(attrs):
+    """The host's CPU topology from a sweep's attributes (recorded from sysfs since 2026-12-18), as one
+    phrase, or None where the sweep did not record it."""
+    cores = number(attrs.get("cpu_physical_cores"))
+    if cores is None:
+        return None
+    sockets, smt = number(attrs.get("cpu_sockets")), number(attrs.get("cpu_threads_per_core"))
+    logical = number(attrs.get("cpu_cores"))
+    text = f"{int(cores)} physical cores"
+    if sockets is not None:
+        text += f" on {int(sockets)} socket{'s' if int(sockets) != 1 else ''}"
+    if smt is not None:
+        text += ", no SMT" if int(smt) == 1 else f", {int(smt)} threads per core (SMT)"
+    if logical is not None:
+        text += f", {int(logical)} logical CPUs"
+    numa = number(attrs.get("numa_nodes"))
+    if numa is not None:
+        text += f", {int(numa)} NUMA node{'s' if int(numa) != 1 else ''}"
+    l3 = attrs.get("cpu_l3_cache")
+    if l3 not in (None, ""):
+        text += f", L3 {l3} (per the first CPU's cache)"
+    return text
+
+
+def scaling_topology(scaling):
+    """What the scaling runs' host was, and whether the largest team had a physical core per thread:
+    lines for the report (empty where the sweeps did not record the topology)."""
+    seen, lines = {}, []
+    most = 0
+    for runs in scaling.values():
+        for threads, run in runs.items():
+            most = max(most, threads)
+            if run.sweep is not None:
+                text = cpu_topology_text(run.sweep.own_attrs)
+                if text is not None:
+                    seen.setdefault(text, (number(run.sweep.own_attrs.get("cpu_physical_cores")),
+                                           number(run.sweep.own_attrs.get("cpu_cores"))))
+    for text, (cores, logical) in seen.items():
+        line = f"The host: {md_escape(text)}."
+        if logical is not None and most > logical:
+            line += (f" {most} threads are more than its {int(logical)} logical CPUs: the largest teams shared "
+                     "CPUs, so their efficiency says nothing about the code.")
+        elif cores is not None and most > cores:
+            line += (f" At {most} threads some threads share a physical core (SMT siblings are pinned after one "
+                     f"thread per core), so efficiency above {int(cores)} threads is bounded by what SMT adds, "
+                     "not only by the code.")
+        lines.append(line)
+    return lines
 
 
 def scaling_table(scaling):
