@@ -13,18 +13,13 @@
 #include <omp.h>
 #endif
 
+#include "core/environment.hpp"
+
 namespace sb {
 
 namespace {
 
 pid_t this_thread_id() { return static_cast<pid_t>(syscall(SYS_gettid)); }
-
-// The lowest CPU of a sysfs list such as "0,16" or "0-1".
-int first_cpu_of_list(const std::string& text) {
-  char* end = nullptr;
-  long v = std::strtol(text.c_str(), &end, 10);
-  return end == text.c_str() ? -1 : static_cast<int>(v);
-}
 
 std::string join(const std::vector<int>& v, size_t count) {
   std::string out;
@@ -50,7 +45,8 @@ std::vector<int> cpus_in_pinning_order() {
     if (!CPU_ISSET(cpu, &allowed)) continue;
     std::ifstream in("/sys/devices/system/cpu/cpu" + std::to_string(cpu) + "/topology/thread_siblings_list");
     std::string list;
-    int first = (in >> list) ? first_cpu_of_list(list) : cpu;
+    std::vector<int> core = (in >> list) ? parse_cpu_list(list) : std::vector<int>{cpu};
+    int first = core.empty() ? -1 : *std::min_element(core.begin(), core.end());
     // A core's first sibling stands for the core; the others come after every core has one thread.
     (first == cpu || first < 0 || !CPU_ISSET(first, &allowed) ? primary : siblings).push_back(cpu);
   }
