@@ -865,6 +865,17 @@ class PaperTable(unittest.TestCase):
             self.assertEqual(report.load_paper(shared), paper)
 
 
+def report_with_scaling(tmp, main, scaling):
+    """report.py over MAIN with one --scaling per file, into TMP/report: (out, status, stderr, REPORT.md)."""
+    out = os.path.join(tmp, "report")
+    args = [main, "--out", out]
+    for p in scaling:
+        args += ["--scaling", p]
+    status, err = run_report(args)
+    with open(os.path.join(out, "REPORT.md"), encoding="utf-8") as fh:
+        return out, status, err, fh.read()
+
+
 class CpuRows(unittest.TestCase):
     """Issue 14: the CPU set-up under Tables 1 and 2, the CPU rows' share of the host's triad, and the
     thread-scaling table built from one file per thread count."""
@@ -896,13 +907,7 @@ class CpuRows(unittest.TestCase):
             path = os.path.join(cls.tmp, f"t{threads}.h5")
             write_file(path, runs, sweep_attrs=cls.TRIAD)
             cls.scaling.append(path)
-        cls.out = os.path.join(cls.tmp, "report")
-        args = [cls.main, "--out", cls.out]
-        for p in cls.scaling:
-            args += ["--scaling", p]
-        cls.status, cls.err = run_report(args)
-        with open(os.path.join(cls.out, "REPORT.md"), encoding="utf-8") as fh:
-            cls.text = fh.read()
+        cls.out, cls.status, cls.err, cls.text = report_with_scaling(cls.tmp, cls.main, cls.scaling)
 
     @classmethod
     def tearDownClass(cls):
@@ -994,13 +999,7 @@ class CpuTopology(unittest.TestCase):
             write_file(path, [CpuRows.omp(1024, [20.0, 20.0] + [ms] * 9, threads)],
                        sweep_attrs=dict(CpuRows.TRIAD, **cls.TOPOLOGY))
             cls.scaling.append(path)
-        cls.out = os.path.join(cls.tmp, "report")
-        args = [cls.main, "--out", cls.out]
-        for p in cls.scaling:
-            args += ["--scaling", p]
-        cls.status, cls.err = run_report(args)
-        with open(os.path.join(cls.out, "REPORT.md"), encoding="utf-8") as fh:
-            cls.text = fh.read()
+        cls.out, cls.status, cls.err, cls.text = report_with_scaling(cls.tmp, cls.main, cls.scaling)
 
     @classmethod
     def tearDownClass(cls):
