@@ -6,7 +6,7 @@
 // sums. dot() and length() are written out (dot3) because the built-ins' order is the driver's.
 //
 // The entry point (tf_update.vert for gl_tf, update.comp for gl_compute) defines how a pass
-// reads its inputs: fetch_connectivity(texel), the connectivity buffer's texel, and
+// reads its inputs: fetch_connectivity(index, part), neighbours 4 part .. 4 part + 3 of a node, and
 // fetch_neighbour(j, xj, vj), neighbour j's state as the pass's input buffers hold it (the C++
 // functions' `fetch` argument). update_pass.glsl, included after this file, picks the pass.
 
@@ -30,8 +30,10 @@ const int kNeighbourCount = 12;
 
 int neighbour_kind(int k) { return k < 4 ? kStructural : (k < 8 ? kShear : kBend); }
 
-// Texel t of the connectivity buffer: neighbours 4 (t % 3) .. 4 (t % 3) + 3 of node t / 3.
-ivec4 fetch_connectivity(int texel);
+// Neighbours 4 part .. 4 part + 3 (part 0..2) of node `index`: texel 3 index + part of gl_tf's
+// connectivity buffer. By node and part, not by texel, so that gl_compute, which derives them from
+// the node's grid position, needs no division of the texel by 3 and of the node by n per part.
+ivec4 fetch_connectivity(int index, int part);
 
 // ---------------------------------------------------------------------------------------------
 // ModelParams<float>, as uniforms: the same names, so that `p.h` reads as in physics.hpp.
@@ -78,9 +80,9 @@ vec3 spring_force(vec3 xi, vec3 vi, vec3 xj, vec3 vj, float ks, float kd, float 
 // outside the grid do not exist.
 vec3 node_acceleration(int index, vec3 xi, vec3 vi, float mass) {
   ivec4 neighbours[3];
-  neighbours[0] = fetch_connectivity(3 * index + 0);
-  neighbours[1] = fetch_connectivity(3 * index + 1);
-  neighbours[2] = fetch_connectivity(3 * index + 2);
+  neighbours[0] = fetch_connectivity(index, 0);
+  neighbours[1] = fetch_connectivity(index, 1);
+  neighbours[2] = fetch_connectivity(index, 2);
   precise vec3 f = p.gravity * mass - vi * p.damping;
   for (int k = 0; k < kNeighbourCount; ++k) {
     int j = neighbours[k / 4][k % 4];

@@ -30,7 +30,7 @@ out vec4 out_accumulator_x;
 out vec4 out_accumulator_v;
 #endif
 
-ivec4 fetch_connectivity(int texel) { return texelFetch(connectivity, texel); }
+ivec4 fetch_connectivity(int index, int part) { return texelFetch(connectivity, 3 * index + part); }
 
 void fetch_neighbour(int j, out vec3 xj, out vec3 vj) {
   xj = texelFetch(neighbour_positions, j).xyz;

@@ -31,15 +31,14 @@ const ivec2 kNeighbourOffsets[12] = ivec2[](ivec2(1, 0), ivec2(-1, 0), ivec2(0, 
                                             ivec2(-1, -1), ivec2(1, -1), ivec2(-1, 1), ivec2(2, 0), ivec2(-2, 0),
                                             ivec2(0, 2), ivec2(0, -2));
 
-// What gl_tf's connectivity buffer holds at `texel`: neighbours 4 (texel % 3) .. + 3 of node
-// texel / 3, each index or -1 outside the grid.
-ivec4 fetch_connectivity(int texel) {
-  int node = texel / 3;
-  int first = 4 * (texel - 3 * node);
-  ivec2 at = ivec2(node % p.n, node / p.n);
+// What gl_tf's connectivity buffer holds at texel 3 index + part: neighbours 4 part .. + 3 of node
+// `index`, each index or -1 outside the grid. The node's grid position is the same expression in
+// all three calls, so the compiler divides by n once per node.
+ivec4 fetch_connectivity(int index, int part) {
+  ivec2 at = ivec2(index % p.n, index / p.n);
   ivec4 neighbours;
   for (int c = 0; c < 4; ++c) {
-    ivec2 j = at + kNeighbourOffsets[first + c];
+    ivec2 j = at + kNeighbourOffsets[4 * part + c];
     neighbours[c] = all(greaterThanEqual(j, ivec2(0))) && all(lessThan(j, ivec2(p.n))) ? j.y * p.n + j.x : -1;
   }
   return neighbours;
