@@ -77,7 +77,8 @@ usage: springbench_microbench [options] [Google Benchmark flags]
   --block WxH            CUDA block shape (default 8x8)
   --cuda-math exact|fast --cuda-graph on|off --fuse K   as for springbench run
   --gl-device D          EGL device: auto, nvidia, llvmpipe, or an index
-  --workgroup N          gl_compute work-group size (default 256)
+  --workgroup N|WxH      gl_compute work group: N consecutive nodes (default 256), or a tile of W
+                         columns by H rows of the grid, dispatched in 2-D
   --help                 this text
 
 Google Benchmark flags pass through; these defaults are added when not given:
@@ -161,7 +162,7 @@ Config parse_command_line(int argc, char** argv, bool& help) {
       parse_shape(flag, value, c.options.block_x, c.options.block_y, 1, 1024);
       if (c.options.block_x * c.options.block_y > 1024) throw UsageError("--block: " + value + " has more than 1024 threads");
     } else if (flag == "--gl-device") c.options.gl_device = value;
-    else if (flag == "--workgroup") c.options.gl_workgroup = static_cast<int>(parse_int(flag, value, 1, 1024));
+    else if (flag == "--workgroup") c.options.gl_workgroup = parse_workgroup(flag, value);
     else if (flag == "--fuse") c.options.fuse_substeps = static_cast<int>(parse_int(flag, value, 1, 64));
     else if (flag == "--cuda-math") {
       if (value != "exact" && value != "fast") throw UsageError("--cuda-math: '" + value + "' is not exact or fast");

@@ -23,6 +23,17 @@ struct BackendError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// gl_compute's work group: `x` consecutive nodes (node indices, rows wrapping; y == 0), or a tile
+// of x columns by y rows of the grid, dispatched over the grid in 2-D, so that a group's neighbour
+// re-reads of the rows above and below come from its own multiprocessor's cache.
+struct GlWorkgroup {
+  int x = 256;
+  int y = 0;
+  bool tiled() const { return y > 0; }
+  int invocations() const { return tiled() ? x * y : x; }
+  std::string text() const { return tiled() ? std::to_string(x) + "x" + std::to_string(y) : std::to_string(x); }
+};
+
 // What the command line passes to backends. Each backend reads the options that concern it.
 struct BackendOptions {
   int threads = 0;                     // CPU threads (0: OMP_NUM_THREADS or every core)
@@ -35,7 +46,7 @@ struct BackendOptions {
   int fuse_substeps = 0;               // cuda_fused: substeps per launch (--fuse K); 0: up to 4, as fits
   std::string gl_device = "auto";      // EGL device: auto, nvidia, llvmpipe (software), or an index
   int resolution_x = 1024, resolution_y = 1024;  // offscreen framebuffer
-  int gl_workgroup = 256;              // gl_compute work-group size
+  GlWorkgroup gl_workgroup;            // gl_compute's work groups (--workgroup N or WxH)
   std::string cuda_math = "exact";     // CUDA backends: "exact" (bit-identical to cpu_naive) or "fast"
   bool cuda_graph = true;              // CUDA backends: each frame replayed as one CUDA graph
 };

@@ -183,6 +183,13 @@ sample_clocks() {  # sample_clocks MS: P-state, SM and memory clocks, power and 
     -lms "$1" >"$LOGS/clocks.csv" 2>&1 &
   clock_sampler=$!
 }
+# gl_compute's work groups as tiles of the grid beside the default 256 consecutive nodes (the
+# roofline's run), at 2048^2: whether the tiles' neighbour re-reads from their own L1 pay.
+gl_tiles() {  # gl_tiles LIMIT
+  step "gl tiles" sweep.log "$1" bash -c "for w in 32x8 64x4 32x16 16x16; do \
+    $SB run --backend gl_compute --integrator explicit_euler,semi_implicit_euler --grid 2048 --frames 30 --warmup 5 \
+      --render off --workgroup \$w --diagnostics-every 12 --final-states-max 0 --quiet --out $LOGS/gl_tile_\$w.h5 || exit 1; done"
+}
 agree() { step agree agree.log "$1" "$SB" agree --grid 32,256 --frames 50 --long-frames "$2" --out "$OUT/agree.h5"; }
 sanitizer() {  # sanitizer LIMIT TOOL...
   local limit=$1
@@ -278,7 +285,7 @@ baseline)
   step blocks blocks.log 60 bash -c "for b in 8x8 16x8 32x8 16x16 32x4 7x5; do \
     $SB run --backend cuda_smem --integrator explicit_euler,rk4 --grid 2048 --render off --block \$b \
       --diagnostics-every 10 --final-states-max 0 --quiet --out $LOGS/blocks_\$b.h5 || exit 1; done"
-  step workgroups workgroups.log 60 bash -c "for w in 32 64 128 256 512 1024; do \
+  step workgroups workgroups.log 60 bash -c "for w in 32 64 128 256 512 1024 32x8 64x4 32x16 16x16 8x8; do \
     $SB run --backend gl_compute --integrator explicit_euler,rk4 --grid 2048 --render off --workgroup \$w \
       --diagnostics-every 10 --final-states-max 0 --quiet --out $LOGS/workgroup_\$w.h5 || exit 1; done"
   kill "$clock_sampler" 2>/dev/null
@@ -312,6 +319,7 @@ session)
   rf=(--backend cuda_naive,cuda_smem,cuda_fused,cuda_march,gl_compute --frames 30 --warmup 5 --diagnostics-every 12 "${ro[@]}"
       --out "$OUT/sweep_roofline.h5")
   step "roofline" sweep.log 90 "$SB" run "${rf[@]}" --grid 256,1024,2048
+  gl_tiles 25
   st=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,2048 --frames 40 --warmup 5 "${ro[@]}"
       --out "$OUT/sweep_stiff.h5")
   step "stiff" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused,cuda_march
@@ -372,6 +380,7 @@ minimal)
   step "roofline" sweep.log 30 "$SB" run --backend cuda_naive,cuda_march,gl_compute --frames 30 --warmup 5 \
     --diagnostics-every 12 --integrator explicit_euler,semi_implicit_euler --grid 2048 "${ro[@]}" \
     --out "$OUT/sweep_roofline.h5"
+  gl_tiles 20
   rc=(run --integrator explicit_euler --grid 64,2048 --frames 30 --warmup 5 --diagnostics-every 50 --render on
       --final-states-max 0 --quiet --out "$OUT/render.h5")
   for renderer in compute points; do
@@ -399,6 +408,7 @@ brief)
   step "roofline" sweep.log 60 "$SB" run --backend cuda_naive,cuda_smem,cuda_march,gl_compute --frames 30 --warmup 5 \
     --diagnostics-every 12 --integrator explicit_euler,semi_implicit_euler,midpoint,rk4 --grid 1024,2048 "${ro[@]}" \
     --out "$OUT/sweep_roofline.h5"
+  gl_tiles 20
   ncu_until=$((SECONDS + ${NCU_BUDGET:-40}))
   ncu_left() { [ $SECONDS -lt $ncu_until ]; }
   ncu_left && PROFILE_BACKENDS="cuda_march cuda_naive" PROFILE_INTEGRATORS="explicit_euler" profile_one current "$SB"

@@ -1,11 +1,17 @@
 // gl_compute's update pass: one invocation per node, the node's state read from and written to
 // shader storage buffers (std430, float4 per node: the same layout gl_tf's buffers have). The
 // physics is physics.glsl's, the pass update_pass.glsl's (shared with gl_tf's tf_update.vert);
-// this file only moves inputs and outputs. The host defines WORKGROUP_SIZE and dispatches a 1-D
-// or, for more groups than GL_MAX_COMPUTE_WORK_GROUP_COUNT[0] allows, a 2-D grid of groups; the
-// invocations past the last node return.
+// this file only moves inputs and outputs. The host defines either WORKGROUP_SIZE, a group of
+// that many consecutive nodes, dispatched as a 1-D or, for more groups than
+// GL_MAX_COMPUTE_WORK_GROUP_COUNT[0] allows, a 2-D grid of groups numbered row by row; or
+// WORKGROUP_TILE_X and WORKGROUP_TILE_Y, a group of a tile of the grid, dispatched over the grid in
+// 2-D. The invocations outside the grid return.
 
+#ifdef WORKGROUP_SIZE
 layout(local_size_x = WORKGROUP_SIZE) in;
+#else
+layout(local_size_x = WORKGROUP_TILE_X, local_size_y = WORKGROUP_TILE_Y) in;
+#endif
 
 // Bindings 0-1: the start-of-step state; 2-3: the stage state (also what the forces read);
 // 4-5: RK4's accumulators; 6-9: the outputs. Neighbour indices come from the node's grid position
@@ -31,14 +37,16 @@ const ivec2 kNeighbourOffsets[12] = ivec2[](ivec2(1, 0), ivec2(-1, 0), ivec2(0, 
                                             ivec2(-1, -1), ivec2(1, -1), ivec2(-1, 1), ivec2(2, 0), ivec2(-2, 0),
                                             ivec2(0, 2), ivec2(0, -2));
 
+// The grid position of the invocation's node, set once by main(): tiled groups have it from the
+// dispatch, consecutive ones divide their index by n once.
+ivec2 node_at;
+
 // What gl_tf's connectivity buffer holds at texel 3 index + part: neighbours 4 part .. + 3 of node
-// `index`, each index or -1 outside the grid. The node's grid position is the same expression in
-// all three calls, so the compiler divides by n once per node.
+// `index` (at node_at), each index or -1 outside the grid.
 ivec4 fetch_connectivity(int index, int part) {
-  ivec2 at = ivec2(index % p.n, index / p.n);
   ivec4 neighbours;
   for (int c = 0; c < 4; ++c) {
-    ivec2 j = at + kNeighbourOffsets[4 * part + c];
+    ivec2 j = node_at + kNeighbourOffsets[4 * part + c];
     neighbours[c] = all(greaterThanEqual(j, ivec2(0))) && all(lessThan(j, ivec2(p.n))) ? j.y * p.n + j.x : -1;
   }
   return neighbours;
@@ -57,9 +65,16 @@ void fetch_neighbour(int j, out vec3 xj, out vec3 vj) {
 }
 
 void main() {
+#ifdef WORKGROUP_SIZE
   uint group = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
   int index = int(group * gl_WorkGroupSize.x + gl_LocalInvocationID.x);
   if (index >= p.n * p.n) return;
+  node_at = ivec2(index % p.n, index / p.n);
+#else
+  node_at = ivec2(gl_GlobalInvocationID.xy);
+  if (node_at.x >= p.n || node_at.y >= p.n) return;
+  int index = node_at.y * p.n + node_at.x;
+#endif
   PassInput s;
   s.position = in_position[index];
   s.velocity = in_velocity[index];

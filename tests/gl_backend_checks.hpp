@@ -32,7 +32,7 @@ inline std::string gl_unavailable() {
 #endif
 
 // The CPU reference runs single-threaded: the 2-core CI machine has other tests running.
-inline sb::BackendOptions serial_options(int workgroup = 256) {
+inline sb::BackendOptions serial_options(sb::GlWorkgroup workgroup = {}) {
   sb::BackendOptions o = render_off();
   o.threads = 1;
   o.gl_workgroup = workgroup;

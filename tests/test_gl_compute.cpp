@@ -21,15 +21,33 @@
 
 namespace {
 
-sb::BackendOptions serial(int workgroup = 256) { return sbtest::serial_options(workgroup); }
+// `x` consecutive nodes (y == 0) or an x by y tile.
+sb::GlWorkgroup workgroup(int x, int y = 0) {
+  sb::GlWorkgroup g;
+  g.x = x;
+  g.y = y;
+  return g;
+}
+sb::BackendOptions serial(sb::GlWorkgroup g = {}) { return sbtest::serial_options(g); }
+sb::BackendOptions serial(int x, int y = 0) { return serial(workgroup(x, y)); }
+
+// Limits as the GL 4.3 minimums give them (size 1024 x 1024 x 64, 1024 invocations, 65535 groups
+// each way), unless changed.
+sb::ComputeLimits minimum_limits() {
+  sb::ComputeLimits l;
+  l.max_size_x = l.max_size_y = 1024;
+  l.max_invocations = 1024;
+  l.max_count_x = l.max_count_y = 65535;
+  return l;
+}
 
 // The bound is gl_backend_checks.hpp's, for the same reason as gl_tf's: gl_compute runs the same
 // GLSL functions. Measured on llvmpipe (Mesa 22.3.6): gl_compute == cpu_naive bit for bit, every
 // integrator, both scenarios, every work-group size tried (spread 0, as gl_tf's); cpu_naive vs
 // cpu_f64 on the same runs: positions 1.2e-6 .. 6.2e-4, velocities 1.0e-5 .. 0.66 (explicit
 // Euler's drape).
-void expect_agreement(const std::string& scenario, int n, long long frames, int workgroup = 256) {
-  sbtest::expect_agrees_with_cpu_naive("gl_compute", scenario, n, frames, serial(workgroup));
+void expect_agreement(const std::string& scenario, int n, long long frames, sb::GlWorkgroup g = {}) {
+  sbtest::expect_agrees_with_cpu_naive("gl_compute", scenario, n, frames, serial(g));
 }
 
 // The paper's scenario: pinned corners, the drag (held for 60 frames, then released), the sphere.
@@ -55,9 +73,11 @@ TEST(GlCompute, PinnedNodesStayExactlyWhereTheyStarted) {
 }
 
 // Each node is computed by one invocation whatever the work group, so every size gives the same
-// state bit for bit: sizes that divide N^2 = 400 or not (the last group's spare invocations must
-// not write), one larger than the grid, and size 1. RK4 (four dispatches with barriers) on the paper
-// scenario; the state must also agree with cpu_naive.
+// state bit for bit: runs of consecutive nodes that divide N^2 = 400 or not (the last group's spare
+// invocations must not write), one larger than the grid, and size 1; tiles that divide N = 20 or
+// not in either direction (the spare columns and rows must not write), one larger than the grid,
+// a column and a row. RK4 (four dispatches with barriers) on the paper scenario; the state must
+// also agree with cpu_naive.
 TEST(GlCompute, EveryWorkGroupSizeGivesTheSameState) {
   SKIP_WITHOUT_BACKEND("gl_compute");
   sb::RunSetup setup(sbtest::builtin("paper"), 20, sb::Integrator::Rk4);
@@ -65,9 +85,13 @@ TEST(GlCompute, EveryWorkGroupSizeGivesTheSameState) {
   sb::HostState f64 = sbtest::run_backend("cpu_f64", setup, 30, serial());
   sbtest::StateDiff ref = sbtest::compare_states(cpu, f64);
   sb::HostState first;
-  for (int workgroup : {256, 1, 7, 64, 100, 500, 1024}) {
-    SCOPED_TRACE("work group " + std::to_string(workgroup));
-    sb::HostState s = sbtest::run_backend("gl_compute", setup, 30, serial(workgroup));
+  const sb::GlWorkgroup shapes[] = {workgroup(256),    workgroup(1),    workgroup(7),     workgroup(64),
+                                     workgroup(100),    workgroup(500),  workgroup(1024),  workgroup(32, 8),
+                                     workgroup(7, 3),   workgroup(1, 1), workgroup(20, 20), workgroup(64, 16),
+                                     workgroup(1, 20),  workgroup(20, 1), workgroup(5, 4)};
+  for (const sb::GlWorkgroup& g : shapes) {
+    SCOPED_TRACE("work group " + g.text());
+    sb::HostState s = sbtest::run_backend("gl_compute", setup, 30, serial(g));
     sbtest::StateDiff d = sbtest::compare_states(s, cpu);
     EXPECT_LE(d.max_position, sbtest::kGlSpreadMargin * ref.max_position + sbtest::kGlFloorInExtents * setup.extent());
     EXPECT_LE(d.max_velocity, sbtest::kGlSpreadMargin * ref.max_velocity + sbtest::kGlFloorInExtents * setup.extent());
@@ -76,18 +100,42 @@ TEST(GlCompute, EveryWorkGroupSizeGivesTheSameState) {
   }
 }
 
-// More groups than GL_MAX_COMPUTE_WORK_GROUP_COUNT[0] take a 2-D dispatch, numbered row by row.
+// More groups of consecutive nodes than GL_MAX_COMPUTE_WORK_GROUP_COUNT[0] take a 2-D dispatch,
+// numbered row by row; tiles are dispatched over the grid. A grid that needs more groups than the
+// limits allow is a problem, with the counts.
 TEST(GlCompute, DispatchShapeCoversEveryNode) {
-  sb::DispatchShape d = sb::gl_compute_dispatch_shape(400, 64, 65535);
+  const sb::ComputeLimits l = minimum_limits();
+  sb::DispatchShape d = sb::gl_compute_dispatch_shape(20, workgroup(64), l);
   EXPECT_EQ(d.groups, 7);
   EXPECT_EQ(d.x, 7);
   EXPECT_EQ(d.y, 1);
-  d = sb::gl_compute_dispatch_shape(2048LL * 2048, 1, 65535);
-  EXPECT_EQ(d.groups, 2048LL * 2048);
+  EXPECT_EQ(d.idle, 7 * 64 - 400);
+  EXPECT_EQ(d.problem, "");
+  d = sb::gl_compute_dispatch_shape(2048, workgroup(1), l);
+  EXPECT_EQ(d.groups, 65535LL * 65);
   EXPECT_EQ(d.x, 65535);
   EXPECT_EQ(d.y, 65);  // 65 rows of 65535 hold 4194304 groups, 64 do not
-  EXPECT_GE(static_cast<long long>(d.x) * d.y, d.groups);
-  EXPECT_LT(static_cast<long long>(d.x) * (d.y - 1), d.groups);
+  EXPECT_GE(static_cast<long long>(d.x) * d.y, 2048LL * 2048);
+  EXPECT_LT(static_cast<long long>(d.x) * (d.y - 1), 2048LL * 2048);
+  EXPECT_EQ(d.problem, "");
+  // Tiles: ceil(20 / 7) = 3 columns of groups by ceil(20 / 3) = 7 rows.
+  d = sb::gl_compute_dispatch_shape(20, workgroup(7, 3), l);
+  EXPECT_EQ(d.x, 3);
+  EXPECT_EQ(d.y, 7);
+  EXPECT_EQ(d.groups, 21);
+  EXPECT_EQ(d.idle, 21 * 21 - 400);
+  d = sb::gl_compute_dispatch_shape(2048, workgroup(32, 8), l);
+  EXPECT_EQ(d.x, 64);
+  EXPECT_EQ(d.y, 256);
+  EXPECT_EQ(d.idle, 0);
+  // 70000 rows of 1 x 1 tiles: more than 65535 groups in each direction.
+  d = sb::gl_compute_dispatch_shape(70000, workgroup(1, 1), l);
+  EXPECT_NE(d.problem.find("70000 x 70000 work groups of 1x1"), std::string::npos) << d.problem;
+  EXPECT_NE(d.problem.find("GL_MAX_COMPUTE_WORK_GROUP_COUNT's 65535 x 65535"), std::string::npos) << d.problem;
+  sb::ComputeLimits narrow = l;
+  narrow.max_count_y = 64;
+  d = sb::gl_compute_dispatch_shape(2048, workgroup(1), narrow);
+  EXPECT_NE(d.problem.find("65535 x 65 work groups of 1,"), std::string::npos) << d.problem;
 }
 
 // The 2-D dispatch on the real driver: a grid with more groups than one row holds. With work
@@ -135,13 +183,24 @@ TEST(GlCompute, AContextBelowGl43IsRefusedWithTheReason) {
 }
 
 TEST(GlCompute, AWorkGroupBeyondTheLimitsIsRefusedWithTheReason) {
-  EXPECT_EQ(sb::gl_compute_workgroup_problem(256, 1024, 1024), "");
-  EXPECT_EQ(sb::gl_compute_workgroup_problem(1, 1024, 1024), "");
-  EXPECT_NE(sb::gl_compute_workgroup_problem(0, 1024, 1024), "");
-  EXPECT_NE(sb::gl_compute_workgroup_problem(2048, 1024, 1024).find("GL_MAX_COMPUTE_WORK_GROUP_SIZE"),
-            std::string::npos);
-  EXPECT_NE(sb::gl_compute_workgroup_problem(1536, 2048, 1024).find("GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS"),
-            std::string::npos);
+  sb::ComputeLimits l = minimum_limits();
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(workgroup(256), l), "");
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(workgroup(1), l), "");
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(workgroup(32, 8), l), "");
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(workgroup(1, 1024), l), "");
+  EXPECT_NE(sb::gl_compute_workgroup_problem(workgroup(0), l), "");
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(workgroup(2048), l),
+            "--workgroup 2048 is larger than GL_MAX_COMPUTE_WORK_GROUP_SIZE[0] = 1024");
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(workgroup(2048, 1), l),
+            "--workgroup 2048x1 is wider than GL_MAX_COMPUTE_WORK_GROUP_SIZE[0] = 1024");
+  l.max_size_y = 512;
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(workgroup(1, 1024), l),
+            "--workgroup 1x1024 is taller than GL_MAX_COMPUTE_WORK_GROUP_SIZE[1] = 512");
+  l.max_size_x = 2048;
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(workgroup(1536), l),
+            "--workgroup 1536 has more than GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS = 1024 invocations");
+  EXPECT_EQ(sb::gl_compute_workgroup_problem(workgroup(64, 32), l),
+            "--workgroup 64x32 has more than GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS = 1024 invocations");
   // On the real context: the probe says unavailable with the reason, and init throws it.
   SKIP_WITHOUT_BACKEND("gl_compute");
   const sb::BackendEntry* e = sb::find_backend("gl_compute");
@@ -170,7 +229,7 @@ TEST(GlCompute, RecordsTheWorkGroupTheGlStringsTheTimerAndTheBytesMoved) {
     EXPECT_TRUE(attrs.count(key)) << key;
   EXPECT_EQ(attrs["gl_renderer"], env["gl_renderer"]);
   EXPECT_EQ(attrs["workgroup"], "64");
-  EXPECT_EQ(attrs["dispatch"], "4 x 1 work groups of 64 invocations (0 idle)");
+  EXPECT_EQ(attrs["dispatch"], "4 x 1 work groups of 64 consecutive nodes (0 invocations idle)");
   EXPECT_NE(attrs["variant"].find("4 dispatches"), std::string::npos) << attrs["variant"];
   const auto& info = sb::integrator_info(sb::Integrator::Rk4);
   // The state's bytes alone: neighbour indices come from the grid, not from a connectivity buffer.
@@ -184,6 +243,12 @@ TEST(GlCompute, RecordsTheWorkGroupTheGlStringsTheTimerAndTheBytesMoved) {
   EXPECT_EQ(b->memory_need(64, sb::Integrator::ExplicitEuler).device_bytes, nodes * (4 * 16));
   EXPECT_EQ(b->memory_need(64, sb::Integrator::Midpoint).device_bytes, nodes * (6 * 16));
   EXPECT_EQ(b->memory_need(64, sb::Integrator::Rk4).device_bytes, nodes * (12 * 16));
+  // A tile: 16 / 32 -> 1 column of groups, 16 / 8 -> 2 rows, 512 invocations for 256 nodes.
+  auto tiled = e->create();
+  tiled->init(setup, serial(32, 8), nullptr);
+  attrs = tiled->run_attributes();
+  EXPECT_EQ(attrs["workgroup"], "32x8");
+  EXPECT_EQ(attrs["dispatch"], "1 x 2 work groups of a 32x8 tile of the grid (256 invocations idle)");
 }
 
 // The renderer draws straight from gl_compute's position buffer: the drawn pixels span the box

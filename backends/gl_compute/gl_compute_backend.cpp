@@ -8,11 +8,14 @@
 // after each, so that a stage sees every neighbour's previous stage. The renderer draws straight
 // from the position buffer (after the vertex-attribute barrier).
 //
-// The work-group size is --workgroup (default 256), one invocation per node, 1-D. A 2-D variant
-// that stages a tile plus halo in shared memory (like cuda_smem) is not built: it is worth having
-// only if it measures faster on a GPU, which could not be measured where this was written.
+// One invocation per node. The work group is --workgroup: N consecutive nodes (default 256), or a
+// WxH tile of the grid dispatched in 2-D, whose neighbour re-reads of the rows above and below hit
+// the group's own multiprocessor's L1 rather than L2 (a row segment's neighbours above and below
+// are other groups', on other multiprocessors). A variant that stages a tile plus halo in shared
+// memory (like cuda_smem) is not built: cuda_smem measured slower than cuda_naive.
 #include "gl_compute.hpp"
 
+#include <algorithm>
 #include <map>
 #include <memory>
 #include <string>
@@ -37,27 +40,40 @@ std::string gl_compute_support_problem(int major, int minor, const std::function
          version + " (" + have + ")";
 }
 
-std::string gl_compute_workgroup_problem(int size, int max_size_x, int max_invocations) {
-  if (size < 1) return "--workgroup " + std::to_string(size) + " is not a work-group size";
-  if (size > max_size_x)
-    return "--workgroup " + std::to_string(size) + " is larger than GL_MAX_COMPUTE_WORK_GROUP_SIZE[0] = " +
-           std::to_string(max_size_x);
-  if (size > max_invocations)
-    return "--workgroup " + std::to_string(size) + " is larger than GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS = " +
-           std::to_string(max_invocations);
+std::string gl_compute_workgroup_problem(const GlWorkgroup& g, const ComputeLimits& l) {
+  const std::string name = "--workgroup " + g.text();
+  if (g.x < 1 || g.y < 0) return name + " is not a work group";
+  if (g.x > l.max_size_x)
+    return name + (g.tiled() ? " is wider than" : " is larger than") + " GL_MAX_COMPUTE_WORK_GROUP_SIZE[0] = " +
+           std::to_string(l.max_size_x);
+  if (g.y > l.max_size_y)
+    return name + " is taller than GL_MAX_COMPUTE_WORK_GROUP_SIZE[1] = " + std::to_string(l.max_size_y);
+  if (g.invocations() > l.max_invocations)
+    return name + " has more than GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS = " + std::to_string(l.max_invocations) +
+           " invocations";
   return "";
 }
 
-DispatchShape gl_compute_dispatch_shape(long long nodes, int workgroup, int max_count_x) {
+DispatchShape gl_compute_dispatch_shape(int n, const GlWorkgroup& g, const ComputeLimits& l) {
   DispatchShape d;
-  d.groups = (nodes + workgroup - 1) / workgroup;
-  if (d.groups <= max_count_x) {
-    d.x = static_cast<int>(d.groups);
-    d.y = 1;
+  const long long nodes = static_cast<long long>(n) * n;
+  long long x = 0, y = 0;
+  if (g.tiled()) {
+    x = (n + g.x - 1) / g.x;
+    y = (n + g.y - 1) / g.y;
   } else {
-    d.x = max_count_x;
-    d.y = static_cast<int>((d.groups + max_count_x - 1) / max_count_x);
+    const long long groups = (nodes + g.x - 1) / g.x;
+    x = groups <= l.max_count_x ? groups : l.max_count_x;
+    y = (groups + x - 1) / x;
   }
+  d.groups = x * y;
+  d.idle = d.groups * g.invocations() - nodes;
+  if (x > l.max_count_x || y > l.max_count_y)
+    d.problem = "grid " + std::to_string(n) + " needs " + std::to_string(x) + " x " + std::to_string(y) +
+                " work groups of " + g.text() + ", more than GL_MAX_COMPUTE_WORK_GROUP_COUNT's " +
+                std::to_string(l.max_count_x) + " x " + std::to_string(l.max_count_y);
+  d.x = static_cast<int>(std::min<long long>(x, l.max_count_x));
+  d.y = static_cast<int>(std::min<long long>(y, l.max_count_y));
   return d;
 }
 
@@ -72,16 +88,22 @@ std::vector<NamedGlFunction> gl_compute_functions() {
           SB_GL_FUNCTION(glUniform1i),       SB_GL_FUNCTION(glGetInteger64v)};
 }
 
-struct ComputeLimits {
-  GLint max_size_x = 0, max_invocations = 0, max_count_x = 0;
-  GLint64 max_block_bytes = 0;
-};
 ComputeLimits compute_limits() {
+  GLint size[2] = {0, 0}, count[2] = {0, 0}, invocations = 0;
+  GLint64 block = 0;
+  for (GLuint i = 0; i < 2; ++i) {
+    glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_SIZE, i, &size[i]);
+    glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_COUNT, i, &count[i]);
+  }
+  glGetIntegerv(GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS, &invocations);
+  glGetInteger64v(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &block);
   ComputeLimits l;
-  glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_SIZE, 0, &l.max_size_x);
-  glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_COUNT, 0, &l.max_count_x);
-  glGetIntegerv(GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS, &l.max_invocations);
-  glGetInteger64v(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &l.max_block_bytes);
+  l.max_size_x = size[0];
+  l.max_size_y = size[1];
+  l.max_count_x = count[0];
+  l.max_count_y = count[1];
+  l.max_invocations = invocations;
+  l.max_block_bytes = block;
   return l;
 }
 
@@ -93,7 +115,7 @@ void require_gl_compute(const GlContext& context, const BackendOptions& options)
   require_gl_functions("gl_compute", gl_compute_functions());
   ComputeLimits l = compute_limits();
   check_gl("reading the compute limits");
-  problem = gl_compute_workgroup_problem(options.gl_workgroup, l.max_size_x, l.max_invocations);
+  problem = gl_compute_workgroup_problem(options.gl_workgroup, l);
   if (!problem.empty()) throw BackendError(problem);
 }
 
@@ -131,10 +153,8 @@ class GlComputeBackend final : public Backend {
     workgroup_ = options.gl_workgroup;
     const ComputeLimits limits = compute_limits();
     check_limits(limits);
-    dispatch_ = gl_compute_dispatch_shape(static_cast<long long>(nodes_), workgroup_, limits.max_count_x);
-    if (dispatch_.y > 65535)
-      throw BackendError("grid " + std::to_string(n_) + " needs " + std::to_string(dispatch_.groups) +
-                         " work groups of " + std::to_string(workgroup_) + ", more than a 2-D dispatch holds");
+    dispatch_ = gl_compute_dispatch_shape(n_, workgroup_, limits);
+    if (!dispatch_.problem.empty()) throw BackendError(dispatch_.problem);
 
     // Written and read by the GL only: GL_DYNAMIC_COPY, as gl_tf's.
     buffers_ = upload_grid(pool_, setup, GL_DYNAMIC_COPY, false, false, "gl_compute");
@@ -211,10 +231,11 @@ class GlComputeBackend final : public Backend {
                    (info.passes > 1 ? " dispatches" : " dispatch") +
                    " per substep with a shader-storage memory barrier after each" +
                    (info.approximation ? " (frozen neighbours: an approximation)" : "");
-    a["workgroup"] = std::to_string(workgroup_);
+    a["workgroup"] = workgroup_.text();
     a["dispatch"] = std::to_string(dispatch_.x) + " x " + std::to_string(dispatch_.y) + " work groups of " +
-                    std::to_string(workgroup_) + " invocations (" + std::to_string(dispatch_.groups * workgroup_ - static_cast<long long>(nodes_)) +
-                    " idle)";
+                    (workgroup_.tiled() ? "a " + workgroup_.text() + " tile of the grid"
+                                        : workgroup_.text() + " consecutive nodes") +
+                    " (" + std::to_string(dispatch_.idle) + " invocations idle)";
     a["glsl_version"] = kGlslVersion;
     a["timer"] = timer_text_;
     if (auto* gl_renderer = dynamic_cast<const GlRenderer*>(renderer_)) a["render_timer"] = gl_renderer->timer().describe();
@@ -250,7 +271,10 @@ class GlComputeBackend final : public Backend {
   GLuint program_for(const PassKind& kind) {
     auto it = program_of_kind_.find(&kind);
     if (it != program_of_kind_.end()) return programs_[it->second].program;
-    const std::string defines = std::string(kind.defines) + "#define WORKGROUP_SIZE " + std::to_string(workgroup_) + "\n";
+    const std::string shape = workgroup_.tiled() ? "#define WORKGROUP_TILE_X " + std::to_string(workgroup_.x) +
+                                                       "\n#define WORKGROUP_TILE_Y " + std::to_string(workgroup_.y) + "\n"
+                                                 : "#define WORKGROUP_SIZE " + std::to_string(workgroup_.x) + "\n";
+    const std::string defines = std::string(kind.defines) + shape;
     GLuint id = link_program(
         std::string("update.comp [") + kind.name + "]",
         {compile_shader_files(GL_COMPUTE_SHADER, {"physics.glsl", "update_pass.glsl", "update.comp"}, defines,
@@ -301,7 +325,7 @@ class GlComputeBackend final : public Backend {
   int n_ = 0;
   size_t nodes_ = 0;
   Integrator integrator_ = Integrator::ExplicitEuler;
-  int workgroup_ = 256;
+  GlWorkgroup workgroup_;
   DispatchShape dispatch_;
 
   GlBufferPool pool_;

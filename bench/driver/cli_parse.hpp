@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "core/backend.hpp"
+
 namespace sb {
 
 // A user error found before anything runs: one line, exit status 2.
@@ -44,6 +46,21 @@ inline void parse_shape(const std::string& flag, const std::string& value, int& 
   if (x == std::string::npos) usage_error(flag + ": '" + value + "' is not WxH");
   w = static_cast<int>(parse_int(flag, value.substr(0, x), lo, hi));
   h = static_cast<int>(parse_int(flag, value.substr(x + 1), lo, hi));
+}
+
+// --workgroup: "N" (N consecutive nodes) or "WxH" (a tile of the grid), at most 1024 invocations.
+// Whether the context's limits allow it is the backend's to say.
+inline GlWorkgroup parse_workgroup(const std::string& flag, const std::string& value) {
+  GlWorkgroup g;
+  if (value.find('x') == std::string::npos) {
+    if (value.empty() || value.find_first_not_of("0123456789") != std::string::npos)
+      usage_error(flag + ": '" + value + "' is not N or WxH");
+    g.x = static_cast<int>(parse_int(flag, value, 1, 1024));
+    return g;
+  }
+  parse_shape(flag, value, g.x, g.y, 1, 1024);
+  if (g.x * g.y > 1024) usage_error(flag + ": " + value + " has more than 1024 invocations");
+  return g;
 }
 
 // --cpu-simd: cpu_omp's vector kernel. Whether this CPU has it is the backend's to say (probe).

@@ -73,7 +73,8 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          memory holds for the integrator; a given K is stored as cuda_fused+kK)
   --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
-  --workgroup N          gl_compute work-group size (default 256)
+  --workgroup N|WxH      gl_compute work group: N consecutive nodes (default 256), or a tile of W
+                         columns by H rows of the grid, dispatched in 2-D
   --snapshot DIR         write a PNG of each run's final frame into DIR
   --final-states-max N   store final positions and velocities only for grids up to N (default: all)
   --compress L           deflate level 0-9 for the final states (default 0: none)
@@ -201,7 +202,7 @@ void read_backend_options(Args& args, BackendOptions& o) {
   }
   if (args.get("--gl-device", v)) o.gl_device = v;
   if (args.get("--resolution", v)) parse_shape("--resolution", v, o.resolution_x, o.resolution_y, 16, 16384);
-  if (args.get("--workgroup", v)) o.gl_workgroup = static_cast<int>(parse_int("--workgroup", v, 1, 1024));
+  if (args.get("--workgroup", v)) o.gl_workgroup = parse_workgroup("--workgroup", v);
 }
 
 std::vector<Integrator> select_integrators(Args& args) {
