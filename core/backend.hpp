@@ -72,6 +72,10 @@ class Renderer {
   virtual void release_gl_buffer(unsigned buffer) = 0;
   // Writes the last frame drawn to a PNG file; throws std::runtime_error on failure.
   virtual void write_png(const std::string& path) = 0;
+  // Draws `state` (a run's final state) once, untimed, as a lit triangle mesh with the scenario's
+  // colliders, through the run's camera, and writes it to a PNG file (--snapshot-style mesh).
+  // Returns what it drew, in one line, for the run's record; throws std::runtime_error on failure.
+  virtual std::string write_mesh_png(const std::string& path, const RunSetup& setup, const HostState& state) = 0;
   // What the run record says about the renderer (name -> value): which one, how it draws.
   virtual std::map<std::string, std::string> run_attributes() const { return {}; }
 };

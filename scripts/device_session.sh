@@ -160,7 +160,7 @@ machine() {
 gpu_tests() { step "gpu tests" tests.log "$1" "$BIN/springbench_tests" --gtest_brief=1 --gtest_filter='Cuda*:Gl*'; }
 sweep_gpu() {
   step "sweep gpu" sweep.log "$1" "$SB" run --backend cuda_naive,cuda_smem,gl_tf,gl_compute --grid $GRIDS \
-    --snapshot "$SNAP" "${common[@]}" --out "$OUT/sweep_gpu.h5"
+    --snapshot "$SNAP" --snapshot-style mesh "${common[@]}" --out "$OUT/sweep_gpu.h5"
 }
 sweep_passthrough() {
   step "sweep passthrough" sweep.log "$1" "$SB" run --backend gl_tf_passthrough --integrator explicit_euler \
@@ -173,9 +173,9 @@ sweep_readback() {  # sweep_readback LIMIT [--integrator ...]
     --grid $GRIDS "${common[@]}" --out "$OUT/sweep_gpu.h5"
 }
 sweep_cpu() {  # sweep_cpu LIMIT OMP_GRIDS NAIVE_GRIDS
-  step "sweep cpu_omp" sweep.log "$1" "$SB" run --backend cpu_omp --grid "$2" --snapshot "$SNAP" "${common[@]}" \
+  step "sweep cpu_omp" sweep.log "$1" "$SB" run --backend cpu_omp --grid "$2" --snapshot "$SNAP" --snapshot-style mesh "${common[@]}" \
     --out "$OUT/sweep_cpu.h5"
-  step "sweep cpu_naive" sweep.log "$1" "$SB" run --backend cpu_naive --grid "$3" --snapshot "$SNAP" "${common[@]}" \
+  step "sweep cpu_naive" sweep.log "$1" "$SB" run --backend cpu_naive --grid "$3" --snapshot "$SNAP" --snapshot-style mesh "${common[@]}" \
     --out "$OUT/sweep_cpu.h5"
 }
 sample_clocks() {  # sample_clocks MS: P-state, SM and memory clocks, power and load every MS ms, into clocks.csv
@@ -343,7 +343,7 @@ session)
       --final-states-max 0 --quiet --out "$OUT/render.h5")
   for renderer in compute points; do
     step "render $renderer" sweep.log 25 "$SB" "${rc[@]}" --backend cuda_smem,gl_compute --renderer "$renderer" \
-      --snapshot "$SNAP"
+      --snapshot "$SNAP" --snapshot-style mesh
     step "render external $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_smem,cuda_fused \
       --render-path external --renderer "$renderer"
   done
@@ -416,7 +416,7 @@ brief)
       --final-states-max 0 --quiet --out "$OUT/render.h5")
   for renderer in compute points; do
     step "render $renderer" sweep.log 25 "$SB" "${rc[@]}" --backend cuda_march,gl_compute --renderer "$renderer" \
-      --snapshot "$SNAP"
+      --snapshot "$SNAP" --snapshot-style mesh
     step "render external $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_march --render-path external \
       --renderer "$renderer"
   done
@@ -443,7 +443,7 @@ render)
       --final-states-max 0 --quiet --out "$OUT/render.h5")
   for renderer in compute points; do
     step "render $renderer" sweep.log 35 "$SB" "${rc[@]}" --backend cuda_naive,cuda_smem,gl_tf,gl_compute \
-      --renderer "$renderer" --snapshot "$SNAP"
+      --renderer "$renderer" --snapshot "$SNAP" --snapshot-style mesh
   done
   for path in external readback; do
     for renderer in compute points; do

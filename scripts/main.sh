@@ -12,7 +12,7 @@ out="results/$(hostname)-$(date -u +%Y%m%dT%H%M%SZ)"
 mkdir -p "$out"
 sb=build/bench/springbench
 # Final states only up to 256^2, deflated, to keep the file small; later options win.
-$sb run --out "$out/sweep.h5" --snapshot "$out/snapshots" --final-states-max 256 --compress 4 "$@"
+$sb run --out "$out/sweep.h5" --snapshot "$out/snapshots" --snapshot-style mesh --final-states-max 256 --compress 4 "$@"
 # Every backend against the float64 model (exit 1 if one leaves its bound: reported, then passed on).
 agree_status=0
 $sb agree --grid 32 --frames 50 --long-frames 300 --out "$out/agree.h5" > "$out/agree.txt" || agree_status=$?

@@ -316,6 +316,7 @@ class CraftedGpu(unittest.TestCase):
         runs.append(dict(label="gl_compute+compute", backend="gl_compute", integrator="explicit_euler", n=128,
                          sim=frames(rng, 4.5), render=frames(rng, 0.01), attrs={"renderer": "compute"}))
         runs[2]["attrs"]["snapshot"] = snap  # cuda_smem 64
+        runs[2]["attrs"]["snapshot_style"] = "mesh: a lit triangle mesh of the final state, 64x64 vertices, the ground"
         runs.append(dict(label="gl_tf", integrator="explicit_euler", n=64, sim=frames(rng, 1.2),
                          render=frames(rng, 0.4)))
         runs.append(dict(label="gl_tf", integrator="explicit_euler", n=128, sim=frames(rng, 3.0, 40),
@@ -494,6 +495,9 @@ class CraftedGpu(unittest.TestCase):
     def test_snapshot_copied(self):
         self.assertTrue(os.path.isfile(os.path.join(self.out, "snapshots", "cuda_smem_explicit_euler_64.png")))
         self.assertIn('src="snapshots/cuda_smem_explicit_euler_64.png"', self.text)
+        # The style the run recorded, in the caption and said once under the pictures.
+        self.assertIn("cuda_smem, explicit_euler, 64², mesh |", self.text)
+        self.assertIn("\nmesh: a lit triangle mesh of the final state, 64x64 vertices, the ground.\n", self.text)
 
     def test_environment_notes_and_reading(self):
         for text in ("NVIDIA H100 80GB HBM3/PCIe/SSE2", "| measured copy bandwidth, GB/s | 2000.5 |",

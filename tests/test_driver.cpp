@@ -167,6 +167,7 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
       {"bad work group", "--workgroup 32y8 --out " + out, "--workgroup: '32y8' is not N or WxH"},
       {"work group of too many invocations", "--workgroup 64x32 --out " + out,
        "--workgroup: 64x32 has more than 1024 invocations"},
+      {"bad snapshot style", "--snapshot-style wire --out " + out, "--snapshot-style: 'wire' is not points or mesh"},
       {"bad renderer", "--renderer splats --out " + out, "--renderer: 'splats' is not points or compute"},
       {"bad render path", "--render-path shared --out " + out,
        "--render-path: 'shared' is not interop, external or readback"},

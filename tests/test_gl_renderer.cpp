@@ -319,6 +319,103 @@ TEST(GlRenderer, SweepWritesOneSnapshotPerRun) {
   }
 }
 
+// ---------------------------------------------------------------------------------------------
+// --snapshot-style mesh.
+
+// What a pixel of the mesh picture shows, by its colour: the sphere is grey (blue a little above
+// red and green), the ground brown (red > green > blue), the cloth at rest blue (blue well above
+// red), the cloth moved far yellow or green (blue below green).
+struct Rgb {
+  int r, g, b;
+};
+Rgb pixel_at(const std::vector<unsigned char>& rgb, int width, double x, double y) {
+  const size_t i = 3 * (static_cast<size_t>(y) * width + static_cast<size_t>(x));
+  return {rgb[i], rgb[i + 1], rgb[i + 2]};
+}
+bool sphere_grey(Rgb c) { return std::abs(c.r - c.g) <= 3 && c.b >= c.r && c.b - c.r <= 12 && c.r > 40; }
+bool cloth_at_rest(Rgb c) { return c.b > 2 * c.r && c.b > c.g; }
+bool cloth_moved(Rgb c) { return c.b < c.g && c.r > 40; }
+std::string text(Rgb c) { return std::to_string(c.r) + "," + std::to_string(c.g) + "," + std::to_string(c.b); }
+
+// The initial drape (a flat cloth above the sphere) and the same cloth moved under the sphere's
+// centre: the mesh is a surface (the middle of every cell is drawn, not only its corners), and the
+// sphere hides the cloth behind it although the cloth is drawn after it.
+TEST(GlRenderer, MeshSnapshotIsASurfaceAndHidesWhatIsBehind) {
+  SKIP_WITHOUT_GL();
+  sb::BackendOptions o = small_frame();
+  sb::GlRenderer renderer(o);
+  const int n = 16;
+  sb::RunSetup setup(sbtest::builtin("drape"), n, sb::Integrator::ExplicitEuler);
+  renderer.begin_run(setup);
+  const std::string png = sbtest::temp_dir() + "/mesh.png";
+  sb::HostState flat = setup.initial_state();
+  const std::string what = renderer.write_mesh_png(png, setup, flat);
+  EXPECT_EQ(what, "a lit triangle mesh of the final state, 16x16 vertices, the sphere, the ground; drawn once after "
+                  "the run, not timed");
+  std::vector<unsigned char> image = load_png(png).rgb;
+  EXPECT_EQ(image, renderer.read_rgb());
+  for (int j = 0; j + 1 < n; ++j)
+    for (int i = 0; i + 1 < n; ++i) {
+      const size_t k = static_cast<size_t>(j) * n + i;
+      const sb::dvec3 middle = (flat.x[k] + flat.x[k + 1] + flat.x[k + n] + flat.x[k + n + 1]) * 0.25;
+      sb::GlRenderer::ImagePoint p = renderer.world_to_pixel(middle);
+      ASSERT_TRUE(p.in_front);
+      Rgb c = pixel_at(image, renderer.width(), p.x, p.y);
+      EXPECT_TRUE(cloth_at_rest(c)) << "cell " << i << "," << j << ": " << text(c);
+    }
+
+  // The cloth 0.3 under the sphere's centre (0, 0.6, 0; radius 0.5): the sphere's point nearest the
+  // camera is in front of the cloth, which the ray through it meets behind the sphere.
+  const sb::dvec3 centre{0, 0.6, 0};
+  sb::HostState under = flat;
+  for (auto& x : under.x) x.y = 0.3;
+  const sb::dvec3 eye = renderer.eye(), towards_eye = (eye - centre) * (1.0 / std::sqrt(sb::dot(eye - centre, eye - centre)));
+  const sb::dvec3 front = centre + towards_eye * 0.5;
+  const double t = (0.3 - eye.y) / (front.y - eye.y);  // the ray eye -> front meets y = 0.3 here
+  const sb::dvec3 behind = eye + (front - eye) * t;
+  ASSERT_GT(t, 1.0);
+  ASSERT_LT(std::abs(behind.x), 1.0);  // on the 2 x 2 cloth
+  ASSERT_LT(std::abs(behind.z), 1.0);
+  renderer.write_mesh_png(png, setup, under);
+  sb::GlRenderer::ImagePoint p = renderer.world_to_pixel(front);
+  Rgb c = pixel_at(renderer.read_rgb(), renderer.width(), p.x, p.y);
+  EXPECT_TRUE(sphere_grey(c)) << "the cloth behind the sphere shows through: " << text(c);
+  EXPECT_THROW(renderer.write_mesh_png("/nonexistent-folder/x.png", setup, flat), std::runtime_error);
+}
+
+// The driver: --snapshot-style mesh on the drape, whose cloth ends lying over the sphere: the
+// picture shows cloth, not sphere, where the sphere's top projects, and the run records the style.
+TEST(GlRenderer, SweepMeshSnapshotShowsTheDrapeLyingOverTheSphere) {
+  SKIP_WITHOUT_GL();
+  std::string dir = sbtest::temp_dir(), out = dir + "/out.h5";
+  auto r = sbtest::run_command(sbtest::springbench() +
+                               " run --quiet --scenario drape --backend cpu_naive --integrator semi_implicit_euler "
+                               "--grid 24 --frames 100 --warmup 0 --resolution 320x240 --snapshot-style mesh --snapshot " +
+                               dir + " --out " + out);
+  ASSERT_EQ(r.status, 0) << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  sb::h5::Location run = f.open_group("runs/cpu_naive/semi_implicit_euler/24");
+  EXPECT_EQ(run.string_attribute("snapshot_style"),
+            "mesh: a lit triangle mesh of the final state, 24x24 vertices, the sphere, the ground; drawn once after the "
+            "run, not timed");
+  Image im = load_png(dir + "/cpu_naive_semi_implicit_euler_24.png");
+  // The same camera as the run's: the renderer's for the same set-up and resolution.
+  sb::BackendOptions o = small_frame();
+  sb::GlRenderer camera(o);
+  sb::RunSetup setup(sbtest::builtin("drape"), 24, sb::Integrator::SemiImplicitEuler);
+  camera.begin_run(setup);
+  sb::GlRenderer::ImagePoint top = camera.world_to_pixel(sb::dvec3{0, 1.1, 0});
+  Rgb c = pixel_at(im.rgb, im.width, top.x, top.y);
+  EXPECT_TRUE(cloth_moved(c)) << "the sphere's top is not under the cloth: " << text(c);
+  // The default style draws the points as timed, and says so.
+  r = sbtest::run_command(sbtest::springbench() + " run --quiet --backend cpu_naive --integrator verlet --grid 16 "
+                          "--frames 3 --warmup 0 --resolution 64x64 --snapshot " + dir + " --out " + dir + "/points.h5");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(sb::h5::File::open_read_only(dir + "/points.h5").open_group("runs/cpu_naive/verlet/16").string_attribute(
+                "snapshot_style"),
+            "points: the last frame as the renderer drew it");
+}
+
 }  // namespace
 
 #else

@@ -6,6 +6,7 @@
 #include "backends/gl_compute/gl_compute.hpp"
 #include "backends/registry_entries.hpp"
 #include "gl_context.hpp"
+#include "mesh_geometry.hpp"
 #include "png_writer.hpp"
 
 namespace sb {
@@ -53,6 +54,18 @@ constexpr int kTimerProbeSide = 256;
 // runs 16 x 16 pixels per group (raster_resolve.comp).
 constexpr int kProjectGroup = 256;
 constexpr int kResolveTile = 16;
+
+// The mesh snapshot's colliders and light (from above, towards the camera's side).
+constexpr float kSphereColour[3] = {0.72f, 0.72f, 0.76f};
+constexpr float kGroundColour[3] = {0.45f, 0.41f, 0.36f};
+constexpr double kGroundHalfWidthInExtents = 1.5;
+// The colliders are drawn a little inside their surfaces: the cloth lies on them (the collision
+// puts nodes exactly on the surface, and a triangle between two nodes on the sphere is a chord,
+// inside it), so drawn true to size they would cover it in depth.
+constexpr double kSphereDrawnRadius = 0.985;     // of the radius
+constexpr double kGroundDrawnBelowInExtents = 0.002;
+constexpr int kSphereRings = 48, kSphereSegments = 96;
+const dvec3 kLightDirection{0.3, 1.0, 0.5};
 
 // point_colour.glsl's ramp runs from a node at rest to one this many layout extents away.
 constexpr double kDisplacementScale = 0.125;
@@ -144,6 +157,7 @@ GlRenderer::~GlRenderer() {
   for (GLuint b : owned_buffers_) glDeleteBuffers(1, &b);
   if (upload_buffer_) glDeleteBuffers(1, &upload_buffer_);
   if (program_) glDeleteProgram(program_);
+  if (mesh_program_) glDeleteProgram(mesh_program_);
   for (GLuint p : {raster_.project, raster_.project_index, raster_.resolve})
     if (p) glDeleteProgram(p);
   for (GLuint b : {raster_.depth, raster_.index})
@@ -434,6 +448,78 @@ std::vector<unsigned char> GlRenderer::read_rgb() const {
 void GlRenderer::write_png(const std::string& path) {
   if (!drawn_) throw std::runtime_error("write_png " + path + ": no frame was drawn in this run");
   write_png_rgb(path, width_, height_, read_rgb());
+}
+
+std::string GlRenderer::write_mesh_png(const std::string& path, const RunSetup& setup, const HostState& state) {
+  if (!mesh_program_) {
+    mesh_program_ = link_program("mesh", {compile_shader_files(GL_VERTEX_SHADER, {"point_colour.glsl", "mesh.vert"}),
+                                          compile_shader_files(GL_FRAGMENT_SHADER, {"mesh.frag"})});
+    mesh_uniforms_ = uniforms_of(mesh_program_);
+  }
+  struct Part {
+    MeshGeometry mesh;
+    const float* colour;
+  };
+  std::vector<Part> parts;
+  const ModelParams<double>& p = setup.base_params();
+  if (p.ground_enabled)
+    parts.push_back({ground_mesh(setup.layout_centre(), p.ground_y - kGroundDrawnBelowInExtents * setup.extent(),
+                                 kGroundHalfWidthInExtents * setup.extent()),
+                     kGroundColour});
+  if (p.sphere_enabled)
+    parts.push_back({sphere_mesh(p.sphere_centre, kSphereDrawnRadius * p.sphere_radius, kSphereRings, kSphereSegments),
+                     kSphereColour});
+  parts.push_back({cloth_mesh(state, std::max(width_, height_)), kSphereColour});
+  const std::vector<int> samples = mesh_samples(state.n, std::max(width_, height_));
+  const int side = static_cast<int>(samples.size());
+
+  glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_);
+  glViewport(0, 0, width_, height_);
+  glClearColor(kBackground[0] / 255.0f, kBackground[1] / 255.0f, kBackground[2] / 255.0f, 1.0f);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  glEnable(GL_DEPTH_TEST);
+  glUseProgram(mesh_program_);
+  set_uniforms(mesh_uniforms_, state.n, 16);
+  const dvec3 light = normalized(kLightDirection);
+  glUniform3f(uniform_location(mesh_program_, "eye"), float(eye_.x), float(eye_.y), float(eye_.z));
+  glUniform3f(uniform_location(mesh_program_, "light_direction"), float(light.x), float(light.y), float(light.z));
+  const GLint solid_colour = uniform_location(mesh_program_, "solid_colour");
+  GLuint vao = 0, buffers[4] = {0, 0, 0, 0};
+  glGenVertexArrays(1, &vao);
+  glGenBuffers(4, buffers);
+  glBindVertexArray(vao);
+  for (const Part& part : parts) {
+    const MeshGeometry& m = part.mesh;
+    glBindBuffer(GL_ARRAY_BUFFER, buffers[0]);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.positions.size() * sizeof(float)), m.positions.data(), GL_STREAM_DRAW);
+    glVertexAttribPointer(0, 4, GL_FLOAT, GL_FALSE, 0, nullptr);
+    glBindBuffer(GL_ARRAY_BUFFER, buffers[1]);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.normals.size() * sizeof(float)), m.normals.data(), GL_STREAM_DRAW);
+    glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 0, nullptr);
+    glBindBuffer(GL_ARRAY_BUFFER, buffers[2]);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.nodes.size() * sizeof(int)), m.nodes.data(), GL_STREAM_DRAW);
+    glVertexAttribIPointer(2, 1, GL_INT, 0, nullptr);
+    for (GLuint a = 0; a < 3; ++a) glEnableVertexAttribArray(a);
+    glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, buffers[3]);
+    glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.indices.size() * sizeof(std::uint32_t)), m.indices.data(),
+                 GL_STREAM_DRAW);
+    glUniform3fv(solid_colour, 1, part.colour);
+    glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(m.indices.size()), GL_UNSIGNED_INT, nullptr);
+  }
+  glBindVertexArray(0);
+  glBindBuffer(GL_ARRAY_BUFFER, 0);
+  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, 0);
+  glDeleteBuffers(4, buffers);
+  glDeleteVertexArrays(1, &vao);
+  glUseProgram(0);
+  check_gl("drawing the mesh snapshot");
+  write_png_rgb(path, width_, height_, read_rgb());
+  std::string what = "a lit triangle mesh of the final state, " + std::to_string(side) + "x" + std::to_string(side) +
+                     " vertices";
+  if (side < state.n) what += " (every " + std::to_string(samples[1] - samples[0]) + "-th node and the last)";
+  if (p.sphere_enabled) what += ", the sphere";
+  if (p.ground_enabled) what += ", the ground";
+  return what + "; drawn once after the run, not timed";
 }
 
 std::map<std::string, std::string> GlRenderer::run_attributes() const {

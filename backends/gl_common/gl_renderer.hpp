@@ -8,6 +8,7 @@
 // same buffer: one projects every node with the same camera and keeps the nearest point of each
 // pixel with an atomic min, one resolves those pixels into the framebuffer's colour texture.
 // One pixel per point, nearest point wins, the same colours (shaders/point_colour.glsl).
+// After a run, a snapshot can instead draw the final state as a lit mesh (write_mesh_png).
 #pragma once
 
 #include <GL/glew.h>
@@ -48,6 +49,7 @@ class GlRenderer final : public Renderer {
   unsigned create_gl_buffer(size_t bytes) override;
   void release_gl_buffer(unsigned buffer) override;
   void write_png(const std::string& path) override;
+  std::string write_mesh_png(const std::string& path, const RunSetup& setup, const HostState& state) override;
   std::map<std::string, std::string> run_attributes() const override;
 
   // Where a world position lands in the image: x to the right and y down from the top-left
@@ -103,6 +105,8 @@ class GlRenderer final : public Renderer {
   GLuint framebuffer_ = 0, colour_ = 0, depth_ = 0;  // colour_: a texture, so that a compute pass can write it
   GLuint program_ = 0;
   Uniforms points_uniforms_;
+  GLuint mesh_program_ = 0;  // made at the first mesh snapshot
+  Uniforms mesh_uniforms_;
   ComputeRaster raster_;
   GLuint upload_buffer_ = 0;
   size_t upload_bytes_ = 0;

@@ -76,6 +76,10 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --workgroup N|WxH      gl_compute work group: N consecutive nodes (default 256), or a tile of W
                          columns by H rows of the grid, dispatched in 2-D
   --snapshot DIR         write a PNG of each run's final frame into DIR
+  --snapshot-style points|mesh
+                         points: the last frame as the renderer drew it (the default); mesh: the
+                         final state drawn once more, untimed, as a lit triangle mesh with the
+                         scenario's sphere and ground, so that the cloth's shape shows
   --final-states-max N   store final positions and velocities only for grids up to N (default: all)
   --compress L           deflate level 0-9 for the final states (default 0: none)
   --diagnostics-every K  energies, displacement and the divergence check every K frames (default: the scenario's)
@@ -377,6 +381,10 @@ SweepPlan read_sweep_plan(Args& args, const std::string& command_line) {
     if (!plan.options.render && render == "off") usage_error("--snapshot needs rendering on");
     if (plan.options.render) plan.snapshot_dir = v;
     else plan.notes.push_back("no snapshots: rendering is off here");
+  }
+  if (args.get("--snapshot-style", v)) {
+    if (v != "points" && v != "mesh") usage_error("--snapshot-style: '" + v + "' is not points or mesh");
+    plan.snapshot_style = v;
   }
   if (args.get("--final-states-max", v))
     plan.final_states_max = static_cast<int>(parse_int("--final-states-max", v, 0, 1 << 30));

@@ -149,6 +149,7 @@ std::string plan_run_json(const SweepPlan& plan, const PlannedRun& run, size_t i
   j["final_states"] = run.n <= plan.final_states_max;
   j["compress"] = plan.deflate_level;
   j["snapshot"] = !plan.snapshot_dir.empty();
+  j["snapshot_style"] = plan.snapshot_style;
   j["scenario"] = nlohmann::ordered_json::parse(sc.json);
   return j.dump();
 }
@@ -411,8 +412,8 @@ bool run_frames(const SweepPlan& plan, const RunSetup& setup, Backend& backend, 
 
 // After the frames: an ok run's final state (up to --final-states-max) and snapshot, and the
 // bytes a frame moves.
-void record_final_state(const SweepPlan& plan, const PlannedRun& pr, const HostState& final_state, Backend& backend,
-                        Renderer* renderer, const RunSummary& summary, RunRecord& rec) {
+void record_final_state(const SweepPlan& plan, const PlannedRun& pr, const RunSetup& setup, const HostState& final_state,
+                        Backend& backend, Renderer* renderer, const RunSummary& summary, RunRecord& rec) {
   if (pr.n <= plan.final_states_max && summary.status == "ok") {
     rec.final_positions.resize(final_state.nodes() * 3);
     rec.final_velocities.resize(final_state.nodes() * 3);
@@ -428,7 +429,12 @@ void record_final_state(const SweepPlan& plan, const PlannedRun& pr, const HostS
   if (!plan.snapshot_dir.empty() && renderer && summary.status == "ok") {
     std::string png = plan.snapshot_dir + "/" + pr.label + "_" + integrator_info(pr.integrator).name + "_" +
                       std::to_string(pr.n) + ".png";
-    renderer->write_png(png);
+    if (plan.snapshot_style == "mesh") {
+      rec.attributes.text["snapshot_style"] = "mesh: " + renderer->write_mesh_png(png, setup, final_state);
+    } else {
+      renderer->write_png(png);
+      rec.attributes.text["snapshot_style"] = "points: the last frame as the renderer drew it";
+    }
     rec.attributes.text["snapshot"] = png;
   }
   double bytes = backend.bytes_per_substep() * plan.scenario.substeps;
@@ -448,7 +454,8 @@ bool execute_run(const SweepPlan& plan, const PlannedRun& pr, Renderer* renderer
     HostState current, previous = setup.initial_state();
     if (!run_frames(plan, setup, *backend, progress, rec, summary, current, previous)) return false;
     // The final state: the last downloaded one (the last frame is always checked).
-    record_final_state(plan, pr, summary.status == "diverged" ? current : previous, *backend, renderer, summary, rec);
+    record_final_state(plan, pr, setup, summary.status == "diverged" ? current : previous, *backend, renderer, summary,
+                       rec);
   } catch (const std::exception& e) {
     summary.status = "failed";
     summary.reason = e.what();

@@ -19,6 +19,7 @@ struct SweepPlan {
   BackendOptions options;
   std::string out_path;
   std::string snapshot_dir;        // "" for none
+  std::string snapshot_style = "points";  // "points": the last frame as drawn; "mesh": a lit mesh of the final state
   int final_states_max = 1 << 30;  // store final states only for n <= this
   int deflate_level = 0;
   bool quiet = false;

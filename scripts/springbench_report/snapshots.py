@@ -24,7 +24,7 @@ def snapshots(data, out_dir, written):
     Euler preferred) into out_dir/snapshots; returns markdown. Snapshots that runs recorded but
     that were not kept (written to a scratch folder of the machine that ran them) are counted in
     one sentence."""
-    lines, recorded, not_kept, lost_folders = [], 0, 0, []
+    lines, recorded, not_kept, lost_folders, styles = [], 0, 0, [], {}
     for label in data.labels:
         found = []
         for run in data.runs_of(label):
@@ -52,12 +52,19 @@ def snapshots(data, out_dir, written):
             if not (os.path.exists(dst) and os.path.samefile(src, dst)):
                 shutil.copyfile(src, dst)
                 written.append(rel)  # a copy of ours; a snapshot already in place is the driver's, never removed
+            # --snapshot-style: "points: ..." or "mesh: ..." (sweeps before it drew points and say nothing).
+            style = str(run.attrs.get("snapshot_style", ""))
+            kind, _, what = style.partition(": ")
+            if kind:
+                styles.setdefault(kind, what)
             cells.append(f'<img src="{rel}" width="320" alt="{run.label} {run.integrator} {run.n}x{run.n}"><br>'
-                         f"{run.label}, {run.integrator}, {grid_name(run.n)}")
+                         f"{run.label}, {run.integrator}, {grid_name(run.n)}" + (f", {kind}" if kind else ""))
         lines.append("| " + " | ".join(cells) + " |\n|" + "|".join("---" for _ in cells) + "|\n")
     if not recorded:
         return "No run in the input has a snapshot (`springbench run --snapshot DIR`).\n"
     out = "\n".join(lines)
+    if styles:
+        out += "\n" + "; ".join(f"{kind}: {what}" for kind, what in styles.items()) + ".\n"
     if not_kept:
         kept = recorded - not_kept
         out += (("\n" if out else "") + f"{not_kept} of the {recorded} snapshots that the runs recorded were not "
