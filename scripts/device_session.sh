@@ -23,7 +23,8 @@
 #   and work-group sizes.
 # PHASE clocks: GL microbenchmarks with and without a CUDA context in the process, clocks sampled.
 # PHASE session (~540 s): the essentials of issues 12, 13 and 14 in one call, the most important
-#   first: the GPU tests; the roofline of every CUDA backend and gl_compute (sweep_roofline.h5);
+#   first: the GPU tests; the roofline of every CUDA backend and gl_compute (sweep_roofline.h5),
+#   and gl_compute with tiles of the grid as work groups (logs: gl_tile_WxH.h5; brief and minimal too);
 #   stiff_cloth's 16 substeps with frames as graphs and launched and cuda_fused's K
 #   (sweep_stiff.h5); ncu before ($OLD_PROGRAM, if given) and after (profile.tar.gz); both renderers
 #   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads
@@ -380,7 +381,6 @@ minimal)
   step "roofline" sweep.log 30 "$SB" run --backend cuda_naive,cuda_march,gl_compute --frames 30 --warmup 5 \
     --diagnostics-every 12 --integrator explicit_euler,semi_implicit_euler --grid 2048 "${ro[@]}" \
     --out "$OUT/sweep_roofline.h5"
-  gl_tiles 20
   rc=(run --integrator explicit_euler --grid 64,2048 --frames 30 --warmup 5 --diagnostics-every 50 --render on
       --final-states-max 0 --quiet --out "$OUT/render.h5")
   for renderer in compute points; do
@@ -396,6 +396,7 @@ minimal)
   done
   step "stiff" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64 \
     --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march --out "$OUT/sweep_stiff.h5"
+  gl_tiles 20
   ;;
 brief)
   # When little device time is left (~330 s): the session phase's essentials, the most important
@@ -408,7 +409,6 @@ brief)
   step "roofline" sweep.log 60 "$SB" run --backend cuda_naive,cuda_smem,cuda_march,gl_compute --frames 30 --warmup 5 \
     --diagnostics-every 12 --integrator explicit_euler,semi_implicit_euler,midpoint,rk4 --grid 1024,2048 "${ro[@]}" \
     --out "$OUT/sweep_roofline.h5"
-  gl_tiles 20
   ncu_until=$((SECONDS + ${NCU_BUDGET:-40}))
   ncu_left() { [ $SECONDS -lt $ncu_until ]; }
   ncu_left && PROFILE_BACKENDS="cuda_march cuda_naive" PROFILE_INTEGRATORS="explicit_euler" profile_one current "$SB"
@@ -424,6 +424,7 @@ brief)
     --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march,cuda_fused --out "$OUT/sweep_stiff.h5"
   step agree agree.log 30 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused,cuda_march --grid 32 --frames 50 \
     --out "$LOGS/agree_exact.h5"
+  gl_tiles 20
   step lscpu machine.log 10 lscpu
   for t in 1 16; do
     step "cpu_omp $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
