@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <string>
 
@@ -317,6 +318,20 @@ TEST(GlRenderer, SweepWritesOneSnapshotPerRun) {
     EXPECT_EQ(im.width, 128);
     EXPECT_EQ(im.height, 96);
   }
+  // A second sweep into another file but the same folder would overwrite the pictures: refused up
+  // front in one line, before anything runs, and the first sweep's pictures are as they were.
+  std::ifstream before(dir + "/cpu_naive_verlet_16.png", std::ios::binary);
+  const std::string first((std::istreambuf_iterator<char>(before)), std::istreambuf_iterator<char>());
+  r = sbtest::run_command(sbtest::springbench() +
+                          " run --quiet --backend cpu_naive --integrator verlet --grid 16 --frames 3 --warmup 0 "
+                          "--resolution 64x64 --snapshot-style mesh --snapshot " + dir + " --out " + dir + "/again.h5");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("cpu_naive_verlet_16.png exists already (snapshots are never overwritten)"),
+            std::string::npos) << r.output;
+  EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+  EXPECT_FALSE(std::ifstream(dir + "/again.h5").good());
+  std::ifstream after(dir + "/cpu_naive_verlet_16.png", std::ios::binary);
+  EXPECT_EQ(std::string((std::istreambuf_iterator<char>(after)), std::istreambuf_iterator<char>()), first);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -187,12 +187,26 @@ void check_host_memory(const SweepPlan& plan) {
   }
 }
 
-void check_snapshot_folder(const SweepPlan& plan) {
+// Where a run's snapshot goes: <label>_<integrator>_<N>.png in --snapshot DIR.
+std::string snapshot_path(const SweepPlan& plan, const PlannedRun& pr) {
+  return plan.snapshot_dir + "/" + pr.label + "_" + integrator_info(pr.integrator).name + "_" + std::to_string(pr.n) +
+         ".png";
+}
+
+// The folder exists (or is made) and is writable, and no planned run's picture is there already:
+// an earlier sweep's snapshots are never overwritten.
+void check_snapshot_folder(const SweepPlan& plan, const std::vector<PlannedRun>& runs) {
   if (plan.snapshot_dir.empty()) return;
   std::error_code ec;
   std::filesystem::create_directories(plan.snapshot_dir, ec);
   if (ec || access(plan.snapshot_dir.c_str(), W_OK) != 0)
     throw UsageError("--snapshot " + plan.snapshot_dir + ": cannot create or write this folder");
+  for (const PlannedRun& pr : runs) {
+    const std::string png = snapshot_path(plan, pr);
+    if (std::filesystem::exists(png, ec))
+      throw UsageError("--snapshot " + plan.snapshot_dir + ": " + png +
+                       " exists already (snapshots are never overwritten): name another folder or move it");
+  }
 }
 
 // ---- The output file.
@@ -427,8 +441,7 @@ void record_final_state(const SweepPlan& plan, const PlannedRun& pr, const RunSe
     }
   }
   if (!plan.snapshot_dir.empty() && renderer && summary.status == "ok") {
-    std::string png = plan.snapshot_dir + "/" + pr.label + "_" + integrator_info(pr.integrator).name + "_" +
-                      std::to_string(pr.n) + ".png";
+    const std::string png = snapshot_path(plan, pr);
     if (plan.snapshot_style == "mesh") {
       rec.attributes.text["snapshot_style"] = "mesh: " + renderer->write_mesh_png(png, setup, final_state);
     } else {
@@ -518,7 +531,7 @@ SweepResult run_sweep(const SweepPlan& plan) {
                    plan.shard_count, runs.size(), planned);
   }
   check_host_memory(plan);
-  check_snapshot_folder(plan);
+  check_snapshot_folder(plan, runs);
   std::unique_ptr<ResultsFile> out = open_output(plan, runs, shard);
   record_sweep_environment(plan, *out);
   std::unique_ptr<Renderer> renderer = make_renderer(plan);
