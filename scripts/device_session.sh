@@ -53,7 +53,8 @@
 #   active policy would leave the triad's idle threads spinning beside a one-thread run.
 #
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
-# the baseline's JSON and notes.
+# the baseline's JSON and notes. scripts/ingest_device_session.sh turns them into a results/ folder
+# with its reports.
 set -u
 phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|brief|minimal|render|cpu}
 cd "$(dirname "$0")/.."

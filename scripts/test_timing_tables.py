@@ -120,6 +120,18 @@ class TimingTables(unittest.TestCase):
         for row, m in zip(rows, medians):
             self.assertEqual(row[6], f"{m / min(medians):.2f}")
 
+    def test_variants_of_one_backend_beside_others(self):
+        # A file of another backend's runs beside the settings' files: --backend keeps only the
+        # chosen backend's rows, and says which file held none of them.
+        p = self.tool("variants", "threads", self.sweep, *self.threads, "--backend", "cpu_omp")
+        self.assertEqual(p.returncode, 0, p.stderr)
+        rows = table_rows(p.stdout)
+        self.assertEqual({r[0] for r in rows}, {"cpu_omp/explicit_euler/24"})
+        self.assertIn("No finished run in: `sweep.h5`.", p.stdout)
+        p = self.tool("variants", "threads", self.sweep, "--backend", "gl_compute")
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("the files hold no run of gl_compute", p.stderr)
+
     def test_bad_inputs_are_one_line_errors(self):
         bad = os.path.join(self.dir, "bad.json")
         with open(bad, "w") as f:

@@ -8,11 +8,12 @@
       over its measured frames (warm-up left out), with the ratios. A benchmark with no run in the
       sweeps says so.
 
-  timing_tables.py variants ATTRIBUTE FILE.h5 [FILE.h5 ...] [--out FILE]
+  timing_tables.py variants ATTRIBUTE FILE.h5 [FILE.h5 ...] [--backend LABEL] [--out FILE]
       The same runs made with different settings, one file per setting (cuda_smem's `block`,
       gl_compute's `workgroup`, cpu_omp's `threads`): for each run, every file's value of the run
       attribute ATTRIBUTE, median and p10-p90 simulation ms over the measured frames, achieved
-      GB/s, and the time relative to the fastest setting.
+      GB/s, and the time relative to the fastest setting. --backend keeps only the runs stored
+      under LABEL (a file may hold other backends' runs, which lack the attribute).
 
 Both read the files with report.py's reader, which checks the stored statistics against the
 per-frame data, and perf_gate.py's, which refuses a malformed JSON and a diverged benchmark.
@@ -98,11 +99,11 @@ def microbench_vs_sweep(baseline_path, sweep_paths):
     return "\n".join(lines) + "\n"
 
 
-def variants(attribute, paths):
+def variants(attribute, paths, backend=None):
     rows = {}  # (label, integrator, n) -> [(value, path, run)]
     empty = []
     for path in paths:
-        runs = load_sweeps([path]).runs
+        runs = {k: r for k, r in load_sweeps([path]).runs.items() if backend is None or k[0] == backend}
         if not runs:
             empty.append(os.path.basename(path))
         for key, run in runs.items():
@@ -111,7 +112,7 @@ def variants(attribute, paths):
                 raise TableError(f"{path}: run {run.path} has no attribute {attribute!r}")
             rows.setdefault(key, []).append((str(value), path, run))
     if not rows:
-        raise TableError("the files hold no run")
+        raise TableError("the files hold no run" + (f" of {backend}" if backend else ""))
     lines = [
         f"Runs by `{attribute}` (one file per setting): median and p10-p90 simulation ms over the measured "
         "frames, achieved GB/s, and the time over the fastest setting's.",
@@ -155,13 +156,14 @@ def main(argv=None):
     b = sub.add_parser("variants", help="the same runs, one file per setting")
     b.add_argument("attribute")
     b.add_argument("files", nargs="+")
+    b.add_argument("--backend")
     b.add_argument("--out")
     args = p.parse_args(argv)
     try:
         if args.command == "microbench-vs-sweep":
             text = microbench_vs_sweep(args.baseline, args.sweeps)
         else:
-            text = variants(args.attribute, args.files)
+            text = variants(args.attribute, args.files, args.backend)
     except TableError as e:
         print(f"timing_tables: error: {e}", file=sys.stderr)
         return 2
