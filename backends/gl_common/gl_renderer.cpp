@@ -58,6 +58,7 @@ constexpr int kResolveTile = 16;
 // The mesh snapshot's colliders and light (from above, towards the camera's side).
 constexpr float kSphereColour[3] = {0.72f, 0.72f, 0.76f};
 constexpr float kGroundColour[3] = {0.45f, 0.41f, 0.36f};
+constexpr float kClothSolidColour[3] = {0, 0, 0};  // unused: the cloth's vertices take point_colour's
 constexpr double kGroundHalfWidthInExtents = 1.5;
 // The colliders are drawn a little inside their surfaces: the cloth lies on them (the collision
 // puts nodes exactly on the surface, and a triangle between two nodes on the sphere is a chord,
@@ -282,12 +283,16 @@ void GlRenderer::draw(GLuint buffer, int n, int stride_bytes) {
   drawn_ = true;
 }
 
-void GlRenderer::draw_points(GLuint buffer, int n, int stride_bytes) {
+void GlRenderer::begin_depth_tested_frame() const {
   glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_);
   glViewport(0, 0, width_, height_);
   glClearColor(kBackground[0] / 255.0f, kBackground[1] / 255.0f, kBackground[2] / 255.0f, 1.0f);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   glEnable(GL_DEPTH_TEST);
+}
+
+void GlRenderer::draw_points(GLuint buffer, int n, int stride_bytes) {
+  begin_depth_tested_frame();
   glUseProgram(program_);
   set_uniforms(points_uniforms_, n, stride_bytes);
   glPointSize(point_size_);
@@ -469,15 +474,11 @@ std::string GlRenderer::write_mesh_png(const std::string& path, const RunSetup& 
   if (p.sphere_enabled)
     parts.push_back({sphere_mesh(p.sphere_centre, kSphereDrawnRadius * p.sphere_radius, kSphereRings, kSphereSegments),
                      kSphereColour});
-  parts.push_back({cloth_mesh(state, std::max(width_, height_)), kSphereColour});
+  parts.push_back({cloth_mesh(state, std::max(width_, height_)), kClothSolidColour});
   const std::vector<int> samples = mesh_samples(state.n, std::max(width_, height_));
   const int side = static_cast<int>(samples.size());
 
-  glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_);
-  glViewport(0, 0, width_, height_);
-  glClearColor(kBackground[0] / 255.0f, kBackground[1] / 255.0f, kBackground[2] / 255.0f, 1.0f);
-  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  glEnable(GL_DEPTH_TEST);
+  begin_depth_tested_frame();
   glUseProgram(mesh_program_);
   set_uniforms(mesh_uniforms_, state.n, 16);
   const dvec3 light = normalized(kLightDirection);

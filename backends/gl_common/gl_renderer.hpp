@@ -90,6 +90,8 @@ class GlRenderer final : public Renderer {
   };
 
   void draw(GLuint buffer, int n, int stride_bytes);
+  // Binds the framebuffer, clears colour and depth, and turns the depth test on.
+  void begin_depth_tested_frame() const;
   void draw_points(GLuint buffer, int n, int stride_bytes);
   void draw_compute(GLuint buffer, int n, int stride_bytes);
   void create_compute_raster();
