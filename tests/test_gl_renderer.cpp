@@ -396,6 +396,12 @@ TEST(GlRenderer, MeshSnapshotIsASurfaceAndHidesWhatIsBehind) {
   Rgb c = pixel_at(renderer.read_rgb(), renderer.width(), p.x, p.y);
   EXPECT_TRUE(sphere_grey(c)) << "the cloth behind the sphere shows through: " << text(c);
   EXPECT_THROW(renderer.write_mesh_png("/nonexistent-folder/x.png", setup, flat), std::runtime_error);
+  // A grid wider than the picture (320 x 240) is sampled to at most 320 vertices a side.
+  sb::RunSetup wide(sbtest::builtin("drape"), 401, sb::Integrator::ExplicitEuler);
+  renderer.begin_run(wide);
+  EXPECT_EQ(renderer.write_mesh_png(png, wide, wide.initial_state()),
+            "a lit triangle mesh of the final state, 201x201 vertices (one node in 2 each way, and the last row and "
+            "column), the sphere, the ground; drawn once after the run, not timed");
 }
 
 // The driver: --snapshot-style mesh on the drape, whose cloth ends lying over the sphere: the

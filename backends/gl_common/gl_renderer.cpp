@@ -517,7 +517,8 @@ std::string GlRenderer::write_mesh_png(const std::string& path, const RunSetup& 
   write_png_rgb(path, width_, height_, read_rgb());
   std::string what = "a lit triangle mesh of the final state, " + std::to_string(side) + "x" + std::to_string(side) +
                      " vertices";
-  if (side < state.n) what += " (every " + std::to_string(samples[1] - samples[0]) + "-th node and the last)";
+  if (side < state.n)
+    what += " (one node in " + std::to_string(samples[1] - samples[0]) + " each way, and the last row and column)";
   if (p.sphere_enabled) what += ", the sphere";
   if (p.ground_enabled) what += ", the ground";
   return what + "; drawn once after the run, not timed";
