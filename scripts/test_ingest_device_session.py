@@ -84,6 +84,22 @@ class Ingest(unittest.TestCase):
         self.assertIn("exists already (never overwritten)", p.stderr)
         self.assertEqual(self.read("REPORT.md"), before)
 
+    def test_without_the_roofline_the_scaling_has_a_report_of_its_own(self):
+        # As when the session's time ran out before the roofline (or its sweep failed): only the
+        # logs came back, with the thread-scaling files in them.
+        only_logs = os.path.join(self.tmp, "only_logs")
+        os.makedirs(only_logs)
+        shutil.copy(os.path.join(self.came_back, "logs.tar.gz"), only_logs)
+        result = os.path.join(self.tmp, "result_cpu")
+        p = subprocess.run(["bash", SCRIPT, only_logs, result, "cpu only"], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        self.assertIn("no sweep_roofline.h5: the thread scaling's report is in", p.stdout)
+        with open(os.path.join(result, "cpu", "REPORT.md")) as fh:
+            text = fh.read()
+        self.assertIn("# springbench report: cpu only: cpu_omp's thread scaling", text)
+        self.assertIn("logs/scaling_t2.h5", text)
+        self.assertFalse(os.path.exists(os.path.join(result, "REPORT.md")))
+
     def test_a_missing_folder_is_one_line(self):
         p = subprocess.run(["bash", SCRIPT, os.path.join(self.tmp, "nothing"), os.path.join(self.tmp, "r2"), "t"],
                            capture_output=True, text=True)
