@@ -40,7 +40,7 @@ TEST(MeshGeometry, SamplesKeepTheFirstAndLastNodeAndAtMostMaxSide) {
 TEST(MeshGeometry, AFlatClothHasVerticalNormalsAndTwoTrianglesPerCell) {
   sb::RunSetup setup(sbtest::builtin("drape"), 12, sb::Integrator::ExplicitEuler);  // horizontal, y = 1.5
   const sb::HostState& s = setup.initial_state();
-  sb::MeshGeometry m = sb::cloth_mesh(s, 1024);
+  sb::MeshGeometry m = sb::cloth_mesh(s, sb::mesh_samples(s.n, 1024));
   ASSERT_EQ(m.vertices(), 144u);
   EXPECT_EQ(m.triangles(), 2u * 11 * 11);
   for (std::uint32_t i : m.indices) EXPECT_LT(i, m.vertices());
@@ -71,7 +71,7 @@ TEST(MeshGeometry, ANormalIsPerpendicularToATiltedClothAndLargeGridsAreSampled) 
       s.x[k] = {0.1 * i, 0.05 * i + 0.025 * j, 0.1 * j};
       s.w[k] = 1;
     }
-  sb::MeshGeometry m = sb::cloth_mesh(s, 10);
+  sb::MeshGeometry m = sb::cloth_mesh(s, sb::mesh_samples(s.n, 10));
   ASSERT_LE(m.vertices(), 100u);
   const sb::dvec3 plane_normal = sb::dvec3{-0.5, 1.0, -0.25} * (1.0 / std::sqrt(1.3125));
   for (size_t k = 0; k < m.vertices(); ++k) {
@@ -86,7 +86,7 @@ TEST(MeshGeometry, ACollapsedClothGetsFiniteNormals) {
   sb::HostState s;
   s.resize(4);
   for (size_t k = 0; k < s.nodes(); ++k) s.w[k] = 1;  // every node at the origin
-  sb::MeshGeometry m = sb::cloth_mesh(s, 1024);
+  sb::MeshGeometry m = sb::cloth_mesh(s, sb::mesh_samples(s.n, 1024));
   for (size_t k = 0; k < m.vertices(); ++k) EXPECT_EQ(normal(m, k).y, 1.0f);
 }
 

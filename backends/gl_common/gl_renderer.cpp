@@ -474,9 +474,9 @@ std::string GlRenderer::write_mesh_png(const std::string& path, const RunSetup& 
   if (p.sphere_enabled)
     parts.push_back({sphere_mesh(p.sphere_centre, kSphereDrawnRadius * p.sphere_radius, kSphereRings, kSphereSegments),
                      kSphereColour});
-  parts.push_back({cloth_mesh(state, std::max(width_, height_)), kClothSolidColour});
   const std::vector<int> samples = mesh_samples(state.n, std::max(width_, height_));
   const int side = static_cast<int>(samples.size());
+  parts.push_back({cloth_mesh(state, samples), kClothSolidColour});
 
   begin_depth_tested_frame();
   glUseProgram(mesh_program_);

@@ -32,9 +32,8 @@ std::vector<int> mesh_samples(int n, int max_side) {
   return s;
 }
 
-MeshGeometry cloth_mesh(const HostState& state, int max_side) {
+MeshGeometry cloth_mesh(const HostState& state, const std::vector<int>& s) {
   const int n = state.n;
-  const std::vector<int> s = mesh_samples(n, max_side);
   const int side = static_cast<int>(s.size());
   auto at = [&](int i, int j) { return state.x[static_cast<size_t>(s[j]) * n + s[i]]; };
   MeshGeometry m;

@@ -26,10 +26,11 @@ struct MeshGeometry {
 // smallest that keeps them at most max_side (>= 2).
 std::vector<int> mesh_samples(int n, int max_side);
 
-// The cloth: a vertex per sampled node, two triangles per cell of the sampled grid. A vertex's
-// normal is the cross product of its tangents along the grid (central differences between its
-// sampled neighbours, one-sided at the edges), normalised; where they are parallel or zero, +y.
-MeshGeometry cloth_mesh(const HostState& state, int max_side);
+// The cloth: a vertex per sampled node (`samples`, mesh_samples' rows and columns), two triangles
+// per cell of the sampled grid. A vertex's normal is the cross product of its tangents along the
+// grid (central differences between its sampled neighbours, one-sided at the edges), normalised;
+// where they are parallel or zero, +y.
+MeshGeometry cloth_mesh(const HostState& state, const std::vector<int>& samples);
 
 // A sphere of `rings` x `segments` quads (poles as fans), normals pointing out.
 MeshGeometry sphere_mesh(dvec3 centre, double radius, int rings, int segments);
