@@ -74,7 +74,7 @@ constexpr double kDisplacementScale = 0.125;
 std::vector<NamedGlFunction> compute_raster_functions() {
   return {SB_GL_FUNCTION(glDispatchCompute), SB_GL_FUNCTION(glMemoryBarrier), SB_GL_FUNCTION(glBindBufferBase),
           SB_GL_FUNCTION(glBindImageTexture), SB_GL_FUNCTION(glTexStorage2D), SB_GL_FUNCTION(glClearBufferData),
-          SB_GL_FUNCTION(glGetIntegeri_v)};
+          SB_GL_FUNCTION(glGetIntegeri_v), SB_GL_FUNCTION(glGetInteger64v)};
 }
 
 }  // namespace
@@ -310,8 +310,7 @@ void GlRenderer::create_compute_raster() {
   GLint bits = 0;
   glGetIntegerv(GL_SUBPIXEL_BITS, &bits);
   raster_.subpixel_steps = static_cast<float>(1 << std::clamp(bits, 0, 16));
-  glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_COUNT, 0, &raster_.max_groups_x);
-  glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_COUNT, 1, &raster_.max_groups_y);
+  raster_.limits = compute_limits();
 
   const std::string variant = raster_.atomic64
                                   ? "#extension GL_ARB_gpu_shader_int64 : require\n"
@@ -355,12 +354,9 @@ void GlRenderer::draw_compute(GLuint buffer, int n, int stride_bytes) {
   if (stride_bytes % 16 != 0)
     throw BackendError("--renderer compute reads positions as vec4s: a stride of " + std::to_string(stride_bytes) +
                        " bytes is not a multiple of 16");
-  ComputeLimits limits;
-  limits.max_count_x = raster_.max_groups_x;
-  limits.max_count_y = raster_.max_groups_y;
   GlWorkgroup group;
   group.x = kProjectGroup;
-  const DispatchShape nodes = gl_compute_dispatch_shape(n, group, limits);
+  const DispatchShape nodes = gl_compute_dispatch_shape(n, group, raster_.limits);
   if (!nodes.problem.empty()) throw BackendError("--renderer compute: " + nodes.problem);
   // Positions a backend wrote with shader stores (gl_compute) must be visible to these reads.
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);

@@ -21,6 +21,7 @@
 #include <utility>
 #include <vector>
 
+#include "backends/gl_compute/gl_compute.hpp"
 #include "core/backend.hpp"
 #include "gl_util.hpp"
 
@@ -85,7 +86,7 @@ class GlRenderer final : public Renderer {
     GLuint project = 0, project_index = 0, resolve = 0;  // project_index: the 32-bit variant's second pass
     Uniforms project_uniforms, project_index_uniforms, resolve_uniforms;
     GLuint depth = 0, index = 0;  // per-pixel buffers: the 64-bit values in `depth` alone, or depth and index
-    int max_groups_x = 0, max_groups_y = 0;  // GL_MAX_COMPUTE_WORK_GROUP_COUNT[0], [1]
+    ComputeLimits limits;  // the projection pass's dispatch must fit them
     float subpixel_steps = 256;
   };
 

@@ -20,6 +20,9 @@ struct ComputeLimits {
   long long max_block_bytes = 0;                            // GL_MAX_SHADER_STORAGE_BLOCK_SIZE
 };
 
+// The current context's limits (it must support compute shaders).
+ComputeLimits compute_limits();
+
 // "" when the work group fits the context's limits, else the reason.
 std::string gl_compute_workgroup_problem(const GlWorkgroup& workgroup, const ComputeLimits& limits);
 

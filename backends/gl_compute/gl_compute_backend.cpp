@@ -77,17 +77,6 @@ DispatchShape gl_compute_dispatch_shape(int n, const GlWorkgroup& g, const Compu
   return d;
 }
 
-namespace {
-
-constexpr const char* kGlslVersion = "430 core";
-
-// The GL 4.3 functions gl_compute calls beyond gl_common's.
-std::vector<NamedGlFunction> gl_compute_functions() {
-  return {SB_GL_FUNCTION(glDispatchCompute), SB_GL_FUNCTION(glMemoryBarrier), SB_GL_FUNCTION(glBindBufferBase),
-          SB_GL_FUNCTION(glGetIntegeri_v),   SB_GL_FUNCTION(glUniform1f),     SB_GL_FUNCTION(glUniform3f),
-          SB_GL_FUNCTION(glUniform1i),       SB_GL_FUNCTION(glGetInteger64v)};
-}
-
 ComputeLimits compute_limits() {
   GLint size[2] = {0, 0}, count[2] = {0, 0}, invocations = 0;
   GLint64 block = 0;
@@ -106,6 +95,18 @@ ComputeLimits compute_limits() {
   l.max_block_bytes = block;
   return l;
 }
+
+namespace {
+
+constexpr const char* kGlslVersion = "430 core";
+
+// The GL 4.3 functions gl_compute calls beyond gl_common's.
+std::vector<NamedGlFunction> gl_compute_functions() {
+  return {SB_GL_FUNCTION(glDispatchCompute), SB_GL_FUNCTION(glMemoryBarrier), SB_GL_FUNCTION(glBindBufferBase),
+          SB_GL_FUNCTION(glGetIntegeri_v),   SB_GL_FUNCTION(glUniform1f),     SB_GL_FUNCTION(glUniform3f),
+          SB_GL_FUNCTION(glUniform1i),       SB_GL_FUNCTION(glGetInteger64v)};
+}
+
 
 // Throws BackendError with the reason gl_compute cannot run on this context with `options`.
 void require_gl_compute(const GlContext& context, const BackendOptions& options) {
