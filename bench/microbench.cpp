@@ -75,7 +75,7 @@ usage: springbench_microbench [options] [Google Benchmark flags]
   --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
   --cpu-simd P           cpu_omp's vector kernel: auto (default), scalar, avx2 or avx512
   --block WxH            CUDA block shape (default 8x8)
-  --cuda-math exact|fast --cuda-graph on|off --fuse K   as for springbench run
+  --cuda-math exact|fast --cuda-graph on|off --cuda-pdl on|off --fuse K   as for springbench run
   --gl-device D          EGL device: auto, nvidia, llvmpipe, or an index
   --workgroup N|WxH      gl_compute work group: N consecutive nodes (default 256), or a tile of W
                          columns by H rows of the grid, dispatched in 2-D
@@ -123,7 +123,7 @@ Config parse_command_line(int argc, char** argv, bool& help) {
   c.passthrough.push_back(argv[0]);
   const std::set<std::string> valued = {"--backends", "--integrators", "--grids",  "--scenario", "--substeps",
                                         "--warmup",   "--threads",     "--block",  "--gl-device", "--workgroup",
-                                        "--cpu-simd", "--cuda-math", "--cuda-graph", "--fuse"};
+                                        "--cpu-simd", "--cuda-math", "--cuda-graph", "--cuda-pdl", "--fuse"};
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a.rfind("--benchmark_", 0) == 0 || a.rfind("--v=", 0) == 0) {
@@ -167,10 +167,8 @@ Config parse_command_line(int argc, char** argv, bool& help) {
     else if (flag == "--cuda-math") {
       if (value != "exact" && value != "fast") throw UsageError("--cuda-math: '" + value + "' is not exact or fast");
       c.options.cuda_math = value;
-    } else if (flag == "--cuda-graph") {
-      if (value != "on" && value != "off") throw UsageError("--cuda-graph: '" + value + "' is not on or off");
-      c.options.cuda_graph = value == "on";
-    }
+    } else if (flag == "--cuda-graph") c.options.cuda_graph = parse_on_off(flag, value);
+    else if (flag == "--cuda-pdl") c.options.cuda_pdl = parse_on_off(flag, value);
   }
   return c;
 }

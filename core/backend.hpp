@@ -49,6 +49,7 @@ struct BackendOptions {
   GlWorkgroup gl_workgroup;            // gl_compute's work groups (--workgroup N or WxH)
   std::string cuda_math = "exact";     // CUDA backends: "exact" (bit-identical to cpu_naive) or "fast"
   bool cuda_graph = true;              // CUDA backends: each frame replayed as one CUDA graph
+  bool cuda_pdl = false;               // CUDA backends: programmatic dependent launch between kernels
 };
 
 // Draws a grid. Implemented by the GL renderer (backends/gl_common); a backend either hands it

@@ -4,6 +4,7 @@
 // Compiled exact and, through fused_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
 #include "backends/cuda_common/cuda_check.hpp"
 #include "fused.hpp"
+#include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"
 
@@ -13,6 +14,7 @@ namespace {
 
 template <Integrator I>
 __global__ void fused_kernel(ModelParams<float> fixed, FusedArgs args) {
+  begin_dependent_pass();
   extern __shared__ float4 fused_tile[];  // fused_tile_bytes: the integrator's state planes over the tile
   const FusedBlock b{static_cast<int>(blockIdx.x), static_cast<int>(blockIdx.y), static_cast<int>(blockDim.x),
                      static_cast<int>(blockDim.y), args.passes, fixed.n};
@@ -39,13 +41,12 @@ void dispatch_integrator(Integrator integrator, F&& f) {
 }
 
 void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelParams<float>& p, int bw, int bh,
-                     cudaStream_t stream) {
+                     bool pdl, cudaStream_t stream) {
   const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
   const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
   const size_t smem = static_cast<size_t>(fused_tile_bytes(integrator, bw, bh, args.passes));
   dispatch_integrator(integrator, [&](auto kernel) {
-    kernel<<<grid, block, smem, stream>>>(p, args);
-    SB_CUDA_CHECK_LAUNCH("fused_kernel", integrator_info(integrator).name);
+    launch_kernel("fused_kernel", integrator_info(integrator).name, kernel, grid, block, smem, stream, pdl, p, args);
   });
 }
 

@@ -43,13 +43,14 @@ struct KernelSet {
   const char* description;  // for run attributes
   CudaMath math;
   int default_block_x, default_block_y;  // the block shape without --block
-  // Per-pass sets (naive, smem): launches one pass over the n x n grid with blocks of bw x bh
-  // threads on `stream`, and checks the launch (SB_CUDA_CHECK_LAUNCH). Asynchronous. Null for fused.
-  void (*launch)(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream);
+  // Per-pass sets (naive, smem, march): launches one pass over the n x n grid with blocks of bw x bh
+  // threads on `stream`, with programmatic dependent launch when `pdl` (cuda/kernel_launch.hpp), and
+  // checks the launch. Asynchronous. Null for fused.
+  void (*launch)(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool pdl, cudaStream_t stream);
   // cuda_fused: one launch of args.substeps substeps (cuda/fused.hpp); checked, asynchronous. Null
   // for the per-pass sets.
   void (*launch_substeps)(Integrator integrator, const FusedArgs& args, const ModelParams<float>& p, int bw, int bh,
-                          cudaStream_t stream);
+                          bool pdl, cudaStream_t stream);
   // The compiled kernel of a pass kind (fused: of the integrator), for its registers and limits;
   // also tells whether this binary has a kernel image the current device can run.
   cudaError_t (*attributes)(Integrator integrator, PassKind kind, cudaFuncAttributes* out);

@@ -5,6 +5,7 @@
 // per-node path (naive_thread). Compiled exact and, through march_kernels_fast.cu, with
 // --use_fast_math (kernel_math.hpp).
 #include "backends/cuda_common/cuda_check.hpp"
+#include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"
 #include "march.hpp"
@@ -47,6 +48,7 @@ constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4St
 // Block (bx, by) of 32 x bh threads: column strip bx, row strips by * bh .. by * bh + bh - 1.
 template <PassKind K>
 __global__ void __launch_bounds__(32 * kBlockWarps, kMinBlocks<K>) march_kernel(ModelParams<float> params, PassArgs a) {
+  begin_dependent_pass();
   const ModelParams<float> p = with_drag(params, a.drag);
   const int wy = static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y);
   if (wy >= march_strips_y(p.n)) return;  // the whole warp
@@ -59,6 +61,7 @@ __global__ void __launch_bounds__(32 * kBlockWarps, kMinBlocks<K>) march_kernel(
 // The frozen approximations: one thread per node, as cuda_naive.
 template <PassKind K>
 __global__ void march_node_kernel(ModelParams<float> p, PassArgs a) {
+  begin_dependent_pass();
   naive_thread<K>(static_cast<int>(blockIdx.x * blockDim.x + threadIdx.x),
                   static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y), with_drag(p, a.drag), a);
 }
@@ -68,19 +71,19 @@ void grid_blocks(int n, int, int bh, int& blocks_x, int& blocks_y) {
   blocks_y = (march_strips_y(n) + bh - 1) / bh;
 }
 
-void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream) {
+void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool pdl, cudaStream_t stream) {
   const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
   dispatch_pass_kind(pass.kind, [&](auto kind) {
     constexpr PassKind K = decltype(kind)::value;
     if constexpr (kEvaluatesForcesOnce<K>) {
       int gx = 0, gy = 0;
       grid_blocks(p.n, bw, bh, gx, gy);
-      march_kernel<K><<<dim3(static_cast<unsigned>(gx), static_cast<unsigned>(gy)), block, 0, stream>>>(p, pass.args);
-      SB_CUDA_CHECK_LAUNCH("march_kernel", pass_kind_name(kind));
+      launch_kernel("march_kernel", pass_kind_name(kind), march_kernel<K>,
+                    dim3(static_cast<unsigned>(gx), static_cast<unsigned>(gy)), block, 0, stream, pdl, p, pass.args);
     } else {
       const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
-      march_node_kernel<K><<<grid, block, 0, stream>>>(p, pass.args);
-      SB_CUDA_CHECK_LAUNCH("march_node_kernel", pass_kind_name(kind));
+      launch_kernel("march_node_kernel", pass_kind_name(kind), march_node_kernel<K>, grid, block, 0, stream, pdl, p,
+                    pass.args);
     }
   });
 }

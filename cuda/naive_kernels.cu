@@ -3,6 +3,7 @@
 // Compiled twice: exact (-fmad=false, IEEE division and square root) and, through
 // naive_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
 #include "backends/cuda_common/cuda_check.hpp"
+#include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"
 #include "node_pass.hpp"
@@ -13,16 +14,17 @@ namespace {
 
 template <PassKind K>
 __global__ void naive_kernel(ModelParams<float> p, PassArgs a) {
+  begin_dependent_pass();
   naive_thread<K>(static_cast<int>(blockIdx.x * blockDim.x + threadIdx.x),
                   static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y), with_drag(p, a.drag), a);
 }
 
-void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream) {
+void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool pdl, cudaStream_t stream) {
   const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
   const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
   dispatch_pass_kind(pass.kind, [&](auto kind) {
-    naive_kernel<decltype(kind)::value><<<grid, block, 0, stream>>>(p, pass.args);
-    SB_CUDA_CHECK_LAUNCH("naive_kernel", pass_kind_name(kind));
+    launch_kernel("naive_kernel", pass_kind_name(kind), naive_kernel<decltype(kind)::value>, grid, block, 0, stream, pdl,
+                  p, pass.args);
   });
 }
 

@@ -4,6 +4,7 @@
 // smem_compute_thread (cuda/tile.hpp), which the host emulation runs too. Compiled exact and,
 // through smem_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
 #include "backends/cuda_common/cuda_check.hpp"
+#include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"
 #include "tile.hpp"
@@ -14,6 +15,7 @@ namespace {
 
 template <PassKind K>
 __global__ void smem_kernel(ModelParams<float> params, PassArgs a) {
+  begin_dependent_pass();
   const ModelParams<float> p = with_drag(params, a.drag);
   extern __shared__ float4 smem_tile[];  // tile_bytes(bw, bh): positions, velocities, spring planes
   F4* tile = reinterpret_cast<F4*>(smem_tile);
@@ -31,13 +33,13 @@ __global__ void smem_kernel(ModelParams<float> params, PassArgs a) {
 
 size_t shared_bytes(Integrator, int bw, int bh, int) { return static_cast<size_t>(tile_bytes(bw, bh)); }
 
-void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, cudaStream_t stream) {
+void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool pdl, cudaStream_t stream) {
   const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
   const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
   const size_t smem = static_cast<size_t>(tile_bytes(bw, bh));
   dispatch_pass_kind(pass.kind, [&](auto kind) {
-    smem_kernel<decltype(kind)::value><<<grid, block, smem, stream>>>(p, pass.args);
-    SB_CUDA_CHECK_LAUNCH("smem_kernel", pass_kind_name(kind));
+    launch_kernel("smem_kernel", pass_kind_name(kind), smem_kernel<decltype(kind)::value>, grid, block, smem, stream,
+                  pdl, p, pass.args);
   });
 }
 

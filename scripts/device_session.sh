@@ -25,7 +25,8 @@
 # PHASE session (~540 s): the essentials of issues 12, 13 and 14 in one call, the most important
 #   first: the GPU tests; the roofline of every CUDA backend and gl_compute (sweep_roofline.h5),
 #   and gl_compute with tiles of the grid as work groups (logs: gl_tile_WxH.h5; brief and minimal too);
-#   stiff_cloth's 16 substeps with frames as graphs and launched and cuda_fused's K
+#   stiff_cloth's 16 substeps with frames as graphs and launched, with dependent launches (--cuda-pdl)
+#   and cuda_fused's K
 #   (sweep_stiff.h5); ncu before ($OLD_PROGRAM, if given) and after (profile.tar.gz); both renderers
 #   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads
 #   (logs: scaling_t*.h5); the big grids; the readback path; springbench agree, exact and fast;
@@ -326,6 +327,7 @@ session)
       --out "$OUT/sweep_stiff.h5")
   step "stiff" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused,cuda_march
   step "stiff nograph" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
+  step "stiff pdl" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_naive,cuda_march,cuda_fused --cuda-pdl on
   for k in 1 2 8; do step "stiff k$k" sweep.log 15 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
   step "stiff fast" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_smem,cuda_fused --cuda-math fast
   step "stiff fast k8" sweep.log 15 "$SB" run "${st[@]}" --backend cuda_fused --fuse 8 --cuda-math fast
@@ -397,6 +399,8 @@ minimal)
   done
   step "stiff" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64 \
     --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march --out "$OUT/sweep_stiff.h5"
+  step "stiff pdl" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64 \
+    --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march --cuda-pdl on --out "$OUT/sweep_stiff.h5"
   gl_tiles 20
   ;;
 brief)
@@ -423,6 +427,9 @@ brief)
   done
   step "stiff" sweep.log 30 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64,2048 \
     --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march,cuda_fused --out "$OUT/sweep_stiff.h5"
+  step "stiff pdl" sweep.log 20 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64,2048 \
+    --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march,cuda_fused --cuda-pdl on \
+    --out "$OUT/sweep_stiff.h5"
   step agree agree.log 30 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused,cuda_march --grid 32 --frames 50 \
     --out "$LOGS/agree_exact.h5"
   gl_tiles 20

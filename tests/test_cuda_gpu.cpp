@@ -256,6 +256,38 @@ TEST(CudaGpu, GraphAndLaunchedFramesAreIdentical) {
   }
 }
 
+// With programmatic dependent launch a kernel starts while the one before runs and waits for it
+// before its first read or write: the same results bit for bit, graphs or not, for an odd number of
+// substeps, with the drag moving, and on a grid of many blocks (300^2: 1444 blocks of 8 x 8) where
+// a kernel that read or wrote before the wait would race with the pass before it.
+TEST(CudaGpu, DependentLaunchesGiveTheSameResults) {
+  SKIP_WITHOUT_BACKEND("cuda_naive");
+  sb::Scenario sc = sbtest::everything_scenario();
+  sc.substeps = 3;
+  for (bool graph : {true, false}) {
+    sb::BackendOptions pdl = sbtest::render_off();
+    pdl.cuda_pdl = true;
+    pdl.cuda_graph = graph;
+    for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Midpoint, Integrator::Rk4, Integrator::Verlet})
+      for (int n : {37, 300}) {
+        if (n == 300 && in != Integrator::SemiImplicitEuler && in != Integrator::Rk4) continue;
+        RunSetup setup(sc, n, in);
+        HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+        for (const char* name : kCudaBackends) {
+          std::string what = std::string(name) + "+pdl" + (graph ? "" : "+nograph") + " " +
+                             sb::integrator_info(in).name + " " + std::to_string(n) + "^2";
+          EXPECT_TRUE(sbtest::compare_states(naive, sbtest::run_backend(name, setup, kFrames, pdl)).identical) << what;
+        }
+      }
+  }
+  std::unique_ptr<sb::Backend> b = sb::find_backend("cuda_naive")->create();
+  sb::BackendOptions pdl = sbtest::render_off();
+  pdl.cuda_pdl = true;
+  RunSetup small(sc, 20, Integrator::ExplicitEuler);
+  b->init(small, pdl, nullptr);
+  EXPECT_EQ(b->run_attributes()["cuda_pdl"].rfind("on:", 0), 0u) << b->run_attributes()["cuda_pdl"];
+}
+
 // Without --block and --fuse, cuda_fused takes the most substeps per launch and the largest shape
 // whose tile fits the card's shared memory: for RK4 (ten state planes over a halo of 8 nodes per
 // substep) on a 4-substep frame that is one substep at 16 x 16 (32 x 16 needs 240 KiB, two substeps
@@ -349,6 +381,7 @@ TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
     EXPECT_GT(std::atof(at["cuda_copy_bandwidth_gbs"].c_str()), 10.0);
     EXPECT_EQ(at["cuda_math"].rfind("exact:", 0), 0u) << at["cuda_math"];
     EXPECT_EQ(at["cuda_graph"].rfind("on:", 0), 0u) << at["cuda_graph"];
+    EXPECT_EQ(at["cuda_pdl"].rfind("off:", 0), 0u) << at["cuda_pdl"];
   }
 }
 

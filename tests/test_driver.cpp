@@ -169,6 +169,8 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
        "--workgroup: 64x32 has more than 1024 invocations"},
       {"bad snapshot style", "--snapshot-style wire --out " + out, "--snapshot-style: 'wire' is not points or mesh"},
       {"bad renderer", "--renderer splats --out " + out, "--renderer: 'splats' is not points or compute"},
+      {"bad cuda-pdl switch", "--cuda-pdl yes --out " + out, "--cuda-pdl: 'yes' is not on or off"},
+      {"bad cuda-graph switch", "--cuda-graph 1 --out " + out, "--cuda-graph: '1' is not on or off"},
       {"bad render path", "--render-path shared --out " + out,
        "--render-path: 'shared' is not interop, external or readback"},
       // A repeated name or size would run twice and fail the second time ("already holds"), after

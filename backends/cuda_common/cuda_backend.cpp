@@ -78,6 +78,7 @@ class CudaBackend final : public Backend {
       throw BackendError("--cuda-math " + options.cuda_math + ": not exact or fast");
     kernels_ = options.cuda_math == "fast" ? &fast_ : &exact_;
     use_graph_ = options.cuda_graph;
+    use_pdl_ = options.cuda_pdl;
     Availability a = probe_cuda(*kernels_);
     if (!a.available) throw BackendError(name_ + " is not available: " + a.reason);
     setup_ = &setup;
@@ -95,6 +96,13 @@ class CudaBackend final : public Backend {
     device_ = shares_gl_buffer ? gl_context_cuda_device() : 0;
     SB_CUDA_CHECK(cudaSetDevice(device_));
     device_name_ = device_name(device_);
+    if (use_pdl_) {
+      int major = 0;
+      SB_CUDA_CHECK(cudaDeviceGetAttribute(&major, cudaDevAttrComputeCapabilityMajor, device_));
+      if (major < 9)
+        throw BackendError("--cuda-pdl on: programmatic dependent launch needs compute capability 9.0 or later, " +
+                           device_name_ + " is " + std::to_string(major) + ".x");
+    }
 
     // Block shape, and for cuda_fused the substeps per launch (a launch runs at most the frame's
     // substeps). Without --block, cuda_fused's tile of a deep launch (RK4's four passes per substep,
@@ -195,8 +203,10 @@ class CudaBackend final : public Backend {
     auto enqueue_frame = [&] {
       after = bufs_;
       SB_CUDA_CHECK(cudaMemcpyAsync(drag_device_.get(), drags, drag_host_.bytes(), cudaMemcpyHostToDevice, s));
-      advance_frame(after, [&](const Pass& pass) { kernels_->launch(pass, fixed_params_, bw_, bh_, s); },
-                    [&](const FusedArgs& f) { kernels_->launch_substeps(integrator_, f, fixed_params_, bw_, bh_, s); });
+      advance_frame(after, [&](const Pass& pass) { kernels_->launch(pass, fixed_params_, bw_, bh_, use_pdl_, s); },
+                    [&](const FusedArgs& f) {
+                      kernels_->launch_substeps(integrator_, f, fixed_params_, bw_, bh_, use_pdl_, s);
+                    });
     };
     SB_CUDA_CHECK(cudaEventRecord(start_->get(), s));
     if (use_graph_) {
@@ -315,6 +325,9 @@ class CudaBackend final : public Backend {
         {"cuda_graph", use_graph_ ? "on: each frame (the drag's upload and every pass of every substep) captured once "
                                     "as a CUDA graph and replayed"
                                   : "off: each frame's passes launched one by one"},
+        {"cuda_pdl", use_pdl_ ? "on: programmatic dependent launch, each kernel launched while the one before runs "
+                                "and waiting (griddepcontrol.wait) for it to finish before its first read"
+                              : "off: each kernel launched after the one before has finished"},
         {"cuda_device", device_name_},
         {"bytes_per_substep", std::to_string(static_cast<long long>(bytes_per_substep_))},
         {"bytes_model",
@@ -371,6 +384,7 @@ class CudaBackend final : public Backend {
   PinnedBuffer drag_host_;
   DeviceBuffer drag_device_;
   bool use_graph_ = true;
+  bool use_pdl_ = false;
   const F4* first_pos_ = nullptr;  // bufs_.pos at the start: which of the two graphs a frame replays
   FrameGraph graphs_[2];
   DeviceBuffer handback_scratch_;  // readback: the tiny CUDA operation that ends render()
@@ -408,6 +422,7 @@ BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, cons
     if (fused && o.fuse_substeps != defaults.fuse_substeps) suffix += "+k" + std::to_string(o.fuse_substeps);
     if (o.cuda_math == "fast") suffix += "+fast";
     if (!o.cuda_graph) suffix += "+nograph";
+    if (o.cuda_pdl) suffix += "+pdl";
     return suffix;
   };
   e.environment = [k](const BackendOptions&) {

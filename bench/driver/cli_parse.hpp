@@ -70,4 +70,10 @@ inline std::string parse_cpu_simd(const std::string& flag, const std::string& va
   usage_error(flag + ": '" + value + "' is not auto, scalar, avx2 or avx512");
 }
 
+// A switch: on or off.
+inline bool parse_on_off(const std::string& flag, const std::string& value) {
+  if (value != "on" && value != "off") usage_error(flag + ": '" + value + "' is not on or off");
+  return value == "on";
+}
+
 }  // namespace sb

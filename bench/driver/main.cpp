@@ -69,6 +69,9 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          runs are stored as <backend>+fast
   --cuda-graph on|off    CUDA backends: replay each frame as one captured CUDA graph (default on) or
                          launch its passes one by one (stored as <backend>+nograph)
+  --cuda-pdl on|off      CUDA backends: launch each kernel while the one before runs (programmatic
+                         dependent launch, compute capability 9.0+; stored as <backend>+pdl) or after
+                         it (default off); results are the same bit for bit
   --fuse K               cuda_fused: substeps per launch (default: up to 4, as many as the card's shared
                          memory holds for the integrator; a given K is stored as cuda_fused+kK)
   --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
@@ -200,10 +203,8 @@ void read_backend_options(Args& args, BackendOptions& o) {
     o.cuda_math = v;
   }
   if (args.get("--fuse", v)) o.fuse_substeps = static_cast<int>(parse_int("--fuse", v, 1, 64));
-  if (args.get("--cuda-graph", v)) {
-    if (v != "on" && v != "off") usage_error("--cuda-graph: '" + v + "' is not on or off");
-    o.cuda_graph = v == "on";
-  }
+  if (args.get("--cuda-graph", v)) o.cuda_graph = parse_on_off("--cuda-graph", v);
+  if (args.get("--cuda-pdl", v)) o.cuda_pdl = parse_on_off("--cuda-pdl", v);
   if (args.get("--gl-device", v)) o.gl_device = v;
   if (args.get("--resolution", v)) parse_shape("--resolution", v, o.resolution_x, o.resolution_y, 16, 16384);
   if (args.get("--workgroup", v)) o.gl_workgroup = parse_workgroup("--workgroup", v);

@@ -145,6 +145,7 @@ std::string plan_run_json(const SweepPlan& plan, const PlannedRun& run, size_t i
   j["fuse"] = o.fuse_substeps;
   j["cuda_math"] = o.cuda_math;
   j["cuda_graph"] = o.cuda_graph;
+  j["cuda_pdl"] = o.cuda_pdl;
   j["workgroup"] = o.gl_workgroup.text();
   j["final_states"] = run.n <= plan.final_states_max;
   j["compress"] = plan.deflate_level;
