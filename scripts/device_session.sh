@@ -30,7 +30,8 @@
 #   (sweep_stiff.h5); ncu before ($OLD_PROGRAM, if given) and after (profile.tar.gz); both renderers
 #   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads
 #   (logs: scaling_t*.h5); the big grids; the readback path; springbench agree, exact and fast;
-#   cpu_omp against the scalar reference at 512^2 on one thread (logs: cpu_reference.json).
+#   cpu_omp against the scalar reference at 512^2 on one thread (logs: cpu_reference.json); the A/B
+#   gate of the bundle's two microbenchmark builds on this card (logs: ab/, ab_commits.txt; brief too).
 # PHASE brief (~330 s): the session's essentials when little device time is left: the GPU tests,
 #   the roofline at 1024^2 and 2048^2 (cuda_march included), ncu of cuda_march and cuda_naive, both
 #   renderers and the external path, stiff_cloth, the agreement check, cpu_omp at 1 and 16 threads.
@@ -192,6 +193,12 @@ gl_tiles() {  # gl_tiles LIMIT
   step "gl tiles" sweep.log "$1" bash -c "for w in 32x8 64x4 32x16 16x16; do \
     $SB run --backend gl_compute --integrator explicit_euler,semi_implicit_euler --grid 2048 --frames 30 --warmup 5 \
       --render off --workgroup \$w --diagnostics-every 12 --final-states-max 0 --quiet --out $LOGS/gl_tile_\$w.h5 || exit 1; done"
+}
+gpu_ab() {  # gpu_ab LIMIT PERF_AB_OPTIONS...: issue 17's A/B gate on this card, the bundle's two builds
+  [ -x "$BIN/springbench_microbench_base" ] && [ -x "$BIN/springbench_microbench_head" ] || return 0
+  step "gpu a/b" ab.log "$1" "$PWD/scripts/perf_ab.sh" --binaries "$BIN/springbench_microbench_base" \
+    "$BIN/springbench_microbench_head" "${@:2}" --out "$LOGS/ab"
+  cp .device/ab_commits.txt "$LOGS/ab_commits.txt" 2>/dev/null || true
 }
 agree() { step agree agree.log "$1" "$SB" agree --grid 32,256 --frames 50 --long-frames "$2" --out "$OUT/agree.h5"; }
 sanitizer() {  # sanitizer LIMIT TOOL...
@@ -371,6 +378,7 @@ session)
     --backends cpu_omp,cpu_scalar_reference --integrators semi_implicit_euler --grids 512 --threads 1 \
     --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
     --benchmark_out="$LOGS/cpu_reference.json" --benchmark_out_format=json
+  gpu_ab 100 --backends cuda_naive,cuda_march,gl_compute --integrators explicit_euler,rk4 --grids 256,1024
   [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
   ;;
 minimal)
@@ -439,6 +447,7 @@ brief)
       --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 5 \
       --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
   done
+  gpu_ab 60 --backends cuda_naive,gl_compute --integrators explicit_euler --grids 1024
   [ -d "$LOGS/profile" ] && profile_pack "current/*"
   ;;
 render)

@@ -12,7 +12,8 @@
 #   RESULT_DIR/render/     from render.h5
 # and, where their inputs came back, profile/ncu_summary.md (scripts/ncu_summary.py over every
 # profile/<label>/) and gl_tiles.md (timing_tables.py variants workgroup over the roofline's
-# gl_compute runs and logs/gl_tile_*.h5). A missing input is one line saying so, not an error.
+# gl_compute runs and logs/gl_tile_*.h5). The A/B gate's verdict (logs/ab/) is printed. A missing
+# input is one line saying so, not an error.
 # RESULT_DIR must not exist: results are never overwritten. COMMANDS.md and notes.md stay for a
 # person to write (what ran, on which card, what it shows); the step lines of every log, with
 # their exit statuses, are printed at the end to start from.
@@ -63,6 +64,11 @@ if [ ${#tiles[@]} -gt 0 ] && [ -f "$dst/sweep_roofline.h5" ]; then
   $py scripts/timing_tables.py variants workgroup "$dst/sweep_roofline.h5" "${tiles[@]}" --backend gl_compute \
     --out "$dst/gl_tiles.md" &&
     echo "ingest: wrote $dst/gl_tiles.md"
+fi
+# The A/B gate on the card (issue 17): its table stays in logs/ab/gate.txt; the verdict is shown.
+if [ -f "$dst/logs/ab/gate.txt" ]; then
+  echo "ingest: the GPU A/B gate (logs/ab/gate.txt, builds in logs/ab_commits.txt):"
+  grep -h "^perf_ab: \(pass\|FAIL\)\|^perf_gate: .* -- " "$dst/logs/ab.log" "$dst/logs/ab/gate.txt" 2>/dev/null | tail -3
 fi
 echo "ingest: the steps that ran (logs/*.log), for COMMANDS.md:"
 grep -h '^==== ' "$dst"/logs/*.log 2>/dev/null | head -120

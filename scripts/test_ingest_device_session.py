@@ -40,6 +40,14 @@ class Ingest(unittest.TestCase):
                   "semi_implicit_euler", "--grid", "16", "--threads", str(t))
         sweep(os.path.join(logs, "gl_tile_8x4.h5"), "--backend", "gl_compute", "--integrator", "explicit_euler",
               "--grid", "16", "--workgroup", "8x4")
+        # The session's A/B step (issue 17): the gate of two builds, here one build against itself.
+        microbench = os.path.join(os.path.dirname(BINARY), "springbench_microbench")
+        if os.path.exists(microbench):
+            with open(os.path.join(logs, "ab.log"), "w") as fh:
+                subprocess.run(["bash", os.path.join(HERE, "perf_ab.sh"), "--binaries", microbench, microbench,
+                                "--backends", "cpu_naive", "--integrators", "explicit_euler", "--grids", "16",
+                                "--rounds", "3", "--reps", "3", "--out", os.path.join(logs, "ab")],
+                               stdout=fh, stderr=subprocess.STDOUT, check=True)
         with open(os.path.join(logs, "sweep.log"), "w") as fh:
             fh.write("==== roofline: springbench run --grid 16\n==== roofline: exit 0 after 1 s\n")
         with tarfile.open(os.path.join(cls.came_back, "logs.tar.gz"), "w:gz") as tar:
@@ -68,6 +76,13 @@ class Ingest(unittest.TestCase):
         tiles = self.read("gl_tiles.md")
         self.assertIn("| gl_compute/explicit_euler/16 | 8x4 |", tiles)
         self.assertIn("| gl_compute/explicit_euler/16 | 256 |", tiles)  # the roofline's run, the default
+
+    def test_the_ab_gate_verdict_is_shown(self):
+        if not os.path.exists(os.path.join(os.path.dirname(BINARY), "springbench_microbench")):
+            self.skipTest("springbench_microbench is not built")
+        self.assertIn("ingest: the GPU A/B gate (logs/ab/gate.txt", self.p.stdout)
+        self.assertIn("perf_ab: pass", self.p.stdout)
+        self.assertIn("frame/cpu_naive/explicit_euler/16", self.read("logs/ab/gate.txt"))
 
     def test_what_did_not_come_back_is_said(self):
         self.assertIn("no render.h5: no report in", self.p.stdout)
