@@ -384,14 +384,18 @@ session)
 minimal)
   # The least that answers the open issues' questions (~200 s, for a start on the last minutes of
   # device time): the GPU tests (cuda_march bit for bit), cuda_march against cuda_naive and
-  # gl_compute at 2048^2, both renderers and the external path at 64^2 and 2048^2, stiff_cloth at
-  # 64^2 with graphs, lscpu and cpu_omp at 1 and 16 threads at 1024^2.
+  # gl_compute at 2048^2, stiff_cloth at 64^2 with graphs, launched and dependent (--cuda-pdl), both
+  # renderers and the external path at 64^2 and 2048^2, lscpu and cpu_omp at 1 and 16 threads at 1024^2.
   step nvidia-smi machine.log 15 nvidia-smi
   gpu_tests 40
   ro=(--render off --final-states-max 0 --quiet)
   step "roofline" sweep.log 30 "$SB" run --backend cuda_naive,cuda_march,gl_compute --frames 30 --warmup 5 \
     --diagnostics-every 12 --integrator explicit_euler,semi_implicit_euler --grid 2048 "${ro[@]}" \
     --out "$OUT/sweep_roofline.h5"
+  step "stiff" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64 \
+    --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march --out "$OUT/sweep_stiff.h5"
+  step "stiff pdl" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64 \
+    --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march --cuda-pdl on --out "$OUT/sweep_stiff.h5"
   rc=(run --integrator explicit_euler --grid 64,2048 --frames 30 --warmup 5 --diagnostics-every 50 --render on
       --final-states-max 0 --quiet --out "$OUT/render.h5")
   for renderer in compute points; do
@@ -405,10 +409,6 @@ minimal)
       --integrator semi_implicit_euler --grid 1024 --threads "$t" --render off --frames 30 --warmup 5 \
       --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
   done
-  step "stiff" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64 \
-    --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march --out "$OUT/sweep_stiff.h5"
-  step "stiff pdl" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64 \
-    --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march --cuda-pdl on --out "$OUT/sweep_stiff.h5"
   gl_tiles 20
   ;;
 brief)
