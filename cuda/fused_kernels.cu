@@ -46,7 +46,7 @@ void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelPa
   const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
   const size_t smem = static_cast<size_t>(fused_tile_bytes(integrator, bw, bh, args.passes));
   dispatch_integrator(integrator, [&](auto kernel) {
-    launch_kernel("fused_kernel", integrator_info(integrator).name, kernel, grid, block, smem, stream, pdl, p, args);
+    SB_LAUNCH_KERNEL("fused_kernel", integrator_info(integrator).name, kernel, grid, block, smem, stream, pdl, p, args);
   });
 }
 

@@ -26,10 +26,11 @@ __device__ __forceinline__ void begin_dependent_pass() {
 }
 
 // Launches kernel<<<grid, block, smem, stream>>>(args...), with the programmatic-serialization
-// attribute when `pdl`, and checks the launch (one line naming the kernel and `detail`).
+// attribute when `pdl`, and checks the launch: a failure is one line naming the kernel, `detail`
+// and the launch's file and line (SB_LAUNCH_KERNEL passes them).
 template <class... Params, class... Args>
-void launch_kernel(const char* name, const char* detail, void (*kernel)(Params...), dim3 grid, dim3 block,
-                   size_t smem, cudaStream_t stream, bool pdl, Args... args) {
+void launch_kernel(const char* file, int line, const char* name, const char* detail, void (*kernel)(Params...),
+                   dim3 grid, dim3 block, size_t smem, cudaStream_t stream, bool pdl, Args... args) {
   cudaLaunchAttribute attribute{};
   attribute.id = cudaLaunchAttributeProgrammaticStreamSerialization;
   attribute.val.programmaticStreamSerializationAllowed = 1;
@@ -40,8 +41,10 @@ void launch_kernel(const char* name, const char* detail, void (*kernel)(Params..
   config.stream = stream;
   config.attrs = pdl ? &attribute : nullptr;
   config.numAttrs = pdl ? 1 : 0;
-  check_launch(cudaLaunchKernelEx(&config, kernel, args...), name, detail, __FILE__, __LINE__);
+  check_launch(cudaLaunchKernelEx(&config, kernel, args...), name, detail, file, line);
 }
 
 }  // namespace gpu
 }  // namespace sb
+
+#define SB_LAUNCH_KERNEL(name, detail, ...) ::sb::gpu::launch_kernel(__FILE__, __LINE__, name, detail, __VA_ARGS__)

@@ -78,12 +78,12 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
     if constexpr (kEvaluatesForcesOnce<K>) {
       int gx = 0, gy = 0;
       grid_blocks(p.n, bw, bh, gx, gy);
-      launch_kernel("march_kernel", pass_kind_name(kind), march_kernel<K>,
-                    dim3(static_cast<unsigned>(gx), static_cast<unsigned>(gy)), block, 0, stream, pdl, p, pass.args);
+      SB_LAUNCH_KERNEL("march_kernel", pass_kind_name(kind), march_kernel<K>,
+                       dim3(static_cast<unsigned>(gx), static_cast<unsigned>(gy)), block, 0, stream, pdl, p, pass.args);
     } else {
       const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
-      launch_kernel("march_node_kernel", pass_kind_name(kind), march_node_kernel<K>, grid, block, 0, stream, pdl, p,
-                    pass.args);
+      SB_LAUNCH_KERNEL("march_node_kernel", pass_kind_name(kind), march_node_kernel<K>, grid, block, 0, stream, pdl,
+                       p, pass.args);
     }
   });
 }

@@ -38,8 +38,8 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
   const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
   const size_t smem = static_cast<size_t>(tile_bytes(bw, bh));
   dispatch_pass_kind(pass.kind, [&](auto kind) {
-    launch_kernel("smem_kernel", pass_kind_name(kind), smem_kernel<decltype(kind)::value>, grid, block, smem, stream,
-                  pdl, p, pass.args);
+    SB_LAUNCH_KERNEL("smem_kernel", pass_kind_name(kind), smem_kernel<decltype(kind)::value>, grid, block, smem,
+                     stream, pdl, p, pass.args);
   });
 }
 
