@@ -264,22 +264,22 @@ TEST(CudaGpu, DependentLaunchesGiveTheSameResults) {
   SKIP_WITHOUT_BACKEND("cuda_naive");
   sb::Scenario sc = sbtest::everything_scenario();
   sc.substeps = 3;
-  for (bool graph : {true, false}) {
-    sb::BackendOptions pdl = sbtest::render_off();
-    pdl.cuda_pdl = true;
-    pdl.cuda_graph = graph;
-    for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Midpoint, Integrator::Rk4, Integrator::Verlet})
-      for (int n : {37, 300}) {
-        if (n == 300 && in != Integrator::SemiImplicitEuler && in != Integrator::Rk4) continue;
-        RunSetup setup(sc, n, in);
-        HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+  for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Midpoint, Integrator::Rk4, Integrator::Verlet})
+    for (int n : {37, 300}) {
+      if (n == 300 && in != Integrator::SemiImplicitEuler && in != Integrator::Rk4) continue;
+      RunSetup setup(sc, n, in);
+      HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+      for (bool graph : {true, false}) {
+        sb::BackendOptions pdl = sbtest::render_off();
+        pdl.cuda_pdl = true;
+        pdl.cuda_graph = graph;
         for (const char* name : kCudaBackends) {
           std::string what = std::string(name) + "+pdl" + (graph ? "" : "+nograph") + " " +
                              sb::integrator_info(in).name + " " + std::to_string(n) + "^2";
           EXPECT_TRUE(sbtest::compare_states(naive, sbtest::run_backend(name, setup, kFrames, pdl)).identical) << what;
         }
       }
-  }
+    }
   std::unique_ptr<sb::Backend> b = sb::find_backend("cuda_naive")->create();
   sb::BackendOptions pdl = sbtest::render_off();
   pdl.cuda_pdl = true;
