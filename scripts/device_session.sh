@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Everything springbench needs from a GPU machine, in a few device calls, from a bundle built here:
+# Everything springbench needs from a GPU machine, in a few device calls, from a bundle built here
+# (scripts/make_device_bundle.sh does all of the building and packing below in one command):
 #
 #   cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES=90
 #   cmake --build build-gpu -j2
