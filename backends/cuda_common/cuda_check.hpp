@@ -1,4 +1,5 @@
-// Every CUDA runtime call and kernel launch goes through one of these macros: a failure throws
+// Every CUDA runtime call goes through one of these macros, and every kernel launch through
+// SB_LAUNCH_KERNEL (cuda/kernel_launch.hpp), which calls check_launch: a failure throws
 // sb::BackendError with one line that names the error, the call, the file and the line, e.g.
 //   CUDA error cudaErrorMemoryAllocation (out of memory) in cudaMalloc(&p, bytes) at backends/cuda_common/device_memory.cpp:12
 #pragma once
@@ -14,7 +15,9 @@ inline void check_cuda(cudaError_t error, const char* what, const char* file, in
   if (error != cudaSuccess) throw_cuda_error(error, what, file, line);
 }
 
-// A kernel launch: `what` reads "launch of <kernel><<<...>>> (<detail>)".
+// A kernel launch: `what` reads "launch of <kernel><<<...>>> (<detail>)". The launch's own error
+// (bad configuration, no kernel image, too many resources); errors during the kernel's execution
+// surface at the next synchronising call.
 void check_launch(cudaError_t error, const char* kernel, const char* detail, const char* file, int line);
 
 // For destructors, which must not throw: reports a failure on stderr and goes on.
@@ -27,7 +30,4 @@ const char* source_relative(const char* file);
 }  // namespace sb
 
 #define SB_CUDA_CHECK(call) ::sb::gpu::check_cuda((call), #call, __FILE__, __LINE__)
-// After a <<<...>>> launch: the launch's own error (bad configuration, no kernel image, too many
-// resources). Errors during the kernel's execution surface at the next synchronising call.
-#define SB_CUDA_CHECK_LAUNCH(kernel, detail) ::sb::gpu::check_launch(cudaGetLastError(), kernel, detail, __FILE__, __LINE__)
 #define SB_CUDA_WARN(call) ::sb::gpu::warn_cuda((call), #call, __FILE__, __LINE__)
