@@ -361,8 +361,7 @@ SweepPlan read_sweep_plan(Args& args, const std::string& command_line) {
 
   std::string render = "auto";
   if (args.get("--render", v)) {
-    if (v != "on" && v != "off") usage_error("--render: '" + v + "' is not on or off");
-    render = v;
+    render = parse_on_off("--render", v) ? "on" : "off";
   }
   if (render == "auto") {
     // On when a renderer can be made here; otherwise off, and said so.
