@@ -1,16 +1,7 @@
 #!/usr/bin/env bash
 # Everything springbench needs from a GPU machine, in a few device calls, from a bundle built here
-# (scripts/make_device_bundle.sh does all of the building and packing below in one command):
-#
-#   cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES=90
-#   cmake --build build-gpu -j2
-#   ../shared/device/prepare.sh build-gpu/bench/springbench build-gpu/tests/springbench_tests \
-#       build-gpu/bench/springbench_microbench
-#   device run: "bash scripts/device_session.sh PHASE", carry [".device"]
-# The tracked files (~31 MB) and the bundle (~43 MB stripped) together exceed the 64 MiB the device
-# tool carries; packed with xz the bundle is ~11 MB:
-#   strip .device/bin/* && tar -cf - .device | xz -T2 -6 >/tmp/bundle.tar.xz
-#   rm -rf .device && mkdir .device && mv /tmp/bundle.tar.xz .device/
+# by scripts/make_device_bundle.sh (the programs with their libraries, stripped and packed with xz:
+# the tracked files and the unpacked bundle together exceed the 64 MiB the device tool carries):
 #   device run: "tar -xJf .device/bundle.tar.xz && bash scripts/device_session.sh PHASE", carry [".device"]
 #
 # PHASE all does the most important steps of both in one call. Otherwise two calls, each ending
