@@ -171,6 +171,7 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
       {"bad renderer", "--renderer splats --out " + out, "--renderer: 'splats' is not points or compute"},
       {"bad cuda-pdl switch", "--cuda-pdl yes --out " + out, "--cuda-pdl: 'yes' is not on or off"},
       {"bad cuda-graph switch", "--cuda-graph 1 --out " + out, "--cuda-graph: '1' is not on or off"},
+      {"bad render switch", "--render yes --out " + out, "--render: 'yes' is not on or off"},
       {"bad render path", "--render-path shared --out " + out,
        "--render-path: 'shared' is not interop, external or readback"},
       // A repeated name or size would run twice and fail the second time ("already holds"), after
