@@ -108,7 +108,8 @@ class Backend {
   virtual void download(HostState& out) = 0;
   // The times of the last step() and render().
   virtual FrameTimes last_frame_times() const = 0;
-  // Extra attributes for the run record: variant, layout, block shape, ... (name -> value).
+  // Extra attributes for the run record: variant, layout, block shape, ... (name -> value). Read
+  // after init and again after the frames, so an attribute may be measured over the run.
   virtual std::map<std::string, std::string> run_attributes() const { return {}; }
   // Bytes one substep moves through the backend's memory (for the achieved bandwidth); 0 if unknown.
   virtual double bytes_per_substep() const { return 0; }

@@ -885,6 +885,8 @@ class CpuRows(unittest.TestCase):
     thread-scaling table built from one file per thread count."""
 
     TRIAD = {"host_triad_gbs": "40.5", "host_triad_threads": "16", "host_triad_one_thread_gbs": "12.25"}
+    TEAM_TIME = {1: {"cpu_thread_busy_share": "0.99", "cpu_thread_imbalance": "1", "cpu_thread_ns_per_node": "7.6"},
+                 4: {"cpu_thread_busy_share": "0.9", "cpu_thread_imbalance": "1.1", "cpu_thread_ns_per_node": "8.5"}}
 
     @staticmethod
     def omp(n, sim, threads, simd="avx512", lanes="16"):
@@ -906,6 +908,8 @@ class CpuRows(unittest.TestCase):
         cls.scaling = []
         for threads, ms in ((1, 8.0), (2, 4.2), (4, 2.5)):
             runs = [cls.omp(1024, [20.0, 20.0] + [ms] * 9, threads)]
+            if threads != 2:  # the 2-thread sweep is of a build before the cpu_thread_* attributes
+                runs[0]["attrs"].update(cls.TEAM_TIME[threads])
             if threads == 4:
                 runs.append(dict(cls.omp(2048, [9.0] * 10, threads), status="diverged", frame=3, reason="x"))
             path = os.path.join(cls.tmp, f"t{threads}.h5")
@@ -955,10 +959,19 @@ class CpuRows(unittest.TestCase):
             self.assertTrue(r["input"].endswith(f"t{threads}.h5"))
         self.assertEqual(rows[(2048, 4)]["status"], "diverged at frame 3")
         self.assertEqual(rows[(2048, 4)]["speedup"], "")
-        self.assertIn("- 1024², semi_implicit_euler: 3.2x on 4 threads, parallel efficiency 80.0%", self.text)
+        self.assertIn("- 1024², semi_implicit_euler: 3.2x on 4 threads, parallel efficiency 80.0%; the team spent "
+                      "90.0% of its time in rows (the rest: fork, join and waiting for the slowest thread), and a "
+                      "thread took 1.12x one thread's time per node (8.5 ns against 7.6: clocks, shared cores or "
+                      "memory)", self.text)
+        self.assertEqual(float(rows[(1024, 4)]["busy_share"]), 0.9)
+        self.assertEqual(float(rows[(1024, 4)]["imbalance"]), 1.1)
+        self.assertEqual(float(rows[(1024, 1)]["thread_ns_per_node"]), 7.6)
+        self.assertEqual(rows[(1024, 2)]["busy_share"], "")  # not recorded: left empty, not guessed
         self.assertIn("- 2048², semi_implicit_euler: no one-thread run, so no speed-up", self.text)
         header, body = markdown_table(self.text, "## Thread scaling of cpu_omp")
         self.assertEqual(body[0][header.index("pinned by")], "springbench")
+        self.assertEqual(body[2][header.index("team's time in rows")], "90.0% (imbalance 1.1)")
+        self.assertEqual(body[2][header.index("thread ns per node")], "8.5")
 
     def test_a_thread_count_twice_or_a_missing_file_is_an_error(self):
         out = os.path.join(self.tmp, "again")

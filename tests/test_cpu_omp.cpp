@@ -7,9 +7,11 @@
 #include <sched.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <memory>
 #include <random>
 #include <string>
+#include <vector>
 
 #include "backends/cpu/simd_simulator.hpp"
 #include "core/backend.hpp"
@@ -218,6 +220,33 @@ TEST(CpuOmpSimd, ASweepRecordsTheHostsTriadAndEachRunsPath) {
   EXPECT_EQ(run.string_attribute("cpu_simd"), "scalar");
   EXPECT_FALSE(run.string_attribute("cpu_pinning").empty());
   EXPECT_GT(run.double_attribute("achieved_gbs"), 0);
+}
+
+// Where the team's time went is measured over the counted frames only: the passes of the frames
+// after the warm-up, each thread's time in its rows inside the pass's wall time.
+TEST(CpuOmpSimd, TheTeamsTimeIsMeasuredOverTheCountedFramesOnly) {
+  std::string out = sbtest::temp_dir() + "/team_time.h5";
+  auto r = sbtest::run_command(sbtest::springbench() + " run --render off --quiet --backend cpu_omp --threads 2 "
+                               "--integrator midpoint --grid 40 --frames 4 --warmup 3 --out " + out);
+  ASSERT_EQ(r.status, 0) << r.output;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  sb::h5::Location run = f.open_group("runs/cpu_omp/midpoint/40");
+  const long long passes = run.int_attribute("substeps") * run.int_attribute("passes_per_substep") * 4;
+  EXPECT_EQ(std::atoll(run.string_attribute("cpu_thread_timed_passes").c_str()), passes);
+  const double busy = std::atof(run.string_attribute("cpu_thread_busy_share").c_str());
+  const double imbalance = std::atof(run.string_attribute("cpu_thread_imbalance").c_str());
+  const double ns_per_node = std::atof(run.string_attribute("cpu_thread_ns_per_node").c_str());
+  EXPECT_GT(busy, 0.0);
+  EXPECT_LE(busy, 1.0);  // each thread's time in rows lies inside the pass's fork-to-join time
+  EXPECT_GE(imbalance, 1.0);
+  EXPECT_LE(imbalance, 2.0);  // two threads: the slowest is at most the sum of both, twice the mean
+  // A node's thread time is at most its share of the counted frames' simulation time.
+  double sim_ms = 0;
+  std::vector<double> sim = run.read_doubles("sim_ms");
+  for (size_t i = 3; i < sim.size(); ++i) sim_ms += sim[i];
+  EXPECT_GT(ns_per_node, 0.0);
+  EXPECT_LE(ns_per_node * passes * 40 * 40, 2 * sim_ms * 1e6);
+  EXPECT_NE(run.string_attribute("cpu_thread_time_method").find("after the warm-up"), std::string::npos);
 }
 
 }  // namespace

@@ -1,9 +1,15 @@
 #include "simd_simulator.hpp"
 
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <new>
 #include <utility>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 #include "core/physics.hpp"
 
@@ -181,6 +187,10 @@ void CpuOmpSimulator::init(const RunSetup& setup, int threads, SimdPath path, bo
   stage_b_.allocate(rk4 ? count : 0);
   acc_.allocate(rk4 ? count : 0);
 
+  thread_busy_ns_.assign(threads_, 0.0);
+  counting_ = false;
+  team_time_ = TeamTime{};
+
   pinning_.pin_team(threads_);
   pinning_.pin_caller();
   // First touch: each thread writes the rows it will update (the passes use the same static
@@ -220,6 +230,7 @@ void CpuOmpSimulator::init(const RunSetup& setup, int threads, SimdPath path, bo
 // ---- Passes.
 
 void CpuOmpSimulator::step_frame(long long frame) {
+  counting_ = frame >= setup_->scenario().warmup;
   pinning_.pin_caller();
   for (int sub = 0; sub < setup_->substeps(); ++sub) substep(setup_->template params<float>(frame, sub));
   pinning_.unpin_caller();
@@ -282,11 +293,46 @@ void CpuOmpSimulator::run_pass(Pass pass, const ModelParams<float>& p, const Con
   }
 }
 
+namespace {
+using Clock = std::chrono::steady_clock;
+double ns_since(Clock::time_point t0) { return std::chrono::duration<double, std::nano>(Clock::now() - t0).count(); }
+}  // namespace
+
+// The rows in static blocks, as init's first touch; each thread times its own block, so that the
+// attributes can say how much of the team's time went into rows and how much into fork, join and
+// waiting for the slowest thread (two clock reads per thread and pass).
 template <Pass P>
 void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, const Arrays& a) {
   const int n = n_;
-#pragma omp parallel for schedule(static) num_threads(threads_)
-  for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
+  double* busy = thread_busy_ns_.data();
+  int team = 1;
+  const Clock::time_point start = Clock::now();
+#pragma omp parallel num_threads(threads_)
+  {
+    const Clock::time_point t0 = Clock::now();
+#pragma omp for schedule(static) nowait
+    for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
+#ifdef _OPENMP
+    busy[omp_get_thread_num()] = ns_since(t0);
+    if (omp_get_thread_num() == 0) team = omp_get_num_threads();
+#else
+    busy[0] = ns_since(t0);
+#endif
+  }
+  if (counting_) account_pass(ns_since(start), team);
+}
+
+void CpuOmpSimulator::account_pass(double wall_ns, int team) {
+  double sum = 0, slowest = 0;
+  for (int t = 0; t < team; ++t) {
+    sum += thread_busy_ns_[t];
+    slowest = std::max(slowest, thread_busy_ns_[t]);
+  }
+  team_time_.busy_ns += sum;
+  team_time_.capacity_ns += wall_ns * team;
+  team_time_.slowest_ns += slowest;
+  team_time_.mean_ns += sum / team;
+  ++team_time_.passes;
 }
 
 // Row iy: the vector kernel for every node but the kinematic ones, then those through the physics
@@ -433,7 +479,7 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
   }
   simd += std::string("; ") + (path_was_auto_ ? "chosen by --cpu-simd auto" : "asked for with --cpu-simd") +
           " (this CPU: " + cpu_simd::supported_paths_text() + ")";
-  return {
+  std::map<std::string, std::string> a{
       {"cpu_simd", cpu_simd::path_name(path_)},
       {"cpu_simd_lanes", lanes},
       {"cpu_simd_detail", simd},
@@ -453,6 +499,26 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
        "floats of start state read, 6 floats per state written, stage state read or accumulator read or "
        "written); neighbour reads served by the caches are not counted"},
   };
+  if (team_time_.passes > 0) {
+    const TeamTime& t = team_time_;
+    auto num = [](double v) {
+      char text[32];
+      std::snprintf(text, sizeof text, "%.6g", v);
+      return std::string(text);
+    };
+    a["cpu_thread_timed_passes"] = std::to_string(t.passes);
+    a["cpu_thread_busy_share"] = num(t.busy_ns / t.capacity_ns);
+    a["cpu_thread_imbalance"] = num(t.slowest_ns / t.mean_ns);
+    a["cpu_thread_ns_per_node"] = num(t.busy_ns / (double(t.passes) * double(n_) * double(n_)));
+    a["cpu_thread_time_method"] =
+        "over the " + std::to_string(t.passes) + " passes of the frames after the warm-up: each thread's "
+        "steady_clock time in its block of rows, against the pass's wall time from fork to join times the team's "
+        "size (busy_share; the rest is fork, join and waiting for the slowest thread); imbalance = the slowest "
+        "thread's time over the mean thread's, summed over the passes; ns_per_node = thread time in rows per "
+        "node and pass (at one thread the node's cost; at T threads, above it by what each thread loses to "
+        "clocks, shared cores or memory)";
+  }
+  return a;
 }
 
 }  // namespace sb

@@ -52,6 +52,8 @@ class CpuOmpSimulator {
   double bytes_per_substep() const;
   // Nodes of a pass that the vector kernel updates (0 on the scalar path), the dragged node aside.
   long long kernel_nodes_per_pass() const;
+  // Includes, once frames past the scenario's warm-up have run, where the team's time went in them
+  // (cpu_thread_*: time in rows against fork, join and waiting for the slowest thread).
   std::map<std::string, std::string> attributes() const;
 
  private:
@@ -95,6 +97,19 @@ class CpuOmpSimulator {
   // pinned_row_start_[iy + 1]).
   std::vector<int> pinned_row_start_, pinned_cols_;
   ThreadPinning pinning_;
+  // Per pass: each thread's time in its rows (ns), summed over the passes of the counted frames
+  // (those past the warm-up) with the pass's wall time times the team's size.
+  struct TeamTime {
+    double busy_ns = 0;       // every thread's time in its rows
+    double capacity_ns = 0;   // the pass's wall time (fork to join) times the team's size
+    double slowest_ns = 0;    // the slowest thread's time in its rows
+    double mean_ns = 0;       // the mean thread's
+    long long passes = 0;
+  };
+  void account_pass(double wall_ns, int team);
+  std::vector<double> thread_busy_ns_;  // per team thread, the last pass's
+  bool counting_ = false;               // this frame is past the warm-up
+  TeamTime team_time_;
 };
 
 }  // namespace sb

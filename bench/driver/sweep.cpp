@@ -467,6 +467,8 @@ bool execute_run(const SweepPlan& plan, const PlannedRun& pr, Renderer* renderer
     for (const auto& [k, v] : backend->run_attributes()) rec.attributes.text[k] = v;
     HostState current, previous = setup.initial_state();
     if (!run_frames(plan, setup, *backend, progress, rec, summary, current, previous)) return false;
+    // Again after the frames: some are measured over them (cpu_omp's cpu_thread_*).
+    for (const auto& [k, v] : backend->run_attributes()) rec.attributes.text[k] = v;
     // The final state: the last downloaded one (the last frame is always checked).
     record_final_state(plan, pr, setup, summary.status == "diverged" ? current : previous, *backend, renderer, summary,
                        rec);

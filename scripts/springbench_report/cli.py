@@ -169,7 +169,12 @@ def write_report(args, argv):
         st, summary = scaling_table(scaling)
         md.append("From " + ", ".join(f"`{p}`" for p in args.scaling) + " (one sweep per thread count, rendering as "
                   "recorded in each run): median simulation ms per frame over the measured frames, speed-up = the "
-                  "one-thread median over this one, parallel efficiency = speed-up / threads.\n")
+                  "one-thread median over this one, parallel efficiency = speed-up / threads. Where the runs recorded it "
+                  "(cpu_thread_* attributes, over the measured frames' passes): the team's time in rows = every "
+                  "thread's time in its block of rows over the passes' fork-to-join time times the team's size, "
+                  "imbalance = the slowest thread's time over the mean thread's, thread ns per node = a thread's "
+                  "time in rows per node and pass. Efficiency is about the time in rows times one thread's ns per "
+                  "node over a team thread's, so the two say whether threads lost time waiting or ran slower.\n")
         md.append(st.markdown())
         topology = scaling_topology(scaling)
         if topology:

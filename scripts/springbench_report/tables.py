@@ -668,13 +668,26 @@ def scaling_topology(scaling):
     return lines
 
 
+def team_time(run):
+    """cpu_omp's cpu_thread_* attributes (measured over the counted frames): the team's share of time in
+    rows, the slowest thread over the mean, and a thread's ns per node and pass; Nones if not recorded."""
+    busy = number(run.attrs.get("cpu_thread_busy_share"))
+    imbalance = number(run.attrs.get("cpu_thread_imbalance"))
+    node_ns = number(run.attrs.get("cpu_thread_ns_per_node"))
+    if busy is None or imbalance is None:
+        return None, None, node_ns
+    return busy, imbalance, node_ns
+
+
 def scaling_table(scaling):
     """One row per cpu_omp run of the scaling files: time, node updates per second, speed-up over one
     thread and parallel efficiency (speed-up / threads), achieved GB/s and its share of the host's triad."""
     t = Table(["N", "integrator", "threads", "SIMD", "median sim ms (p10-p90)", "M node updates/s",
-               "speed-up over 1 thread", "parallel efficiency", "achieved GB/s", "share of host triad", "pinned by"],
+               "speed-up over 1 thread", "parallel efficiency", "achieved GB/s", "share of host triad",
+               "team's time in rows", "thread ns per node", "pinned by"],
               ["grid", "integrator", "threads", "cpu_simd", "status", "median_sim_ms", "p10_sim_ms", "p90_sim_ms",
-               "node_updates_per_s", "speedup", "efficiency", "achieved_gbs", "host_triad_gbs", "share", "input"])
+               "node_updates_per_s", "speedup", "efficiency", "achieved_gbs", "host_triad_gbs", "share",
+               "busy_share", "imbalance", "thread_ns_per_node", "input"])
     summary = []
     for (integrator, n) in sorted(scaling, key=lambda k: (k[1], integrator_key(k[0]))):
         runs = scaling[(integrator, n)]
@@ -686,9 +699,9 @@ def scaling_table(scaling):
             simd = run.attrs.get("cpu_simd", "")
             if not run.ok:
                 t.add([grid_name(n), integrator, str(threads), md_escape(simd), md_escape(run.state_text()), "", "", "",
-                       "", "", ""],
+                       "", "", "", "", ""],
                       [str(n), integrator, str(threads), simd, run.state_text(), "", "", "", "", "", "", "", "", "",
-                       run.source.path])
+                       "", "", "", run.source.path])
                 continue
             med, p10, p90 = run.stats["sim"]
             substeps = number(run.attrs.get("substeps")) or 1
@@ -702,18 +715,27 @@ def scaling_table(scaling):
             pinned = ("springbench" if pinning.startswith("pinned by springbench") else
                       "OpenMP binding" if pinning.startswith("bound by OpenMP") else
                       "no" if pinning.startswith("not pinned") else "not recorded" if not pinning else "see cpu_pinning")
+            busy, imbalance, node_ns = team_time(run)
             t.add([grid_name(n), integrator, str(threads), md_escape(simd),
                    f"{fmt_ms(med)} ({fmt_ms(p10)}-{fmt_ms(p90)})", "" if rate is None else f"{rate / 1e6:.4g}",
                    fmt_ratio(speedup), fmt_pct(efficiency), fmt_ms(gbs), fmt_pct(share),
-                   pinned],
+                   "" if busy is None else f"{fmt_pct(busy)} (imbalance {imbalance:.3g})",
+                   "" if node_ns is None else f"{node_ns:.3g}", pinned],
                   [str(n), integrator, str(threads), simd, "ok", csv_num(med), csv_num(p10), csv_num(p90), csv_num(rate),
                    csv_num(speedup), csv_num(efficiency), csv_num(gbs), csv_num(triad), csv_num(share),
-                   run.source.path])
+                   csv_num(busy), csv_num(imbalance), csv_num(node_ns), run.source.path])
             if efficiency is not None:
-                last = (threads, speedup, efficiency)
+                last = (threads, speedup, efficiency, busy, node_ns)
         if last is not None and last[0] > 1:
-            summary.append(f"- {grid_name(n)}, {integrator}: {fmt_ratio(last[1])}x on {last[0]} threads, "
-                           f"parallel efficiency {fmt_pct(last[2])}")
+            line = (f"- {grid_name(n)}, {integrator}: {fmt_ratio(last[1])}x on {last[0]} threads, "
+                    f"parallel efficiency {fmt_pct(last[2])}")
+            one_ns = team_time(one)[2] if one is not None and one.ok else None
+            if last[3] is not None and last[4] is not None and one_ns:
+                # efficiency = busy share x (one thread's node time / a team thread's), up to the median's noise
+                line += (f"; the team spent {fmt_pct(last[3])} of its time in rows (the rest: fork, join and waiting "
+                         f"for the slowest thread), and a thread took {fmt_ratio(last[4] / one_ns)}x one thread's "
+                         f"time per node ({last[4]:.3g} ns against {one_ns:.3g}: clocks, shared cores or memory)")
+            summary.append(line)
         elif t1 is None:
             summary.append(f"- {grid_name(n)}, {integrator}: no one-thread run, so no speed-up")
     return t, summary
