@@ -357,6 +357,13 @@ session)
     step "cpu_omp $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
       --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 5 \
       --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
+    # The same team with streaming stores (cpu_omp+streaming, into the same file): whether the
+    # writes' read for ownership is what the largest team waits on.
+    if [ "$t" = 16 ]; then
+      step "cpu_omp 16 threads streaming" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
+        --integrator semi_implicit_euler --grid 1024,2048 --threads 16 --cpu-stream-stores on --render off --frames 40 --warmup 5 \
+        --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t16.h5"
+    fi
   done
   step "roofline big" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused,cuda_march \
     --integrator explicit_euler,semi_implicit_euler --grid 4096,8192 --frames 10 --warmup 2 --diagnostics-every 12
@@ -400,6 +407,13 @@ minimal)
     step "cpu_omp $t threads" cpu.log 20 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
       --integrator semi_implicit_euler --grid 1024 --threads "$t" --render off --frames 30 --warmup 5 \
       --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
+    # The same team with streaming stores (cpu_omp+streaming, into the same file): whether the
+    # writes' read for ownership is what the largest team waits on.
+    if [ "$t" = 16 ]; then
+      step "cpu_omp 16 threads streaming" cpu.log 20 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
+        --integrator semi_implicit_euler --grid 1024 --threads 16 --cpu-stream-stores on --render off --frames 30 --warmup 5 \
+        --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t16.h5"
+    fi
   done
   gl_tiles 20
   ;;
@@ -438,6 +452,13 @@ brief)
     step "cpu_omp $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
       --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 5 \
       --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
+    # The same team with streaming stores (cpu_omp+streaming, into the same file): whether the
+    # writes' read for ownership is what the largest team waits on.
+    if [ "$t" = 16 ]; then
+      step "cpu_omp 16 threads streaming" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
+        --integrator semi_implicit_euler --grid 1024,2048 --threads 16 --cpu-stream-stores on --render off --frames 40 --warmup 5 \
+        --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t16.h5"
+    fi
   done
   gpu_ab 60 --backends cuda_naive,gl_compute --integrators explicit_euler --grids 1024
   [ -d "$LOGS/profile" ] && profile_pack "current/*"
@@ -477,6 +498,13 @@ cpu)
     step "cpu_omp scaling $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
       --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 10 \
       --diagnostics-every 25 --final-states-max 0 --quiet --out "$OUT/scaling_t$t.h5"
+    # The same team with streaming stores (cpu_omp+streaming, into the same file): whether the
+    # writes' read for ownership is what the largest team waits on.
+    if [ "$t" = 16 ]; then
+      step "cpu_omp 16 threads streaming" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
+        --integrator semi_implicit_euler --grid 1024,2048 --threads 16 --cpu-stream-stores on --render off --frames 40 --warmup 10 \
+        --diagnostics-every 25 --final-states-max 0 --quiet --out "$OUT/scaling_t16.h5"
+    fi
   done
   ;;
 *)

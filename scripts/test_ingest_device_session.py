@@ -38,6 +38,13 @@ class Ingest(unittest.TestCase):
         for t in (1, 2):
             sweep(os.path.join(logs, f"scaling_t{t}.h5"), "--backend", "cpu_omp", "--integrator",
                   "semi_implicit_euler", "--grid", "16", "--threads", str(t))
+        # The largest team again with streaming stores, into the same file, as the session does (a
+        # vector path is needed; the scalar one refuses them).
+        listing = subprocess.run([BINARY, "list"], capture_output=True, text=True).stdout
+        cls.streaming = "cpu_simd_supported: avx" in listing
+        if cls.streaming:
+            sweep(os.path.join(logs, "scaling_t2.h5"), "--backend", "cpu_omp", "--integrator", "semi_implicit_euler",
+                  "--grid", "16", "--threads", "2", "--cpu-stream-stores", "on")
         sweep(os.path.join(logs, "gl_tile_8x4.h5"), "--backend", "gl_compute", "--integrator", "explicit_euler",
               "--grid", "16", "--workgroup", "8x4")
         # The session's A/B step (issue 17): the gate of two builds, here one build against itself.
@@ -72,6 +79,8 @@ class Ingest(unittest.TestCase):
         # The thread scaling from the two scaling files, 1 and 2 threads.
         self.assertIn("logs/scaling_t1.h5", main)
         self.assertIn("logs/scaling_t2.h5", main)
+        if self.streaming:
+            self.assertIn("- 16², semi_implicit_euler, cpu_omp+streaming: ", main)
         self.assertIn("# springbench report: test card: stiff_cloth", self.read("stiff/REPORT.md"))
         tiles = self.read("gl_tiles.md")
         self.assertIn("| gl_compute/explicit_euler/16 | 8x4 |", tiles)

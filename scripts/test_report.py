@@ -889,8 +889,8 @@ class CpuRows(unittest.TestCase):
                  4: {"cpu_thread_busy_share": "0.9", "cpu_thread_imbalance": "1.1", "cpu_thread_ns_per_node": "8.5"}}
 
     @staticmethod
-    def omp(n, sim, threads, simd="avx512", lanes="16"):
-        return dict(label="cpu_omp", integrator="semi_implicit_euler" if n > 100 else "explicit_euler", n=n,
+    def omp(n, sim, threads, simd="avx512", lanes="16", label="cpu_omp"):
+        return dict(label=label, integrator="semi_implicit_euler" if n > 100 else "explicit_euler", n=n,
                     sim=np.asarray(sim, dtype=np.float64),
                     attrs={"threads": str(threads), "cpu_simd": simd, "cpu_simd_lanes": lanes,
                            "cpu_pinning": "pinned by springbench (pthread_setaffinity_np): thread t -> CPU 0,1"})
@@ -912,6 +912,8 @@ class CpuRows(unittest.TestCase):
                 runs[0]["attrs"].update(cls.TEAM_TIME[threads])
             if threads == 4:
                 runs.append(dict(cls.omp(2048, [9.0] * 10, threads), status="diverged", frame=3, reason="x"))
+                # A variant at the largest team only: measured against plain cpu_omp on one thread.
+                runs.append(cls.omp(1024, [20.0, 20.0] + [2.0] * 9, threads, label="cpu_omp+streaming"))
             path = os.path.join(cls.tmp, f"t{threads}.h5")
             write_file(path, runs, sweep_attrs=cls.TRIAD)
             cls.scaling.append(path)
@@ -949,7 +951,14 @@ class CpuRows(unittest.TestCase):
         self.assertEqual(row_for(body, "cpu_omp")[header.index("host triad GB/s (threads)")], "40.5 (16)")
 
     def test_thread_scaling_from_one_file_per_thread_count(self):
-        rows = {(int(r["grid"]), int(r["threads"])): r for r in read_csv(os.path.join(self.out, "thread_scaling.csv"))}
+        rows = {(int(r["grid"]), int(r["threads"])): r for r in read_csv(os.path.join(self.out, "thread_scaling.csv"))
+                if r["backend"] == "cpu_omp"}
+        streaming = [r for r in read_csv(os.path.join(self.out, "thread_scaling.csv")) if r["backend"] != "cpu_omp"]
+        self.assertEqual([(r["backend"], r["grid"], r["threads"]) for r in streaming],
+                         [("cpu_omp+streaming", "1024", "4")])
+        self.assertEqual(float(streaming[0]["speedup"]), 8.0 / 2.0)
+        self.assertIn("- 1024², semi_implicit_euler, cpu_omp+streaming: 4x on 4 threads, parallel efficiency 100.0%",
+                      self.text)
         for threads, ms in ((1, 8.0), (2, 4.2), (4, 2.5)):
             r = rows[(1024, threads)]
             self.assertEqual(float(r["median_sim_ms"]), ms)  # the warm-up frames (20 ms) are left out
@@ -967,7 +976,7 @@ class CpuRows(unittest.TestCase):
         self.assertEqual(float(rows[(1024, 4)]["imbalance"]), 1.1)
         self.assertEqual(float(rows[(1024, 1)]["thread_ns_per_node"]), 7.6)
         self.assertEqual(rows[(1024, 2)]["busy_share"], "")  # not recorded: left empty, not guessed
-        self.assertIn("- 2048², semi_implicit_euler: no one-thread run, so no speed-up", self.text)
+        self.assertIn("- 2048², semi_implicit_euler: no one-thread run of cpu_omp, so no speed-up", self.text)
         header, body = markdown_table(self.text, "## Thread scaling of cpu_omp")
         self.assertEqual(body[0][header.index("pinned by")], "springbench")
         self.assertEqual(body[2][header.index("team's time in rows")], "90.0% (imbalance 1.1)")

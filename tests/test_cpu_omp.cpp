@@ -80,14 +80,17 @@ RunSetup edge_case_setup(int n, Integrator integrator) {
   return setup;
 }
 
-sb::BackendOptions with_path(const std::string& path, int threads) {
+sb::BackendOptions with_path(const std::string& path, int threads, bool stream_stores = false) {
   sb::BackendOptions o = sbtest::render_off();
   o.cpu_simd = path;
   o.threads = threads;
+  o.cpu_stream_stores = stream_stores;
   return o;
 }
 
-void expect_path_equals_cpu_naive(SimdPath path) {
+// stream_stores: the output state through non-temporal stores, which must change no bit (64^2 adds
+// rows that start aligned everywhere, split over threads that read each other's rows next pass).
+void expect_path_equals_cpu_naive(SimdPath path, bool stream_stores = false) {
   const std::string name = sb::cpu_simd::path_name(path);
   std::string why;
   if (!sb::cpu_simd::path_supported(path, &why)) GTEST_SKIP() << "no " << name << " path here: " << why;
@@ -95,15 +98,17 @@ void expect_path_equals_cpu_naive(SimdPath path) {
   // vector of 8 or 16, rows shorter than a vector (every node through the physics core); the first
   // and last vectors of a row reach every edge column, and at 8, 9 (AVX2) and 16, 17 (AVX-512)
   // one vector reaches both sides of the row.
-  for (int n : {37, 23, 20, 19, 17, 16, 13, 9, 8, 6, 5, 4})
+  std::vector<int> grids = {37, 23, 20, 19, 17, 16, 13, 9, 8, 6, 5, 4};
+  if (stream_stores) grids.insert(grids.begin(), 64);
+  for (int n : grids)
     for (Integrator in : kEvery) {
       SCOPED_TRACE(std::string(sb::integrator_info(in).name) + " at " + std::to_string(n) + "^2");
       RunSetup setup = edge_case_setup(n, in);
       HostState naive = sbtest::run_backend("cpu_naive", setup, 20);
       for (int threads : {1, 3}) {
-        HostState omp = sbtest::run_backend("cpu_omp", setup, 20, with_path(name, threads));
+        HostState omp = sbtest::run_backend("cpu_omp", setup, 20, with_path(name, threads, stream_stores));
         auto d = sbtest::compare_states(naive, omp);
-        EXPECT_TRUE(d.identical) << name << ", " << threads << " threads: largest difference " << d.max_position
+        EXPECT_TRUE(d.identical) << name << (stream_stores ? " streaming" : "") << ", " << threads << " threads: largest difference " << d.max_position
                                  << " at node " << d.position_node << ", velocity " << d.max_velocity << " at node "
                                  << d.velocity_node;
       }
@@ -113,6 +118,32 @@ void expect_path_equals_cpu_naive(SimdPath path) {
 TEST(CpuOmpSimd, ScalarPathEqualsCpuNaiveBitForBitAtEveryEdge) { expect_path_equals_cpu_naive(SimdPath::Scalar); }
 TEST(CpuOmpSimd, Avx2PathEqualsCpuNaiveBitForBitAtEveryEdge) { expect_path_equals_cpu_naive(SimdPath::Avx2); }
 TEST(CpuOmpSimd, Avx512PathEqualsCpuNaiveBitForBitAtEveryEdge) { expect_path_equals_cpu_naive(SimdPath::Avx512); }
+TEST(CpuOmpSimd, Avx2StreamingStoresEqualCpuNaiveBitForBit) { expect_path_equals_cpu_naive(SimdPath::Avx2, true); }
+TEST(CpuOmpSimd, Avx512StreamingStoresEqualCpuNaiveBitForBit) { expect_path_equals_cpu_naive(SimdPath::Avx512, true); }
+
+// Streaming stores are a run of their own (cpu_omp+streaming, cpu_stores says so), refused in one
+// line on the scalar path, which has no vector stores.
+TEST(CpuOmpSimd, StreamingStoresAreRecordedAndRefusedOnTheScalarPath) {
+  const sb::BackendEntry* e = sb::find_backend("cpu_omp");
+  EXPECT_EQ(sb::run_label(*e, with_path("auto", 1, true)), "cpu_omp+streaming");
+  EXPECT_EQ(sb::run_label(*e, with_path("auto", 1, false)), "cpu_omp");
+  sb::Availability a = e->probe(with_path("scalar", 1, true));
+  EXPECT_FALSE(a.available);
+  EXPECT_EQ(a.reason, "--cpu-stream-stores on: the scalar path (--cpu-simd scalar) has no vector stores to stream");
+  RunSetup setup = edge_case_setup(16, Integrator::ExplicitEuler);
+  EXPECT_THROW(e->create()->init(setup, with_path("scalar", 1, true), nullptr), sb::BackendError);
+  auto normal = e->create();
+  normal->init(setup, with_path("scalar", 1, false), nullptr);
+  EXPECT_EQ(normal->run_attributes()["cpu_stores"].rfind("normal:", 0), 0u);
+  if (sb::cpu_simd::best_path() == SimdPath::Scalar) GTEST_SKIP() << "no vector path here to stream from";
+  auto streaming = e->create();
+  streaming->init(setup, with_path("auto", 1, true), nullptr);
+  EXPECT_EQ(streaming->run_attributes()["cpu_stores"].rfind("streaming:", 0), 0u);
+  auto r = sbtest::run_command(sbtest::springbench() + " run --render off --backend cpu_omp --cpu-stream-stores yes "
+                               "--grid 8");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(r.output, "springbench: error: --cpu-stream-stores: 'yes' is not on or off\n");
+}
 
 // The edge-case grid does reach what it is meant to: after one frame, interior nodes lie on the
 // sphere and on the ground (the colliders' projections ran in the vector kernel's lanes), the

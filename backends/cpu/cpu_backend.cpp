@@ -26,6 +26,12 @@ int default_thread_count() {
 #endif
 }
 
+// --cpu-stream-stores on needs a vector kernel: the scalar path stores float by float.
+std::string stream_stores_problem(const BackendOptions& o, cpu_simd::SimdPath path) {
+  if (!o.cpu_stream_stores || path != cpu_simd::SimdPath::Scalar) return "";
+  return "--cpu-stream-stores on: the scalar path (--cpu-simd " + o.cpu_simd + ") has no vector stores to stream";
+}
+
 template <class T>
 class CpuBackend final : public Backend {
  public:
@@ -111,9 +117,10 @@ class CpuOmpBackend final : public Backend {
     if (!cpu_simd::parse_path(options.cpu_simd, is_auto, path))
       throw BackendError("--cpu-simd: '" + options.cpu_simd + "' is not " + cpu_simd::kPathChoices);
     if (!cpu_simd::path_supported(path, &why_not)) throw BackendError("--cpu-simd " + options.cpu_simd + ": " + why_not);
+    if (std::string why = stream_stores_problem(options, path); !why.empty()) throw BackendError(why);
     renderer_ = renderer;
     n_ = setup.n();
-    sim_.init(setup, threads_, path, is_auto);
+    sim_.init(setup, threads_, path, is_auto, options.cpu_stream_stores);
   }
 
   void step(long long frame) override {
@@ -175,6 +182,7 @@ BackendEntry cpu_omp_entry() {
             if (!cpu_simd::parse_path(o.cpu_simd, is_auto, path))
               return Availability{false, "--cpu-simd '" + o.cpu_simd + "' is not " + cpu_simd::kPathChoices};
             if (!cpu_simd::path_supported(path, &why_not)) return Availability{false, "--cpu-simd " + o.cpu_simd + ": " + why_not};
+            if (std::string why = stream_stores_problem(o, path); !why.empty()) return Availability{false, why};
             int t = o.threads > 0 ? o.threads : default_thread_count();
             return Availability{true, std::to_string(t) + " OpenMP threads, " + cpu_simd::path_name(path) + " (" +
                                           std::to_string(cpu_simd::path_lanes(path)) + " float lanes)"};
@@ -183,7 +191,9 @@ BackendEntry cpu_omp_entry() {
             return Availability{false, "built without OpenMP"};
 #endif
           },
-          [] { return std::unique_ptr<Backend>(new CpuOmpBackend()); }, host_environment};
+          [] { return std::unique_ptr<Backend>(new CpuOmpBackend()); }, host_environment,
+          false,
+          [](const BackendOptions& o) { return std::string(o.cpu_stream_stores ? "+streaming" : ""); }};
 }
 
 BackendEntry cpu_f64_entry() {

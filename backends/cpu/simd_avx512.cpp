@@ -21,6 +21,7 @@ struct Avx512 {
   static V load(const float* p) { return _mm512_loadu_ps(p); }
   static void store(float* p, V v) { _mm512_storeu_ps(p, v); }
   static void store_masked(float* p, V v, M m) { _mm512_mask_storeu_ps(p, m, v); }
+  static void stream(float* p, V v) { _mm512_stream_ps(p, v); }  // p 64-byte aligned
   // Every lane; the maskz form because GCC 12 warns about _mm512_sqrt_ps's undefined pass-through.
   static V sqrt(V v) { return _mm512_maskz_sqrt_ps(0xFFFF, v); }
   static M gt(V a, V b) { return _mm512_cmp_ps_mask(a, b, _CMP_GT_OQ); }

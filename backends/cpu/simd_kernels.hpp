@@ -15,6 +15,8 @@
 // Everything here has internal linkage (anonymous namespace): see simd_pass.hpp.
 #pragma once
 
+#include <cstdint>
+
 #include "simd_pass.hpp"
 
 namespace sb {
@@ -43,9 +45,20 @@ struct Kernel {
   static Vec load3(const float* x, const float* y, const float* z, std::size_t i) {
     return {Isa::load(x + i), Isa::load(y + i), Isa::load(z + i)};
   }
-  // Every lane, or (the span's tail) only the lanes in m.
+  // Every lane, or (the span's tail) only the lanes in m; `stream`: whole vectors at an aligned
+  // address go around the caches (Isa::stream), the others as usual.
   template <bool Tail>
-  static void store3(float* x, float* y, float* z, std::size_t i, Vec v, M m) {
+  static void store3(float* x, float* y, float* z, std::size_t i, Vec v, M m, bool stream = false) {
+    constexpr std::size_t kAlign = sizeof(V) - 1;
+    if constexpr (!Tail) {
+      if (stream && ((reinterpret_cast<std::uintptr_t>(x + i) | reinterpret_cast<std::uintptr_t>(y + i) |
+                      reinterpret_cast<std::uintptr_t>(z + i)) & kAlign) == 0) {
+        Isa::stream(x + i, v.x);
+        Isa::stream(y + i, v.y);
+        Isa::stream(z + i, v.z);
+        return;
+      }
+    }
     if constexpr (Tail) {
       Isa::store_masked(x + i, v.x, m);
       Isa::store_masked(y + i, v.y, m);
@@ -247,8 +260,10 @@ struct Kernel {
         store3<Tail>(a.avx, a.avy, a.avz, i, acc_v, m);
       }
     }
-    store3<Tail>(a.ox, a.oy, a.oz, i, x1, m);
-    store3<Tail>(a.ovx, a.ovy, a.ovz, i, v1, m);
+    // Only the output state streams: the pass writes it without reading it (the accumulators above
+    // were just read, so their lines are in the caches anyway).
+    store3<Tail>(a.ox, a.oy, a.oz, i, x1, m, c.stream_stores != 0);
+    store3<Tail>(a.ovx, a.ovy, a.ovz, i, v1, m, c.stream_stores != 0);
   }
 
   template <Pass P, bool Tail>

@@ -39,6 +39,10 @@ struct Constants {
   int sphere_enabled;
   float sphere_centre[3];
   float sphere_radius, sphere_radius2;
+  // Store a pass's output state with non-temporal stores where a whole vector is written and
+  // aligned (--cpu-stream-stores on): no read for ownership of lines the pass only writes. The
+  // values are the same; only the way to memory differs. The caller fences after its rows.
+  int stream_stores;
 };
 
 // Structure of arrays: one float array per coordinate. Which arrays a pass reads and writes:

@@ -10,6 +10,9 @@
 #ifdef _OPENMP
 #include <omp.h>
 #endif
+#if SB_CPU_SIMD_X86
+#include <immintrin.h>  // _mm_sfence (SSE, in every x86-64 build)
+#endif
 
 #include "core/physics.hpp"
 
@@ -167,7 +170,7 @@ size_t CpuOmpSimulator::bytes_needed(int n, Integrator integrator) {
   return arrays * sizeof(float) * static_cast<size_t>(n) * static_cast<size_t>(n);
 }
 
-void CpuOmpSimulator::init(const RunSetup& setup, int threads, SimdPath path, bool path_was_auto) {
+void CpuOmpSimulator::init(const RunSetup& setup, int threads, SimdPath path, bool path_was_auto, bool stream_stores) {
   setup_ = &setup;
   n_ = setup.n();
   threads_ = std::max(1, threads);
@@ -176,6 +179,7 @@ void CpuOmpSimulator::init(const RunSetup& setup, int threads, SimdPath path, bo
   path_was_auto_ = path_was_auto;
   kernel_ = cpu_simd::kernel_for(path);
   lanes_ = cpu_simd::path_lanes(path);
+  stream_stores_ = stream_stores;
   const size_t count = setup.nodes();
   const bool staged = integrator_ == Integrator::Midpoint || integrator_ == Integrator::Rk4;
   const bool rk4 = integrator_ == Integrator::Rk4;
@@ -254,7 +258,7 @@ Arrays CpuOmpSimulator::arrays(const State& base, const State* stage, State* acc
 }
 
 void CpuOmpSimulator::substep(const ModelParams<float>& p) {
-  const Constants c = cpu_simd::make_constants(p, 0);
+  const Constants c = constants(p, 0);
   switch (integrator_) {
     case Integrator::ExplicitEuler: run_pass(Pass::ExplicitEuler, p, c, arrays(cur_, nullptr, nullptr, out_)); break;
     case Integrator::SemiImplicitEuler:
@@ -273,11 +277,17 @@ void CpuOmpSimulator::substep(const ModelParams<float>& p) {
       for (int stage = 1; stage <= 4; ++stage) {
         const State& in = stage == 1 ? cur_ : stage == 3 ? stage_b_ : stage_a_;
         State& out = stage == 4 ? out_ : stage % 2 ? stage_a_ : stage_b_;
-        run_pass(Pass::Rk4Stage, p, cpu_simd::make_constants(p, stage), arrays(cur_, &in, &acc_, out));
+        run_pass(Pass::Rk4Stage, p, constants(p, stage), arrays(cur_, &in, &acc_, out));
       }
       break;
   }
   cur_.swap(out_);
+}
+
+Constants CpuOmpSimulator::constants(const ModelParams<float>& p, int rk4_stage) const {
+  Constants c = cpu_simd::make_constants(p, rk4_stage);
+  c.stream_stores = stream_stores_ ? 1 : 0;
+  return c;
 }
 
 void CpuOmpSimulator::run_pass(Pass pass, const ModelParams<float>& p, const Constants& c, const Arrays& a) {
@@ -295,6 +305,11 @@ void CpuOmpSimulator::run_pass(Pass pass, const ModelParams<float>& p, const Con
 
 namespace {
 using Clock = std::chrono::steady_clock;
+void store_fence() {
+#if SB_CPU_SIMD_X86
+  _mm_sfence();
+#endif
+}
 double ns_since(Clock::time_point t0) { return std::chrono::duration<double, std::nano>(Clock::now() - t0).count(); }
 }  // namespace
 
@@ -312,6 +327,9 @@ void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, 
     const Clock::time_point t0 = Clock::now();
 #pragma omp for schedule(static) nowait
     for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
+    // Non-temporal stores are weakly ordered: each thread's must be in memory before the join,
+    // after which other threads read its rows.
+    if (c.stream_stores) store_fence();
 #ifdef _OPENMP
     busy[omp_get_thread_num()] = ns_since(t0);
     if (omp_get_thread_num() == 0) team = omp_get_num_threads();
@@ -465,6 +483,17 @@ double CpuOmpSimulator::bytes_per_substep() const {
   return per_node * double(n_) * double(n_);
 }
 
+std::string CpuOmpSimulator::stores_text() const {
+  if (!stream_stores_) return "normal: every store through the caches";
+  std::string text = "streaming: the output state of every whole vector at an aligned address through non-temporal "
+                     "stores (no read for ownership), an sfence after each thread's rows; partial vectors, pinned "
+                     "and dragged nodes and the RK4 accumulators through the caches";
+  if (!kernel_ || n_ < lanes_) text += " (here rows are shorter than a vector: no vector stores, nothing streams)";
+  else if (n_ % lanes_ != 0)
+    text += " (here N is not a multiple of " + std::to_string(lanes_) + " lanes, so only rows that start aligned stream)";
+  return text;
+}
+
 std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
   const std::string lanes = std::to_string(lanes_);
   std::string simd;
@@ -487,6 +516,7 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
                                     std::to_string(static_cast<long long>(n_) * n_) +
                                     " nodes per pass by the vector kernel (the dragged node aside)"},
       {"cpu_pinning", pinning_.description()},
+      {"cpu_stores", stores_text()},
       {"cpu_schedule",
        "rows in static blocks (OpenMP schedule(static) over the rows, one contiguous block per thread, each pass); "
        "every array first touched by the thread that updates its rows"},

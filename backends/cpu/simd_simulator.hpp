@@ -41,8 +41,11 @@ class CpuOmpSimulator {
   CpuOmpSimulator& operator=(const CpuOmpSimulator&) = delete;
   ~CpuOmpSimulator();
 
-  // threads >= 1. `path` must be supported here (path_supported).
-  void init(const RunSetup& setup, int threads, cpu_simd::SimdPath path, bool path_was_auto);
+  // threads >= 1. `path` must be supported here (path_supported). stream_stores: the passes'
+  // output state through non-temporal stores (the vector kernel's; the backend refuses it on the
+  // scalar path).
+  void init(const RunSetup& setup, int threads, cpu_simd::SimdPath path, bool path_was_auto,
+            bool stream_stores = false);
   void step_frame(long long frame);
   void download(HostState& out) const;
   // x, y, z and the mass slot of every node, 4 floats a node (for the renderer).
@@ -82,6 +85,8 @@ class CpuOmpSimulator {
   void scalar_node(int ix, int iy, const ModelParams<float>& p, const cpu_simd::Constants& c,
                    const cpu_simd::Arrays& a) const;
   cpu_simd::Arrays arrays(const State& base, const State* stage, State* acc, State& out) const;
+  cpu_simd::Constants constants(const ModelParams<float>& p, int rk4_stage) const;
+  std::string stores_text() const;
 
   const RunSetup* setup_ = nullptr;
   int n_ = 0;
@@ -91,6 +96,7 @@ class CpuOmpSimulator {
   bool path_was_auto_ = true;
   cpu_simd::RowKernel kernel_ = nullptr;
   int lanes_ = 1;
+  bool stream_stores_ = false;
   FloatArray w_;  // the mass slot (-1: pinned); the same for the whole run
   State cur_, out_, stage_a_, stage_b_, acc_;
   // Pinned columns of each row (sorted): row iy's are pinned_cols_[pinned_row_start_[iy] ..

@@ -50,6 +50,10 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
   --cpu-simd P           cpu_omp's vector kernel: auto (the widest this CPU has: avx512, else avx2,
                          else scalar), scalar, avx2 or avx512; one this CPU lacks is an error
+  --cpu-stream-stores on|off
+                         cpu_omp: write each pass's output state with non-temporal stores (no read
+                         for ownership; same results; stored as cpu_omp+streaming) or through the
+                         caches (default off)
   --out FILE.h5          output file (default: results/sweep-<UTC time>.h5); an existing file is
                          added to, never overwritten: a run already in it is an error
   --render on|off        draw every frame through the renderer (default: on when a renderer can
@@ -106,7 +110,8 @@ merge  OUT.h5 (a new file, never an existing one; written whole under a temporar
 agree  Every selected backend x integrator x grid against the float64 CPU model and against
        cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
        backend, integrator, frame, node and both positions. Bounds: README "Agreement".
-  --scenario, --backend, --integrator, --threads, --cpu-simd, --gl-device, --block, --cuda-math, --fuse as for run
+  --scenario, --backend, --integrator, --threads, --cpu-simd, --cpu-stream-stores, --gl-device, --block,
+  --cuda-math, --fuse as for run
   --grid N,...           grid sizes (default 32)
   --frames F             the checked horizon (default 50)
   --long-frames L        also run to frame L and report how the deviation grows (not checked)
@@ -187,6 +192,7 @@ void read_backend_options(Args& args, BackendOptions& o) {
   std::string v;
   if (args.get("--threads", v)) o.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
   if (args.get("--cpu-simd", v)) o.cpu_simd = parse_cpu_simd("--cpu-simd", v);
+  if (args.get("--cpu-stream-stores", v)) o.cpu_stream_stores = parse_on_off("--cpu-stream-stores", v);
   if (args.get("--render-path", v)) {
     if (v != "interop" && v != "external" && v != "readback")
       usage_error("--render-path: '" + v + "' is not interop, external or readback");

@@ -141,6 +141,7 @@ std::string plan_run_json(const SweepPlan& plan, const PlannedRun& run, size_t i
   j["gl_device"] = o.gl_device;
   j["threads"] = o.threads;
   j["cpu_simd"] = o.cpu_simd;
+  j["cpu_stream_stores"] = o.cpu_stream_stores;
   j["block"] = shape(o.block_x, o.block_y);
   j["fuse"] = o.fuse_substeps;
   j["cuda_math"] = o.cuda_math;

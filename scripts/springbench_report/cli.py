@@ -168,8 +168,9 @@ def write_report(args, argv):
     if args.scaling:
         st, summary = scaling_table(scaling)
         md.append("From " + ", ".join(f"`{p}`" for p in args.scaling) + " (one sweep per thread count, rendering as "
-                  "recorded in each run): median simulation ms per frame over the measured frames, speed-up = the "
-                  "one-thread median over this one, parallel efficiency = speed-up / threads. Where the runs recorded it "
+                  "recorded in each run): median simulation ms per frame over the measured frames, speed-up = cpu_omp's "
+                  "one-thread median over this one (a variant such as cpu_omp+streaming against plain cpu_omp), "
+                  "parallel efficiency = speed-up / threads. Where the runs recorded it "
                   "(cpu_thread_* attributes, over the measured frames' passes): the team's time in rows = every "
                   "thread's time in its block of rows over the passes' fork-to-join time times the team's size, "
                   "imbalance = the slowest thread's time over the mean thread's, thread ns per node = a thread's "

@@ -356,19 +356,20 @@ def load_paper(path):
 
 
 def load_scaling(paths):
-    """cpu_omp's runs in thread-scaling files (one sweep file per thread count, each read and checked
-    as the inputs are): (integrator, N) -> {threads: run}."""
+    """cpu_omp's runs, and its variants' (cpu_omp+streaming), in thread-scaling files (one sweep file per
+    thread count, each read and checked as the inputs are): (integrator, N) -> {(threads, label): run}."""
     out = {}
     for path in paths:
         for (label, integrator, n), run in sorted(load([path]).runs.items()):
-            if label != "cpu_omp":
+            if label != "cpu_omp" and not label.startswith("cpu_omp+"):
                 continue
             threads = number(run.attrs.get("threads"))
             if threads is None:
                 raise ReportError(f"{path}: {run.path} has no threads attribute")
             runs = out.setdefault((integrator, n), {})
-            if int(threads) in runs:
-                raise ReportError(f"{run.path} at {int(threads)} threads is in both {runs[int(threads)].source.path} "
+            key = (int(threads), label)
+            if key in runs:
+                raise ReportError(f"{run.path} at {int(threads)} threads is in both {runs[key].source.path} "
                                   f"and {path}: one run per thread count")
-            runs[int(threads)] = run
+            runs[key] = run
     return out

@@ -648,7 +648,7 @@ def scaling_topology(scaling):
     seen, lines = {}, []
     most = 0
     for runs in scaling.values():
-        for threads, run in runs.items():
+        for (threads, _), run in runs.items():
             most = max(most, threads)
             if run.sweep is not None:
                 text = cpu_topology_text(run.sweep.own_attrs)
@@ -680,28 +680,30 @@ def team_time(run):
 
 
 def scaling_table(scaling):
-    """One row per cpu_omp run of the scaling files: time, node updates per second, speed-up over one
-    thread and parallel efficiency (speed-up / threads), achieved GB/s and its share of the host's triad."""
-    t = Table(["N", "integrator", "threads", "SIMD", "median sim ms (p10-p90)", "M node updates/s",
-               "speed-up over 1 thread", "parallel efficiency", "achieved GB/s", "share of host triad",
+    """One row per cpu_omp run of the scaling files (cpu_omp and its variants, cpu_omp+streaming): time,
+    node updates per second, speed-up over cpu_omp on one thread and parallel efficiency (speed-up /
+    threads), achieved GB/s and its share of the host's triad, and where the team's time went."""
+    t = Table(["N", "integrator", "backend", "threads", "SIMD", "median sim ms (p10-p90)", "M node updates/s",
+               "speed-up over cpu_omp on 1 thread", "parallel efficiency", "achieved GB/s", "share of host triad",
                "team's time in rows", "thread ns per node", "pinned by"],
-              ["grid", "integrator", "threads", "cpu_simd", "status", "median_sim_ms", "p10_sim_ms", "p90_sim_ms",
-               "node_updates_per_s", "speedup", "efficiency", "achieved_gbs", "host_triad_gbs", "share",
+              ["grid", "integrator", "backend", "threads", "cpu_simd", "status", "median_sim_ms", "p10_sim_ms",
+               "p90_sim_ms", "node_updates_per_s", "speedup", "efficiency", "achieved_gbs", "host_triad_gbs", "share",
                "busy_share", "imbalance", "thread_ns_per_node", "input"])
     summary = []
     for (integrator, n) in sorted(scaling, key=lambda k: (k[1], integrator_key(k[0]))):
         runs = scaling[(integrator, n)]
-        one = runs.get(1)
+        one = runs.get((1, "cpu_omp"))
         t1 = one.stats["sim"][0] if one is not None and one.ok else None
-        last = None
-        for threads in sorted(runs):
-            run = runs[threads]
+        one_ns = team_time(one)[2] if one is not None and one.ok else None
+        last = {}  # label -> the largest team's (threads, speed-up, efficiency, busy share, ns per node)
+        for (threads, label) in sorted(runs):
+            run = runs[(threads, label)]
             simd = run.attrs.get("cpu_simd", "")
             if not run.ok:
-                t.add([grid_name(n), integrator, str(threads), md_escape(simd), md_escape(run.state_text()), "", "", "",
-                       "", "", "", "", ""],
-                      [str(n), integrator, str(threads), simd, run.state_text(), "", "", "", "", "", "", "", "", "",
-                       "", "", "", run.source.path])
+                t.add([grid_name(n), integrator, label, str(threads), md_escape(simd), md_escape(run.state_text()), "",
+                       "", "", "", "", "", "", ""],
+                      [str(n), integrator, label, str(threads), simd, run.state_text(), "", "", "", "", "", "", "",
+                       "", "", "", "", "", run.source.path])
                 continue
             med, p10, p90 = run.stats["sim"]
             substeps = number(run.attrs.get("substeps")) or 1
@@ -716,26 +718,29 @@ def scaling_table(scaling):
                       "OpenMP binding" if pinning.startswith("bound by OpenMP") else
                       "no" if pinning.startswith("not pinned") else "not recorded" if not pinning else "see cpu_pinning")
             busy, imbalance, node_ns = team_time(run)
-            t.add([grid_name(n), integrator, str(threads), md_escape(simd),
+            t.add([grid_name(n), integrator, label, str(threads), md_escape(simd),
                    f"{fmt_ms(med)} ({fmt_ms(p10)}-{fmt_ms(p90)})", "" if rate is None else f"{rate / 1e6:.4g}",
                    fmt_ratio(speedup), fmt_pct(efficiency), fmt_ms(gbs), fmt_pct(share),
                    "" if busy is None else f"{fmt_pct(busy)} (imbalance {imbalance:.3g})",
                    "" if node_ns is None else f"{node_ns:.3g}", pinned],
-                  [str(n), integrator, str(threads), simd, "ok", csv_num(med), csv_num(p10), csv_num(p90), csv_num(rate),
-                   csv_num(speedup), csv_num(efficiency), csv_num(gbs), csv_num(triad), csv_num(share),
+                  [str(n), integrator, label, str(threads), simd, "ok", csv_num(med), csv_num(p10), csv_num(p90),
+                   csv_num(rate), csv_num(speedup), csv_num(efficiency), csv_num(gbs), csv_num(triad), csv_num(share),
                    csv_num(busy), csv_num(imbalance), csv_num(node_ns), run.source.path])
             if efficiency is not None:
-                last = (threads, speedup, efficiency, busy, node_ns)
-        if last is not None and last[0] > 1:
-            line = (f"- {grid_name(n)}, {integrator}: {fmt_ratio(last[1])}x on {last[0]} threads, "
-                    f"parallel efficiency {fmt_pct(last[2])}")
-            one_ns = team_time(one)[2] if one is not None and one.ok else None
-            if last[3] is not None and last[4] is not None and one_ns:
+                last[label] = (threads, speedup, efficiency, busy, node_ns)
+        if t1 is None:
+            summary.append(f"- {grid_name(n)}, {integrator}: no one-thread run of cpu_omp, so no speed-up")
+            continue
+        for label in sorted(last, key=lambda k: (k != "cpu_omp", k)):
+            threads, speedup, efficiency, busy, node_ns = last[label]
+            if threads == 1 and label == "cpu_omp":
+                continue
+            line = (f"- {grid_name(n)}, {integrator}{'' if label == 'cpu_omp' else ', ' + label}: "
+                    f"{fmt_ratio(speedup)}x on {threads} threads, parallel efficiency {fmt_pct(efficiency)}")
+            if busy is not None and node_ns is not None and one_ns:
                 # efficiency = busy share x (one thread's node time / a team thread's), up to the median's noise
-                line += (f"; the team spent {fmt_pct(last[3])} of its time in rows (the rest: fork, join and waiting "
-                         f"for the slowest thread), and a thread took {fmt_ratio(last[4] / one_ns)}x one thread's "
-                         f"time per node ({last[4]:.3g} ns against {one_ns:.3g}: clocks, shared cores or memory)")
+                line += (f"; the team spent {fmt_pct(busy)} of its time in rows (the rest: fork, join and waiting "
+                         f"for the slowest thread), and a thread took {fmt_ratio(node_ns / one_ns)}x one thread's "
+                         f"time per node ({node_ns:.3g} ns against {one_ns:.3g}: clocks, shared cores or memory)")
             summary.append(line)
-        elif t1 is None:
-            summary.append(f"- {grid_name(n)}, {integrator}: no one-thread run, so no speed-up")
     return t, summary
