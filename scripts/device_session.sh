@@ -20,8 +20,8 @@
 #   stiff_cloth's 16 substeps with frames as graphs and launched, with dependent launches (--cuda-pdl)
 #   and cuda_fused's K
 #   (sweep_stiff.h5); ncu before ($OLD_PROGRAM, if given) and after (profile.tar.gz); both renderers
-#   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads
-#   (logs: scaling_t*.h5); the big grids; the readback path; springbench agree, exact and fast;
+#   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads and
+#   the 16-thread team again with streaming stores (logs: scaling_t*.h5); the big grids; the readback path; springbench agree, exact and fast;
 #   cpu_omp against the scalar reference at 512^2 on one thread (logs: cpu_reference.json); the A/B
 #   gate of the bundle's two microbenchmark builds on this card (logs: ab/, ab_commits.txt; brief too).
 # PHASE brief (~330 s): the session's essentials when little device time is left: the GPU tests,
@@ -42,7 +42,8 @@
 #   cpu_omp's vector paths); cpu_omp on one thread beside the plain scalar loop at 512^2 in one
 #   microbenchmark run (cpu_reference.json, the ratio in cpu.log); cpu_omp's thread scaling at
 #   1024^2 and 2048^2, semi-implicit Euler, rendering off, threads pinned, one file per thread count
-#   (scaling_t<T>.h5, for report.py --scaling). libgomp's default wait policy (a short spin, then
+#   (scaling_t<T>.h5, for report.py --scaling; scaling_t16.h5 also holds cpu_omp+streaming, the
+#   same team with --cpu-stream-stores on: cpu_scaling below). libgomp's default wait policy (a short spin, then
 #   sleep) instead of this script's passive one: passive wakes every thread at every pass, and an
 #   active policy would leave the triad's idle threads spinning beside a one-thread run.
 #
@@ -181,6 +182,22 @@ sample_clocks() {  # sample_clocks MS: P-state, SM and memory clocks, power and 
 }
 # gl_compute's work groups as tiles of the grid beside the default 256 consecutive nodes (the
 # roofline's run), at 2048^2: whether the tiles' neighbour re-reads from their own L1 pay.
+cpu_scaling() {  # cpu_scaling DIR LIMIT GRIDS FRAMES WARMUP THREADS...: cpu_omp into DIR/scaling_t<T>.h5
+  # (issue 14), and after the 16-thread team the same team with streaming stores into the same file
+  # (cpu_omp+streaming): whether the writes' read for ownership is what the largest team waits on.
+  local dir=$1 limit=$2 grids=$3 frames=$4 warmup=$5 t stores
+  shift 5
+  for t in "$@"; do
+    for stores in off on; do
+      [ "$stores" = on ] && [ "$t" != 16 ] && continue
+      step "cpu_omp $t threads$([ "$stores" = on ] && echo ' streaming')" cpu.log "$limit" \
+        env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp --integrator semi_implicit_euler --grid "$grids" \
+        --threads "$t" --cpu-stream-stores "$stores" --render off --frames "$frames" --warmup "$warmup" \
+        --diagnostics-every 25 --final-states-max 0 --quiet --out "$dir/scaling_t$t.h5"
+    done
+  done
+}
+
 gl_tiles() {  # gl_tiles LIMIT
   step "gl tiles" sweep.log "$1" bash -c "for w in 32x8 64x4 32x16 16x16; do \
     $SB run --backend gl_compute --integrator explicit_euler,semi_implicit_euler --grid 2048 --frames 30 --warmup 5 \
@@ -353,18 +370,7 @@ session)
   # cpu_omp's thread scaling on this host (issue 14): 1 and 16 threads first (the efficiency), then
   # 8, 4, 2 for the table; the files go into logs.tar.gz (the tool brings back 8 files).
   step lscpu machine.log 10 lscpu
-  for t in 1 16 8 4 2; do
-    step "cpu_omp $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
-      --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 5 \
-      --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
-    # The same team with streaming stores (cpu_omp+streaming, into the same file): whether the
-    # writes' read for ownership is what the largest team waits on.
-    if [ "$t" = 16 ]; then
-      step "cpu_omp 16 threads streaming" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
-        --integrator semi_implicit_euler --grid 1024,2048 --threads 16 --cpu-stream-stores on --render off --frames 40 --warmup 5 \
-        --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t16.h5"
-    fi
-  done
+  cpu_scaling "$LOGS" 25 1024,2048 40 5 1 16 8 4 2
   step "roofline big" sweep.log 60 "$SB" run "${rf[@]}" --backend cuda_naive,cuda_smem,cuda_fused,cuda_march \
     --integrator explicit_euler,semi_implicit_euler --grid 4096,8192 --frames 10 --warmup 2 --diagnostics-every 12
   step "readback" readback.log 20 "$SB" run --backend cuda_smem --integrator explicit_euler --grid 64,2048 \
@@ -403,18 +409,7 @@ minimal)
       --renderer "$renderer"
   done
   step lscpu machine.log 10 lscpu
-  for t in 1 16; do
-    step "cpu_omp $t threads" cpu.log 20 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
-      --integrator semi_implicit_euler --grid 1024 --threads "$t" --render off --frames 30 --warmup 5 \
-      --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
-    # The same team with streaming stores (cpu_omp+streaming, into the same file): whether the
-    # writes' read for ownership is what the largest team waits on.
-    if [ "$t" = 16 ]; then
-      step "cpu_omp 16 threads streaming" cpu.log 20 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
-        --integrator semi_implicit_euler --grid 1024 --threads 16 --cpu-stream-stores on --render off --frames 30 --warmup 5 \
-        --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t16.h5"
-    fi
-  done
+  cpu_scaling "$LOGS" 20 1024 30 5 1 16
   gl_tiles 20
   ;;
 brief)
@@ -448,18 +443,7 @@ brief)
     --out "$LOGS/agree_exact.h5"
   gl_tiles 20
   step lscpu machine.log 10 lscpu
-  for t in 1 16; do
-    step "cpu_omp $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
-      --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 5 \
-      --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t$t.h5"
-    # The same team with streaming stores (cpu_omp+streaming, into the same file): whether the
-    # writes' read for ownership is what the largest team waits on.
-    if [ "$t" = 16 ]; then
-      step "cpu_omp 16 threads streaming" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
-        --integrator semi_implicit_euler --grid 1024,2048 --threads 16 --cpu-stream-stores on --render off --frames 40 --warmup 5 \
-        --diagnostics-every 25 --final-states-max 0 --quiet --out "$LOGS/scaling_t16.h5"
-    fi
-  done
+  cpu_scaling "$LOGS" 25 1024,2048 40 5 1 16
   gpu_ab 60 --backends cuda_naive,gl_compute --integrators explicit_euler --grids 1024
   [ -d "$LOGS/profile" ] && profile_pack "current/*"
   ;;
@@ -494,18 +478,7 @@ cpu)
     --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
     --benchmark_out="$OUT/cpu_reference.json" --benchmark_out_format=json
   # One thread and all 16 first: the two the efficiency needs.
-  for t in 1 16 8 4 2; do
-    step "cpu_omp scaling $t threads" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
-      --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off --frames 40 --warmup 10 \
-      --diagnostics-every 25 --final-states-max 0 --quiet --out "$OUT/scaling_t$t.h5"
-    # The same team with streaming stores (cpu_omp+streaming, into the same file): whether the
-    # writes' read for ownership is what the largest team waits on.
-    if [ "$t" = 16 ]; then
-      step "cpu_omp 16 threads streaming" cpu.log 25 env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp \
-        --integrator semi_implicit_euler --grid 1024,2048 --threads 16 --cpu-stream-stores on --render off --frames 40 --warmup 10 \
-        --diagnostics-every 25 --final-states-max 0 --quiet --out "$OUT/scaling_t16.h5"
-    fi
-  done
+  cpu_scaling "$OUT" 25 1024,2048 40 10 1 16 8 4 2
   ;;
 *)
   echo "unknown phase $phase" >&2
