@@ -185,14 +185,18 @@ sample_clocks() {  # sample_clocks MS: P-state, SM and memory clocks, power and 
 cpu_scaling() {  # cpu_scaling DIR LIMIT GRIDS FRAMES WARMUP THREADS...: cpu_omp into DIR/scaling_t<T>.h5
   # (issue 14), and after the 16-thread team the same team with streaming stores into the same file
   # (cpu_omp+streaming): whether the writes' read for ownership is what the largest team waits on.
-  local dir=$1 limit=$2 grids=$3 frames=$4 warmup=$5 t stores
+  # One thread gets three times the frames: every efficiency divides by its median, and the H200
+  # host's one-thread runs at 2048^2 spread from 44 to 64 ms (p10-p90, results/h200-20261215).
+  local dir=$1 limit=$2 grids=$3 frames=$4 warmup=$5 t stores f
   shift 5
   for t in "$@"; do
+    f=$frames
+    [ "$t" = 1 ] && f=$((frames * 3))
     for stores in off on; do
       [ "$stores" = on ] && [ "$t" != 16 ] && continue
       step "cpu_omp $t threads$([ "$stores" = on ] && echo ' streaming')" cpu.log "$limit" \
         env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp --integrator semi_implicit_euler --grid "$grids" \
-        --threads "$t" --cpu-stream-stores "$stores" --render off --frames "$frames" --warmup "$warmup" \
+        --threads "$t" --cpu-stream-stores "$stores" --render off --frames "$f" --warmup "$warmup" \
         --diagnostics-every 25 --final-states-max 0 --quiet --out "$dir/scaling_t$t.h5"
     done
   done
