@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <memory>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -231,13 +232,20 @@ TEST(CpuOmpSimd, ThreadsArePinnedAndTheCallersMaskIsRestored) {
   EXPECT_TRUE(CPU_EQUAL(&before, &after));
 }
 
+// `springbench run --render off --quiet --backend cpu_omp ARGS` into a new file, opened; a failed
+// run throws with its output (gtest reports it as the test's failure).
+sb::h5::File cpu_omp_sweep(const std::string& args) {
+  const std::string out = sbtest::temp_dir() + "/sweep.h5";
+  auto r = sbtest::run_command(sbtest::springbench() + " run --render off --quiet --backend cpu_omp " + args +
+                               " --out " + out);
+  if (r.status != 0) throw std::runtime_error("springbench run " + args + ": exit " + std::to_string(r.status) + ": " +
+                                              r.output);
+  return sb::h5::File::open_read_only(out);
+}
+
 // Every sweep with a CPU backend records the host's triad bandwidth, and each cpu_omp run its path.
 TEST(CpuOmpSimd, ASweepRecordsTheHostsTriadAndEachRunsPath) {
-  std::string out = sbtest::temp_dir() + "/sweep.h5";
-  auto r = sbtest::run_command(sbtest::springbench() + " run --render off --quiet --backend cpu_omp --cpu-simd scalar "
-                               "--integrator explicit_euler --grid 8 --frames 2 --warmup 1 --out " + out);
-  ASSERT_EQ(r.status, 0) << r.output;
-  sb::h5::File f = sb::h5::File::open_read_only(out);
+  sb::h5::File f = cpu_omp_sweep("--cpu-simd scalar --integrator explicit_euler --grid 8 --frames 2 --warmup 1");
   sb::h5::Location sweep = f.open_group("sweeps/0");
   double all = std::atof(sweep.string_attribute("host_triad_gbs").c_str());
   double one = std::atof(sweep.string_attribute("host_triad_one_thread_gbs").c_str());
@@ -256,11 +264,7 @@ TEST(CpuOmpSimd, ASweepRecordsTheHostsTriadAndEachRunsPath) {
 // Where the team's time went is measured over the counted frames only: the passes of the frames
 // after the warm-up, each thread's time in its rows inside the pass's wall time.
 TEST(CpuOmpSimd, TheTeamsTimeIsMeasuredOverTheCountedFramesOnly) {
-  std::string out = sbtest::temp_dir() + "/team_time.h5";
-  auto r = sbtest::run_command(sbtest::springbench() + " run --render off --quiet --backend cpu_omp --threads 2 "
-                               "--integrator midpoint --grid 40 --frames 4 --warmup 3 --out " + out);
-  ASSERT_EQ(r.status, 0) << r.output;
-  sb::h5::File f = sb::h5::File::open_read_only(out);
+  sb::h5::File f = cpu_omp_sweep("--threads 2 --integrator midpoint --grid 40 --frames 4 --warmup 3");
   sb::h5::Location run = f.open_group("runs/cpu_omp/midpoint/40");
   const long long passes = run.int_attribute("substeps") * run.int_attribute("passes_per_substep") * 4;
   EXPECT_EQ(std::atoll(run.string_attribute("cpu_thread_timed_passes").c_str()), passes);
