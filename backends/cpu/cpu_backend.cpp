@@ -26,10 +26,17 @@ int default_thread_count() {
 #endif
 }
 
-// --cpu-stream-stores on needs a vector kernel: the scalar path stores float by float.
-std::string stream_stores_problem(const BackendOptions& o, cpu_simd::SimdPath path) {
-  if (!o.cpu_stream_stores || path != cpu_simd::SimdPath::Scalar) return "";
-  return "--cpu-stream-stores on: the scalar path (--cpu-simd " + o.cpu_simd + ") has no vector stores to stream";
+// cpu_omp's options on this CPU: the vector path they ask for (and whether --cpu-simd auto chose
+// it), or why they cannot run here. The probe and init both ask, so both refuse alike.
+std::string omp_options_problem(const BackendOptions& o, cpu_simd::SimdPath& path, bool& is_auto) {
+  std::string why_not;
+  if (!cpu_simd::parse_path(o.cpu_simd, is_auto, path))
+    return "--cpu-simd: '" + o.cpu_simd + "' is not " + cpu_simd::kPathChoices;
+  if (!cpu_simd::path_supported(path, &why_not)) return "--cpu-simd " + o.cpu_simd + ": " + why_not;
+  // The scalar path stores float by float: no vector stores to stream.
+  if (o.cpu_stream_stores && path == cpu_simd::SimdPath::Scalar)
+    return "--cpu-stream-stores on: the scalar path (--cpu-simd " + o.cpu_simd + ") has no vector stores to stream";
+  return "";
 }
 
 template <class T>
@@ -113,11 +120,7 @@ class CpuOmpBackend final : public Backend {
     threads_ = options.threads > 0 ? options.threads : default_thread_count();
     bool is_auto = true;
     cpu_simd::SimdPath path = cpu_simd::SimdPath::Scalar;
-    std::string why_not;
-    if (!cpu_simd::parse_path(options.cpu_simd, is_auto, path))
-      throw BackendError("--cpu-simd: '" + options.cpu_simd + "' is not " + cpu_simd::kPathChoices);
-    if (!cpu_simd::path_supported(path, &why_not)) throw BackendError("--cpu-simd " + options.cpu_simd + ": " + why_not);
-    if (std::string why = stream_stores_problem(options, path); !why.empty()) throw BackendError(why);
+    if (std::string why = omp_options_problem(options, path, is_auto); !why.empty()) throw BackendError(why);
     renderer_ = renderer;
     n_ = setup.n();
     sim_.init(setup, threads_, path, is_auto, options.cpu_stream_stores);
@@ -178,11 +181,7 @@ BackendEntry cpu_omp_entry() {
 #ifdef _OPENMP
             bool is_auto = true;
             cpu_simd::SimdPath path = cpu_simd::SimdPath::Scalar;
-            std::string why_not;
-            if (!cpu_simd::parse_path(o.cpu_simd, is_auto, path))
-              return Availability{false, "--cpu-simd '" + o.cpu_simd + "' is not " + cpu_simd::kPathChoices};
-            if (!cpu_simd::path_supported(path, &why_not)) return Availability{false, "--cpu-simd " + o.cpu_simd + ": " + why_not};
-            if (std::string why = stream_stores_problem(o, path); !why.empty()) return Availability{false, why};
+            if (std::string why = omp_options_problem(o, path, is_auto); !why.empty()) return Availability{false, why};
             int t = o.threads > 0 ? o.threads : default_thread_count();
             return Availability{true, std::to_string(t) + " OpenMP threads, " + cpu_simd::path_name(path) + " (" +
                                           std::to_string(cpu_simd::path_lanes(path)) + " float lanes)"};
