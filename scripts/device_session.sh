@@ -21,7 +21,8 @@
 #   and cuda_fused's K
 #   (sweep_stiff.h5); ncu before ($OLD_PROGRAM, if given) and after (profile.tar.gz); both renderers
 #   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads and
-#   the 16-thread team again with streaming stores (logs: scaling_t*.h5); the big grids; the readback path; springbench agree, exact and fast;
+#   the 16-thread team again with streaming stores (logs: scaling_t*.h5); the big grids; the
+#   readback path; springbench agree, exact and fast;
 #   cpu_omp against the scalar reference at 512^2 on one thread (logs: cpu_reference.json); the A/B
 #   gate of the bundle's two microbenchmark builds on this card (logs: ab/, ab_commits.txt; brief too).
 # PHASE brief (~330 s): the session's essentials when little device time is left: the GPU tests,
@@ -43,8 +44,8 @@
 #   microbenchmark run (cpu_reference.json, the ratio in cpu.log); cpu_omp's thread scaling at
 #   1024^2 and 2048^2, semi-implicit Euler, rendering off, threads pinned, one file per thread count
 #   (scaling_t<T>.h5, for report.py --scaling; scaling_t16.h5 also holds cpu_omp+streaming, the
-#   same team with --cpu-stream-stores on: cpu_scaling below). libgomp's default wait policy (a short spin, then
-#   sleep) instead of this script's passive one: passive wakes every thread at every pass, and an
+#   same team with --cpu-stream-stores on: cpu_scaling below). libgomp's default wait policy (a
+#   short spin, then sleep) instead of this script's passive one: passive wakes every thread at every pass, and an
 #   active policy would leave the triad's idle threads spinning beside a one-thread run.
 #
 # Output under $OUT (at most 8 files come back): HDF5 files, logs.tar.gz, snapshots.tar.gz, and
@@ -180,8 +181,6 @@ sample_clocks() {  # sample_clocks MS: P-state, SM and memory clocks, power and 
     -lms "$1" >"$LOGS/clocks.csv" 2>&1 &
   clock_sampler=$!
 }
-# gl_compute's work groups as tiles of the grid beside the default 256 consecutive nodes (the
-# roofline's run), at 2048^2: whether the tiles' neighbour re-reads from their own L1 pay.
 cpu_scaling() {  # cpu_scaling DIR LIMIT GRIDS FRAMES WARMUP THREADS...: cpu_omp into DIR/scaling_t<T>.h5
   # (issue 14), and after the 16-thread team the same team with streaming stores into the same file
   # (cpu_omp+streaming): whether the writes' read for ownership is what the largest team waits on.
@@ -201,7 +200,8 @@ cpu_scaling() {  # cpu_scaling DIR LIMIT GRIDS FRAMES WARMUP THREADS...: cpu_omp
     done
   done
 }
-
+# gl_compute's work groups as tiles of the grid beside the default 256 consecutive nodes (the
+# roofline's run), at 2048^2: whether the tiles' neighbour re-reads from their own L1 pay.
 gl_tiles() {  # gl_tiles LIMIT
   step "gl tiles" sweep.log "$1" bash -c "for w in 32x8 64x4 32x16 16x16; do \
     $SB run --backend gl_compute --integrator explicit_euler,semi_implicit_euler --grid 2048 --frames 30 --warmup 5 \
