@@ -10,12 +10,14 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <type_traits>
 #include <stdexcept>
 #include <vector>
 
+#include "cluster.hpp"
 #include "core/model.hpp"
 #include "fused.hpp"
 #include "march.hpp"
@@ -26,7 +28,7 @@
 namespace sb {
 namespace gpu {
 
-enum class KernelVariant { Naive, Smem, Fused, March };
+enum class KernelVariant { Naive, Smem, Fused, March, Cluster };
 
 template <PassKind K>
 void emulate_naive_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
@@ -139,10 +141,84 @@ inline void emulate_fused_launch(Integrator integrator, const FusedArgs& f, cons
     }
 }
 
+// One pass of cuda_cluster's block `rank`: each node it owns, its quad's four lanes' springs and
+// then lane 0's sum and update (the device's shuffles hand lane 0 the same values).
+template <PassKind K, class Map>
+void emulate_cluster_pass(const ClusterLayout& l, int rank, const ModelParams<float>& p, const PassArgs& a,
+                          const Map& map) {
+  const ClusterSource<Map> src{a.src_pos, a.src_vel, l, map};
+  const int count = l.rows_of(rank) * l.n;
+  for (int node = 0; node < count; ++node) {
+    const int ix = node % l.n, iy = l.first_row(rank) + node / l.n;
+    if constexpr (kEvaluatesForcesOnce<K>) {
+      vec3<float> springs[kNeighbourCount];
+      for (int lane = 0; lane < kClusterLanes; ++lane) {
+        vec3<float> mine[kClusterLaneSprings];
+        cluster_lane_springs<K>(ix, iy, lane, p, src, mine);
+        for (int j = 0; j < kClusterLaneSprings; ++j) springs[lane * kClusterLaneSprings + j] = mine[j];
+      }
+      cluster_node_finish<K>(ix, iy, node, p, a, src, springs);
+    } else {
+      node_pass<K>(ix, iy, node, p, a, src);
+    }
+  }
+}
+
+// One cuda_cluster launch over a cluster of `blocks` blocks: every block's planes (NaN first, so a
+// cell nobody loaded or wrote shows up in the results) loaded with its rows, each pass over every
+// block before the next pass (the cluster barrier), the rows stored back. A block reaches another's
+// planes through a map from its own addresses to the same offset in the other's, as DSMEM does.
+inline void emulate_cluster_launch(Integrator integrator, const FusedArgs& f, const ModelParams<float>& fixed,
+                                   int blocks) {
+  const ClusterLayout l = cluster_layout(fixed.n, blocks);
+  const size_t block_cells = static_cast<size_t>(cluster_block_bytes(integrator, fixed.n, blocks) / sizeof(F4));
+  const float nan = std::nanf("");
+  std::vector<F4> smem(block_cells * static_cast<size_t>(blocks), F4{nan, nan, nan, nan});
+  std::vector<StateBuffers> planes;
+  for (int r = 0; r < blocks; ++r)
+    planes.push_back(carve_planes(smem.data() + block_cells * r, static_cast<size_t>(l.plane_cells()), integrator));
+  auto rows = [&](int r, auto&& each) {
+    const size_t first = static_cast<size_t>(l.first_row(r)) * static_cast<size_t>(l.n);
+    for (int c = 0; c < l.rows_of(r) * l.n; ++c) each(first + c, c);
+  };
+  for (int r = 0; r < blocks; ++r)
+    rows(r, [&](size_t node, int c) {
+      planes[r].pos[c] = f.src_pos[node];
+      planes[r].vel[c] = f.src_vel[node];
+    });
+  for (int s = 0; s < f.substeps; ++s) {
+    const ModelParams<float> p = with_drag(fixed, f.drags + s);
+    std::vector<std::array<Pass, 4>> passes(static_cast<size_t>(blocks));
+    int count = 0;
+    for (int r = 0; r < blocks; ++r) {
+      Pass block_passes[4];
+      count = substep_passes(integrator, planes[r], block_passes);
+      std::copy(block_passes, block_passes + 4, passes[r].begin());
+    }
+    for (int k = 0; k < count; ++k)
+      for (int r = 0; r < blocks; ++r) {
+        const F4* base = smem.data() + block_cells * r;
+        auto map = [&smem, base, block_cells](const F4* mine, int rank) {
+          return smem.data() + block_cells * rank + (mine - base);
+        };
+        dispatch_pass_kind(passes[r][k].kind, [&](auto kind) {
+          emulate_cluster_pass<decltype(kind)::value>(l, r, p, passes[r][k].args, map);
+        });
+      }
+    for (StateBuffers& b : planes) end_substep(b);
+  }
+  for (int r = 0; r < blocks; ++r)
+    rows(r, [&](size_t node, int c) {
+      f.dst_pos[node] = planes[r].pos[c];
+      f.dst_vel[node] = planes[r].vel[c];
+    });
+}
+
 // A whole run, as the CUDA backend does it, on host memory.
 class HostEmulator {
  public:
-  // fuse: cuda_fused's substeps per launch (the other variants ignore it).
+  // fuse: cuda_fused's and cuda_cluster's substeps per launch (the other variants ignore it). For
+  // cuda_cluster, block_x is the cluster's blocks (its threads per block change nothing here).
   HostEmulator(KernelVariant variant, int block_x, int block_y, int fuse = 4)
       : variant_(variant), bw_(block_x), bh_(block_y), fuse_(fuse) {
     if (bw_ < 1 || bh_ < 1) throw std::invalid_argument("HostEmulator: block shape must be at least 1 x 1");
@@ -177,6 +253,9 @@ class HostEmulator {
     if (variant_ == KernelVariant::Fused)
       for_each_frame_launch(integrator, bufs_, substeps, fuse_, drags.data(),
                             [&](const FusedArgs& f) { emulate_fused_launch(integrator, f, fixed, bw_, bh_); });
+    else if (variant_ == KernelVariant::Cluster)
+      for_each_frame_launch(integrator, bufs_, substeps, fuse_, drags.data(),
+                            [&](const FusedArgs& f) { emulate_cluster_launch(integrator, f, fixed, bw_); });
     else
       for_each_frame_pass(integrator, bufs_, substeps, drags.data(),
                           [&](const Pass& pass) { emulate_pass(variant_, pass, fixed, bw_, bh_); });

@@ -26,25 +26,54 @@ __device__ __forceinline__ void begin_dependent_pass() {
 }
 
 // Launches kernel<<<grid, block, smem, stream>>>(args...), with the programmatic-serialization
-// attribute when `pdl`, and checks the launch: a failure is one line naming the kernel, `detail`
-// and the launch's file and line (SB_LAUNCH_KERNEL passes them).
+// attribute when `pdl` and, when `cluster_blocks` > 0, as clusters of that many blocks along x
+// (cuda_cluster: then the grid is one cluster), and checks the launch: a failure is one line naming
+// the kernel, `detail` and the launch's file and line (SB_LAUNCH_KERNEL and SB_LAUNCH_CLUSTER_KERNEL
+// pass them).
 template <class... Params, class... Args>
-void launch_kernel(const char* file, int line, const char* name, const char* detail, void (*kernel)(Params...),
-                   dim3 grid, dim3 block, size_t smem, cudaStream_t stream, bool pdl, Args... args) {
-  cudaLaunchAttribute attribute{};
-  attribute.id = cudaLaunchAttributeProgrammaticStreamSerialization;
-  attribute.val.programmaticStreamSerializationAllowed = 1;
+void launch_kernel_ex(const char* file, int line, const char* name, const char* detail, void (*kernel)(Params...),
+                      dim3 grid, dim3 block, size_t smem, cudaStream_t stream, bool pdl, unsigned cluster_blocks,
+                      Args... args) {
+  cudaLaunchAttribute attributes[2]{};
+  unsigned count = 0;
+  if (pdl) {
+    attributes[count].id = cudaLaunchAttributeProgrammaticStreamSerialization;
+    attributes[count].val.programmaticStreamSerializationAllowed = 1;
+    ++count;
+  }
+  if (cluster_blocks > 0) {
+    attributes[count].id = cudaLaunchAttributeClusterDimension;
+    attributes[count].val.clusterDim.x = cluster_blocks;
+    attributes[count].val.clusterDim.y = 1;
+    attributes[count].val.clusterDim.z = 1;
+    ++count;
+  }
   cudaLaunchConfig_t config{};
   config.gridDim = grid;
   config.blockDim = block;
   config.dynamicSmemBytes = smem;
   config.stream = stream;
-  config.attrs = pdl ? &attribute : nullptr;
-  config.numAttrs = pdl ? 1 : 0;
+  config.attrs = count > 0 ? attributes : nullptr;
+  config.numAttrs = count;
   check_launch(cudaLaunchKernelEx(&config, kernel, args...), name, detail, file, line);
+}
+
+template <class... Params, class... Args>
+void launch_kernel(const char* file, int line, const char* name, const char* detail, void (*kernel)(Params...),
+                   dim3 grid, dim3 block, size_t smem, cudaStream_t stream, bool pdl, Args... args) {
+  launch_kernel_ex(file, line, name, detail, kernel, grid, block, smem, stream, pdl, 0u, args...);
+}
+
+// One cluster of `blocks` blocks: the whole grid of the launch.
+template <class... Params, class... Args>
+void launch_cluster_kernel(const char* file, int line, const char* name, const char* detail, void (*kernel)(Params...),
+                           unsigned blocks, dim3 block, size_t smem, cudaStream_t stream, bool pdl, Args... args) {
+  launch_kernel_ex(file, line, name, detail, kernel, dim3(blocks), block, smem, stream, pdl, blocks, args...);
 }
 
 }  // namespace gpu
 }  // namespace sb
 
 #define SB_LAUNCH_KERNEL(name, detail, ...) ::sb::gpu::launch_kernel(__FILE__, __LINE__, name, detail, __VA_ARGS__)
+#define SB_LAUNCH_CLUSTER_KERNEL(name, detail, ...) \
+  ::sb::gpu::launch_cluster_kernel(__FILE__, __LINE__, name, detail, __VA_ARGS__)

@@ -38,8 +38,15 @@ inline const char* cuda_math_description(CudaMath m) {
                "cpu_naive (built with -ffp-contract=off) does: bit-identical to it";
 }
 
+// cuda_cluster's launch: a cluster of `blocks` blocks (0: none fits the card for this grid) with
+// `bytes_per_block` of dynamic shared memory each.
+struct ClusterChoice {
+  int blocks;
+  size_t bytes_per_block;
+};
+
 struct KernelSet {
-  const char* variant;      // "naive", "smem", "fused" or "march"
+  const char* variant;      // "naive", "smem", "fused", "march" or "cluster"
   const char* description;  // for run attributes
   CudaMath math;
   int default_block_x, default_block_y;  // the block shape without --block
@@ -63,6 +70,11 @@ struct KernelSet {
   // blocks for n (null: ceil(n / bw) x ceil(n / bh)).
   int required_block_x = 0;
   void (*grid_blocks)(int n, int bw, int bh, int& blocks_x, int& blocks_y) = nullptr;
+  // cuda_cluster: the grid resident in one cluster's shared memory, so that a launch runs as many
+  // substeps as it is given (no halo grows) and its memory depends on n and the cluster, not on the
+  // block: the cluster a launch of blocks of `threads` uses for an n x n grid on the current device.
+  // Null for the others.
+  ClusterChoice (*cluster)(Integrator integrator, int n, int threads) = nullptr;
 };
 
 const KernelSet& naive_kernels_exact();
@@ -73,6 +85,8 @@ const KernelSet& fused_kernels_exact();
 const KernelSet& fused_kernels_fast();
 const KernelSet& march_kernels_exact();
 const KernelSet& march_kernels_fast();
+const KernelSet& cluster_kernels_exact();
+const KernelSet& cluster_kernels_fast();
 
 }  // namespace gpu
 }  // namespace sb

@@ -17,8 +17,8 @@
 # PHASE session (~540 s): the essentials of issues 12, 13 and 14 in one call, the most important
 #   first: the GPU tests; the roofline of every CUDA backend and gl_compute (sweep_roofline.h5),
 #   and gl_compute with tiles of the grid as work groups (logs: gl_tile_WxH.h5; brief and minimal too);
-#   stiff_cloth's 16 substeps with frames as graphs and launched, with dependent launches (--cuda-pdl)
-#   and cuda_fused's K
+#   stiff_cloth's 16 substeps with frames as graphs and launched, with dependent launches (--cuda-pdl),
+#   cuda_cluster's frame in one launch at 64^2 and 128^2, and cuda_fused's K
 #   (sweep_stiff.h5); ncu before ($OLD_PROGRAM, if given) and after (profile.tar.gz); both renderers
 #   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads and
 #   the 16-thread team again with streaming stores (logs: scaling_t*.h5); the big grids; the
@@ -207,6 +207,13 @@ gl_tiles() {  # gl_tiles LIMIT
     $SB run --backend gl_compute --integrator explicit_euler,semi_implicit_euler --grid 2048 --frames 30 --warmup 5 \
       --render off --workgroup \$w --diagnostics-every 12 --final-states-max 0 --quiet --out $LOGS/gl_tile_\$w.h5 || exit 1; done"
 }
+# cuda_cluster (issue 12 item 4): stiff_cloth's 16 substeps as one launch per frame, at the small
+# grids it holds, with graphs, launched and dependent, beside the other kernels in sweep_stiff.h5.
+stiff_cluster() {  # stiff_cluster LIMIT GRIDS INTEGRATORS
+  step "stiff cluster" sweep.log "$1" bash -c "for o in '' '--cuda-graph off' '--cuda-pdl on'; do \
+    $SB run --backend cuda_cluster --scenario stiff_cloth --integrator $3 --grid $2 --frames 40 --warmup 5 \
+      --render off --final-states-max 0 --quiet \$o --out $OUT/sweep_stiff.h5 || exit 1; done"
+}
 gpu_ab() {  # gpu_ab LIMIT PERF_AB_OPTIONS...: issue 17's A/B gate on this card, the bundle's two builds
   [ -x "$BIN/springbench_microbench_base" ] && [ -x "$BIN/springbench_microbench_head" ] || return 0
   step "gpu a/b" ab.log "$1" "$PWD/scripts/perf_ab.sh" --binaries "$BIN/springbench_microbench_base" \
@@ -348,6 +355,7 @@ session)
   step "stiff" sweep.log 30 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem,cuda_fused,cuda_march
   step "stiff nograph" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_naive,cuda_smem --cuda-graph off
   step "stiff pdl" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_naive,cuda_march,cuda_fused --cuda-pdl on
+  stiff_cluster 30 64,128 semi_implicit_euler,rk4
   for k in 1 2 8; do step "stiff k$k" sweep.log 15 "$SB" run "${st[@]}" --backend cuda_fused --fuse $k; done
   step "stiff fast" sweep.log 20 "$SB" run "${st[@]}" --backend cuda_smem,cuda_fused --cuda-math fast
   step "stiff fast k8" sweep.log 15 "$SB" run "${st[@]}" --backend cuda_fused --fuse 8 --cuda-math fast
@@ -405,6 +413,7 @@ minimal)
     --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march --out "$OUT/sweep_stiff.h5"
   step "stiff pdl" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64 \
     --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march --cuda-pdl on --out "$OUT/sweep_stiff.h5"
+  stiff_cluster 15 64 semi_implicit_euler
   rc=(run --integrator explicit_euler --grid 64,2048 --frames 30 --warmup 5 --diagnostics-every 50 --render on
       --final-states-max 0 --quiet --out "$OUT/render.h5")
   for renderer in compute points; do
@@ -443,6 +452,7 @@ brief)
   step "stiff pdl" sweep.log 20 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64,2048 \
     --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march,cuda_fused --cuda-pdl on \
     --out "$OUT/sweep_stiff.h5"
+  stiff_cluster 20 64,128 semi_implicit_euler
   step agree agree.log 30 "$SB" agree --backend cuda_naive,cuda_smem,cuda_fused,cuda_march --grid 32 --frames 50 \
     --out "$LOGS/agree_exact.h5"
   gl_tiles 20

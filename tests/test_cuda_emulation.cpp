@@ -16,6 +16,7 @@
 
 #include "core/backend.hpp"
 #include "core/model.hpp"
+#include "cuda/cluster.hpp"
 #include "cuda/host_emulation.hpp"
 #include "cuda/march.hpp"
 #include "cuda/pass_schedule.hpp"
@@ -424,6 +425,109 @@ TEST(CudaEmulation, FusedKernelMatchesCpuNaiveBitForBit) {
         expect_identical(ref, emulate(KernelVariant::Fused, setup, 6, b, fuse), what);
       }
   }
+}
+
+// cuda_cluster's rows: every node has exactly one owner, and its cell lies inside the owner's
+// planes, for clusters that do and do not divide the grid and clusters with more blocks than rows.
+TEST(CudaEmulation, ClusterLayoutGivesEveryNodeOneCellOfOneBlock) {
+  for (int n : {4, 20, 37, 64})
+    for (int blocks : {1, 2, 5, 16}) {
+      SCOPED_TRACE("n " + std::to_string(n) + ", " + std::to_string(blocks) + " blocks");
+      const sb::gpu::ClusterLayout l = sb::gpu::cluster_layout(n, blocks);
+      std::set<std::pair<int, int>> cells;  // (owner, cell)
+      int owned = 0;
+      for (int r = 0; r < blocks; ++r) owned += l.rows_of(r);
+      EXPECT_EQ(owned, n);
+      for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) {
+          const int r = l.owner(y), c = l.cell(x, y);
+          ASSERT_GE(r, 0);
+          ASSERT_LT(r, blocks);
+          ASSERT_GE(y, l.first_row(r));
+          ASSERT_LT(y, l.first_row(r) + l.rows_of(r));
+          ASSERT_GE(c, 0);
+          ASSERT_LT(c, l.rows_of(r) * n);
+          EXPECT_TRUE(cells.insert({r, c}).second) << "node (" << x << ", " << y << ") shares a cell";
+        }
+      EXPECT_EQ(sb::gpu::cluster_block_bytes(Integrator::Rk4, n, blocks),
+                10ull * sizeof(F4) * static_cast<unsigned long long>(l.rows * n));
+    }
+}
+
+// cuda_cluster: the grid in one cluster's planes for a whole launch, a node's springs split over
+// four lanes. Every integrator; clusters of 16 blocks (on 20^2 the last six own no rows), 5 (does
+// not divide either grid) and 1; a launch per substep, per frame, and 3 substeps that do not divide
+// a frame of 8; the pinned corners, the drag and the colliders in every band of rows.
+TEST(CudaEmulation, ClusterKernelMatchesCpuNaiveBitForBit) {
+  sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : {20, 37}) {
+      RunSetup setup(sc, n, in);
+      HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      check_reference(setup, ref);
+      for (int blocks : {16, 5, 1})
+        for (int fuse : {1, sc.substeps}) {
+          if (blocks == 1 && n == 37 && fuse == 1) continue;  // one block and one substep: covered at 20
+          std::string what = std::string("cluster ") + sb::integrator_info(in).name + " n " + std::to_string(n) + ", " +
+                             std::to_string(blocks) + " blocks, k " + std::to_string(fuse);
+          expect_identical(ref, emulate(KernelVariant::Cluster, setup, kFrames, {blocks, 1024}, fuse), what);
+        }
+    }
+  sc.substeps = 8;
+  for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Verlet, Integrator::Rk4}) {
+    RunSetup setup(sc, 37, in);
+    HostState ref = sbtest::run_backend("cpu_naive", setup, 6);
+    for (int fuse : {8, 3}) {
+      std::string what = std::string("cluster ") + sb::integrator_info(in).name + " 8 substeps, k " + std::to_string(fuse);
+      expect_identical(ref, emulate(KernelVariant::Cluster, setup, 6, {16, 1024}, fuse), what);
+    }
+  }
+}
+
+// The cluster emulation's planes start as NaN and a block reads its neighbours through the map: a
+// map that sends every read to block 0 (as a kernel that ignored the owner would) changes the
+// results, so the comparisons above would catch it.
+TEST(CudaEmulation, AClusterReadFromTheWrongBlockWouldShowUp) {
+  sb::Scenario sc = sbtest::everything_scenario();
+  sc.substeps = 1;  // a frame of cpu_naive is the one pass below
+  RunSetup setup(sc, 20, Integrator::SemiImplicitEuler);
+  const HostState ref = sbtest::run_backend("cpu_naive", setup, 1);
+  std::vector<F4> pos, vel;
+  sb::gpu::initial_arrays(setup, pos, vel);
+  std::vector<F4> out_pos(pos.size(), F4{0, 0, 0, 0}), out_vel(vel.size(), F4{0, 0, 0, 0});
+  const sb::gpu::SubstepDrag drag = sb::gpu::drag_of(setup.params<float>(0, 0));
+  const sb::ModelParams<float> p = sb::gpu::with_drag(sb::convert_params<float>(setup.base_params()), &drag);
+  const sb::gpu::ClusterLayout l = sb::gpu::cluster_layout(20, 4);
+  const size_t block_cells = sb::gpu::cluster_block_bytes(Integrator::SemiImplicitEuler, 20, 4) / sizeof(F4);
+  std::vector<F4> smem(4 * block_cells);
+  std::vector<sb::gpu::StateBuffers> planes;
+  for (int r = 0; r < 4; ++r) {
+    planes.push_back(sb::gpu::carve_planes(smem.data() + r * block_cells, l.plane_cells(), Integrator::SemiImplicitEuler));
+    for (int c = 0; c < l.rows_of(r) * 20; ++c) {
+      planes[r].pos[c] = pos[l.first_row(r) * 20 + c];
+      planes[r].vel[c] = vel[l.first_row(r) * 20 + c];
+    }
+  }
+  auto run = [&](bool wrong) {
+    for (int r = 0; r < 4; ++r) {
+      const F4* base = smem.data() + r * block_cells;
+      auto map = [&, base, wrong](const F4* mine, int rank) {
+        return smem.data() + block_cells * (wrong ? 0 : rank) + (mine - base);
+      };
+      sb::gpu::Pass passes[4];
+      sb::gpu::substep_passes(Integrator::SemiImplicitEuler, planes[r], passes, &drag);
+      sb::gpu::emulate_cluster_pass<PassKind::SemiImplicitEuler>(l, r, p, passes[0].args, map);
+      for (int c = 0; c < l.rows_of(r) * 20; ++c) out_pos[l.first_row(r) * 20 + c] = planes[r].pos_out[c];
+    }
+    int differ = 0;
+    for (size_t i = 0; i < out_pos.size(); ++i) {
+      const sb::dvec3 x{out_pos[i].x, out_pos[i].y, out_pos[i].z};
+      if (!(x.x == ref.x[i].x && x.y == ref.x[i].y && x.z == ref.x[i].z)) ++differ;
+    }
+    return differ;
+  };
+  EXPECT_EQ(run(false), 0) << "the right map must give cpu_naive's first substep";
+  EXPECT_GT(run(true), 0);
 }
 
 // The fused emulation's tile starts as NaN: a tile cell that the load skipped (here thread 0's

@@ -352,6 +352,10 @@ TEST(CudaGpu, SanitizerSmallGrid) {
         std::string what = std::string(name) + " " + sb::integrator_info(in).name + " block " + b.text();
         expect_agreement(naive, bound, sbtest::run_backend(name, setup, 3, with_block(b)), what);
       }
+    if (sb::find_backend("cuda_cluster")->create)  // one cluster's shared memory, read across its blocks
+      for (BlockShape b : {BlockShape{32, 32}, BlockShape{32, 2}})
+        expect_agreement(naive, bound, sbtest::run_backend("cuda_cluster", setup, 3, with_block(b)),
+                         std::string("cuda_cluster ") + sb::integrator_info(in).name + " block " + b.text());
   }
 }
 
@@ -396,6 +400,75 @@ TEST(CudaGpu, BadBlockShapesAreRefusedWithTheReason) {
     } catch (const sb::BackendError& e) {
       EXPECT_NE(std::string(e.what()).find("--block " + b.text()), std::string::npos) << e.what();
     }
+  }
+}
+
+// cuda_cluster: the grid in one cluster's shared memory for a whole frame. Bit-identical to
+// cpu_naive for every integrator on grids whose rows do and do not divide among the cluster's
+// blocks; at 37^2 also launched pass by pass, with dependent launches, a launch per substep, and
+// blocks of 64 threads (several rounds of quads per pass); fast math within the bound, and not
+// identical.
+TEST(CudaGpu, ClusterAgreesWithCpuNaiveBitForBit) {
+  SKIP_WITHOUT_BACKEND("cuda_cluster");
+  const sb::Scenario sc = sbtest::everything_scenario();
+  sb::BackendOptions launched = sbtest::render_off(), pdl = sbtest::render_off(), per_substep = sbtest::render_off();
+  launched.cuda_graph = false;
+  pdl.cuda_pdl = true;
+  per_substep.fuse_substeps = 1;
+  sb::BackendOptions fast = sbtest::render_off();
+  fast.cuda_math = "fast";
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : {20, 37, 64}) {
+      RunSetup setup(sc, n, in);
+      HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+      AgreementBound bound = agreement_bound(naive, sbtest::run_backend("cpu_f64", setup, kFrames));
+      const std::string what = std::string("cuda_cluster ") + sb::integrator_info(in).name + " " + std::to_string(n) + "^2";
+      expect_agreement(naive, bound, sbtest::run_backend("cuda_cluster", setup, kFrames), what);
+      if (n != 37) continue;
+      expect_agreement(naive, bound, sbtest::run_backend("cuda_cluster", setup, kFrames, launched), what + " +nograph");
+      expect_agreement(naive, bound, sbtest::run_backend("cuda_cluster", setup, kFrames, pdl), what + " +pdl");
+      expect_agreement(naive, bound, sbtest::run_backend("cuda_cluster", setup, kFrames, per_substep), what + " +k1");
+      expect_agreement(naive, bound, sbtest::run_backend("cuda_cluster", setup, kFrames, with_block({32, 2})),
+                       what + " block 32x2");
+      HostState got = sbtest::run_backend("cuda_cluster", setup, kFrames, fast);
+      expect_agreement(naive, bound, got, what + " +fast", false);
+      EXPECT_FALSE(sbtest::compare_states(naive, got).identical) << what << "+fast: identical to the exact kernels";
+    }
+}
+
+// A frame of 16 substeps is one launch of one cluster; a grid whose state the cluster's shared
+// memory cannot hold, and a block that is not whole warps, are refused before anything runs.
+TEST(CudaGpu, ClusterRunsAFrameAsOneLaunchAndRefusesWhatDoesNotFit) {
+  SKIP_WITHOUT_BACKEND("cuda_cluster");
+  sb::Scenario sc = sbtest::everything_scenario();
+  sc.substeps = 16;
+  RunSetup setup(sc, 64, Integrator::SemiImplicitEuler);
+  std::unique_ptr<sb::Backend> b = sb::find_backend("cuda_cluster")->create();
+  b->init(setup, sbtest::render_off(), nullptr);
+  auto at = b->run_attributes();
+  EXPECT_EQ(at["launches_per_frame"], "1");
+  EXPECT_EQ(at["fuse_substeps"], "16");
+  const int blocks = std::atoi(at["cluster_blocks"].c_str());
+  EXPECT_GE(blocks, 1);
+  EXPECT_EQ(at["grid_blocks"], std::to_string(blocks) + "x1");
+  EXPECT_EQ(std::atoi(at["rows_per_block"].c_str()), (64 + blocks - 1) / blocks);
+  b->step(0);
+  EXPECT_GT(b->last_frame_times().sim_ms, 0);
+
+  RunSetup big(sbtest::everything_scenario(), 300, Integrator::SemiImplicitEuler);
+  try {
+    sb::find_backend("cuda_cluster")->create()->init(big, sbtest::render_off(), nullptr);
+    FAIL() << "300^2 accepted";
+  } catch (const sb::BackendError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("grid 300^2"), std::string::npos) << m;
+    EXPECT_NE(m.find("holds grids up to"), std::string::npos) << m;
+  }
+  try {
+    sb::find_backend("cuda_cluster")->create()->init(setup, with_block({48, 1}), nullptr);
+    FAIL() << "48x1 accepted";
+  } catch (const sb::BackendError& e) {
+    EXPECT_NE(std::string(e.what()).find("whole warps"), std::string::npos) << e.what();
   }
 }
 

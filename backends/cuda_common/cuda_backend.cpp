@@ -7,6 +7,7 @@
 #include <memory>
 #include <vector>
 
+#include "cuda/cluster.hpp"
 #include "cuda/pass_schedule.hpp"
 #include "cuda/state_layout.hpp"
 #include "cuda_check.hpp"
@@ -111,11 +112,13 @@ class CudaBackend final : public Backend {
     int optin = 0;
     SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device_));
     fused_ = kernels_->launch_substeps != nullptr;
+    resident_ = kernels_->cluster != nullptr;
     fuse_ = fused_ ? options.fuse_substeps : 1;
     if (fuse_ < 0) throw BackendError("--fuse " + std::to_string(fuse_) + ": at least 1 substep per launch");
     bw_ = options.block_x > 0 ? options.block_x : kernels_->default_block_x;
     bh_ = options.block_y > 0 ? options.block_y : kernels_->default_block_y;
-    if (fused_) choose_fused_shape(options, setup.substeps(), static_cast<size_t>(optin));
+    if (resident_ && fuse_ == 0) fuse_ = setup.substeps();  // cuda_cluster: a frame per launch
+    else if (fused_) choose_fused_shape(options, setup.substeps(), static_cast<size_t>(optin));
     const int per_launch = std::min(fuse_, setup.substeps());
     const std::string block = "--block " + shape_text(bw_, bh_);
     if (bw_ < 1 || bh_ < 1 || bw_ * bh_ > 1024)
@@ -123,7 +126,12 @@ class CudaBackend final : public Backend {
     if (kernels_->required_block_x > 0 && bw_ != kernels_->required_block_x)
       throw BackendError(block + ": the " + std::string(kernels_->variant) + " kernel runs blocks " +
                          std::to_string(kernels_->required_block_x) + " threads wide (one warp per row of the block)");
-    if (kernels_->grid_blocks) {
+    if (resident_) {
+      if ((bw_ * bh_) % 32 != 0)
+        throw BackendError(block + ": the " + std::string(kernels_->variant) +
+                           " kernel runs whole warps (a multiple of 32 threads per block)");
+      choose_cluster(what, static_cast<size_t>(optin));
+    } else if (kernels_->grid_blocks) {
       kernels_->grid_blocks(n_, bw_, bh_, blocks_x_, blocks_y_);
     } else {
       blocks_x_ = (n_ + bw_ - 1) / bw_;
@@ -136,7 +144,7 @@ class CudaBackend final : public Backend {
     // What the kernels of this integrator allow for this block shape.
     PassKind kinds[2];
     const int kind_count = integrator_pass_kinds(integrator_, kinds);
-    smem_bytes_ = kernels_->shared_bytes(integrator_, bw_, bh_, per_launch);
+    if (!resident_) smem_bytes_ = kernels_->shared_bytes(integrator_, bw_, bh_, per_launch);
     registers_ = 0;
     for (int k = 0; k < kind_count; ++k) {
       cudaFuncAttributes attr{};
@@ -154,7 +162,7 @@ class CudaBackend final : public Backend {
                            device_name_ + " allows at most " + format_bytes(double(optin)) + ": use a smaller block" +
                            (fused_ ? " or fewer substeps per launch" : ""));
     }
-    if (smem_bytes_ > (size_t(48) << 10)) kernels_->allow_shared_bytes(smem_bytes_);
+    if (smem_bytes_ > (size_t(48) << 10) || resident_) kernels_->allow_shared_bytes(smem_bytes_);
 
     // The card's copy bandwidth, once per process and before this run allocates anything.
     (void)copy_bandwidth(device_);
@@ -221,6 +229,26 @@ class CudaBackend final : public Backend {
     times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
     times_.render_ms = 0;
     bufs_ = after;
+  }
+
+  // cuda_cluster: the largest cluster the card schedules whose blocks hold the grid's state (its
+  // blocks, one band of rows each, and their shared memory), or the reason there is none.
+  void choose_cluster(const std::string& what, size_t optin) {
+    const ClusterChoice c = kernels_->cluster(integrator_, n_, bw_ * bh_);
+    if (c.blocks < 1) {
+      if (c.bytes_per_block <= optin)
+        throw BackendError(what + ": no cluster of the " + std::string(kernels_->variant) + " kernel with " +
+                           std::to_string(bw_ * bh_) + "-thread blocks can be scheduled on " + device_name_);
+      int largest = 0;  // the largest grid whose state fits a cluster of the most blocks
+      while (static_cast<size_t>(cluster_block_bytes(integrator_, largest + 1, kClusterMaxBlocks)) <= optin) ++largest;
+      throw BackendError(what + ": its state needs " + format_bytes(double(c.bytes_per_block)) +
+                         " of shared memory per block of a " + std::to_string(kClusterMaxBlocks) + "-block cluster, " +
+                         device_name_ + " allows " + format_bytes(double(optin)) + ": " + name_ +
+                         " holds grids up to " + std::to_string(largest) + "^2 with this integrator");
+    }
+    blocks_x_ = c.blocks;
+    blocks_y_ = 1;
+    smem_bytes_ = c.bytes_per_block;
   }
 
   // cuda_fused without --fuse (0) or --block: the most substeps per launch, up to kAutoFuse, and the
@@ -337,6 +365,10 @@ class CudaBackend final : public Backend {
     if (render_path_ != "none") a["render_path"] = render_path_;
     if (smem_bytes_ > 0) a["shared_memory_per_block_bytes"] = std::to_string(smem_bytes_);
     if (fused_) a["fuse_substeps"] = std::to_string(fuse_);
+    if (resident_) {
+      a["cluster_blocks"] = std::to_string(blocks_x_);
+      a["rows_per_block"] = std::to_string(cluster_layout(n_, blocks_x_).rows);
+    }
     if (render_path_ == "interop")
       a["render_timer"] =
           "host clock around cudaGraphicsMapResources + device-to-device copy + unmap, plus the renderer's GL time "
@@ -368,7 +400,8 @@ class CudaBackend final : public Backend {
   size_t nodes_ = 0;
   Integrator integrator_ = Integrator::ExplicitEuler;
   int bw_ = 8, bh_ = 8, blocks_x_ = 0, blocks_y_ = 0;
-  bool fused_ = false;  // cuda_fused: launches of up to fuse_ substeps
+  bool fused_ = false;  // cuda_fused and cuda_cluster: launches of up to fuse_ substeps
+  bool resident_ = false;  // cuda_cluster: the grid in one cluster of blocks_x_ blocks
   int fuse_ = 1;
   int device_ = 0;
   std::string device_name_;

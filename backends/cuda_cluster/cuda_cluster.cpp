@@ -1,0 +1,19 @@
+// cuda_cluster: not in the paper. A small grid resident in the distributed shared memory of one
+// thread-block cluster (up to 16 blocks, one per SM) for a whole frame: one launch per frame, a
+// cluster barrier between passes, four threads per node. For the grids where launches and one
+// thread's chain of instructions are the frame (64^2 to about 200^2); a grid whose state does not
+// fit the cluster's shared memory is refused with the numbers. Bit-identical to cpu_naive. The
+// kernel is cuda/cluster_kernels.cu, its per-thread functions cuda/cluster.hpp; the backend code it
+// shares with the other CUDA backends is backends/cuda_common.
+#include "backends/cuda_common/cuda_backend.hpp"
+#include "backends/registry_entries.hpp"
+
+namespace sb {
+
+BackendEntry cuda_cluster_entry() {
+  // Small grids only, so not in the default sweep (registry.cpp): asked for by name.
+  return gpu::make_cuda_entry(gpu::cluster_kernels_exact(), gpu::cluster_kernels_fast(), "cuda_cluster",
+                              "CUDA, a small grid in one thread-block cluster's shared memory for a whole frame");
+}
+
+}  // namespace sb

@@ -1,0 +1,130 @@
+// cuda_cluster: a small grid held in the distributed shared memory of one thread-block cluster for
+// a whole launch (by default a whole frame: every substep and every pass), with each node's twelve
+// springs computed by four threads at once.
+//
+// Why: at 64^2 a pass is 4096 nodes, a few percent of the GPU's threads, and its time is one
+// thread's chain of about 1000 dependent instructions plus a launch per pass (results/h200-20261215:
+// 5.71 us per substep of semi-implicit Euler with frames as graphs). Here a frame of 16 substeps is
+// one launch, no pass touches global memory, a pass ends at a cluster barrier (hardware, not a
+// kernel boundary), and a node's chain is three springs long, not twelve.
+//
+// Layout: the cluster's C blocks own rows in order, block r the rows [r R, r R + R), R = ceil(n / C)
+// (cluster_layout). Each block carves the integrator's state planes (pass_schedule.hpp) over its
+// R x n nodes of shared memory; node (x, y) is cell (y - R owner(y)) n + x of its owner's planes. A
+// pass reads its neighbours from their owner's planes (on the device a DSMEM address: the Map
+// below turns an address in this block's shared memory into the same address in another's), writes
+// its own nodes' outputs into its own planes, and ends at a cluster barrier. A launch loads each
+// block's rows from global memory, runs its passes and stores them back (FusedArgs, fused.hpp).
+//
+// A pass: node i of a block is worked on by the four threads ("lanes") of quad i, in rounds of
+// blockDim / 4 quads. Lane l computes springs 3l, 3l+1 and 3l+2 (a spring to a node outside the
+// grid as -0.0f, which leaves every sum as it was: x + -0 == x); lane 0 gathers all twelve (warp
+// shuffles) and adds them to node_base_force in neighbour order, which is node_acceleration's sum
+// (kForceSum, core/physics.hpp); then node_pass does the integrator's update and the writes as for
+// every other kernel. So the results are cpu_naive's bit for bit. The frozen approximations evaluate
+// a node's forces at several of its own states: there lane 0 runs the whole node_pass, reading the
+// neighbours through the same Map. The host emulation (host_emulation.hpp) calls these functions
+// block by block, pass by pass.
+#pragma once
+
+#include "fused.hpp"
+#include "march.hpp"
+#include "pass_schedule.hpp"
+
+namespace sb {
+namespace gpu {
+
+constexpr int kClusterLanes = 4;                                       // threads per node
+constexpr int kClusterLaneSprings = kNeighbourCount / kClusterLanes;   // springs per thread
+static_assert(kNeighbourCount % kClusterLanes == 0, "the lanes share a node's springs evenly");
+constexpr int kClusterMaxBlocks = 16;  // the largest cluster Hopper schedules (a non-portable size)
+
+// Which block of a cluster of `blocks` owns which rows of an n x n grid.
+struct ClusterLayout {
+  int n;
+  int blocks;
+  int rows;  // per block: ceil(n / blocks); the last blocks may own fewer, or none
+  SB_HD int owner(int y) const { return y / rows; }
+  SB_HD int first_row(int rank) const { return rank * rows; }
+  SB_HD int rows_of(int rank) const {
+    const int left = n - rank * rows;
+    return left < 0 ? 0 : left < rows ? left : rows;
+  }
+  SB_HD int cell(int x, int y) const { return (y - owner(y) * rows) * n + x; }
+  SB_HD int plane_cells() const { return rows * n; }
+};
+SB_HD ClusterLayout cluster_layout(int n, int blocks) { return ClusterLayout{n, blocks, (n + blocks - 1) / blocks}; }
+
+// Dynamic shared memory per block: the integrator's state planes over the block's rows.
+SB_HD unsigned long long cluster_block_bytes(Integrator integrator, int n, int blocks) {
+  return static_cast<unsigned long long>(state_array_count(integrator)) * sizeof(F4) *
+         static_cast<unsigned long long>(cluster_layout(n, blocks).plane_cells());
+}
+
+// Neighbours (and the node itself) from their owner's planes. map(address, rank) is `address`, an
+// address in this block's planes, in block `rank`'s planes.
+template <class Map>
+struct ClusterSource {
+  const F4* pos;
+  const F4* vel;
+  ClusterLayout layout;
+  Map map;
+  SB_HD void load(int jx, int jy, F4& p, F4& v) const {
+    const int rank = layout.owner(jy), c = layout.cell(jx, jy);
+    p = load4(map(pos, rank) + c);
+    v = load4(map(vel, rank) + c);
+  }
+};
+
+// The velocity a node's springs see: its velocity, or for Verlet the estimate from x_prev (which the
+// velocity slot holds), as neighbour_fetch and verlet_node use.
+template <PassKind K>
+SB_HD vec3<float> spring_velocity(const ModelParams<float>& p, F4 pos, F4 vel) {
+  if constexpr (K == PassKind::Verlet) return verlet_velocity(p, xyz(pos), xyz(vel));
+  else return xyz(vel);
+}
+
+// Lane `lane`'s springs of node (ix, iy): out[j] is spring 3 lane + j, as node_acceleration
+// computes it, or -0.0f where the far end is outside the grid.
+template <PassKind K, class Source>
+SB_HD void cluster_lane_springs(int ix, int iy, int lane, const ModelParams<float>& p, const Source& src,
+                                vec3<float> (&out)[kClusterLaneSprings]) {
+  F4 sp, sv;
+  src.load(ix, iy, sp, sv);
+  const vec3<float> xi = xyz(sp), vi = spring_velocity<K>(p, sp, sv);
+#if defined(__CUDA_ARCH__)
+#pragma unroll
+#endif
+  for (int j = 0; j < kClusterLaneSprings; ++j) {
+    const int k = lane * kClusterLaneSprings + j;
+    int dx, dy;
+    neighbour_offset(k, dx, dy);
+    const int jx = ix + dx, jy = iy + dy;
+    if (jx < 0 || jy < 0 || jx >= p.n || jy >= p.n) {
+      out[j] = vec3<float>{-0.0f, -0.0f, -0.0f};
+      continue;
+    }
+    F4 q, r;
+    src.load(jx, jy, q, r);
+    const int kind = neighbour_kind(k);
+    out[j] = spring_force(xi, vi, xyz(q), spring_velocity<K>(p, q, r), p.ks[kind], p.kd[kind], p.rest[k]);
+  }
+}
+
+// Lane 0, with the twelve springs gathered in neighbour order: the node's force sum, then the pass's
+// update and writes at cell i of the block's planes.
+template <PassKind K, class Source>
+SB_HD void cluster_node_finish(int ix, int iy, int i, const ModelParams<float>& p, const PassArgs& a,
+                               const Source& src, const vec3<float> (&springs)[kNeighbourCount]) {
+  F4 sp, sv;
+  src.load(ix, iy, sp, sv);
+  vec3<float> f = node_base_force(p, spring_velocity<K>(p, sp, sv), sp.w);
+#if defined(__CUDA_ARCH__)
+#pragma unroll
+#endif
+  for (int k = 0; k < kNeighbourCount; ++k) f += springs[k];
+  node_pass<K>(ix, iy, i, p, a, MarchSource{sp, sv, f});
+}
+
+}  // namespace gpu
+}  // namespace sb
