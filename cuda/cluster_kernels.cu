@@ -118,18 +118,10 @@ __global__ void __launch_bounds__(kMaxThreads, 1) cluster_kernel(ModelParams<flo
   }
 }
 
-template <class F>
-void dispatch_integrator(Integrator integrator, F&& f) {
-  switch (integrator) {
-    case Integrator::ExplicitEuler: f(cluster_kernel<Integrator::ExplicitEuler>); return;
-    case Integrator::SemiImplicitEuler: f(cluster_kernel<Integrator::SemiImplicitEuler>); return;
-    case Integrator::Midpoint: f(cluster_kernel<Integrator::Midpoint>); return;
-    case Integrator::Rk4: f(cluster_kernel<Integrator::Rk4>); return;
-    case Integrator::Verlet: f(cluster_kernel<Integrator::Verlet>); return;
-    case Integrator::MidpointFrozen: f(cluster_kernel<Integrator::MidpointFrozen>); return;
-    case Integrator::Rk4Frozen: f(cluster_kernel<Integrator::Rk4Frozen>); return;
-  }
-}
+struct ClusterKernels {
+  template <Integrator I>
+  static auto of() { return cluster_kernel<I>; }
+};
 
 // The largest cluster (16, 8, 4, 2 or 1 blocks) whose blocks' planes fit the card's shared memory
 // and that the card can schedule with this kernel, for an n x n grid and blocks of `threads`;
@@ -145,7 +137,7 @@ ClusterChoice choose_cluster(Integrator integrator, int n, int threads) {
   int optin = 0;
   SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device));
   ClusterChoice choice{0, static_cast<size_t>(cluster_block_bytes(integrator, n, kClusterMaxBlocks))};
-  dispatch_integrator(integrator, [&](auto kernel) {
+  dispatch_integrator_kernel<ClusterKernels>(integrator, [&](auto kernel) {
     SB_CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeNonPortableClusterSizeAllowed, 1));
     for (int blocks = kClusterMaxBlocks; blocks >= 1; blocks /= 2) {
       const size_t bytes = static_cast<size_t>(cluster_block_bytes(integrator, n, blocks));
@@ -181,7 +173,7 @@ void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelPa
                      bool pdl, cudaStream_t stream) {
   const ClusterChoice c = choose_cluster(integrator, p.n, bw * bh);
   if (c.blocks < 1) check_launch(cudaErrorInvalidConfiguration, "cluster_kernel", "no cluster fits", __FILE__, __LINE__);
-  dispatch_integrator(integrator, [&](auto kernel) {
+  dispatch_integrator_kernel<ClusterKernels>(integrator, [&](auto kernel) {
     SB_LAUNCH_CLUSTER_KERNEL("cluster_kernel", integrator_info(integrator).name, kernel, static_cast<unsigned>(c.blocks),
                              dim3(static_cast<unsigned>(bw * bh)), c.bytes_per_block, stream, pdl, p, args);
   });
@@ -189,7 +181,7 @@ void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelPa
 
 cudaError_t attributes(Integrator integrator, PassKind, cudaFuncAttributes* out) {
   cudaError_t e = cudaErrorInvalidValue;
-  dispatch_integrator(integrator, [&](auto kernel) { e = cudaFuncGetAttributes(out, kernel); });
+  dispatch_integrator_kernel<ClusterKernels>(integrator, [&](auto kernel) { e = cudaFuncGetAttributes(out, kernel); });
   return e;
 }
 
@@ -199,12 +191,7 @@ size_t shared_bytes(Integrator, int, int, int) { return 0; }
 
 // The backend allows its run's planes once more after choosing: choose_cluster leaves a kernel's
 // limit at what it last tried, and a choice found in its cache sets nothing.
-void allow_shared_bytes(size_t bytes) {
-  for (const auto& info : all_integrators())
-    dispatch_integrator(info.id, [&](auto kernel) {
-      SB_CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, static_cast<int>(bytes)));
-    });
-}
+void allow_shared_bytes(size_t bytes) { allow_shared_bytes_of_every_integrator<ClusterKernels>(bytes); }
 
 }  // namespace
 

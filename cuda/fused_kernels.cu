@@ -27,32 +27,24 @@ __global__ void fused_kernel(ModelParams<float> fixed, FusedArgs args) {
 }
 
 // From an integrator known at run time to its kernel.
-template <class F>
-void dispatch_integrator(Integrator integrator, F&& f) {
-  switch (integrator) {
-    case Integrator::ExplicitEuler: f(fused_kernel<Integrator::ExplicitEuler>); return;
-    case Integrator::SemiImplicitEuler: f(fused_kernel<Integrator::SemiImplicitEuler>); return;
-    case Integrator::Midpoint: f(fused_kernel<Integrator::Midpoint>); return;
-    case Integrator::Rk4: f(fused_kernel<Integrator::Rk4>); return;
-    case Integrator::Verlet: f(fused_kernel<Integrator::Verlet>); return;
-    case Integrator::MidpointFrozen: f(fused_kernel<Integrator::MidpointFrozen>); return;
-    case Integrator::Rk4Frozen: f(fused_kernel<Integrator::Rk4Frozen>); return;
-  }
-}
+struct FusedKernels {
+  template <Integrator I>
+  static auto of() { return fused_kernel<I>; }
+};
 
 void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelParams<float>& p, int bw, int bh,
                      bool pdl, cudaStream_t stream) {
   const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
   const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
   const size_t smem = static_cast<size_t>(fused_tile_bytes(integrator, bw, bh, args.passes));
-  dispatch_integrator(integrator, [&](auto kernel) {
+  dispatch_integrator_kernel<FusedKernels>(integrator, [&](auto kernel) {
     SB_LAUNCH_KERNEL("fused_kernel", integrator_info(integrator).name, kernel, grid, block, smem, stream, pdl, p, args);
   });
 }
 
 cudaError_t attributes(Integrator integrator, PassKind, cudaFuncAttributes* out) {
   cudaError_t e = cudaErrorInvalidValue;
-  dispatch_integrator(integrator, [&](auto kernel) { e = cudaFuncGetAttributes(out, kernel); });
+  dispatch_integrator_kernel<FusedKernels>(integrator, [&](auto kernel) { e = cudaFuncGetAttributes(out, kernel); });
   return e;
 }
 
@@ -60,12 +52,7 @@ size_t shared_bytes(Integrator integrator, int bw, int bh, int substeps_per_laun
   return static_cast<size_t>(fused_tile_bytes(integrator, bw, bh, substeps_per_launch * passes_per_substep(integrator)));
 }
 
-void allow_shared_bytes(size_t bytes) {
-  for (const auto& info : all_integrators())
-    dispatch_integrator(info.id, [&](auto kernel) {
-      SB_CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, static_cast<int>(bytes)));
-    });
-}
+void allow_shared_bytes(size_t bytes) { allow_shared_bytes_of_every_integrator<FusedKernels>(bytes); }
 
 }  // namespace
 

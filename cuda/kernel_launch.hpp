@@ -13,6 +13,7 @@
 #include <cuda_runtime.h>
 
 #include "backends/cuda_common/cuda_check.hpp"
+#include "core/integrators.hpp"
 
 namespace sb {
 namespace gpu {
@@ -69,6 +70,32 @@ template <class... Params, class... Args>
 void launch_cluster_kernel(const char* file, int line, const char* name, const char* detail, void (*kernel)(Params...),
                            unsigned blocks, dim3 block, size_t smem, cudaStream_t stream, bool pdl, Args... args) {
   launch_kernel_ex(file, line, name, detail, kernel, dim3(blocks), block, smem, stream, pdl, blocks, args...);
+}
+
+// The sets with one kernel per integrator (cuda_fused, cuda_cluster), whose substep schedule and
+// pass kinds are then known when it is compiled: Kernels::of<I>() is integrator I's kernel.
+// f(kernel) with the kernel of an integrator known at run time.
+template <class Kernels, class F>
+void dispatch_integrator_kernel(Integrator integrator, F&& f) {
+  switch (integrator) {
+    case Integrator::ExplicitEuler: f(Kernels::template of<Integrator::ExplicitEuler>()); return;
+    case Integrator::SemiImplicitEuler: f(Kernels::template of<Integrator::SemiImplicitEuler>()); return;
+    case Integrator::Midpoint: f(Kernels::template of<Integrator::Midpoint>()); return;
+    case Integrator::Rk4: f(Kernels::template of<Integrator::Rk4>()); return;
+    case Integrator::Verlet: f(Kernels::template of<Integrator::Verlet>()); return;
+    case Integrator::MidpointFrozen: f(Kernels::template of<Integrator::MidpointFrozen>()); return;
+    case Integrator::Rk4Frozen: f(Kernels::template of<Integrator::Rk4Frozen>()); return;
+  }
+}
+
+// Allows every integrator's kernel `bytes` of dynamic shared memory per block (the opt-in that
+// blocks above 48 KiB need); checked.
+template <class Kernels>
+void allow_shared_bytes_of_every_integrator(size_t bytes) {
+  for (const auto& info : all_integrators())
+    dispatch_integrator_kernel<Kernels>(info.id, [&](auto kernel) {
+      SB_CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, static_cast<int>(bytes)));
+    });
 }
 
 }  // namespace gpu
