@@ -17,14 +17,16 @@
 // block's rows from global memory, runs its passes and stores them back (FusedArgs, fused.hpp).
 //
 // A pass: node i of a block is worked on by the four threads ("lanes") of quad i, in rounds of
-// blockDim / 4 quads. Lane l computes springs 3l, 3l+1 and 3l+2 (a spring to a node outside the
-// grid as -0.0f, which leaves every sum as it was: x + -0 == x); lane 0 gathers all twelve (warp
-// shuffles) and adds them to node_base_force in neighbour order, which is node_acceleration's sum
-// (kForceSum, core/physics.hpp); then node_pass does the integrator's update and the writes as for
-// every other kernel. So the results are cpu_naive's bit for bit. The frozen approximations evaluate
-// a node's forces at several of its own states: there lane 0 runs the whole node_pass, reading the
-// neighbours through the same Map. The host emulation (host_emulation.hpp) calls these functions
-// block by block, pass by pass.
+// blockDim / 4 quads. Lane l computes springs 3l, 3l+1 and 3l+2 at once (a spring to a node outside
+// the grid as -0.0f, which leaves every sum as it was: x + -0 == x). The force sum then passes along
+// the quad: lane 0 starts it with node_base_force and adds its three springs, hands it to lane 1
+// (a warp shuffle of three floats) which adds its three, and so on: node_base_force plus the twelve
+// springs in neighbour order, node_acceleration's sum (kForceSum, core/physics.hpp), for nine
+// shuffles per warp where gathering the springs would take 36. The last lane then runs node_pass,
+// the integrator's update and the writes as for every other kernel. So the results are cpu_naive's
+// bit for bit. The frozen approximations evaluate a node's forces at several of its own states:
+// there one lane runs the whole node_pass, reading the neighbours through the same Map. The host
+// emulation (host_emulation.hpp) calls these functions block by block, pass by pass.
 #pragma once
 
 #include "fused.hpp"
@@ -111,19 +113,31 @@ SB_HD void cluster_lane_springs(int ix, int iy, int lane, const ModelParams<floa
   }
 }
 
-// Lane 0, with the twelve springs gathered in neighbour order: the node's force sum, then the pass's
-// update and writes at cell i of the block's planes.
+// The force on node (ix, iy) before its springs (lane 0 starts the sum with it).
 template <PassKind K, class Source>
-SB_HD void cluster_node_finish(int ix, int iy, int i, const ModelParams<float>& p, const PassArgs& a,
-                               const Source& src, const vec3<float> (&springs)[kNeighbourCount]) {
+SB_HD vec3<float> cluster_base_force(int ix, int iy, const ModelParams<float>& p, const Source& src) {
   F4 sp, sv;
   src.load(ix, iy, sp, sv);
-  vec3<float> f = node_base_force(p, spring_velocity<K>(p, sp, sv), sp.w);
+  return node_base_force(p, spring_velocity<K>(p, sp, sv), sp.w);
+}
+
+// A lane's turn at the node's force sum: `sum` holds the base force plus the springs of the lanes
+// before it, and gains this lane's three in order. Lane by lane that is node_acceleration's sum.
+SB_HD void cluster_lane_add(vec3<float>& sum, const vec3<float> (&springs)[kClusterLaneSprings]) {
 #if defined(__CUDA_ARCH__)
 #pragma unroll
 #endif
-  for (int k = 0; k < kNeighbourCount; ++k) f += springs[k];
-  node_pass<K>(ix, iy, i, p, a, MarchSource{sp, sv, f});
+  for (int j = 0; j < kClusterLaneSprings; ++j) sum += springs[j];
+}
+
+// The last lane, with the whole force sum: the pass's update and writes at cell i of the block's
+// planes.
+template <PassKind K, class Source>
+SB_HD void cluster_node_finish(int ix, int iy, int i, const ModelParams<float>& p, const PassArgs& a,
+                               const Source& src, vec3<float> force_sum) {
+  F4 sp, sv;
+  src.load(ix, iy, sp, sv);
+  node_pass<K>(ix, iy, i, p, a, MarchSource{sp, sv, force_sum});
 }
 
 }  // namespace gpu

@@ -36,7 +36,7 @@ template <PassKind K>
 __device__ void cluster_pass(const ClusterLayout& l, int rank, const ModelParams<float>& p, const PassArgs& a,
                              const DsmemMap& map) {
   const int t = static_cast<int>(threadIdx.x), quads = static_cast<int>(blockDim.x) / kClusterLanes;
-  const int quad = t / kClusterLanes, lane = t % kClusterLanes, lane0 = t - lane;
+  const int quad = t / kClusterLanes, lane = t % kClusterLanes;
   const int count = l.rows_of(rank) * l.n, first_row = l.first_row(rank);
   const ClusterSource<DsmemMap> src{a.src_pos, a.src_vel, l, map};
   for (int base = 0; base < count; base += quads) {
@@ -48,17 +48,18 @@ __device__ void cluster_pass(const ClusterLayout& l, int rank, const ModelParams
       if (active) cluster_lane_springs<K>(ix, iy, lane, p, src, mine);
       else
         for (auto& m : mine) m = vec3<float>{0.0f, 0.0f, 0.0f};
-      vec3<float> springs[kNeighbourCount];
+      // The force sum passes along the quad: lane h adds its springs, lane h + 1 takes it over.
+      vec3<float> sum = active && lane == 0 ? cluster_base_force<K>(ix, iy, p, src) : vec3<float>{0.0f, 0.0f, 0.0f};
 #pragma unroll
-      for (int from = 0; from < kClusterLanes; ++from)
-#pragma unroll
-        for (int j = 0; j < kClusterLaneSprings; ++j) {
-          vec3<float>& s = springs[from * kClusterLaneSprings + j];
-          s.x = __shfl_sync(0xffffffffu, mine[j].x, lane0 + from);
-          s.y = __shfl_sync(0xffffffffu, mine[j].y, lane0 + from);
-          s.z = __shfl_sync(0xffffffffu, mine[j].z, lane0 + from);
+      for (int h = 0; h < kClusterLanes; ++h) {
+        if (lane == h) cluster_lane_add(sum, mine);
+        if (h + 1 < kClusterLanes) {
+          const vec3<float> in{__shfl_up_sync(0xffffffffu, sum.x, 1), __shfl_up_sync(0xffffffffu, sum.y, 1),
+                               __shfl_up_sync(0xffffffffu, sum.z, 1)};
+          if (lane == h + 1) sum = in;
         }
-      if (active && lane == 0) cluster_node_finish<K>(ix, iy, node, p, a, src, springs);
+      }
+      if (active && lane == kClusterLanes - 1) cluster_node_finish<K>(ix, iy, node, p, a, src, sum);
     } else {
       if (active && lane == 0) node_pass<K>(ix, iy, node, p, a, src);
     }
@@ -199,8 +200,8 @@ const KernelSet& SB_KERNEL_SET(cluster_kernels)() {
   static const KernelSet set{"cluster",
                              "the whole grid in the distributed shared memory of one thread-block cluster (up to "
                              "16 blocks, each owning a band of rows) for every substep of a launch, a cluster "
-                             "barrier between passes; four threads per node, three springs each, gathered by warp "
-                             "shuffles and added in neighbour order",
+                             "barrier between passes; four threads per node, three springs each, the force sum handed "
+                             "from lane to lane by warp shuffles in neighbour order",
                              kKernelMath,
                              32,
                              kMaxThreads / 32,

@@ -141,8 +141,9 @@ inline void emulate_fused_launch(Integrator integrator, const FusedArgs& f, cons
     }
 }
 
-// One pass of cuda_cluster's block `rank`: each node it owns, its quad's four lanes' springs and
-// then lane 0's sum and update (the device's shuffles hand lane 0 the same values).
+// One pass of cuda_cluster's block `rank`: each node it owns, its quad's lanes in turn adding their
+// springs to the force sum (the device's shuffles hand the sum from lane to lane), then the last
+// lane's update.
 template <PassKind K, class Map>
 void emulate_cluster_pass(const ClusterLayout& l, int rank, const ModelParams<float>& p, const PassArgs& a,
                           const Map& map) {
@@ -151,13 +152,13 @@ void emulate_cluster_pass(const ClusterLayout& l, int rank, const ModelParams<fl
   for (int node = 0; node < count; ++node) {
     const int ix = node % l.n, iy = l.first_row(rank) + node / l.n;
     if constexpr (kEvaluatesForcesOnce<K>) {
-      vec3<float> springs[kNeighbourCount];
+      vec3<float> sum = cluster_base_force<K>(ix, iy, p, src);
       for (int lane = 0; lane < kClusterLanes; ++lane) {
         vec3<float> mine[kClusterLaneSprings];
         cluster_lane_springs<K>(ix, iy, lane, p, src, mine);
-        for (int j = 0; j < kClusterLaneSprings; ++j) springs[lane * kClusterLaneSprings + j] = mine[j];
+        cluster_lane_add(sum, mine);
       }
-      cluster_node_finish<K>(ix, iy, node, p, a, src, springs);
+      cluster_node_finish<K>(ix, iy, node, p, a, src, sum);
     } else {
       node_pass<K>(ix, iy, node, p, a, src);
     }
