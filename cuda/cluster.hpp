@@ -78,14 +78,6 @@ struct ClusterSource {
   }
 };
 
-// The velocity a node's springs see: its velocity, or for Verlet the estimate from x_prev (which the
-// velocity slot holds), as neighbour_fetch and verlet_node use.
-template <PassKind K>
-SB_HD vec3<float> spring_velocity(const ModelParams<float>& p, F4 pos, F4 vel) {
-  if constexpr (K == PassKind::Verlet) return verlet_velocity(p, xyz(pos), xyz(vel));
-  else return xyz(vel);
-}
-
 // Lane `lane`'s springs of node (ix, iy): out[j] is spring 3 lane + j, as node_acceleration
 // computes it, or -0.0f where the far end is outside the grid.
 template <PassKind K, class Source>

@@ -79,9 +79,7 @@ enum class MarchStep { Load, First, Second, Main, Last };
 
 template <PassKind K>
 SB_HD MarchRow march_row(const ModelParams<float>& p, F4 pos, F4 vel) {
-  MarchRow r{pos, vel, xyz(vel)};
-  if constexpr (K == PassKind::Verlet) r.vs = verlet_velocity(p, xyz(pos), xyz(vel));
-  return r;
+  return MarchRow{pos, vel, spring_velocity<K>(p, pos, vel)};
 }
 
 // The spring from (xi, vi) at the origin to (xj, vj); with Edge, one with an end outside the grid is

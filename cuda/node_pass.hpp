@@ -122,6 +122,14 @@ struct holds_force_sum : std::false_type {};
 template <class S>
 struct holds_force_sum<S, std::void_t<decltype(S::kHoldsForceSum)>> : std::bool_constant<S::kHoldsForceSum> {};
 
+// The velocity a node's springs see: its velocity, or for Verlet the estimate from x_prev (which the
+// velocity slot holds), as verlet_node uses for the node itself.
+template <PassKind K>
+SB_HD vec3<float> spring_velocity(const ModelParams<float>& p, F4 pos, F4 vel) {
+  if constexpr (K == PassKind::Verlet) return verlet_velocity(p, xyz(pos), xyz(vel));
+  else return xyz(vel);
+}
+
 // What a pass's node function reads its neighbours through (node_acceleration's `fetch`): the
 // Source's precomputed force sum or spring forces where it has them and the pass evaluates forces once;
 // otherwise the neighbours' stage state (for Verlet, the position and the velocity estimate from
@@ -133,19 +141,12 @@ SB_HD auto neighbour_fetch(const ModelParams<float>& p, const Source& src) {
     return src.force();
   } else if constexpr (holds_spring_forces<Source>::value && kEvaluatesForcesOnce<K>) {
     return src.springs();
-  } else if constexpr (K == PassKind::Verlet) {
+  } else {
     return [&p, &src](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {
       F4 q, r;
       src.load(jx, jy, q, r);
       xj = xyz(q);
-      vj = verlet_velocity(p, xyz(q), xyz(r));
-    };
-  } else {
-    return [&src](int jx, int jy, vec3<float>& xj, vec3<float>& vj) {
-      F4 q, r;
-      src.load(jx, jy, q, r);
-      xj = xyz(q);
-      vj = xyz(r);
+      vj = spring_velocity<K>(p, q, r);
     };
   }
 }

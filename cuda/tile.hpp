@@ -168,7 +168,7 @@ SB_HD void smem_springs_thread(int bx, int by, int tx, int ty, int bw, int bh, c
     F4 q, r;
     src.load(x, y, q, r);
     xs = xyz(q);
-    vs = K == PassKind::Verlet ? verlet_velocity(p, xyz(q), xyz(r)) : xyz(r);
+    vs = spring_velocity<K>(p, q, r);
   };
   const int threads = bw * bh;
   for (int c = ty * bw + tx; c < box.cells(); c += threads) {
