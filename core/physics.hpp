@@ -147,6 +147,29 @@ SB_HD vec3<T> node_base_force(const ModelParams<T>& p, vec3<T> vi, T mass) {
   return p.gravity * mass - vi * p.damping;
 }
 
+// Node (ix, iy)'s neighbour k of an n x n grid, (jx, jy); false where it is outside the grid.
+SB_HD bool neighbour_of(int k, int ix, int iy, int n, int& jx, int& jy) {
+  int dx, dy;
+  neighbour_offset(k, dx, dy);
+  jx = ix + dx;
+  jy = iy + dy;
+  return jx >= 0 && jy >= 0 && jx < n && jy < n;
+}
+
+// The force on node (ix, iy) through its spring k, its neighbour's state read through a callable
+// `fetch` (above), into f; false, and f untouched, where the neighbour is outside the grid (no spring).
+template <class T, class Fetch>
+SB_HD bool neighbour_spring_force(int k, int ix, int iy, const ModelParams<T>& p, vec3<T> xi, vec3<T> vi,
+                                  Fetch&& fetch, vec3<T>& f) {
+  int jx, jy;
+  if (!neighbour_of(k, ix, iy, p.n, jx, jy)) return false;
+  vec3<T> xj, vj;
+  fetch(jx, jy, xj, vj);
+  int kind = neighbour_kind(k);
+  f = spring_force(xi, vi, xj, vj, p.ks[kind], p.kd[kind], p.rest[k]);
+  return true;
+}
+
 // Acceleration of node (ix, iy) given its own stage state and `fetch` (above). Springs to nodes
 // outside the grid do not exist. The twelve forces are summed in neighbour order.
 template <class T, class Fetch>
@@ -161,17 +184,12 @@ SB_HD vec3<T> node_acceleration(int ix, int iy, const ModelParams<T>& p, vec3<T>
 #pragma unroll
 #endif
     for (int k = 0; k < kNeighbourCount; ++k) {
-      int dx, dy;
-      neighbour_offset(k, dx, dy);
-      int jx = ix + dx, jy = iy + dy;
-      if (jx < 0 || jy < 0 || jx >= p.n || jy >= p.n) continue;
       if constexpr (yields_spring_forces<FetchType>::value) {
-        f += fetch.spring(k, ix, iy, jx, jy);
+        int jx, jy;
+        if (neighbour_of(k, ix, iy, p.n, jx, jy)) f += fetch.spring(k, ix, iy, jx, jy);
       } else {
-        vec3<T> xj, vj;
-        fetch(jx, jy, xj, vj);
-        int kind = neighbour_kind(k);
-        f += spring_force(xi, vi, xj, vj, p.ks[kind], p.kd[kind], p.rest[k]);
+        vec3<T> fk;
+        if (neighbour_spring_force(k, ix, iy, p, xi, vi, fetch, fk)) f += fk;
       }
     }
     return f * (T(1) / mass);

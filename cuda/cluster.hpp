@@ -30,7 +30,7 @@
 #pragma once
 
 #include "fused.hpp"
-#include "march.hpp"
+#include "march.hpp"  // MarchSource: what node_pass reads a node's force sum through
 #include "pass_schedule.hpp"
 
 namespace sb {
@@ -78,38 +78,24 @@ struct ClusterSource {
   }
 };
 
-// Lane `lane`'s springs of node (ix, iy): out[j] is spring 3 lane + j, as node_acceleration
-// computes it, or -0.0f where the far end is outside the grid.
+// Lane `lane`'s springs of node (ix, iy), whose stage state is (sp, sv): out[j] is spring
+// 3 lane + j as node_acceleration computes it, or -0.0f where the far end is outside the grid.
 template <PassKind K, class Source>
-SB_HD void cluster_lane_springs(int ix, int iy, int lane, const ModelParams<float>& p, const Source& src,
-                                vec3<float> (&out)[kClusterLaneSprings]) {
-  F4 sp, sv;
-  src.load(ix, iy, sp, sv);
+SB_HD void cluster_lane_springs(int ix, int iy, int lane, F4 sp, F4 sv, const ModelParams<float>& p,
+                                const Source& src, vec3<float> (&out)[kClusterLaneSprings]) {
   const vec3<float> xi = xyz(sp), vi = spring_velocity<K>(p, sp, sv);
+  auto fetch = neighbour_fetch<K>(p, src);
 #if defined(__CUDA_ARCH__)
 #pragma unroll
 #endif
-  for (int j = 0; j < kClusterLaneSprings; ++j) {
-    const int k = lane * kClusterLaneSprings + j;
-    int dx, dy;
-    neighbour_offset(k, dx, dy);
-    const int jx = ix + dx, jy = iy + dy;
-    if (jx < 0 || jy < 0 || jx >= p.n || jy >= p.n) {
+  for (int j = 0; j < kClusterLaneSprings; ++j)
+    if (!neighbour_spring_force(lane * kClusterLaneSprings + j, ix, iy, p, xi, vi, fetch, out[j]))
       out[j] = vec3<float>{-0.0f, -0.0f, -0.0f};
-      continue;
-    }
-    F4 q, r;
-    src.load(jx, jy, q, r);
-    const int kind = neighbour_kind(k);
-    out[j] = spring_force(xi, vi, xyz(q), spring_velocity<K>(p, q, r), p.ks[kind], p.kd[kind], p.rest[k]);
-  }
 }
 
-// The force on node (ix, iy) before its springs (lane 0 starts the sum with it).
-template <PassKind K, class Source>
-SB_HD vec3<float> cluster_base_force(int ix, int iy, const ModelParams<float>& p, const Source& src) {
-  F4 sp, sv;
-  src.load(ix, iy, sp, sv);
+// The force on a node of stage state (sp, sv) before its springs (lane 0 starts the sum with it).
+template <PassKind K>
+SB_HD vec3<float> cluster_base_force(const ModelParams<float>& p, F4 sp, F4 sv) {
   return node_base_force(p, spring_velocity<K>(p, sp, sv), sp.w);
 }
 
@@ -120,16 +106,6 @@ SB_HD void cluster_lane_add(vec3<float>& sum, const vec3<float> (&springs)[kClus
 #pragma unroll
 #endif
   for (int j = 0; j < kClusterLaneSprings; ++j) sum += springs[j];
-}
-
-// The last lane, with the whole force sum: the pass's update and writes at cell i of the block's
-// planes.
-template <PassKind K, class Source>
-SB_HD void cluster_node_finish(int ix, int iy, int i, const ModelParams<float>& p, const PassArgs& a,
-                               const Source& src, vec3<float> force_sum) {
-  F4 sp, sv;
-  src.load(ix, iy, sp, sv);
-  node_pass<K>(ix, iy, i, p, a, MarchSource{sp, sv, force_sum});
 }
 
 }  // namespace gpu

@@ -44,12 +44,16 @@ __device__ void cluster_pass(const ClusterLayout& l, int rank, const ModelParams
     const bool active = node < count;
     const int ix = active ? node % l.n : 0, iy = active ? first_row + node / l.n : 0;
     if constexpr (kEvaluatesForcesOnce<K>) {
+      F4 sp{0, 0, 0, 0}, sv{0, 0, 0, 0};
       vec3<float> mine[kClusterLaneSprings];
-      if (active) cluster_lane_springs<K>(ix, iy, lane, p, src, mine);
-      else
+      if (active) {
+        src.load(ix, iy, sp, sv);
+        cluster_lane_springs<K>(ix, iy, lane, sp, sv, p, src, mine);
+      } else {
         for (auto& m : mine) m = vec3<float>{0.0f, 0.0f, 0.0f};
+      }
       // The force sum passes along the quad: lane h adds its springs, lane h + 1 takes it over.
-      vec3<float> sum = active && lane == 0 ? cluster_base_force<K>(ix, iy, p, src) : vec3<float>{0.0f, 0.0f, 0.0f};
+      vec3<float> sum = active && lane == 0 ? cluster_base_force<K>(p, sp, sv) : vec3<float>{0.0f, 0.0f, 0.0f};
 #pragma unroll
       for (int h = 0; h < kClusterLanes; ++h) {
         if (lane == h) cluster_lane_add(sum, mine);
@@ -59,7 +63,8 @@ __device__ void cluster_pass(const ClusterLayout& l, int rank, const ModelParams
           if (lane == h + 1) sum = in;
         }
       }
-      if (active && lane == kClusterLanes - 1) cluster_node_finish<K>(ix, iy, node, p, a, src, sum);
+      // The last lane has the whole sum: the pass's update and writes at the node's cell.
+      if (active && lane == kClusterLanes - 1) node_pass<K>(ix, iy, node, p, a, MarchSource{sp, sv, sum});
     } else {
       if (active && lane == 0) node_pass<K>(ix, iy, node, p, a, src);
     }

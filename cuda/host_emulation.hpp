@@ -152,13 +152,15 @@ void emulate_cluster_pass(const ClusterLayout& l, int rank, const ModelParams<fl
   for (int node = 0; node < count; ++node) {
     const int ix = node % l.n, iy = l.first_row(rank) + node / l.n;
     if constexpr (kEvaluatesForcesOnce<K>) {
-      vec3<float> sum = cluster_base_force<K>(ix, iy, p, src);
+      F4 sp, sv;
+      src.load(ix, iy, sp, sv);
+      vec3<float> sum = cluster_base_force<K>(p, sp, sv);
       for (int lane = 0; lane < kClusterLanes; ++lane) {
         vec3<float> mine[kClusterLaneSprings];
-        cluster_lane_springs<K>(ix, iy, lane, p, src, mine);
+        cluster_lane_springs<K>(ix, iy, lane, sp, sv, p, src, mine);
         cluster_lane_add(sum, mine);
       }
-      cluster_node_finish<K>(ix, iy, node, p, a, src, sum);
+      node_pass<K>(ix, iy, node, p, a, MarchSource{sp, sv, sum});
     } else {
       node_pass<K>(ix, iy, node, p, a, src);
     }
