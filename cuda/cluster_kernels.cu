@@ -149,11 +149,7 @@ ClusterChoice choose_cluster(Integrator integrator, int n, int threads) {
       const size_t bytes = static_cast<size_t>(cluster_block_bytes(integrator, n, blocks));
       if (bytes > static_cast<size_t>(optin)) break;  // fewer blocks only need more each
       SB_CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, static_cast<int>(bytes)));
-      cudaLaunchAttribute attribute{};
-      attribute.id = cudaLaunchAttributeClusterDimension;
-      attribute.val.clusterDim.x = static_cast<unsigned>(blocks);
-      attribute.val.clusterDim.y = 1;
-      attribute.val.clusterDim.z = 1;
+      cudaLaunchAttribute attribute = cluster_attribute(static_cast<unsigned>(blocks));
       cudaLaunchConfig_t config{};
       config.gridDim = dim3(static_cast<unsigned>(blocks));
       config.blockDim = dim3(static_cast<unsigned>(threads));

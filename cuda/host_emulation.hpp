@@ -10,7 +10,6 @@
 #pragma once
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <cstring>
 #include <type_traits>
@@ -191,21 +190,17 @@ inline void emulate_cluster_launch(Integrator integrator, const FusedArgs& f, co
     });
   for (int s = 0; s < f.substeps; ++s) {
     const ModelParams<float> p = with_drag(fixed, f.drags + s);
-    std::vector<std::array<Pass, 4>> passes(static_cast<size_t>(blocks));
-    int count = 0;
-    for (int r = 0; r < blocks; ++r) {
-      Pass block_passes[4];
-      count = substep_passes(integrator, planes[r], block_passes);
-      std::copy(block_passes, block_passes + 4, passes[r].begin());
-    }
+    Pass passes[4];
+    const int count = substep_passes(integrator, planes[0], passes);
     for (int k = 0; k < count; ++k)
       for (int r = 0; r < blocks; ++r) {
+        substep_passes(integrator, planes[r], passes);  // block r's planes, as its kernel carves them
         const F4* base = smem.data() + block_cells * r;
         auto map = [&smem, base, block_cells](const F4* mine, int rank) {
           return smem.data() + block_cells * rank + (mine - base);
         };
-        dispatch_pass_kind(passes[r][k].kind, [&](auto kind) {
-          emulate_cluster_pass<decltype(kind)::value>(l, r, p, passes[r][k].args, map);
+        dispatch_pass_kind(passes[k].kind, [&](auto kind) {
+          emulate_cluster_pass<decltype(kind)::value>(l, r, p, passes[k].args, map);
         });
       }
     for (StateBuffers& b : planes) end_substep(b);

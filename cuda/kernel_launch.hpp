@@ -26,6 +26,16 @@ __device__ __forceinline__ void begin_dependent_pass() {
 #endif
 }
 
+// Clusters of `blocks` blocks along x, as a launch attribute (the launch and the occupancy query).
+inline cudaLaunchAttribute cluster_attribute(unsigned blocks) {
+  cudaLaunchAttribute a{};
+  a.id = cudaLaunchAttributeClusterDimension;
+  a.val.clusterDim.x = blocks;
+  a.val.clusterDim.y = 1;
+  a.val.clusterDim.z = 1;
+  return a;
+}
+
 // Launches kernel<<<grid, block, smem, stream>>>(args...), with the programmatic-serialization
 // attribute when `pdl` and, when `cluster_blocks` > 0, as clusters of that many blocks along x
 // (cuda_cluster: then the grid is one cluster), and checks the launch: a failure is one line naming
@@ -42,13 +52,7 @@ void launch_kernel_ex(const char* file, int line, const char* name, const char* 
     attributes[count].val.programmaticStreamSerializationAllowed = 1;
     ++count;
   }
-  if (cluster_blocks > 0) {
-    attributes[count].id = cudaLaunchAttributeClusterDimension;
-    attributes[count].val.clusterDim.x = cluster_blocks;
-    attributes[count].val.clusterDim.y = 1;
-    attributes[count].val.clusterDim.z = 1;
-    ++count;
-  }
+  if (cluster_blocks > 0) attributes[count++] = cluster_attribute(cluster_blocks);
   cudaLaunchConfig_t config{};
   config.gridDim = grid;
   config.blockDim = block;
