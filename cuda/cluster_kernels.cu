@@ -181,19 +181,9 @@ void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelPa
   });
 }
 
-cudaError_t attributes(Integrator integrator, PassKind, cudaFuncAttributes* out) {
-  cudaError_t e = cudaErrorInvalidValue;
-  dispatch_integrator_kernel<ClusterKernels>(integrator, [&](auto kernel) { e = cudaFuncGetAttributes(out, kernel); });
-  return e;
-}
-
 // The planes depend on n and the cluster, not on the block: choose_cluster says (shared_bytes is
 // for the tiles of the other sets).
 size_t shared_bytes(Integrator, int, int, int) { return 0; }
-
-// The backend allows its run's planes once more after choosing: choose_cluster leaves a kernel's
-// limit at what it last tried, and a choice found in its cache sets nothing.
-void allow_shared_bytes(size_t bytes) { allow_shared_bytes_of_every_integrator<ClusterKernels>(bytes); }
 
 }  // namespace
 
@@ -208,9 +198,11 @@ const KernelSet& SB_KERNEL_SET(cluster_kernels)() {
                              kMaxThreads / 32,
                              nullptr,
                              launch_substeps,
-                             attributes,
+                             integrator_kernel_attributes<ClusterKernels>,
                              shared_bytes,
-                             allow_shared_bytes,
+                             // The backend allows its run's planes once more after choosing: choose_cluster
+                             // leaves a kernel's limit at what it last tried, and a cached choice sets nothing.
+                             allow_shared_bytes_of_every_integrator<ClusterKernels>,
                              0,
                              nullptr,
                              choose_cluster};

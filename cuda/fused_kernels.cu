@@ -42,17 +42,9 @@ void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelPa
   });
 }
 
-cudaError_t attributes(Integrator integrator, PassKind, cudaFuncAttributes* out) {
-  cudaError_t e = cudaErrorInvalidValue;
-  dispatch_integrator_kernel<FusedKernels>(integrator, [&](auto kernel) { e = cudaFuncGetAttributes(out, kernel); });
-  return e;
-}
-
 size_t shared_bytes(Integrator integrator, int bw, int bh, int substeps_per_launch) {
   return static_cast<size_t>(fused_tile_bytes(integrator, bw, bh, substeps_per_launch * passes_per_substep(integrator)));
 }
-
-void allow_shared_bytes(size_t bytes) { allow_shared_bytes_of_every_integrator<FusedKernels>(bytes); }
 
 }  // namespace
 
@@ -61,7 +53,14 @@ const KernelSet& SB_KERNEL_SET(fused_kernels)() {
                              "temporal blocking: --fuse K substeps (every pass of each) per launch from a "
                              "shared-memory tile with a halo of 2 nodes per pass, recomputed by every block that "
                              "needs it; the state written once per launch",
-                             kKernelMath, 32, 16, nullptr, launch_substeps, attributes, shared_bytes, allow_shared_bytes};
+                             kKernelMath,
+                             32,
+                             16,
+                             nullptr,
+                             launch_substeps,
+                             integrator_kernel_attributes<FusedKernels>,
+                             shared_bytes,
+                             allow_shared_bytes_of_every_integrator<FusedKernels>};
   return set;
 }
 

@@ -14,6 +14,7 @@
 
 #include "backends/cuda_common/cuda_check.hpp"
 #include "core/integrators.hpp"
+#include "node_pass.hpp"
 
 namespace sb {
 namespace gpu {
@@ -90,6 +91,14 @@ void dispatch_integrator_kernel(Integrator integrator, F&& f) {
     case Integrator::MidpointFrozen: f(Kernels::template of<Integrator::MidpointFrozen>()); return;
     case Integrator::Rk4Frozen: f(Kernels::template of<Integrator::Rk4Frozen>()); return;
   }
+}
+
+// KernelSet::attributes of such a set: the integrator's kernel (its pass kinds are all in it).
+template <class Kernels>
+cudaError_t integrator_kernel_attributes(Integrator integrator, PassKind, cudaFuncAttributes* out) {
+  cudaError_t e = cudaErrorInvalidValue;
+  dispatch_integrator_kernel<Kernels>(integrator, [&](auto kernel) { e = cudaFuncGetAttributes(out, kernel); });
+  return e;
 }
 
 // Allows every integrator's kernel `bytes` of dynamic shared memory per block (the opt-in that
