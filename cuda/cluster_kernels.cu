@@ -5,10 +5,6 @@
 // (kernel_math.hpp).
 #include <cooperative_groups.h>
 
-#include <map>
-#include <mutex>
-#include <tuple>
-
 #include "backends/cuda_common/cuda_check.hpp"
 #include "cluster.hpp"
 #include "kernel_launch.hpp"
@@ -130,16 +126,10 @@ struct ClusterKernels {
 };
 
 // The largest cluster (16, 8, 4, 2 or 1 blocks) whose blocks' planes fit the card's shared memory
-// and that the card can schedule with this kernel, for an n x n grid and blocks of `threads`;
-// once per device, integrator, n and block size (launch_substeps asks every frame).
+// and that the card can schedule with this kernel, for an n x n grid and blocks of `threads`.
 ClusterChoice choose_cluster(Integrator integrator, int n, int threads) {
-  static std::mutex mutex;
-  static std::map<std::tuple<int, int, int, int>, ClusterChoice> chosen;
   int device = 0;
   SB_CUDA_CHECK(cudaGetDevice(&device));
-  const std::lock_guard<std::mutex> lock(mutex);
-  const auto key = std::make_tuple(device, static_cast<int>(integrator), n, threads);
-  if (auto it = chosen.find(key); it != chosen.end()) return it->second;
   int optin = 0;
   SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device));
   ClusterChoice choice{0, static_cast<size_t>(cluster_block_bytes(integrator, n, kClusterMaxBlocks))};
@@ -167,14 +157,11 @@ ClusterChoice choose_cluster(Integrator integrator, int n, int threads) {
       }
     }
   });
-  chosen[key] = choice;
   return choice;
 }
 
 void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelParams<float>& p, int bw, int bh,
-                     bool pdl, cudaStream_t stream) {
-  const ClusterChoice c = choose_cluster(integrator, p.n, bw * bh);
-  if (c.blocks < 1) check_launch(cudaErrorInvalidConfiguration, "cluster_kernel", "no cluster fits", __FILE__, __LINE__);
+                     bool pdl, cudaStream_t stream, const ClusterChoice& c) {
   dispatch_integrator_kernel<ClusterKernels>(integrator, [&](auto kernel) {
     SB_LAUNCH_CLUSTER_KERNEL("cluster_kernel", integrator_info(integrator).name, kernel, static_cast<unsigned>(c.blocks),
                              dim3(static_cast<unsigned>(bw * bh)), c.bytes_per_block, stream, pdl, p, args);
@@ -201,7 +188,7 @@ const KernelSet& SB_KERNEL_SET(cluster_kernels)() {
                              integrator_kernel_attributes<ClusterKernels>,
                              shared_bytes,
                              // The backend allows its run's planes once more after choosing: choose_cluster
-                             // leaves a kernel's limit at what it last tried, and a cached choice sets nothing.
+                             // leaves a kernel's limit at what it last tried.
                              allow_shared_bytes_of_every_integrator<ClusterKernels>,
                              0,
                              nullptr,

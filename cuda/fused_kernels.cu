@@ -33,7 +33,7 @@ struct FusedKernels {
 };
 
 void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelParams<float>& p, int bw, int bh,
-                     bool pdl, cudaStream_t stream) {
+                     bool pdl, cudaStream_t stream, const ClusterChoice&) {
   const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
   const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
   const size_t smem = static_cast<size_t>(fused_tile_bytes(integrator, bw, bh, args.passes));

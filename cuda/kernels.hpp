@@ -54,10 +54,11 @@ struct KernelSet {
   // threads on `stream`, with programmatic dependent launch when `pdl` (cuda/kernel_launch.hpp), and
   // checks the launch. Asynchronous. Null for fused.
   void (*launch)(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool pdl, cudaStream_t stream);
-  // cuda_fused: one launch of args.substeps substeps (cuda/fused.hpp); checked, asynchronous. Null
-  // for the per-pass sets.
+  // cuda_fused and cuda_cluster: one launch of args.substeps substeps (cuda/fused.hpp,
+  // cuda/cluster.hpp); checked, asynchronous. `cluster` is the cluster the backend chose with
+  // KernelSet::cluster (cuda_fused ignores it). Null for the per-pass sets.
   void (*launch_substeps)(Integrator integrator, const FusedArgs& args, const ModelParams<float>& p, int bw, int bh,
-                          bool pdl, cudaStream_t stream);
+                          bool pdl, cudaStream_t stream, const ClusterChoice& cluster);
   // The compiled kernel of a pass kind (fused: of the integrator), for its registers and limits;
   // also tells whether this binary has a kernel image the current device can run.
   cudaError_t (*attributes)(Integrator integrator, PassKind kind, cudaFuncAttributes* out);
@@ -72,8 +73,8 @@ struct KernelSet {
   void (*grid_blocks)(int n, int bw, int bh, int& blocks_x, int& blocks_y) = nullptr;
   // cuda_cluster: the grid resident in one cluster's shared memory, so that a launch runs as many
   // substeps as it is given (no halo grows) and its memory depends on n and the cluster, not on the
-  // block: the cluster a launch of blocks of `threads` uses for an n x n grid on the current device.
-  // Null for the others.
+  // block: the cluster a launch of blocks of `threads` uses for an n x n grid on the current device
+  // (asked once, at the backend's init). Null for the others.
   ClusterChoice (*cluster)(Integrator integrator, int n, int threads) = nullptr;
 };
 

@@ -213,7 +213,7 @@ class CudaBackend final : public Backend {
       SB_CUDA_CHECK(cudaMemcpyAsync(drag_device_.get(), drags, drag_host_.bytes(), cudaMemcpyHostToDevice, s));
       advance_frame(after, [&](const Pass& pass) { kernels_->launch(pass, fixed_params_, bw_, bh_, use_pdl_, s); },
                     [&](const FusedArgs& f) {
-                      kernels_->launch_substeps(integrator_, f, fixed_params_, bw_, bh_, use_pdl_, s);
+                      kernels_->launch_substeps(integrator_, f, fixed_params_, bw_, bh_, use_pdl_, s, cluster_);
                     });
     };
     SB_CUDA_CHECK(cudaEventRecord(start_->get(), s));
@@ -235,6 +235,7 @@ class CudaBackend final : public Backend {
   // blocks, one band of rows each, and their shared memory), or the reason there is none.
   void choose_cluster(const std::string& what, size_t optin) {
     const ClusterChoice c = kernels_->cluster(integrator_, n_, bw_ * bh_);
+    cluster_ = c;
     if (c.blocks < 1) {
       if (c.bytes_per_block <= optin)
         throw BackendError(what + ": no cluster of the " + std::string(kernels_->variant) + " kernel with " +
@@ -402,6 +403,7 @@ class CudaBackend final : public Backend {
   int bw_ = 8, bh_ = 8, blocks_x_ = 0, blocks_y_ = 0;
   bool fused_ = false;  // cuda_fused and cuda_cluster: launches of up to fuse_ substeps
   bool resident_ = false;  // cuda_cluster: the grid in one cluster of blocks_x_ blocks
+  ClusterChoice cluster_{0, 0};  // cuda_cluster: the cluster its launches use
   int fuse_ = 1;
   int device_ = 0;
   std::string device_name_;
