@@ -225,6 +225,27 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
   }
 }
 
+// The other commands' bad input: the same one line naming what was wrong, and exit 2.
+TEST(Driver, BadCommandsAndStudiesGiveOneLineNamingTheWord) {
+  struct Case {
+    std::string args, message;
+  };
+  std::vector<Case> cases = {
+      {"bogus", "unknown command 'bogus'"},
+      {"study", "study needs a kind"},
+      {"study ordr", "unknown study 'ordr' (known: order, stability)"},
+      {"agree --backend cpu_fast", "unknown backend 'cpu_fast'"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.args);
+    auto r = run_command(sbtest::springbench() + " " + c.args);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_EQ(count_lines(r.output), 1) << r.output;
+    EXPECT_EQ(r.output.rfind("springbench: error: ", 0), 0u) << r.output;
+    EXPECT_NE(r.output.find(c.message), std::string::npos) << r.output;
+  }
+}
+
 TEST(Driver, AStoredScenarioRunsAgainWithTheSameDivergenceDistance) {
   std::string dir = sbtest::temp_dir();
   std::string first = dir + "/first.h5", again = dir + "/again.h5", scenario = dir + "/stored.json";

@@ -498,8 +498,9 @@ int command_agree(Args& args, const std::string& command_line) {
 }
 
 int command_study(int argc, char** argv, const std::string& command_line) {
-  if (argc < 3 || (std::strcmp(argv[2], "order") && std::strcmp(argv[2], "stability")))
-    usage_error("study needs a kind: springbench study order|stability [options]");
+  if (argc < 3) usage_error("study needs a kind: springbench study order|stability [options]");
+  if (std::strcmp(argv[2], "order") && std::strcmp(argv[2], "stability"))
+    usage_error(std::string("unknown study '") + argv[2] + "' (known: order, stability)");
   StudyPlan plan;
   plan.kind = argv[2];
   plan.command_line = command_line;
