@@ -885,8 +885,10 @@ class CpuRows(unittest.TestCase):
     thread-scaling table built from one file per thread count."""
 
     TRIAD = {"host_triad_gbs": "40.5", "host_triad_threads": "16", "host_triad_one_thread_gbs": "12.25"}
-    TEAM_TIME = {1: {"cpu_thread_busy_share": "0.99", "cpu_thread_imbalance": "1", "cpu_thread_ns_per_node": "7.6"},
-                 4: {"cpu_thread_busy_share": "0.9", "cpu_thread_imbalance": "1.1", "cpu_thread_ns_per_node": "8.5"}}
+    TEAM_TIME = {1: {"cpu_thread_busy_share": "0.99", "cpu_thread_imbalance": "1", "cpu_thread_ns_per_node": "7.6",
+                     "cpu_clock_probe_adds_per_ns": "1.25"},
+                 4: {"cpu_thread_busy_share": "0.9", "cpu_thread_imbalance": "1.1", "cpu_thread_ns_per_node": "8.5",
+                     "cpu_clock_probe_adds_per_ns": "1"}}
 
     @staticmethod
     def omp(n, sim, threads, simd="avx512", lanes="16", label="cpu_omp"):
@@ -971,7 +973,11 @@ class CpuRows(unittest.TestCase):
         self.assertIn("- 1024², semi_implicit_euler: 3.2x on 4 threads, parallel efficiency 80.0%; the team spent "
                       "90.0% of its time in rows (the rest: fork, join and waiting for the slowest thread), and a "
                       "thread took 1.12x one thread's time per node (8.5 ns against 7.6: clocks, shared cores or "
-                      "memory)", self.text)
+                      "memory); the clock probe ran at 0.8 of its one-thread rate, so 0.895x is left for memory, "
+                      "shared caches and cores", self.text)
+        self.assertEqual(float(rows[(1024, 4)]["clock_vs_one_thread"]), 1 / 1.25)
+        self.assertEqual(float(rows[(1024, 4)]["clock_probe_adds_per_ns"]), 1.0)
+        self.assertEqual(rows[(1024, 2)]["clock_vs_one_thread"], "")  # not recorded by that build
         self.assertEqual(float(rows[(1024, 4)]["busy_share"]), 0.9)
         self.assertEqual(float(rows[(1024, 4)]["imbalance"]), 1.1)
         self.assertEqual(float(rows[(1024, 1)]["thread_ns_per_node"]), 7.6)
@@ -981,6 +987,7 @@ class CpuRows(unittest.TestCase):
         self.assertEqual(body[0][header.index("pinned by")], "springbench")
         self.assertEqual(body[2][header.index("team's time in rows")], "90.0% (imbalance 1.1)")
         self.assertEqual(body[2][header.index("thread ns per node")], "8.5")
+        self.assertEqual(body[2][header.index("clock probe vs 1 thread")], "0.8")
 
     def test_a_thread_count_twice_or_a_missing_file_is_an_error(self):
         out = os.path.join(self.tmp, "again")

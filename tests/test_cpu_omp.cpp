@@ -284,4 +284,31 @@ TEST(CpuOmpSimd, TheTeamsTimeIsMeasuredOverTheCountedFramesOnly) {
   EXPECT_NE(run.string_attribute("cpu_thread_time_method").find("after the warm-up"), std::string::npos);
 }
 
+// The clock probe's chains sum what they are asked to (a chain the compiler had cut short would
+// not), and each run records the team's rate with the path it ran.
+TEST(CpuOmpSimd, TheClockProbesChainsAddEveryLink) {
+#if SB_CPU_SIMD_X86
+  if (sb::cpu_simd::path_supported(SimdPath::Avx2)) EXPECT_EQ(sb::cpu_simd::add_chain_avx2(8000, 0.5f), 4000.0f);
+  if (sb::cpu_simd::path_supported(SimdPath::Avx512)) EXPECT_EQ(sb::cpu_simd::add_chain_avx512(8000, 0.5f), 4000.0f);
+#endif
+  for (SimdPath path : {SimdPath::Scalar, SimdPath::Avx2, SimdPath::Avx512}) {
+    if (!sb::cpu_simd::path_supported(path)) continue;
+    const std::string name = sb::cpu_simd::path_name(path);
+    SCOPED_TRACE(name);
+    sb::h5::File f = cpu_omp_sweep("--threads 2 --cpu-simd " + name + " --integrator explicit_euler --grid 32 --frames 2");
+    sb::h5::Location run = f.open_group("runs/cpu_omp/explicit_euler/32");
+    const double rate = std::atof(run.string_attribute("cpu_clock_probe_adds_per_ns").c_str());
+    const std::string range = run.string_attribute("cpu_clock_probe_range");
+    const double slowest = std::atof(range.c_str()), fastest = std::atof(range.substr(range.find('-') + 1).c_str());
+    // A core adds at most a few per ns in one chain (one add per latency of 2 or more cycles).
+    EXPECT_GT(rate, 0.0);
+    EXPECT_LT(rate, 5.0);
+    EXPECT_LE(slowest, rate) << range;
+    EXPECT_LE(rate, fastest) << range;
+    const std::string method = run.string_attribute("cpu_clock_probe_method");
+    EXPECT_NE(method.find("2 pinned thread(s)"), std::string::npos) << method;
+    EXPECT_NE(method.find(path == SimdPath::Scalar ? std::string("scalar float") : name), std::string::npos) << method;
+  }
+}
+
 }  // namespace

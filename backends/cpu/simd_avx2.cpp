@@ -51,5 +51,11 @@ void row_avx2(const Constants& c, const Arrays& a, Pass pass, int iy, const int*
   _mm256_zeroupper();
 }
 
+float add_chain_avx2(long long links, float step) {
+  const float last = add_chain<Avx2>(links, step);
+  _mm256_zeroupper();  // as after the row kernel
+  return last;
+}
+
 }  // namespace cpu_simd
 }  // namespace sb

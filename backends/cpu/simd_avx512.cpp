@@ -47,5 +47,11 @@ void row_avx512(const Constants& c, const Arrays& a, Pass pass, int iy, const in
   _mm256_zeroupper();
 }
 
+float add_chain_avx512(long long links, float step) {
+  const float last = add_chain<Avx512>(links, step);
+  _mm256_zeroupper();  // as after the row kernel
+  return last;
+}
+
 }  // namespace cpu_simd
 }  // namespace sb

@@ -328,6 +328,17 @@ struct Kernel {
   }
 };
 
+// AddChain (simd_pass.hpp) over the Isa's vectors: eight dependent adds per loop trip, so the
+// loop's own instructions run beside the chain. No flag here lets the compiler reassociate them.
+template <class Isa>
+float add_chain(long long links, float step) {
+  typename Isa::V x = Isa::zero();
+  const typename Isa::V s = Isa::set1(step);
+  for (long long i = 0; i < links; i += 8)
+    for (int k = 0; k < 8; ++k) x = x + s;
+  return x[0];
+}
+
 }  // namespace
 }  // namespace cpu_simd
 }  // namespace sb

@@ -70,8 +70,16 @@ using RowKernel = void (*)(const Constants& c, const Arrays& a, Pass pass, int i
                            int pinned_count, int drag_col);
 constexpr int kArrayGuard = 16;
 
+// The clock probe (simd_simulator.cpp): `links` (a multiple of 8) dependent adds of `step` to a
+// zero vector of the path's width; returns lane 0, which is links * step while that is exact. A
+// chain of dependent adds runs at one add per add latency, so its rate follows the core's clock
+// under that width of instruction (AVX-512 can run at a lower one).
+using AddChain = float (*)(long long links, float step);
+
 #if defined(__x86_64__) || defined(__i386__)
 #define SB_CPU_SIMD_X86 1
+float add_chain_avx2(long long links, float step);
+float add_chain_avx512(long long links, float step);
 void row_avx2(const Constants& c, const Arrays& a, Pass pass, int iy, const int* pinned, int pinned_count,
               int drag_col);
 void row_avx512(const Constants& c, const Arrays& a, Pass pass, int iy, const int* pinned, int pinned_count,

@@ -72,6 +72,23 @@ std::string supported_paths_text() {
 
 namespace {
 
+// AddChain (simd_pass.hpp) in plain floats, for the scalar path.
+float add_chain_scalar(long long links, float step) {
+  float x = 0.0f;
+  for (long long i = 0; i < links; i += 8)
+    for (int k = 0; k < 8; ++k) x = x + step;
+  return x;
+}
+
+AddChain add_chain_for(SimdPath path) {
+#if SB_CPU_SIMD_X86
+  if (path == SimdPath::Avx512) return add_chain_avx512;
+  if (path == SimdPath::Avx2) return add_chain_avx2;
+#endif
+  (void)path;
+  return add_chain_scalar;
+}
+
 RowKernel kernel_for(SimdPath path) {
 #if SB_CPU_SIMD_X86
   if (path == SimdPath::Avx512) return row_avx512;
@@ -221,6 +238,7 @@ void CpuOmpSimulator::init(const RunSetup& setup, int threads, SimdPath path, bo
     }
   }
   pinning_.unpin_caller();
+  probe_clock();
 
   pinned_row_start_.assign(n + 1, 0);
   pinned_cols_.clear();
@@ -338,6 +356,41 @@ void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, 
 #endif
   }
   if (counting_) account_pass(ns_since(start), team);
+}
+
+// The clock probe: every thread of the team, pinned as for the passes, runs a chain of dependent
+// adds of the path's width at the same time, three rounds of which the last is kept (the first
+// ones wake the cores and settle their clocks). A chain runs at one add per add latency, so a
+// thread's rate is its core's clock over that latency: its ratio at T threads to a run's at one
+// thread is how much slower each core ran with the whole team busy (turbo bins, AVX-512
+// frequency), apart from what memory and shared caches cost. Measured at init, for about 2 ms a
+// round, so it says nothing about a clock that falls later in a long run (power or heat limits).
+void CpuOmpSimulator::probe_clock() {
+  constexpr long long kLinks = 1LL << 21;
+  const cpu_simd::AddChain chain = cpu_simd::add_chain_for(path_);
+  std::vector<double> rate(threads_, 0.0);
+  int team = 1;
+  bool exact = true;
+  pinning_.pin_caller();
+  for (int round = 0; round < 3; ++round) {
+#pragma omp parallel num_threads(threads_) reduction(&& : exact)
+    {
+      const Clock::time_point t0 = Clock::now();
+      // 1.0f added 2^21 times is exactly 2^21: a chain cut short by the compiler would show here.
+      exact = chain(kLinks, 1.0f) == static_cast<float>(kLinks);
+      const double adds_per_ns = double(kLinks) / ns_since(t0);
+#ifdef _OPENMP
+      rate[omp_get_thread_num()] = adds_per_ns;
+      if (omp_get_thread_num() == 0) team = omp_get_num_threads();
+#else
+      rate[0] = adds_per_ns;
+#endif
+    }
+  }
+  pinning_.unpin_caller();
+  rate.resize(team);
+  std::sort(rate.begin(), rate.end());
+  clock_probe_ = ClockProbe{rate[rate.size() / 2], rate.front(), rate.back(), team, kLinks, exact};
 }
 
 void CpuOmpSimulator::account_pass(double wall_ns, int team) {
@@ -529,13 +582,27 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
        "floats of start state read, 6 floats per state written, stage state read or accumulator read or "
        "written); neighbour reads served by the caches are not counted"},
   };
+  auto num = [](double v) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.6g", v);
+    return std::string(text);
+  };
+  if (clock_probe_.team > 0) {
+    const ClockProbe& c = clock_probe_;
+    if (c.exact) {
+      a["cpu_clock_probe_adds_per_ns"] = num(c.median);
+      a["cpu_clock_probe_range"] = num(c.slowest) + "-" + num(c.fastest);
+    }
+    a["cpu_clock_probe_method"] =
+        std::string(c.exact ? "" : "not recorded: a chain's sum was not its length; ") + "at init, " +
+        std::to_string(c.team) + " pinned thread(s) at once each ran " + std::to_string(c.links) +
+        " dependent " + (kernel_ ? std::to_string(lanes_) + "-lane " + cpu_simd::path_name(path_) : "scalar float") +
+        " adds (the run's SIMD width; three rounds, the last kept): adds_per_ns = the team's median rate, range = "
+        "its slowest and fastest thread; a core's clock over the add's latency, so against a one-thread run's it "
+        "is the clock a thread kept with the team busy";
+  }
   if (team_time_.passes > 0) {
     const TeamTime& t = team_time_;
-    auto num = [](double v) {
-      char text[32];
-      std::snprintf(text, sizeof text, "%.6g", v);
-      return std::string(text);
-    };
     a["cpu_thread_timed_passes"] = std::to_string(t.passes);
     a["cpu_thread_busy_share"] = num(t.busy_ns / t.capacity_ns);
     a["cpu_thread_imbalance"] = num(t.slowest_ns / t.mean_ns);

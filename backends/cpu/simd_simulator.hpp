@@ -55,8 +55,9 @@ class CpuOmpSimulator {
   double bytes_per_substep() const;
   // Nodes of a pass that the vector kernel updates (0 on the scalar path), the dragged node aside.
   long long kernel_nodes_per_pass() const;
-  // Includes, once frames past the scenario's warm-up have run, where the team's time went in them
-  // (cpu_thread_*: time in rows against fork, join and waiting for the slowest thread).
+  // Includes the clock probe's rate at init (cpu_clock_probe_*) and, once frames past the scenario's
+  // warm-up have run, where the team's time went in them (cpu_thread_*: time in rows against fork,
+  // join and waiting for the slowest thread).
   std::map<std::string, std::string> attributes() const;
 
  private:
@@ -113,6 +114,14 @@ class CpuOmpSimulator {
     long long passes = 0;
   };
   void account_pass(double wall_ns, int team);
+  void probe_clock();
+  struct ClockProbe {  // dependent adds per ns of the team's threads (probe_clock)
+    double median = 0, slowest = 0, fastest = 0;
+    int team = 0;
+    long long links = 0;
+    bool exact = false;  // every chain summed to its length
+  };
+  ClockProbe clock_probe_;
   std::vector<double> thread_busy_ns_;  // per team thread, the last pass's
   bool counting_ = false;               // this frame is past the warm-up
   TeamTime team_time_;

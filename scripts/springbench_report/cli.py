@@ -175,7 +175,11 @@ def write_report(args, argv):
                   "thread's time in its block of rows over the passes' fork-to-join time times the team's size, "
                   "imbalance = the slowest thread's time over the mean thread's, thread ns per node = a thread's "
                   "time in rows per node and pass. Efficiency is about the time in rows times one thread's ns per "
-                  "node over a team thread's, so the two say whether threads lost time waiting or ran slower.\n")
+                  "node over a team thread's, so the two say whether threads lost time waiting or ran slower. "
+                  "Clock probe vs 1 thread (cpu_clock_probe_* attributes, at init): the rate of a chain of "
+                  "dependent adds of the run's SIMD width in every team thread at once, over a one-thread run's; "
+                  "below 1, the cores ran a slower clock with the team busy, and a thread's node time over one "
+                  "thread's times it is what memory, shared caches and cores add.\n")
         md.append(st.markdown())
         topology = scaling_topology(scaling)
         if topology:

@@ -685,25 +685,27 @@ def scaling_table(scaling):
     threads), achieved GB/s and its share of the host's triad, and where the team's time went."""
     t = Table(["N", "integrator", "backend", "threads", "SIMD", "median sim ms (p10-p90)", "M node updates/s",
                "speed-up over cpu_omp on 1 thread", "parallel efficiency", "achieved GB/s", "share of host triad",
-               "team's time in rows", "thread ns per node", "pinned by"],
+               "team's time in rows", "thread ns per node", "clock probe vs 1 thread", "pinned by"],
               ["grid", "integrator", "backend", "threads", "cpu_simd", "status", "median_sim_ms", "p10_sim_ms",
                "p90_sim_ms", "node_updates_per_s", "speedup", "efficiency", "achieved_gbs", "host_triad_gbs", "share",
-               "busy_share", "imbalance", "thread_ns_per_node", "input"])
+               "busy_share", "imbalance", "thread_ns_per_node", "clock_probe_adds_per_ns", "clock_vs_one_thread",
+               "input"])
     summary = []
     for (integrator, n) in sorted(scaling, key=lambda k: (k[1], integrator_key(k[0]))):
         runs = scaling[(integrator, n)]
         one = runs.get((1, "cpu_omp"))
         t1 = one.stats["sim"][0] if one is not None and one.ok else None
         one_ns = team_time(one)[2] if one is not None and one.ok else None
-        last = {}  # label -> the largest team's (threads, speed-up, efficiency, busy share, ns per node)
+        one_probe = number(one.attrs.get("cpu_clock_probe_adds_per_ns")) if one is not None and one.ok else None
+        last = {}  # label -> the largest team's (threads, speed-up, efficiency, busy share, ns per node, clock)
         for (threads, label) in sorted(runs):
             run = runs[(threads, label)]
             simd = run.attrs.get("cpu_simd", "")
             if not run.ok:
                 t.add([grid_name(n), integrator, label, str(threads), md_escape(simd), md_escape(run.state_text()), "",
-                       "", "", "", "", "", "", ""],
+                       "", "", "", "", "", "", "", ""],
                       [str(n), integrator, label, str(threads), simd, run.state_text(), "", "", "", "", "", "", "",
-                       "", "", "", "", "", run.source.path])
+                       "", "", "", "", "", "", "", run.source.path])
                 continue
             med, p10, p90 = run.stats["sim"]
             substeps = number(run.attrs.get("substeps")) or 1
@@ -718,21 +720,24 @@ def scaling_table(scaling):
                       "OpenMP binding" if pinning.startswith("bound by OpenMP") else
                       "no" if pinning.startswith("not pinned") else "not recorded" if not pinning else "see cpu_pinning")
             busy, imbalance, node_ns = team_time(run)
+            probe = number(run.attrs.get("cpu_clock_probe_adds_per_ns"))
+            clock = ratio(probe, one_probe)
             t.add([grid_name(n), integrator, label, str(threads), md_escape(simd),
                    f"{fmt_ms(med)} ({fmt_ms(p10)}-{fmt_ms(p90)})", "" if rate is None else f"{rate / 1e6:.4g}",
                    fmt_ratio(speedup), fmt_pct(efficiency), fmt_ms(gbs), fmt_pct(share),
                    "" if busy is None else f"{fmt_pct(busy)} (imbalance {imbalance:.3g})",
-                   "" if node_ns is None else f"{node_ns:.3g}", pinned],
+                   "" if node_ns is None else f"{node_ns:.3g}", "" if clock is None else f"{clock:.3g}", pinned],
                   [str(n), integrator, label, str(threads), simd, "ok", csv_num(med), csv_num(p10), csv_num(p90),
                    csv_num(rate), csv_num(speedup), csv_num(efficiency), csv_num(gbs), csv_num(triad), csv_num(share),
-                   csv_num(busy), csv_num(imbalance), csv_num(node_ns), run.source.path])
+                   csv_num(busy), csv_num(imbalance), csv_num(node_ns), csv_num(probe), csv_num(clock),
+                   run.source.path])
             if efficiency is not None:
-                last[label] = (threads, speedup, efficiency, busy, node_ns)
+                last[label] = (threads, speedup, efficiency, busy, node_ns, clock)
         if t1 is None:
             summary.append(f"- {grid_name(n)}, {integrator}: no one-thread run of cpu_omp, so no speed-up")
             continue
         for label in sorted(last, key=lambda k: (k != "cpu_omp", k)):
-            threads, speedup, efficiency, busy, node_ns = last[label]
+            threads, speedup, efficiency, busy, node_ns, clock = last[label]
             if threads == 1 and label == "cpu_omp":
                 continue
             line = (f"- {grid_name(n)}, {integrator}{'' if label == 'cpu_omp' else ', ' + label}: "
@@ -742,5 +747,9 @@ def scaling_table(scaling):
                 line += (f"; the team spent {fmt_pct(busy)} of its time in rows (the rest: fork, join and waiting "
                          f"for the slowest thread), and a thread took {fmt_ratio(node_ns / one_ns)}x one thread's "
                          f"time per node ({node_ns:.3g} ns against {one_ns:.3g}: clocks, shared cores or memory)")
+                if clock is not None:
+                    # A thread's node time = its clock's share times what else slows it (cycles per node).
+                    line += (f"; the clock probe ran at {clock:.3g} of its one-thread rate, so "
+                             f"{fmt_ratio(node_ns / one_ns * clock)}x is left for memory, shared caches and cores")
             summary.append(line)
     return t, summary
