@@ -263,6 +263,12 @@ profile_one() {  # profile_one LABEL PROGRAM
     done
   done
 }
+# cuda_cluster's one launch per frame of stiff_cloth at 64^2 (issue 12 item 4's case): what its
+# passes wait on, if the substep misses 3 us.
+profile_cluster() {
+  PROFILE_BACKENDS=cuda_cluster PROFILE_INTEGRATORS=semi_implicit_euler PROFILE_GRID=64 \
+    PROFILE_RUN_OPTIONS="--scenario stiff_cloth" profile_one cluster64 "$SB"
+}
 profile_pack() {  # profile_pack GLOB: only the reports matching GLOB are kept (they are large); CSVs and SASS for all
   find "$LOGS/profile" -mindepth 2 -name '*.ncu-rep' ! -path "$LOGS/profile/$1" -delete
   tar -czf "$OUT/profile.tar.gz" -C "$LOGS" profile
@@ -361,6 +367,7 @@ session)
   step "stiff fast k8" sweep.log 15 "$SB" run "${st[@]}" --backend cuda_fused --fuse 8 --cuda-math fast
   ncu_until=$((SECONDS + ${NCU_BUDGET:-80}))
   ncu_left() { [ $SECONDS -lt $ncu_until ]; }
+  ncu_left && profile_cluster
   [ -n "${OLD_PROGRAM:-}" ] && ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem" \
     PROFILE_INTEGRATORS="explicit_euler" profile_one old "$OLD_PROGRAM"
   ncu_left && PROFILE_BACKENDS="cuda_naive cuda_smem cuda_fused cuda_march" \
@@ -438,6 +445,7 @@ brief)
     --out "$OUT/sweep_roofline.h5"
   ncu_until=$((SECONDS + ${NCU_BUDGET:-40}))
   ncu_left() { [ $SECONDS -lt $ncu_until ]; }
+  ncu_left && profile_cluster
   ncu_left && PROFILE_BACKENDS="cuda_march cuda_naive" PROFILE_INTEGRATORS="explicit_euler" profile_one current "$SB"
   rc=(run --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --diagnostics-every 50 --render on
       --final-states-max 0 --quiet --out "$OUT/render.h5")
