@@ -288,8 +288,12 @@ TEST(CpuOmpSimd, TheTeamsTimeIsMeasuredOverTheCountedFramesOnly) {
 // not), and each run records the team's rate with the path it ran.
 TEST(CpuOmpSimd, TheClockProbesChainsAddEveryLink) {
 #if SB_CPU_SIMD_X86
-  if (sb::cpu_simd::path_supported(SimdPath::Avx2)) EXPECT_EQ(sb::cpu_simd::add_chain_avx2(8000, 0.5f), 4000.0f);
-  if (sb::cpu_simd::path_supported(SimdPath::Avx512)) EXPECT_EQ(sb::cpu_simd::add_chain_avx512(8000, 0.5f), 4000.0f);
+  if (sb::cpu_simd::path_supported(SimdPath::Avx2)) {
+    EXPECT_EQ(sb::cpu_simd::add_chain_avx2(8000, 0.5f), 4000.0f);
+  }
+  if (sb::cpu_simd::path_supported(SimdPath::Avx512)) {
+    EXPECT_EQ(sb::cpu_simd::add_chain_avx512(8000, 0.5f), 4000.0f);
+  }
 #endif
   for (SimdPath path : {SimdPath::Scalar, SimdPath::Avx2, SimdPath::Avx512}) {
     if (!sb::cpu_simd::path_supported(path)) continue;
