@@ -16,16 +16,12 @@
 
 namespace {
 
+using sbtest::count_lines;
 using sbtest::run_command;
 namespace fs = std::filesystem;
 
 std::string sb_run(const std::string& args) { return sbtest::springbench() + " run --render off --quiet " + args; }
 
-int count_lines(const std::string& s) {
-  int lines = 0;
-  for (char c : s) lines += c == '\n';
-  return lines + (!s.empty() && s.back() != '\n');
-}
 
 TEST(Driver, HelpAndListDescribeTheTool) {
   auto help = run_command(sbtest::springbench() + " --help");
@@ -216,11 +212,7 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.what);
-    auto r = run_command(sb_run("--frames 2 " + c.args));
-    EXPECT_EQ(r.status, 2) << r.output;
-    EXPECT_EQ(count_lines(r.output), 1) << r.output;
-    EXPECT_EQ(r.output.rfind("springbench: error: ", 0), 0u) << r.output;
-    EXPECT_NE(r.output.find(c.message), std::string::npos) << r.output;
+    sbtest::expect_one_line_error(run_command(sb_run("--frames 2 " + c.args)), c.message);
     EXPECT_FALSE(fs::exists(out)) << "an output file was written";
   }
 }
@@ -238,11 +230,7 @@ TEST(Driver, BadCommandsAndStudiesGiveOneLineNamingTheWord) {
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.args);
-    auto r = run_command(sbtest::springbench() + " " + c.args);
-    EXPECT_EQ(r.status, 2) << r.output;
-    EXPECT_EQ(count_lines(r.output), 1) << r.output;
-    EXPECT_EQ(r.output.rfind("springbench: error: ", 0), 0u) << r.output;
-    EXPECT_NE(r.output.find(c.message), std::string::npos) << r.output;
+    sbtest::expect_one_line_error(run_command(sbtest::springbench() + " " + c.args), c.message);
   }
 }
 

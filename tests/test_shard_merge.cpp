@@ -16,6 +16,7 @@
 
 namespace {
 
+using sbtest::count_lines;
 using sbtest::run_command;
 namespace fs = std::filesystem;
 
@@ -34,11 +35,6 @@ std::vector<nlohmann::json> plan_lines(const std::string& extra, int* status = n
   return out;
 }
 
-int count_lines(const std::string& s) {
-  int lines = 0;
-  for (char c : s) lines += c == '\n';
-  return lines + (!s.empty() && s.back() != '\n');
-}
 
 size_t checksum(const std::string& path) { return std::hash<std::string>{}(sbtest::read_file(path)); }
 

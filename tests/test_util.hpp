@@ -6,6 +6,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <gtest/gtest.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -105,6 +107,22 @@ inline CommandResult run_command(const std::string& command) {
   int status = pclose(pipe);
   r.status = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   return r;
+}
+
+// Lines of a command's output (a last line without its newline counts).
+inline int count_lines(const std::string& s) {
+  int lines = 0;
+  for (char c : s) lines += c == '\n';
+  return lines + (!s.empty() && s.back() != '\n');
+}
+
+// Bad input as the driver reports it: exit 2 and one line, "springbench: error: ...", that holds
+// `message`.
+inline void expect_one_line_error(const CommandResult& r, const std::string& message) {
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_EQ(count_lines(r.output), 1) << r.output;
+  EXPECT_EQ(r.output.rfind("springbench: error: ", 0), 0u) << r.output;
+  EXPECT_NE(r.output.find(message), std::string::npos) << r.output;
 }
 
 // The springbench binary: $SPRINGBENCH_BINARY when set (a bundle on another machine), else the build's.
