@@ -28,6 +28,7 @@
 
 #include "backends/cuda_common/cuda_check.hpp"
 #include "backends/cuda_common/external_interop.hpp"
+#include "cuda/kernels.hpp"
 #endif
 #if SPRINGBENCH_HAVE_GL
 #include "backends/gl_common/gl_context.hpp"
@@ -359,6 +360,24 @@ TEST(CudaGpu, SanitizerSmallGrid) {
   }
 }
 
+// The block a backend runs without --block: cuda_march 32x4, cuda_naive and cuda_smem 8x8;
+// cuda_fused its 32x16, or else the first of 16x16, 16x8 and 8x8 whose tile for this launch fits the
+// card's opt-in shared memory (RK4's tile at 32x16 does not fit an H100's 227 KiB).
+std::string expected_default_block(const std::string& name, Integrator integrator, int substeps_per_launch) {
+  if (march_backend(name)) return "32x4";
+  if (name != "cuda_fused") return "8x8";
+#if SPRINGBENCH_HAVE_CUDA
+  int optin = 0;
+  SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, 0));
+  const sb::gpu::KernelSet& k = sb::gpu::fused_kernels_exact();
+  for (BlockShape b : {BlockShape{k.default_block_x, k.default_block_y}, BlockShape{16, 16}, BlockShape{16, 8}})
+    if (k.shared_bytes(integrator, b.x, b.y, substeps_per_launch) <= static_cast<size_t>(optin)) return b.text();
+#else
+  (void)integrator, (void)substeps_per_launch;
+#endif
+  return "8x8";
+}
+
 TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
   SKIP_WITHOUT_BACKEND("cuda_smem");
   for (const char* name : kCudaBackends) {
@@ -381,7 +400,7 @@ TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
     EXPECT_EQ(b->bytes_per_substep(), double(sb::integrator_info(Integrator::Rk4).bytes_per_node) * 256 * 256);
     auto at = b->run_attributes();
     EXPECT_EQ(at["bytes_per_substep"], std::to_string(static_cast<long long>(b->bytes_per_substep())));
-    EXPECT_EQ(at["block"], march_backend(name) ? "32x4" : "8x8");
+    EXPECT_EQ(at["block"], expected_default_block(name, Integrator::Rk4, 1));
     EXPECT_GT(std::atof(at["cuda_copy_bandwidth_gbs"].c_str()), 10.0);
     EXPECT_EQ(at["cuda_math"].rfind("exact:", 0), 0u) << at["cuda_math"];
     EXPECT_EQ(at["cuda_graph"].rfind("on:", 0), 0u) << at["cuda_graph"];
