@@ -402,7 +402,8 @@ session)
     --backends cpu_omp,cpu_scalar_reference --integrators semi_implicit_euler --grids 512 --threads 1 \
     --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
     --benchmark_out="$LOGS/cpu_reference.json" --benchmark_out_format=json
-  gpu_ab 100 --backends cuda_naive,cuda_march,gl_compute --integrators explicit_euler,rk4 --grids 256,1024
+  # A GPU process costs ~19 s of start-up (results/baselines/README.md): 3 rounds of 3, the gate's minimum.
+  gpu_ab 150 --backends cuda_naive,cuda_march,gl_compute --integrators explicit_euler --grids 1024 --rounds 3 --reps 3
   [ -d "$LOGS/profile" ] && profile_pack "current/*explicit_euler*"
   ;;
 minimal)
@@ -466,7 +467,7 @@ brief)
   gl_tiles 20
   step lscpu machine.log 10 lscpu
   cpu_scaling "$LOGS" 25 1024,2048 40 5 1 16
-  gpu_ab 60 --backends cuda_naive,gl_compute --integrators explicit_euler --grids 1024
+  gpu_ab 130 --backends cuda_naive,gl_compute --integrators explicit_euler --grids 1024 --rounds 3 --reps 3
   [ -d "$LOGS/profile" ] && profile_pack "current/*"
   ;;
 render)
