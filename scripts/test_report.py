@@ -916,6 +916,8 @@ class CpuRows(unittest.TestCase):
                 runs.append(dict(cls.omp(2048, [9.0] * 10, threads), status="diverged", frame=3, reason="x"))
                 # A variant at the largest team only: measured against plain cpu_omp on one thread.
                 runs.append(cls.omp(1024, [20.0, 20.0] + [2.0] * 9, threads, label="cpu_omp+streaming"))
+                # Its clock probe read 0.5 against one thread's 1.25: lost CPU time, not a clock.
+                runs[-1]["attrs"].update(dict(cls.TEAM_TIME[4], cpu_clock_probe_adds_per_ns="0.5"))
             path = os.path.join(cls.tmp, f"t{threads}.h5")
             write_file(path, runs, sweep_attrs=cls.TRIAD)
             cls.scaling.append(path)
@@ -961,6 +963,13 @@ class CpuRows(unittest.TestCase):
         self.assertEqual(float(streaming[0]["speedup"]), 8.0 / 2.0)
         self.assertIn("- 1024², semi_implicit_euler, cpu_omp+streaming: 4x on 4 threads, parallel efficiency 100.0%",
                       self.text)
+        # A probe at 0.4 of one thread's rate splits nothing: no "left for memory" arithmetic on it.
+        streaming_line = next(l for l in self.text.splitlines() if l.startswith("- 1024², semi_implicit_euler, cpu_omp+"))
+        self.assertIn("the clock probe ran at 0.4 of its one-thread rate, a larger drop than a clock makes: the host "
+                      "took CPU time from the team while it ran (a shared VM's steal), so it splits nothing here",
+                      streaming_line)
+        self.assertNotIn("is left for memory", streaming_line)
+        self.assertEqual(float(streaming[0]["clock_vs_one_thread"]), 0.5 / 1.25)
         for threads, ms in ((1, 8.0), (2, 4.2), (4, 2.5)):
             r = rows[(1024, threads)]
             self.assertEqual(float(r["median_sim_ms"]), ms)  # the warm-up frames (20 ms) are left out

@@ -10,6 +10,12 @@ from .common import (APPROXIMATIONS, COMPUTE, CUDA_BACKENDS, GPU_BACKENDS, INTEG
     base_of, csv_num, fmt_ms, fmt_pct, fmt_ratio, grid_name, integrator_key, label_key, md_escape, ratio)
 from .files import Run, number
 
+# A busy team's all-core clock is seldom below about 0.65 of a lone core's turbo, AVX-512's lower
+# clocks included; a clock probe that read below half its one-thread rate measured lost CPU time
+# (a VM host's steal), not a clock (results/h100-20261221: 0.25, all 16 threads at 0.18-0.19
+# adds/ns against one thread's 0.74).
+PROBE_DISTURBED_BELOW = 0.5
+
 
 class Notes:
     """Numbered notes under a table (the reasons behind "not available here" cells)."""
@@ -747,7 +753,11 @@ def scaling_table(scaling):
                 line += (f"; the team spent {fmt_pct(busy)} of its time in rows (the rest: fork, join and waiting "
                          f"for the slowest thread), and a thread took {fmt_ratio(node_ns / one_ns)}x one thread's "
                          f"time per node ({node_ns:.3g} ns against {one_ns:.3g}: clocks, shared cores or memory)")
-                if clock is not None:
+                if clock is not None and clock < PROBE_DISTURBED_BELOW:
+                    line += (f"; the clock probe ran at {clock:.3g} of its one-thread rate, a larger drop than a "
+                             f"clock makes: the host took CPU time from the team while it ran (a shared VM's "
+                             f"steal), so it splits nothing here")
+                elif clock is not None:
                     # A thread's node time = its clock's share times what else slows it (cycles per node).
                     line += (f"; the clock probe ran at {clock:.3g} of its one-thread rate, so "
                              f"{fmt_ratio(node_ns / one_ns * clock)}x is left for memory, shared caches and cores")
