@@ -32,10 +32,11 @@
 #   --grids LIST         grid sizes N (default 64)
 #   --filter REGEX       Google Benchmark filter used instead of the one made from the three lists
 #                        above (the grids still come from --grids)
-#   --rounds R           interleaved rounds (default 12: on the 2-core CI VM, whose speed flips
-#                        between two levels 1.45x apart within seconds, 6 rounds let the planted
-#                        +30% cpu_omp regression through in 2 of 10 runs and 12 in 0 of 10:
-#                        results/perf-ab-power-20261221/README.md)
+#   --rounds R           interleaved rounds (default 6). More rounds catch more: on the 2-core CI
+#                        VM, whose speed flips between two levels 1.45x apart within seconds, the
+#                        planted +30% cpu_omp regression passed 2 of 10 runs at 6 rounds, 0 of 10 at
+#                        12; but 12 rounds also failed an A/A run that 6 never did in 20
+#                        (results/perf-ab-power-20261221/README.md), so CI keeps 6
 #   --reps K             repetitions per process (default 2); R x K must be at least 9, the gate's minimum
 #   --min-time S         --benchmark_min_time per repetition, seconds (default 0.05)
 #   --threads T          cpu_omp's threads (default 1: on a shared 2-core runner a second thread
@@ -76,7 +77,7 @@ backends=cpu_omp,cpu_naive,gl_tf,gl_compute
 integrators=explicit_euler,semi_implicit_euler,midpoint,rk4,verlet
 grids=64
 filter=""
-rounds=12
+rounds=6
 reps=2
 min_time=0.05
 threads=1

@@ -132,22 +132,22 @@ class PerfAbOrchestration(unittest.TestCase):
         b_spec = {"names": {**self.NAMES, "frame/new_one/rk4/64": 0.2}}
         p, calls = self.run_ab(self.fake("a"), self.fake("b", **b_spec))
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
-        # Twelve rounds (the default), the order alternating: A B, B A, A B, ...
-        self.assertEqual("".join(side for side, _ in calls), "abba" * 6)
+        # Six rounds (the default), the order alternating: A B, B A, A B, ...
+        self.assertEqual("".join(side for side, _ in calls), "abba" * 3)
         self.assertIn("added (not in the baseline, not compared): frame/new_one/rk4/64/manual_time", p.stdout)
         self.assertRegex(p.stdout, r"(?m)^perf_gate: 2 compared, 0 regression\(s\).*1 added.* -- pass$")
         self.assertRegex(p.stdout, r"(?m)^perf_ab: pass: no regression")
 
     def test_a_flag_that_does_not_reproduce_passes(self):
-        # B is 40% slower in its first phase only (its calls 1-12): noise, as far as the gate can tell.
-        b = self.fake("b", slow={"frame/cpu_omp/rk4/64": 1.4}, slow_calls=list(range(1, 13)))
+        # B is 40% slower in its first phase only (its calls 1-6): noise, as far as the gate can tell.
+        b = self.fake("b", slow={"frame/cpu_omp/rk4/64": 1.4}, slow_calls=list(range(1, 7)))
         p, calls = self.run_ab(self.fake("a"), b)
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
         self.assertIn("REGRESSION: frame/cpu_omp/rk4/64/manual_time", p.stdout)  # the first gate's
         self.assertRegex(p.stdout, r"(?m)^perf_ab: pass: what the first gate flagged did not reproduce")
         # The confirmation measured the flagged benchmark alone, interleaved again.
-        self.assertEqual([f for _, f in calls[24:]], ["^(frame/cpu_omp/rk4/64)(/|$)"] * 24)
-        self.assertEqual("".join(side for side, _ in calls[24:]), "abba" * 6)
+        self.assertEqual([f for _, f in calls[12:]], ["^(frame/cpu_omp/rk4/64)(/|$)"] * 12)
+        self.assertEqual("".join(side for side, _ in calls[12:]), "abba" * 3)
         # Without the confirmation the first gate decides.
         os.remove(self.log)
         p, _ = self.run_ab(self.fake("a"), b, "--confirm", "0")
@@ -160,7 +160,7 @@ class PerfAbOrchestration(unittest.TestCase):
         self.assertEqual(p.returncode, 1, p.stdout + p.stderr)
         self.assertRegex(p.stdout, r"(?m)^REGRESSION: frame/gl_tf/rk4/64/manual_time: old 5\d\d\.\d us, new 6\d\d\.\d us, \+")
         self.assertRegex(p.stdout, r"(?m)^perf_ab: FAIL: 1 regression\(s\) .*reproduced in 1 confirmation\(s\): frame/gl_tf/rk4/64$")
-        self.assertEqual(len(calls), 48)
+        self.assertEqual(len(calls), 24)
         self.assertEqual(sorted(os.listdir(out)), ["base.json", "confirm1-base.json", "confirm1-gate.txt",
                                                    "confirm1-head.json", "gate.txt", "head.json"])
 
@@ -220,10 +220,10 @@ class PerfAbPlanted(unittest.TestCase):
         self.assertIn("exists already", p.stderr)
 
     # The gate is a statistical test, so it catches the planted slow-down in most runs, not in all:
-    # at the defaults, 10 of 10 single runs on the CI VM (results/perf-ab-power-20261221). The test
-    # asks for a failure in one of up to PLANTED_ATTEMPTS independent runs, so that CI checks the
-    # gate can see it without failing on the odd run a load burst hides it in; a gate that cannot
-    # see it fails every attempt.
+    # at the defaults, 8 of 10 single runs on the CI VM (results/perf-ab-power-20261221; one CI run
+    # failed on such a miss). The test asks for a failure in one of up to PLANTED_ATTEMPTS
+    # independent runs, so that CI checks the gate can see it without failing on the odd run a
+    # load pattern hides it in (0.2^3 ~ 1% at that rate); a gate that cannot see it fails all three.
     PLANTED_ATTEMPTS = 3
 
     def test_planted_regression_fails(self):
@@ -248,9 +248,9 @@ class PerfAbPlanted(unittest.TestCase):
         self.assertTrue(os.path.isfile(os.path.join(out, "confirm1-gate.txt")), os.listdir(out))
         for name in ("base.json", "head.json", "gate.txt"):
             self.assertTrue(os.path.isfile(os.path.join(out, name)), name)
-        # Each side has 12 rounds x 2 repetitions of each benchmark (the defaults).
+        # Each side has 6 rounds x 2 repetitions of each benchmark (the defaults).
         with open(os.path.join(out, "gate.txt")) as f:
-            self.assertRegex(f.read(), r"frame/cpu_omp/semi_implicit_euler/64/manual_time .* 24/24 ")
+            self.assertRegex(f.read(), r"frame/cpu_omp/semi_implicit_euler/64/manual_time .* 12/12 ")
 
     def test_same_commit_passes(self):
         p = self.perf_ab("HEAD~1", "HEAD~1")
