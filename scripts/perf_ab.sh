@@ -35,8 +35,8 @@
 #   --rounds R           interleaved rounds (default 6). More rounds catch more: on the 2-core CI
 #                        VM, whose speed flips between two levels 1.45x apart within seconds, the
 #                        planted +30% cpu_omp regression passed 2 of 10 runs at 6 rounds, 0 of 10 at
-#                        12; but 12 rounds also failed an A/A run that 6 never did in 20
-#                        (results/perf-ab-power-20261221/README.md), so CI keeps 6
+#                        12; but 12 rounds failed 2 of 10 A/A runs, 6 rounds 0 of 20
+#                        (results/perf-ab-power-20261221, perf-ab-aa-20261221), so CI keeps 6
 #   --reps K             repetitions per process (default 2); R x K must be at least 9, the gate's minimum
 #   --min-time S         --benchmark_min_time per repetition, seconds (default 0.05)
 #   --threads T          cpu_omp's threads (default 1: on a shared 2-core runner a second thread
