@@ -22,7 +22,6 @@ namespace fs = std::filesystem;
 
 std::string sb_run(const std::string& args) { return sbtest::springbench() + " run --render off --quiet " + args; }
 
-
 TEST(Driver, HelpAndListDescribeTheTool) {
   auto help = run_command(sbtest::springbench() + " --help");
   EXPECT_EQ(help.status, 0);

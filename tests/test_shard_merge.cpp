@@ -35,7 +35,6 @@ std::vector<nlohmann::json> plan_lines(const std::string& extra, int* status = n
   return out;
 }
 
-
 size_t checksum(const std::string& path) { return std::hash<std::string>{}(sbtest::read_file(path)); }
 
 std::set<std::string> run_paths(const std::string& path) {
