@@ -27,7 +27,9 @@
 namespace sb {
 namespace gpu {
 
-enum class KernelVariant { Naive, Smem, Fused, March, Cluster };
+// March: cuda_march as built (MarchReadsBuilt); the March* after Cluster: each way of reading its
+// rows (cuda/march.hpp, MarchReads), whichever the build chose.
+enum class KernelVariant { Naive, Smem, Fused, March, Cluster, MarchReread, MarchPrefetch, MarchKeep, MarchPrefetchKeep };
 
 template <PassKind K>
 void emulate_naive_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
@@ -93,7 +95,7 @@ struct HostWarp {
 
 // cuda_march: every warp of the pass in turn (the frozen passes one node at a time, as its
 // per-node kernel does). The block shape only groups warps on the device and changes nothing here.
-template <PassKind K>
+template <PassKind K, class R>
 void emulate_march_pass(const ModelParams<float>& params, const PassArgs& a) {
   const ModelParams<float> p = with_drag(params, a.drag);  // as march_kernel does
   if constexpr (!kEvaluatesForcesOnce<K>) {
@@ -104,8 +106,8 @@ void emulate_march_pass(const ModelParams<float>& params, const PassArgs& a) {
       for (int wx = 0; wx < march_warps_x(p.n); ++wx) {
         const MarchStrip s = march_strip(wx, wy);
         HostWarp w;
-        if (march_interior(s, p.n)) march_warp<K, false>(w, s, p, a);
-        else march_warp<K, true>(w, s, p, a);
+        if (march_interior(s, p.n)) march_warp<K, false, R>(w, s, p, a);
+        else march_warp<K, true, R>(w, s, p, a);
       }
   }
 }
@@ -113,7 +115,11 @@ void emulate_march_pass(const ModelParams<float>& params, const PassArgs& a) {
 template <PassKind K>
 void emulate_pass(KernelVariant v, const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
   if (v == KernelVariant::Naive) emulate_naive_pass<K>(p, a, bw, bh);
-  else if (v == KernelVariant::March) emulate_march_pass<K>(p, a);
+  else if (v == KernelVariant::March) emulate_march_pass<K, MarchReadsBuilt>(p, a);
+  else if (v == KernelVariant::MarchReread) emulate_march_pass<K, MarchReads<false, true>>(p, a);
+  else if (v == KernelVariant::MarchPrefetch) emulate_march_pass<K, MarchReads<true, true>>(p, a);
+  else if (v == KernelVariant::MarchKeep) emulate_march_pass<K, MarchReads<false, false>>(p, a);
+  else if (v == KernelVariant::MarchPrefetchKeep) emulate_march_pass<K, MarchReads<true, false>>(p, a);
   else emulate_smem_pass<K>(p, a, bw, bh);
 }
 

@@ -33,7 +33,30 @@ namespace gpu {
 constexpr int kWarpLanes = 32;
 constexpr int kMarchHalo = 2;                                  // lanes on each side that own no column
 constexpr int kMarchColumns = kWarpLanes - 2 * kMarchHalo;     // columns a warp owns
-constexpr int kMarchRows = 16;                                 // rows a warp owns
+// The march's tuning (issue 12), fixed at build time: a study build sets them through CMake
+// (SPRINGBENCH_MARCH_TUNING, backends/cuda_march/CMakeLists.txt) and records them in the run's
+// cuda_variant. Every choice gives the same bits: only when a row is read, and from where, changes.
+#ifndef SB_MARCH_ROWS
+#define SB_MARCH_ROWS 16
+#endif
+#ifndef SB_MARCH_PREFETCH
+#define SB_MARCH_PREFETCH 0
+#endif
+#ifndef SB_MARCH_REREAD
+#define SB_MARCH_REREAD 1
+#endif
+constexpr int kMarchRows = SB_MARCH_ROWS;  // rows a warp owns
+// How a lane reads its rows. Prefetch: row t+1 is read while row t's springs are computed (8 more
+// live registers) instead of waited for at the start of its step. Reread: row t-2 is read again at
+// row t (an L1 hit) instead of kept in registers from row t-1's step. The host emulation runs every
+// combination; the kernels use the build's (MarchReadsBuilt).
+template <bool Prefetch, bool Reread>
+struct MarchReads {
+  static constexpr bool kPrefetch = Prefetch;
+  static constexpr bool kReread = Reread;
+};
+using MarchReadsBuilt = MarchReads<SB_MARCH_PREFETCH != 0, SB_MARCH_REREAD != 0>;
+static_assert(kMarchRows >= 2, "the march needs two rows before its first full step");
 
 // Warps over an n x n grid: march_warps_x(n) column strips, march_strips_y(n) row strips.
 SB_HD int march_warps_x(int n) { return (n + kMarchColumns - 1) / kMarchColumns; }
@@ -61,7 +84,8 @@ struct MarchRow {
 
 // A lane's registers while it marches; at row t:
 struct MarchLane {
-  MarchRow r2, r1, r0;        // rows t-2 (read again at row t), t-1, t of the lane's column
+  MarchRow r2, r1, r0;        // rows t-2 (read again at row t, or kept), t-1, t of the lane's column
+  F4 next_p, next_v;          // Prefetch: row t+1 as read, in flight while row t is computed
   vec3<float> xk, vk;         // lane+1's row t-1 (its x and spring velocity)
   vec3<float> x1, v1;         // shuffled in: lane+1's row t
   vec3<float> x2, v2;         // shuffled in: lane+2's row t-1
@@ -117,31 +141,47 @@ struct MarchSource {
   SB_HD Force force() const { return Force{f}; }
 };
 
-// Row t: shift the rows and read row t of the lane's column, and row t-2 again (an L1 hit: this warp
-// read it two rows ago), which costs fewer instructions than keeping it in registers costs in
-// occupancy. Outside the grid: zeros on the device, NaN in the host emulation, read by no spring
-// the masks let through.
-template <PassKind K, bool Edge>
-SB_HD MarchRow march_read(int c, int t, const ModelParams<float>& p, const PassArgs& a) {
+// Row t of column c as read. Outside the grid: zeros on the device, NaN in the host emulation,
+// read by no spring the masks let through.
+template <bool Edge>
+SB_HD void march_fetch(int c, int t, const ModelParams<float>& p, const PassArgs& a, F4& pos, F4& vel) {
   if (!Edge || in_grid(c, t, p.n)) {
     const int i = t * p.n + c;
-    return march_row<K>(p, load4(a.src_pos + i), load4(a.src_vel + i));
+    pos = load4(a.src_pos + i);
+    vel = load4(a.src_vel + i);
+    return;
   }
 #if defined(__CUDA_ARCH__)
   const float z = 0.0f;
 #else
   const float z = __builtin_nanf("");
 #endif
-  return MarchRow{F4{z, z, z, z}, F4{z, z, z, z}, vec3<float>{z, z, z}};
+  pos = vel = F4{z, z, z, z};
 }
 
-template <PassKind K, bool Edge, MarchStep S>
+template <PassKind K, bool Edge>
+SB_HD MarchRow march_read(int c, int t, const ModelParams<float>& p, const PassArgs& a) {
+  F4 pos, vel;
+  march_fetch<Edge>(c, t, p, a, pos, vel);
+  return march_row<K>(p, pos, vel);
+}
+
+// Row t: shift the rows and take row t of the lane's column (read now, or prefetched at row t-1),
+// and row t-2: by default read again (an L1 hit: this warp read it two rows ago), which costs fewer
+// instructions than keeping it in registers costs in occupancy.
+template <PassKind K, bool Edge, MarchStep S, class R>
 SB_HD void march_load(MarchLane& L, int lane, const MarchStrip& s, int t, const ModelParams<float>& p,
                       const PassArgs& a) {
   const int c = s.x0 + lane;
+  if constexpr (!R::kReread) L.r2 = L.r1;
   L.r1 = L.r0;
-  L.r0 = march_read<K, Edge>(c, t, p, a);
-  if constexpr (S != MarchStep::Load) L.r2 = march_read<K, Edge>(c, t - 2, p, a);
+  if constexpr (R::kPrefetch) {
+    L.r0 = march_row<K>(p, L.next_p, L.next_v);
+    if constexpr (S != MarchStep::Last) march_fetch<Edge>(c, t + 1, p, a, L.next_p, L.next_v);
+  } else {
+    L.r0 = march_read<K, Edge>(c, t, p, a);
+  }
+  if constexpr (R::kReread && S != MarchStep::Load) L.r2 = march_read<K, Edge>(c, t - 2, p, a);
 }
 
 // After exchange_states: the springs whose far end is row t.
@@ -223,9 +263,9 @@ SB_HD void exchange_springs(Warp& w) {
   }
 }
 
-template <PassKind K, bool Edge, MarchStep S, class Warp>
+template <PassKind K, bool Edge, MarchStep S, class R, class Warp>
 SB_HD void march_step(Warp& w, const MarchStrip& s, int t, const ModelParams<float>& p, const PassArgs& a) {
-  w.each([&](MarchLane& L, int lane) { march_load<K, Edge, S>(L, lane, s, t, p, a); });
+  w.each([&](MarchLane& L, int lane) { march_load<K, Edge, S, R>(L, lane, s, t, p, a); });
   if constexpr (S == MarchStep::Load) {
     // Row y0-1 still needs lane+1's state as "row t-1 of lane+1" at row y0.
     exchange_states(w);
@@ -244,19 +284,21 @@ SB_HD void march_step(Warp& w, const MarchStrip& s, int t, const ModelParams<flo
 
 // The warp's whole pass: rows y0-2 .. y0+kMarchRows+1, nodes (x0+2 .. x0+29, y0 .. y0+kMarchRows-1)
 // written. Passes that evaluate forces once only (kEvaluatesForcesOnce).
-template <PassKind K, bool Edge, class Warp>
+template <PassKind K, bool Edge, class R = MarchReadsBuilt, class Warp>
 SB_HD void march_warp(Warp& w, const MarchStrip& s, const ModelParams<float>& p, const PassArgs& a) {
   static_assert(kEvaluatesForcesOnce<K>, "the frozen passes evaluate forces at several states of a node");
   const int y0 = s.y0;
-  march_step<K, Edge, MarchStep::Load>(w, s, y0 - 2, p, a);
-  march_step<K, Edge, MarchStep::Load>(w, s, y0 - 1, p, a);
-  march_step<K, Edge, MarchStep::First>(w, s, y0, p, a);
-  march_step<K, Edge, MarchStep::Second>(w, s, y0 + 1, p, a);
+  if constexpr (R::kPrefetch)
+    w.each([&](MarchLane& L, int lane) { march_fetch<Edge>(s.x0 + lane, y0 - 2, p, a, L.next_p, L.next_v); });
+  march_step<K, Edge, MarchStep::Load, R>(w, s, y0 - 2, p, a);
+  march_step<K, Edge, MarchStep::Load, R>(w, s, y0 - 1, p, a);
+  march_step<K, Edge, MarchStep::First, R>(w, s, y0, p, a);
+  march_step<K, Edge, MarchStep::Second, R>(w, s, y0 + 1, p, a);
 #if defined(__CUDA_ARCH__)
 #pragma unroll 1
 #endif
-  for (int t = y0 + 2; t <= y0 + kMarchRows; ++t) march_step<K, Edge, MarchStep::Main>(w, s, t, p, a);
-  march_step<K, Edge, MarchStep::Last>(w, s, y0 + kMarchRows + 1, p, a);
+  for (int t = y0 + 2; t <= y0 + kMarchRows; ++t) march_step<K, Edge, MarchStep::Main, R>(w, s, t, p, a);
+  march_step<K, Edge, MarchStep::Last, R>(w, s, y0 + kMarchRows + 1, p, a);
 }
 
 }  // namespace gpu

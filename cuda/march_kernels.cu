@@ -40,10 +40,23 @@ struct DeviceWarp {
 
 constexpr int kBlockWarps = 4;  // the default block: 32 x 4 threads, four row strips
 // Left to itself ptxas gives the exact kernels 107-116 registers (4 blocks, 16 warps per SM); asked
-// for 5 blocks it fits the one-pass kernels in 96 without spilling (20 warps), but not midpoint's
-// second and RK4's stages, which read the base state and accumulators too. Not yet timed.
+// for 5 blocks it fits the one-pass kernels in 96 without spilling (20 warps: 31% occupancy on the
+// H100, where ncu found long_scoreboard the top stall, results/h100-20261221), but not midpoint's
+// second and RK4's stages, which read the base state and accumulators too. A study build may ask
+// for another count (SB_MARCH_MIN_BLOCKS, for the one-pass kernels).
+#ifndef SB_MARCH_MIN_BLOCKS
+#define SB_MARCH_MIN_BLOCKS 5
+#endif
 template <PassKind K>
-constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4Stage ? 4 : 5;
+constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4Stage ? 4 : SB_MARCH_MIN_BLOCKS;
+
+#define SB_MARCH_STR2(x) #x
+#define SB_MARCH_STR(x) SB_MARCH_STR2(x)
+// The build's tuning, for the run's cuda_variant attribute.
+#define SB_MARCH_TUNING_TEXT                                                                                      \
+  "; tuning: " SB_MARCH_STR(SB_MARCH_ROWS) " rows per warp, rows " SB_MARCH_STR(SB_MARCH_PREFETCH) " ahead, row t-2 " \
+  "read again " SB_MARCH_STR(SB_MARCH_REREAD) " (1 yes, 0 kept), launch bounds for " SB_MARCH_STR(                  \
+      SB_MARCH_MIN_BLOCKS) " blocks per SM"
 
 // Block (bx, by) of 32 x bh threads: column strip bx, row strips by * bh .. by * bh + bh - 1.
 template <PassKind K>
@@ -105,9 +118,10 @@ void allow_shared_bytes(size_t) {}
 
 const KernelSet& SB_KERNEL_SET(march_kernels)() {
   static const KernelSet set{"march",
-                             "one warp per strip of 28 columns and 16 rows marching down its columns, three rows "
-                             "of state in registers; each spring computed once and handed to the neighbouring "
-                             "lane by warp shuffles (F_ji = -F_ij); no shared memory",
+                             "one warp per strip of 28 columns and " SB_MARCH_STR(SB_MARCH_ROWS) " rows marching "
+                             "down its columns, three rows of state in registers; each spring computed once and "
+                             "handed to the neighbouring lane by warp shuffles (F_ji = -F_ij); no shared "
+                             "memory" SB_MARCH_TUNING_TEXT,
                              kKernelMath, 32, kBlockWarps, launch, nullptr, attributes, shared_bytes,
                              allow_shared_bytes, 32, grid_blocks};
   return set;

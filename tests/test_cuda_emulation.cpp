@@ -383,6 +383,19 @@ TEST(CudaEmulation, MarchKernelMatchesCpuNaiveBitForBit) {
       std::string what = std::string("march ") + sb::integrator_info(in).name + " n " + std::to_string(n);
       expect_identical(ref, emulate(KernelVariant::March, setup, kFrames, {32, 4}), what);
     }
+  // Every way of reading the rows (cuda/march.hpp, MarchReads), whichever this build's kernels use.
+  const std::pair<KernelVariant, const char*> reads[] = {{KernelVariant::MarchReread, "reread"},
+                                                         {KernelVariant::MarchPrefetch, "prefetch"},
+                                                         {KernelVariant::MarchKeep, "keep"},
+                                                         {KernelVariant::MarchPrefetchKeep, "prefetch+keep"}};
+  for (Integrator in : {Integrator::ExplicitEuler, Integrator::Verlet, Integrator::Rk4})
+    for (int n : {37, 93}) {
+      RunSetup setup(sc, n, in);
+      HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      for (const auto& [variant, name] : reads)
+        expect_identical(ref, emulate(variant, setup, kFrames, {32, 4}),
+                         std::string("march ") + name + " " + sb::integrator_info(in).name + " n " + std::to_string(n));
+    }
   // The smallest grids (at least 4), narrower than one warp's columns and shorter than its rows.
   for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Rk4, Integrator::Verlet})
     for (int n : {4, 5}) {
