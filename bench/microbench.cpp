@@ -74,7 +74,7 @@ usage: springbench_microbench [options] [Google Benchmark flags]
                          initial state, so no timed frame lies past the scenario's run
   --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
   --cpu-simd P           cpu_omp's vector kernel: auto (default), scalar, avx2 or avx512
-  --cpu-stream-stores on|off   as for springbench run
+  --cpu-stream-stores on|off   --cpu-schedule static|dynamic|guided   as for springbench run
   --block WxH            CUDA block shape (default 8x8)
   --cuda-math exact|fast --cuda-graph on|off --cuda-pdl on|off --fuse K   as for springbench run
   --gl-device D          EGL device: auto, nvidia, llvmpipe, or an index
@@ -124,7 +124,7 @@ Config parse_command_line(int argc, char** argv, bool& help) {
   c.passthrough.push_back(argv[0]);
   const std::set<std::string> valued = {"--backends", "--integrators", "--grids",  "--scenario", "--substeps",
                                         "--warmup",   "--threads",     "--block",  "--gl-device", "--workgroup",
-                                        "--cpu-simd", "--cpu-stream-stores", "--cuda-math", "--cuda-graph",
+                                        "--cpu-simd", "--cpu-stream-stores", "--cpu-schedule", "--cuda-math", "--cuda-graph",
                                         "--cuda-pdl", "--fuse"};
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
@@ -161,6 +161,7 @@ Config parse_command_line(int argc, char** argv, bool& help) {
     else if (flag == "--threads") c.options.threads = static_cast<int>(parse_int(flag, value, 1, 4096));
     else if (flag == "--cpu-simd") c.options.cpu_simd = parse_cpu_simd(flag, value);
     else if (flag == "--cpu-stream-stores") c.options.cpu_stream_stores = parse_on_off(flag, value);
+    else if (flag == "--cpu-schedule") c.options.cpu_schedule = parse_cpu_schedule(flag, value);
     else if (flag == "--block") {
       parse_shape(flag, value, c.options.block_x, c.options.block_y, 1, 1024);
       if (c.options.block_x * c.options.block_y > 1024) throw UsageError("--block: " + value + " has more than 1024 threads");

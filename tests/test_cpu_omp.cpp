@@ -122,6 +122,42 @@ TEST(CpuOmpSimd, Avx512PathEqualsCpuNaiveBitForBitAtEveryEdge) { expect_path_equ
 TEST(CpuOmpSimd, Avx2StreamingStoresEqualCpuNaiveBitForBit) { expect_path_equals_cpu_naive(SimdPath::Avx2, true); }
 TEST(CpuOmpSimd, Avx512StreamingStoresEqualCpuNaiveBitForBit) { expect_path_equals_cpu_naive(SimdPath::Avx512, true); }
 
+// --cpu-schedule dynamic and guided hand the rows out differently each pass: the same bits at 1 to 5
+// threads (rows are independent), on the widest path here, with grids of fewer and more rows than
+// the threads' chunks. Each is a run of its own, its attribute says which.
+TEST(CpuOmpSimd, EveryRowScheduleEqualsCpuNaiveBitForBit) {
+  const sb::BackendEntry* e = sb::find_backend("cpu_omp");
+  for (const char* schedule : {"dynamic", "guided"}) {
+    sb::BackendOptions label_options = with_path("auto", 2);
+    label_options.cpu_schedule = schedule;
+    EXPECT_EQ(sb::run_label(*e, label_options), std::string("cpu_omp+") + schedule);
+    for (int n : {9, 37, 70})
+      for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Verlet, Integrator::Rk4}) {
+        RunSetup setup = edge_case_setup(n, in);
+        HostState naive = sbtest::run_backend("cpu_naive", setup, 12);
+        for (int threads = 1; threads <= 5; ++threads) {
+          sb::BackendOptions o = with_path("auto", threads);
+          o.cpu_schedule = schedule;
+          HostState omp = sbtest::run_backend("cpu_omp", setup, 12, o);
+          auto d = sbtest::compare_states(naive, omp);
+          EXPECT_TRUE(d.identical) << schedule << ", " << sb::integrator_info(in).name << " at " << n << "^2, "
+                                   << threads << " threads: largest difference " << d.max_position << " at node "
+                                   << d.position_node;
+        }
+      }
+    sb::BackendOptions o = with_path("auto", 3);
+    o.cpu_schedule = schedule;
+    auto backend = e->create();
+    RunSetup setup = edge_case_setup(16, Integrator::ExplicitEuler);
+    backend->init(setup, o, nullptr);
+    const auto attributes = backend->run_attributes();
+    EXPECT_EQ(attributes.at("cpu_schedule").rfind(schedule, 0), 0u) << attributes.at("cpu_schedule");
+  }
+  sb::BackendOptions bad = with_path("auto", 1);
+  bad.cpu_schedule = "round_robin";
+  EXPECT_FALSE(e->probe(bad).available);
+}
+
 // Streaming stores are a run of their own (cpu_omp+streaming, cpu_stores says so), refused in one
 // line on the scalar path, which has no vector stores.
 TEST(CpuOmpSimd, StreamingStoresAreRecordedAndRefusedOnTheScalarPath) {

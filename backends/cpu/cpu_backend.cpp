@@ -36,7 +36,13 @@ std::string omp_options_problem(const BackendOptions& o, cpu_simd::SimdPath& pat
   // The scalar path stores float by float: no vector stores to stream.
   if (o.cpu_stream_stores && path == cpu_simd::SimdPath::Scalar)
     return "--cpu-stream-stores on: the scalar path (--cpu-simd " + o.cpu_simd + ") has no vector stores to stream";
+  if (o.cpu_schedule != "static" && o.cpu_schedule != "dynamic" && o.cpu_schedule != "guided")
+    return "--cpu-schedule: '" + o.cpu_schedule + "' is not static, dynamic or guided";
   return "";
+}
+
+RowSchedule row_schedule(const std::string& name) {
+  return name == "dynamic" ? RowSchedule::Dynamic : name == "guided" ? RowSchedule::Guided : RowSchedule::Static;
 }
 
 template <class T>
@@ -123,7 +129,7 @@ class CpuOmpBackend final : public Backend {
     if (std::string why = omp_options_problem(options, path, is_auto); !why.empty()) throw BackendError(why);
     renderer_ = renderer;
     n_ = setup.n();
-    sim_.init(setup, threads_, path, is_auto, options.cpu_stream_stores);
+    sim_.init(setup, threads_, path, is_auto, options.cpu_stream_stores, row_schedule(options.cpu_schedule));
   }
 
   void step(long long frame) override {
@@ -192,7 +198,10 @@ BackendEntry cpu_omp_entry() {
           },
           [] { return std::unique_ptr<Backend>(new CpuOmpBackend()); }, host_environment,
           false,
-          [](const BackendOptions& o) { return std::string(o.cpu_stream_stores ? "+streaming" : ""); }};
+          [](const BackendOptions& o) {
+            return std::string(o.cpu_stream_stores ? "+streaming" : "") +
+                   (o.cpu_schedule == "static" ? "" : "+" + o.cpu_schedule);
+          }};
 }
 
 BackendEntry cpu_f64_entry() {

@@ -187,7 +187,8 @@ size_t CpuOmpSimulator::bytes_needed(int n, Integrator integrator) {
   return arrays * sizeof(float) * static_cast<size_t>(n) * static_cast<size_t>(n);
 }
 
-void CpuOmpSimulator::init(const RunSetup& setup, int threads, SimdPath path, bool path_was_auto, bool stream_stores) {
+void CpuOmpSimulator::init(const RunSetup& setup, int threads, SimdPath path, bool path_was_auto, bool stream_stores,
+                           RowSchedule schedule) {
   setup_ = &setup;
   n_ = setup.n();
   threads_ = std::max(1, threads);
@@ -197,6 +198,7 @@ void CpuOmpSimulator::init(const RunSetup& setup, int threads, SimdPath path, bo
   kernel_ = cpu_simd::kernel_for(path);
   lanes_ = cpu_simd::path_lanes(path);
   stream_stores_ = stream_stores;
+  schedule_ = schedule;
   const size_t count = setup.nodes();
   const bool staged = integrator_ == Integrator::Midpoint || integrator_ == Integrator::Rk4;
   const bool rk4 = integrator_ == Integrator::Rk4;
@@ -331,9 +333,10 @@ void store_fence() {
 double ns_since(Clock::time_point t0) { return std::chrono::duration<double, std::nano>(Clock::now() - t0).count(); }
 }  // namespace
 
-// The rows in static blocks, as init's first touch; each thread times its own block, so that the
-// attributes can say how much of the team's time went into rows and how much into fork, join and
-// waiting for the slowest thread (two clock reads per thread and pass).
+// The rows in static blocks by default, as init's first touch (or as --cpu-schedule asked); each
+// thread times its own rows, so that the attributes can say how much of the team's time went into
+// rows and how much into fork, join and waiting for the slowest thread (two clock reads per thread
+// and pass).
 template <Pass P>
 void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, const Arrays& a) {
   const int n = n_;
@@ -343,8 +346,16 @@ void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, 
 #pragma omp parallel num_threads(threads_)
   {
     const Clock::time_point t0 = Clock::now();
+    if (schedule_ == RowSchedule::Static) {
 #pragma omp for schedule(static) nowait
-    for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
+      for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
+    } else if (schedule_ == RowSchedule::Dynamic) {
+#pragma omp for schedule(dynamic, kDynamicRows) nowait
+      for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
+    } else {
+#pragma omp for schedule(guided, kDynamicRows) nowait
+      for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
+    }
     // Non-temporal stores are weakly ordered: each thread's must be in memory before the join,
     // after which other threads read its rows.
     if (c.stream_stores) store_fence();
@@ -536,6 +547,19 @@ double CpuOmpSimulator::bytes_per_substep() const {
   return per_node * double(n_) * double(n_);
 }
 
+std::string CpuOmpSimulator::schedule_text() const {
+  const std::string touch = "; every array first touched by the thread of its rows' static block";
+  const std::string chunk = std::to_string(kDynamicRows);
+  if (schedule_ == RowSchedule::Dynamic)
+    return "dynamic: rows handed out " + chunk + " at a time to whichever thread is free (OpenMP schedule(dynamic, " +
+           chunk + "), each pass)" + touch;
+  if (schedule_ == RowSchedule::Guided)
+    return "guided: rows in blocks that shrink to " + chunk + " (OpenMP schedule(guided, " + chunk + "), each pass)" +
+           touch;
+  return "rows in static blocks (OpenMP schedule(static) over the rows, one contiguous block per thread, each pass)" +
+         touch;
+}
+
 std::string CpuOmpSimulator::stores_text() const {
   if (!stream_stores_) return "normal: every store through the caches";
   std::string text = "streaming: the output state of every whole vector at an aligned address through non-temporal "
@@ -570,9 +594,7 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
                                     " nodes per pass by the vector kernel (the dragged node aside)"},
       {"cpu_pinning", pinning_.description()},
       {"cpu_stores", stores_text()},
-      {"cpu_schedule",
-       "rows in static blocks (OpenMP schedule(static) over the rows, one contiguous block per thread, each pass); "
-       "every array first touched by the thread that updates its rows"},
+      {"cpu_schedule", schedule_text()},
       {"openmp_environment", openmp_environment()},
       {"layout",
        "structure of arrays: x, y, z, mass slot, vx, vy, vz (Verlet: x_prev) as separate float arrays, 64-byte "

@@ -34,6 +34,12 @@ constexpr const char* kPathChoices = "auto, scalar, avx2 or avx512";
 
 }  // namespace cpu_simd
 
+// How a pass's rows go to the threads (--cpu-schedule): one contiguous block each (Static, as the
+// first touch), kDynamicRows at a time to whichever thread is free (Dynamic), or in blocks that
+// shrink to kDynamicRows (Guided). Rows are independent, so every schedule gives the same bits.
+enum class RowSchedule { Static, Dynamic, Guided };
+constexpr int kDynamicRows = 4;
+
 class CpuOmpSimulator {
  public:
   CpuOmpSimulator() = default;
@@ -45,7 +51,7 @@ class CpuOmpSimulator {
   // output state through non-temporal stores (the vector kernel's; the backend refuses it on the
   // scalar path).
   void init(const RunSetup& setup, int threads, cpu_simd::SimdPath path, bool path_was_auto,
-            bool stream_stores = false);
+            bool stream_stores = false, RowSchedule schedule = RowSchedule::Static);
   void step_frame(long long frame);
   void download(HostState& out) const;
   // x, y, z and the mass slot of every node, 4 floats a node (for the renderer).
@@ -88,6 +94,7 @@ class CpuOmpSimulator {
   cpu_simd::Arrays arrays(const State& base, const State* stage, State* acc, State& out) const;
   cpu_simd::Constants constants(const ModelParams<float>& p, int rk4_stage) const;
   std::string stores_text() const;
+  std::string schedule_text() const;
 
   const RunSetup* setup_ = nullptr;
   int n_ = 0;
@@ -98,6 +105,7 @@ class CpuOmpSimulator {
   cpu_simd::RowKernel kernel_ = nullptr;
   int lanes_ = 1;
   bool stream_stores_ = false;
+  RowSchedule schedule_ = RowSchedule::Static;
   FloatArray w_;  // the mass slot (-1: pinned); the same for the whole run
   State cur_, out_, stage_a_, stage_b_, acc_;
   // Pinned columns of each row (sorted): row iy's are pinned_cols_[pinned_row_start_[iy] ..

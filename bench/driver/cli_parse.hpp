@@ -70,6 +70,13 @@ inline std::string parse_cpu_simd(const std::string& flag, const std::string& va
   usage_error(flag + ": '" + value + "' is not auto, scalar, avx2 or avx512");
 }
 
+// --cpu-schedule: how cpu_omp hands out the rows of a pass.
+inline std::string parse_cpu_schedule(const std::string& flag, const std::string& value) {
+  for (const char* known : {"static", "dynamic", "guided"})
+    if (value == known) return value;
+  usage_error(flag + ": '" + value + "' is not static, dynamic or guided");
+}
+
 // A switch: on or off.
 inline bool parse_on_off(const std::string& flag, const std::string& value) {
   if (value != "on" && value != "off") usage_error(flag + ": '" + value + "' is not on or off");

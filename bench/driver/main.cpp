@@ -54,6 +54,10 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          cpu_omp: write each pass's output state with non-temporal stores (no read
                          for ownership; same results; stored as cpu_omp+streaming) or through the
                          caches (default off)
+  --cpu-schedule static|dynamic|guided
+                         cpu_omp: the rows of each pass in one contiguous block per thread (static,
+                         the default), handed out 4 at a time (dynamic), or in shrinking blocks
+                         (guided); same results; stored as cpu_omp+dynamic and cpu_omp+guided
   --out FILE.h5          output file (default: results/sweep-<UTC time>.h5); an existing file is
                          added to, never overwritten: a run already in it is an error
   --render on|off        draw every frame through the renderer (default: on when a renderer can
@@ -110,7 +114,8 @@ merge  OUT.h5 (a new file, never an existing one; written whole under a temporar
 agree  Every selected backend x integrator x grid against the float64 CPU model and against
        cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
        backend, integrator, frame, node and both positions. Bounds: README "Agreement".
-  --scenario, --backend, --integrator, --threads, --cpu-simd, --cpu-stream-stores, --gl-device, --block,
+  --scenario, --backend, --integrator, --threads, --cpu-simd, --cpu-stream-stores, --cpu-schedule,
+  --gl-device, --block,
   --cuda-math, --fuse as for run
   --grid N,...           grid sizes (default 32)
   --frames F             the checked horizon (default 50)
@@ -193,6 +198,7 @@ void read_backend_options(Args& args, BackendOptions& o) {
   if (args.get("--threads", v)) o.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
   if (args.get("--cpu-simd", v)) o.cpu_simd = parse_cpu_simd("--cpu-simd", v);
   if (args.get("--cpu-stream-stores", v)) o.cpu_stream_stores = parse_on_off("--cpu-stream-stores", v);
+  if (args.get("--cpu-schedule", v)) o.cpu_schedule = parse_cpu_schedule("--cpu-schedule", v);
   if (args.get("--render-path", v)) {
     if (v != "interop" && v != "external" && v != "readback")
       usage_error("--render-path: '" + v + "' is not interop, external or readback");

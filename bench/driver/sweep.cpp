@@ -142,6 +142,7 @@ std::string plan_run_json(const SweepPlan& plan, const PlannedRun& run, size_t i
   j["threads"] = o.threads;
   j["cpu_simd"] = o.cpu_simd;
   j["cpu_stream_stores"] = o.cpu_stream_stores;
+  j["cpu_schedule"] = o.cpu_schedule;
   j["block"] = shape(o.block_x, o.block_y);
   j["fuse"] = o.fuse_substeps;
   j["cuda_math"] = o.cuda_math;
