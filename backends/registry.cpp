@@ -48,6 +48,7 @@ const std::vector<BackendEntry>& backend_registry() {
       CUDA_BACKEND(cuda_smem_entry, "cuda_smem", "CUDA, shared-memory tiles with a 2-node halo"),
       CUDA_BACKEND(cuda_fused_entry, "cuda_fused", "CUDA, K substeps per launch (temporal blocking)"),
       CUDA_BACKEND(cuda_march_entry, "cuda_march", "CUDA, warps marching down column strips, springs once in registers"),
+      not_in_default_sweep(CUDA_BACKEND(cuda_lanes_entry, "cuda_lanes", "CUDA, 16 lanes per node, each spring on its own lane (small grids)")),
       not_in_default_sweep(CUDA_BACKEND(cuda_cluster_entry, "cuda_cluster", "CUDA, a small grid in one thread-block cluster's shared memory for a whole frame")),
   };
   return entries;

@@ -20,6 +20,7 @@ BackendEntry cuda_smem_entry();
 BackendEntry cuda_fused_entry();
 BackendEntry cuda_march_entry();
 BackendEntry cuda_cluster_entry();
+BackendEntry cuda_lanes_entry();
 
 // The renderer every backend draws through (backends/gl_common). Throws BackendError with the
 // reason when there is none: GL not built, or no EGL device that gives an OpenGL 4.x context.

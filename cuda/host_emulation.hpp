@@ -19,6 +19,7 @@
 #include "cluster.hpp"
 #include "core/model.hpp"
 #include "fused.hpp"
+#include "lanes.hpp"
 #include "march.hpp"
 #include "pass_schedule.hpp"
 #include "state_layout.hpp"
@@ -29,7 +30,7 @@ namespace gpu {
 
 // March: cuda_march as built (MarchReadsBuilt); the March* after Cluster: each way of reading its
 // rows (cuda/march.hpp, MarchReads), whichever the build chose.
-enum class KernelVariant { Naive, Smem, Fused, March, Cluster, MarchReread, MarchPrefetch, MarchKeep, MarchPrefetchKeep };
+enum class KernelVariant { Naive, Smem, Fused, March, Cluster, MarchReread, MarchPrefetch, MarchKeep, MarchPrefetchKeep, Lanes };
 
 template <PassKind K>
 void emulate_naive_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
@@ -112,10 +113,33 @@ void emulate_march_pass(const ModelParams<float>& params, const PassArgs& a) {
   }
 }
 
+// cuda_lanes: every node's group in turn, its twelve lanes before its first lane's update (the
+// kernel's shuffles); a lane with no spring leaves NaN, which node_acceleration must not read. The
+// frozen passes one node at a time.
+template <PassKind K>
+void emulate_lanes_pass(const ModelParams<float>& params, const PassArgs& a) {
+  const ModelParams<float> p = with_drag(params, a.drag);  // as lanes_kernel does
+  for (int iy = 0; iy < p.n; ++iy)
+    for (int ix = 0; ix < p.n; ++ix) {
+      if constexpr (!kEvaluatesForcesOnce<K>) {
+        naive_thread<K>(ix, iy, p, a);
+      } else {
+        const float nan = std::nanf("");
+        vec3<float> forces[kNeighbourCount];
+        for (int k = 0; k < kNeighbourCount; ++k) {
+          forces[k] = vec3<float>{nan, nan, nan};
+          lanes_spring<K>(k, ix, iy, p, a, forces[k]);
+        }
+        lanes_node<K>(ix, iy, p, a, forces);
+      }
+    }
+}
+
 template <PassKind K>
 void emulate_pass(KernelVariant v, const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
   if (v == KernelVariant::Naive) emulate_naive_pass<K>(p, a, bw, bh);
   else if (v == KernelVariant::March) emulate_march_pass<K, MarchReadsBuilt>(p, a);
+  else if (v == KernelVariant::Lanes) emulate_lanes_pass<K>(p, a);
   else if (v == KernelVariant::MarchReread) emulate_march_pass<K, MarchReads<false, true>>(p, a);
   else if (v == KernelVariant::MarchPrefetch) emulate_march_pass<K, MarchReads<true, true>>(p, a);
   else if (v == KernelVariant::MarchKeep) emulate_march_pass<K, MarchReads<false, false>>(p, a);

@@ -46,7 +46,7 @@ struct ClusterChoice {
 };
 
 struct KernelSet {
-  const char* variant;      // "naive", "smem", "fused", "march" or "cluster"
+  const char* variant;      // "naive", "smem", "fused", "march", "cluster" or "lanes"
   const char* description;  // for run attributes
   CudaMath math;
   int default_block_x, default_block_y;  // the block shape without --block
@@ -76,6 +76,8 @@ struct KernelSet {
   // block: the cluster a launch of blocks of `threads` uses for an n x n grid on the current device
   // (asked once, at the backend's init). Null for the others.
   ClusterChoice (*cluster)(Integrator integrator, int n, int threads) = nullptr;
+  // cuda_lanes: its blocks' width a multiple of this many threads (the lanes of a node; 0: any).
+  int block_x_multiple = 0;
 };
 
 const KernelSet& naive_kernels_exact();
@@ -88,6 +90,8 @@ const KernelSet& march_kernels_exact();
 const KernelSet& march_kernels_fast();
 const KernelSet& cluster_kernels_exact();
 const KernelSet& cluster_kernels_fast();
+const KernelSet& lanes_kernels_exact();
+const KernelSet& lanes_kernels_fast();
 
 }  // namespace gpu
 }  // namespace sb

@@ -406,6 +406,22 @@ TEST(CudaEmulation, MarchKernelMatchesCpuNaiveBitForBit) {
     }
 }
 
+// cuda_lanes: each spring on its own lane, the sum and update on the group's first lane. Every
+// integrator (the frozen ones one thread per node), with the pinned corners, the drag and the
+// colliders; grids with edge nodes only and with interior ones. A lane that has no spring leaves
+// NaN, so a sum that read one would show.
+TEST(CudaEmulation, LanesKernelMatchesCpuNaiveBitForBit) {
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : {4, 20, 37}) {
+      RunSetup setup(sc, n, in);
+      HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      if (n == 37) check_reference(setup, ref);
+      expect_identical(ref, emulate(KernelVariant::Lanes, setup, kFrames, {64, 4}),
+                       std::string("lanes ") + sb::integrator_info(in).name + " n " + std::to_string(n));
+    }
+}
+
 // cuda_fused: k substeps per launch from a tile whose halo is recomputed. Every integrator, several
 // k (one launch per substep, two, the whole frame, and 3 that does not divide the frame's 8
 // substeps), blocks that do and do not divide the grid, with the pinned corners, the drag and the

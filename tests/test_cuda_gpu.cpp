@@ -43,9 +43,17 @@ using sb::Integrator;
 using sb::RunSetup;
 using sbtest::BlockShape;
 
-const char* const kCudaBackends[] = {"cuda_naive", "cuda_smem", "cuda_fused", "cuda_march"};
+const char* const kCudaBackends[] = {"cuda_naive", "cuda_smem", "cuda_fused", "cuda_march", "cuda_lanes"};
 // cuda_march runs blocks one warp wide only (--block 32xH).
 bool march_backend(const std::string& name) { return name == "cuda_march"; }
+// Blocks a backend can run, with edges: cuda_march's are a warp wide; cuda_lanes' a multiple of 16
+// threads wide, 16 of them a block's only warp's half (16x1) or its last warp's (48x3); the others
+// narrower than the halo, taller than wide and one that does not divide n.
+std::vector<BlockShape> edge_blocks(const std::string& name) {
+  if (march_backend(name)) return {{32, 1}, {32, 3}};
+  if (name == "cuda_lanes") return {{16, 1}, {48, 3}, {64, 4}};
+  return {{7, 5}, {1, 32}, {8, 8}};
+}
 
 sb::BackendOptions with_block(BlockShape b) {
   sb::BackendOptions o = sbtest::render_off();
@@ -348,8 +356,7 @@ TEST(CudaGpu, SanitizerSmallGrid) {
     HostState naive = sbtest::run_backend("cpu_naive", setup, 3);
     AgreementBound bound = agreement_bound(naive, sbtest::run_backend("cpu_f64", setup, 3));
     for (const char* name : kCudaBackends)
-      for (BlockShape b : march_backend(name) ? std::vector<BlockShape>{{32, 1}, {32, 3}}
-                                              : std::vector<BlockShape>{{7, 5}, {1, 32}, {8, 8}}) {
+      for (BlockShape b : edge_blocks(name)) {
         std::string what = std::string(name) + " " + sb::integrator_info(in).name + " block " + b.text();
         expect_agreement(naive, bound, sbtest::run_backend(name, setup, 3, with_block(b)), what);
       }
@@ -360,11 +367,13 @@ TEST(CudaGpu, SanitizerSmallGrid) {
   }
 }
 
-// The block a backend runs without --block: cuda_march 32x4, cuda_naive and cuda_smem 8x8;
+// The block a backend runs without --block: cuda_march 32x4, cuda_lanes 64x4 (4 x 4 nodes),
+// cuda_naive and cuda_smem 8x8;
 // cuda_fused its 32x16, or else the first of 16x16, 16x8 and 8x8 whose tile for this launch fits the
 // card's opt-in shared memory (RK4's tile at 32x16 does not fit an H100's 227 KiB).
 std::string expected_default_block(const std::string& name, Integrator integrator, int substeps_per_launch) {
   if (march_backend(name)) return "32x4";
+  if (name == "cuda_lanes") return "64x4";
   if (name != "cuda_fused") return "8x8";
 #if SPRINGBENCH_HAVE_CUDA
   int optin = 0;
@@ -506,6 +515,21 @@ TEST(CudaGpu, MarchRefusesABlockThatIsNotOneWarpWide) {
   }
 }
 
+// cuda_lanes' groups of 16 lanes are a block row's nodes: a width that splits one is refused.
+TEST(CudaGpu, LanesRefusesABlockThatSplitsANodesLanes) {
+  SKIP_WITHOUT_BACKEND("cuda_lanes");
+  RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
+  std::unique_ptr<sb::Backend> be = sb::find_backend("cuda_lanes")->create();
+  try {
+    be->init(setup, with_block({24, 4}), nullptr);
+    FAIL() << "24x4 accepted";
+  } catch (const sb::BackendError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("--block 24x4"), std::string::npos) << m;
+    EXPECT_NE(m.find("a multiple of 16 threads wide"), std::string::npos) << m;
+  }
+}
+
 TEST(CudaGpu, RefusesAGridBeyondFreeDeviceMemoryBeforeAllocating) {
   SKIP_WITHOUT_BACKEND("cuda_naive");
 #if SPRINGBENCH_HAVE_CUDA
@@ -641,7 +665,7 @@ TEST(CudaGpu, SweepThroughTheDriverRecordsBandwidth) {
   SKIP_WITHOUT_BACKEND("cuda_smem");
   const std::string out = sbtest::temp_dir() + "/cuda.h5";
   auto r = sbtest::run_command(sbtest::springbench() +
-                               " run --backend cuda_naive,cuda_smem,cuda_fused,cuda_march --integrator all --grid 37,64 --frames 4 --warmup 1 "
+                               " run --backend cuda_naive,cuda_smem,cuda_fused,cuda_march,cuda_lanes --integrator all --grid 37,64 --frames 4 --warmup 1 "
                                "--render off --quiet --out " + out);
   ASSERT_EQ(r.status, 0) << r.output;
   sb::h5::File f = sb::h5::File::open_read_only(out);

@@ -126,6 +126,10 @@ class CudaBackend final : public Backend {
     if (kernels_->required_block_x > 0 && bw_ != kernels_->required_block_x)
       throw BackendError(block + ": the " + std::string(kernels_->variant) + " kernel runs blocks " +
                          std::to_string(kernels_->required_block_x) + " threads wide (one warp per row of the block)");
+    if (kernels_->block_x_multiple > 0 && bw_ % kernels_->block_x_multiple != 0)
+      throw BackendError(block + ": the " + std::string(kernels_->variant) + " kernel runs blocks a multiple of " +
+                         std::to_string(kernels_->block_x_multiple) + " threads wide (" +
+                         std::to_string(kernels_->block_x_multiple) + " lanes per node)");
     if (resident_) {
       if ((bw_ * bh_) % 32 != 0)
         throw BackendError(block + ": the " + std::string(kernels_->variant) +

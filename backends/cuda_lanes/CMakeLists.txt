@@ -1,0 +1,5 @@
+if(SPRINGBENCH_HAVE_CUDA)
+  target_sources(springbench_backends PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cuda_lanes.cpp)
+  sb_add_cuda_kernels(${PROJECT_SOURCE_DIR}/cuda/lanes_kernels.cu)
+  target_link_libraries(springbench_backends PUBLIC CUDA::cudart)
+endif()
