@@ -25,6 +25,11 @@
 #   readback path; springbench agree, exact and fast;
 #   cpu_omp against the scalar reference at 512^2 on one thread (logs: cpu_reference.json); the A/B
 #   gate of the bundle's two microbenchmark builds on this card (logs: ab/, ab_commits.txt; brief too).
+# PHASE tuning (~500 s): the CUDA tests; cuda_lanes on stiff_cloth at 64..256 (graphs, dependent
+#   launches, block shapes); cuda_march's register and row-reading study, one build per tuning
+#   (scripts/build_march_study.sh): per tuning the runs at 1024..4096 (march_<tuning>.h5), the
+#   agreement with cpu_naive and ncu at 2048^2; cpu_omp at 1 and 16 threads with static, dynamic
+#   and guided rows.
 # PHASE brief (~330 s): the session's essentials when little device time is left: the GPU tests,
 #   the roofline at 1024^2 and 2048^2 (cuda_march included), ncu of cuda_march and cuda_naive, both
 #   renderers and the external path, stiff_cloth, the agreement check, cpu_omp at 1 and 16 threads.
@@ -52,7 +57,7 @@
 # the baseline's JSON and notes. scripts/ingest_device_session.sh turns them into a results/ folder
 # with its reports.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|brief|minimal|render|cpu}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|brief|minimal|render|cpu|tuning}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -183,7 +188,9 @@ sample_clocks() {  # sample_clocks MS: P-state, SM and memory clocks, power and 
 }
 cpu_scaling() {  # cpu_scaling DIR LIMIT GRIDS FRAMES WARMUP THREADS...: cpu_omp into DIR/scaling_t<T>.h5
   # (issue 14), and after the 16-thread team the same team with streaming stores into the same file
-  # (cpu_omp+streaming): whether the writes' read for ownership is what the largest team waits on.
+  # (cpu_omp+streaming): whether the writes' read for ownership is what the largest team waits on;
+  # then with $CPU_SCHEDULES (e.g. "dynamic guided": cpu_omp+dynamic, +guided), whether handing the
+  # rows out as threads come free beats static blocks on a host whose cores are taken away at times.
   # One thread gets three times the frames: every efficiency divides by its median, and the H200
   # host's one-thread runs at 2048^2 spread from 44 to 64 ms (p10-p90, results/h200-20261215).
   local dir=$1 limit=$2 grids=$3 frames=$4 warmup=$5 t stores f
@@ -196,6 +203,13 @@ cpu_scaling() {  # cpu_scaling DIR LIMIT GRIDS FRAMES WARMUP THREADS...: cpu_omp
       step "cpu_omp $t threads$([ "$stores" = on ] && echo ' streaming')" cpu.log "$limit" \
         env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp --integrator semi_implicit_euler --grid "$grids" \
         --threads "$t" --cpu-stream-stores "$stores" --render off --frames "$f" --warmup "$warmup" \
+        --diagnostics-every 25 --final-states-max 0 --quiet --out "$dir/scaling_t$t.h5"
+    done
+    [ "$t" = 16 ] || continue
+    for sched in ${CPU_SCHEDULES:-}; do
+      step "cpu_omp $t threads $sched" cpu.log "$limit" \
+        env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp --integrator semi_implicit_euler --grid "$grids" \
+        --threads "$t" --cpu-schedule "$sched" --render off --frames "$f" --warmup "$warmup" \
         --diagnostics-every 25 --final-states-max 0 --quiet --out "$dir/scaling_t$t.h5"
     done
   done
@@ -275,6 +289,54 @@ profile_pack() {  # profile_pack GLOB: only the reports matching GLOB are kept (
 }
 
 case "$phase" in
+tuning)
+  # This stop's studies (issue 12 items 3 and 4, issue 14), the most important first: the CUDA
+  # tests (every CUDA backend bit for bit, cuda_lanes new); cuda_lanes against cuda_naive on
+  # stiff_cloth's 16 substeps at 64..256 with graphs, dependent launches and its block shapes (logs:
+  # lanes*.h5); per cuda_march tuning (scripts/build_march_study.sh built one springbench each,
+  # .device/bin/springbench_march_*; the bundle's springbench is the default tuning) explicit and
+  # semi-implicit Euler at 1024^2, 2048^2 and 4096^2 (logs: march_<tuning>.h5; cuda_naive, cuda_lanes
+  # and gl_compute beside it in the default's file) and its agreement with cpu_naive (bit for bit:
+  # "vs cpu_naive 0"); ncu of cuda_lanes at 64^2 and of each tuning's explicit Euler at 2048^2; then
+  # cpu_omp at 1 and 16 threads with static, dynamic and guided rows.
+  machine 20
+  step "cuda tests" tests.log 50 "$BIN/springbench_tests" --gtest_brief=1 --gtest_filter='Cuda*'
+  ro=(--render off --final-states-max 0 --quiet)
+  lst=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,128,256 --frames 40 --warmup 5 "${ro[@]}")
+  step "lanes stiff" sweep.log 25 "$SB" run "${lst[@]}" --backend cuda_lanes,cuda_naive --out "$LOGS/lanes.h5"
+  step "lanes stiff pdl" sweep.log 25 "$SB" run "${lst[@]}" --backend cuda_lanes,cuda_naive --cuda-pdl on \
+    --out "$LOGS/lanes.h5"
+  for b in 16x4 32x4 128x2 32x8; do
+    step "lanes block $b" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64,256 \
+      --frames 40 --warmup 5 "${ro[@]}" --backend cuda_lanes --cuda-pdl on --block "$b" --out "$LOGS/lanes_block_$b.h5"
+  done
+  tunings=(default)
+  for b in "$BIN"/springbench_march_*; do [ -x "$b" ] && tunings+=("${b##*/springbench_march_}"); done
+  march_bin() { if [ "$1" = default ]; then echo "$SB"; else echo "$BIN/springbench_march_$1"; fi; }
+  mr=(--integrator explicit_euler,semi_implicit_euler --grid 1024,2048,4096 --frames 30 --warmup 5
+      --diagnostics-every 12 "${ro[@]}")
+  for t in "${tunings[@]}"; do
+    backends=cuda_march
+    [ "$t" = default ] && backends=cuda_march,cuda_naive,cuda_lanes,gl_compute
+    step "march $t" sweep.log 40 "$(march_bin "$t")" run --backend "$backends" "${mr[@]}" --out "$LOGS/march_$t.h5"
+  done
+  step "agree lanes" agree.log 30 "$SB" agree --backend cuda_lanes,cuda_naive --grid 37,100 --frames 20 \
+    --out "$LOGS/agree_lanes.h5"
+  for t in "${tunings[@]}"; do
+    step "agree march $t" agree.log 25 "$(march_bin "$t")" agree --backend cuda_march --grid 37,100 --frames 20 \
+      --out "$LOGS/agree_march_$t.h5"
+  done
+  ncu_until=$((SECONDS + ${NCU_BUDGET:-150}))
+  PROFILE_BACKENDS="cuda_lanes cuda_naive" PROFILE_INTEGRATORS=semi_implicit_euler PROFILE_GRID=64 \
+    PROFILE_RUN_OPTIONS="--scenario stiff_cloth --cuda-pdl on" profile_one lanes64 "$SB"
+  for t in "${tunings[@]}"; do
+    [ $SECONDS -lt $ncu_until ] || break
+    PROFILE_BACKENDS=cuda_march PROFILE_INTEGRATORS=explicit_euler profile_one "march_$t" "$(march_bin "$t")"
+  done
+  step lscpu machine.log 10 lscpu
+  CPU_SCHEDULES="dynamic guided" cpu_scaling "$LOGS" 25 1024,2048 40 5 1 16
+  [ -d "$LOGS/profile" ] && profile_pack "march_default/*"
+  ;;
 all)
   # One call for everything, when device starts are scarce: the most important steps first, each
   # cut to what is left of the budget.

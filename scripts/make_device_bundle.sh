@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds what a GPU session carries, in one command: .device/bundle.tar.xz with springbench, its
-# tests, the microbenchmarks and the two microbenchmark builds of the GPU A/B gate (BASE_REF and
-# HEAD, issue 17), each with the shared libraries it needs (../shared/device/prepare.sh), stripped
+# tests, the microbenchmarks, the two microbenchmark builds of the GPU A/B gate (BASE_REF and
+# HEAD, issue 17) and any cuda_march tuning builds in build-march/, each with the shared libraries it needs (../shared/device/prepare.sh), stripped
 # and packed with xz (the tracked files and the unpacked bundle together exceed the 64 MiB the
 # device tool carries).
 #
@@ -36,8 +36,11 @@ rm -rf build-ab
 scripts/perf_ab.sh --cuda --build-only build-ab "$base" HEAD | tail -n 1
 
 rm -rf .device
+# cuda_march's tuning study builds (scripts/build_march_study.sh), where there are any.
+study=()
+for b in build-march/springbench_march_*; do [ -x "$b" ] && study+=("$b"); done
 "$prepare" build/bench/springbench build/tests/springbench_tests build/bench/springbench_microbench \
-  build-ab/springbench_microbench_base build-ab/springbench_microbench_head >/dev/null
+  build-ab/springbench_microbench_base build-ab/springbench_microbench_head "${study[@]}" >/dev/null
 strip .device/bin/*
 cp build-ab/commits.txt .device/ab_commits.txt
 packed=$(mktemp)
