@@ -189,8 +189,8 @@ sample_clocks() {  # sample_clocks MS: P-state, SM and memory clocks, power and 
 cpu_scaling() {  # cpu_scaling DIR LIMIT GRIDS FRAMES WARMUP THREADS...: cpu_omp into DIR/scaling_t<T>.h5
   # (issue 14), and after the 16-thread team the same team with streaming stores into the same file
   # (cpu_omp+streaming): whether the writes' read for ownership is what the largest team waits on;
-  # then with $CPU_SCHEDULES (e.g. "dynamic guided": cpu_omp+dynamic, +guided), whether handing the
-  # rows out as threads come free beats static blocks on a host whose cores are taken away at times.
+  # then with $CPU_SCHEDULES (e.g. "static guided": cpu_omp+static, +guided), the same team with the
+  # rows in static or shrinking blocks instead of handed out as threads come free (the default).
   # One thread gets three times the frames: every efficiency divides by its median, and the H200
   # host's one-thread runs at 2048^2 spread from 44 to 64 ms (p10-p90, results/h200-20261215).
   local dir=$1 limit=$2 grids=$3 frames=$4 warmup=$5 t stores f
@@ -257,7 +257,9 @@ ncu_bin=$(command -v ncu 2>/dev/null || ls /opt/nvidia/nsight-compute/*/ncu 2>/d
 profile_one() {  # profile_one LABEL PROGRAM
   local label=$1 prog=$2 dir=$LOGS/profile/$1
   mkdir -p "$dir"
-  command -v cuobjdump >/dev/null && cuobjdump --dump-sass "$prog" 2>&1 | gzip >"$dir/sass.txt.gz"
+  # PROFILE_SASS_MATCH (a regex): only the functions whose names match, where several builds are profiled.
+  command -v cuobjdump >/dev/null && cuobjdump --dump-sass "$prog" 2>&1 |
+    awk -v re="${PROFILE_SASS_MATCH:-.}" '/Function : /{keep = ($0 ~ re)} keep' | gzip >"$dir/sass.txt.gz"
   "$prog" --version >"$dir/version.txt" 2>&1
   local backend integrator passes
   for backend in ${PROFILE_BACKENDS:-cuda_naive cuda_smem}; do
@@ -298,10 +300,12 @@ tuning)
   # semi-implicit Euler at 1024^2, 2048^2 and 4096^2 (logs: march_<tuning>.h5; cuda_naive, cuda_lanes
   # and gl_compute beside it in the default's file) and its agreement with cpu_naive (bit for bit:
   # "vs cpu_naive 0"); ncu of cuda_lanes at 64^2 and of each tuning's explicit Euler at 2048^2; then
-  # cpu_omp at 1 and 16 threads with static, dynamic and guided rows.
+  # cpu_omp at 1 and 16 threads with dynamic (the default), static and guided rows.
+  # TUNING_LANES=0 leaves out the CUDA tests and cuda_lanes (a follow-up call of the march builds).
   machine 20
-  step "cuda tests" tests.log 50 "$BIN/springbench_tests" --gtest_brief=1 --gtest_filter='Cuda*'
   ro=(--render off --final-states-max 0 --quiet)
+  if [ "${TUNING_LANES:-1}" = 1 ]; then
+  step "cuda tests" tests.log 50 "$BIN/springbench_tests" --gtest_brief=1 --gtest_filter='Cuda*'
   lst=(--scenario stiff_cloth --integrator semi_implicit_euler,rk4 --grid 64,128,256 --frames 40 --warmup 5 "${ro[@]}")
   step "lanes stiff" sweep.log 25 "$SB" run "${lst[@]}" --backend cuda_lanes,cuda_naive --out "$LOGS/lanes.h5"
   step "lanes stiff pdl" sweep.log 25 "$SB" run "${lst[@]}" --backend cuda_lanes,cuda_naive --cuda-pdl on \
@@ -310,6 +314,7 @@ tuning)
     step "lanes block $b" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64,256 \
       --frames 40 --warmup 5 "${ro[@]}" --backend cuda_lanes --cuda-pdl on --block "$b" --out "$LOGS/lanes_block_$b.h5"
   done
+  fi
   tunings=(default)
   for b in "$BIN"/springbench_march_*; do [ -x "$b" ] && tunings+=("${b##*/springbench_march_}"); done
   march_bin() { if [ "$1" = default ]; then echo "$SB"; else echo "$BIN/springbench_march_$1"; fi; }
@@ -318,23 +323,25 @@ tuning)
   for t in "${tunings[@]}"; do
     backends=cuda_march
     [ "$t" = default ] && backends=cuda_march,cuda_naive,cuda_lanes,gl_compute
-    step "march $t" sweep.log 40 "$(march_bin "$t")" run --backend "$backends" "${mr[@]}" --out "$LOGS/march_$t.h5"
+    step "march $t" sweep.log 60 "$(march_bin "$t")" run --backend "$backends" "${mr[@]}" --out "$LOGS/march_$t.h5"
   done
-  step "agree lanes" agree.log 30 "$SB" agree --backend cuda_lanes,cuda_naive --grid 37,100 --frames 20 \
-    --out "$LOGS/agree_lanes.h5"
+  [ "${TUNING_LANES:-1}" = 1 ] && step "agree lanes" agree.log 30 "$SB" agree --backend cuda_lanes,cuda_naive \
+    --grid 37,100 --frames 20 --out "$LOGS/agree_lanes.h5"
   for t in "${tunings[@]}"; do
     step "agree march $t" agree.log 25 "$(march_bin "$t")" agree --backend cuda_march --grid 37,100 --frames 20 \
       --out "$LOGS/agree_march_$t.h5"
   done
   ncu_until=$((SECONDS + ${NCU_BUDGET:-150}))
-  PROFILE_BACKENDS="cuda_lanes cuda_naive" PROFILE_INTEGRATORS=semi_implicit_euler PROFILE_GRID=64 \
-    PROFILE_RUN_OPTIONS="--scenario stiff_cloth --cuda-pdl on" profile_one lanes64 "$SB"
+  [ "${TUNING_LANES:-1}" = 1 ] && PROFILE_BACKENDS="cuda_lanes cuda_naive" PROFILE_INTEGRATORS=semi_implicit_euler \
+    PROFILE_GRID=64 PROFILE_RUN_OPTIONS="--scenario stiff_cloth --cuda-pdl on" \
+    PROFILE_SASS_MATCH="lanes_kernel|naive_kernel" profile_one lanes64 "$SB"
   for t in "${tunings[@]}"; do
     [ $SECONDS -lt $ncu_until ] || break
-    PROFILE_BACKENDS=cuda_march PROFILE_INTEGRATORS=explicit_euler profile_one "march_$t" "$(march_bin "$t")"
+    PROFILE_BACKENDS=cuda_march PROFILE_INTEGRATORS=explicit_euler PROFILE_SASS_MATCH=march_kernel \
+      profile_one "march_$t" "$(march_bin "$t")"
   done
   step lscpu machine.log 10 lscpu
-  CPU_SCHEDULES="dynamic guided" cpu_scaling "$LOGS" 25 1024,2048 40 5 1 16
+  CPU_SCHEDULES="static guided" cpu_scaling "$LOGS" 25 1024,2048 40 5 1 16
   [ -d "$LOGS/profile" ] && profile_pack "march_default/*"
   ;;
 all)

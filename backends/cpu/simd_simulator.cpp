@@ -333,8 +333,7 @@ void store_fence() {
 double ns_since(Clock::time_point t0) { return std::chrono::duration<double, std::nano>(Clock::now() - t0).count(); }
 }  // namespace
 
-// The rows in static blocks by default, as init's first touch (or as --cpu-schedule asked); each
-// thread times its own rows, so that the attributes can say how much of the team's time went into
+// The rows as --cpu-schedule asked (RowSchedule); each thread times its own rows, so that the attributes can say how much of the team's time went into
 // rows and how much into fork, join and waiting for the slowest thread (two clock reads per thread
 // and pass).
 template <Pass P>
@@ -346,11 +345,11 @@ void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, 
 #pragma omp parallel num_threads(threads_)
   {
     const Clock::time_point t0 = Clock::now();
-    if (schedule_ == RowSchedule::Static) {
-#pragma omp for schedule(static) nowait
-      for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
-    } else if (schedule_ == RowSchedule::Dynamic) {
+    if (schedule_ == RowSchedule::Dynamic) {
 #pragma omp for schedule(dynamic, kDynamicRows) nowait
+      for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
+    } else if (schedule_ == RowSchedule::Static) {
+#pragma omp for schedule(static) nowait
       for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
     } else {
 #pragma omp for schedule(guided, kDynamicRows) nowait
@@ -556,8 +555,7 @@ std::string CpuOmpSimulator::schedule_text() const {
   if (schedule_ == RowSchedule::Guided)
     return "guided: rows in blocks that shrink to " + chunk + " (OpenMP schedule(guided, " + chunk + "), each pass)" +
            touch;
-  return "rows in static blocks (OpenMP schedule(static) over the rows, one contiguous block per thread, each pass)" +
-         touch;
+  return "static: the rows in one contiguous block per thread (OpenMP schedule(static), each pass)" + touch;
 }
 
 std::string CpuOmpSimulator::stores_text() const {

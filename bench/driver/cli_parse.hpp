@@ -72,9 +72,9 @@ inline std::string parse_cpu_simd(const std::string& flag, const std::string& va
 
 // --cpu-schedule: how cpu_omp hands out the rows of a pass.
 inline std::string parse_cpu_schedule(const std::string& flag, const std::string& value) {
-  for (const char* known : {"static", "dynamic", "guided"})
+  for (const char* known : {"dynamic", "static", "guided"})
     if (value == known) return value;
-  usage_error(flag + ": '" + value + "' is not static, dynamic or guided");
+  usage_error(flag + ": '" + value + "' is not dynamic, static or guided");
 }
 
 // A switch: on or off.

@@ -1,0 +1,96 @@
+#!/usr/bin/python3
+"""One table of the runs of several sweeps that ran the same backends under different builds or
+options (a tuning study: cuda_march's builds, cuda_lanes' blocks), which report.py cannot merge
+because their runs share names. Per run: the label given for its file, the run's name, integrator,
+N, substeps, block, registers per thread, the median simulation time per substep with its p10-p90,
+the achieved GB/s on the run's bytes model and its share of the card's measured copy bandwidth, and
+the build's tuning where its cuda_variant names one. Every number is read from the file.
+
+  scripts/tuning_summary.py LABEL=FILE.h5 [LABEL=FILE.h5 ...] [--backend NAME]   (markdown on stdout)
+"""
+import argparse
+import sys
+
+import h5py
+
+
+class SummaryError(Exception):
+    pass
+
+
+def text(v):
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+def rows_of(label, path, backend=None):
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise SummaryError(f"{path}: not an HDF5 file ({e})")
+    rows = []
+    with f:
+        if "runs" not in f:
+            raise SummaryError(f"{path}: no runs group")
+        for name, by_integrator in f["runs"].items():
+            if backend and name != backend:
+                continue
+            for integrator, by_n in by_integrator.items():
+                for n, run in by_n.items():
+                    a = run.attrs
+                    if text(a.get("status", "")) != "ok":
+                        rows.append({"label": label, "run": name, "integrator": integrator, "n": int(n),
+                                     "status": text(a.get("status", "?")) + " " + text(a.get("status_reason", ""))})
+                        continue
+                    substeps = int(a["substeps"])
+                    variant = text(a.get("cuda_variant", ""))
+                    copy = float(a["cuda_copy_bandwidth_gbs"]) if "cuda_copy_bandwidth_gbs" in a else None
+                    gbs = float(a["achieved_gbs"]) if "achieved_gbs" in a else None
+                    rows.append({
+                        "label": label, "run": name, "integrator": integrator, "n": int(n), "status": "ok",
+                        "substeps": substeps, "block": text(a.get("block", "")),
+                        "registers": text(a.get("registers_per_thread", "")),
+                        "ms": float(a["median_sim_ms"]) / substeps,
+                        "p10": float(a["p10_sim_ms"]) / substeps, "p90": float(a["p90_sim_ms"]) / substeps,
+                        "gbs": gbs, "share": gbs / copy if gbs is not None and copy else None,
+                        "tuning": variant.split("; tuning: ", 1)[1] if "; tuning: " in variant else "",
+                    })
+    return rows
+
+
+def table(rows):
+    out = ["| file | run | integrator | N | substeps | block | registers | sim ms per substep (p10-p90) | GB/s | "
+           "share of copy bandwidth | tuning |",
+           "|---|---|---|---:|---:|---|---:|---:|---:|---:|---|"]
+    for r in sorted(rows, key=lambda r: (r["integrator"], r["n"], r["run"], r["label"])):
+        if r["status"] != "ok":
+            out.append(f"| {r['label']} | {r['run']} | {r['integrator']} | {r['n']} | | | | {r['status'].strip()} | | | |")
+            continue
+        gbs = f"{r['gbs']:.0f}" if r["gbs"] is not None else "-"
+        share = f"{100 * r['share']:.1f}%" if r["share"] is not None else "-"
+        out.append(f"| {r['label']} | {r['run']} | {r['integrator']} | {r['n']} | {r['substeps']} | {r['block']} | "
+                   f"{r['registers']} | {r['ms'] * 1000:.2f} us ({r['p10'] * 1000:.2f}-{r['p90'] * 1000:.2f}) | {gbs} | "
+                   f"{share} | {r['tuning']} |")
+    return "\n".join(out) + "\n"
+
+
+def main(argv):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("files", nargs="+", metavar="LABEL=FILE.h5")
+    p.add_argument("--backend", help="only the runs of this name")
+    args = p.parse_args(argv)
+    rows = []
+    try:
+        for item in args.files:
+            if "=" not in item:
+                raise SummaryError(f"{item}: not LABEL=FILE.h5")
+            label, path = item.split("=", 1)
+            rows += rows_of(label, path, args.backend)
+    except SummaryError as e:
+        print(f"tuning_summary: error: {e}", file=sys.stderr)
+        return 2
+    sys.stdout.write(table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
