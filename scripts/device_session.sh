@@ -297,8 +297,8 @@ tuning)
   # stiff_cloth's 16 substeps at 64..256 with graphs, dependent launches and its block shapes (logs:
   # lanes*.h5); per cuda_march tuning (scripts/build_march_study.sh built one springbench each,
   # .device/bin/springbench_march_*; the bundle's springbench is the default tuning) explicit and
-  # semi-implicit Euler at 1024^2, 2048^2 and 4096^2 (logs: march_<tuning>.h5; cuda_naive, cuda_lanes
-  # and gl_compute beside it in the default's file) and its agreement with cpu_naive (bit for bit:
+  # semi-implicit Euler at 1024^2, 2048^2 and 4096^2 (logs: march_<tuning>.h5; cuda_naive and
+  # gl_compute beside it in the default's file) and its agreement with cpu_naive (bit for bit:
   # "vs cpu_naive 0"); ncu of cuda_lanes at 64^2 and of each tuning's explicit Euler at 2048^2; then
   # cpu_omp at 1 and 16 threads with dynamic (the default), static and guided rows.
   # TUNING_LANES=0 leaves out the CUDA tests and cuda_lanes (a follow-up call of the march builds).
@@ -314,6 +314,9 @@ tuning)
     step "lanes block $b" sweep.log 15 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64,256 \
       --frames 40 --warmup 5 "${ro[@]}" --backend cuda_lanes --cuda-pdl on --block "$b" --out "$LOGS/lanes_block_$b.h5"
   done
+  # What sixteen lanes per node cost where the grid fills the card.
+  step "lanes big" sweep.log 15 "$SB" run --integrator explicit_euler --grid 1024 --frames 10 --warmup 2 "${ro[@]}" \
+    --backend cuda_lanes,cuda_naive --out "$LOGS/lanes_big.h5"
   fi
   tunings=(default)
   for b in "$BIN"/springbench_march_*; do [ -x "$b" ] && tunings+=("${b##*/springbench_march_}"); done
@@ -322,7 +325,7 @@ tuning)
       --diagnostics-every 12 "${ro[@]}")
   for t in "${tunings[@]}"; do
     backends=cuda_march
-    [ "$t" = default ] && backends=cuda_march,cuda_naive,cuda_lanes,gl_compute
+    [ "$t" = default ] && backends=cuda_march,cuda_naive,gl_compute
     step "march $t" sweep.log 60 "$(march_bin "$t")" run --backend "$backends" "${mr[@]}" --out "$LOGS/march_$t.h5"
   done
   [ "${TUNING_LANES:-1}" = 1 ] && step "agree lanes" agree.log 30 "$SB" agree --backend cuda_lanes,cuda_naive \
