@@ -74,7 +74,7 @@ usage: springbench_microbench [options] [Google Benchmark flags]
                          initial state, so no timed frame lies past the scenario's run
   --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
   --cpu-simd P           cpu_omp's vector kernel: auto (default), scalar, avx2 or avx512
-  --cpu-stream-stores on|off   --cpu-schedule dynamic|static|guided   as for springbench run
+  --cpu-stream-stores on|off   --cpu-schedule guided|dynamic|static   as for springbench run
   --block WxH            CUDA block shape (default 8x8)
   --cuda-math exact|fast --cuda-graph on|off --cuda-pdl on|off --fuse K   as for springbench run
   --gl-device D          EGL device: auto, nvidia, llvmpipe, or an index

@@ -39,7 +39,7 @@ struct BackendOptions {
   int threads = 0;                     // CPU threads (0: OMP_NUM_THREADS or every core)
   std::string cpu_simd = "auto";       // cpu_omp's vector kernel: auto, scalar, avx2 or avx512
   bool cpu_stream_stores = false;      // cpu_omp: the output state through non-temporal stores
-  std::string cpu_schedule = "dynamic";  // cpu_omp: rows "dynamic" (4 at a time), "static" (blocks) or "guided"
+  std::string cpu_schedule = "guided";  // cpu_omp: rows "guided" (shrinking blocks), "dynamic" or "static"
   bool render = true;                  // draw every frame through the renderer
   std::string render_path = "interop"; // CUDA backends: "interop", "external" or "readback"
   std::string renderer = "points";     // "points" (GL_POINTS) or "compute" (compute-shader rasteriser)

@@ -39,13 +39,16 @@ struct DeviceWarp {
 };
 
 constexpr int kBlockWarps = 4;  // the default block: 32 x 4 threads, four row strips
-// Left to itself ptxas gives the exact kernels 107-116 registers (4 blocks, 16 warps per SM); asked
-// for 5 blocks it fits the one-pass kernels in 96 without spilling (20 warps: 31% occupancy on the
-// H100, where ncu found long_scoreboard the top stall, results/h100-20261221), but not midpoint's
-// second and RK4's stages, which read the base state and accumulators too. A study build may ask
-// for another count (SB_MARCH_MIN_BLOCKS, for the one-pass kernels).
+// Left to itself ptxas gives the exact kernels 107-116 registers (4 blocks, 16 warps per SM). The
+// one-pass kernels are latency-bound (ncu: long_scoreboard the top stall, results/h100-20261221),
+// so occupancy wins over spills: on the H200 (results/tuning-h200-20261221, two calls) asking for 6
+// blocks (80 registers, 37.5% theoretical occupancy, 160 B of spill stores) took 154.5 us at 2048^2
+// against 161 us at 5 blocks (96 registers) and 179 us at 4, and 563 against 572 us at 4096^2;
+// 7 and 8 blocks (72 and 64 registers) spill so much they lose (178 and 224 us), and 5 blocks stay
+// 5% ahead at 1024^2. Midpoint's second and RK4's stages read the base state and accumulators too
+// and keep 4. A study build may ask for another count (SB_MARCH_MIN_BLOCKS, for the one-pass kernels).
 #ifndef SB_MARCH_MIN_BLOCKS
-#define SB_MARCH_MIN_BLOCKS 5
+#define SB_MARCH_MIN_BLOCKS 6
 #endif
 template <PassKind K>
 constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4Stage ? 4 : SB_MARCH_MIN_BLOCKS;

@@ -189,8 +189,8 @@ sample_clocks() {  # sample_clocks MS: P-state, SM and memory clocks, power and 
 cpu_scaling() {  # cpu_scaling DIR LIMIT GRIDS FRAMES WARMUP THREADS...: cpu_omp into DIR/scaling_t<T>.h5
   # (issue 14), and after the 16-thread team the same team with streaming stores into the same file
   # (cpu_omp+streaming): whether the writes' read for ownership is what the largest team waits on;
-  # then with $CPU_SCHEDULES (e.g. "static guided": cpu_omp+static, +guided), the same team with the
-  # rows in static or shrinking blocks instead of handed out as threads come free (the default).
+  # then with $CPU_SCHEDULES (e.g. "dynamic static": cpu_omp+dynamic, +static), the same team with
+  # its rows 4 at a time or in static blocks instead of guided blocks (the default).
   # One thread gets three times the frames: every efficiency divides by its median, and the H200
   # host's one-thread runs at 2048^2 spread from 44 to 64 ms (p10-p90, results/h200-20261215).
   local dir=$1 limit=$2 grids=$3 frames=$4 warmup=$5 t stores f
@@ -300,7 +300,7 @@ tuning)
   # semi-implicit Euler at 1024^2, 2048^2 and 4096^2 (logs: march_<tuning>.h5; cuda_naive and
   # gl_compute beside it in the default's file) and its agreement with cpu_naive (bit for bit:
   # "vs cpu_naive 0"); ncu of cuda_lanes at 64^2 and of each tuning's explicit Euler at 2048^2; then
-  # cpu_omp at 1 and 16 threads with dynamic (the default), static and guided rows.
+  # cpu_omp at 1 and 16 threads with guided (the default), dynamic and static rows.
   # TUNING_LANES=0 leaves out the CUDA tests and cuda_lanes (a follow-up call of the march builds).
   machine 20
   ro=(--render off --final-states-max 0 --quiet)
@@ -344,7 +344,7 @@ tuning)
       profile_one "march_$t" "$(march_bin "$t")"
   done
   step lscpu machine.log 10 lscpu
-  CPU_SCHEDULES="static guided" cpu_scaling "$LOGS" 25 1024,2048 40 5 1 16
+  CPU_SCHEDULES="dynamic static" cpu_scaling "$LOGS" 25 1024,2048 40 5 1 16
   [ -d "$LOGS/profile" ] && profile_pack "march_default/*"
   ;;
 all)

@@ -122,17 +122,17 @@ TEST(CpuOmpSimd, Avx512PathEqualsCpuNaiveBitForBitAtEveryEdge) { expect_path_equ
 TEST(CpuOmpSimd, Avx2StreamingStoresEqualCpuNaiveBitForBit) { expect_path_equals_cpu_naive(SimdPath::Avx2, true); }
 TEST(CpuOmpSimd, Avx512StreamingStoresEqualCpuNaiveBitForBit) { expect_path_equals_cpu_naive(SimdPath::Avx512, true); }
 
-// Every --cpu-schedule hands the rows out differently (dynamic, the default, differently each pass):
-// the same bits at 1 to 5 threads (rows are independent), on the widest path here, with grids of
-// fewer and more rows than the threads' chunks. static and guided are runs of their own; each
-// run's attribute says which.
+// Every --cpu-schedule hands the rows out differently (guided, the default, and dynamic differently
+// each pass): the same bits at 1 to 5 threads (rows are independent), on the widest path here, with
+// grids of fewer and more rows than the threads' chunks. dynamic and static are runs of their own;
+// each run's attribute says which.
 TEST(CpuOmpSimd, EveryRowScheduleEqualsCpuNaiveBitForBit) {
   const sb::BackendEntry* e = sb::find_backend("cpu_omp");
-  for (const char* schedule : {"dynamic", "static", "guided"}) {
+  for (const char* schedule : {"guided", "dynamic", "static"}) {
     sb::BackendOptions label_options = with_path("auto", 2);
     label_options.cpu_schedule = schedule;
     EXPECT_EQ(sb::run_label(*e, label_options),
-              std::string(schedule) == "dynamic" ? std::string("cpu_omp") : std::string("cpu_omp+") + schedule);
+              std::string(schedule) == "guided" ? std::string("cpu_omp") : std::string("cpu_omp+") + schedule);
     for (int n : {9, 37, 70})
       for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Verlet, Integrator::Rk4}) {
         RunSetup setup = edge_case_setup(n, in);

@@ -167,7 +167,7 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
       {"bad cuda-pdl switch", "--cuda-pdl yes --out " + out, "--cuda-pdl: 'yes' is not on or off"},
       {"bad cuda-graph switch", "--cuda-graph 1 --out " + out, "--cuda-graph: '1' is not on or off"},
       {"bad render switch", "--render yes --out " + out, "--render: 'yes' is not on or off"},
-      {"bad cpu schedule", "--cpu-schedule auto --out " + out, "--cpu-schedule: 'auto' is not dynamic, static or guided"},
+      {"bad cpu schedule", "--cpu-schedule auto --out " + out, "--cpu-schedule: 'auto' is not guided, dynamic or static"},
       {"bad render path", "--render-path shared --out " + out,
        "--render-path: 'shared' is not interop, external or readback"},
       // A repeated name or size would run twice and fail the second time ("already holds"), after

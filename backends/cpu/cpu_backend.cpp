@@ -36,13 +36,13 @@ std::string omp_options_problem(const BackendOptions& o, cpu_simd::SimdPath& pat
   // The scalar path stores float by float: no vector stores to stream.
   if (o.cpu_stream_stores && path == cpu_simd::SimdPath::Scalar)
     return "--cpu-stream-stores on: the scalar path (--cpu-simd " + o.cpu_simd + ") has no vector stores to stream";
-  if (o.cpu_schedule != "dynamic" && o.cpu_schedule != "static" && o.cpu_schedule != "guided")
-    return "--cpu-schedule: '" + o.cpu_schedule + "' is not dynamic, static or guided";
+  if (o.cpu_schedule != "guided" && o.cpu_schedule != "dynamic" && o.cpu_schedule != "static")
+    return "--cpu-schedule: '" + o.cpu_schedule + "' is not guided, dynamic or static";
   return "";
 }
 
 RowSchedule row_schedule(const std::string& name) {
-  return name == "static" ? RowSchedule::Static : name == "guided" ? RowSchedule::Guided : RowSchedule::Dynamic;
+  return name == "static" ? RowSchedule::Static : name == "dynamic" ? RowSchedule::Dynamic : RowSchedule::Guided;
 }
 
 template <class T>
@@ -180,8 +180,8 @@ BackendEntry cpu_naive_entry() {
 
 BackendEntry cpu_omp_entry() {
   return {"cpu_omp",
-          "OpenMP CPU, float32, vectorised across the nodes of a row (AVX-512 or AVX2), rows handed out 4 at a "
-          "time to pinned threads",
+          "OpenMP CPU, float32, vectorised across the nodes of a row (AVX-512 or AVX2), rows in guided blocks "
+          "over pinned threads",
           true,
           [](const BackendOptions& o) {
 #ifdef _OPENMP
@@ -200,7 +200,7 @@ BackendEntry cpu_omp_entry() {
           false,
           [](const BackendOptions& o) {
             return std::string(o.cpu_stream_stores ? "+streaming" : "") +
-                   (o.cpu_schedule == "dynamic" ? "" : "+" + o.cpu_schedule);
+                   (o.cpu_schedule == "guided" ? "" : "+" + o.cpu_schedule);
           }};
 }
 

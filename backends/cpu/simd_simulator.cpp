@@ -345,14 +345,14 @@ void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, 
 #pragma omp parallel num_threads(threads_)
   {
     const Clock::time_point t0 = Clock::now();
-    if (schedule_ == RowSchedule::Dynamic) {
+    if (schedule_ == RowSchedule::Guided) {
+#pragma omp for schedule(guided, kDynamicRows) nowait
+      for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
+    } else if (schedule_ == RowSchedule::Dynamic) {
 #pragma omp for schedule(dynamic, kDynamicRows) nowait
       for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
-    } else if (schedule_ == RowSchedule::Static) {
-#pragma omp for schedule(static) nowait
-      for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
     } else {
-#pragma omp for schedule(guided, kDynamicRows) nowait
+#pragma omp for schedule(static) nowait
       for (int iy = 0; iy < n; ++iy) row<P>(iy, p, c, a);
     }
     // Non-temporal stores are weakly ordered: each thread's must be in memory before the join,

@@ -1,4 +1,4 @@
-// cpu_omp's simulator: the grid in a structure of arrays, rows handed out to pinned OpenMP threads, and each row updated by a vector kernel (AVX-512 or AVX2, whichever the CPU has, or as
+// cpu_omp's simulator: the grid in a structure of arrays, rows in guided blocks over pinned OpenMP threads, and each row updated by a vector kernel (AVX-512 or AVX2, whichever the CPU has, or as
 // --cpu-simd asks), its pinned and dragged nodes by the physics core's own per-node functions.
 // Bit-identical to cpu_naive for every integrator: the vector lanes do the physics core's
 // operations in its order (simd_kernels.hpp), and every node the kernels do not take calls the
@@ -33,12 +33,14 @@ constexpr const char* kPathChoices = "auto, scalar, avx2 or avx512";
 
 }  // namespace cpu_simd
 
-// How a pass's rows go to the threads (--cpu-schedule): kDynamicRows at a time to whichever thread
-// is free (Dynamic, the default: on the 16-core H200 host a static team waited a third of its time
-// for its slowest thread, results/tuning-h200-20261221), one contiguous block each (Static, as the
-// first touch), or in blocks that shrink to kDynamicRows (Guided). Rows are independent, so every
-// schedule gives the same bits.
-enum class RowSchedule { Dynamic, Static, Guided };
+// How a pass's rows go to the threads (--cpu-schedule): in blocks that start at rows / threads and
+// shrink to kDynamicRows, each to whichever thread is free (Guided, the default), kDynamicRows at a
+// time (Dynamic), or one contiguous block each (Static, as the first touch). On the 16-core H200
+// hosts a static team waited 28-47% of its time for its slowest thread, dynamic rows removed the
+// wait but cost each thread 1.2-1.5x the time per node (its neighbour rows in other cores' caches),
+// and guided blocks kept most of both (results/tuning-h200-20261221). Rows are independent, so
+// every schedule gives the same bits.
+enum class RowSchedule { Guided, Dynamic, Static };
 constexpr int kDynamicRows = 4;
 
 class CpuOmpSimulator {
@@ -52,7 +54,7 @@ class CpuOmpSimulator {
   // output state through non-temporal stores (the vector kernel's; the backend refuses it on the
   // scalar path).
   void init(const RunSetup& setup, int threads, cpu_simd::SimdPath path, bool path_was_auto,
-            bool stream_stores = false, RowSchedule schedule = RowSchedule::Dynamic);
+            bool stream_stores = false, RowSchedule schedule = RowSchedule::Guided);
   void step_frame(long long frame);
   void download(HostState& out) const;
   // x, y, z and the mass slot of every node, 4 floats a node (for the renderer).
@@ -106,7 +108,7 @@ class CpuOmpSimulator {
   cpu_simd::RowKernel kernel_ = nullptr;
   int lanes_ = 1;
   bool stream_stores_ = false;
-  RowSchedule schedule_ = RowSchedule::Dynamic;
+  RowSchedule schedule_ = RowSchedule::Guided;
   FloatArray w_;  // the mass slot (-1: pinned); the same for the whole run
   State cur_, out_, stage_a_, stage_b_, acc_;
   // Pinned columns of each row (sorted): row iy's are pinned_cols_[pinned_row_start_[iy] ..

@@ -72,9 +72,9 @@ inline std::string parse_cpu_simd(const std::string& flag, const std::string& va
 
 // --cpu-schedule: how cpu_omp hands out the rows of a pass.
 inline std::string parse_cpu_schedule(const std::string& flag, const std::string& value) {
-  for (const char* known : {"dynamic", "static", "guided"})
+  for (const char* known : {"guided", "dynamic", "static"})
     if (value == known) return value;
-  usage_error(flag + ": '" + value + "' is not dynamic, static or guided");
+  usage_error(flag + ": '" + value + "' is not guided, dynamic or static");
 }
 
 // A switch: on or off.

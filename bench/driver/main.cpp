@@ -54,11 +54,11 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          cpu_omp: write each pass's output state with non-temporal stores (no read
                          for ownership; same results; stored as cpu_omp+streaming) or through the
                          caches (default off)
-  --cpu-schedule dynamic|static|guided
-                         cpu_omp: the rows of each pass handed out 4 at a time to whichever thread is
-                         free (dynamic, the default), in one contiguous block per thread (static), or
-                         in shrinking blocks (guided); same results; stored as cpu_omp+static and
-                         cpu_omp+guided
+  --cpu-schedule guided|dynamic|static
+                         cpu_omp: the rows of each pass in blocks that shrink from rows/threads to 4,
+                         each to whichever thread is free (guided, the default), 4 at a time
+                         (dynamic), or in one contiguous block per thread (static); same results;
+                         stored as cpu_omp+dynamic and cpu_omp+static
   --out FILE.h5          output file (default: results/sweep-<UTC time>.h5); an existing file is
                          added to, never overwritten: a run already in it is an error
   --render on|off        draw every frame through the renderer (default: on when a renderer can
