@@ -14,6 +14,8 @@ namespace sb {
 namespace gpu {
 namespace {
 
+// The default block, 32 x 4 (2 x 4 nodes): at 64^2 with dependent launches 4.93-4.95 us per
+// substep against 5.43-5.48 us at 64 x 4 (results/tuning-h200-20261221, two calls).
 // Block (bx, by) of bw x bh threads: columns bx * bw / 16 .., rows by * bh ..; thread x's group is
 // x / 16, its lane x % 16. Every thread reaches the shuffles (none returns early), so each warp's
 // mask is its threads: all 32, or the first 16 of a block's last warp when bw * bh is an odd
@@ -87,7 +89,7 @@ const KernelSet& SB_KERNEL_SET(lanes_kernels)() {
                              "16 lanes per node: each of its twelve springs on its own lane, gathered by shuffles "
                              "into the group's first lane, which sums them in order and updates the node; the "
                              "frozen approximations one thread per node",
-                             kKernelMath, 4 * kLanesPerNode, 4, launch, nullptr, attributes, shared_bytes,
+                             kKernelMath, 2 * kLanesPerNode, 4, launch, nullptr, attributes, shared_bytes,
                              allow_shared_bytes, 0, lanes_grid_blocks, nullptr, kLanesPerNode};
   return set;
 }

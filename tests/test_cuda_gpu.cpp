@@ -367,13 +367,13 @@ TEST(CudaGpu, SanitizerSmallGrid) {
   }
 }
 
-// The block a backend runs without --block: cuda_march 32x4, cuda_lanes 64x4 (4 x 4 nodes),
+// The block a backend runs without --block: cuda_march 32x4, cuda_lanes 32x4 (2 x 4 nodes),
 // cuda_naive and cuda_smem 8x8;
 // cuda_fused its 32x16, or else the first of 16x16, 16x8 and 8x8 whose tile for this launch fits the
 // card's opt-in shared memory (RK4's tile at 32x16 does not fit an H100's 227 KiB).
 std::string expected_default_block(const std::string& name, Integrator integrator, int substeps_per_launch) {
   if (march_backend(name)) return "32x4";
-  if (name == "cuda_lanes") return "64x4";
+  if (name == "cuda_lanes") return "32x4";
   if (name != "cuda_fused") return "8x8";
 #if SPRINGBENCH_HAVE_CUDA
   int optin = 0;

@@ -72,7 +72,8 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --renderer points|compute   draw with GL_POINTS (the paper's, the default) or the compute-shader
                          rasteriser (one pixel per point; runs stored as <backend>+compute)
   --block WxH            CUDA block shape (default 8x8; cuda_fused: the output region, 32x16;
-                         cuda_march: 32xH, H warps per block, default 32x4)
+                         cuda_march: 32xH, H warps per block, default 32x4; cuda_lanes: W a
+                         multiple of 16, W/16 nodes per block row, default 32x4)
   --cuda-math exact|fast CUDA kernels compiled exact (bit-identical to cpu_naive, the default) or with
                          fast math (fused multiply-add, approximate division and square root); fast
                          runs are stored as <backend>+fast
