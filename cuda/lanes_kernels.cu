@@ -9,6 +9,7 @@
 #include "kernel_math.hpp"
 #include "kernels.hpp"
 #include "lanes.hpp"
+#include "naive_kernel.hpp"
 
 namespace sb {
 namespace gpu {
@@ -44,14 +45,6 @@ __global__ void lanes_kernel(ModelParams<float> params, PassArgs a) {
   if (in_grid && lane == 0) lanes_node<K>(ix, iy, p, a, forces);
 }
 
-// The frozen approximations: one thread per node, as cuda_naive, on blocks of bw / 16 x bh threads.
-template <PassKind K>
-__global__ void lanes_node_kernel(ModelParams<float> p, PassArgs a) {
-  begin_dependent_pass();
-  naive_thread<K>(static_cast<int>(blockIdx.x * blockDim.x + threadIdx.x),
-                  static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y), with_drag(p, a.drag), a);
-}
-
 void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool pdl, cudaStream_t stream) {
   int gx = 0, gy = 0;
   lanes_grid_blocks(p.n, bw, bh, gx, gy);
@@ -62,8 +55,9 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
       SB_LAUNCH_KERNEL("lanes_kernel", pass_kind_name(kind), lanes_kernel<K>,
                        grid, dim3(static_cast<unsigned>(bw), static_cast<unsigned>(bh)), 0, stream, pdl, p, pass.args);
     } else {
+      // The frozen approximations: one thread per node, as cuda_naive, on blocks of bw / 16 x bh threads.
       const dim3 block(static_cast<unsigned>(lanes_block_columns(bw)), static_cast<unsigned>(bh));
-      SB_LAUNCH_KERNEL("lanes_node_kernel", pass_kind_name(kind), lanes_node_kernel<K>, grid, block, 0, stream, pdl, p,
+      SB_LAUNCH_KERNEL("naive_kernel", pass_kind_name(kind), naive_kernel<K>, grid, block, 0, stream, pdl, p,
                        pass.args);
     }
   });
@@ -74,7 +68,7 @@ cudaError_t attributes(Integrator, PassKind kind, cudaFuncAttributes* out) {
   dispatch_pass_kind(kind, [&](auto k) {
     constexpr PassKind K = decltype(k)::value;
     if constexpr (kEvaluatesForcesOnce<K>) e = cudaFuncGetAttributes(out, lanes_kernel<K>);
-    else e = cudaFuncGetAttributes(out, lanes_node_kernel<K>);
+    else e = cudaFuncGetAttributes(out, naive_kernel<K>);
   });
   return e;
 }

@@ -9,6 +9,7 @@
 #include "kernel_math.hpp"
 #include "kernels.hpp"
 #include "march.hpp"
+#include "naive_kernel.hpp"
 
 namespace sb {
 namespace gpu {
@@ -74,14 +75,6 @@ __global__ void __launch_bounds__(32 * kBlockWarps, kMinBlocks<K>) march_kernel(
   else march_warp<K, true>(w, s, p, a);
 }
 
-// The frozen approximations: one thread per node, as cuda_naive.
-template <PassKind K>
-__global__ void march_node_kernel(ModelParams<float> p, PassArgs a) {
-  begin_dependent_pass();
-  naive_thread<K>(static_cast<int>(blockIdx.x * blockDim.x + threadIdx.x),
-                  static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y), with_drag(p, a.drag), a);
-}
-
 void grid_blocks(int n, int, int bh, int& blocks_x, int& blocks_y) {
   blocks_x = march_warps_x(n);
   blocks_y = (march_strips_y(n) + bh - 1) / bh;
@@ -98,8 +91,9 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
                        dim3(static_cast<unsigned>(gx), static_cast<unsigned>(gy)), block, 0, stream, pdl, p, pass.args);
     } else {
       const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
-      SB_LAUNCH_KERNEL("march_node_kernel", pass_kind_name(kind), march_node_kernel<K>, grid, block, 0, stream, pdl,
-                       p, pass.args);
+      // The frozen approximations: one thread per node, as cuda_naive.
+      SB_LAUNCH_KERNEL("naive_kernel", pass_kind_name(kind), naive_kernel<K>, grid, block, 0, stream, pdl, p,
+                       pass.args);
     }
   });
 }
@@ -109,7 +103,7 @@ cudaError_t attributes(Integrator, PassKind kind, cudaFuncAttributes* out) {
   dispatch_pass_kind(kind, [&](auto k) {
     constexpr PassKind K = decltype(k)::value;
     if constexpr (kEvaluatesForcesOnce<K>) e = cudaFuncGetAttributes(out, march_kernel<K>);
-    else e = cudaFuncGetAttributes(out, march_node_kernel<K>);
+    else e = cudaFuncGetAttributes(out, naive_kernel<K>);
   });
   return e;
 }

@@ -6,18 +6,11 @@
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"
-#include "node_pass.hpp"
+#include "naive_kernel.hpp"
 
 namespace sb {
 namespace gpu {
 namespace {
-
-template <PassKind K>
-__global__ void naive_kernel(ModelParams<float> p, PassArgs a) {
-  begin_dependent_pass();
-  naive_thread<K>(static_cast<int>(blockIdx.x * blockDim.x + threadIdx.x),
-                  static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y), with_drag(p, a.drag), a);
-}
 
 void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool pdl, cudaStream_t stream) {
   const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
