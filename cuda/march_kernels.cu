@@ -41,15 +41,16 @@ struct DeviceWarp {
 
 constexpr int kBlockWarps = 4;  // the default block: 32 x 4 threads, four row strips
 // Left to itself ptxas gives the exact kernels 107-116 registers (4 blocks, 16 warps per SM). The
-// one-pass kernels are latency-bound (ncu: long_scoreboard the top stall, results/h100-20261221),
-// so occupancy wins over spills: on the H200 (results/tuning-h200-20261221, two calls) asking for 6
-// blocks (80 registers, 37.5% theoretical occupancy, 160 B of spill stores) took 154.5 us at 2048^2
-// against 161 us at 5 blocks (96 registers) and 179 us at 4, and 563 against 572 us at 4096^2;
-// 7 and 8 blocks (72 and 64 registers) spill so much they lose (178 and 224 us), and 5 blocks stay
-// 5% ahead at 1024^2. Midpoint's second and RK4's stages read the base state and accumulators too
-// and keep 4. A study build may ask for another count (SB_MARCH_MIN_BLOCKS, for the one-pass kernels).
+// one-pass kernels are latency-bound (ncu: long_scoreboard the top stall), so occupancy is worth
+// registers until spills cost more (results/tuning-h200-20261221): asked for 5 blocks they fit in
+// 96 (31% theoretical occupancy, 28 B of spill stores); at 4 blocks (108) they are 10% slower on an
+// H200. 6 blocks (80 registers, 160 B of spills) depends on the card: on the H200 4% faster at
+// 2048^2 and 1.5% at 4096^2, on the H100 equal at 2048^2 and 5% slower at 1024^2 and 4096^2 (the
+// spills' traffic competes for its smaller bandwidth), so 5 stays; 7 and 8 blocks lose on both.
+// Midpoint's second and RK4's stages read the base state and accumulators too and keep 4. A study
+// build may ask for another count (SB_MARCH_MIN_BLOCKS, for the one-pass kernels).
 #ifndef SB_MARCH_MIN_BLOCKS
-#define SB_MARCH_MIN_BLOCKS 6
+#define SB_MARCH_MIN_BLOCKS 5
 #endif
 template <PassKind K>
 constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4Stage ? 4 : SB_MARCH_MIN_BLOCKS;
