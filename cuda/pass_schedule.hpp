@@ -20,6 +20,11 @@ namespace gpu {
 
 // Calls f(std::integral_constant<PassKind, kind>{}): from a pass kind known at run time to the
 // template instance of a kernel or emulated pass.
+// Host code (the launches) passes host lambdas, the fused kernels device ones: no execution-space
+// check of the call through f, which nvcc would otherwise warn about for the host instances.
+#if defined(__CUDACC__)
+#pragma nv_exec_check_disable
+#endif
 template <class F>
 SB_HD void dispatch_pass_kind(PassKind kind, F&& f) {
   using K = PassKind;
