@@ -193,23 +193,22 @@ cpu_scaling() {  # cpu_scaling DIR LIMIT GRIDS FRAMES WARMUP THREADS...: cpu_omp
   # its rows 4 at a time or in static blocks instead of guided blocks (the default).
   # One thread gets three times the frames: every efficiency divides by its median, and the H200
   # host's one-thread runs at 2048^2 spread from 44 to 64 ms (p10-p90, results/h200-20261215).
-  local dir=$1 limit=$2 grids=$3 frames=$4 warmup=$5 t stores f
+  local dir=$1 limit=$2 grids=$3 frames=$4 warmup=$5 t f variant sched
   shift 5
   for t in "$@"; do
     f=$frames
     [ "$t" = 1 ] && f=$((frames * 3))
-    for stores in off on; do
-      [ "$stores" = on ] && [ "$t" != 16 ] && continue
-      step "cpu_omp $t threads$([ "$stores" = on ] && echo ' streaming')" cpu.log "$limit" \
+    # Each variant: its step's name suffix and the option it adds (the plain team first).
+    local variants=(":")
+    if [ "$t" = 16 ]; then
+      variants+=(" streaming:--cpu-stream-stores on")
+      for sched in ${CPU_SCHEDULES:-}; do variants+=(" $sched:--cpu-schedule $sched"); done
+    fi
+    for variant in "${variants[@]}"; do
+      # shellcheck disable=SC2086  # the option is two words
+      step "cpu_omp $t threads${variant%%:*}" cpu.log "$limit" \
         env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp --integrator semi_implicit_euler --grid "$grids" \
-        --threads "$t" --cpu-stream-stores "$stores" --render off --frames "$f" --warmup "$warmup" \
-        --diagnostics-every 25 --final-states-max 0 --quiet --out "$dir/scaling_t$t.h5"
-    done
-    [ "$t" = 16 ] || continue
-    for sched in ${CPU_SCHEDULES:-}; do
-      step "cpu_omp $t threads $sched" cpu.log "$limit" \
-        env -u OMP_WAIT_POLICY "$SB" run --backend cpu_omp --integrator semi_implicit_euler --grid "$grids" \
-        --threads "$t" --cpu-schedule "$sched" --render off --frames "$f" --warmup "$warmup" \
+        --threads "$t" ${variant#*:} --render off --frames "$f" --warmup "$warmup" \
         --diagnostics-every 25 --final-states-max 0 --quiet --out "$dir/scaling_t$t.h5"
     done
   done
