@@ -64,13 +64,7 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
 }
 
 cudaError_t attributes(Integrator, PassKind kind, cudaFuncAttributes* out) {
-  cudaError_t e = cudaErrorInvalidValue;
-  dispatch_pass_kind(kind, [&](auto k) {
-    constexpr PassKind K = decltype(k)::value;
-    if constexpr (kEvaluatesForcesOnce<K>) e = cudaFuncGetAttributes(out, lanes_kernel<K>);
-    else e = cudaFuncGetAttributes(out, naive_kernel<K>);
-  });
-  return e;
+  return once_or_naive_attributes(kind, out, [](auto k) { return lanes_kernel<decltype(k)::value>; });
 }
 
 size_t shared_bytes(Integrator, int, int, int) { return 0; }
