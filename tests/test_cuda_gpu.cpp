@@ -500,33 +500,28 @@ TEST(CudaGpu, ClusterRunsAFrameAsOneLaunchAndRefusesWhatDoesNotFit) {
   }
 }
 
-// cuda_march's warps are the rows of its block: any other width is refused before anything runs.
-TEST(CudaGpu, MarchRefusesABlockThatIsNotOneWarpWide) {
+// A block width a kernel cannot run is refused before anything runs, naming the block and the rule:
+// cuda_march's warps are the rows of its block; cuda_lanes' groups of 16 lanes are a block row's nodes.
+TEST(CudaGpu, MarchAndLanesRefuseABlockOfAWidthTheyCannotRun) {
   SKIP_WITHOUT_BACKEND("cuda_march");
-  RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
-  std::unique_ptr<sb::Backend> be = sb::find_backend("cuda_march")->create();
-  try {
-    be->init(setup, with_block({16, 4}), nullptr);
-    FAIL() << "16x4 accepted";
-  } catch (const sb::BackendError& e) {
-    const std::string m = e.what();
-    EXPECT_NE(m.find("--block 16x4"), std::string::npos) << m;
-    EXPECT_NE(m.find("32 threads wide"), std::string::npos) << m;
-  }
-}
-
-// cuda_lanes' groups of 16 lanes are a block row's nodes: a width that splits one is refused.
-TEST(CudaGpu, LanesRefusesABlockThatSplitsANodesLanes) {
   SKIP_WITHOUT_BACKEND("cuda_lanes");
-  RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
-  std::unique_ptr<sb::Backend> be = sb::find_backend("cuda_lanes")->create();
-  try {
-    be->init(setup, with_block({24, 4}), nullptr);
-    FAIL() << "24x4 accepted";
-  } catch (const sb::BackendError& e) {
-    const std::string m = e.what();
-    EXPECT_NE(m.find("--block 24x4"), std::string::npos) << m;
-    EXPECT_NE(m.find("a multiple of 16 threads wide"), std::string::npos) << m;
+  struct Case {
+    const char* backend;
+    BlockShape block;
+    const char* rule;
+  };
+  for (const Case& c : {Case{"cuda_march", {16, 4}, "32 threads wide"},
+                        Case{"cuda_lanes", {24, 4}, "a multiple of 16 threads wide"}}) {
+    RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
+    std::unique_ptr<sb::Backend> be = sb::find_backend(c.backend)->create();
+    try {
+      be->init(setup, with_block(c.block), nullptr);
+      ADD_FAILURE() << c.backend << ": " << c.block.text() << " accepted";
+    } catch (const sb::BackendError& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("--block " + c.block.text()), std::string::npos) << m;
+      EXPECT_NE(m.find(c.rule), std::string::npos) << m;
+    }
   }
 }
 
