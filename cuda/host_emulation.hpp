@@ -30,7 +30,9 @@ namespace gpu {
 
 // March: cuda_march as built (MarchReadsBuilt); the March* after Cluster: each way of reading its
 // rows (cuda/march.hpp, MarchReads), whichever the build chose.
-enum class KernelVariant { Naive, Smem, Fused, March, Cluster, MarchReread, MarchPrefetch, MarchKeep, MarchPrefetchKeep, Lanes };
+enum class KernelVariant {
+  Naive, Smem, Fused, March, Cluster, MarchReread, MarchPrefetch, MarchKeep, MarchPrefetchKeep, Lanes
+};
 
 template <PassKind K>
 void emulate_naive_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {

@@ -2,7 +2,7 @@
 # Builds springbench once per cuda_march tuning of the register and row-reading study (issue 12:
 # ncu found cuda_march at 96 registers, 31% theoretical occupancy and long_scoreboard its top stall,
 # results/h100-20261221), into build-march/springbench_march_<name>; make_device_bundle.sh packs
-# whatever is there and device_session.sh's march phase runs each. The tunings are cuda/march.hpp's
+# whatever is there and device_session.sh's tuning phase runs each. The tunings are cuda/march.hpp's
 # and cuda/march_kernels.cu's build-time knobs (SPRINGBENCH_MARCH_TUNING); every one gives the same
 # bits (the host emulation checks every way of reading the rows), and each run records its tuning in
 # cuda_variant. The default tuning is build/'s springbench itself.

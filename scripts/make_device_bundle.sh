@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Builds what a GPU session carries, in one command: .device/bundle.tar.xz with springbench, its
 # tests, the microbenchmarks, the two microbenchmark builds of the GPU A/B gate (BASE_REF and
-# HEAD, issue 17) and any cuda_march tuning builds in build-march/, each with the shared libraries it needs (../shared/device/prepare.sh), stripped
-# and packed with xz (the tracked files and the unpacked bundle together exceed the 64 MiB the
-# device tool carries).
+# HEAD, issue 17) and any cuda_march tuning builds in build-march/, each with the shared libraries
+# it needs (../shared/device/prepare.sh), stripped and packed with xz (the tracked files and the
+# unpacked bundle together exceed the 64 MiB the device tool carries).
 #
 #   scripts/make_device_bundle.sh [BASE_REF]     BASE_REF: the A/B's base (default f1bf0dd)
 #

@@ -333,9 +333,9 @@ void store_fence() {
 double ns_since(Clock::time_point t0) { return std::chrono::duration<double, std::nano>(Clock::now() - t0).count(); }
 }  // namespace
 
-// The rows as --cpu-schedule asked (RowSchedule); each thread times its own rows, so that the attributes can say how much of the team's time went into
-// rows and how much into fork, join and waiting for the slowest thread (two clock reads per thread
-// and pass).
+// The rows as --cpu-schedule asked (RowSchedule); each thread times its own rows, so that the
+// attributes can say how much of the team's time went into rows and how much into fork, join and
+// waiting for the slowest thread (two clock reads per thread and pass).
 template <Pass P>
 void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, const Arrays& a) {
   const int n = n_;

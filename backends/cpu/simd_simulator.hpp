@@ -1,4 +1,5 @@
-// cpu_omp's simulator: the grid in a structure of arrays, rows in guided blocks over pinned OpenMP threads, and each row updated by a vector kernel (AVX-512 or AVX2, whichever the CPU has, or as
+// cpu_omp's simulator: the grid in a structure of arrays, rows in guided blocks over pinned OpenMP
+// threads, and each row updated by a vector kernel (AVX-512 or AVX2, whichever the CPU has, or as
 // --cpu-simd asks), its pinned and dragged nodes by the physics core's own per-node functions.
 // Bit-identical to cpu_naive for every integrator: the vector lanes do the physics core's
 // operations in its order (simd_kernels.hpp), and every node the kernels do not take calls the
