@@ -59,8 +59,14 @@ std::unique_ptr<Renderer> create_renderer(const BackendOptions&) { throw Backend
 #endif
 
 std::string renderer_name_problem(const std::string& name) {
-  if (name == "points" || name == "compute") return "";
-  return "--renderer: '" + name + "' is not points or compute";
+  if (name == "points" || name == "compute" || name == "cuda") return "";
+  return "--renderer: '" + name + "' is not points, compute or cuda";
+}
+
+Availability probe_backend(const BackendEntry& entry, const BackendOptions& options) {
+  if (options.render && options.renderer == "cuda" && !entry.rasterises_in_cuda)
+    return {false, "--renderer cuda: " + entry.name + " does not rasterise in CUDA (only the CUDA backends do)"};
+  return entry.probe ? entry.probe(options) : Availability{false, "no probe"};
 }
 
 const BackendEntry* find_backend(const std::string& name) {
@@ -72,7 +78,7 @@ const BackendEntry* find_backend(const std::string& name) {
 std::vector<std::pair<const BackendEntry*, Availability>> probe_every_backend(const BackendOptions& options) {
   std::vector<std::pair<const BackendEntry*, Availability>> out;
   for (const auto& e : backend_registry())
-    out.emplace_back(&e, e.probe ? e.probe(options) : Availability{false, "no probe"});
+    out.emplace_back(&e, probe_backend(e, options));
   return out;
 }
 

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "model.hpp"
+#include "raster.hpp"
 
 namespace sb {
 
@@ -42,7 +43,8 @@ struct BackendOptions {
   std::string cpu_schedule = "guided";  // cpu_omp: rows "guided" (shrinking blocks), "dynamic" or "static"
   bool render = true;                  // draw every frame through the renderer
   std::string render_path = "interop"; // CUDA backends: "interop", "external" or "readback"
-  std::string renderer = "points";     // "points" (GL_POINTS) or "compute" (compute-shader rasteriser)
+  std::string renderer = "points";     // "points" (GL_POINTS), "compute" (compute-shader rasteriser) or
+                                       // "cuda" (the CUDA backends rasterise in CUDA themselves)
   bool raster_force_32bit = false;     // tests: the compute renderer's 32-bit fallback where 64-bit atomics exist
   int block_x = 0, block_y = 0;        // CUDA block shape; 0 x 0: the backend's own default
   int fuse_substeps = 0;               // cuda_fused: substeps per launch (--fuse K); 0: up to 4, as fits
@@ -79,6 +81,14 @@ class Renderer {
   // colliders, through the run's camera, and writes it to a PNG file (--snapshot-style mesh).
   // Returns what it drew, in one line, for the run's record; throws std::runtime_error on failure.
   virtual std::string write_mesh_png(const std::string& path, const RunSetup& setup, const HostState& state) = 0;
+  // --renderer cuda: the camera and colours of this run for a backend that rasterises itself
+  // (core/raster.hpp), for a grid of n x n nodes; valid from begin_run.
+  virtual RasterView raster_view(int n) const = 0;
+  // --renderer cuda: the backend draws each frame into `buffer`, a GL buffer of RGBA8 pixels of
+  // the framebuffer's size (core/raster.hpp's layout), which the renderer copies into its
+  // framebuffer before an image is read, once `ready` has made GL's next commands wait for the
+  // backend's last writes. buffer 0: none (the backend is going). begin_run forgets it.
+  virtual void use_image_buffer(unsigned buffer, std::function<void()> ready) = 0;
   // What the run record says about the renderer (name -> value): which one, how it draws.
   virtual std::map<std::string, std::string> run_attributes() const { return {}; }
 };
@@ -139,6 +149,8 @@ struct BackendEntry {
   // its runs are stored under ("+fast" for the CUDA backends' fast math, "" for the default), so
   // that one file can hold a backend's variants side by side.
   std::function<std::string(const BackendOptions&)> variant_suffix = nullptr;
+  // It can draw with --renderer cuda (rasterise its own device state in CUDA): the CUDA backends.
+  bool rasterises_in_cuda = false;
 };
 
 // The run's name under /runs/ with these options: the backend's, then, when rendering is on,
@@ -150,6 +162,9 @@ std::string run_label(const BackendEntry& entry, const BackendOptions& options);
 // Every backend springbench knows of, built in or not, in a fixed order.
 const std::vector<BackendEntry>& backend_registry();
 const BackendEntry* find_backend(const std::string& name);
+// Whether `entry` can run here with these options: its probe, and --renderer cuda only for a
+// backend that rasterises in CUDA. Every caller asks through this.
+Availability probe_backend(const BackendEntry& entry, const BackendOptions& options);
 // Every registered backend with its availability, in registry order. The programs that time
 // (springbench run, springbench_microbench) call it before timing anything: on an NVIDIA GPU the
 // CUDA probe leaves a CUDA context in the process, and that holds the SM clock up for the GL

@@ -41,6 +41,10 @@
 #   backends' external and readback paths with both renderers. The targets read from it: at 2048^2
 #   the compute renderer's render_ms against sim_ms and GL_POINTS', at 64^2 a CUDA frame on the
 #   external path. Report: scripts/report.py render.h5 (sections "Render paths" and "Renderers").
+#   Also the CUDA rasteriser (--renderer cuda) of cuda_naive and cuda_smem, with snapshots.
+# PHASE raster (~330 s): the CUDA and GL tests, then the CUDA rasteriser (--renderer cuda) of three
+#   CUDA backends beside GL_POINTS and the compute renderer (interop and external) at 64..2048
+#   (render.h5), with its snapshots, and ncu of its two kernels at 2048^2 (profile.log).
 # PHASE rest: the CPU backends' sweep (a second file; the report merges them), the order and
 #   stability studies, compute-sanitizer racecheck, synccheck and initcheck (once in scripts/gpu_check_cuda.sh, folded in here), cuda_smem's block shapes and the perf gate's
 #   baseline (scripts/make_gpu_baseline.sh).
@@ -57,7 +61,7 @@
 # the baseline's JSON and notes. scripts/ingest_device_session.sh turns them into a results/ folder
 # with its reports.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|brief|minimal|render|cpu|tuning}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|brief|minimal|render|raster|cpu|tuning}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -560,6 +564,32 @@ render)
         --render-path "$path" --renderer "$renderer"
     done
   done
+  step "render cuda" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_naive,cuda_smem --renderer cuda \
+    --snapshot "$SNAP"
+  ;;
+raster)
+  # Issue 13's CUDA rasteriser (--renderer cuda) beside the renderers it is measured against, in
+  # one file (render.h5): explicit Euler on the paper scenario at 64..2048, GL_POINTS, the compute
+  # renderer (interop and external) and the CUDA one for three CUDA backends, gl_compute's two, and
+  # snapshots of the CUDA renderer's frames. First every CUDA and GL test.
+  machine 30
+  gpu_tests 200
+  rc=(run --integrator explicit_euler --grid $GRIDS --frames 60 --warmup 10 --diagnostics-every 70
+      --final-states-max 0 --quiet --out "$OUT/render.h5")
+  step "render cuda" sweep.log 40 "$SB" "${rc[@]}" --backend cuda_naive,cuda_smem,cuda_march --renderer cuda \
+    --snapshot "$SNAP"
+  for renderer in compute points; do
+    step "render $renderer" sweep.log 40 "$SB" "${rc[@]}" --backend cuda_naive,cuda_smem,cuda_march,gl_compute \
+      --renderer "$renderer"
+  done
+  step "render external compute" sweep.log 25 "$SB" "${rc[@]}" --backend cuda_naive,cuda_smem,cuda_march \
+    --render-path external --renderer compute
+  # The same frames with the CUDA rasteriser under ncu: its two kernels at 2048^2.
+  step "ncu raster" profile.log 60 "$ncu_bin" --clock-control none --kernel-name regex:raster_ --launch-skip 20 \
+    --launch-count 4 \
+    --section SpeedOfLight --section MemoryWorkloadAnalysis --section WarpStateStats \
+    "$SB" run --backend cuda_naive --renderer cuda --integrator explicit_euler --grid 2048 --frames 15 --warmup 2 \
+    --final-states-max 0 --quiet --out "$LOGS/ncu_raster.h5"
   ;;
 cpu)
   cpu_deadline=$((SECONDS + 120))

@@ -315,6 +315,10 @@ class CraftedGpu(unittest.TestCase):
                              attrs={"render_path": "external", "renderer": "compute"}))
         runs.append(dict(label="gl_compute+compute", backend="gl_compute", integrator="explicit_euler", n=128,
                          sim=frames(rng, 4.5), render=frames(rng, 0.01), attrs={"renderer": "compute"}))
+        # The CUDA rasteriser (--renderer cuda), at 64 only.
+        runs.append(dict(label="cuda_smem+cuda", backend="cuda_smem", integrator="explicit_euler", n=64,
+                         sim=frames(rng, 2.0), render=frames(rng, 0.004),
+                         attrs={"render_path": "cuda", "renderer": "cuda"}))
         runs[2]["attrs"]["snapshot"] = snap  # cuda_smem 64
         runs[2]["attrs"]["snapshot_style"] = "mesh: a lit triangle mesh of the final state, 64x64 vertices, the ground"
         runs.append(dict(label="gl_tf", integrator="explicit_euler", n=64, sim=frames(rng, 1.2),
@@ -472,25 +476,29 @@ class CraftedGpu(unittest.TestCase):
         self.assertIn("- cuda_smem+compute: external over interop frame time", reading)
 
     def test_renderers_points_per_second(self):
-        rows = {(x["backend"], x["grid"]): x for x in read_csv(os.path.join(self.out, "renderers.csv"))}
-        for base, n in (("cuda_smem", 64), ("cuda_smem+external", 128), ("gl_compute", 128)):
-            r = rows[(base, str(n))]
+        rows = {(x["backend"], x["grid"], x["renderer"]): x for x in read_csv(os.path.join(self.out, "renderers.csv"))}
+        for base, n, renderer in (("cuda_smem", 64, "compute"), ("cuda_smem+external", 128, "compute"),
+                                  ("gl_compute", 128, "compute"), ("cuda_smem", 64, "cuda")):
+            r = rows[(base, str(n), renderer)]
+            label = base + "+" + renderer
             points = self.median(base, "explicit_euler", n, "render")
-            compute = self.median(base + "+compute", "explicit_euler", n, "render")
+            its = self.median(label, "explicit_euler", n, "render")
             self.assertEqual(float(r["points_median_render_ms"]), points)
-            self.assertEqual(float(r["compute_median_render_ms"]), compute)
+            self.assertEqual(float(r["median_render_ms"]), its)
             self.assertAlmostEqual(float(r["points_gpoints_per_s"]), n * n / (points * 1e-3) / 1e9)
-            self.assertAlmostEqual(float(r["compute_gpoints_per_s"]), n * n / (compute * 1e-3) / 1e9)
-            self.assertAlmostEqual(float(r["points_over_compute"]), points / compute)
-            self.assertAlmostEqual(float(r["compute_render_over_sim"]),
-                                   compute / self.median(base + "+compute", "explicit_euler", n, "sim"))
-        # gl_compute has no compute run at 64: that side says so, with no rate.
-        r = rows[("gl_compute", "64")]
-        self.assertEqual(r["compute_status"], "not run")
-        self.assertEqual(r["compute_gpoints_per_s"], "")
-        self.assertNotIn(("cuda_naive", "64"), rows)  # no compute runs of cuda_naive
+            self.assertAlmostEqual(float(r["gpoints_per_s"]), n * n / (its * 1e-3) / 1e9)
+            self.assertAlmostEqual(float(r["points_over_renderer"]), points / its)
+            self.assertAlmostEqual(float(r["render_over_sim"]), its / self.median(label, "explicit_euler", n, "sim"))
+            self.assertEqual(float(r["median_frame_ms"]), self.median(label, "explicit_euler", n))
+        # gl_compute has no compute run at 64, cuda_smem no cuda run at 128: that side says so, with no rate.
+        for key in (("gl_compute", "64", "compute"), ("cuda_smem", "128", "cuda")):
+            self.assertEqual(rows[key]["status"], "not run")
+            self.assertEqual(rows[key]["gpoints_per_s"], "")
+        self.assertNotIn(("cuda_naive", "64", "compute"), rows)  # no compute runs of cuda_naive
+        self.assertNotIn(("gl_compute", "128", "cuda"), rows)  # nor cuda runs of gl_compute
         header, body = markdown_table(self.text, "## Renderers: GL_POINTS vs the compute rasteriser")
-        self.assertIn("compute G points/s", header)
+        self.assertIn("its G points/s", header)
+        self.assertIn("renderer", header)
 
     def test_snapshot_copied(self):
         self.assertTrue(os.path.isfile(os.path.join(self.out, "snapshots", "cuda_smem_explicit_euler_64.png")))

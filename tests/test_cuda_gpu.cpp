@@ -656,6 +656,80 @@ TEST(CudaGpu, ExternalPathDrawsTheSameImageAsInterop) {
 }
 #endif
 
+#if SPRINGBENCH_HAVE_CUDA && SPRINGBENCH_HAVE_GL
+// --renderer cuda: every CUDA backend's frames drawn by the CUDA rasteriser, on its stream, into
+// the image it shares with GL. The image GL then shows equals core/raster.hpp's host emulation
+// of the same state (which CI checks against the compute renderer) and the GLSL compute
+// renderer's image of the same run, on 99.9% of the pixels; the simulation is unchanged bit for
+// bit; every frame has a render time.
+TEST(CudaGpu, CudaRendererDrawsWhatTheEmulationAndTheComputeRendererDraw) {
+  SKIP_WITHOUT_BACKEND("cuda_naive");
+  sb::BackendOptions options;
+  options.render = true;
+  options.resolution_x = options.resolution_y = 512;
+  std::map<std::string, std::unique_ptr<sb::GlRenderer>> renderers;
+  for (const char* kind : {"cuda", "compute"}) {
+    options.renderer = kind;
+    try {
+      renderers[kind] = std::make_unique<sb::GlRenderer>(options);
+    } catch (const sb::BackendError& e) {
+      GTEST_SKIP() << "no renderer: " << e.what();
+    }
+  }
+  options.renderer = "cuda";
+  if (std::string why = sb::gpu::external_path_problem(options); !why.empty()) GTEST_SKIP() << why;
+  sb::GlRenderer& renderer = *renderers["cuda"];
+  for (const char* name : kCudaBackends)
+    for (int n : {64, 256}) {
+      SCOPED_TRACE(std::string(name) + " " + std::to_string(n) + "^2");
+      RunSetup setup(sbtest::builtin("paper"), n, Integrator::SemiImplicitEuler);
+      const long long frames = 8;
+      const HostState unrendered = sbtest::run_backend(name, setup, frames);
+      renderer.begin_run(setup);
+      HostState state;
+      std::vector<unsigned char> image;
+      {
+        std::unique_ptr<sb::Backend> b = sb::find_backend(name)->create();
+        b->init(setup, options, &renderer);
+        for (long long f = 0; f < frames; ++f) {
+          b->step(f);
+          b->render();
+          EXPECT_GT(b->last_frame_times().render_ms, 0.0) << "frame " << f;
+        }
+        EXPECT_EQ(b->run_attributes()["render_path"], "cuda");
+        renderer.present_image_buffer();  // while the backend, and so its image, is there
+        image = renderer.read_rgb();
+        b->download(state);
+      }
+      EXPECT_TRUE(sbtest::compare_states(state, unrendered).identical);
+      const sb::RasterView view = renderer.raster_view(n);
+      const std::vector<float> xyzw = sb::raster_positions(state);
+      const std::vector<unsigned char> emulated =
+          sb::raster_rgb_rows(sb::rasterise_on_host(view, xyzw.data(), n), view.width, view.height);
+      sb::BackendOptions compute_options = options;
+      compute_options.renderer = "compute";
+      renderers["compute"]->begin_run(setup);
+      sbtest::run_backend(name, setup, frames, compute_options, renderers["compute"].get());
+      const std::vector<unsigned char> compute = renderers["compute"]->read_rgb();
+      size_t drawn = 0, differ_emulated = 0, differ_compute = 0;
+      for (size_t i = 0; i + 2 < image.size(); i += 3) {
+        const unsigned char* p = &image[i];
+        drawn += p[0] != sb::GlRenderer::kBackground[0] || p[1] != sb::GlRenderer::kBackground[1] ||
+                 p[2] != sb::GlRenderer::kBackground[2];
+        differ_emulated += !std::equal(p, p + 3, &emulated[i]);
+        differ_compute += !std::equal(p, p + 3, &compute[i]);
+      }
+      const size_t pixels = image.size() / 3;
+      std::printf("[ images   ] %s %d^2 --renderer cuda: %zu pixels drawn; %zu differ from the host emulation, %zu "
+                  "from the compute renderer\n",
+                  name, n, drawn, differ_emulated, differ_compute);
+      EXPECT_GT(drawn, std::min(size_t(n) * n, pixels / 8) / 2);
+      EXPECT_LE(differ_emulated, pixels / 1000);
+      EXPECT_LE(differ_compute, pixels / 1000);
+    }
+}
+#endif
+
 TEST(CudaGpu, SweepThroughTheDriverRecordsBandwidth) {
   SKIP_WITHOUT_BACKEND("cuda_smem");
   const std::string out = sbtest::temp_dir() + "/cuda.h5";

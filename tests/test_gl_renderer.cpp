@@ -231,6 +231,77 @@ TEST(GlRenderer, ComputeImageEqualsPointsImageForEveryBackendAt256) {
   }
 }
 
+// --renderer cuda runs core/raster.hpp's functions in CUDA kernels; here they run on the host
+// (rasterise_on_host) over the same state the compute renderer drew, through the camera the
+// renderer hands a CUDA backend (raster_view). The images must agree on 99.9% of the pixels
+// (ties in depth may go either way; the 32-bit variant's colour comes from the GPU's log2). The
+// GPU tests then check the CUDA kernels against this emulation.
+void expect_cuda_raster_emulation_equals_compute_image(const std::string& backend, int n, long long frames) {
+  const int side = 512;
+  sb::RunSetup setup(sbtest::builtin("paper"), n, sb::Integrator::SemiImplicitEuler);
+  sb::BackendOptions o = with_renderer("compute", side);
+  sb::GlRenderer renderer(o);
+  renderer.begin_run(setup);
+  const sb::HostState state = sbtest::run_backend(backend, setup, frames, o, &renderer);
+  const std::vector<unsigned char> compute = renderer.read_rgb();
+  const sb::RasterView view = renderer.raster_view(n);
+  ASSERT_EQ(view.width, side);
+  ASSERT_EQ(view.height, side);
+  const std::vector<float> xyzw = sb::raster_positions(state);
+  const std::vector<unsigned char> emulated =
+      sb::raster_rgb_rows(sb::rasterise_on_host(view, xyzw.data(), n), view.width, view.height);
+  const size_t pixels = size_t(side) * side, differ = differing_pixels(compute, emulated);
+  std::printf("[ images   ] %s %d^2: the CUDA rasteriser's host emulation draws %zu pixels, the compute renderer "
+              "%zu; %zu differ (%.4f%%)\n",
+              backend.c_str(), n, drawn_pixels(emulated), drawn_pixels(compute), differ, 100.0 * differ / pixels);
+  EXPECT_GT(drawn_pixels(emulated), std::min(size_t(n) * n, pixels / 8) / 2);
+  EXPECT_LE(differ, pixels / 1000) << backend << " " << n << "^2";
+}
+
+TEST(GlRenderer, CudaRasterEmulationEqualsComputeImageAt64And256) {
+  SKIP_WITHOUT_GL();
+  for (const char* backend : {"cpu_naive", "gl_compute"}) {
+    SCOPED_TRACE(backend);
+    expect_cuda_raster_emulation_equals_compute_image(backend, 64, 40);
+    expect_cuda_raster_emulation_equals_compute_image(backend, 256, 12);
+  }
+}
+
+// The emulation keeps the nearer of two points on one line of sight, whichever has the lower
+// index, and draws nothing behind the camera.
+TEST(GlRenderer, CudaRasterEmulationHidesAPointBehindAnother) {
+  SKIP_WITHOUT_GL();
+  sb::GlRenderer renderer(with_renderer("compute", 64));
+  const int n = 4;
+  sb::RunSetup setup(sbtest::builtin("paper"), n, sb::Integrator::ExplicitEuler);
+  renderer.begin_run(setup);
+  const sb::RasterView view = renderer.raster_view(n);
+  const sb::dvec3 eye = renderer.eye(), towards = setup.layout_centre() - eye;
+  auto image = [&](int front, int back, bool with_front, bool with_back) {
+    std::vector<float> xyzw(4 * n * n);
+    for (int i = 0; i < n * n; ++i) {
+      sb::dvec3 p = eye - towards;  // behind the camera
+      if (i == front && with_front) p = eye + towards * 0.8;
+      if (i == back && with_back) p = eye + towards * 1.2;
+      xyzw[4 * i + 0] = float(p.x);
+      xyzw[4 * i + 1] = float(p.y);
+      xyzw[4 * i + 2] = float(p.z);
+      xyzw[4 * i + 3] = i == 0 ? -1.0f : 1.0f;  // node 0 pinned: red
+    }
+    return sb::raster_rgb_rows(sb::rasterise_on_host(view, xyzw.data(), n), view.width, view.height);
+  };
+  for (auto [front, back] : {std::pair<int, int>{0, 5}, std::pair<int, int>{5, 0}}) {
+    SCOPED_TRACE("front node " + std::to_string(front) + ", back node " + std::to_string(back));
+    const auto front_alone = image(front, back, true, false), back_alone = image(front, back, false, true);
+    const auto both = image(front, back, true, true);
+    ASSERT_EQ(drawn_pixels(front_alone), 1u);
+    ASSERT_EQ(drawn_pixels(back_alone), 1u);
+    ASSERT_NE(differing_pixels(front_alone, back_alone), 0u);
+    EXPECT_EQ(differing_pixels(both, front_alone), 0u) << "the point behind shows through";
+  }
+  EXPECT_EQ(drawn_pixels(image(0, 5, false, false)), 0u) << "a point behind the camera was drawn";
+}
+
 // Two points on one line of sight: the nearer one's colour is in the pixel, whichever is drawn
 // first, with either renderer (and the compute renderer's 32-bit variant too).
 TEST(GlRenderer, APointBehindAnotherIsHiddenInBothRenderers) {
@@ -279,7 +350,7 @@ TEST(GlRenderer, APointBehindAnotherIsHiddenInBothRenderers) {
 
 TEST(GlRenderer, RunAttributesNameTheRenderer) {
   SKIP_WITHOUT_GL();
-  for (const char* kind : {"points", "compute"}) {
+  for (const char* kind : {"points", "compute", "cuda"}) {
     sb::GlRenderer renderer(with_renderer(kind, 64));
     auto a = renderer.run_attributes();
     EXPECT_EQ(a["renderer"], kind);

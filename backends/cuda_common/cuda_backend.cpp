@@ -9,6 +9,7 @@
 
 #include "cuda/cluster.hpp"
 #include "cuda/pass_schedule.hpp"
+#include "cuda/raster.hpp"
 #include "cuda/state_layout.hpp"
 #include "cuda_check.hpp"
 #include "cuda_device.hpp"
@@ -63,6 +64,8 @@ class CudaBackend final : public Backend {
 
   ~CudaBackend() override {
     // The GL buffer goes back to the renderer before the device memory it was filled from.
+    if (image_handed_) renderer_->use_image_buffer(0, nullptr);
+    cuda_image_.reset();
     interop_.reset();
     external_.reset();
   }
@@ -90,10 +93,13 @@ class CudaBackend final : public Backend {
 
     // The device: the GL context's card when interop draws, else device 0.
     renderer_ = options.render ? renderer : nullptr;
-    render_path_ = renderer_ ? options.render_path : "none";
-    if (renderer_ && render_path_ != "interop" && render_path_ != "external" && render_path_ != "readback")
+    // --renderer cuda: the frame's image is drawn here, from the state, into memory shared with GL.
+    const bool cuda_raster = renderer_ && options.renderer == "cuda";
+    render_path_ = !renderer_ ? "none" : cuda_raster ? "cuda" : options.render_path;
+    if (renderer_ && !cuda_raster && render_path_ != "interop" && render_path_ != "external" && render_path_ != "readback")
       throw BackendError("--render-path " + render_path_ + ": not interop, external or readback");
-    const bool shares_gl_buffer = renderer_ && (render_path_ == "interop" || render_path_ == "external");
+    const bool shares_gl_buffer =
+        renderer_ && (render_path_ == "interop" || render_path_ == "external" || render_path_ == "cuda");
     device_ = shares_gl_buffer ? gl_context_cuda_device() : 0;
     SB_CUDA_CHECK(cudaSetDevice(device_));
     device_name_ = device_name(device_);
@@ -173,7 +179,11 @@ class CudaBackend final : public Backend {
 
     // Refuse a grid that does not fit before allocating anything.
     const size_t frame_bytes = nodes_ * sizeof(F4);
-    require_device_memory(state_bytes(n_, integrator_) + (shares_gl_buffer ? frame_bytes : 0), what);
+    const size_t pixels = static_cast<size_t>(options.resolution_x) * static_cast<size_t>(options.resolution_y);
+    const size_t shared_bytes = render_path_ == "cuda" ? pixels * (sizeof(unsigned long long) + sizeof(std::uint32_t))
+                                : shares_gl_buffer     ? frame_bytes
+                                                       : 0;
+    require_device_memory(state_bytes(n_, integrator_) + shared_bytes, what);
 
     state_ = DeviceBuffer(state_bytes(n_, integrator_));
     SB_CUDA_CHECK(cudaMemset(state_.get(), 0, state_.bytes()));  // also zeroes the RK4 accumulators
@@ -195,7 +205,16 @@ class CudaBackend final : public Backend {
     fixed_params_ = convert_params<float>(setup.base_params());
     first_pos_ = bufs_.pos;
 
-    if (renderer_ && render_path_ == "interop") interop_ = std::make_unique<GlInteropBuffer>(*renderer_, frame_bytes);
+    if (render_path_ == "cuda") {
+      raster_view_ = renderer_->raster_view(n_);
+      const size_t image_pixels = static_cast<size_t>(raster_view_.width) * static_cast<size_t>(raster_view_.height);
+      raster_ = DeviceBuffer(image_pixels * sizeof(unsigned long long));
+      SB_CUDA_CHECK(cudaMemset(raster_.get(), 0xFF, raster_.bytes()));  // every pixel empty
+      cuda_image_ = std::make_unique<ExternalInteropBuffer>(*renderer_, options, device_, image_pixels * sizeof(std::uint32_t));
+      render_start_ = std::make_unique<Event>();
+      render_stop_ = std::make_unique<Event>();
+    } else if (renderer_ && render_path_ == "interop")
+      interop_ = std::make_unique<GlInteropBuffer>(*renderer_, frame_bytes);
     else if (renderer_ && render_path_ == "external")
       external_ = std::make_unique<ExternalInteropBuffer>(*renderer_, options, device_, frame_bytes);
     else if (renderer_) readback_ = PinnedBuffer(frame_bytes);
@@ -295,6 +314,18 @@ class CudaBackend final : public Backend {
     using Clock = std::chrono::steady_clock;
     const size_t bytes = nodes_ * sizeof(F4);
     cudaStream_t s = stream_->get();
+    if (cuda_image_) {
+      // Both kernels on the simulation's stream, timed by its events: no GL work in the frame.
+      SB_CUDA_CHECK(cudaEventRecord(render_start_->get(), s));
+      launch_cuda_raster(bufs_.pos, n_, raster_view_, raster_.get<unsigned long long>(),
+                         static_cast<std::uint32_t*>(cuda_image_->cuda_pointer()), s);
+      SB_CUDA_CHECK(cudaEventRecord(render_stop_->get(), s));
+      times_.render_ms = elapsed_ms(*render_start_, *render_stop_);
+      if (!image_handed_)
+        renderer_->use_image_buffer(cuda_image_->gl_buffer(), [this] { cuda_image_->hand_to_gl(stream_->get()); });
+      image_handed_ = true;
+      return;
+    }
     auto t0 = Clock::now();
     double draw_ms = 0;
     if (interop_) {
@@ -374,7 +405,9 @@ class CudaBackend final : public Backend {
       a["cluster_blocks"] = std::to_string(blocks_x_);
       a["rows_per_block"] = std::to_string(cluster_layout(n_, blocks_x_).rows);
     }
-    if (render_path_ == "interop")
+    if (render_path_ == "cuda")
+      a["render_timer"] = "CUDA events recorded on the backend's stream around the rasteriser's two kernels";
+    else if (render_path_ == "interop")
       a["render_timer"] =
           "host clock around cudaGraphicsMapResources + device-to-device copy + unmap, plus the renderer's GL time "
           "of the draw";
@@ -433,6 +466,12 @@ class CudaBackend final : public Backend {
   PinnedBuffer readback_;
   std::unique_ptr<GlInteropBuffer> interop_;
   std::unique_ptr<ExternalInteropBuffer> external_;
+  // --renderer cuda: the camera, the per-pixel nearest points, the image GL shares, their timer.
+  RasterView raster_view_{};
+  DeviceBuffer raster_;
+  std::unique_ptr<ExternalInteropBuffer> cuda_image_;
+  bool image_handed_ = false;  // the renderer holds cuda_image_'s buffer
+  std::unique_ptr<Event> render_start_, render_stop_;
 };
 
 }  // namespace
@@ -444,13 +483,16 @@ BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, cons
   e.description = description;
   e.in_default_sweep = true;
   e.honours_render_path = true;  // runs of external and readback are stored as <name>+external, <name>+readback
+  e.rasterises_in_cuda = true;
   const KernelSet* k = &exact;
   const KernelSet* f = &fast;
   e.probe = [k](const BackendOptions& options) {
     Availability a = probe_cuda(*k);
     // --render-path external is refused up front where this machine cannot share memory that way.
-    if (a.available && options.render && options.render_path == "external")
-      if (std::string why = external_path_problem(options); !why.empty()) return Availability{false, why};
+    // So is --renderer cuda, whose image is shared with GL that way.
+    if (a.available && options.render && (options.render_path == "external" || options.renderer == "cuda"))
+      if (std::string why = external_path_problem(options); !why.empty())
+        return Availability{false, options.renderer == "cuda" ? "--renderer cuda shares its image with GL as " + why : why};
     return a;
   };
   e.create = [k, f, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, *f, name)); };

@@ -190,6 +190,15 @@ void ExternalInteropBuffer::drawn() {
   shared_->gl_has_signalled = true;
 }
 
+void* ExternalInteropBuffer::cuda_pointer() const { return shared_->cuda_pointer; }
+
+void ExternalInteropBuffer::hand_to_gl(cudaStream_t stream) {
+  Shared& s = *shared_;
+  cudaExternalSemaphoreSignalParams signal{};
+  SB_CUDA_CHECK(cudaSignalExternalSemaphoresAsync(&s.cuda_written, &signal, 1, stream));
+  s.gl_written->wait_before_reading(s.gl_buffer->buffer());
+}
+
 #else  // built without Vulkan or without GL
 
 #if SPRINGBENCH_HAVE_GL
@@ -210,6 +219,8 @@ ExternalInteropBuffer::~ExternalInteropBuffer() = default;
 unsigned ExternalInteropBuffer::gl_buffer() const { return 0; }
 void ExternalInteropBuffer::write(const void*, size_t, cudaStream_t) {}
 void ExternalInteropBuffer::drawn() {}
+void* ExternalInteropBuffer::cuda_pointer() const { return nullptr; }
+void ExternalInteropBuffer::hand_to_gl(cudaStream_t) {}
 
 #endif
 

@@ -45,6 +45,12 @@ class ExternalInteropBuffer {
   // After the renderer's draw from gl_buffer(): GL signals that it is done with the buffer.
   void drawn();
 
+  // For a buffer that CUDA writes itself (--renderer cuda's image) and GL reads only now and then:
+  // the buffer as CUDA sees it, and hand_to_gl, which enqueues a signal on `stream` after CUDA's
+  // writes so far and makes GL's next commands wait for it.
+  void* cuda_pointer() const;
+  void hand_to_gl(cudaStream_t stream);
+
  private:
   struct Shared;
   Renderer& renderer_;

@@ -47,6 +47,16 @@ Mat4 perspective(double fovy, double aspect, double near, double far) {
   return m;
 }
 
+// point_colour.glsl's darker rows and columns: about 16 lines across the grid, each about a 256th
+// of it wide; none on small grids.
+struct GridLines {
+  int every, width;
+};
+GridLines grid_lines(int n) {
+  const int every = n >= 32 ? n / 16 : 0;
+  return {every, std::max(1, every / 16)};
+}
+
 // The draw the renderer's timer is chosen by: a grid of points over the whole framebuffer.
 constexpr int kTimerProbeSide = 256;
 
@@ -87,6 +97,10 @@ GlRenderer::GlRenderer(const BackendOptions& options)
     : context_(GlContext::acquire(options.gl_device)), width_(options.resolution_x), height_(options.resolution_y) {
   if (std::string why = renderer_name_problem(options.renderer); !why.empty()) throw BackendError(why);
   compute_ = options.renderer == "compute";
+  cuda_raster_ = options.renderer == "cuda";
+  GLint subpixel_bits = 0;
+  glGetIntegerv(GL_SUBPIXEL_BITS, &subpixel_bits);
+  subpixel_steps_ = static_cast<float>(1 << std::clamp(subpixel_bits, 0, 16));
   GLint max_size = 0, max_viewport[2] = {0, 0};
   glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &max_size);
   glGetIntegerv(GL_MAX_VIEWPORT_DIMS, max_viewport);
@@ -176,6 +190,8 @@ void GlRenderer::begin_run(const RunSetup& setup) {
   for (const auto& [key, vao] : vaos_) glDeleteVertexArrays(1, &vao);
   vaos_.clear();
   drawn_ = false;
+  image_buffer_ = 0;
+  image_ready_ = nullptr;
 
   // A fixed camera that sees a sphere of one layout extent around the layout, centred a quarter
   // extent below it (cloth hangs and falls), from above, in front and to the side: obliquely, so
@@ -267,13 +283,12 @@ void GlRenderer::set_uniforms(const Uniforms& u, int n, int stride_bytes) const 
   glUniform3fv(u.rest_step_u, 1, rest_step_u_.data());
   glUniform3fv(u.rest_step_v, 1, rest_step_v_.data());
   glUniform1f(u.displacement_scale, displacement_scale_);
-  // About 16 lines across the grid, each about a 256th of it wide; none on small grids.
-  const int every = n >= 32 ? n / 16 : 0;
-  glUniform1i(u.grid_line_every, every);
-  glUniform1i(u.grid_line_width, std::max(1, every / 16));
+  const GridLines lines = grid_lines(n);
+  glUniform1i(u.grid_line_every, lines.every);
+  glUniform1i(u.grid_line_width, lines.width);
   glUniform2i(u.image_size, width_, height_);
   glUniform1i(u.position_stride, stride_bytes / 16);
-  glUniform1f(u.subpixel_steps, raster_.subpixel_steps);
+  glUniform1f(u.subpixel_steps, subpixel_steps_);
   glUniform3f(u.background, kBackground[0] / 255.0f, kBackground[1] / 255.0f, kBackground[2] / 255.0f);
 }
 
@@ -307,9 +322,6 @@ void GlRenderer::create_compute_raster() {
     throw BackendError("--renderer compute needs OpenGL 4.3 (compute shaders); this context is OpenGL " +
                        std::to_string(context_.major_version()) + "." + std::to_string(context_.minor_version()));
   require_gl_functions("--renderer compute", compute_raster_functions());
-  GLint bits = 0;
-  glGetIntegerv(GL_SUBPIXEL_BITS, &bits);
-  raster_.subpixel_steps = static_cast<float>(1 << std::clamp(bits, 0, 16));
   raster_.limits = compute_limits();
 
   const std::string variant = raster_.atomic64
@@ -446,7 +458,46 @@ std::vector<unsigned char> GlRenderer::read_rgb() const {
   return rows;
 }
 
+RasterView GlRenderer::raster_view(int n) const {
+  RasterView v;
+  for (int i = 0; i < 16; ++i) v.view_projection[i] = static_cast<float>(view_projection_[i]);
+  v.width = width_;
+  v.height = height_;
+  v.subpixel_steps = subpixel_steps_;
+  v.nodes_per_side = n;
+  for (int k = 0; k < 3; ++k) {
+    v.rest_origin[k] = rest_origin_[k];
+    v.rest_step_u[k] = rest_step_u_[k];
+    v.rest_step_v[k] = rest_step_v_[k];
+  }
+  v.displacement_scale = displacement_scale_;
+  const GridLines lines = grid_lines(n);
+  v.grid_line_every = lines.every;
+  v.grid_line_width = lines.width;
+  v.background = raster_pack(kBackground[0] / 255.0f, kBackground[1] / 255.0f, kBackground[2] / 255.0f);
+  return v;
+}
+
+void GlRenderer::use_image_buffer(unsigned buffer, std::function<void()> ready) {
+  image_buffer_ = buffer;
+  image_ready_ = buffer ? std::move(ready) : nullptr;
+}
+
+void GlRenderer::present_image_buffer() {
+  if (!image_buffer_) return;
+  if (image_ready_) image_ready_();
+  glBindBuffer(GL_PIXEL_UNPACK_BUFFER, image_buffer_);
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+  glBindTexture(GL_TEXTURE_2D, colour_);
+  glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, width_, height_, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
+  glBindTexture(GL_TEXTURE_2D, 0);
+  glBindBuffer(GL_PIXEL_UNPACK_BUFFER, 0);
+  check_gl("copying the CUDA rasteriser's image into the framebuffer");
+  drawn_ = true;
+}
+
 void GlRenderer::write_png(const std::string& path) {
+  present_image_buffer();
   if (!drawn_) throw std::runtime_error("write_png " + path + ": no frame was drawn in this run");
   write_png_rgb(path, width_, height_, read_rgb());
 }
@@ -522,6 +573,13 @@ std::string GlRenderer::write_mesh_png(const std::string& path, const RunSetup& 
 
 std::map<std::string, std::string> GlRenderer::run_attributes() const {
   const std::string resolution = std::to_string(width_) + "x" + std::to_string(height_);
+  if (cuda_raster_)
+    return {{"renderer", "cuda"},
+            {"renderer_detail",
+             "CUDA rasteriser on the backend's stream, one pixel per point into a " + resolution +
+                 " RGBA8 image in memory shared with GL (allocated once, the external path's): a kernel of one 64-bit "
+                 "atomicMin of depth and colour per point, then a resolve kernel (the compute renderer's passes, "
+                 "core/raster.hpp); GL copies the image into its framebuffer only for a snapshot"}};
   if (!compute_)
     return {{"renderer", "points"},
             {"renderer_detail", "GL_POINTS of size " + std::to_string(static_cast<int>(point_size_)) + " px into a " +

@@ -7,7 +7,9 @@
 // pipeline (the paper's, the default), and `compute`, a rasteriser of two compute passes over the
 // same buffer: one projects every node with the same camera and keeps the nearest point of each
 // pixel with an atomic min, one resolves those pixels into the framebuffer's colour texture.
-// One pixel per point, nearest point wins, the same colours (shaders/point_colour.glsl).
+// One pixel per point, nearest point wins, the same colours (shaders/point_colour.glsl). With
+// `cuda` a CUDA backend runs those two passes as CUDA kernels itself (core/raster.hpp), into a
+// buffer shared with GL that this renderer copies into its framebuffer before an image is read.
 // After a run, a snapshot can instead draw the final state as a lit mesh (write_mesh_png).
 #pragma once
 
@@ -51,6 +53,8 @@ class GlRenderer final : public Renderer {
   void release_gl_buffer(unsigned buffer) override;
   void write_png(const std::string& path) override;
   std::string write_mesh_png(const std::string& path, const RunSetup& setup, const HostState& state) override;
+  RasterView raster_view(int n) const override;
+  void use_image_buffer(unsigned buffer, std::function<void()> ready) override;
   std::map<std::string, std::string> run_attributes() const override;
 
   // Where a world position lands in the image: x to the right and y down from the top-left
@@ -66,10 +70,14 @@ class GlRenderer final : public Renderer {
   // GL_POINTS' size in pixels (about 2 at 1024 x 1024); the compute renderer draws 1 pixel.
   float point_size() const { return point_size_; }
   bool compute() const { return compute_; }
+  bool cuda_raster() const { return cuda_raster_; }  // --renderer cuda
   bool atomic64() const { return raster_.atomic64; }  // the compute renderer's variant
   const TimerChoice& timer() const { return timer_choice_; }
   // The last frame, RGB8, rows from the top (as the PNG holds them).
   std::vector<unsigned char> read_rgb() const;
+  // --renderer cuda: copies the backend's image buffer (use_image_buffer) into the framebuffer,
+  // which write_png does first; nothing without one.
+  void present_image_buffer();
   // The clear colour, RGB8: a pixel of any other colour shows something drawn.
   static constexpr std::array<unsigned char, 3> kBackground{20, 22, 28};
 
@@ -87,7 +95,6 @@ class GlRenderer final : public Renderer {
     Uniforms project_uniforms, project_index_uniforms, resolve_uniforms;
     GLuint depth = 0, index = 0;  // per-pixel buffers: the 64-bit values in `depth` alone, or depth and index
     ComputeLimits limits;  // the projection pass's dispatch must fit them
-    float subpixel_steps = 256;
   };
 
   void draw(GLuint buffer, int n, int stride_bytes);
@@ -105,6 +112,10 @@ class GlRenderer final : public Renderer {
   int width_, height_;
   float point_size_;
   bool compute_ = false;
+  bool cuda_raster_ = false;
+  GLuint image_buffer_ = 0;  // --renderer cuda: the backend's, with what orders its writes first
+  std::function<void()> image_ready_;
+  float subpixel_steps_ = 256;  // 2^GL_SUBPIXEL_BITS
   GLuint framebuffer_ = 0, colour_ = 0, depth_ = 0;  // colour_: a texture, so that a compute pass can write it
   GLuint program_ = 0;
   Uniforms points_uniforms_;

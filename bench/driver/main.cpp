@@ -69,8 +69,12 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          semaphores; needs GL_EXT_memory_object_fd, GL_EXT_semaphore_fd and Vulkan to
                          export them) or copy to host + upload; runs are stored as <backend>+external
                          and <backend>+readback
-  --renderer points|compute   draw with GL_POINTS (the paper's, the default) or the compute-shader
-                         rasteriser (one pixel per point; runs stored as <backend>+compute)
+  --renderer points|compute|cuda
+                         draw with GL_POINTS (the paper's, the default), the compute-shader
+                         rasteriser (one pixel per point; runs stored as <backend>+compute) or, for
+                         the CUDA backends only, the same rasteriser as CUDA kernels on the
+                         backend's stream into an image shared with GL (no GL work per frame; needs
+                         what --render-path external needs; runs stored as <backend>+cuda)
   --block WxH            CUDA block shape (default 8x8; cuda_fused: the output region, 32x16;
                          cuda_march: 32xH, H warps per block, default 32x4; cuda_lanes: W a
                          multiple of 16, W/16 nodes per block row, default 32x4)
@@ -210,6 +214,8 @@ void read_backend_options(Args& args, BackendOptions& o) {
     if (std::string why = renderer_name_problem(v); !why.empty()) usage_error(why);
     o.renderer = v;
   }
+  if (o.renderer == "cuda" && args.has("--render-path"))
+    usage_error("--render-path does not apply to --renderer cuda: its positions never leave CUDA");
   if (args.get("--block", v)) parse_shape("--block", v, o.block_x, o.block_y, 1, 1024);
   if (o.block_x * o.block_y > 1024) usage_error("--block: " + v + " has more than 1024 threads");
   if (args.get("--cuda-math", v)) {
@@ -291,7 +297,7 @@ std::vector<const BackendEntry*> select_backends(Args& args, const BackendOption
     if (!e) usage_error("unknown backend '" + name + "' (known: " + known + ")");
     if (std::count(names.begin(), names.begin() + i, name))
       usage_error("--backend: " + name + " is given twice (" + v + "); each backend runs once");
-    Availability a = e->probe(options);
+    Availability a = probe_backend(*e, options);
     if (!a.available) {
       if (explicit_backends) usage_error("backend " + name + " is not available here: " + a.reason);
       notes.push_back("skipping " + name + ": " + a.reason);
@@ -316,7 +322,7 @@ int command_list(Args& args) {
   std::vector<std::pair<Environment, std::vector<std::string>>> shared;  // environment, its backends
   std::printf("backends:\n");
   for (const auto& e : backend_registry()) {
-    Availability a = e.probe(options);
+    Availability a = probe_backend(e, options);
     std::printf("  %-*s %-*s %s\n", name_width, e.name.c_str(), status_width, a.available ? "available" : "unavailable",
                 e.description.c_str());
     Environment env = a.available && e.environment ? e.environment(options) : Environment{};

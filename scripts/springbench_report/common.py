@@ -37,9 +37,13 @@ CUDA_BACKENDS = ["cuda_naive", "cuda_smem"]
 READBACK = "+readback"
 # The CUDA backends' render paths (--render-path) and the renderers (--renderer): a run's label is
 # its backend's name, then "+external" or "+readback" for a path other than interop, then
-# "+compute" for the compute renderer (bench/driver/sweep.hpp, run_label).
+# "+compute" for the compute renderer or "+cuda" for the CUDA rasteriser (backends/registry.cpp,
+# run_label).
 RENDER_PATHS = ["interop", "external", "readback"]
 COMPUTE = "+compute"
+# The renderers other than GL_POINTS, by label suffix: the compute-shader rasteriser and, for the
+# CUDA backends, the same rasteriser as CUDA kernels (--renderer cuda, "+cuda").
+FAST_RENDERERS = [("compute", COMPUTE), ("cuda", "+cuda")]
 # The backends whose ordering is compared with the paper's (interop paths only).
 ORDERED_BACKENDS = ["cpu_naive", "cpu_omp", "cuda_naive", "cuda_smem", "gl_tf", "gl_compute"]
 

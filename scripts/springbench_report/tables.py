@@ -5,7 +5,7 @@ import csv
 
 import numpy as np
 
-from .common import (APPROXIMATIONS, COMPUTE, CUDA_BACKENDS, GPU_BACKENDS, INTEGRATORS, INTEGRATOR_TITLES,
+from .common import (APPROXIMATIONS, COMPUTE, FAST_RENDERERS, CUDA_BACKENDS, GPU_BACKENDS, INTEGRATORS, INTEGRATOR_TITLES,
     PASSTHROUGH_ATTR, PASSTHROUGH_LABEL, RENDER_PATHS, TABLE1, TABLE2, TABLE2_EXTRA, TABLE_INTEGRATOR,
     base_of, csv_num, fmt_ms, fmt_pct, fmt_ratio, grid_name, integrator_key, label_key, md_escape, ratio)
 from .files import Run, number
@@ -468,36 +468,42 @@ def render_path_table(data):
 
 
 def renderers_table(data):
-    """Each backend's (and render path's) render_ms with GL_POINTS and with the compute renderer,
-    per grid, as points per second; explicit Euler runs with rendering on."""
-    t = Table(["backend", "N", "points render ms", "points G points/s", "compute render ms",
-               "compute G points/s", "points/compute", "compute sim ms", "compute render/sim"],
-              ["backend", "grid", "points_status", "points_median_render_ms", "points_gpoints_per_s",
-               "compute_status", "compute_median_render_ms", "compute_gpoints_per_s", "points_over_compute",
-               "compute_median_sim_ms", "compute_render_over_sim"])
-    bases = sorted({l[:-len(COMPUTE)] if l.endswith(COMPUTE) else l for l in data.labels
+    """Each backend's (and render path's) render_ms with GL_POINTS beside each other renderer it ran
+    with (the compute rasteriser, the CUDA one), per grid, as points per second; explicit Euler runs
+    with rendering on."""
+    t = Table(["backend", "N", "renderer", "points render ms", "points G points/s", "its render ms",
+               "its G points/s", "points/it", "its sim ms", "its render/sim", "its frame ms"],
+              ["backend", "grid", "renderer", "points_status", "points_median_render_ms", "points_gpoints_per_s",
+               "status", "median_render_ms", "gpoints_per_s", "points_over_renderer", "median_sim_ms",
+               "render_over_sim", "median_frame_ms"])
+    suffixes = [suffix for _, suffix in FAST_RENDERERS]
+    bases = sorted({next((l[:-len(x)] for x in suffixes if l.endswith(x)), l) for l in data.labels
                     if l != PASSTHROUGH_LABEL}, key=label_key)
     found = False
     for base in bases:
-        if not data.has_label(base + COMPUTE):
-            continue
-        found = True
-        grids = sorted({r.n for l in (base, base + COMPUTE) for r in data.runs_of(l, TABLE_INTEGRATOR)})
-        for n in grids:
-            cells = [Cell(data, label, TABLE_INTEGRATOR, n, metric="render") for label in (base, base + COMPUTE)]
-            rates = [n * n / (c.median * 1e-3) / 1e9 if c.kind == "ok" and c.median > 0 else None for c in cells]
-            rendered = [c.run is not None and c.run.attrs.get("render") == "on" for c in cells]
-            for i, c in enumerate(cells):
-                if c.kind == "ok" and not rendered[i]:
-                    c.kind, c.text, c.median, rates[i] = "off", "rendering off", None, None
-            speedup = ratio(cells[0].median, cells[1].median)
-            sim = cells[1].run.stats["sim"][0] if cells[1].kind == "ok" else None
-            share = ratio(cells[1].median, sim)
-            t.add([base, grid_name(n), cells[0].markdown(t.notes), fmt_ratio(rates[0]), cells[1].markdown(t.notes),
-                   fmt_ratio(rates[1]), fmt_ratio(speedup), fmt_ms(sim), fmt_ratio(share)],
-                  [base, str(n), cells[0].csv_status(), csv_num(cells[0].median), csv_num(rates[0]),
-                   cells[1].csv_status(), csv_num(cells[1].median), csv_num(rates[1]), csv_num(speedup),
-                   csv_num(sim), csv_num(share)])
+        for renderer, suffix in FAST_RENDERERS:
+            if not data.has_label(base + suffix):
+                continue
+            found = True
+            grids = sorted({r.n for l in (base, base + suffix) for r in data.runs_of(l, TABLE_INTEGRATOR)})
+            for n in grids:
+                cells = [Cell(data, label, TABLE_INTEGRATOR, n, metric="render") for label in (base, base + suffix)]
+                rates = [n * n / (c.median * 1e-3) / 1e9 if c.kind == "ok" and c.median > 0 else None for c in cells]
+                rendered = [c.run is not None and c.run.attrs.get("render") == "on" for c in cells]
+                for i, c in enumerate(cells):
+                    if c.kind == "ok" and not rendered[i]:
+                        c.kind, c.text, c.median, rates[i] = "off", "rendering off", None, None
+                speedup = ratio(cells[0].median, cells[1].median)
+                ok = cells[1].kind == "ok"
+                sim = cells[1].run.stats["sim"][0] if ok else None
+                frame = cells[1].run.stats["frame"][0] if ok else None
+                share = ratio(cells[1].median, sim)
+                t.add([base, grid_name(n), renderer, cells[0].markdown(t.notes), fmt_ratio(rates[0]),
+                       cells[1].markdown(t.notes), fmt_ratio(rates[1]), fmt_ratio(speedup), fmt_ms(sim),
+                       fmt_ratio(share), fmt_ms(frame)],
+                      [base, str(n), renderer, cells[0].csv_status(), csv_num(cells[0].median), csv_num(rates[0]),
+                       cells[1].csv_status(), csv_num(cells[1].median), csv_num(rates[1]), csv_num(speedup),
+                       csv_num(sim), csv_num(share), csv_num(frame)])
     return t if found else None
 
 
@@ -506,14 +512,17 @@ def renderers_section(data, save):
     out = ["## Renderers: GL_POINTS vs the compute rasteriser\n"]
     t = renderers_table(data)
     if t is None:
-        out.append("No `+compute` runs in the input (`springbench run --renderer compute`).\n")
+        out.append("No `+compute` or `+cuda` runs in the input (`springbench run --renderer compute`, "
+                   "`--renderer cuda`).\n")
         return "\n".join(out)
     out.append(f"{INTEGRATOR_TITLES[TABLE_INTEGRATOR]}, rendering on: median render_ms (p10-p90) over the measured "
-               "frames with each renderer (`points`: GL_POINTS, the paper's; `compute`: the compute-shader "
-               "rasteriser, one pixel per point), points per second = N² over that median, points/compute = the "
-               "ratio of the two medians, and the compute run's median sim_ms beside its render_ms. render_ms "
-               "includes what the backend's path to the renderer costs: the upload (CPU backends), the copy "
-               "(CUDA backends' interop and external paths), the read-back and upload (readback).\n")
+               "frames with GL_POINTS (`points`, the paper's) beside each other renderer the backend ran with "
+               "(`compute`: the compute-shader rasteriser, one pixel per point; `cuda`: the same rasteriser as CUDA "
+               "kernels on a CUDA backend's stream, into an image shared with GL, no GL work per frame), points per "
+               "second = N² over that median, points/it = the ratio of the two medians, and that run's median "
+               "sim_ms and whole frame beside its render_ms. render_ms includes what the backend's path to the "
+               "renderer costs: the upload (CPU backends), the copy (CUDA backends' interop and external paths), "
+               "the read-back and upload (readback); `cuda` has none.\n")
     out.append(t.markdown())
     out.append(save(t, "renderers.csv"))
     return "\n".join(out)
