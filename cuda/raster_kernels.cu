@@ -14,11 +14,16 @@ __global__ void raster_project_kernel(const float4* __restrict__ positions, int 
   const int index = blockIdx.x * blockDim.x + threadIdx.x;
   if (index >= nodes) return;
   const float4 p = positions[index];
-  const float xyzw[4] = {p.x, p.y, p.z, p.w};
-  std::uint32_t pixel = 0;
-  const unsigned long long value = raster_value(view, xyzw, index, &pixel);
-  // Most points of a large grid lose to one already there: read before paying for the atomic.
-  if (value != kRasterEmpty && value < raster[pixel]) atomicMin(&raster[pixel], value);
+  std::uint32_t pixel = 0, depth = 0;
+  if (!raster_project(view, p.x, p.y, p.z, &pixel, &depth)) return;
+  // Most points of a large grid lose to one already there: compare the depths before paying for
+  // the colour and the atomic (a point behind the pixel's depth so far can never win it; ncu had
+  // this kernel at 82% of the SM's throughput with the colour of every point computed).
+  const unsigned long long there = raster[pixel];
+  if (depth > static_cast<std::uint32_t>(there >> 32)) return;
+  const unsigned long long value =
+      (static_cast<unsigned long long>(depth) << 32) | raster_point_colour(view, p.x, p.y, p.z, p.w, index);
+  if (value < there) atomicMin(&raster[pixel], value);
 }
 
 __global__ void raster_resolve_kernel(unsigned long long* __restrict__ raster, std::uint32_t* __restrict__ image,
