@@ -22,6 +22,7 @@ struct RasterView {
   float view_projection[16];  // column-major, as GL takes it
   int width = 0, height = 0;
   float subpixel_steps = 256;  // 2^GL_SUBPIXEL_BITS
+  float subpixel_step = 1.0f / 256;  // its reciprocal, exact (a power of two)
   int nodes_per_side = 0;
   float rest_origin[3], rest_step_u[3], rest_step_v[3];  // the initial layout (point_colour.glsl)
   float displacement_scale = 1;
@@ -55,8 +56,10 @@ SB_HD bool raster_project(const RasterView& v, float x, float y, float z, std::u
   const float nx = cx / cw, ny = cy / cw, nz = cz / cw;
   float wx = (nx * 0.5f + 0.5f) * static_cast<float>(v.width);
   float wy = (ny * 0.5f + 0.5f) * static_cast<float>(v.height);
-  wx = floorf(wx * v.subpixel_steps + 0.5f) / v.subpixel_steps;
-  wy = floorf(wy * v.subpixel_steps + 0.5f) / v.subpixel_steps;
+  // Dividing by a power of two is multiplying by its exact reciprocal: the same bits as GLSL's
+  // division, without an IEEE division's instructions (the projection kernel is compute-bound).
+  wx = floorf(wx * v.subpixel_steps + 0.5f) * v.subpixel_step;
+  wy = floorf(wy * v.subpixel_steps + 0.5f) * v.subpixel_step;
   const int px = static_cast<int>(ceilf(wx)) - 1, py = static_cast<int>(ceilf(wy)) - 1;
   if (px < 0 || py < 0 || px >= v.width || py >= v.height) return false;
   *pixel = static_cast<std::uint32_t>(py * v.width + px);

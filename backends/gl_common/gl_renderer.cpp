@@ -464,6 +464,7 @@ RasterView GlRenderer::raster_view(int n) const {
   v.width = width_;
   v.height = height_;
   v.subpixel_steps = subpixel_steps_;
+  v.subpixel_step = 1.0f / subpixel_steps_;  // exact: subpixel_steps_ is a power of two
   v.nodes_per_side = n;
   for (int k = 0; k < 3; ++k) {
     v.rest_origin[k] = rest_origin_[k];
