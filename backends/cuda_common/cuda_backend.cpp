@@ -96,7 +96,8 @@ class CudaBackend final : public Backend {
     // --renderer cuda: the frame's image is drawn here, from the state, into memory shared with GL.
     const bool cuda_raster = renderer_ && options.renderer == "cuda";
     render_path_ = !renderer_ ? "none" : cuda_raster ? "cuda" : options.render_path;
-    if (renderer_ && !cuda_raster && render_path_ != "interop" && render_path_ != "external" && render_path_ != "readback")
+    if (renderer_ && !cuda_raster && render_path_ != "interop" && render_path_ != "external" &&
+        render_path_ != "readback")
       throw BackendError("--render-path " + render_path_ + ": not interop, external or readback");
     const bool shares_gl_buffer =
         renderer_ && (render_path_ == "interop" || render_path_ == "external" || render_path_ == "cuda");
@@ -210,7 +211,8 @@ class CudaBackend final : public Backend {
       const size_t image_pixels = static_cast<size_t>(raster_view_.width) * static_cast<size_t>(raster_view_.height);
       raster_ = DeviceBuffer(image_pixels * sizeof(unsigned long long));
       SB_CUDA_CHECK(cudaMemset(raster_.get(), 0xFF, raster_.bytes()));  // every pixel empty
-      cuda_image_ = std::make_unique<ExternalInteropBuffer>(*renderer_, options, device_, image_pixels * sizeof(std::uint32_t));
+      cuda_image_ =
+          std::make_unique<ExternalInteropBuffer>(*renderer_, options, device_, image_pixels * sizeof(std::uint32_t));
       render_start_ = std::make_unique<Event>();
       render_stop_ = std::make_unique<Event>();
     } else if (renderer_ && render_path_ == "interop")
@@ -492,7 +494,8 @@ BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, cons
     // So is --renderer cuda, whose image is shared with GL that way.
     if (a.available && options.render && (options.render_path == "external" || options.renderer == "cuda"))
       if (std::string why = external_path_problem(options); !why.empty())
-        return Availability{false, options.renderer == "cuda" ? "--renderer cuda shares its image with GL as " + why : why};
+        return Availability{false,
+                            options.renderer == "cuda" ? "--renderer cuda shares its image with GL as " + why : why};
     return a;
   };
   e.create = [k, f, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, *f, name)); };
