@@ -20,7 +20,7 @@
 #   stiff_cloth's 16 substeps with frames as graphs and launched, with dependent launches (--cuda-pdl),
 #   cuda_cluster's frame in one launch at 64^2 and 128^2, and cuda_fused's K
 #   (sweep_stiff.h5); ncu before ($OLD_PROGRAM, if given) and after (profile.tar.gz); both renderers
-#   at 64^2 and 2048^2 on interop and external (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads and
+#   at 64^2 and 2048^2 on interop and external and the CUDA rasteriser (render.h5); cpu_omp at 1, 16, 8, 4, 2 threads and
 #   the 16-thread team again with streaming stores (logs: scaling_t*.h5); the big grids; the
 #   readback path; springbench agree, exact and fast;
 #   cpu_omp against the scalar reference at 512^2 on one thread (logs: cpu_reference.json); the A/B
@@ -451,7 +451,7 @@ session)
     PROFILE_RUN_OPTIONS="--scenario stiff_cloth --fuse 8" profile_one fused8 "$SB"
   ncu_left && PROFILE_BACKENDS="cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
     PROFILE_RUN_OPTIONS="--cuda-math fast" profile_one fast "$SB"
-  # Renderers (issue 13): both, at the two sizes the targets name, CUDA on interop and external.
+  # Renderers (issue 13): all three, at the two sizes the targets name, CUDA on interop and external.
   # --render on: a sweep that cannot make a GL context fails instead of running with rendering off.
   rc=(run --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --diagnostics-every 50 --render on
       --final-states-max 0 --quiet --out "$OUT/render.h5")
@@ -461,6 +461,7 @@ session)
     step "render external $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_smem,cuda_fused \
       --render-path external --renderer "$renderer"
   done
+  step "render cuda" sweep.log 15 "$SB" "${rc[@]}" --backend cuda_smem,cuda_fused --renderer cuda
   # cpu_omp's thread scaling on this host (issue 14): 1 and 16 threads first (the efficiency), then
   # 8, 4, 2 for the table; the files go into logs.tar.gz (the tool brings back 8 files).
   step lscpu machine.log 10 lscpu
@@ -504,6 +505,7 @@ minimal)
     step "render external $renderer" sweep.log 15 "$SB" "${rc[@]}" --backend cuda_march --render-path external \
       --renderer "$renderer"
   done
+  step "render cuda" sweep.log 10 "$SB" "${rc[@]}" --backend cuda_march --renderer cuda
   step lscpu machine.log 10 lscpu
   cpu_scaling "$LOGS" 20 1024 30 5 1 16
   gl_tiles 20
@@ -531,6 +533,7 @@ brief)
     step "render external $renderer" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_march --render-path external \
       --renderer "$renderer"
   done
+  step "render cuda" sweep.log 15 "$SB" "${rc[@]}" --backend cuda_march --renderer cuda
   step "stiff" sweep.log 30 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64,2048 \
     --frames 40 --warmup 5 "${ro[@]}" --backend cuda_naive,cuda_march,cuda_fused --out "$OUT/sweep_stiff.h5"
   step "stiff pdl" sweep.log 20 "$SB" run --scenario stiff_cloth --integrator semi_implicit_euler --grid 64,2048 \
