@@ -70,7 +70,6 @@ class GlRenderer final : public Renderer {
   // GL_POINTS' size in pixels (about 2 at 1024 x 1024); the compute renderer draws 1 pixel.
   float point_size() const { return point_size_; }
   bool compute() const { return compute_; }
-  bool cuda_raster() const { return cuda_raster_; }  // --renderer cuda
   bool atomic64() const { return raster_.atomic64; }  // the compute renderer's variant
   const TimerChoice& timer() const { return timer_choice_; }
   // The last frame, RGB8, rows from the top (as the PNG holds them).
