@@ -91,11 +91,19 @@ SB_HD std::uint32_t raster_point_colour(const RasterView& v, float x, float y, f
   return raster_pack(c[0] * dim, c[1] * dim, c[2] * dim);
 }
 
-// The per-pixel value one point offers (kRasterEmpty when it is not drawn).
-SB_HD std::uint64_t raster_value(const RasterView& v, const float* xyzw, int index, std::uint32_t* pixel) {
+// One point's offer to its pixel, for the kernel and the host emulation alike: true, with the
+// pixel and the 64-bit value to min into it, when the point is drawn and may beat raster[pixel].
+// The depths are compared first: a point behind the pixel's nearest depth so far can never win
+// it, and most points of a large grid are such, so their colour is not computed.
+template <class Word>
+SB_HD bool raster_offer(const RasterView& v, float x, float y, float z, float w, int index, const Word* raster,
+                        std::uint32_t* pixel, Word* value) {
   std::uint32_t depth = 0;
-  if (!raster_project(v, xyzw[0], xyzw[1], xyzw[2], pixel, &depth)) return kRasterEmpty;
-  return (static_cast<std::uint64_t>(depth) << 32) | raster_point_colour(v, xyzw[0], xyzw[1], xyzw[2], xyzw[3], index);
+  if (!raster_project(v, x, y, z, pixel, &depth)) return false;
+  const Word there = raster[*pixel];
+  if (depth > static_cast<std::uint32_t>(there >> 32)) return false;
+  *value = (static_cast<Word>(depth) << 32) | raster_point_colour(v, x, y, z, w, index);
+  return *value < there;
 }
 
 SB_HD std::uint32_t raster_resolved(const RasterView& v, std::uint64_t value) {
@@ -106,9 +114,10 @@ SB_HD std::uint32_t raster_resolved(const RasterView& v, std::uint64_t value) {
 inline std::vector<std::uint32_t> rasterise_on_host(const RasterView& v, const float* xyzw, int n) {
   std::vector<std::uint64_t> raster(static_cast<size_t>(v.width) * static_cast<size_t>(v.height), kRasterEmpty);
   for (int i = 0; i < n * n; ++i) {
+    const float* p = xyzw + 4 * static_cast<size_t>(i);
     std::uint32_t pixel = 0;
-    const std::uint64_t value = raster_value(v, xyzw + 4 * static_cast<size_t>(i), i, &pixel);
-    if (value != kRasterEmpty && value < raster[pixel]) raster[pixel] = value;
+    std::uint64_t value = 0;
+    if (raster_offer(v, p[0], p[1], p[2], p[3], i, raster.data(), &pixel, &value)) raster[pixel] = value;
   }
   std::vector<std::uint32_t> image(raster.size());
   for (size_t p = 0; p < raster.size(); ++p) image[p] = raster_resolved(v, raster[p]);

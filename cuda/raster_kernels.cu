@@ -14,16 +14,11 @@ __global__ void raster_project_kernel(const float4* __restrict__ positions, int 
   const int index = blockIdx.x * blockDim.x + threadIdx.x;
   if (index >= nodes) return;
   const float4 p = positions[index];
-  std::uint32_t pixel = 0, depth = 0;
-  if (!raster_project(view, p.x, p.y, p.z, &pixel, &depth)) return;
-  // Most points of a large grid lose to one already there: compare the depths before paying for
-  // the colour and the atomic (a point behind the pixel's depth so far can never win it; ncu had
-  // this kernel at 82% of the SM's throughput with the colour of every point computed).
-  const unsigned long long there = raster[pixel];
-  if (depth > static_cast<std::uint32_t>(there >> 32)) return;
-  const unsigned long long value =
-      (static_cast<unsigned long long>(depth) << 32) | raster_point_colour(view, p.x, p.y, p.z, p.w, index);
-  if (value < there) atomicMin(&raster[pixel], value);
+  std::uint32_t pixel = 0;
+  unsigned long long value = 0;
+  // raster_offer compares the depths before it pays for the colour (ncu had this kernel at 82% of
+  // the SM's throughput with every point's colour computed); the atomic only for a point that may win.
+  if (raster_offer(view, p.x, p.y, p.z, p.w, index, raster, &pixel, &value)) atomicMin(&raster[pixel], value);
 }
 
 __global__ void raster_resolve_kernel(unsigned long long* __restrict__ raster, std::uint32_t* __restrict__ image,
