@@ -180,7 +180,8 @@ class CudaBackend final : public Backend {
 
     // Refuse a grid that does not fit before allocating anything.
     const size_t frame_bytes = nodes_ * sizeof(F4);
-    const size_t pixels = static_cast<size_t>(options.resolution_x) * static_cast<size_t>(options.resolution_y);
+    if (render_path_ == "cuda") raster_view_ = renderer_->raster_view(n_);
+    const size_t pixels = static_cast<size_t>(raster_view_.width) * static_cast<size_t>(raster_view_.height);
     const size_t shared_bytes = render_path_ == "cuda" ? pixels * (sizeof(unsigned long long) + sizeof(std::uint32_t))
                                 : shares_gl_buffer     ? frame_bytes
                                                        : 0;
@@ -207,12 +208,10 @@ class CudaBackend final : public Backend {
     first_pos_ = bufs_.pos;
 
     if (render_path_ == "cuda") {
-      raster_view_ = renderer_->raster_view(n_);
-      const size_t image_pixels = static_cast<size_t>(raster_view_.width) * static_cast<size_t>(raster_view_.height);
-      raster_ = DeviceBuffer(image_pixels * sizeof(unsigned long long));
+      raster_ = DeviceBuffer(pixels * sizeof(unsigned long long));
       SB_CUDA_CHECK(cudaMemset(raster_.get(), 0xFF, raster_.bytes()));  // every pixel empty
       cuda_image_ =
-          std::make_unique<ExternalInteropBuffer>(*renderer_, options, device_, image_pixels * sizeof(std::uint32_t));
+          std::make_unique<ExternalInteropBuffer>(*renderer_, options, device_, pixels * sizeof(std::uint32_t));
       render_start_ = std::make_unique<Event>();
       render_stop_ = std::make_unique<Event>();
     } else if (renderer_ && render_path_ == "interop")
