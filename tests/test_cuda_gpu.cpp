@@ -34,6 +34,7 @@
 #include "backends/gl_common/gl_context.hpp"
 #include "backends/gl_common/gl_external.hpp"
 #include "backends/gl_common/gl_renderer.hpp"
+#include "rgb_images.hpp"
 #endif
 
 namespace {
@@ -641,14 +642,8 @@ TEST(CudaGpu, ExternalPathDrawsTheSameImageAsInterop) {
       }
       EXPECT_TRUE(sbtest::compare_states(states["external"], unrendered).identical);
       EXPECT_TRUE(sbtest::compare_states(states["external"], states["interop"]).identical);
-      size_t drawn = 0, differ = 0;
-      for (size_t i = 0; i + 2 < images["interop"].size(); i += 3) {
-        const unsigned char* a = &images["interop"][i];
-        const unsigned char* b = &images["external"][i];
-        drawn += a[0] != sb::GlRenderer::kBackground[0] || a[1] != sb::GlRenderer::kBackground[1] ||
-                 a[2] != sb::GlRenderer::kBackground[2];
-        differ += a[0] != b[0] || a[1] != b[1] || a[2] != b[2];
-      }
+      const size_t drawn = sbtest::drawn_pixels(images["interop"]);
+      const size_t differ = sbtest::differing_pixels(images["interop"], images["external"]);
       EXPECT_GT(drawn, 1000u);
       EXPECT_EQ(differ, 0u) << "the external path's frame differs from interop's on " << differ << " pixels";
     }
@@ -711,14 +706,9 @@ TEST(CudaGpu, CudaRendererDrawsWhatTheEmulationAndTheComputeRendererDraw) {
       renderers["compute"]->begin_run(setup);
       sbtest::run_backend(name, setup, frames, compute_options, renderers["compute"].get());
       const std::vector<unsigned char> compute = renderers["compute"]->read_rgb();
-      size_t drawn = 0, differ_emulated = 0, differ_compute = 0;
-      for (size_t i = 0; i + 2 < image.size(); i += 3) {
-        const unsigned char* p = &image[i];
-        drawn += p[0] != sb::GlRenderer::kBackground[0] || p[1] != sb::GlRenderer::kBackground[1] ||
-                 p[2] != sb::GlRenderer::kBackground[2];
-        differ_emulated += !std::equal(p, p + 3, &emulated[i]);
-        differ_compute += !std::equal(p, p + 3, &compute[i]);
-      }
+      const size_t drawn = sbtest::drawn_pixels(image);
+      const size_t differ_emulated = sbtest::differing_pixels(image, emulated);
+      const size_t differ_compute = sbtest::differing_pixels(image, compute);
       const size_t pixels = image.size() / 3;
       std::printf("[ images   ] %s %d^2 --renderer cuda: %zu pixels drawn; %zu differ from the host emulation, %zu "
                   "from the compute renderer\n",

@@ -15,6 +15,7 @@
 #include "backends/gl_common/gl_context.hpp"
 #include "backends/gl_common/gl_external.hpp"
 #include "backends/gl_common/gl_renderer.hpp"
+#include "rgb_images.hpp"
 #if SB_VULKAN_EXPORT
 #include "backends/gl_common/vulkan_export.hpp"
 #endif
@@ -84,11 +85,7 @@ TEST(GlExternal, MemoryExportedByVulkanIsDrawnAsTheSamePositionsUploaded) {
     renderer.draw_gl_buffer(imported.buffer(), n, 16);
     const std::vector<unsigned char> shared = renderer.read_rgb();
     renderer.release_gl_buffer(imported.buffer());
-    size_t drawn = 0;
-    for (size_t i = 0; i + 2 < uploaded.size(); i += 3)
-      drawn += uploaded[i] != sb::GlRenderer::kBackground[0] || uploaded[i + 1] != sb::GlRenderer::kBackground[1] ||
-               uploaded[i + 2] != sb::GlRenderer::kBackground[2];
-    EXPECT_GT(drawn, 500u);
+    EXPECT_GT(sbtest::drawn_pixels(uploaded), 500u);
     EXPECT_TRUE(uploaded == shared) << "the imported memory is not drawn as the uploaded positions";
   }
 }

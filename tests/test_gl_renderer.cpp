@@ -16,6 +16,7 @@
 #if SPRINGBENCH_HAVE_GL
 #include "backends/gl_common/gl_context.hpp"
 #include "backends/gl_common/gl_renderer.hpp"
+#include "rgb_images.hpp"
 
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmissing-field-initializers"
@@ -158,20 +159,8 @@ sb::BackendOptions with_renderer(const std::string& renderer, int side) {
   return o;
 }
 
-// Pixels that differ between two RGB8 images of the same size.
-size_t differing_pixels(const std::vector<unsigned char>& a, const std::vector<unsigned char>& b) {
-  size_t count = 0;
-  for (size_t i = 0; i + 2 < a.size(); i += 3) count += a[i] != b[i] || a[i + 1] != b[i + 1] || a[i + 2] != b[i + 2];
-  return count;
-}
-
-size_t drawn_pixels(const std::vector<unsigned char>& rgb) {
-  size_t count = 0;
-  for (size_t i = 0; i + 2 < rgb.size(); i += 3)
-    count += rgb[i] != sb::GlRenderer::kBackground[0] || rgb[i + 1] != sb::GlRenderer::kBackground[1] ||
-             rgb[i + 2] != sb::GlRenderer::kBackground[2];
-  return count;
-}
+using sbtest::differing_pixels;
+using sbtest::drawn_pixels;
 
 // Both renderers draw the last frame of the same run of `backend`; the images must agree on at
 // least 99.9% of the pixels. Where GL_POINTS draws points of one pixel (below 768 x 768) the two
