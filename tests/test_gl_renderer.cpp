@@ -220,6 +220,24 @@ TEST(GlRenderer, ComputeImageEqualsPointsImageForEveryBackendAt256) {
   }
 }
 
+// n x n nodes for the hidden-point tests: node `front` (if with_front) and node `back` (if with_back)
+// on the camera's line of sight through `towards`, at 0.8 and 1.2 of it, every other node behind
+// the camera (where no renderer draws). Node 0 is pinned (drawn red), the others are not.
+std::vector<float> line_of_sight(sb::dvec3 eye, sb::dvec3 towards, int n, int front, int back, bool with_front,
+                                 bool with_back) {
+  std::vector<float> xyzw(4 * n * n);
+  for (int i = 0; i < n * n; ++i) {
+    sb::dvec3 p = eye - towards;
+    if (i == front && with_front) p = eye + towards * 0.8;
+    if (i == back && with_back) p = eye + towards * 1.2;
+    xyzw[4 * i + 0] = float(p.x);
+    xyzw[4 * i + 1] = float(p.y);
+    xyzw[4 * i + 2] = float(p.z);
+    xyzw[4 * i + 3] = i == 0 ? -1.0f : 1.0f;
+  }
+  return xyzw;
+}
+
 // --renderer cuda runs core/raster.hpp's functions in CUDA kernels; here they run on the host
 // (rasterise_on_host) over the same state the compute renderer drew, through the camera the
 // renderer hands a CUDA backend (raster_view). The images must agree on 99.9% of the pixels
@@ -267,16 +285,7 @@ TEST(GlRenderer, CudaRasterEmulationHidesAPointBehindAnother) {
   const sb::RasterView view = renderer.raster_view(n);
   const sb::dvec3 eye = renderer.eye(), towards = setup.layout_centre() - eye;
   auto image = [&](int front, int back, bool with_front, bool with_back) {
-    std::vector<float> xyzw(4 * n * n);
-    for (int i = 0; i < n * n; ++i) {
-      sb::dvec3 p = eye - towards;  // behind the camera
-      if (i == front && with_front) p = eye + towards * 0.8;
-      if (i == back && with_back) p = eye + towards * 1.2;
-      xyzw[4 * i + 0] = float(p.x);
-      xyzw[4 * i + 1] = float(p.y);
-      xyzw[4 * i + 2] = float(p.z);
-      xyzw[4 * i + 3] = i == 0 ? -1.0f : 1.0f;  // node 0 pinned: red
-    }
+    const std::vector<float> xyzw = line_of_sight(eye, towards, n, front, back, with_front, with_back);
     return sb::raster_rgb_rows(sb::rasterise_on_host(view, xyzw.data(), n), view.width, view.height);
   };
   for (auto [front, back] : {std::pair<int, int>{0, 5}, std::pair<int, int>{5, 0}}) {
@@ -311,16 +320,7 @@ TEST(GlRenderer, APointBehindAnotherIsHiddenInBothRenderers) {
     // Node 0 is pinned (drawn red), node 5 is not: two colours. Every other node lies behind the
     // camera, where neither renderer draws it.
     auto frame = [&](int front, int back, bool with_front, bool with_back) {
-      std::vector<float> xyzw(4 * n * n);
-      for (int i = 0; i < n * n; ++i) {
-        sb::dvec3 p = eye - towards;
-        if (i == front && with_front) p = eye + towards * 0.8;
-        if (i == back && with_back) p = eye + towards * 1.2;
-        xyzw[4 * i + 0] = float(p.x);
-        xyzw[4 * i + 1] = float(p.y);
-        xyzw[4 * i + 2] = float(p.z);
-        xyzw[4 * i + 3] = i == 0 ? -1.0f : 1.0f;
-      }
+      const std::vector<float> xyzw = line_of_sight(eye, towards, n, front, back, with_front, with_back);
       renderer.draw_host_positions(xyzw.data(), n);
       return renderer.read_rgb();
     };
