@@ -45,6 +45,14 @@ constexpr int kMarchColumns = kWarpLanes - 2 * kMarchHalo;     // columns a warp
 #ifndef SB_MARCH_REREAD
 #define SB_MARCH_REREAD 1
 #endif
+// Rows of the main loop per trip on the device (1: a loop, as the default has been). The loop moves
+// its window a row on every trip (r1 = r0, s2p = s2, s10a = s10b, ...: 32 floats), and the exact
+// kernel's loop has 84 MOVs in 733 instructions (results/h100-20261221/profile/current/sass.txt.gz);
+// unrolled, the compiler can rename instead of move. Only the code changes, never the operations.
+#ifndef SB_MARCH_UNROLL
+#define SB_MARCH_UNROLL 1
+#endif
+constexpr int kMarchUnroll = SB_MARCH_UNROLL;  // a name: #pragma unroll does not expand macros
 constexpr int kMarchRows = SB_MARCH_ROWS;  // rows a warp owns
 // How a lane reads its rows. Prefetch: row t+1 is read while row t's springs are computed (8 more
 // live registers) instead of waited for at the start of its step. Reread: row t-2 is read again at
@@ -295,7 +303,7 @@ SB_HD void march_warp(Warp& w, const MarchStrip& s, const ModelParams<float>& p,
   march_step<K, Edge, MarchStep::First, R>(w, s, y0, p, a);
   march_step<K, Edge, MarchStep::Second, R>(w, s, y0 + 1, p, a);
 #if defined(__CUDA_ARCH__)
-#pragma unroll 1
+#pragma unroll kMarchUnroll
 #endif
   for (int t = y0 + 2; t <= y0 + kMarchRows; ++t) march_step<K, Edge, MarchStep::Main, R>(w, s, t, p, a);
   march_step<K, Edge, MarchStep::Last, R>(w, s, y0 + kMarchRows + 1, p, a);

@@ -61,7 +61,7 @@ constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4St
 #define SB_MARCH_TUNING_TEXT                                                                                      \
   "; tuning: " SB_MARCH_STR(SB_MARCH_ROWS) " rows per warp, rows " SB_MARCH_STR(SB_MARCH_PREFETCH) " ahead, row t-2 " \
   "read again " SB_MARCH_STR(SB_MARCH_REREAD) " (1 yes, 0 kept), launch bounds for " SB_MARCH_STR(                  \
-      SB_MARCH_MIN_BLOCKS) " blocks per SM"
+      SB_MARCH_MIN_BLOCKS) " blocks per SM, main loop unrolled " SB_MARCH_STR(SB_MARCH_UNROLL)
 
 // Block (bx, by) of 32 x bh threads: column strip bx, row strips by * bh .. by * bh + bh - 1.
 template <PassKind K>

@@ -45,6 +45,10 @@
 # PHASE raster (~330 s): the CUDA and GL tests, then the CUDA rasteriser (--renderer cuda) of three
 #   CUDA backends beside GL_POINTS and the compute renderer (interop and external) at 64..2048
 #   (render.h5), with its snapshots, and ncu of its two kernels at 2048^2 (profile.log).
+# PHASE limits (~520 s): what bounds each CUDA kernel (issue 12's open targets): the GPU tests, the
+#   roofline exact and fast at 1024^2 and 2048^2, cuda_march's study builds, stiff_cloth at 64^2, the
+#   CUDA rasteriser, ncu with the executed instruction mix (exact and fast, 2048^2 and 1024^2), the
+#   agreement check exact and fast, cpu_omp at 1 and 16 threads.
 # PHASE rest: the CPU backends' sweep (a second file; the report merges them), the order and
 #   stability studies, compute-sanitizer racecheck, synccheck and initcheck (once in scripts/gpu_check_cuda.sh, folded in here), cuda_smem's block shapes and the perf gate's
 #   baseline (scripts/make_gpu_baseline.sh).
@@ -61,7 +65,7 @@
 # the baseline's JSON and notes. scripts/ingest_device_session.sh turns them into a results/ folder
 # with its reports.
 set -u
-phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|brief|minimal|render|raster|cpu|tuning}
+phase=${1:?usage: device_session.sh all|core|rest|baseline|clocks|session|brief|minimal|render|raster|limits|cpu|tuning}
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/device_session}
 mkdir -p "$OUT"
@@ -279,6 +283,14 @@ profile_one() {  # profile_one LABEL PROGRAM
         gzip >"$dir/${backend}_${integrator}.raw.csv.gz" &&
         "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page details --csv 2>&1 |
         gzip >"$dir/${backend}_${integrator}.details.csv.gz"
+      # PROFILE_MIX=1: the executed instruction mix as well, per opcode (the metric's instances) and
+      # per SASS instruction (the source page), for scripts/ncu_summary.py --mix.
+      if [ "${PROFILE_MIX:-0}" = 1 ] && [ -f "$dir/${backend}_${integrator}.ncu-rep" ]; then
+        "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page raw --csv --print-metric-instances values \
+          --metrics sass__inst_executed_per_opcode,smsp__inst_executed.sum 2>&1 | gzip >"$dir/${backend}_${integrator}.mix.csv.gz"
+        "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page source --print-source sass --csv 2>&1 |
+          gzip >"$dir/${backend}_${integrator}.source.csv.gz"
+      fi
     done
   done
 }
@@ -593,6 +605,67 @@ raster)
     --section SpeedOfLight --section MemoryWorkloadAnalysis --section WarpStateStats \
     "$SB" run --backend cuda_naive --renderer cuda --integrator explicit_euler --grid 2048 --frames 15 --warmup 2 \
     --final-states-max 0 --quiet --out "$LOGS/ncu_raster.h5"
+  ;;
+limits)
+  # What bounds each CUDA kernel (issue 12's open targets), on one card in one call, the most
+  # important first: every CUDA and GL test; the roofline exact and with --cuda-math fast (labels
+  # <backend>+fast) at 1024^2 and 2048^2 for the four multi-pass and single-pass integrators in one
+  # file; cuda_march's study builds (scripts/build_march_study.sh; logs: march_<tuning>.h5) with
+  # their agreement with cpu_naive; stiff_cloth at 64^2 with graphs, with and without dependent
+  # launches; the CUDA rasteriser beside GL_POINTS and the compute renderer at 64^2 and 2048^2; ncu
+  # with the executed instruction mix (PROFILE_MIX) of cuda_naive, cuda_march and cuda_smem exact
+  # and fast at 2048^2 and of cuda_naive and cuda_march at 1024^2 (the cost per node there), and of
+  # each study build; the agreement check exact and fast; cpu_omp at 1 and 16 threads.
+  machine 20
+  gpu_tests 150
+  ro=(--render off --final-states-max 0 --quiet)
+  lf=(--integrator explicit_euler,semi_implicit_euler,midpoint,rk4 --grid 1024,2048 --frames 30 --warmup 5
+      --diagnostics-every 12 "${ro[@]}" --out "$OUT/sweep_roofline.h5")
+  step "roofline" sweep.log 70 "$SB" run --backend cuda_naive,cuda_smem,cuda_march,cuda_fused,gl_compute "${lf[@]}"
+  step "roofline fast" sweep.log 60 "$SB" run --backend cuda_naive,cuda_smem,cuda_march,cuda_fused --cuda-math fast \
+    "${lf[@]}"
+  tunings=()
+  for b in "$BIN"/springbench_march_*; do [ -x "$b" ] && tunings+=("${b##*/springbench_march_}"); done
+  for t in "${tunings[@]}"; do
+    step "march $t" sweep.log 40 "$BIN/springbench_march_$t" run --backend cuda_march \
+      --integrator explicit_euler,semi_implicit_euler --grid 1024,2048 --frames 30 --warmup 5 --diagnostics-every 12 \
+      "${ro[@]}" --out "$LOGS/march_$t.h5"
+    step "agree march $t" agree.log 25 "$BIN/springbench_march_$t" agree --backend cuda_march --grid 37,100 \
+      --frames 20 --out "$LOGS/agree_march_$t.h5"
+  done
+  st=(--scenario stiff_cloth --integrator semi_implicit_euler --grid 64 --frames 40 --warmup 5 "${ro[@]}"
+      --backend cuda_naive,cuda_lanes,cuda_march --out "$OUT/sweep_stiff.h5")
+  step "stiff" sweep.log 20 "$SB" run "${st[@]}"
+  step "stiff pdl" sweep.log 20 "$SB" run "${st[@]}" --cuda-pdl on
+  rc=(run --integrator explicit_euler --grid 64,2048 --frames 40 --warmup 5 --diagnostics-every 50 --render on
+      --final-states-max 0 --quiet --out "$OUT/render.h5")
+  step "render cuda" sweep.log 20 "$SB" "${rc[@]}" --backend cuda_naive,cuda_march --renderer cuda --snapshot "$SNAP"
+  for renderer in compute points; do
+    step "render $renderer" sweep.log 25 "$SB" "${rc[@]}" --backend cuda_naive,gl_compute --renderer "$renderer"
+  done
+  ncu_until=$((SECONDS + ${NCU_BUDGET:-150}))
+  ncu_left() { [ $SECONDS -lt $ncu_until ]; }
+  export PROFILE_MIX=1
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_march cuda_smem" PROFILE_INTEGRATORS="explicit_euler rk4" \
+    PROFILE_SASS_MATCH="naive_kernel|march_kernel|smem_kernel" profile_one exact2048 "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_march cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
+    PROFILE_RUN_OPTIONS="--cuda-math fast" PROFILE_SASS_MATCH="naive_kernel|march_kernel|smem_kernel" \
+    profile_one fast2048 "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_march" PROFILE_INTEGRATORS="explicit_euler" PROFILE_GRID=1024 \
+    PROFILE_SASS_MATCH="naive_kernel|march_kernel" profile_one exact1024 "$SB"
+  for t in "${tunings[@]}"; do
+    ncu_left || break
+    PROFILE_BACKENDS=cuda_march PROFILE_INTEGRATORS=explicit_euler PROFILE_SASS_MATCH=march_kernel \
+      profile_one "march_$t" "$BIN/springbench_march_$t"
+  done
+  unset PROFILE_MIX
+  step agree agree.log 30 "$SB" agree --backend cuda_naive,cuda_smem,cuda_march --grid 32 --frames 50 \
+    --out "$LOGS/agree_exact.h5"
+  step "agree fast" agree.log 30 "$SB" agree --backend cuda_naive,cuda_smem,cuda_march --cuda-math fast --grid 32 \
+    --frames 50 --out "$LOGS/agree_fast.h5"
+  step lscpu machine.log 10 lscpu
+  cpu_scaling "$LOGS" 25 1024,2048 40 5 1 16
+  [ -d "$LOGS/profile" ] && profile_pack "exact2048/*explicit_euler*"
   ;;
 cpu)
   cpu_deadline=$((SECONDS + 120))
