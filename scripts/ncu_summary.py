@@ -1,7 +1,9 @@
 #!/usr/bin/python3
 """A short table of what Nsight Compute measured, from the CSV exports device_session.sh writes
 (`ncu --import R.ncu-rep --page details --csv`, gzipped): one row per profiled kernel launch with
-its duration, throughputs, occupancy, the top warp stall reasons and the instruction mix.
+its duration, throughputs, occupancy, the top warp stall reasons and the instruction mix, and the time
+the kernel would take at its instruction count if every scheduler issued every cycle (duration x
+issue slots busy): no change of latency, occupancy or memory makes it faster than that.
 
     /usr/bin/python3 scripts/ncu_summary.py DIR [DIR ...] > summary.md
 
@@ -92,12 +94,23 @@ def stalls(metrics, top=3):
     return ", ".join(f"{n} {x:.2g}" for x, n in sorted(found, reverse=True)[:top])
 
 
+def full_issue(m):
+    """Duration x issue slots busy, in the duration's unit: the kernel's time if its schedulers issued
+    an instruction every cycle; "" where either is missing."""
+    duration = m.get(("GPU Speed Of Light Throughput", "Duration"))
+    busy = m.get(("Compute Workload Analysis", "Issue Slots Busy"))
+    d, b = (num(duration[0]) if duration else None), (num(busy[0]) if busy else None)
+    if d is None or b is None:
+        return ""
+    return f"{d * b / 100:.4g} {duration[1]}".strip()
+
+
 def main(argv):
     if not argv:
         print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
         return 2
     out = ["| program | kernel | block | " + " | ".join(d[0] for d in DETAILS) + " | thread instructions per thread | "
-           "top stalls (cycles per issue) |", "|" + "---|" * (len(DETAILS) + 5)]
+           "time at full issue | top stalls (cycles per issue) |", "|" + "---|" * (len(DETAILS) + 6)]
     try:
         for d in argv:
             for path in sorted(glob.glob(os.path.join(d, "*.details.csv.gz"))):
@@ -113,6 +126,7 @@ def main(argv):
                     executed = num((m.get(("Instruction Statistics", "Executed Instructions")) or ("",))[0])
                     threads = num((m.get(("Launch Statistics", "Threads")) or ("",))[0])
                     cells.append(f"{executed * 32 / threads:.4g}" if executed and threads else "")
+                    cells.append(full_issue(m))
                     short = name.split("::")[-1].split("(")[0]
                     out.append(f"| {os.path.basename(os.path.normpath(d))} | {case}: {short} | {m['block']} | "
                                + " | ".join(cells) + f" | {stalls(r.get(kid, {}))} |")

@@ -57,6 +57,8 @@ class Summary(unittest.TestCase):
             # 131,995,686 warp instructions x 32 threads over 4,194,304 threads
             self.assertEqual(at["thread instructions per thread"], f"{131995686 * 32 / 4194304:.4g}")
             self.assertEqual(at["top stalls (cycles per issue)"], "long_scoreboard 5.2, wait 2.2")
+            # 167.42 us x 76.74 % of issue slots busy: the time if every slot issued
+            self.assertEqual(at["time at full issue"], f"{167.42 * 0.7674:.4g} us")
 
     def test_a_damaged_export_is_one_line_and_exit_2(self):
         with tempfile.TemporaryDirectory() as tmp:
