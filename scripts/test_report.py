@@ -865,6 +865,31 @@ class Roofline(unittest.TestCase):
                                    r"[0-9.e-]+; largest / smallest 1\.0[0-9]* \(within 10%\)")
 
 
+    def test_cost_per_pass_of_the_multi_pass_integrators(self):
+        # explicit Euler 0.1 ms in one pass; RK4 0.48 ms in four (1.2x per pass), midpoint 0.3 ms in two
+        # (1.5x); a diverged RK4 run at another N and a run without passes_per_substep get no line.
+        runs = []
+        for integrator, sim, passes in (("explicit_euler", 0.1, 1), ("rk4", 0.48, 4), ("midpoint", 0.3, 2)):
+            runs.append(dict(label="cuda_naive", integrator=integrator, n=1024, sim=np.full(12, sim),
+                             attrs={"substeps": 1, "passes_per_substep": passes, "bytes_per_substep": 6.4e7}))
+        runs.append(dict(label="cuda_naive", integrator="rk4", n=2048, sim=np.full(12, 2.0), status="diverged",
+                         frame=3, attrs={"substeps": 1, "passes_per_substep": 4}))
+        runs.append(dict(label="cuda_smem", integrator="explicit_euler", n=1024, sim=np.full(12, 0.1),
+                         attrs={"substeps": 1, "bytes_per_substep": 6.4e7}))
+        runs.append(dict(label="cuda_smem", integrator="rk4", n=1024, sim=np.full(12, 0.5),
+                         attrs={"substeps": 1, "bytes_per_substep": 6.4e7}))
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = os.path.join(tmp, "s.h5")
+            write_file(h5, runs, sweep_attrs={"cuda_copy_bandwidth_gbs": "3000"})
+            status, err = run_report([h5, "--out", os.path.join(tmp, "r")])
+            self.assertEqual(status, 0, err)
+            with open(os.path.join(tmp, "r", "REPORT.md"), encoding="utf-8") as fh:
+                lines = [x for x in fh.read().splitlines() if " passes, " in x]
+        self.assertEqual(sorted(lines), [
+            "- cuda_naive midpoint 1024²: 2 passes, 0.15 ms per pass, 1.5x explicit_euler's 0.1 ms (more than 1.3x)",
+            "- cuda_naive rk4 1024²: 4 passes, 0.12 ms per pass, 1.2x explicit_euler's 0.1 ms (within 1.3x)"])
+
+
 class PaperTable(unittest.TestCase):
     def test_copy_of_the_papers_numbers(self):
         paper = report.load_paper(report.DEFAULT_PAPER_CSV)

@@ -373,6 +373,31 @@ def roofline_flatness(data):
     return lines
 
 
+def pass_cost_lines(data, single="explicit_euler", bound=1.3):
+    """Per GPU label and N, each multi-pass integrator's cost per pass (median sim per substep over its
+    passes_per_substep) against the same label's single-pass explicit Euler at that N: issue 12 asks
+    for at most 1.3x."""
+    lines = []
+    for label in gpu_labels(data):
+        base = {}
+        for run in data.runs_of(label, single):
+            substeps = number(run.attrs.get("substeps"))
+            if run.ok and "sim" in run.stats and substeps:
+                base[run.n] = run.stats["sim"][0] / substeps
+        for integrator in data.integrators_of(label):
+            for run in data.runs_of(label, integrator):
+                substeps, passes = number(run.attrs.get("substeps")), number(run.attrs.get("passes_per_substep"))
+                if (not run.ok or "sim" not in run.stats or not substeps or not passes or passes < 2
+                        or run.n not in base):
+                    continue
+                per_pass = run.stats["sim"][0] / substeps / passes
+                ratio = per_pass / base[run.n]
+                lines.append(f"- {label} {integrator} {grid_name(run.n)}: {passes:g} passes, {per_pass:.4g} ms per pass, "
+                             f"{ratio:.3g}x {single}'s {base[run.n]:.4g} ms "
+                             f"({'within' if ratio <= bound else 'more than'} {bound:g}x)")
+    return lines
+
+
 def roofline_section(data, save):
     t = roofline_table(data)
     out = ["## Roofline of the GPU runs\n"]
@@ -392,6 +417,11 @@ def roofline_section(data, save):
     if flat:
         out.append("Cost per node-substep from 1024² up (a bandwidth-bound kernel's is flat):\n")
         out.append("\n".join(flat) + "\n")
+    per_pass = pass_cost_lines(data)
+    if per_pass:
+        out.append("Cost per pass of the multi-pass integrators against the same backend's explicit Euler (one pass) "
+                   "at the same N, from the same file:\n")
+        out.append("\n".join(per_pass) + "\n")
     return "\n".join(out)
 
 
