@@ -610,12 +610,12 @@ limits)
   # What bounds each CUDA kernel (issue 12's open targets), on one card in one call, the most
   # important first: every CUDA and GL test; the roofline exact and with --cuda-math fast (labels
   # <backend>+fast) at 1024^2 and 2048^2 for the four multi-pass and single-pass integrators in one
-  # file; cuda_march's study builds (scripts/build_march_study.sh; logs: march_<tuning>.h5) with
+  # file; ncu with the executed instruction mix (PROFILE_MIX) of cuda_naive, cuda_march and cuda_smem
+  # at 2048^2, of cuda_naive and cuda_march fast at 2048^2 and exact at 1024^2 (the cost per node
+  # there); cuda_march's study builds (scripts/build_march_study.sh; logs: march_<tuning>.h5) with
   # their agreement with cpu_naive; stiff_cloth at 64^2 with graphs, with and without dependent
   # launches; the CUDA rasteriser beside GL_POINTS and the compute renderer at 64^2 and 2048^2; ncu
-  # with the executed instruction mix (PROFILE_MIX) of cuda_naive, cuda_march and cuda_smem exact
-  # and fast at 2048^2 and of cuda_naive and cuda_march at 1024^2 (the cost per node there), and of
-  # each study build; the agreement check exact and fast; cpu_omp at 1 and 16 threads.
+  # of each study build; the agreement check exact and fast; cpu_omp at 1 and 16 threads.
   machine 20
   gpu_tests 150
   ro=(--render off --final-states-max 0 --quiet)
@@ -626,6 +626,16 @@ limits)
     "${lf[@]}"
   tunings=()
   for b in "$BIN"/springbench_march_*; do [ -x "$b" ] && tunings+=("${b##*/springbench_march_}"); done
+  ncu_until=$((SECONDS + ${NCU_BUDGET:-150}))
+  ncu_left() { [ $SECONDS -lt $ncu_until ]; }
+  export PROFILE_MIX=1
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_march cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
+    PROFILE_SASS_MATCH="naive_kernel|march_kernel|smem_kernel" profile_one exact2048 "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_march" PROFILE_INTEGRATORS="explicit_euler" \
+    PROFILE_RUN_OPTIONS="--cuda-math fast" PROFILE_SASS_MATCH="naive_kernel|march_kernel|smem_kernel" \
+    profile_one fast2048 "$SB"
+  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_march" PROFILE_INTEGRATORS="explicit_euler" PROFILE_GRID=1024 \
+    PROFILE_SASS_MATCH="naive_kernel|march_kernel" profile_one exact1024 "$SB"
   for t in "${tunings[@]}"; do
     step "march $t" sweep.log 40 "$BIN/springbench_march_$t" run --backend cuda_march \
       --integrator explicit_euler,semi_implicit_euler --grid 1024,2048 --frames 30 --warmup 5 --diagnostics-every 12 \
@@ -643,16 +653,7 @@ limits)
   for renderer in compute points; do
     step "render $renderer" sweep.log 25 "$SB" "${rc[@]}" --backend cuda_naive,gl_compute --renderer "$renderer"
   done
-  ncu_until=$((SECONDS + ${NCU_BUDGET:-150}))
-  ncu_left() { [ $SECONDS -lt $ncu_until ]; }
-  export PROFILE_MIX=1
-  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_march cuda_smem" PROFILE_INTEGRATORS="explicit_euler rk4" \
-    PROFILE_SASS_MATCH="naive_kernel|march_kernel|smem_kernel" profile_one exact2048 "$SB"
-  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_march cuda_smem" PROFILE_INTEGRATORS="explicit_euler" \
-    PROFILE_RUN_OPTIONS="--cuda-math fast" PROFILE_SASS_MATCH="naive_kernel|march_kernel|smem_kernel" \
-    profile_one fast2048 "$SB"
-  ncu_left && PROFILE_BACKENDS="cuda_naive cuda_march" PROFILE_INTEGRATORS="explicit_euler" PROFILE_GRID=1024 \
-    PROFILE_SASS_MATCH="naive_kernel|march_kernel" profile_one exact1024 "$SB"
+  ncu_until=$((SECONDS + 60))
   for t in "${tunings[@]}"; do
     ncu_left || break
     PROFILE_BACKENDS=cuda_march PROFILE_INTEGRATORS=explicit_euler PROFILE_SASS_MATCH=march_kernel \
