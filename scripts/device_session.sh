@@ -264,6 +264,7 @@ ncu_bin=$(command -v ncu 2>/dev/null || ls /opt/nvidia/nsight-compute/*/ncu 2>/d
 profile_one() {  # profile_one LABEL PROGRAM
   local label=$1 prog=$2 dir=$LOGS/profile/$1
   mkdir -p "$dir"
+  echo "${PROFILE_GRID:-2048}" >"$dir/grid.txt"  # N of the runs profiled here (ncu_summary.py --mix)
   # PROFILE_SASS_MATCH (a regex): only the functions whose names match, where several builds are profiled.
   command -v cuobjdump >/dev/null && cuobjdump --dump-sass "$prog" 2>&1 |
     awk -v re="${PROFILE_SASS_MATCH:-.}" '/Function : /{keep = ($0 ~ re)} keep' | gzip >"$dir/sass.txt.gz"

@@ -32,6 +32,11 @@ for pack in logs snapshots; do
   else echo "ingest: no $pack.tar.gz came back"; fi
 done
 if [ -f "$src/profile.tar.gz" ]; then tar -xzf "$src/profile.tar.gz" -C "$dst"; else echo "ingest: no profile.tar.gz came back"; fi
+# logs.tar.gz holds the session's profile/ too (it is under the logs folder there): keep one copy.
+if [ -d "$dst/logs/profile" ] && [ -d "$dst/profile" ] && diff -rq "$dst/logs/profile" "$dst/profile" >/dev/null; then
+  rm -rf "$dst/logs/profile"
+  echo "ingest: logs/profile is profile/ again: removed"
+fi
 # The thread-scaling files: the session wrote them into logs/ (the tool brings back 8 files).
 scaling=()
 for t in 1 2 4 8 16; do [ -f "$dst/logs/scaling_t$t.h5" ] && scaling+=(--scaling "$dst/logs/scaling_t$t.h5"); done

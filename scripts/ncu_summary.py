@@ -6,9 +6,14 @@ the kernel would take at its instruction count if every scheduler issued every c
 issue slots busy): no change of latency, occupancy or memory makes it faster than that.
 
     /usr/bin/python3 scripts/ncu_summary.py DIR [DIR ...] > summary.md
+    /usr/bin/python3 scripts/ncu_summary.py --mix DIR [DIR ...] > mix.md
 
 Each DIR holds <backend>_<integrator>.details.csv.gz (and .raw.csv.gz for the instruction mix and
-the stall reasons); a malformed or truncated file is one line naming it and exit status 2."""
+the stall reasons); a malformed or truncated file is one line naming it and exit status 2.
+--mix DIR[:N] ...: the executed instruction mix instead, from the SASS source page
+(`ncu --import R --page source --print-source sass --csv`, <backend>_<integrator>.source.csv.gz,
+written by device_session.sh with PROFILE_MIX=1): per kernel, the warp instructions executed in
+each class of opcode (MIX_CLASSES) per node the kernel updates and as a share of all."""
 import csv
 import glob
 import gzip
@@ -94,6 +99,99 @@ def stalls(metrics, top=3):
     return ", ".join(f"{n} {x:.2g}" for x, n in sorted(found, reverse=True)[:top])
 
 
+# Classes of SASS opcodes for --mix, by the opcode's first word; anything else is "other".
+MIX_CLASSES = [
+    ("fp32 arithmetic", {"FADD", "FMUL", "FFMA", "FMNMX", "FSEL", "FSETP", "FCHK", "FSET", "HFMA2", "HADD2", "HMUL2"}),
+    ("special functions (MUFU)", {"MUFU"}),
+    ("global loads and stores", {"LDG", "STG", "LD", "ST"}),
+    ("local memory (spills)", {"LDL", "STL"}),
+    ("shared memory", {"LDS", "STS", "LDSM"}),
+    ("shuffles", {"SHFL"}),
+    ("moves", {"MOV", "UMOV", "CS2R", "S2R", "S2UR", "MOVM", "PRMT"}),
+    ("constants", {"LDC", "ULDC"}),
+    ("integer and address", {"IMAD", "IADD3", "LEA", "LOP3", "SHF", "ISETP", "IABS", "IMNMX", "SEL", "VIADD", "UIADD3",
+                             "UIMAD", "ULOP3", "USHF", "ULEA", "UISETP", "USEL", "I2F", "F2I", "IMUL", "FLO", "POPC",
+                             "PLOP3", "P2R", "R2P", "ISCADD", "VIMNMX", "IDP"}),
+    ("control", {"BRA", "BSSY", "BSYNC", "CALL", "RET", "EXIT", "BAR", "WARPSYNC", "NOP", "YIELD", "BMOV", "BREAK",
+                 "JMP", "ACQBULK", "PREEXIT", "DEPBAR", "MEMBAR", "ERRBAR", "CCTL"}),
+]
+
+
+def opcode(source):
+    """The opcode's first word of a SASS line ("@!P0 FADD.FTZ R1, ..." -> "FADD")."""
+    words = source.split()
+    if words and words[0].startswith("@"):
+        words = words[1:]
+    return words[0].split(".")[0] if words else ""
+
+
+def mix_class(op):
+    for name, ops in MIX_CLASSES:
+        if op in ops:
+            return name
+    return "other"
+
+
+def source_mix(path):
+    """{class: warp instructions executed} and their sum from a source-page export."""
+    try:
+        with gzip.open(path, "rt", newline="") as f:
+            text = f.read()
+    except (OSError, EOFError, UnicodeDecodeError) as e:
+        raise Bad(f"{path}: cannot read: {e}")
+    start = text.find('"Address","Source"')
+    if start < 0:
+        raise Bad(f"{path}: no SASS source table (ncu's import failed?): {text[:120]!r}")
+    rows = list(csv.reader(io.StringIO(text[start:])))
+    head = rows[0]
+    if "Instructions Executed" not in head:
+        raise Bad(f"{path}: no 'Instructions Executed' column")
+    src, ex = head.index("Source"), head.index("Instructions Executed")
+    counts = {}
+    for r in rows[1:]:
+        if len(r) <= ex:
+            continue
+        n = num(r[ex])
+        if n:
+            c = mix_class(opcode(r[src]))
+            counts[c] = counts.get(c, 0) + n
+    return counts, sum(counts.values())
+
+
+def mix_main(dirs):
+    """The --mix table: per profiled kernel, warp instructions per updated node by class, and shares."""
+    names = [c[0] for c in MIX_CLASSES] + ["other"]
+    out = ["Warp instructions executed per 32 nodes updated (one warp's worth of nodes), by opcode class, with the "
+           "share of all (ncu's source page, every executed SASS instruction); N from DIR:N or DIR/grid.txt, else the "
+           "counts are the kernel's totals.\n",
+           "| program | kernel | all | " + " | ".join(names) + " |", "|" + "---|" * (len(names) + 3)]
+    try:
+        for arg in dirs:
+            d, _, n_text = arg.partition(":")
+            n = int(n_text) if n_text.isdigit() else grid_of(d)
+            for path in sorted(glob.glob(os.path.join(d, "*.source.csv.gz"))):
+                case = os.path.basename(path)[: -len(".source.csv.gz")]
+                counts, total = source_mix(path)
+                nodes = n * n if n else None
+                per = (lambda x: f"{x * 32 / nodes:.4g}") if nodes else (lambda x: f"{x:.4g}")
+                cells = [f"{per(counts.get(c, 0))} ({100 * counts.get(c, 0) / total:.1f}%)" if total else "" for c in names]
+                out.append(f"| {os.path.basename(os.path.normpath(d))} | {case} | {per(total)} | " + " | ".join(cells) + " |")
+    except Bad as e:
+        print(f"ncu_summary.py: error: {e}", file=sys.stderr)
+        return 2
+    print("\n".join(out))
+    return 0
+
+
+def grid_of(d):
+    """N of the profiled runs in DIR: DIR/grid.txt (profile_one writes it), else None."""
+    path = os.path.join(d, "grid.txt")
+    if os.path.isfile(path):
+        with open(path) as f:
+            return int(num(f.read().strip()) or 0) or None
+    return None
+
+
 def full_issue(m):
     """Duration x issue slots busy, in the duration's unit: the kernel's time if its schedulers issued
     an instruction every cycle; "" where either is missing."""
@@ -106,9 +204,11 @@ def full_issue(m):
 
 
 def main(argv):
-    if not argv:
+    if not argv or argv == ["--mix"]:
         print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
         return 2
+    if argv[0] == "--mix":
+        return mix_main(argv[1:])
     out = ["| program | kernel | block | " + " | ".join(d[0] for d in DETAILS) + " | thread instructions per thread | "
            "time at full issue | top stalls (cycles per issue) |", "|" + "---|" * (len(DETAILS) + 6)]
     try:

@@ -124,6 +124,22 @@ class Ingest(unittest.TestCase):
         self.assertIn("logs/scaling_t2.h5", text)
         self.assertFalse(os.path.exists(os.path.join(result, "REPORT.md")))
 
+    def test_the_profile_is_kept_once(self):
+        # The session's logs.tar.gz holds its profile/ as well as profile.tar.gz does: one copy is kept.
+        came_back, result = os.path.join(self.tmp, "out_profile"), os.path.join(self.tmp, "result_profile")
+        packed = os.path.join(self.tmp, "packed_profile")
+        os.makedirs(os.path.join(packed, "profile", "exact2048"))
+        os.makedirs(came_back)
+        with open(os.path.join(packed, "profile", "exact2048", "grid.txt"), "w") as fh:
+            fh.write("2048\n")
+        for name in ("logs", "profile"):
+            with tarfile.open(os.path.join(came_back, f"{name}.tar.gz"), "w:gz") as tar:
+                tar.add(os.path.join(packed, "profile"), arcname="profile" if name == "profile" else "./profile")
+        p = subprocess.run(["bash", SCRIPT, came_back, result, "test card"], capture_output=True, text=True)
+        self.assertIn("logs/profile is profile/ again: removed", p.stdout, p.stdout + p.stderr)
+        self.assertFalse(os.path.exists(os.path.join(result, "logs", "profile")))
+        self.assertTrue(os.path.isfile(os.path.join(result, "profile", "exact2048", "grid.txt")))
+
     def test_a_missing_folder_is_one_line(self):
         p = subprocess.run(["bash", SCRIPT, os.path.join(self.tmp, "nothing"), os.path.join(self.tmp, "r2"), "t"],
                            capture_output=True, text=True)

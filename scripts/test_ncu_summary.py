@@ -71,6 +71,37 @@ class Summary(unittest.TestCase):
             self.assertIn("x.details.csv.gz", p.stderr)
             self.assertNotIn("Traceback", p.stderr)
 
+    def test_the_instruction_mix_from_the_source_page(self):
+        # Four SASS lines of an 8 x 8 grid's kernel (64 nodes): 100 FADD and 60 predicated FFMA (fp32),
+        # 20 MUFU, 20 BRA; the mix is per 32 nodes and as shares of the 200 executed.
+        source = ('"Kernel Name","void naive_kernel<0>(ModelParams<float>, PassArgs)",\n'
+                  '"Address","Source","Warp Stall Sampling (All Samples)","Instructions Executed"\n'
+                  '"0x0","      FADD R1, R2, R3","5","100"\n'
+                  '"0x10","  @!P0 FFMA R1, R2, R3, R4","5","60"\n'
+                  '"0x20","      MUFU.RSQ R5, R6","1","20"\n'
+                  '"0x30","      BRA 0x80","1","20"\n')
+        with tempfile.TemporaryDirectory() as tmp:
+            d = os.path.join(tmp, "exact")
+            os.makedirs(d)
+            with gzip.open(os.path.join(d, "cuda_naive_explicit_euler.source.csv.gz"), "wt") as f:
+                f.write(source)
+            with open(os.path.join(d, "grid.txt"), "w") as f:
+                f.write("8\n")
+            p = subprocess.run(["/usr/bin/python3", SCRIPT, "--mix", d], capture_output=True, text=True, timeout=60)
+            self.assertEqual(p.returncode, 0, p.stderr)
+            lines = [x for x in p.stdout.splitlines() if x.startswith("|")]
+            at = dict(zip([c.strip() for c in lines[0].split("|")[1:-1]],
+                          [c.strip() for c in lines[2].split("|")[1:-1]]))
+            self.assertEqual(at["all"], "100")  # 200 warp instructions x 32 / 64 nodes
+            self.assertEqual(at["fp32 arithmetic"], "80 (80.0%)")
+            self.assertEqual(at["special functions (MUFU)"], "10 (10.0%)")
+            self.assertEqual(at["control"], "10 (10.0%)")
+            self.assertEqual(at["shuffles"], "0 (0.0%)")
+            # DIR:N overrides grid.txt: 16 x 16 nodes
+            p = subprocess.run(["/usr/bin/python3", SCRIPT, "--mix", d + ":16"], capture_output=True, text=True,
+                               timeout=60)
+            self.assertIn("| exact | cuda_naive_explicit_euler | 25 |", p.stdout)
+
     def test_numbers_with_thousands_separators(self):
         self.assertEqual(ncu_summary.num("4,194,304"), 4194304.0)
         self.assertIsNone(ncu_summary.num("n/a"))
