@@ -42,15 +42,16 @@ class Bad(Exception):
     pass
 
 
-def read_csv_gz(path):
+def read_csv_gz(path, header='"ID"', what="ncu CSV header"):
+    """The rows of a gzipped ncu export from its header line on (ncu prints its own lines first)."""
     try:
         with gzip.open(path, "rt", newline="") as f:
             text = f.read()
     except (OSError, EOFError, UnicodeDecodeError) as e:
         raise Bad(f"{path}: cannot read: {e}")
-    start = text.find('"ID"')
+    start = text.find(header)
     if start < 0:
-        raise Bad(f"{path}: no ncu CSV header (ncu's import failed?): {text[:120]!r}")
+        raise Bad(f"{path}: no {what} (ncu's import failed?): {text[:120]!r}")
     return list(csv.reader(io.StringIO(text[start:])))
 
 
@@ -134,15 +135,7 @@ def mix_class(op):
 
 def source_mix(path):
     """{class: warp instructions executed} and their sum from a source-page export."""
-    try:
-        with gzip.open(path, "rt", newline="") as f:
-            text = f.read()
-    except (OSError, EOFError, UnicodeDecodeError) as e:
-        raise Bad(f"{path}: cannot read: {e}")
-    start = text.find('"Address","Source"')
-    if start < 0:
-        raise Bad(f"{path}: no SASS source table (ncu's import failed?): {text[:120]!r}")
-    rows = list(csv.reader(io.StringIO(text[start:])))
+    rows = read_csv_gz(path, '"Address","Source"', "SASS source table")
     head = rows[0]
     if "Instructions Executed" not in head:
         raise Bad(f"{path}: no 'Instructions Executed' column")
