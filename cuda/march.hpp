@@ -49,6 +49,8 @@ constexpr int kMarchColumns = kWarpLanes - 2 * kMarchHalo;     // columns a warp
 // its window a row on every trip (r1 = r0, s2p = s2, s10a = s10b, ...: 32 floats), and the exact
 // kernel's loop has 84 MOVs in 733 instructions (results/h100-20261221/profile/current/sass.txt.gz);
 // unrolled, the compiler can rename instead of move. Only the code changes, never the operations.
+// Measured (results/limits-h200-20261224): unrolled 3 or 5 times the moves halve, but spills or
+// fewer blocks per SM make the kernel 2-13% slower, so the default stays 1.
 #ifndef SB_MARCH_UNROLL
 #define SB_MARCH_UNROLL 1
 #endif

@@ -284,11 +284,9 @@ profile_one() {  # profile_one LABEL PROGRAM
         gzip >"$dir/${backend}_${integrator}.raw.csv.gz" &&
         "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page details --csv 2>&1 |
         gzip >"$dir/${backend}_${integrator}.details.csv.gz"
-      # PROFILE_MIX=1: the executed instruction mix as well, per opcode (the metric's instances) and
-      # per SASS instruction (the source page), for scripts/ncu_summary.py --mix.
+      # PROFILE_MIX=1: the executed count of every SASS instruction as well (the source page), for
+      # scripts/ncu_summary.py --mix.
       if [ "${PROFILE_MIX:-0}" = 1 ] && [ -f "$dir/${backend}_${integrator}.ncu-rep" ]; then
-        "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page raw --csv --print-metric-instances values \
-          --metrics sass__inst_executed_per_opcode,smsp__inst_executed.sum 2>&1 | gzip >"$dir/${backend}_${integrator}.mix.csv.gz"
         "$ncu_bin" --import "$dir/${backend}_${integrator}.ncu-rep" --page source --print-source sass --csv 2>&1 |
           gzip >"$dir/${backend}_${integrator}.source.csv.gz"
       fi
