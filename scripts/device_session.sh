@@ -262,9 +262,9 @@ baseline() {  # baseline LIMIT [make_gpu_baseline.sh options]
 # are left as they are). Reports, their raw metrics as CSV and the SASS go into profile.tar.gz.
 ncu_bin=$(command -v ncu 2>/dev/null || ls /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
 profile_one() {  # profile_one LABEL PROGRAM
-  local label=$1 prog=$2 dir=$LOGS/profile/$1
+  local label=$1 prog=$2 dir=$LOGS/profile/$1 grid=${PROFILE_GRID:-2048}
   mkdir -p "$dir"
-  echo "${PROFILE_GRID:-2048}" >"$dir/grid.txt"  # N of the runs profiled here (ncu_summary.py --mix)
+  echo "$grid" >"$dir/grid.txt"  # N of the runs profiled here (ncu_summary.py --mix)
   # PROFILE_SASS_MATCH (a regex): only the functions whose names match, where several builds are profiled.
   command -v cuobjdump >/dev/null && cuobjdump --dump-sass "$prog" 2>&1 |
     awk -v re="${PROFILE_SASS_MATCH:-.}" '/Function : /{keep = ($0 ~ re)} keep' | gzip >"$dir/sass.txt.gz"
@@ -276,7 +276,7 @@ profile_one() {  # profile_one LABEL PROGRAM
       step "ncu $label $backend $integrator" profile.log 90 "$ncu_bin" --clock-control none --set full \
         --import-source no -k "regex:${PROFILE_KERNELS:-_kernel}" --launch-skip "$passes" --launch-count "$passes" \
         -f -o "$dir/${backend}_${integrator}" "$prog" run --backend "$backend" --integrator "$integrator" \
-        --grid "${PROFILE_GRID:-2048}" --frames 1 --warmup 1 --render off --final-states-max 0 --quiet \
+        --grid "$grid" --frames 1 --warmup 1 --render off --final-states-max 0 --quiet \
         ${PROFILE_RUN_OPTIONS:-} --out "$dir/${backend}_${integrator}.h5"
       rm -f "$dir/${backend}_${integrator}.h5"
       [ -f "$dir/${backend}_${integrator}.ncu-rep" ] &&

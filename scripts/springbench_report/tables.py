@@ -353,6 +353,14 @@ def roofline_table(data):
     return t if t.md_rows else None
 
 
+def ms_per_substep(run):
+    """An ok run's median sim_ms per substep, or None (not ok, no sim statistics or no substeps)."""
+    substeps = number(run.attrs.get("substeps"))
+    if not run.ok or "sim" not in run.stats or not substeps:
+        return None
+    return run.stats["sim"][0] / substeps
+
+
 def roofline_flatness(data):
     """Per backend and integrator, the spread of the cost per node-substep over grids of 1024^2 and up:
     a kernel bound by bandwidth costs the same per node at every size."""
@@ -361,9 +369,9 @@ def roofline_flatness(data):
         for integrator in data.integrators_of(label):
             costs = {}
             for run in data.runs_of(label, integrator):
-                substeps = number(run.attrs.get("substeps"))
-                if run.ok and "sim" in run.stats and substeps and run.n >= 1024:
-                    costs[run.n] = run.stats["sim"][0] * 1e6 / (float(run.n) ** 2 * substeps)
+                per_substep = ms_per_substep(run)
+                if per_substep is not None and run.n >= 1024:
+                    costs[run.n] = per_substep * 1e6 / float(run.n) ** 2
             if len(costs) < 2:
                 continue
             lo, hi = min(costs.values()), max(costs.values())
@@ -379,18 +387,14 @@ def pass_cost_lines(data, single="explicit_euler", bound=1.3):
     for at most 1.3x."""
     lines = []
     for label in gpu_labels(data):
-        base = {}
-        for run in data.runs_of(label, single):
-            substeps = number(run.attrs.get("substeps"))
-            if run.ok and "sim" in run.stats and substeps:
-                base[run.n] = run.stats["sim"][0] / substeps
+        base = {run.n: ms_per_substep(run) for run in data.runs_of(label, single)
+                if ms_per_substep(run) is not None}
         for integrator in data.integrators_of(label):
             for run in data.runs_of(label, integrator):
-                substeps, passes = number(run.attrs.get("substeps")), number(run.attrs.get("passes_per_substep"))
-                if (not run.ok or "sim" not in run.stats or not substeps or not passes or passes < 2
-                        or run.n not in base):
+                per_substep, passes = ms_per_substep(run), number(run.attrs.get("passes_per_substep"))
+                if per_substep is None or not passes or passes < 2 or run.n not in base:
                     continue
-                per_pass = run.stats["sim"][0] / substeps / passes
+                per_pass = per_substep / passes
                 ratio = per_pass / base[run.n]
                 lines.append(f"- {label} {integrator} {grid_name(run.n)}: {passes:g} passes, {per_pass:.4g} ms per pass, "
                              f"{ratio:.3g}x {single}'s {base[run.n]:.4g} ms "
