@@ -81,6 +81,7 @@ usage: springbench_microbench [options] [Google Benchmark flags]
   --workgroup N|WxH      gl_compute work group: N consecutive nodes (default 256), or a tile of W
                          columns by H rows of the grid, dispatched in 2-D
   --help                 this text
+  --version              the version and the commit it was built from ("-dirty": uncommitted changes)
 
 Google Benchmark flags pass through; these defaults are added when not given:
   --benchmark_repetitions=9 (the gate needs 9 or more)   --benchmark_min_time=0.05 (0.03 with --short)
@@ -118,7 +119,7 @@ struct Config {
 
 // Our options first (--flag value or --flag=value); everything that starts with --benchmark_ or
 // is Google Benchmark's --v goes to Google Benchmark.
-Config parse_command_line(int argc, char** argv, bool& help) {
+Config parse_command_line(int argc, char** argv, bool& help, bool& version) {
   Config c;
   c.options.render = false;
   c.passthrough.push_back(argv[0]);
@@ -134,6 +135,10 @@ Config parse_command_line(int argc, char** argv, bool& help) {
     }
     if (a == "--help" || a == "-h") {
       help = true;
+      continue;
+    }
+    if (a == "--version") {
+      version = true;
       continue;
     }
     if (a == "--short") {
@@ -402,10 +407,14 @@ void run_frames(benchmark::State& state, const Case& c) {
 }
 
 int run(int argc, char** argv) {
-  bool help = false;
-  Config cfg = parse_command_line(argc, argv, help);
+  bool help = false, version = false;
+  Config cfg = parse_command_line(argc, argv, help, version);
   if (help) {
     std::fputs(kHelp, stdout);
+    return 0;
+  }
+  if (version) {  // make_gpu_baseline.sh reads the commit before spending GPU time
+    std::printf("springbench_microbench %s (%s)\n", springbench_version().c_str(), git_commit().c_str());
     return 0;
   }
 

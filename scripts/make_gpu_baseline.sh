@@ -25,10 +25,11 @@
 #   cmake --build build -j2 --target springbench_microbench
 #   ../shared/device/prepare.sh build/bench/springbench_microbench
 #   device run, carry [".device"]:  source .device/env.sh && scripts/make_gpu_baseline.sh
+# A program built from a dirty tree is refused (exit 2) unless BASELINE_ALLOW_DIRTY=1.
 # BASELINE_NAME overrides the card's name; PYTHON the Python with numpy; MICROBENCH the program (default: the one in PATH,
 # i.e. .device/bin after env.sh, else build*/bench/springbench_microbench).
 set -uo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/.." || exit 2
 root=$PWD
 die() { echo "make_gpu_baseline: error: $*" >&2; exit 2; }
 
@@ -53,6 +54,15 @@ if ! command -v springbench_microbench >/dev/null 2>&1 && [ -f .device/env.sh ];
 fi
 mb=${MICROBENCH:-$(command -v springbench_microbench 2>/dev/null || ls build*/bench/springbench_microbench 2>/dev/null | head -1)}
 [ -n "$mb" ] && [ -x "$mb" ] || die "springbench_microbench not found (source .device/env.sh, or set MICROBENCH)"
+# results/baselines/ takes only a clean build's baseline (scripts/test_perf_gate.py,
+# CommittedBaselines): refuse a dirty one now, before minutes of GPU time, not after.
+built_from=$("$mb" --version 2>/dev/null | sed -n 's/^springbench_microbench .* (\(.*\))$/\1/p')
+[ -n "$built_from" ] || die "$mb --version does not say which commit it was built from"
+case "$built_from" in
+  *-dirty)
+    [ "${BASELINE_ALLOW_DIRTY:-0}" = 1 ] ||
+      die "$mb was built from a tree with uncommitted changes ($built_from): commit, rebuild and bundle again (BASELINE_ALLOW_DIRTY=1 makes a baseline anyway, as a record only)" ;;
+esac
 # shellcheck source=numpy_python.sh
 source scripts/numpy_python.sh
 python=$(numpy_python)

@@ -387,6 +387,54 @@ class CommittedBaselines(unittest.TestCase):
                 self.assertIn("; finished\n", md)
 
 
+class MakeBaselineRefusesDirtyBuilds(unittest.TestCase):
+    """make_gpu_baseline.sh reads the program's commit first and refuses one built from a dirty tree,
+    which CommittedBaselines would refuse only after the GPU time was spent. A stand-in nvidia-smi
+    and springbench_microbench (shell scripts) let it run here; past the check the stand-in lists no
+    benchmark, so the script's next error says the check was passed."""
+
+    SCRIPT = os.path.join(HERE, "make_gpu_baseline.sh")
+
+    def run_script(self, version_line, **env):
+        with tempfile.TemporaryDirectory() as tmp:
+            smi = os.path.join(tmp, "nvidia-smi")
+            with open(smi, "w") as f:
+                f.write('#!/bin/sh\necho "NVIDIA Test Card, 1.0, 1 MiB, 00000000:00:00.0"\n')
+            mb = os.path.join(tmp, "springbench_microbench")
+            with open(mb, "w") as f:
+                f.write('#!/bin/sh\n[ "$1" = --version ] && { %s; exit 0; }\nexit 0\n' % version_line)
+            for path in (smi, mb):
+                os.chmod(path, 0o755)
+            out = os.path.join(tmp, "out")
+            e = dict(os.environ, PATH=tmp + os.pathsep + os.environ["PATH"], OUT=out, MICROBENCH=mb, PYTHON=PYTHON)
+            e.pop("BASELINE_ALLOW_DIRTY", None)
+            e.update(env)
+            p = subprocess.run(["bash", self.SCRIPT], capture_output=True, text=True, env=e, timeout=60)
+            written = sorted(os.listdir(out)) if os.path.isdir(out) else []
+            return p, written
+
+    def test_a_dirty_build_is_refused_before_anything_runs(self):
+        p, written = self.run_script("echo 'springbench_microbench 0.1.0 (0123456789ab-dirty)'")
+        self.assertEqual(p.returncode, 2, p.stderr)
+        self.assertEqual(len(p.stderr.strip().splitlines()), 1, p.stderr)
+        self.assertIn("0123456789ab-dirty", p.stderr)
+        self.assertIn("uncommitted changes", p.stderr)
+        self.assertEqual(written, [], "nothing is written for a refused build")
+
+    def test_a_clean_build_and_an_allowed_dirty_one_pass_the_check(self):
+        for version, env in (("0123456789ab", {}), ("0123456789ab-dirty", {"BASELINE_ALLOW_DIRTY": "1"})):
+            with self.subTest(version=version):
+                p, _ = self.run_script(f"echo 'springbench_microbench 0.1.0 ({version})'", **env)
+                self.assertEqual(p.returncode, 2, p.stderr)
+                self.assertIn("no benchmark selected", p.stderr)
+                self.assertNotIn("uncommitted", p.stderr)
+
+    def test_a_program_that_does_not_say_its_commit_is_refused(self):
+        p, _ = self.run_script("echo 'something else'")
+        self.assertEqual(p.returncode, 2, p.stderr)
+        self.assertIn("does not say which commit", p.stderr)
+
+
 @unittest.skipUnless(MICROBENCH, "SPRINGBENCH_MICROBENCH is not set (the CTest test perf_self_gate sets it)")
 class SelfGate(unittest.TestCase):
     """The whole path on this machine's CPU: springbench_microbench --short twice, gated.
@@ -405,6 +453,12 @@ class SelfGate(unittest.TestCase):
         self.dir = tempfile.mkdtemp(prefix="perf_self_gate_")
         self.env = dict(os.environ)
         self.env.setdefault("OMP_WAIT_POLICY", "passive")
+
+    def test_the_program_says_its_commit(self):
+        # What make_gpu_baseline.sh reads to refuse a dirty build (MakeBaselineRefusesDirtyBuilds).
+        p = subprocess.run([MICROBENCH, "--version"], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertRegex(p.stdout, r"^springbench_microbench \S+ \([0-9a-f]{12}(-dirty)?\)\n$")
 
     def microbench(self, out, *args):
         cmd = [MICROBENCH, "--short", f"--benchmark_out={out}", "--benchmark_out_format=json", *args]
