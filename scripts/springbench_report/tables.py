@@ -387,8 +387,8 @@ def pass_cost_lines(data, single="explicit_euler", bound=1.3):
     for at most 1.3x."""
     lines = []
     for label in gpu_labels(data):
-        base = {run.n: ms_per_substep(run) for run in data.runs_of(label, single)
-                if ms_per_substep(run) is not None}
+        base = {run.n: per_substep for run in data.runs_of(label, single)
+                if (per_substep := ms_per_substep(run)) is not None}
         for integrator in data.integrators_of(label):
             for run in data.runs_of(label, integrator):
                 per_substep, passes = ms_per_substep(run), number(run.attrs.get("passes_per_substep"))
