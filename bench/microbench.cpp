@@ -414,7 +414,7 @@ int run(int argc, char** argv) {
     return 0;
   }
   if (version) {  // make_gpu_baseline.sh reads the commit before spending GPU time
-    std::printf("springbench_microbench %s (%s)\n", springbench_version().c_str(), git_commit().c_str());
+    std::fputs(version_line("springbench_microbench").c_str(), stdout);
     return 0;
   }
 

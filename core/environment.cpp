@@ -23,6 +23,9 @@ namespace sb {
 
 std::string springbench_version() { return SB_VERSION; }
 std::string git_commit() { return SB_GIT_COMMIT; }
+std::string version_line(const std::string& program) {
+  return program + " " + springbench_version() + " (" + git_commit() + ")\n";
+}
 
 std::string compiler_description() {
   std::string out;

@@ -10,6 +10,9 @@ namespace sb {
 
 std::string springbench_version();
 std::string git_commit();       // at build time; "-dirty" when the tree had changes
+// What `<program> --version` prints, "<program> <version> (<commit>)\n": one format for every
+// program, since make_gpu_baseline.sh reads the commit from it.
+std::string version_line(const std::string& program);
 std::string compiler_description();
 std::string host_name();
 std::string cpu_model();

@@ -7,10 +7,12 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <set>
 #include <sstream>
 #include <thread>
 
+#include "core/environment.hpp"
 #include "core/h5.hpp"
 #include "test_util.hpp"
 
@@ -30,6 +32,16 @@ TEST(Driver, HelpAndListDescribeTheTool) {
   EXPECT_EQ(list.status, 0);
   for (const char* expected : {"cpu_naive", "cpu_omp", "available", "rk4", "verlet", "paper", "drape"})
     EXPECT_NE(list.output.find(expected), std::string::npos) << expected;
+}
+
+// The one version line of every program (sb::version_line): the name, the version and the 12-digit
+// commit it was built from, "-dirty" for a tree with changes; make_gpu_baseline.sh reads the commit.
+TEST(Driver, VersionSaysTheCommitItWasBuiltFrom) {
+  auto version = run_command(sbtest::springbench() + " --version");
+  EXPECT_EQ(version.status, 0);
+  EXPECT_EQ(version.output, sb::version_line("springbench"));
+  EXPECT_TRUE(std::regex_match(version.output, std::regex("springbench [0-9.]+ \\([0-9a-f]{12}(-dirty)?\\)\n")))
+      << version.output;
 }
 
 // Every backend's status and description start in the same columns, whatever its name's length

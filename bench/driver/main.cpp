@@ -548,7 +548,7 @@ int main(int argc, char** argv) {
       return argc < 2 ? 2 : 0;
     }
     if (!std::strcmp(argv[1], "--version")) {
-      std::printf("springbench %s (%s)\n", springbench_version().c_str(), git_commit().c_str());
+      std::fputs(version_line("springbench").c_str(), stdout);
       return 0;
     }
     std::string command = argv[1];
