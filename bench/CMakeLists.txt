@@ -11,10 +11,10 @@ if(SPRINGBENCH_MICROBENCH)
   target_link_libraries(springbench_microbench PRIVATE springbench_backends benchmark::benchmark)
   if(SPRINGBENCH_TESTS)
     # The CI self-gate: a short real run of the CPU benchmarks, a second run gated against it
-    # (scripts/test_perf_gate.py SelfGate). Alone (RUN_SERIAL): its timings share no core with
+    # (tests/python/test_perf_gate.py SelfGate). Alone (RUN_SERIAL): its timings share no core with
     # another test.
     enable_testing()
-    add_test(NAME perf_self_gate COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/test_perf_gate.py SelfGate)
+    add_test(NAME perf_self_gate COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/python/test_perf_gate.py SelfGate)
     set_tests_properties(perf_self_gate PROPERTIES RUN_SERIAL TRUE TIMEOUT 600
       ENVIRONMENT "SPRINGBENCH_MICROBENCH=$<TARGET_FILE:springbench_microbench>")
   endif()

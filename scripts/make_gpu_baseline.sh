@@ -54,7 +54,7 @@ if ! command -v springbench_microbench >/dev/null 2>&1 && [ -f .device/env.sh ];
 fi
 mb=${MICROBENCH:-$(command -v springbench_microbench 2>/dev/null || ls build*/bench/springbench_microbench 2>/dev/null | head -1)}
 [ -n "$mb" ] && [ -x "$mb" ] || die "springbench_microbench not found (source .device/env.sh, or set MICROBENCH)"
-# results/baselines/ takes only a clean build's baseline (scripts/test_perf_gate.py,
+# results/baselines/ takes only a clean build's baseline (tests/python/test_perf_gate.py,
 # CommittedBaselines): refuse a dirty one now, before minutes of GPU time, not after.
 built_from=$("$mb" --version 2>/dev/null | sed -n 's/^springbench_microbench .* (\(.*\))$/\1/p')
 [ -n "$built_from" ] || die "$mb --version does not say which commit it was built from"

@@ -13,9 +13,9 @@ endif()
 include(GoogleTest)
 gtest_discover_tests(springbench_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
 
-# The Python scripts' tests (scripts/test_*.py) run with Debian's interpreter, which has numpy,
+# The Python scripts' tests (tests/python/test_*.py) run with Debian's interpreter, which has numpy,
 # h5py and matplotlib.
-file(GLOB py_tests CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scripts/test_*.py)
+file(GLOB py_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/test_*.py)
 foreach(py IN LISTS py_tests)
   get_filename_component(name ${py} NAME_WE)
   add_test(NAME py_${name} COMMAND /usr/bin/python3 ${py})

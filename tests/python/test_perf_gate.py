@@ -1,12 +1,12 @@
 #!/usr/bin/python3
-"""Tests of scripts/perf_gate.py (fixtures in scripts/fixtures/, made by make_fixtures.py) and,
+"""Tests of scripts/perf_gate.py (fixtures in tests/python/fixtures/, made by make_fixtures.py) and,
 when SPRINGBENCH_MICROBENCH names the springbench_microbench binary, the CI self-gate: a short
 real run of the CPU benchmarks, a second run gated against it (it must pass).
 
-    /usr/bin/python3 scripts/test_perf_gate.py             # everything (the self-gate skips
+    /usr/bin/python3 tests/python/test_perf_gate.py             # everything (the self-gate skips
                                                            # without SPRINGBENCH_MICROBENCH)
     SPRINGBENCH_MICROBENCH=build/bench/springbench_microbench \\
-        /usr/bin/python3 scripts/test_perf_gate.py SelfGate
+        /usr/bin/python3 tests/python/test_perf_gate.py SelfGate
 """
 import contextlib
 import io
@@ -24,10 +24,12 @@ import unittest
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
+ROOT = os.path.dirname(os.path.dirname(HERE))
+SCRIPTS = os.path.join(ROOT, "scripts")
+sys.path.insert(0, SCRIPTS)
 import perf_gate  # noqa: E402
 
-GATE = os.path.join(HERE, "perf_gate.py")
+GATE = os.path.join(SCRIPTS, "perf_gate.py")
 FIX = os.path.join(HERE, "fixtures")
 PYTHON = "/usr/bin/python3"
 
@@ -142,7 +144,7 @@ class UTest(unittest.TestCase):
 
 
 class Gate(unittest.TestCase):
-    """The gate on fixture files (see scripts/fixtures/make_fixtures.py for what each holds)."""
+    """The gate on fixture files (see tests/python/fixtures/make_fixtures.py for what each holds)."""
 
     def test_planted_20_percent_slowdown_fails(self):
         rc, out, _ = run_gate_process(fixture("baseline.json"), fixture("slow20.json"))
@@ -354,7 +356,7 @@ class CommittedBaselines(unittest.TestCase):
     .md beside it naming the same card and commit (a baseline with a diverged or failed benchmark,
     too few repetitions, a lowered SM clock or no provenance must not land)."""
 
-    DIR = os.path.join(os.path.dirname(HERE), "results", "baselines")
+    DIR = os.path.join(ROOT, "results", "baselines")
 
     def baselines(self):
         return sorted(os.path.join(self.DIR, f) for f in os.listdir(self.DIR) if f.endswith(".json"))
@@ -393,7 +395,7 @@ class MakeBaselineRefusesDirtyBuilds(unittest.TestCase):
     and springbench_microbench (shell scripts) let it run here; past the check the stand-in lists no
     benchmark, so the script's next error says the check was passed."""
 
-    SCRIPT = os.path.join(HERE, "make_gpu_baseline.sh")
+    SCRIPT = os.path.join(SCRIPTS, "make_gpu_baseline.sh")
 
     def run_script(self, version_line, **env):
         with tempfile.TemporaryDirectory() as tmp:
@@ -477,7 +479,7 @@ class SelfGate(unittest.TestCase):
     def test_a_grid_that_diverges_within_its_run_has_no_timings(self):
         # The paper scenario run on to 400 frames: explicit Euler blows up before the end of an
         # episode (the sweep measures it at frame 164-235), the other integrators do not.
-        with open(os.path.join(HERE, "..", "bench", "scenarios", "paper.json")) as f:
+        with open(os.path.join(ROOT, "bench", "scenarios", "paper.json")) as f:
             sc = json.load(f)
         sc["frames"] = 400
         path = os.path.join(self.dir, "long.json")

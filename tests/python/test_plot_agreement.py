@@ -10,7 +10,9 @@ import unittest
 import h5py
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-BINARY = os.environ.get("SPRINGBENCH_BINARY", os.path.join(HERE, "..", "build", "bench", "springbench"))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+SCRIPTS = os.path.join(ROOT, "scripts")
+BINARY = os.environ.get("SPRINGBENCH_BINARY", os.path.join(ROOT, "build", "bench", "springbench"))
 
 
 class PlotAgreement(unittest.TestCase):
@@ -20,7 +22,7 @@ class PlotAgreement(unittest.TestCase):
             subprocess.run([BINARY, "agree", "--backend", "cpu_naive", "--integrator", "rk4,verlet", "--grid", "8",
                             "--frames", "10", "--out", agree], check=True, capture_output=True)
             out = os.path.join(d, "plots")
-            subprocess.run([sys.executable, os.path.join(HERE, "plot_agreement.py"), agree, "--out", out], check=True,
+            subprocess.run([sys.executable, os.path.join(SCRIPTS, "plot_agreement.py"), agree, "--out", out], check=True,
                            capture_output=True)
             for name in ("agreement_rk4_8.png", "agreement_verlet_8.png"):
                 with open(os.path.join(out, name), "rb") as png:
@@ -55,7 +57,7 @@ class PlotAgreement(unittest.TestCase):
             for bad, message in ((truncated, "not a readable HDF5 file (Unable to open file (truncated file"),
                                  (overwritten, "damaged, cannot read /agree/cpu_naive/verlet/8 (")):
                 out = os.path.join(d, "plots_" + os.path.basename(bad))
-                r = subprocess.run([sys.executable, os.path.join(HERE, "plot_agreement.py"), bad, "--out", out],
+                r = subprocess.run([sys.executable, os.path.join(SCRIPTS, "plot_agreement.py"), bad, "--out", out],
                                    capture_output=True, text=True)
                 self.assertEqual(r.returncode, 1, r.stderr)
                 self.assertEqual(len(r.stderr.strip().splitlines()), 1, r.stderr)
@@ -66,7 +68,7 @@ class PlotAgreement(unittest.TestCase):
         with tempfile.TemporaryDirectory() as d:
             path = os.path.join(d, "x.h5")
             h5py.File(path, "w").close()
-            r = subprocess.run([sys.executable, os.path.join(HERE, "plot_agreement.py"), path, "--out", d],
+            r = subprocess.run([sys.executable, os.path.join(SCRIPTS, "plot_agreement.py"), path, "--out", d],
                                capture_output=True, text=True)
             self.assertNotEqual(r.returncode, 0)
             self.assertIn("no /agree group", r.stderr)

@@ -1,15 +1,15 @@
 #!/usr/bin/python3
 """Tests of scripts/perf_ab.sh, the A/B perf gate, on this machine for real: a scratch repository
 holds this checkout's HEAD as one commit and, on top of it, the planted regression
-(scripts/fixtures/perf_ab_planted_regression.patch: cpu_omp computes every third row twice, about
+(tests/python/fixtures/perf_ab_planted_regression.patch: cpu_omp computes every third row twice, about
 25-35% more time per frame); perf_ab.sh builds both and must FAIL the planted commit against its
 parent, and PASS the parent against itself. Restricted to cpu_omp at 64^2 (explicit and
 semi-implicit Euler) to stay within a few minutes: two builds (the second, and any later run's,
 mostly ccache hits) and three benchmark phases. Also: a bad ref, a bad option and programs that
 refuse the options are one line and exit 2.
 
-    /usr/bin/python3 scripts/test_perf_ab.py
-    /usr/bin/python3 scripts/test_perf_ab.py PerfAbPlanted.test_same_commit_passes
+    /usr/bin/python3 tests/python/test_perf_ab.py
+    /usr/bin/python3 tests/python/test_perf_ab.py PerfAbPlanted.test_same_commit_passes
 
 CTest runs it alone (RUN_SERIAL, tests/CMakeLists.txt): its timings share no core with another test.
 """
@@ -22,8 +22,10 @@ import tempfile
 import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-SRC = os.path.dirname(HERE)
-PERF_AB = os.path.join(HERE, "perf_ab.sh")
+ROOT = os.path.dirname(os.path.dirname(HERE))
+SCRIPTS = os.path.join(ROOT, "scripts")
+SRC = ROOT
+PERF_AB = os.path.join(SCRIPTS, "perf_ab.sh")
 PATCH = os.path.join(HERE, "fixtures", "perf_ab_planted_regression.patch")
 # The planted slow-down is in cpu_omp's row loop; these two one-pass integrators show it most.
 FILTER = "^frame/cpu_omp/(explicit_euler|semi_implicit_euler)/64/"

@@ -10,7 +10,9 @@ import unittest
 import h5py
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-SCRIPT = os.path.join(HERE, "tuning_summary.py")
+ROOT = os.path.dirname(os.path.dirname(HERE))
+SCRIPTS = os.path.join(ROOT, "scripts")
+SCRIPT = os.path.join(SCRIPTS, "tuning_summary.py")
 
 
 def write_run(path, name, integrator, n, **attrs):

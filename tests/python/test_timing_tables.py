@@ -17,7 +17,9 @@ import h5py
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-SOURCE_DIR = os.environ.get("SPRINGBENCH_SOURCE_DIR", os.path.dirname(HERE))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+SCRIPTS = os.path.join(ROOT, "scripts")
+SOURCE_DIR = os.environ.get("SPRINGBENCH_SOURCE_DIR", ROOT)
 TOOL = os.path.join(SOURCE_DIR, "scripts", "timing_tables.py")
 sys.path.insert(0, os.path.join(SOURCE_DIR, "scripts"))
 from test_report import find_binary  # noqa: E402

@@ -13,7 +13,9 @@ import tempfile
 import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-SCRIPT = os.path.join(HERE, "ingest_device_session.sh")
+ROOT = os.path.dirname(os.path.dirname(HERE))
+SCRIPTS = os.path.join(ROOT, "scripts")
+SCRIPT = os.path.join(SCRIPTS, "ingest_device_session.sh")
 BINARY = os.environ.get("SPRINGBENCH_BINARY")
 
 
@@ -51,7 +53,7 @@ class Ingest(unittest.TestCase):
         microbench = os.path.join(os.path.dirname(BINARY), "springbench_microbench")
         if os.path.exists(microbench):
             with open(os.path.join(logs, "ab.log"), "w") as fh:
-                subprocess.run(["bash", os.path.join(HERE, "perf_ab.sh"), "--binaries", microbench, microbench,
+                subprocess.run(["bash", os.path.join(SCRIPTS, "perf_ab.sh"), "--binaries", microbench, microbench,
                                 "--backends", "cpu_naive", "--integrators", "explicit_euler", "--grids", "16",
                                 "--rounds", "3", "--reps", "3", "--out", os.path.join(logs, "ab")],
                                stdout=fh, stderr=subprocess.STDOUT, check=True)

@@ -24,7 +24,9 @@ import h5py
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-SOURCE_DIR = os.environ.get("SPRINGBENCH_SOURCE_DIR", os.path.dirname(HERE))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+SCRIPTS = os.path.join(ROOT, "scripts")
+SOURCE_DIR = os.environ.get("SPRINGBENCH_SOURCE_DIR", ROOT)
 sys.path.insert(0, os.path.join(SOURCE_DIR, "scripts"))
 import report  # noqa: E402
 
