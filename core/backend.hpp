@@ -14,6 +14,7 @@
 #include <utility>
 #include <vector>
 
+#include "diagnostics.hpp"
 #include "model.hpp"
 #include "raster.hpp"
 
@@ -118,6 +119,16 @@ class Backend {
   virtual void render() = 0;
   // Copies the current state to the host, converted to double.
   virtual void download(HostState& out) = 0;
+  // The current state's diagnostics (core/diagnostics.hpp), computed where the state lives and
+  // without bringing it to the host, the displacement measured from the state of the previous call
+  // (the initial state at the first). False when the backend has no such path: the driver then
+  // downloads the state and computes them on the host.
+  virtual bool device_diagnostics(StateDiagnostics& out) {
+    (void)out;
+    return false;
+  }
+  // What device_diagnostics does, in one line, for the run record ("" when it has none).
+  virtual std::string device_diagnostics_description() const { return ""; }
   // The times of the last step() and render().
   virtual FrameTimes last_frame_times() const = 0;
   // Extra attributes for the run record: variant, layout, block shape, ... (name -> value). Read

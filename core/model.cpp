@@ -177,25 +177,16 @@ Energies compute_energies(const ModelParams<double>& p, const HostState& s) {
   const int n = s.n;
   // Rows are summed separately and then in order, so that the result does not depend on the thread count.
   std::vector<double> row_kinetic(n, 0.0), row_potential(n, 0.0);
-  // The springs with a positive offset: each spring counted once.
-  static const int forward[] = {0, 2, 4, 6, 8, 10};
 #pragma omp parallel for schedule(static)
   for (int iy = 0; iy < n; ++iy) {
     double ke = 0, pe = 0;
     for (int ix = 0; ix < n; ++ix) {
       size_t i = static_cast<size_t>(iy) * n + ix;
-      if (s.w[i] >= 0) {
-        ke += 0.5 * s.w[i] * dot(s.v[i], s.v[i]);
-        pe -= s.w[i] * dot(p.gravity, s.x[i]);
-      }
-      for (int k : forward) {
-        int dx, dy;
-        neighbour_offset(k, dx, dy);
-        int jx = ix + dx, jy = iy + dy;
-        if (jx < 0 || jy < 0 || jx >= n || jy >= n) continue;
-        dvec3 d = s.x[i] - s.x[static_cast<size_t>(jy) * n + jx];
-        double stretch = std::sqrt(dot(d, d)) - p.rest[k];
-        pe += 0.5 * p.ks[neighbour_kind(k)] * stretch * stretch;
+      ke += kinetic_term(s.w[i], s.v[i]);
+      pe += gravity_term(p, s.w[i], s.x[i]);
+      for (int k = kFirstForwardSpring; k < kNeighbourCount; k += kForwardSpringStep) {
+        int jx, jy;
+        if (neighbour_of(k, ix, iy, n, jx, jy)) pe += spring_term(p, k, s.x[i], s.x[static_cast<size_t>(jy) * n + jx]);
       }
     }
     row_kinetic[iy] = ke;
@@ -212,8 +203,7 @@ Energies compute_energies(const ModelParams<double>& p, const HostState& s) {
 MaxDeviation max_displacement(const HostState& a, const HostState& b) {
   MaxDeviation m;
   for (size_t i = 0; i < a.x.size(); ++i) {
-    dvec3 d = a.x[i] - b.x[i];
-    double len = std::sqrt(dot(d, d));
+    double len = displacement_term(a.x[i], b.x[i]);
     if (len > m.value || std::isnan(len)) {
       m.value = len;
       m.node = i;
@@ -224,18 +214,26 @@ MaxDeviation max_displacement(const HostState& a, const HostState& b) {
 }
 
 bool state_is_bounded(const HostState& s, dvec3 centre, double distance, size_t& bad_node) {
-  for (size_t i = 0; i < s.x.size(); ++i) {
-    const dvec3& x = s.x[i];
-    const dvec3& v = s.v[i];
-    bool finite = std::isfinite(x.x) && std::isfinite(x.y) && std::isfinite(x.z) && std::isfinite(v.x) &&
-                  std::isfinite(v.y) && std::isfinite(v.z);
-    dvec3 d = x - centre;
-    if (!finite || !(dot(d, d) <= distance * distance)) {
+  for (size_t i = 0; i < s.x.size(); ++i)
+    if (!node_is_bounded(s.x[i], s.v[i], centre, distance)) {
       bad_node = i;
       return false;
     }
-  }
   return true;
+}
+
+StateDiagnostics host_diagnostics(const RunSetup& setup, const HostState& current, const HostState& before) {
+  StateDiagnostics d;
+  size_t bad = 0;
+  if (!state_is_bounded(current, setup.layout_centre(), setup.divergence_distance(), bad)) {
+    d.unbounded_node = static_cast<long long>(bad);
+    return d;
+  }
+  const Energies e = compute_energies(setup.base_params(), current);
+  d.kinetic = e.kinetic;
+  d.potential = e.potential;
+  d.max_displacement = max_displacement(current, before).value;
+  return d;
 }
 
 }  // namespace sb

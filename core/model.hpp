@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <vector>
 
+#include "diagnostics.hpp"
 #include "integrators.hpp"
 #include "physics.hpp"
 #include "scenario.hpp"
@@ -125,5 +126,9 @@ MaxDeviation max_displacement(const HostState& a, const HostState& b);
 // True if every coordinate and velocity is finite and every node is within `distance` of `centre`.
 // On false, `bad_node` is the first offending node.
 bool state_is_bounded(const HostState& s, dvec3 centre, double distance, size_t& bad_node);
+
+// The diagnostics of `current` computed on the host, `before` being the state of the last check:
+// the first unbounded node, or (when there is none) the energies and the largest displacement.
+StateDiagnostics host_diagnostics(const RunSetup& setup, const HostState& current, const HostState& before);
 
 }  // namespace sb

@@ -36,7 +36,8 @@ double attribute_bytes(const Attributes& a) {
 // An upper bound on what writing `run` adds to the file (deflate may grow data by a little).
 double run_bytes_bound(const RunRecord& run) {
   double per_frame = double(run.sim_ms.size() + run.render_ms.size() + run.frame_ms.size() +
-                            run.max_displacement.size() + run.kinetic_energy.size() + run.potential_energy.size());
+                            run.max_displacement.size() + run.kinetic_energy.size() + run.potential_energy.size() +
+                            run.diagnostics_ms.size());
   double states = double(run.final_positions.size() + run.final_velocities.size()) * sizeof(float);
   return 8.0 * per_frame + 1.01 * states + attribute_bytes(run.attributes) + kMetadataAllowance;
 }
@@ -159,6 +160,7 @@ void ResultsFile::write_run(const RunRecord& run) {
       g.write_doubles("max_displacement", run.max_displacement);
       g.write_doubles("kinetic_energy", run.kinetic_energy);
       g.write_doubles("potential_energy", run.potential_energy);
+      g.write_doubles("diagnostics_ms", run.diagnostics_ms);
       std::vector<hsize_t> shape = {static_cast<hsize_t>(run.n), static_cast<hsize_t>(run.n), 3};
       if (!run.final_positions.empty()) g.write_floats("final_positions", run.final_positions, shape, deflate_level_);
       if (!run.final_velocities.empty()) g.write_floats("final_velocities", run.final_velocities, shape, deflate_level_);

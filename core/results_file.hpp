@@ -34,6 +34,9 @@ struct RunRecord {
   std::vector<double> sim_ms, render_ms, frame_ms;
   // Per frame; NaN where the diagnostics were not computed that frame.
   std::vector<double> max_displacement, kinetic_energy, potential_energy;
+  // Per frame: the host time the diagnostics took (on the device or after a download), apart from
+  // sim_ms and render_ms; NaN where they were not computed.
+  std::vector<double> diagnostics_ms;
   // n x n x 3 float32; empty when the run's final state is not stored.
   std::vector<float> final_positions, final_velocities;
 };

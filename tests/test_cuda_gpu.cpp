@@ -86,9 +86,10 @@ TEST(CudaRegistry, BothBackendsAreListedAndSayWhyWhenUnavailable) {
     // Creating a backend and asking what it needs touches no device.
     ASSERT_TRUE(e->create);
     std::unique_ptr<sb::Backend> b = e->create();
+    // The state arrays, the GL buffer interop fills and the device diagnostics' positions of the last check.
     const size_t nodes = size_t(2048) * 2048;
-    EXPECT_EQ(b->memory_need(2048, Integrator::Rk4).device_bytes, (10 + 1) * 16 * nodes);
-    EXPECT_EQ(b->memory_need(2048, Integrator::ExplicitEuler).device_bytes, (4 + 1) * 16 * nodes);
+    EXPECT_EQ(b->memory_need(2048, Integrator::Rk4).device_bytes, (10 + 1 + 1) * 16 * nodes);
+    EXPECT_EQ(b->memory_need(2048, Integrator::ExplicitEuler).device_bytes, (4 + 1 + 1) * 16 * nodes);
   }
   auto r = sbtest::run_command(sbtest::springbench() + " list");
   ASSERT_EQ(r.status, 0) << r.output;

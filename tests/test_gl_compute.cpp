@@ -240,9 +240,9 @@ TEST(GlCompute, RecordsTheWorkGroupTheGlStringsTheTimerAndTheBytesMoved) {
   EXPECT_EQ(t.render_ms, 0.0);
   // Memory: gl_tf's state buffers (float4 x 4, midpoint x 6, RK4 x 12), no connectivity.
   const size_t nodes = 64 * 64;
-  EXPECT_EQ(b->memory_need(64, sb::Integrator::ExplicitEuler).device_bytes, nodes * (4 * 16));
-  EXPECT_EQ(b->memory_need(64, sb::Integrator::Midpoint).device_bytes, nodes * (6 * 16));
-  EXPECT_EQ(b->memory_need(64, sb::Integrator::Rk4).device_bytes, nodes * (12 * 16));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::ExplicitEuler).device_bytes, nodes * ((4 + 1) * 16));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::Midpoint).device_bytes, nodes * ((6 + 1) * 16));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::Rk4).device_bytes, nodes * ((12 + 1) * 16));
   // A tile: 16 / 32 -> 1 column of groups, 16 / 8 -> 2 rows, 512 invocations for 256 nodes.
   auto tiled = e->create();
   tiled->init(setup, serial(32, 8), nullptr);

@@ -77,9 +77,9 @@ TEST(GlTf, MemoryNeedCountsTheStageBuffers) {
   const size_t nodes = 64 * 64;
   // float4 x 4 (two ping-pong sets) + 48 bytes of connectivity per node; midpoint adds a stage
   // set, RK4 two stage sets and two accumulator sets.
-  EXPECT_EQ(b->memory_need(64, sb::Integrator::ExplicitEuler).device_bytes, nodes * (4 * 16 + 48));
-  EXPECT_EQ(b->memory_need(64, sb::Integrator::Midpoint).device_bytes, nodes * (6 * 16 + 48));
-  EXPECT_EQ(b->memory_need(64, sb::Integrator::Rk4).device_bytes, nodes * (12 * 16 + 48));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::ExplicitEuler).device_bytes, nodes * ((4 + 1) * 16 + 48));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::Midpoint).device_bytes, nodes * ((6 + 1) * 16 + 48));
+  EXPECT_EQ(b->memory_need(64, sb::Integrator::Rk4).device_bytes, nodes * ((12 + 1) * 16 + 48));
 }
 
 }  // namespace

@@ -8,9 +8,12 @@ if(SPRINGBENCH_HAVE_CUDA)
     ${CMAKE_CURRENT_SOURCE_DIR}/cuda_device.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/gl_interop.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/external_interop.cpp
-    ${PROJECT_SOURCE_DIR}/cuda/raster_kernels.cu)
+    ${PROJECT_SOURCE_DIR}/cuda/raster_kernels.cu
+    ${PROJECT_SOURCE_DIR}/cuda/diagnostics_kernels.cu
+    ${PROJECT_SOURCE_DIR}/cuda/frame_gate_kernels.cu)
   # --renderer cuda projects as core/raster.hpp's host emulation does: no contraction.
-  set_source_files_properties(${PROJECT_SOURCE_DIR}/cuda/raster_kernels.cu TARGET_DIRECTORY springbench_backends
+  set_source_files_properties(${PROJECT_SOURCE_DIR}/cuda/raster_kernels.cu ${PROJECT_SOURCE_DIR}/cuda/diagnostics_kernels.cu
+                              TARGET_DIRECTORY springbench_backends
                               PROPERTIES COMPILE_OPTIONS "-fmad=false")
   target_link_libraries(springbench_backends PUBLIC CUDA::cudart)
 

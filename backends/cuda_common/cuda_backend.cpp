@@ -8,6 +8,8 @@
 #include <vector>
 
 #include "cuda/cluster.hpp"
+#include "cuda/diagnostics_kernels.hpp"
+#include "cuda/frame_gate.hpp"
 #include "cuda/pass_schedule.hpp"
 #include "cuda/raster.hpp"
 #include "cuda/state_layout.hpp"
@@ -57,6 +59,40 @@ class FrameGraph {
   cudaGraphExec_t exec_ = nullptr;
 };
 
+// The counter that frame_gate_kernel waits on (cuda/frame_gate.hpp): pinned host memory mapped
+// into the device's address space.
+class FrameGate {
+ public:
+  FrameGate() {
+    SB_CUDA_CHECK(cudaHostAlloc(reinterpret_cast<void**>(&host_), sizeof(unsigned), cudaHostAllocMapped));
+    *host_ = 0;
+    SB_CUDA_CHECK(cudaHostGetDevicePointer(reinterpret_cast<void**>(&device_), host_, 0));
+  }
+  ~FrameGate() { SB_CUDA_WARN(cudaFreeHost(host_)); }
+  FrameGate(const FrameGate&) = delete;
+  FrameGate& operator=(const FrameGate&) = delete;
+
+  // Closed from construction to destruction: `stream` waits at the gate for the work enqueued
+  // meanwhile, and goes on when the hold ends, also when it ends by an exception.
+  class Hold {
+   public:
+    Hold(FrameGate& g, cudaStream_t stream) : g_(g), value_(*g.host_ + 1) {
+      launch_frame_gate(g_.device_, value_, stream);
+    }
+    ~Hold() { __atomic_store_n(g_.host_, value_, __ATOMIC_SEQ_CST); }
+    Hold(const Hold&) = delete;
+    Hold& operator=(const Hold&) = delete;
+
+   private:
+    FrameGate& g_;
+    unsigned value_;
+  };
+
+ private:
+  unsigned* host_ = nullptr;
+  unsigned* device_ = nullptr;
+};
+
 class CudaBackend final : public Backend {
  public:
   CudaBackend(const KernelSet& exact, const KernelSet& fast, std::string name)
@@ -73,8 +109,9 @@ class CudaBackend final : public Backend {
   MemoryNeed memory_need(int n, Integrator integrator) const override {
     const size_t nodes = static_cast<size_t>(n) * static_cast<size_t>(n);
     // Host: the pinned read-back buffer and the download's two float4 arrays. Device: the state
-    // arrays and the GL buffer that interop fills (allocated by GL on the same card).
-    return {nodes * 3 * sizeof(F4), state_bytes(n, integrator) + nodes * sizeof(F4)};
+    // arrays, the positions of the last diagnostics and the GL buffer that interop fills
+    // (allocated by GL on the same card).
+    return {nodes * 3 * sizeof(F4), state_bytes(n, integrator) + 2 * nodes * sizeof(F4)};
   }
 
   void init(const RunSetup& setup, const BackendOptions& options, Renderer* renderer) override {
@@ -185,7 +222,7 @@ class CudaBackend final : public Backend {
     const size_t shared_bytes = render_path_ == "cuda" ? pixels * (sizeof(unsigned long long) + sizeof(std::uint32_t))
                                 : shares_gl_buffer     ? frame_bytes
                                                        : 0;
-    require_device_memory(state_bytes(n_, integrator_) + shared_bytes, what);
+    require_device_memory(state_bytes(n_, integrator_) + frame_bytes + shared_bytes, what);
 
     state_ = DeviceBuffer(state_bytes(n_, integrator_));
     SB_CUDA_CHECK(cudaMemset(state_.get(), 0, state_.bytes()));  // also zeroes the RK4 accumulators
@@ -197,6 +234,7 @@ class CudaBackend final : public Backend {
       SB_CUDA_CHECK(cudaMemcpy(bufs_.vel, vel.data(), frame_bytes, cudaMemcpyHostToDevice));
     }
     stream_ = std::make_unique<Stream>();
+    gate_ = std::make_unique<FrameGate>();
     start_ = std::make_unique<Event>();
     stop_ = std::make_unique<Event>();
     // Each frame's drag, one entry per substep: written on the host, copied by the frame's first
@@ -206,6 +244,12 @@ class CudaBackend final : public Backend {
     drag_device_ = DeviceBuffer(drag_bytes);
     fixed_params_ = convert_params<float>(setup.base_params());
     first_pos_ = bufs_.pos;
+    // Device diagnostics: the positions they measure the displacement from start as the initial ones.
+    diag_before_ = DeviceBuffer(frame_bytes);
+    SB_CUDA_CHECK(cudaMemcpy(diag_before_.get(), bufs_.pos, frame_bytes, cudaMemcpyDeviceToDevice));
+    diag_partials_ = DeviceBuffer(sizeof(DiagnosticsPartial) * kDiagnosticsMaxBlocks);
+    diag_result_ = DeviceBuffer(sizeof(DiagnosticsPartial));
+    diag_host_ = PinnedBuffer(sizeof(DiagnosticsPartial));
 
     if (render_path_ == "cuda") {
       raster_ = DeviceBuffer(pixels * sizeof(unsigned long long));
@@ -240,16 +284,22 @@ class CudaBackend final : public Backend {
                       kernels_->launch_substeps(integrator_, f, fixed_params_, bw_, bh_, use_pdl_, s, cluster_);
                     });
     };
-    SB_CUDA_CHECK(cudaEventRecord(start_->get(), s));
+    // A frame's first replay captures its graph (nothing runs) before the timed part.
+    FrameGraph* graph = nullptr;
     if (use_graph_) {
-      FrameGraph& graph = graphs_[bufs_.pos == first_pos_ ? 0 : 1];
-      if (!graph.ready()) graph.capture(s, enqueue_frame);
+      graph = &graphs_[bufs_.pos == first_pos_ ? 0 : 1];
+      if (!graph->ready()) graph->capture(s, enqueue_frame);
       else advance_frame(after, [](const Pass&) {}, [](const FusedArgs&) {});
-      graph.launch(s);
-    } else {
-      enqueue_frame();
     }
-    SB_CUDA_CHECK(cudaEventRecord(stop_->get(), s));
+    {
+      // The stream waits at the gate until the whole frame is enqueued: the events then time the
+      // GPU's work alone, whatever the host did before.
+      FrameGate::Hold hold(*gate_, s);
+      SB_CUDA_CHECK(cudaEventRecord(start_->get(), s));
+      if (graph) graph->launch(s);
+      else enqueue_frame();
+      SB_CUDA_CHECK(cudaEventRecord(stop_->get(), s));
+    }
     times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
     times_.render_ms = 0;
     bufs_ = after;
@@ -316,11 +366,15 @@ class CudaBackend final : public Backend {
     const size_t bytes = nodes_ * sizeof(F4);
     cudaStream_t s = stream_->get();
     if (cuda_image_) {
-      // Both kernels on the simulation's stream, timed by its events: no GL work in the frame.
-      SB_CUDA_CHECK(cudaEventRecord(render_start_->get(), s));
-      launch_cuda_raster(bufs_.pos, n_, raster_view_, raster_.get<unsigned long long>(),
-                         static_cast<std::uint32_t*>(cuda_image_->cuda_pointer()), s);
-      SB_CUDA_CHECK(cudaEventRecord(render_stop_->get(), s));
+      // Both kernels on the simulation's stream, timed by its events behind the gate, as step()'s
+      // are: no GL work in the frame.
+      {
+        FrameGate::Hold hold(*gate_, s);
+        SB_CUDA_CHECK(cudaEventRecord(render_start_->get(), s));
+        launch_cuda_raster(bufs_.pos, n_, raster_view_, raster_.get<unsigned long long>(),
+                           static_cast<std::uint32_t*>(cuda_image_->cuda_pointer()), s);
+        SB_CUDA_CHECK(cudaEventRecord(render_stop_->get(), s));
+      }
       times_.render_ms = elapsed_ms(*render_start_, *render_stop_);
       if (!image_handed_)
         renderer_->use_image_buffer(cuda_image_->gl_buffer(), [this] { cuda_image_->hand_to_gl(stream_->get()); });
@@ -368,6 +422,26 @@ class CudaBackend final : public Backend {
     arrays_to_host(*setup_, pos.data(), vel.data(), out);
   }
 
+  bool device_diagnostics(StateDiagnostics& out) override {
+    cudaStream_t s = stream_->get();
+    DiagnosticsArgs args{bufs_.pos, bufs_.vel, diag_before_.get<F4>(), setup_->base_params(),
+                         integrator_ == Integrator::Verlet, setup_->layout_centre(), setup_->divergence_distance()};
+    launch_diagnostics(args, static_cast<long long>(nodes_), diag_partials_.get<DiagnosticsPartial>(),
+                       diag_result_.get<DiagnosticsPartial>(), s);
+    SB_CUDA_CHECK(
+        cudaMemcpyAsync(diag_host_.get(), diag_result_.get(), sizeof(DiagnosticsPartial), cudaMemcpyDeviceToHost, s));
+    SB_CUDA_CHECK(cudaStreamSynchronize(s));
+    out = to_state_diagnostics(*diag_host_.get<DiagnosticsPartial>());
+    return true;
+  }
+  std::string device_diagnostics_description() const override {
+    return "a CUDA reduction over the device state on the backend's stream after the frame (each node's terms in "
+           "double, " +
+           std::to_string(kDiagnosticsThreads) +
+           "-thread blocks adding their nodes and halving in shared memory, one block over the blocks' partials); "
+           "32 bytes come back per check";
+  }
+
   FrameTimes last_frame_times() const override { return times_; }
   double bytes_per_substep() const override { return bytes_per_substep_; }
 
@@ -385,7 +459,8 @@ class CudaBackend final : public Backend {
          "float4 positions (xyz + mass slot) and float4 velocities (Verlet: x_prev), array of structures, "
          "one device allocation, each array 256-byte aligned"},
         {"timer", "CUDA events recorded on the backend's stream around the frame's work (the drag's upload and "
-                  "the kernels)"},
+                  "the kernels), the stream held at a gate kernel until the host has enqueued the whole frame, so "
+                  "that the host's time to launch it falls outside the interval"},
         {"cuda_math", cuda_math_description(kernels_->math)},
         {"cuda_graph", use_graph_ ? "on: each frame (the drag's upload and every pass of every substep) captured once "
                                     "as a CUDA graph and replayed"
@@ -407,7 +482,8 @@ class CudaBackend final : public Backend {
       a["rows_per_block"] = std::to_string(cluster_layout(n_, blocks_x_).rows);
     }
     if (render_path_ == "cuda")
-      a["render_timer"] = "CUDA events recorded on the backend's stream around the rasteriser's two kernels";
+      a["render_timer"] =
+          "CUDA events recorded on the backend's stream around the rasteriser's two kernels, behind the frame gate";
     else if (render_path_ == "interop")
       a["render_timer"] =
           "host clock around cudaGraphicsMapResources + device-to-device copy + unmap, plus the renderer's GL time "
@@ -461,8 +537,11 @@ class CudaBackend final : public Backend {
   const F4* first_pos_ = nullptr;  // bufs_.pos at the start: which of the two graphs a frame replays
   FrameGraph graphs_[2];
   DeviceBuffer handback_scratch_;  // readback: the tiny CUDA operation that ends render()
+  DeviceBuffer diag_before_, diag_partials_, diag_result_;  // device diagnostics (cuda/diagnostics.hpp)
+  PinnedBuffer diag_host_;
   StateBuffers bufs_;
   std::unique_ptr<Stream> stream_;
+  std::unique_ptr<FrameGate> gate_;
   std::unique_ptr<Event> start_, stop_;
   PinnedBuffer readback_;
   std::unique_ptr<GlInteropBuffer> interop_;

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "backends/gl_common/gl_context.hpp"
+#include "backends/gl_common/gl_diagnostics.hpp"
 #include "backends/gl_common/gl_renderer.hpp"
 #include "backends/gl_common/gl_state.hpp"
 #include "backends/gl_common/gl_util.hpp"
@@ -138,7 +139,8 @@ class GlComputeBackend final : public Backend {
   MemoryNeed memory_need(int n, Integrator integrator) const override {
     size_t nodes = static_cast<size_t>(n) * n;
     MemoryNeed need;
-    need.device_bytes = nodes * float4_buffer_count(integrator) * kFloat4;
+    // The state buffers and the device diagnostics' positions of the last check.
+    need.device_bytes = nodes * (float4_buffer_count(integrator) + 1) * kFloat4;
     need.host_bytes = nodes * 2 * kFloat4;  // staging for upload and download
     return need;
   }
@@ -159,6 +161,7 @@ class GlComputeBackend final : public Backend {
 
     // Written and read by the GL only: GL_DYNAMIC_COPY, as gl_tf's.
     buffers_ = upload_grid(pool_, setup, GL_DYNAMIC_COPY, false, false, "gl_compute");
+    diagnostics_ = std::make_unique<GlDiagnostics>(setup, buffers_.state[current_].x);
     build_passes();
     const ModelParams<float> first = setup.params<float>(0, 0);
     for (const ModelUniforms& program : programs_) set_model_uniforms(program, first);
@@ -214,6 +217,15 @@ class GlComputeBackend final : public Backend {
     glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);  // glGetBufferSubData after shader stores
     download_state(*setup_, buffers_.state[current_], out);
     check_gl("gl_compute download");
+  }
+
+  bool device_diagnostics(StateDiagnostics& out) override {
+    if (!diagnostics_) return false;
+    out = diagnostics_->run(buffers_.state[current_]);
+    return true;
+  }
+  std::string device_diagnostics_description() const override {
+    return diagnostics_ ? GlDiagnostics::description() : "";
   }
 
   FrameTimes last_frame_times() const override { return times_; }
@@ -312,6 +324,7 @@ class GlComputeBackend final : public Backend {
   void release() {
     if (!context_) return;
     timer_.reset();
+    diagnostics_.reset();
     for (GLuint i = 0; i <= 10; ++i) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, i, 0);
     pool_.release();
     for (const ModelUniforms& p : programs_) glDeleteProgram(p.program);
@@ -322,6 +335,7 @@ class GlComputeBackend final : public Backend {
 
   GlContext* context_ = nullptr;
   const RunSetup* setup_ = nullptr;
+  std::unique_ptr<GlDiagnostics> diagnostics_;  // null where the context cannot run them
   Renderer* renderer_ = nullptr;
   int n_ = 0;
   size_t nodes_ = 0;

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "backends/gl_common/gl_context.hpp"
+#include "backends/gl_common/gl_diagnostics.hpp"
 #include "backends/gl_common/gl_renderer.hpp"
 #include "backends/gl_common/gl_state.hpp"
 #include "backends/gl_common/gl_util.hpp"
@@ -61,7 +62,8 @@ class GlTfBackend final : public Backend {
   MemoryNeed memory_need(int n, Integrator integrator) const override {
     size_t nodes = static_cast<size_t>(n) * n;
     MemoryNeed need;
-    need.device_bytes = nodes * (float4_buffer_count(integrator, passthrough_) * kFloat4 + kConnectivityBytesPerNode);
+    // The state buffers, the connectivity and the device diagnostics' positions of the last check.
+    need.device_bytes = nodes * ((float4_buffer_count(integrator, passthrough_) + 1) * kFloat4 + kConnectivityBytesPerNode);
     // Host staging for the upload at init and for downloads.
     need.host_bytes = nodes * (2 * kFloat4 + kConnectivityBytesPerNode);
     return need;
@@ -79,6 +81,8 @@ class GlTfBackend final : public Backend {
 
     // State buffers are written by transform feedback and read by the GL: GL_DYNAMIC_COPY (the paper's).
     buffers_ = upload_grid(pool_, setup, GL_DYNAMIC_COPY, passthrough_, true, name_);
+    if (GlDiagnostics::support_problem(*context_).empty())
+      diagnostics_ = std::make_unique<GlDiagnostics>(setup, buffers_.state[current_].x);
     connectivity_texture_ = texture_over(buffers_.connectivity, GL_RGBA32I);
     make_pass_framebuffer();
     build_passes();
@@ -127,6 +131,15 @@ class GlTfBackend final : public Backend {
   void download(HostState& out) override {
     download_state(*setup_, buffers_.state[current_], out);
     check_gl(name_ + " download");
+  }
+
+  bool device_diagnostics(StateDiagnostics& out) override {
+    if (!diagnostics_) return false;
+    out = diagnostics_->run(buffers_.state[current_]);
+    return true;
+  }
+  std::string device_diagnostics_description() const override {
+    return diagnostics_ ? GlDiagnostics::description() : "";
   }
 
   FrameTimes last_frame_times() const override { return times_; }
@@ -309,6 +322,7 @@ class GlTfBackend final : public Backend {
   void release() {
     if (!context_) return;
     timer_.reset();
+    diagnostics_.reset();
     for (GLuint f : feedbacks_) glDeleteTransformFeedbacks(1, &f);
     for (const auto& [key, vao] : vaos_) glDeleteVertexArrays(1, &vao);
     for (const auto& [buffer, texture] : textures_) glDeleteTextures(1, &texture);
@@ -325,6 +339,7 @@ class GlTfBackend final : public Backend {
   const std::string name_;
   GlContext* context_ = nullptr;
   const RunSetup* setup_ = nullptr;
+  std::unique_ptr<GlDiagnostics> diagnostics_;  // null where the context cannot run them
   Renderer* renderer_ = nullptr;
   int n_ = 0;
   size_t nodes_ = 0;

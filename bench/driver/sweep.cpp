@@ -366,18 +366,26 @@ RunRecord start_record(const SweepPlan& plan, const PlannedRun& pr, const Render
 }
 
 // The frames of one run: each frame's times, and every diagnostics_every frames (and the last)
-// the state's energies, its displacement, the divergence check and the converged frame. On
-// return `previous` holds the last checked state (`current` the diverged one). False if a signal
+// the state's energies, its displacement, the divergence check and the converged frame: computed
+// by the backend where the state lives when it can (Backend::device_diagnostics), else on the host
+// after a download. On return `previous` holds the last state downloaded for the host's
+// diagnostics (`current` the diverged one), and `on_device` says which path ran. False if a signal
 // ended the run.
 bool run_frames(const SweepPlan& plan, const RunSetup& setup, Backend& backend, Progress& progress, RunRecord& rec,
-                RunSummary& summary, HostState& current, HostState& previous) {
+                RunSummary& summary, HostState& current, HostState& previous, bool& on_device) {
   const Scenario& sc = plan.scenario;
   const long long total_frames = static_cast<long long>(sc.frames) + sc.warmup;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   long long release_frame = 0;
   bool moved = false;
+  on_device = true;  // until the backend says it has no device path
   if (sc.drag_enabled && setup.drag_node() >= 0)
     release_frame = static_cast<long long>(std::ceil(sc.drag_keyframes.back().frame));
+  auto no_diagnostics = [&] {
+    rec.max_displacement.push_back(nan);
+    rec.kinetic_energy.push_back(nan);
+    rec.potential_energy.push_back(nan);
+  };
   for (long long f = 0; f < total_frames; ++f) {
     if (g_signal.load()) return false;
     backend.step(f);
@@ -388,15 +396,22 @@ bool run_frames(const SweepPlan& plan, const RunSetup& setup, Backend& backend, 
     rec.frame_ms.push_back(t.sim_ms + (plan.options.render ? t.render_ms : 0.0));
     bool check = (f % sc.diagnostics_every == 0) || f == total_frames - 1;
     if (!check) {
-      rec.max_displacement.push_back(nan);
-      rec.kinetic_energy.push_back(nan);
-      rec.potential_energy.push_back(nan);
+      no_diagnostics();
+      rec.diagnostics_ms.push_back(nan);
       progress.frame_done(f);
       continue;
     }
-    backend.download(current);
-    size_t bad = 0;
-    if (!state_is_bounded(current, setup.layout_centre(), setup.divergence_distance(), bad)) {
+    const Clock::time_point t0 = Clock::now();
+    StateDiagnostics d;
+    if (on_device) on_device = backend.device_diagnostics(d);
+    if (!on_device) {
+      backend.download(current);
+      d = host_diagnostics(setup, current, previous);
+    }
+    rec.diagnostics_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    if (d.unbounded_node >= 0) {
+      if (on_device) backend.download(current);  // the node's position, for the reason
+      const size_t bad = static_cast<size_t>(d.unbounded_node);
       summary.status = "diverged";
       summary.status_frame = f;
       std::ostringstream why;
@@ -406,22 +421,18 @@ bool run_frames(const SweepPlan& plan, const RunSetup& setup, Backend& backend, 
           << " of the layout's centre";
       summary.reason = why.str();
       rec.attributes.integer["status_node"] = static_cast<long long>(bad);
-      rec.max_displacement.push_back(nan);
-      rec.kinetic_energy.push_back(nan);
-      rec.potential_energy.push_back(nan);
+      no_diagnostics();
       return true;
     }
-    MaxDeviation md = max_displacement(current, previous);
-    Energies e = compute_energies(setup.base_params(), current);
-    rec.max_displacement.push_back(md.value);
-    rec.kinetic_energy.push_back(e.kinetic);
-    rec.potential_energy.push_back(e.potential);
+    rec.max_displacement.push_back(d.max_displacement);
+    rec.kinetic_energy.push_back(d.kinetic);
+    rec.potential_energy.push_back(d.potential);
     // Converged: the first frame from the drag's release on whose displacement is under the
     // threshold, once the grid has moved by more than it at least once.
-    if (md.value >= sc.convergence_threshold) moved = true;
-    if (summary.converged_frame < 0 && moved && f >= release_frame && md.value < sc.convergence_threshold)
+    if (d.max_displacement >= sc.convergence_threshold) moved = true;
+    if (summary.converged_frame < 0 && moved && f >= release_frame && d.max_displacement < sc.convergence_threshold)
       summary.converged_frame = f;
-    std::swap(previous, current);
+    if (!on_device) std::swap(previous, current);
     progress.frame_done(f);
   }
   return true;
@@ -467,8 +478,20 @@ bool execute_run(const SweepPlan& plan, const PlannedRun& pr, Renderer* renderer
     rec.attributes.number["divergence_distance"] = setup.divergence_distance();
     backend->init(setup, plan.options, renderer);
     for (const auto& [k, v] : backend->run_attributes()) rec.attributes.text[k] = v;
-    HostState current, previous = setup.initial_state();
-    if (!run_frames(plan, setup, *backend, progress, rec, summary, current, previous)) return false;
+    // The first check's displacement is measured from the initial state as the backend holds it
+    // (float32 backends round it), as device diagnostics measure it.
+    HostState current, previous;
+    backend->download(previous);
+    bool on_device = false;
+    if (!run_frames(plan, setup, *backend, progress, rec, summary, current, previous, on_device)) return false;
+    rec.attributes.text["diagnostics"] =
+        on_device ? "device: " + backend->device_diagnostics_description()
+                  : "host: the state downloaded at each check and its terms computed in double on the host";
+    // The final state for the record and the mesh snapshot: with device diagnostics it is still on
+    // the device (the last frame is always checked, so it is the last checked state).
+    const bool mesh_snapshot = !plan.snapshot_dir.empty() && renderer && plan.snapshot_style == "mesh";
+    if (on_device && summary.status == "ok" && (pr.n <= plan.final_states_max || mesh_snapshot))
+      backend->download(previous);
     // Again after the frames: some are measured over them (cpu_omp's cpu_thread_*).
     for (const auto& [k, v] : backend->run_attributes()) rec.attributes.text[k] = v;
     // The final state: the last downloaded one (the last frame is always checked).
