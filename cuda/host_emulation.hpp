@@ -31,7 +31,8 @@ namespace gpu {
 // March: cuda_march as built (MarchReadsBuilt); the March* after Cluster: each way of reading its
 // rows (cuda/march.hpp, MarchReads), whichever the build chose.
 enum class KernelVariant {
-  Naive, Smem, Fused, March, Cluster, MarchReread, MarchPrefetch, MarchKeep, MarchPrefetchKeep, Lanes
+  Naive, Smem, Fused, March, Cluster, MarchReread, MarchPrefetch, MarchKeep, MarchPrefetchKeep, Lanes,
+  MarchRows4, MarchRows2  // cuda_march with 4 and 2 rows per warp (a small grid's strips)
 };
 
 template <PassKind K>
@@ -96,22 +97,31 @@ struct HostWarp {
   }
 };
 
-// cuda_march: every warp of the pass in turn (the frozen passes one node at a time, as its
-// per-node kernel does). The block shape only groups warps on the device and changes nothing here.
+// cuda_march: every warp of the pass in turn, each owning `rows` rows (one of kMarchRowChoices; the
+// frozen passes one node at a time, as its per-node kernel does). The block shape only groups warps
+// on the device and changes nothing here.
+template <PassKind K, class R, int Rows>
+void emulate_march_strips(const ModelParams<float>& p, const PassArgs& a) {
+  for (int wy = 0; wy < march_strips_y(p.n, Rows); ++wy)
+    for (int wx = 0; wx < march_warps_x(p.n); ++wx) {
+      const MarchStrip s = march_strip(wx, wy, Rows);
+      HostWarp w;
+      if (march_interior(s, p.n, Rows)) march_warp<K, false, Rows, R>(w, s, p, a);
+      else march_warp<K, true, Rows, R>(w, s, p, a);
+    }
+}
 template <PassKind K, class R>
-void emulate_march_pass(const ModelParams<float>& params, const PassArgs& a) {
+void emulate_march_pass(const ModelParams<float>& params, const PassArgs& a, int rows = kMarchRows) {
   const ModelParams<float> p = with_drag(params, a.drag);  // as march_kernel does
   if constexpr (!kEvaluatesForcesOnce<K>) {
     for (int iy = 0; iy < p.n; ++iy)
       for (int ix = 0; ix < p.n; ++ix) naive_thread<K>(ix, iy, p, a);
+  } else if (rows == 2) {
+    emulate_march_strips<K, R, 2>(p, a);
+  } else if (rows == 4) {
+    emulate_march_strips<K, R, 4>(p, a);
   } else {
-    for (int wy = 0; wy < march_strips_y(p.n); ++wy)
-      for (int wx = 0; wx < march_warps_x(p.n); ++wx) {
-        const MarchStrip s = march_strip(wx, wy);
-        HostWarp w;
-        if (march_interior(s, p.n)) march_warp<K, false, R>(w, s, p, a);
-        else march_warp<K, true, R>(w, s, p, a);
-      }
+    emulate_march_strips<K, R, kMarchRows>(p, a);
   }
 }
 
@@ -141,6 +151,8 @@ template <PassKind K>
 void emulate_pass(KernelVariant v, const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
   if (v == KernelVariant::Naive) emulate_naive_pass<K>(p, a, bw, bh);
   else if (v == KernelVariant::March) emulate_march_pass<K, MarchReadsBuilt>(p, a);
+  else if (v == KernelVariant::MarchRows4) emulate_march_pass<K, MarchReadsBuilt>(p, a, 4);
+  else if (v == KernelVariant::MarchRows2) emulate_march_pass<K, MarchReadsBuilt>(p, a, 2);
   else if (v == KernelVariant::Lanes) emulate_lanes_pass<K>(p, a);
   else if (v == KernelVariant::MarchReread) emulate_march_pass<K, MarchReads<false, true>>(p, a);
   else if (v == KernelVariant::MarchPrefetch) emulate_march_pass<K, MarchReads<true, true>>(p, a);

@@ -5,6 +5,7 @@
 #include <cuda_runtime_api.h>
 
 #include <cstddef>
+#include <string>
 
 #include "core/physics.hpp"
 #include "fused.hpp"
@@ -78,6 +79,9 @@ struct KernelSet {
   ClusterChoice (*cluster)(Integrator integrator, int n, int threads) = nullptr;
   // cuda_lanes: its blocks' width a multiple of this many threads (the lanes of a node; 0: any).
   int block_x_multiple = 0;
+  // cuda_march: how its launches lay the n x n grid out on the current device, for the run record
+  // (null: the block shape says it all).
+  std::string (*layout)(int n) = nullptr;
 };
 
 const KernelSet& naive_kernels_exact();

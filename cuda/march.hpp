@@ -1,9 +1,10 @@
 // cuda_march's warp program, as __host__ __device__ functions: each spring of a pass computed once,
 // in registers, with no shared memory and no per-spring boundary tests inside the grid.
 //
-// A warp owns kMarchColumns = 28 columns and kMarchRows rows of the grid. Lane l holds column
+// A warp owns kMarchColumns = 28 columns and Rows rows of the grid (kMarchRowChoices: many rows on a
+// large grid, few on a small one, so that its warps fill the card). Lane l holds column
 // x0 + l (x0 = 28 wx - 2: two lanes of halo on each side) and marches down the rows t = y0 - 2 ..
-// y0 + kMarchRows + 1, keeping three rows of its column's stage state in registers. At row t it
+// y0 + Rows + 1, keeping three rows of its column's stage state in registers. At row t it
 // computes, at their origin (the node of the even direction k), the springs whose far end is row t:
 //   S2(t-1) = (c, t-1)-(c, t)        S4(t-1) = (c, t-1)-(c+1, t)     S6(t) = (c, t)-(c+1, t-1)
 //   S0(t-1) = (c, t-1)-(c+1, t-1)    S8(t-1) = (c, t-1)-(c+2, t-1)   S10(t-2) = (c, t-2)-(c, t)
@@ -55,7 +56,7 @@ constexpr int kMarchColumns = kWarpLanes - 2 * kMarchHalo;     // columns a warp
 #define SB_MARCH_UNROLL 1
 #endif
 constexpr int kMarchUnroll = SB_MARCH_UNROLL;  // a name: #pragma unroll does not expand macros
-constexpr int kMarchRows = SB_MARCH_ROWS;  // rows a warp owns
+constexpr int kMarchRows = SB_MARCH_ROWS;  // rows a warp owns on a large grid
 // How a lane reads its rows. Prefetch: row t+1 is read while row t's springs are computed (8 more
 // live registers) instead of waited for at the start of its step. Reread: row t-2 is read again at
 // row t (an L1 hit) instead of kept in registers from row t-1's step. The host emulation runs every
@@ -66,20 +67,37 @@ struct MarchReads {
   static constexpr bool kReread = Reread;
 };
 using MarchReadsBuilt = MarchReads<SB_MARCH_PREFETCH != 0, SB_MARCH_REREAD != 0>;
-static_assert(kMarchRows >= 2, "the march needs two rows before its first full step");
+// The rows a warp may own, most first. A strip of Rows rows loads Rows + 4 (its two halo rows on
+// each side): few rows read more, but give a small grid's pass enough warps to fill the card and a
+// warp fewer steps in a row, each of which waits on its loads.
+constexpr int kMarchRowChoices[] = {kMarchRows, 4, 2};
+static_assert(kMarchRows > 4, "the march's row choices run from kMarchRows down to 2");
 
-// Warps over an n x n grid: march_warps_x(n) column strips, march_strips_y(n) row strips.
+// Warps over an n x n grid: march_warps_x(n) column strips, march_strips_y(n, rows) row strips.
 SB_HD int march_warps_x(int n) { return (n + kMarchColumns - 1) / kMarchColumns; }
-SB_HD int march_strips_y(int n) { return (n + kMarchRows - 1) / kMarchRows; }
+SB_HD int march_strips_y(int n, int rows) { return (n + rows - 1) / rows; }
+
+// The rows per warp for an n x n grid on a card of `multiprocessors`: the most rows whose warps
+// still number kMarchWarpsPerMultiprocessor per multiprocessor, else the fewest.
+constexpr int kMarchWarpsPerMultiprocessor = 16;
+inline int march_rows_for(int n, int multiprocessors) {
+  for (int rows : kMarchRowChoices)
+    if (static_cast<long long>(march_warps_x(n)) * march_strips_y(n, rows) >=
+        static_cast<long long>(kMarchWarpsPerMultiprocessor) * multiprocessors)
+      return rows;
+  return kMarchRowChoices[sizeof(kMarchRowChoices) / sizeof(kMarchRowChoices[0]) - 1];
+}
 
 struct MarchStrip {
   int x0;  // column of lane 0
   int y0;  // first row the warp owns
 };
-SB_HD MarchStrip march_strip(int wx, int wy) { return MarchStrip{wx * kMarchColumns - kMarchHalo, wy * kMarchRows}; }
+SB_HD MarchStrip march_strip(int wx, int wy, int rows) {
+  return MarchStrip{wx * kMarchColumns - kMarchHalo, wy * rows};
+}
 // Every column a lane holds and every row the march loads lies in the grid: no masks needed.
-SB_HD bool march_interior(const MarchStrip& s, int n) {
-  return s.x0 >= 0 && s.x0 + kWarpLanes <= n && s.y0 - 2 >= 0 && s.y0 + kMarchRows + 2 <= n;
+SB_HD bool march_interior(const MarchStrip& s, int n, int rows) {
+  return s.x0 >= 0 && s.x0 + kWarpLanes <= n && s.y0 - 2 >= 0 && s.y0 + rows + 2 <= n;
 }
 SB_HD bool march_owns_lane(int lane) { return lane >= kMarchHalo && lane < kWarpLanes - kMarchHalo; }
 
@@ -107,7 +125,7 @@ struct MarchLane {
 };
 
 // The kinds of step: rows y0-2 and y0-1 are only loaded; row y0 computes the springs that node
-// (c, y0) shares with row y0-1; rows y0+1 .. y0+kMarchRows also sum a node's springs, and from y0+2
+// (c, y0) shares with row y0-1; rows y0+1 .. y0+Rows also sum a node's springs, and from y0+2
 // on finish one; the last row only completes S10 and the last node.
 enum class MarchStep { Load, First, Second, Main, Last };
 
@@ -292,11 +310,13 @@ SB_HD void march_step(Warp& w, const MarchStrip& s, int t, const ModelParams<flo
   }
 }
 
-// The warp's whole pass: rows y0-2 .. y0+kMarchRows+1, nodes (x0+2 .. x0+29, y0 .. y0+kMarchRows-1)
-// written. Passes that evaluate forces once only (kEvaluatesForcesOnce).
-template <PassKind K, bool Edge, class R = MarchReadsBuilt, class Warp>
+// The warp's whole pass: rows y0-2 .. y0+Rows+1, nodes (x0+2 .. x0+29, y0 .. y0+Rows-1) written.
+// Passes that evaluate forces once only (kEvaluatesForcesOnce). A short strip's steps are all
+// unrolled, so that its loads need not wait for one another.
+template <PassKind K, bool Edge, int Rows, class R = MarchReadsBuilt, class Warp>
 SB_HD void march_warp(Warp& w, const MarchStrip& s, const ModelParams<float>& p, const PassArgs& a) {
   static_assert(kEvaluatesForcesOnce<K>, "the frozen passes evaluate forces at several states of a node");
+  static_assert(Rows >= 2, "the march needs two rows before its first full step");
   const int y0 = s.y0;
   if constexpr (R::kPrefetch)
     w.each([&](MarchLane& L, int lane) { march_fetch<Edge>(s.x0 + lane, y0 - 2, p, a, L.next_p, L.next_v); });
@@ -304,11 +324,18 @@ SB_HD void march_warp(Warp& w, const MarchStrip& s, const ModelParams<float>& p,
   march_step<K, Edge, MarchStep::Load, R>(w, s, y0 - 1, p, a);
   march_step<K, Edge, MarchStep::First, R>(w, s, y0, p, a);
   march_step<K, Edge, MarchStep::Second, R>(w, s, y0 + 1, p, a);
+  if constexpr (Rows < kMarchRows) {
+#if defined(__CUDA_ARCH__)
+#pragma unroll
+#endif
+    for (int t = y0 + 2; t <= y0 + Rows; ++t) march_step<K, Edge, MarchStep::Main, R>(w, s, t, p, a);
+  } else {
 #if defined(__CUDA_ARCH__)
 #pragma unroll kMarchUnroll
 #endif
-  for (int t = y0 + 2; t <= y0 + kMarchRows; ++t) march_step<K, Edge, MarchStep::Main, R>(w, s, t, p, a);
-  march_step<K, Edge, MarchStep::Last, R>(w, s, y0 + kMarchRows + 1, p, a);
+    for (int t = y0 + 2; t <= y0 + Rows; ++t) march_step<K, Edge, MarchStep::Main, R>(w, s, t, p, a);
+  }
+  march_step<K, Edge, MarchStep::Last, R>(w, s, y0 + Rows + 1, p, a);
 }
 
 }  // namespace gpu

@@ -1,4 +1,4 @@
-// cuda_march: one warp per strip of 28 columns and kMarchRows rows, marching down its columns with
+// cuda_march: one warp per strip of 28 columns and a few rows (march_rows_for), marching down its columns with
 // three rows of state in registers; each spring computed once and shared with the neighbouring lane
 // by warp shuffles (cuda/march.hpp, whose march_warp the host emulation runs too). No shared memory.
 // The frozen approximations evaluate a node's forces at several of its own states and keep the
@@ -63,34 +63,64 @@ constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4St
   "read again " SB_MARCH_STR(SB_MARCH_REREAD) " (1 yes, 0 kept), launch bounds for " SB_MARCH_STR(                  \
       SB_MARCH_MIN_BLOCKS) " blocks per SM, main loop unrolled " SB_MARCH_STR(SB_MARCH_UNROLL)
 
-// Block (bx, by) of 32 x bh threads: column strip bx, row strips by * bh .. by * bh + bh - 1.
-template <PassKind K>
+// Block (bx, by) of 32 x bh threads: column strip bx, row strips by * bh .. by * bh + bh - 1, each
+// of Rows rows.
+template <PassKind K, int Rows>
 __global__ void __launch_bounds__(32 * kBlockWarps, kMinBlocks<K>) march_kernel(ModelParams<float> params, PassArgs a) {
   begin_dependent_pass();
   const ModelParams<float> p = with_drag(params, a.drag);
   const int wy = static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y);
-  if (wy >= march_strips_y(p.n)) return;  // the whole warp
-  const MarchStrip s = march_strip(static_cast<int>(blockIdx.x), wy);
+  if (wy >= march_strips_y(p.n, Rows)) return;  // the whole warp
+  const MarchStrip s = march_strip(static_cast<int>(blockIdx.x), wy, Rows);
   DeviceWarp w{MarchLane{}, static_cast<int>(threadIdx.x)};
-  if (march_interior(s, p.n)) march_warp<K, false>(w, s, p, a);
-  else march_warp<K, true>(w, s, p, a);
+  if (march_interior(s, p.n, Rows)) march_warp<K, false, Rows>(w, s, p, a);
+  else march_warp<K, true, Rows>(w, s, p, a);
 }
+
+// The current device's multiprocessors, asked once per device.
+int multiprocessors() {
+  static int counts[64] = {};
+  int device = 0;
+  check_cuda(cudaGetDevice(&device), "cudaGetDevice(&device)", __FILE__, __LINE__);
+  if (device < 0 || device >= 64) device = 0;
+  if (counts[device] == 0)
+    check_cuda(cudaDeviceGetAttribute(&counts[device], cudaDevAttrMultiProcessorCount, device),
+               "cudaDeviceGetAttribute(cudaDevAttrMultiProcessorCount)", __FILE__, __LINE__);
+  return counts[device];
+}
+
+int rows_for(int n) { return march_rows_for(n, multiprocessors()); }
 
 void grid_blocks(int n, int, int bh, int& blocks_x, int& blocks_y) {
   blocks_x = march_warps_x(n);
-  blocks_y = (march_strips_y(n) + bh - 1) / bh;
+  blocks_y = (march_strips_y(n, rows_for(n)) + bh - 1) / bh;
+}
+
+std::string layout(int n) {
+  return std::to_string(rows_for(n)) + " rows per warp (the most of " + std::to_string(kMarchRowChoices[0]) +
+         ", 4 and 2 that gives at least " + std::to_string(kMarchWarpsPerMultiprocessor) +
+         " warps per multiprocessor, else 2)";
+}
+
+template <PassKind K, int Rows>
+void launch_rows(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool pdl, cudaStream_t stream) {
+  const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
+  const dim3 grid(static_cast<unsigned>(march_warps_x(p.n)),
+                  static_cast<unsigned>((march_strips_y(p.n, Rows) + bh - 1) / bh));
+  SB_LAUNCH_KERNEL("march_kernel", pass_kind_name(K), march_kernel<K, Rows>, grid, block, 0, stream, pdl, p,
+                   pass.args);
 }
 
 void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool pdl, cudaStream_t stream) {
-  const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
   dispatch_pass_kind(pass.kind, [&](auto kind) {
     constexpr PassKind K = decltype(kind)::value;
     if constexpr (kEvaluatesForcesOnce<K>) {
-      int gx = 0, gy = 0;
-      grid_blocks(p.n, bw, bh, gx, gy);
-      SB_LAUNCH_KERNEL("march_kernel", pass_kind_name(kind), march_kernel<K>,
-                       dim3(static_cast<unsigned>(gx), static_cast<unsigned>(gy)), block, 0, stream, pdl, p, pass.args);
+      const int rows = rows_for(p.n);
+      if (rows == 2) launch_rows<K, 2>(pass, p, bw, bh, pdl, stream);
+      else if (rows == 4) launch_rows<K, 4>(pass, p, bw, bh, pdl, stream);
+      else launch_rows<K, kMarchRows>(pass, p, bw, bh, pdl, stream);
     } else {
+      const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
       const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
       // The frozen approximations: one thread per node, as cuda_naive.
       SB_LAUNCH_KERNEL("naive_kernel", pass_kind_name(kind), naive_kernel<K>, grid, block, 0, stream, pdl, p,
@@ -100,7 +130,8 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
 }
 
 cudaError_t attributes(Integrator, PassKind kind, cudaFuncAttributes* out) {
-  return once_or_naive_attributes(kind, out, [](auto k) { return march_kernel<decltype(k)::value>; });
+  // The most rows' kernel: the others differ only in their unrolled loop.
+  return once_or_naive_attributes(kind, out, [](auto k) { return march_kernel<decltype(k)::value, kMarchRows>; });
 }
 
 size_t shared_bytes(Integrator, int, int, int) { return 0; }
@@ -110,12 +141,12 @@ void allow_shared_bytes(size_t) {}
 
 const KernelSet& SB_KERNEL_SET(march_kernels)() {
   static const KernelSet set{"march",
-                             "one warp per strip of 28 columns and " SB_MARCH_STR(SB_MARCH_ROWS) " rows marching "
-                             "down its columns, three rows of state in registers; each spring computed once and "
+                             "one warp per strip of 28 columns and up to " SB_MARCH_STR(SB_MARCH_ROWS) " rows "
+                             "marching down its columns, three rows of state in registers; each spring computed once and "
                              "handed to the neighbouring lane by warp shuffles (F_ji = -F_ij); no shared "
                              "memory" SB_MARCH_TUNING_TEXT,
                              kKernelMath, 32, kBlockWarps, launch, nullptr, attributes, shared_bytes,
-                             allow_shared_bytes, 32, grid_blocks};
+                             allow_shared_bytes, 32, grid_blocks, nullptr, 0, layout};
   return set;
 }
 

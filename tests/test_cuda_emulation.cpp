@@ -369,9 +369,10 @@ TEST(CudaEmulation, SmemKernelMatchesCpuNaiveBitForBitForEveryBlockShape) {
 TEST(CudaEmulation, MarchKernelMatchesCpuNaiveBitForBit) {
   for (int n : {64, 93}) {
     int interior = 0;
-    for (int wy = 0; wy < sb::gpu::march_strips_y(n); ++wy)
+    const int rows = sb::gpu::kMarchRows;
+    for (int wy = 0; wy < sb::gpu::march_strips_y(n, rows); ++wy)
       for (int wx = 0; wx < sb::gpu::march_warps_x(n); ++wx)
-        interior += sb::gpu::march_interior(sb::gpu::march_strip(wx, wy), n) ? 1 : 0;
+        interior += sb::gpu::march_interior(sb::gpu::march_strip(wx, wy, rows), n, rows) ? 1 : 0;
     EXPECT_GT(interior, 0) << "n " << n << ": no warp runs the unmasked program";
   }
   const sb::Scenario sc = sbtest::everything_scenario();
@@ -404,6 +405,32 @@ TEST(CudaEmulation, MarchKernelMatchesCpuNaiveBitForBit) {
       std::string what = std::string("march ") + sb::integrator_info(in).name + " n " + std::to_string(n);
       expect_identical(ref, emulate(KernelVariant::March, setup, kFrames, {32, 4}), what);
     }
+}
+
+// cuda_march on a small grid: strips of 4 and of 2 rows (fully unrolled on the device), every
+// integrator, grids with and without interior strips, bit for bit as cpu_naive.
+TEST(CudaEmulation, MarchShortStripsMatchCpuNaiveBitForBit) {
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : {5, 20, 37, 64}) {
+      RunSetup setup(sc, n, in);
+      HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      for (auto [variant, rows] : {std::pair{KernelVariant::MarchRows4, 4}, std::pair{KernelVariant::MarchRows2, 2}})
+        expect_identical(ref, emulate(variant, setup, kFrames, {32, 4}),
+                         std::string("march ") + std::to_string(rows) + " rows " + sb::integrator_info(in).name +
+                             " n " + std::to_string(n));
+    }
+}
+
+// The rows per warp: the most that still give the card 16 warps per multiprocessor.
+TEST(CudaEmulation, MarchChoosesFewerRowsWhereItsWarpsWouldNotFillTheCard) {
+  using sb::gpu::march_rows_for;
+  EXPECT_EQ(march_rows_for(2048, 132), sb::gpu::kMarchRows);  // 74 x 128 warps
+  EXPECT_EQ(march_rows_for(1024, 132), sb::gpu::kMarchRows);  // 37 x 64 = 2368 >= 2112
+  EXPECT_EQ(march_rows_for(512, 132), 4);                     // 19 x 128 = 2432
+  EXPECT_EQ(march_rows_for(256, 132), 2);                     // 10 x 128 = 1280, the fewest
+  EXPECT_EQ(march_rows_for(64, 132), 2);
+  EXPECT_EQ(march_rows_for(64, 1), 4);  // 3 x 16 = 48 >= 16 fails for 16 rows (3 x 4 = 12)
 }
 
 // cuda_lanes: each spring on its own lane, the sum and update on the group's first lane. Every

@@ -476,6 +476,7 @@ class CudaBackend final : public Backend {
     };
     if (render_path_ != "none") a["render_path"] = render_path_;
     if (smem_bytes_ > 0) a["shared_memory_per_block_bytes"] = std::to_string(smem_bytes_);
+    if (kernels_->layout) a["kernel_layout"] = kernels_->layout(n_);
     if (fused_) a["fuse_substeps"] = std::to_string(fuse_);
     if (resident_) {
       a["cluster_blocks"] = std::to_string(blocks_x_);
