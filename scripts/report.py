@@ -11,7 +11,8 @@ It writes DIR/REPORT.md, a CSV copy of each table beside it (table1.csv, table2.
 table2_bandwidth.csv, cpu_bandwidth.csv, table3_<backend>.csv, render_paths.csv, renderers.csv,
 thread_scaling.csv, runs.csv), PNG plots, and copies of
 the snapshots it shows (DIR/snapshots/). Every number comes from the sweep files or from
-scripts/paper_tables.csv (a copy of ../shared/paper/tables.csv): nothing is typed in, interpolated
+scripts/paper_tables.csv (the numbers of Tables 1-3 of M. M. Movania and F. Lin, "A Novel
+GPU-Based Deformation Pipeline", ISRN Computer Graphics, 2012): nothing is typed in, interpolated
 or estimated. Each run's median and p10-p90 are recomputed from its `frame_ms` dataset (warm-up
 frames dropped, numpy's linear percentile) and checked against the statistics stored in the run;
 a mismatch is an error. Several files are merged (the same run in two files is an error).

@@ -120,9 +120,10 @@ def write_report(args, argv):
     md.append(f"\nThe report's command: `/usr/bin/python3 scripts/report.py {cmd}`\n")
     md.append("How to read a cell: **our median ms per frame (p10-p90)** over the measured frames of the run "
               "(warm-up frames dropped), recomputed from its `frame_ms` dataset (= `sim_ms` + `render_ms`) and "
-              "checked against the statistics stored in the run; beside it the paper's number (PAPER.md Tables 1-3, "
-              "from `scripts/paper_tables.csv`) and ours/paper. A run that diverged or failed shows that instead of a "
-              "time; \"not run\": the backend ran here but not this case; \"not available here\": no run of the "
+              "checked against the statistics stored in the run; beside it the paper's number (Tables 1-3 of "
+              "Movania & Lin, ISRN Computer Graphics 2012, from `scripts/paper_tables.csv`) and ours/paper. A run "
+              "that diverged or failed shows that instead of a time; \"not run\": the backend ran here but not this "
+              "case; \"not available here\": no run of the "
               "backend in the input (the note says why, from the sweep's `unavailable_backends`). Speedups x/y are "
               "x's median over y's. Tables 1 and 2 use explicit Euler, as the paper did.\n")
 

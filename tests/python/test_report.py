@@ -899,9 +899,28 @@ class PaperTable(unittest.TestCase):
         self.assertEqual(paper[(2, 2048, "cuda_smem")], (172.408, "172.408"))
         self.assertEqual(paper[(1, 128, "cpu_omp")][0], 368.83)  # Table 1 and Table 2 disagree here
         self.assertEqual(paper[(2, 128, "cpu_omp")][0], 396.82)
-        shared = os.path.join(SOURCE_DIR, "..", "shared", "paper", "tables.csv")
-        if os.path.isfile(shared):
-            self.assertEqual(report.load_paper(shared), paper)
+        self.assertEqual(sorted({t for t, _, _ in paper}), [1, 2, 3])
+
+    def test_the_paper_is_cited_table_by_table(self):
+        # The source is the paper, cited in the file's header; each table's rows follow a comment that
+        # names that table of the paper. No path outside the repository is given as a source.
+        with open(report.DEFAULT_PAPER_CSV, encoding="utf-8") as f:
+            lines = f.read().splitlines()
+        header = " ".join(l[2:] for l in lines[:lines.index("table,grid,column,ms_per_frame")])
+        self.assertIn('M. M. Movania and F. Lin, "A Novel GPU-Based Deformation Pipeline", ISRN Computer Graphics, '
+                      "2012", header)
+        opened, last_comment = [], None
+        for line in lines:
+            if re.match(r"# Table \d+: ", line):
+                last_comment = line
+            elif not line.startswith("#") and not line.startswith("table,"):
+                table = line.split(",")[0]
+                if not opened or opened[-1] != table:
+                    self.assertTrue(last_comment and last_comment.startswith(f"# Table {table}:"), (line, last_comment))
+                    opened.append(table)
+        self.assertEqual(opened, ["1", "2", "3"])
+        for line in lines:
+            self.assertNotRegex(line, r"\.\./|(^|[\s(`])/\w", "a path outside the repository")
 
 
 def report_with_scaling(tmp, main, scaling):
