@@ -16,6 +16,13 @@ or estimated. Each run's median and p10-p90 are recomputed from its `frame_ms` d
 frames dropped, numpy's linear percentile) and checked against the statistics stored in the run;
 a mismatch is an error. Several files are merged (the same run in two files is an error).
 
+DIR may be new, or a folder report.py wrote before: DIR/.report_files lists the files it wrote
+there, and it replaces no file that the list does not name. Each file is written whole or not at
+all (a full disk leaves the folder as it was). Exit status: 0; 2, with one line on stderr, for an
+argument, an input or an output folder it cannot use (no such file, not a regular file, not a
+springbench sweep, damaged, statistics that disagree with the frames, a file of someone else's
+in the way); 1 when writing fails (a full disk, a file-size limit); 130 when interrupted.
+
 The code is the package springbench_report/ beside this file (its __init__.py lists the parts);
 this file is its command and keeps the names other scripts and the tests use (report.load, ...).
 """

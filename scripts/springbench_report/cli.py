@@ -1,10 +1,12 @@
 """The command line and REPORT.md: the sections in order, the CSVs and the manifest of what
 was written."""
 
-import argparse
 import os
 import re
 import sys
+
+import safe_io
+from safe_io import OutputFolder
 
 from .common import (agreement_section, DEFAULT_PAPER_CSV, PASSTHROUGH_LABEL, ReportError, TABLE1, TABLE2, TABLE2_EXTRA,
     grid_name, md_escape)
@@ -18,27 +20,12 @@ from .environment import environment
 from .cards import cross_card_report
 
 
+# The files report.py wrote into its output folder, one a line: it replaces only those.
 MANIFEST = ".report_files"
 
 
-def remove_previous_outputs(out_dir, keep):
-    """Removes what an earlier report wrote into out_dir (listed in its manifest), never an input."""
-    manifest = os.path.join(out_dir, MANIFEST)
-    if not os.path.isfile(manifest):
-        return
-    keep = {os.path.realpath(k) for k in keep}
-    with open(manifest) as f:
-        for line in f:
-            rel = line.strip()
-            if not rel or os.path.isabs(rel) or ".." in rel.split("/"):
-                continue
-            p = os.path.join(out_dir, rel)
-            if os.path.isfile(p) and os.path.realpath(p) not in keep:
-                os.remove(p)
-
-
 def parse_args(argv):
-    p = argparse.ArgumentParser(
+    p = safe_io.ArgumentParser(
         prog="report.py",
         description="Write REPORT.md (Tables 1-3 beside the paper's numbers, bandwidth, plots, snapshots, the "
                     "environment, a reading of the measurements) and CSV copies of its tables from springbench "
@@ -64,55 +51,55 @@ def parse_args(argv):
 
 
 def main(argv=None):
-    args = parse_args(sys.argv[1:] if argv is None else argv)
+    argv = sys.argv[1:] if argv is None else argv
+    return safe_io.run("report.py", lambda: write_report(parse_args(argv), argv))
+
+
+def read_inputs(args):
+    """Everything the report reads, read and checked before anything is written."""
+    notes_text = safe_io.read_text(args.notes, "--notes") if args.notes else None
+    safe_io.check_input(args.paper, "--paper")
     try:
-        write_report(args, sys.argv[1:] if argv is None else argv)
-    except ReportError as e:
-        print(f"report.py: error: {e}", file=sys.stderr)
-        return 1
-    return 0
-
-
-def write_report(args, argv):
-    notes_text = None
-    if args.notes:
-        if not os.path.isfile(args.notes):
-            raise ReportError(f"--notes {args.notes}: no such file")
-        with open(args.notes, encoding="utf-8") as f:
-            notes_text = f.read()
-    paper = load_paper(args.paper)
+        paper = load_paper(args.paper)
+    except (KeyError, ValueError, TypeError) as e:
+        raise ReportError(f"--paper {args.paper}: not a table of the paper's numbers ({type(e).__name__}: {e})")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ReportError(f"--paper {args.paper}: cannot read: {e}")
     data = load(args.inputs)
     if data.cards is not None and args.scaling:
         raise ReportError("--scaling: the inputs come from several machines; the thread-scaling table belongs to "
                           "one machine's report (give that machine's files alone)")
-    out = args.out
-    os.makedirs(out, exist_ok=True)
-    sections = []
-    for path in args.section:
-        if not os.path.isfile(path):
-            raise ReportError(f"--section {path}: no such file")
-        with open(path, encoding="utf-8") as f:
-            sections.append((path, f.read()))
+    sections = [(path, safe_io.read_text(path, "--section")) for path in args.section]
     for path in args.scaling:
-        if not os.path.isfile(path):
-            raise ReportError(f"--scaling {path}: no such file")
+        safe_io.check_input(path, "--scaling")
     scaling = load_scaling(args.scaling)
-    remove_previous_outputs(out, args.inputs + ([args.notes] if args.notes else []) + list(args.section) +
-                            list(args.scaling))
-    written = []
-    title = args.title or os.path.basename(os.path.normpath(out))
+    return notes_text, paper, data, sections, scaling
+
+
+def write_report(args, argv):
+    notes_text, paper, data, sections, scaling = read_inputs(args)
+    inputs = args.inputs + ([args.notes] if args.notes else []) + list(args.section) + list(args.scaling)
+    with OutputFolder(args.out, MANIFEST, "report.py", inputs=inputs) as out:
+        what = write_files(args, argv, out, notes_text, paper, data, sections, scaling)
+        out.commit()
+    safe_io.write_stdout(f"report.py: wrote {os.path.join(args.out, 'REPORT.md')} ({what})\n")
+    return 0
+
+
+def write_files(args, argv, out, notes_text, paper, data, sections, scaling):
+    """Writes the report's files into `out` (an OutputFolder, nothing in place until it commits);
+    returns what the report covers, for the line that says it was written."""
+    title = args.title or os.path.basename(os.path.normpath(args.out))
 
     def save(table, name):
-        table.write_csv(os.path.join(out, name))
-        written.append(name)
+        out.write(name, table.write_csv)
         return f"CSV: [{name}]({name})\n"
 
     cmd = " ".join(a if re.fullmatch(r"[\w@%+=:,./-]+", a) else "'" + a.replace("'", "'\\''") + "'" for a in argv)
     if data.cards is not None:
-        finish(out, cross_card_report(data, paper, title, cmd, save, notes_text, args.notes, sections), written,
-               f"{sum(len(d.runs) for d in data.cards.values())} runs on {len(data.cards)} machines from "
-               f"{len(data.sources)} file(s)")
-        return
+        write_markdown(out, cross_card_report(data, paper, title, cmd, save, notes_text, args.notes, sections))
+        return (f"{sum(len(d.runs) for d in data.cards.values())} runs on {len(data.cards)} machines from "
+                f"{len(data.sources)} file(s)")
     md = [f"# springbench report: {md_escape(title)}\n"]
     md.append("Made by `scripts/report.py` from these sweep files:\n")
     for s in data.sources:
@@ -226,14 +213,13 @@ def write_report(args, argv):
              ("plot_render_paths.png", "interop, external and readback, CUDA backends",
               lambda p: plot_render_paths(data, p))]
     for name, caption, fn in plots:
-        if fn(os.path.join(out, name)):
-            written.append(name)
+        if out.write(name, fn):
             md.append(f"![{caption}]({name})\n")
         else:
             md.append(f"({caption}: nothing to plot in this input)\n")
 
     md.append("## Snapshots of the final frame\n")
-    md.append(snapshots(data, out, written))
+    md.append(snapshots(data, out))
 
     md.append("## Reading\n")
     md.append("Generated from the measurements above only: statements of what the numbers show, no explanation of "
@@ -258,13 +244,12 @@ def write_report(args, argv):
     md.append(rt.markdown())
     md.append(save(rt, "runs.csv"))
 
-    finish(out, md, written, f"{len(data.runs)} runs from {len(data.sources)} file(s)")
+    write_markdown(out, md)
+    return f"{len(data.runs)} runs from {len(data.sources)} file(s)"
 
 
-def finish(out, md, written, what):
-    with open(os.path.join(out, "REPORT.md"), "w", encoding="utf-8") as f:
-        f.write("\n".join(md))
-    written.append("REPORT.md")
-    with open(os.path.join(out, MANIFEST), "w") as f:
-        f.write("\n".join(written) + "\n")
-    print(f"report.py: wrote {os.path.join(out, 'REPORT.md')} ({what})")
+def write_markdown(out, md):
+    def write(path):
+        with open(path, "w", encoding="utf-8") as f:
+            f.write("\n".join(md))
+    out.write("REPORT.md", write)

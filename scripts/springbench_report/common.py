@@ -4,6 +4,8 @@ formatting of numbers and markdown that every part shares."""
 import os
 import re
 
+from safe_io import ScriptError
+
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # scripts/
 DEFAULT_PAPER_CSV = os.path.join(HERE, "paper_tables.csv")
 
@@ -48,8 +50,8 @@ FAST_RENDERERS = [("compute", COMPUTE), ("cuda", "+cuda")]
 ORDERED_BACKENDS = ["cpu_naive", "cpu_omp", "cuda_naive", "cuda_smem", "gl_tf", "gl_compute"]
 
 
-class ReportError(Exception):
-    pass
+class ReportError(ScriptError):
+    """An argument or an input the report cannot use: one line, exit status 2."""
 
 
 def base_of(label):

@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import h5py
 
+import safe_io
 from .common import ReportError, base_of, integrator_key, label_key
 
 
@@ -177,6 +178,9 @@ def check_run(run, problems):
                                 f"{value!r} recomputed from {metric}_ms[{warmup}:]")
 
 
+# The problems of a file that disagrees with itself that its one-line message names.
+PROBLEMS_SHOWN = 5
+
 # What h5py raises for a file that is damaged inside (a truncated or overwritten part).
 DAMAGED = (OSError, RuntimeError, KeyError, ValueError)
 
@@ -210,9 +214,14 @@ def load(paths):
     by_card = {}  # (card, driver) -> {(label, integrator, n): run}, in the order first met
     multiple = len(paths) > 1
     for position, path in enumerate(paths, 1):
-        if not os.path.isfile(path):
-            raise ReportError(f"{path}: no such file")
-        source = Source(path, position, multiple)
+        try:
+            safe_io.check_input(path)
+        except safe_io.ScriptError as e:
+            raise ReportError(str(e))
+        try:
+            source = Source(path, position, multiple)
+        except OSError as e:
+            raise ReportError(f"{path}: cannot read: {safe_io.reason(e)}")
         sources.append(source)
         try:
             f = h5py.File(path, "r")
@@ -234,7 +243,9 @@ def load(paths):
         except DAMAGED as e:
             raise ReportError(f"{path}: damaged, cannot read {source.reading} ({first_line(e)})")
     if problems:
-        raise ReportError("the files do not agree with themselves:\n  " + "\n  ".join(problems))
+        shown = problems[:PROBLEMS_SHOWN]
+        more = f" (and {len(problems) - len(shown)} more)" if len(problems) > len(shown) else ""
+        raise ReportError("the files do not agree with themselves: " + "; ".join(shown) + more)
     if len(by_card) > 1:
         return Data(sources, {}, cards=by_card)
     return Data(sources, next(iter(by_card.values()), {}))
@@ -247,6 +258,8 @@ def read_runs(f, source, problems):
     path = source.path
     source.reading = "/"
     source.root_attrs = read_attrs(f)
+    if "schema_version" not in source.root_attrs:  # what springbench merge checks: every sweep file has it
+        raise ReportError(f"{path}: not a springbench sweep file (no schema_version attribute)")
     schema = source.root_attrs.get("schema_version")
     if schema != 1:
         print(f"report.py: warning: {path} has schema_version {schema!r}; this report was written "

@@ -19,9 +19,9 @@ def resolve_snapshot(run, recorded):
     return None
 
 
-def snapshots(data, out_dir, written):
+def snapshots(data, out):
     """Copies one or two snapshots per backend (smallest and largest grid of those found, explicit
-    Euler preferred) into out_dir/snapshots; returns markdown. Snapshots that runs recorded but
+    Euler preferred) into snapshots/ of `out` (an OutputFolder); returns markdown. Snapshots that runs recorded but
     that were not kept (written to a scratch folder of the machine that ran them) are counted in
     one sentence."""
     lines, recorded, not_kept, lost_folders, styles = [], 0, 0, [], {}
@@ -47,11 +47,11 @@ def snapshots(data, out_dir, written):
         cells = []
         for run, src in chosen:
             rel = os.path.join("snapshots", f"{run.label}_{run.integrator}_{run.n}.png")
-            dst = os.path.join(out_dir, rel)
-            os.makedirs(os.path.dirname(dst), exist_ok=True)
-            if not (os.path.exists(dst) and os.path.samefile(src, dst)):
-                shutil.copyfile(src, dst)
-                written.append(rel)  # a copy of ours; a snapshot already in place is the driver's, never removed
+            dst = out.target(rel)
+            if os.path.exists(dst) and os.path.samefile(src, dst):
+                out.keep(rel)  # in place already: the driver's (never removed), or a copy of ours that a run reads
+            else:
+                out.write(rel, lambda tmp: shutil.copyfile(src, tmp))
             # --snapshot-style: "points: ..." or "mesh: ..." (sweeps before it drew points and say nothing).
             style = str(run.attrs.get("snapshot_style", ""))
             kind, _, what = style.partition(": ")

@@ -59,7 +59,7 @@ class PlotAgreement(unittest.TestCase):
                 out = os.path.join(d, "plots_" + os.path.basename(bad))
                 r = subprocess.run([sys.executable, os.path.join(SCRIPTS, "plot_agreement.py"), bad, "--out", out],
                                    capture_output=True, text=True)
-                self.assertEqual(r.returncode, 1, r.stderr)
+                self.assertEqual(r.returncode, 2, r.stderr)
                 self.assertEqual(len(r.stderr.strip().splitlines()), 1, r.stderr)
                 self.assertTrue(r.stderr.startswith(f"plot_agreement: error: {bad}: {message}"), r.stderr)
                 self.assertFalse(os.path.exists(out), "nothing is written for a damaged file")
@@ -70,7 +70,7 @@ class PlotAgreement(unittest.TestCase):
             h5py.File(path, "w").close()
             r = subprocess.run([sys.executable, os.path.join(SCRIPTS, "plot_agreement.py"), path, "--out", d],
                                capture_output=True, text=True)
-            self.assertNotEqual(r.returncode, 0)
+            self.assertEqual(r.returncode, 2)
             self.assertIn("no /agree group", r.stderr)
 
 

@@ -644,7 +644,7 @@ def damaged_copy(src, dst, obj=None):
 
 
 class DamagedInput(unittest.TestCase):
-    """A truncated or overwritten file: one line naming it, exit 1, no traceback, no report."""
+    """A truncated or overwritten file: one line naming it, exit 2, no traceback, no report."""
 
     def test_one_line_naming_the_file(self):
         with tempfile.TemporaryDirectory() as tmp:
@@ -662,7 +662,7 @@ class DamagedInput(unittest.TestCase):
                     out = os.path.join(tmp, f"r{k}")
                     p = subprocess.run([PYTHON, REPORT_PY, bad, "--out", out], capture_output=True, text=True,
                                        timeout=120)
-                    self.assertEqual(p.returncode, 1, p.stderr)
+                    self.assertEqual(p.returncode, 2, p.stderr)
                     self.assertEqual(len(p.stderr.strip().splitlines()), 1, p.stderr)
                     self.assertTrue(p.stderr.startswith(f"report.py: error: {bad}: {message}"), p.stderr)
                     self.assertFalse(os.path.exists(os.path.join(out, "REPORT.md")))
@@ -755,7 +755,7 @@ class Sections(unittest.TestCase):
             self.assertIn("## Agreement, accuracy and stability", text)
             self.assertIn("| rk4 | 0.13 |", text)
             status, err = run_report([h5, "--out", out, "--section", os.path.join(tmp, "missing.md")])
-            self.assertEqual(status, 1)
+            self.assertEqual(status, 2)
             self.assertIn("--section", err)
 
 
@@ -779,7 +779,7 @@ class Merge(unittest.TestCase):
             self.assertIn("springbench run --backend gl_tf --out b.h5", text)
             self.assertIn("### Input 2, sweep 0", text)
             status, err = run_report([a, b, c, "--out", os.path.join(tmp, "r2")])
-            self.assertEqual(status, 1)
+            self.assertEqual(status, 2)
             self.assertIn("/runs/cpu_omp/explicit_euler/64", err)
             self.assertIn(a, err)
             self.assertIn(c, err)
@@ -792,7 +792,7 @@ class StatisticsCheck(unittest.TestCase):
             write_file(h5, [dict(label="cpu_omp", integrator="explicit_euler", n=64, sim=[1.0, 2.0, 3.0, 4.0, 5.0],
                                  stored_median_error=0.25)])
             status, err = run_report([h5, "--out", os.path.join(tmp, "r")])
-            self.assertEqual(status, 1)
+            self.assertEqual(status, 2)
             self.assertIn("/runs/cpu_omp/explicit_euler/64: median_frame_ms", err)
             self.assertFalse(os.path.exists(os.path.join(tmp, "r", "REPORT.md")))
 
@@ -1036,11 +1036,11 @@ class CpuRows(unittest.TestCase):
     def test_a_thread_count_twice_or_a_missing_file_is_an_error(self):
         out = os.path.join(self.tmp, "again")
         status, err = run_report([self.main, "--out", out, "--scaling", self.scaling[1], "--scaling", self.scaling[1]])
-        self.assertEqual(status, 1)
+        self.assertEqual(status, 2)
         self.assertIn("at 2 threads is in both", err)
         self.assertFalse(os.path.exists(os.path.join(out, "REPORT.md")))
         status, err = run_report([self.main, "--out", out, "--scaling", os.path.join(self.tmp, "none.h5")])
-        self.assertEqual(status, 1)
+        self.assertEqual(status, 2)
         self.assertIn("--scaling", err)
 
     def test_sweeps_without_a_recorded_topology_claim_none(self):
@@ -1112,7 +1112,7 @@ class CommandLine(unittest.TestCase):
     def test_missing_input(self):
         with tempfile.TemporaryDirectory() as tmp:
             status, err = run_report([os.path.join(tmp, "none.h5"), "--out", os.path.join(tmp, "r")])
-            self.assertEqual(status, 1)
+            self.assertEqual(status, 2)
             self.assertIn("none.h5: no such file", err)
 
 

@@ -117,7 +117,7 @@ class AcrossCards(unittest.TestCase):
             write_file(again, [dict(label="cuda_naive", integrator="explicit_euler", n=64, sim=[1.0, 1.0, 7.0, 7.0])],
                        root_attrs=H200)
             status, err = run_report([self.files["h100"], self.files["h200"], again, "--out", os.path.join(t, "r")])
-            self.assertEqual(status, 1)
+            self.assertEqual(status, 2)
             self.assertIn(f"/runs/cuda_naive/explicit_euler/64 is in both {self.files['h200']} and {again}", err)
             self.assertFalse(os.path.exists(os.path.join(t, "r", "REPORT.md")))
 
