@@ -9,17 +9,22 @@ issue slots busy): no change of latency, occupancy or memory makes it faster tha
     /usr/bin/python3 scripts/ncu_summary.py --mix DIR [DIR ...] > mix.md
 
 Each DIR holds <backend>_<integrator>.details.csv.gz (and .raw.csv.gz for the instruction mix and
-the stall reasons); a malformed or truncated file is one line naming it and exit status 2.
+the stall reasons); a DIR that is not a folder, or a malformed, truncated or not regular file,
+is one line naming it and exit status 2.
 --mix DIR[:N] ...: the executed instruction mix instead, from the SASS source page
 (`ncu --import R --page source --print-source sass --csv`, <backend>_<integrator>.source.csv.gz,
 written by device_session.sh with PROFILE_MIX=1): per kernel, the warp instructions executed in
 each class of opcode (MIX_CLASSES) per node the kernel updates and as a share of all."""
+import contextlib
 import csv
 import glob
 import gzip
 import io
 import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import safe_io  # noqa: E402
 
 DETAILS = [("Duration", "GPU Speed Of Light Throughput", "Duration"),
            ("SM %", "GPU Speed Of Light Throughput", "Compute (SM) Throughput"),
@@ -38,12 +43,13 @@ DETAILS = [("Duration", "GPU Speed Of Light Throughput", "Duration"),
            ("threads", "Launch Statistics", "Threads")]
 
 
-class Bad(Exception):
+class Bad(safe_io.ScriptError):
     pass
 
 
 def read_csv_gz(path, header='"ID"', what="ncu CSV header"):
     """The rows of a gzipped ncu export from its header line on (ncu prints its own lines first)."""
+    safe_io.check_input(path)
     try:
         with gzip.open(path, "rt", newline="") as f:
             text = f.read()
@@ -158,30 +164,27 @@ def mix_main(dirs):
            "share of all (ncu's source page, every executed SASS instruction); N from DIR:N or DIR/grid.txt, else the "
            "counts are the kernel's totals.\n",
            "| program | kernel | all | " + " | ".join(names) + " |", "|" + "---|" * (len(names) + 3)]
-    try:
-        for arg in dirs:
-            d, _, n_text = arg.partition(":")
-            n = int(n_text) if n_text.isdigit() else grid_of(d)
-            for path in sorted(glob.glob(os.path.join(d, "*.source.csv.gz"))):
-                case = os.path.basename(path)[: -len(".source.csv.gz")]
+    for arg in dirs:
+        d, _, n_text = arg.partition(":")
+        safe_io.check_folder(d)
+        n = int(n_text) if n_text.isdigit() else grid_of(d)
+        for path in sorted(glob.glob(os.path.join(d, "*.source.csv.gz"))):
+            case = os.path.basename(path)[: -len(".source.csv.gz")]
+            with malformed(path):
                 counts, total = source_mix(path)
-                nodes = n * n if n else None
-                per = (lambda x: f"{x * 32 / nodes:.4g}") if nodes else (lambda x: f"{x:.4g}")
-                cells = [f"{per(counts.get(c, 0))} ({100 * counts.get(c, 0) / total:.1f}%)" if total else "" for c in names]
-                out.append(f"| {os.path.basename(os.path.normpath(d))} | {case} | {per(total)} | " + " | ".join(cells) + " |")
-    except Bad as e:
-        print(f"ncu_summary.py: error: {e}", file=sys.stderr)
-        return 2
-    print("\n".join(out))
+            nodes = n * n if n else None
+            per = (lambda x: f"{x * 32 / nodes:.4g}") if nodes else (lambda x: f"{x:.4g}")
+            cells = [f"{per(counts.get(c, 0))} ({100 * counts.get(c, 0) / total:.1f}%)" if total else "" for c in names]
+            out.append(f"| {os.path.basename(os.path.normpath(d))} | {case} | {per(total)} | " + " | ".join(cells) + " |")
+    safe_io.write_stdout("\n".join(out) + "\n")
     return 0
 
 
 def grid_of(d):
     """N of the profiled runs in DIR: DIR/grid.txt (profile_one writes it), else None."""
     path = os.path.join(d, "grid.txt")
-    if os.path.isfile(path):
-        with open(path) as f:
-            return int(num(f.read().strip()) or 0) or None
+    if os.path.lexists(path):
+        return int(num(safe_io.read_text(path).strip()) or 0) or None
     return None
 
 
@@ -196,22 +199,38 @@ def full_issue(m):
     return f"{d * b / 100:.4g} {duration[1]}".strip()
 
 
+@contextlib.contextmanager
+def malformed(path):
+    """A file whose table lacks a column or a value it must have: one line naming it."""
+    try:
+        yield
+    except (KeyError, IndexError, ValueError) as e:
+        raise Bad(f"{path}: not the ncu export it should be ({type(e).__name__}: {e})")
+
+
 def main(argv):
+    return safe_io.run("ncu_summary.py", body, argv)
+
+
+def body(argv):
     if not argv or argv == ["--mix"]:
-        print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
-        return 2
+        raise Bad("usage: " + __doc__.strip().splitlines()[2].strip())
     if argv[0] == "--mix":
         return mix_main(argv[1:])
     out = ["| program | kernel | block | " + " | ".join(d[0] for d in DETAILS) + " | thread instructions per thread | "
            "time at full issue | top stalls (cycles per issue) |", "|" + "---|" * (len(DETAILS) + 6)]
-    try:
-        for d in argv:
-            for path in sorted(glob.glob(os.path.join(d, "*.details.csv.gz"))):
-                case = os.path.basename(path)[: -len(".details.csv.gz")]
+    for d in argv:
+        safe_io.check_folder(d)
+        for path in sorted(glob.glob(os.path.join(d, "*.details.csv.gz"))):
+            case = os.path.basename(path)[: -len(".details.csv.gz")]
+            with malformed(path):
                 k = details(path)
-                rawpath = path.replace(".details.csv.gz", ".raw.csv.gz")
-                r = raw(rawpath) if os.path.isfile(rawpath) else {}
-                for (kid, name), m in sorted(k.items(), key=lambda x: int(x[0][0])):
+                kernels = sorted(k.items(), key=lambda x: int(x[0][0]))
+            rawpath = path.replace(".details.csv.gz", ".raw.csv.gz")
+            with malformed(rawpath):
+                r = raw(rawpath) if os.path.lexists(rawpath) else {}
+            with malformed(path):
+                for (kid, name), m in kernels:
                     cells = []
                     for _, section, metric in DETAILS:
                         v = m.get((section, metric))
@@ -223,10 +242,7 @@ def main(argv):
                     short = name.split("::")[-1].split("(")[0]
                     out.append(f"| {os.path.basename(os.path.normpath(d))} | {case}: {short} | {m['block']} | "
                                + " | ".join(cells) + f" | {stalls(r.get(kid, {}))} |")
-    except Bad as e:
-        print(f"ncu_summary.py: error: {e}", file=sys.stderr)
-        return 2
-    print("\n".join(out))
+    safe_io.write_stdout("\n".join(out) + "\n")
     return 0
 
 

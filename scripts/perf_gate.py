@@ -34,8 +34,9 @@ per-repetition entry, repetition_index renumbered; aggregates dropped): repetiti
 several calls (a GPU machine's time limit per call) or interleaved with a baseline's.
 
 Exit status: 0 no regression; 1 at least one regression (one line each on stdout, starting
-"REGRESSION"); 2 an unreadable or malformed file, too few repetitions, or a bad option (one
-line on stderr).
+"REGRESSION"); 2 an unreadable or malformed file (or not a regular file: a folder, a FIFO), too
+few repetitions, a bad option, or an output that cannot be written (a full disk; merge writes
+OUT.json whole or not at all): one line on stderr.
 """
 
 import argparse
@@ -45,6 +46,8 @@ import os
 import sys
 
 import numpy as np
+
+import safe_io
 
 EXIT_OK = 0
 EXIT_REGRESSION = 1
@@ -167,6 +170,10 @@ def mann_whitney_u(x, y, alternative="greater", method="auto"):
 
 
 def read_json(path):
+    try:
+        safe_io.check_input(path)
+    except safe_io.ScriptError as e:
+        raise InputError(str(e))
     try:
         with open(path, "r", encoding="utf-8") as f:
             text = f.read()
@@ -381,21 +388,11 @@ def merge(out_path, inputs):
             entries.append(e)
     for e in entries:
         e["repetitions"] = next_index[e.get("run_name", e["name"])]
-    try:
-        with open(out_path, "w", encoding="utf-8") as f:
-            json.dump({"context": context, "benchmarks": entries}, f, indent=2)
-            f.write("\n")
-    except OSError as e:
-        print(f"perf_gate: error: {out_path}: cannot write: {e.strerror or e}", file=sys.stderr)
-        return EXIT_INPUT
+    # Whole or not at all: OUT.json may be the file an earlier merge wrote, joined again with more runs.
+    safe_io.write_text(out_path, json.dumps({"context": context, "benchmarks": entries}, indent=2) + "\n",
+                       replace=True)
     print(f"perf_gate: merged {len(inputs)} file(s), {len(next_index)} benchmark(s), into {out_path}")
     return EXIT_OK
-
-
-class Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        print(f"perf_gate: error: {message} (see --help)", file=sys.stderr)
-        sys.exit(EXIT_INPUT)
 
 
 def fraction(text):
@@ -419,14 +416,18 @@ def probability(text):
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
+    return safe_io.run("perf_gate", body, sys.argv[1:] if argv is None else argv, failure=EXIT_INPUT)
+
+
+def body(argv):
     if argv and argv[0] == "merge":
-        p = Parser(prog="perf_gate.py merge", description="Joins several Google Benchmark JSON runs into one.")
+        p = safe_io.ArgumentParser(prog="perf_gate.py merge",
+                                   description="Joins several Google Benchmark JSON runs into one.")
         p.add_argument("out")
         p.add_argument("inputs", nargs="+")
         a = p.parse_args(argv[1:])
         return merge(a.out, a.inputs)
-    p = Parser(prog="perf_gate.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = safe_io.ArgumentParser(prog="perf_gate.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("baseline", help="the baseline Google Benchmark JSON file")
     p.add_argument("new", help="the new Google Benchmark JSON file")
     p.add_argument("--threshold", type=fraction, default=0.10,

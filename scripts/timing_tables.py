@@ -17,7 +17,9 @@
 
 Both read the files with report.py's reader, which checks the stored statistics against the
 per-frame data, and perf_gate.py's, which refuses a malformed JSON and a diverged benchmark.
-Exit status 0, or 2 with one line on stderr for a bad input.
+--out FILE is written whole or not at all, never over a file that exists. Exit status 0; 2 with
+one line on stderr for a bad input or an --out that exists or cannot be written there; 1 when
+writing fails (a full disk).
 """
 
 import argparse
@@ -29,6 +31,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import perf_gate  # noqa: E402
 import report  # noqa: E402
+import safe_io  # noqa: E402
 
 
 class TableError(Exception):
@@ -139,16 +142,14 @@ def variants(attribute, paths, backend=None):
     return "\n".join(lines) + "\n"
 
 
-class Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        print(f"timing_tables: error: {message} (see --help)", file=sys.stderr)
-        sys.exit(2)
-
-
 def main(argv=None):
-    p = Parser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
-               epilog="\n\n".join(__doc__.split("\n\n")[1:]))
-    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
+    return safe_io.run("timing_tables", body, sys.argv[1:] if argv is None else argv)
+
+
+def body(argv):
+    p = safe_io.ArgumentParser(description=__doc__.split("\n\n")[0],
+                               formatter_class=argparse.RawDescriptionHelpFormatter, epilog="\n\n".join(__doc__.split("\n\n")[1:]))
+    sub = p.add_subparsers(dest="command", required=True, parser_class=safe_io.ArgumentParser)
     a = sub.add_parser("microbench-vs-sweep", help="a microbenchmark JSON beside sweeps of the same frames")
     a.add_argument("baseline")
     a.add_argument("sweeps", nargs="+")
@@ -159,26 +160,19 @@ def main(argv=None):
     b.add_argument("--backend")
     b.add_argument("--out")
     args = p.parse_args(argv)
+    if args.out and os.path.lexists(args.out):
+        raise safe_io.ScriptError(f"{args.out} exists; not overwritten")
     try:
         if args.command == "microbench-vs-sweep":
             text = microbench_vs_sweep(args.baseline, args.sweeps)
         else:
             text = variants(args.attribute, args.files, args.backend)
     except TableError as e:
-        print(f"timing_tables: error: {e}", file=sys.stderr)
-        return 2
+        raise safe_io.ScriptError(str(e))
     if args.out:
-        if os.path.exists(args.out):
-            print(f"timing_tables: error: {args.out} exists; not overwritten", file=sys.stderr)
-            return 2
-        try:
-            with open(args.out, "x", encoding="utf-8") as f:
-                f.write(text)
-        except OSError as e:
-            print(f"timing_tables: error: {args.out}: cannot write: {e.strerror or e}", file=sys.stderr)
-            return 2
+        safe_io.write_text(args.out, text)
     else:
-        sys.stdout.write(text)
+        safe_io.write_stdout(text)
     return 0
 
 

@@ -265,7 +265,7 @@ class Gate(unittest.TestCase):
     def test_malformed_file_is_a_clear_one_line_error(self):
         for name, what in (("malformed.json", "not valid JSON"),
                            ("not_benchmark.json", "not a Google Benchmark JSON file"),
-                           ("does_not_exist.json", "cannot read")):
+                           ("does_not_exist.json", "no such file")):
             rc, out, err = run_gate_process(fixture("baseline.json"), fixture(name))
             self.assertEqual(rc, 2, (name, out, err))
             self.assertEqual(len(err.strip().splitlines()), 1, err)

@@ -19,6 +19,7 @@ import contextlib
 import os
 import resource
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
@@ -60,16 +61,21 @@ def run(script, *args, preexec_fn=None, stdout=subprocess.PIPE, timeout=TIMEOUT)
 
 
 def tree(folder):
-    """Every file and folder under `folder`, hidden ones too: {relative path: bytes, or None for a
-    folder}; {} if it does not exist."""
+    """Every file and folder under `folder`, hidden ones too: {relative path: bytes of a regular
+    file, None for a folder, the file type of anything else (never opened: a FIFO would block)};
+    {} if it does not exist."""
     out = {}
     for dirpath, dirnames, filenames in os.walk(folder):
         for d in dirnames:
             out[os.path.relpath(os.path.join(dirpath, d), folder)] = None
         for name in filenames:
             p = os.path.join(dirpath, name)
-            with open(p, "rb") as f:
-                out[os.path.relpath(p, folder)] = f.read()
+            mode = os.lstat(p).st_mode
+            if stat.S_ISREG(mode):
+                with open(p, "rb") as f:
+                    out[os.path.relpath(p, folder)] = f.read()
+            else:
+                out[os.path.relpath(p, folder)] = stat.S_IFMT(mode)
     return out
 
 

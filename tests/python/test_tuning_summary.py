@@ -17,6 +17,7 @@ SCRIPT = os.path.join(SCRIPTS, "tuning_summary.py")
 
 def write_run(path, name, integrator, n, **attrs):
     with h5py.File(path, "a") as f:
+        f.attrs["schema_version"] = 1  # as every springbench sweep file has it
         g = f.require_group(f"runs/{name}/{integrator}/{n}")
         for k, v in attrs.items():
             g.attrs[k] = v
