@@ -23,8 +23,7 @@ import io
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import safe_io  # noqa: E402
+import safe_io
 
 DETAILS = [("Duration", "GPU Speed Of Light Throughput", "Duration"),
            ("SM %", "GPU Speed Of Light Throughput", "Compute (SM) Throughput"),
@@ -213,6 +212,9 @@ def main(argv):
 
 
 def body(argv):
+    if argv and argv[0] in ("-h", "--help"):
+        safe_io.write_stdout(__doc__)
+        return 0
     if not argv or argv == ["--mix"]:
         raise Bad("usage: " + __doc__.strip().splitlines()[2].strip())
     if argv[0] == "--mix":

@@ -45,9 +45,10 @@ import math
 import os
 import sys
 
-import numpy as np
-
 import safe_io
+
+safe_io.require("perf_gate", "numpy")
+import numpy as np  # noqa: E402
 
 EXIT_OK = 0
 EXIT_REGRESSION = 1

@@ -11,18 +11,18 @@ other file in DIR. Needs Debian's python3-h5py, python3-numpy and python3-matplo
 (/usr/bin/python3; the python3 first on PATH may lack them).
 """
 import argparse
-import os
 import sys
 
-import h5py
-import matplotlib
+import safe_io
+from safe_io import ScriptError
+
+safe_io.require("plot_agreement", "numpy", "h5py", "matplotlib")
+import h5py  # noqa: E402
+import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-
-import safe_io  # noqa: E402
-from safe_io import ScriptError  # noqa: E402
 
 # The files plot_agreement.py wrote into its output folder, one a line: it replaces only those.
 MANIFEST = ".plot_agreement_files"

@@ -29,13 +29,9 @@ this file is its command and keeps the names other scripts and the tests use (re
 
 import sys
 
-try:
-    import numpy  # noqa: F401
-    import h5py  # noqa: F401
-    import matplotlib  # noqa: F401
-except ImportError as e:  # pragma: no cover - depends on the interpreter
-    sys.exit(f"report.py: {e}: run it with /usr/bin/python3 (Debian's python3-numpy, python3-h5py, "
-             "python3-matplotlib)")
+import safe_io
+
+safe_io.require("report.py", "numpy", "h5py", "matplotlib")
 
 from springbench_report.common import *  # noqa: E402,F401,F403
 from springbench_report.files import *  # noqa: E402,F401,F403

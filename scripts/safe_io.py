@@ -15,6 +15,7 @@ Standard library only: perf_gate.py and ncu_summary.py run without numpy.
 
 import argparse
 import errno
+import importlib
 import os
 import signal
 import stat
@@ -38,6 +39,18 @@ class ScriptError(Exception):
         self.status = status
 
 
+def require(prog, *modules):
+    """Imports the modules a script needs from Debian's packages; where this interpreter lacks
+    one (the python3 first on PATH may), one line and exit 2."""
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError as e:
+            print(f"{prog}: error: {e}: run it with /usr/bin/python3 (Debian's python3-numpy, python3-h5py, "
+                  "python3-matplotlib)", file=sys.stderr)
+            sys.exit(USAGE)
+
+
 class ArgumentParser(argparse.ArgumentParser):
     """argparse whose errors are one line (a ScriptError, exit 2) instead of usage and message."""
 
@@ -58,19 +71,28 @@ def kind_of(mode):
     return "not a file"
 
 
-def check_input(path, what=""):
-    """Refuses (ScriptError) unless path is a regular file or a link to one, before anything opens
-    it. `what` names the option ("--notes") in the message."""
+def check_type(path, what, is_type, wanted, missing):
+    """Refuses (ScriptError) unless path (or what a link names) passes is_type (stat.S_ISREG,
+    stat.S_ISDIR), before anything opens it: "<what> <path>: a FIFO, not <wanted>"."""
     label = f"{what} {path}" if what else path
     try:
         st = os.stat(path)
     except (FileNotFoundError, NotADirectoryError):
-        raise ScriptError(f"{label}: no such file")
+        raise ScriptError(f"{label}: {missing}")
     except OSError as e:
         raise ScriptError(f"{label}: cannot read: {reason(e)}")
-    if not stat.S_ISREG(st.st_mode):
-        raise ScriptError(f"{label}: {kind_of(st.st_mode)}, not a regular file")
-    return st
+    if not is_type(st.st_mode):
+        raise ScriptError(f"{label}: {kind_of(st.st_mode)}, not {wanted}")
+
+
+def check_input(path, what=""):
+    """Refuses unless path is a regular file; `what` names the option ("--notes") in the message."""
+    check_type(path, what, stat.S_ISREG, "a regular file", "no such file")
+
+
+def check_folder(path, what=""):
+    """Refuses unless path is a folder."""
+    check_type(path, what, stat.S_ISDIR, "a folder", "no such folder")
 
 
 def read_text(path, what=""):
@@ -84,19 +106,6 @@ def read_text(path, what=""):
         raise ScriptError(f"{label}: not UTF-8 text (byte {e.start})")
     except OSError as e:
         raise ScriptError(f"{label}: cannot read: {reason(e)}")
-
-
-def check_folder(path, what=""):
-    """Refuses (ScriptError) unless path is an existing folder."""
-    label = f"{what} {path}" if what else path
-    try:
-        st = os.stat(path)
-    except (FileNotFoundError, NotADirectoryError):
-        raise ScriptError(f"{label}: no such folder")
-    except OSError as e:
-        raise ScriptError(f"{label}: cannot read: {reason(e)}")
-    if not stat.S_ISDIR(st.st_mode):
-        raise ScriptError(f"{label}: {kind_of(st.st_mode)}, not a folder")
 
 
 def write_error(path, e):
@@ -190,6 +199,8 @@ class OutputFolder:
         self.names = []  # the files of this run, in the order written: the new manifest
         self.temps = {}  # rel -> temporary file
         self.created = []  # folders this run made, parents first
+        if not path:
+            raise ScriptError(f"{what}: the path is empty")
         try:
             st = os.stat(path)
         except (FileNotFoundError, NotADirectoryError):

@@ -26,12 +26,14 @@ import argparse
 import os
 import sys
 
-import numpy as np
-
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import safe_io  # noqa: E402
+
+safe_io.require("timing_tables", "numpy", "h5py")
+import numpy as np  # noqa: E402
+
 import perf_gate  # noqa: E402
 import report  # noqa: E402
-import safe_io  # noqa: E402
 
 
 class TableError(Exception):

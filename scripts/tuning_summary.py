@@ -11,13 +11,12 @@ the build's tuning where its cuda_variant names one. Every number is read from t
 Exit status 0; 2 with one line on stderr for a file that is not a readable springbench sweep (not
 a regular file, not HDF5, no schema_version attribute, damaged or missing a run's attribute).
 """
-import os
 import sys
 
-import h5py
+import safe_io
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import safe_io  # noqa: E402
+safe_io.require("tuning_summary", "h5py")
+import h5py  # noqa: E402
 
 
 class SummaryError(safe_io.ScriptError):

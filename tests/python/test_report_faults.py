@@ -125,15 +125,18 @@ class Case(unittest.TestCase):
         self.assertEqual(partial, [], f"partial files left in {folder}")
 
 
-@unittest.skipIf(BINARY is None, "springbench is not built (set SPRINGBENCH_BINARY)")
-class ReportFaults(Case):
+class WithInput(Case):
+    """A class's input file, made once by the built springbench (make_input: the command with
+    the file's path last), and a fresh folder for each test."""
+
     @classmethod
     def setUpClass(cls):
         cls.tmp = tempfile.mkdtemp(prefix="report_faults_")
-        cls.sweep = os.path.join(cls.tmp, "sweep.h5")
-        subprocess.run([BINARY, "run", "--render", "off", "--backend", "cpu_naive,cpu_omp", "--grid", "8",
-                        "--frames", "4", "--warmup", "1", "--threads", "2", "--quiet", "--out", cls.sweep],
-                       check=True, stdout=subprocess.DEVNULL, timeout=TIMEOUT)
+        cls.input = os.path.join(cls.tmp, "input.h5")
+        subprocess.run([BINARY, *cls.make_input, cls.input], check=True, capture_output=True, timeout=TIMEOUT)
+        # matplotlib's first import on a machine builds its font cache and says so on stderr: done
+        # here, not in a child under a file-size limit.
+        subprocess.run([PYTHON, "-c", "import matplotlib.pyplot"], check=True, capture_output=True, timeout=TIMEOUT)
 
     @classmethod
     def tearDownClass(cls):
@@ -141,6 +144,16 @@ class ReportFaults(Case):
 
     def setUp(self):
         self.dir = tempfile.mkdtemp(dir=self.tmp)
+
+
+@unittest.skipIf(BINARY is None, "springbench is not built (set SPRINGBENCH_BINARY)")
+class ReportFaults(WithInput):
+    make_input = ["run", "--render", "off", "--backend", "cpu_naive,cpu_omp", "--grid", "8", "--frames", "4",
+                  "--warmup", "1", "--threads", "2", "--quiet", "--out"]
+
+    @property
+    def sweep(self):
+        return self.input
 
     def report(self, *args, **kw):
         return run(REPORT_PY, self.sweep, *args, **kw)
@@ -320,24 +333,27 @@ class ReportFaults(Case):
         for args in ([], [self.sweep], [self.sweep, "--out", self.dir, "--no-such-option"]):
             with self.subTest(args=args):
                 self.assert_refused(run(REPORT_PY, *args), 2, "see --help")
-        self.assertEqual(tree(self.dir), {})
+        self.assert_refused(run(REPORT_PY, self.sweep, "--out", ""), 2, "--out: the path is empty")
+        paper = os.path.join(self.dir, "paper.csv")
+        with open(paper, "w") as f:
+            f.write("table,grid\n1,x\n")
+        self.assert_refused(run(REPORT_PY, self.sweep, "--paper", paper, "--out", os.path.join(self.dir, "r")), 2,
+                            "--paper", "not a table of the paper's numbers")
+        notes = os.path.join(self.dir, "notes.md")
+        with open(notes, "wb") as f:
+            f.write(b"\xff\xfe not text")
+        self.assert_refused(run(REPORT_PY, self.sweep, "--notes", notes, "--out", os.path.join(self.dir, "r")), 2,
+                            "--notes", "not UTF-8 text")
+        self.assertEqual(sorted(tree(self.dir)), ["notes.md", "paper.csv"])
 
 
 @unittest.skipIf(BINARY is None, "springbench is not built (set SPRINGBENCH_BINARY)")
-class PlotAgreementFaults(Case):
-    @classmethod
-    def setUpClass(cls):
-        cls.tmp = tempfile.mkdtemp(prefix="plot_agreement_faults_")
-        cls.agree = os.path.join(cls.tmp, "agree.h5")
-        subprocess.run([BINARY, "agree", "--backend", "cpu_naive", "--integrator", "rk4", "--grid", "8",
-                        "--frames", "10", "--out", cls.agree], check=True, capture_output=True, timeout=TIMEOUT)
+class PlotAgreementFaults(WithInput):
+    make_input = ["agree", "--backend", "cpu_naive", "--integrator", "rk4", "--grid", "8", "--frames", "10", "--out"]
 
-    @classmethod
-    def tearDownClass(cls):
-        shutil.rmtree(cls.tmp, ignore_errors=True)
-
-    def setUp(self):
-        self.dir = tempfile.mkdtemp(dir=self.tmp)
+    @property
+    def agree(self):
+        return self.input
 
     def plot(self, *args, **kw):
         return run(PLOT_PY, self.agree, *args, **kw)

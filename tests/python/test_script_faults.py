@@ -3,8 +3,9 @@
 faults (unittest; CTest runs this file with /usr/bin/python3): a FIFO or a folder as an input (the
 child has a timeout, so that a script that blocks on the FIFO fails the test instead of hanging
 it), a file-size limit (RLIMIT_FSIZE in the child) while an output is written, a full standard
-output (/dev/full). Each: the exit status, exactly one line on stderr, no traceback, no partial
-file, a file that was there before byte for byte as it was."""
+output (/dev/full); and every script that needs numpy, h5py or matplotlib run by an interpreter
+without them. Each: the exit status, exactly one line on stderr, no traceback, no partial file,
+a file that was there before byte for byte as it was."""
 
 import os
 import shutil
@@ -17,7 +18,7 @@ import h5py
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from test_report_faults import BINARY, SCRIPTS, TIMEOUT, Case, file_size_limit, run, tree  # noqa: E402
+from test_report_faults import BINARY, PYTHON, SCRIPTS, TIMEOUT, Case, file_size_limit, run, tree  # noqa: E402
 
 GATE = os.path.join(SCRIPTS, "perf_gate.py")
 TABLES = os.path.join(SCRIPTS, "timing_tables.py")
@@ -122,6 +123,17 @@ class NcuSummary(Faults):
 
     def test_full_standard_output(self):
         self.assert_refused(self.full_stdout(NCU, self.folder), 1, "cannot write to standard output")
+
+
+class WrongInterpreter(Case):
+    def test_one_line_naming_the_interpreter(self):
+        # python3 -S: no site packages, so no numpy, h5py or matplotlib, as in an interpreter without
+        # Debian's packages.
+        for script in ("report.py", "plot_agreement.py", "perf_gate.py", "timing_tables.py", "tuning_summary.py"):
+            with self.subTest(script=script):
+                p = subprocess.run([PYTHON, "-S", os.path.join(SCRIPTS, script), "--help"], capture_output=True,
+                                   text=True, timeout=TIMEOUT)
+                self.assert_refused(p, 2, "No module named", "run it with /usr/bin/python3")
 
 
 if __name__ == "__main__":
