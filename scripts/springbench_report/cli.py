@@ -11,7 +11,8 @@ from safe_io import OutputFolder
 from .common import (agreement_section, DEFAULT_PAPER_CSV, PASSTHROUGH_LABEL, ReportError, TABLE1, TABLE2, TABLE2_EXTRA,
     grid_name, md_escape)
 from .files import load, load_paper, load_scaling
-from .tables import (scaling_topology, bandwidth_table, cpu_bandwidth_table, cpu_setup_text, passthrough_values,
+from .tables import (scaling_topology, bandwidth_table, cpu_bandwidth_table, cpu_setup_text, diagnostics_section,
+    passthrough_values,
     render_path_table, renderers_section, roofline_section, runs_table, scaling_table, table1, table2, table3)
 from .plots import plot_backends, plot_integrators, plot_render_paths, plot_sim_render
 from .snapshots import snapshots
@@ -177,9 +178,12 @@ def write_files(args, argv, out, notes_text, paper, data, sections, scaling):
         md.append(save(st, "thread_scaling.csv"))
     else:
         md.append("_No thread-scaling files were given (`--scaling FILE.h5`, one `springbench run --threads T` sweep "
-                  "per thread count; `scripts/device_session.sh cpu` makes them)._\n")
+                  "per thread count; `scripts/gpu_session.sh cpu` makes them)._\n")
 
     md.append(roofline_section(data, save))
+    diagnostics = diagnostics_section(data, save)
+    if diagnostics:
+        md.append(diagnostics)
 
     md.append("## Table 3: the integrators\n")
     md.append("The paper timed the five integrators on transform feedback only, so the paper's numbers stand beside "

@@ -296,7 +296,7 @@ def read_runs(f, source, problems):
                         continue
                 data = {}
                 names = set(g)  # listed first: a damaged group raises here rather than looking empty
-                for metric in Run.METRICS:
+                for metric in Run.METRICS + ("diagnostics",):
                     if f"{metric}_ms" in names and isinstance(g[f"{metric}_ms"], h5py.Dataset):
                         data[metric] = np.asarray(g[f"{metric}_ms"][()], dtype=np.float64).reshape(-1)
                 sweep = source.sweeps.get(attrs.get("sweep"))

@@ -402,6 +402,39 @@ def pass_cost_lines(data, single="explicit_euler", bound=1.3):
     return lines
 
 
+def diagnostics_section(data, save):
+    """What the diagnostics cost per checked frame, apart from sim_ms, where the runs recorded it
+    (`diagnostics_ms`); nothing for inputs from before it was recorded."""
+    runs = [data.runs[k] for k in sorted(data.runs, key=lambda k: (label_key(k[0]), integrator_key(k[1]), k[2]))
+            if "diagnostics" in data.runs[k].data]
+    if not runs:
+        return ""
+    t = Table(["backend", "integrator", "N", "diagnostics", "every", "checks", "median ms per check", "median sim ms",
+               "check over sim"],
+              ["backend", "integrator", "grid", "diagnostics", "diagnostics_every", "checks", "median_diagnostics_ms",
+               "median_sim_ms", "diagnostics_over_sim"])
+    for run in runs:
+        warmup = number(run.attrs.get("warmup")) or 0
+        cost = run.data["diagnostics"][int(warmup):]
+        cost = cost[np.isfinite(cost)]
+        where = str(run.attrs.get("diagnostics") or "host").split(":")[0]
+        every = run.attrs.get("diagnostics_every")
+        med = float(np.median(cost)) if cost.size else None
+        sim = run.stats["sim"][0] if run.ok and "sim" in run.stats else None
+        over = med / sim if med is not None and sim else None
+        t.add([run.label, run.integrator, grid_name(run.n), where, str(every), str(cost.size), fmt_ms(med), fmt_ms(sim),
+               fmt_ratio(over)],
+              [run.label, run.integrator, str(run.n), where, str(every), str(cost.size), csv_num(med), csv_num(sim),
+               csv_num(over)])
+    out = ["## Diagnostics\n",
+           "The energies, the largest displacement and the divergence check, every `diagnostics_every` frames and at "
+           "the last: on the device (the GPU backends reduce the state where it lives; 32 bytes come back) or on the "
+           "host (after a download of the state). Their cost is the host's time for one check (`diagnostics_ms`), "
+           "outside `sim_ms`; medians over the measured frames' checks.\n",
+           t.markdown(), save(t, "diagnostics.csv")]
+    return "\n".join(out)
+
+
 def roofline_section(data, save):
     t = roofline_table(data)
     out = ["## Roofline of the GPU runs\n"]

@@ -1137,3 +1137,45 @@ class CommandLine(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+class DiagnosticsCost(unittest.TestCase):
+    """The Diagnostics section: where each run's diagnostics ran and their median cost per checked
+    frame (warm-up and unchecked frames left out), only for inputs that recorded it."""
+
+    def test_section_and_csv(self):
+        with tempfile.TemporaryDirectory() as d:
+            h5 = os.path.join(d, "diag.h5")
+            nan = float("nan")
+            write_file(h5, [])
+            with h5py.File(h5, "a") as f:
+                write_run(f, "cuda_naive", "explicit_euler", 64, [9.0, 9.0, 1.0, 1.0, 1.0, 1.0], warmup=2,
+                          attrs={"diagnostics": "device: a CUDA reduction", "diagnostics_every": 2})
+                f["runs/cuda_naive/explicit_euler/64/diagnostics_ms"] = [5.0, nan, 0.5, nan, 0.25, 0.125]
+                write_run(f, "cpu_naive", "explicit_euler", 64, [3.0, 3.0, 2.0, 2.0, 2.0, 2.0], warmup=2,
+                          attrs={"diagnostics": "host: downloaded", "diagnostics_every": 1})
+                f["runs/cpu_naive/explicit_euler/64/diagnostics_ms"] = [7.0, 7.0, 1.0, 3.0, 2.0, 4.0]
+            out = os.path.join(d, "rep")
+            p = subprocess.run([PYTHON, REPORT_PY, h5, "--out", out], capture_output=True, text=True)
+            self.assertEqual(p.returncode, 0, p.stderr)
+            rows = {r["backend"]: r for r in read_csv(os.path.join(out, "diagnostics.csv"))}
+            self.assertEqual(rows["cuda_naive"]["diagnostics"], "device")
+            self.assertEqual(rows["cuda_naive"]["checks"], "3")
+            self.assertEqual(num(rows["cuda_naive"]["median_diagnostics_ms"]), 0.25)
+            self.assertEqual(num(rows["cuda_naive"]["median_sim_ms"]), 1.0)
+            self.assertEqual(rows["cpu_naive"]["diagnostics"], "host")
+            self.assertEqual(num(rows["cpu_naive"]["median_diagnostics_ms"]), 2.5)
+            self.assertEqual(num(rows["cpu_naive"]["diagnostics_over_sim"]), 1.25)
+            with open(os.path.join(out, "REPORT.md")) as f:
+                self.assertIn("## Diagnostics", f.read())
+
+    def test_no_section_without_the_dataset(self):
+        with tempfile.TemporaryDirectory() as d:
+            h5 = os.path.join(d, "old.h5")
+            write_file(h5, [dict(label="cpu_naive", integrator="explicit_euler", n=64, sim=[1.0, 1.0, 1.0])])
+            out = os.path.join(d, "rep")
+            p = subprocess.run([PYTHON, REPORT_PY, h5, "--out", out], capture_output=True, text=True)
+            self.assertEqual(p.returncode, 0, p.stderr)
+            self.assertFalse(os.path.exists(os.path.join(out, "diagnostics.csv")))
+            with open(os.path.join(out, "REPORT.md")) as f:
+                self.assertNotIn("## Diagnostics", f.read())
