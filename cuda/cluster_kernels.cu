@@ -5,7 +5,7 @@
 // (kernel_math.hpp).
 #include <cooperative_groups.h>
 
-#include "backends/cuda_common/cuda_check.hpp"
+#include "cuda_check.hpp"
 #include "cluster.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"

@@ -2,7 +2,7 @@
 // nodes per pass (cuda/fused.hpp, whose fused_block the host emulation runs too). One kernel per
 // integrator: the substep schedule and each pass's kind are then known when it is compiled.
 // Compiled exact and, through fused_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
-#include "backends/cuda_common/cuda_check.hpp"
+#include "cuda_check.hpp"
 #include "fused.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"

@@ -12,7 +12,7 @@
 
 #include <cuda_runtime.h>
 
-#include "backends/cuda_common/cuda_check.hpp"
+#include "cuda_check.hpp"
 #include "core/integrators.hpp"
 #include "node_pass.hpp"
 

@@ -4,7 +4,7 @@
 // SMs nearly empty and one thread's chain of springs is the pass's time. The frozen approximations
 // evaluate a node's forces at several of its own states and keep cuda_naive's thread per node.
 // Compiled exact and, through lanes_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
-#include "backends/cuda_common/cuda_check.hpp"
+#include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"

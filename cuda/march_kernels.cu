@@ -4,7 +4,7 @@
 // The frozen approximations evaluate a node's forces at several of its own states and keep the
 // per-node path (naive_thread). Compiled exact and, through march_kernels_fast.cu, with
 // --use_fast_math (kernel_math.hpp).
-#include "backends/cuda_common/cuda_check.hpp"
+#include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"

@@ -2,7 +2,7 @@
 // whole work is naive_thread (cuda/node_pass.hpp), which the host emulation runs too.
 // Compiled twice: exact (-fmad=false, IEEE division and square root) and, through
 // naive_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
-#include "backends/cuda_common/cuda_check.hpp"
+#include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"

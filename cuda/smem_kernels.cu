@@ -3,7 +3,7 @@
 // the block from them. The three steps are smem_stage_thread, smem_springs_thread and
 // smem_compute_thread (cuda/tile.hpp), which the host emulation runs too. Compiled exact and,
 // through smem_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
-#include "backends/cuda_common/cuda_check.hpp"
+#include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"

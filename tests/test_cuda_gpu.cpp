@@ -26,7 +26,7 @@
 #if SPRINGBENCH_HAVE_CUDA
 #include <cuda_runtime_api.h>
 
-#include "backends/cuda_common/cuda_check.hpp"
+#include "cuda/cuda_check.hpp"
 #include "backends/cuda_common/external_interop.hpp"
 #include "cuda/kernels.hpp"
 #endif

@@ -4,7 +4,7 @@
 if(SPRINGBENCH_HAVE_CUDA)
   target_sources(springbench_backends PRIVATE
     ${CMAKE_CURRENT_SOURCE_DIR}/cuda_backend.cpp
-    ${CMAKE_CURRENT_SOURCE_DIR}/cuda_check.cpp
+    ${PROJECT_SOURCE_DIR}/cuda/cuda_check.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/cuda_device.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/gl_interop.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/external_interop.cpp

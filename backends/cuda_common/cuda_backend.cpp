@@ -8,10 +8,10 @@
 #include <vector>
 
 #include "cuda/cluster.hpp"
+#include "cuda/cuda_check.hpp"
 #include "cuda/pass_schedule.hpp"
 #include "cuda/raster.hpp"
 #include "cuda/state_layout.hpp"
-#include "cuda_check.hpp"
 #include "cuda_device.hpp"
 #include "device_memory.hpp"
 #include "external_interop.hpp"

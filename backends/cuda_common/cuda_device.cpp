@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "core/environment.hpp"
-#include "cuda_check.hpp"
+#include "cuda/cuda_check.hpp"
 #include "device_memory.hpp"
 
 #ifndef SB_CUDA_ARCHITECTURES

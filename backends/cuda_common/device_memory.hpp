@@ -6,7 +6,7 @@
 #include <string>
 #include <utility>
 
-#include "cuda_check.hpp"
+#include "cuda/cuda_check.hpp"
 
 namespace sb {
 namespace gpu {

@@ -6,7 +6,7 @@
 #include <map>
 #include <utility>
 
-#include "cuda_check.hpp"
+#include "cuda/cuda_check.hpp"
 #include "gl_interop.hpp"
 
 // Built with the GL code and Vulkan's exporter (backends/gl_common/CMakeLists.txt).

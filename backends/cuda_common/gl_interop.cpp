@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "cuda_check.hpp"
+#include "cuda/cuda_check.hpp"
 
 #ifndef SB_CUDA_GL_INTEROP
 #define SB_CUDA_GL_INTEROP 1
