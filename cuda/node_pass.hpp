@@ -2,7 +2,7 @@
 // GPU and the host emulation (cuda/host_emulation.hpp) calls the very same code on the CPU, so CI
 // can check the kernels' logic against cpu_naive without a GPU.
 //
-// State layout (the CPU simulator's, backends/cpu/cpu_simulator.hpp): float4 positions with the
+// State layout (the CPU simulator's, core/cpu_simulator.hpp): float4 positions with the
 // mass slot in w (-1 for pinned nodes), float4 velocities (w = 0; for Verlet the slot holds x_prev
 // and w the mass slot again), row-major, node (ix, iy) at iy * n + ix. Every pass reads its inputs
 // and writes separate outputs (ping-pong), except the RK4 accumulators, which each node reads and

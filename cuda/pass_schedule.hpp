@@ -1,6 +1,6 @@
 // Which passes a substep runs and over which buffers, shared by the CUDA backends and the host
 // emulation so that both run the same schedule: the CPU simulator's buffer handling
-// (backends/cpu/cpu_simulator.hpp), pass for pass.
+// (core/cpu_simulator.hpp), pass for pass.
 //
 //   one-pass methods and Verlet: (pos, vel) -> (pos_out, vel_out)
 //   midpoint: (pos, vel) -> stage[0]; stage[0] + (pos, vel) -> (pos_out, vel_out)

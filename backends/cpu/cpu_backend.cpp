@@ -11,7 +11,7 @@
 
 #include "backends/registry_entries.hpp"
 #include "core/backend.hpp"
-#include "cpu_simulator.hpp"
+#include "core/cpu_simulator.hpp"
 #include "host_triad.hpp"
 #include "simd_simulator.hpp"
 

@@ -11,7 +11,7 @@
 #include <random>
 #include <sstream>
 
-#include "backends/cpu/cpu_simulator.hpp"
+#include "core/cpu_simulator.hpp"
 #include "core/environment.hpp"
 #include "core/h5.hpp"
 #include "sweep.hpp"

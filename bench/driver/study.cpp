@@ -9,7 +9,7 @@
 #include <sstream>
 
 #include "agree.hpp"
-#include "backends/cpu/cpu_simulator.hpp"
+#include "core/cpu_simulator.hpp"
 #include "core/environment.hpp"
 #include "sweep.hpp"
 

@@ -1,14 +1,16 @@
-// The CPU implementation of every integrator: state arrays in float4 layout and one loop per pass
-// over the grid that calls the physics core per node. cpu_naive runs the loops on one thread,
-// cpu_omp splits the rows over OpenMP threads; each node gathers from its neighbours and writes
-// only itself (no atomics, no reductions), so both give the same bits.
+// The reference implementation of every integrator on the CPU: state arrays in float4 layout and
+// one loop per pass over the grid that calls the physics core per node. cpu_naive runs it on one
+// thread in float32, cpu_f64 in float64 with the rows split over OpenMP threads; each node gathers
+// from its neighbours and writes only itself (no atomics, no reductions), so any thread count gives
+// the same bits. It is part of core because `springbench agree` and `study` run it directly as
+// their float64 model (and perturb its state between frames), not through a backend.
 #pragma once
 
 #include <cstddef>
 #include <vector>
 
-#include "core/model.hpp"
-#include "core/physics.hpp"
+#include "model.hpp"
+#include "physics.hpp"
 
 namespace sb {
 
