@@ -16,7 +16,7 @@ target_sources(springbench_backends PRIVATE
   ${CMAKE_CURRENT_SOURCE_DIR}/gl_context.cpp ${CMAKE_CURRENT_SOURCE_DIR}/gl_util.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/gl_renderer.cpp ${CMAKE_CURRENT_SOURCE_DIR}/gl_state.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/png_writer.cpp ${CMAKE_CURRENT_SOURCE_DIR}/gl_external.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/mesh_geometry.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/mesh_geometry.cpp ${CMAKE_CURRENT_SOURCE_DIR}/compute_dispatch.cpp
   $<TARGET_OBJECTS:springbench_embedded_shaders>)
 target_link_libraries(springbench_backends PUBLIC OpenGL::OpenGL OpenGL::EGL GLEW::GLEW)
 

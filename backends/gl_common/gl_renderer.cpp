@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include "backends/gl_compute/gl_compute.hpp"
 #include "backends/registry_entries.hpp"
 #include "gl_context.hpp"
 #include "mesh_geometry.hpp"

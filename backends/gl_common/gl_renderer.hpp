@@ -23,7 +23,7 @@
 #include <utility>
 #include <vector>
 
-#include "backends/gl_compute/gl_compute.hpp"
+#include "compute_dispatch.hpp"
 #include "core/backend.hpp"
 #include "gl_util.hpp"
 
