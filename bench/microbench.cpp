@@ -39,7 +39,7 @@
 #include <string>
 #include <vector>
 
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 #include "bench/driver/cli_parse.hpp"
 #include "bench/scalar_reference.hpp"
 #include "core/backend.hpp"

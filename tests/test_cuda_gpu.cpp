@@ -16,7 +16,7 @@
 #include <memory>
 #include <string>
 
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 #include "core/backend.hpp"
 #include "core/h5.hpp"
 #include "cuda/host_emulation.hpp"

@@ -9,7 +9,7 @@
 #include <omp.h>
 #endif
 
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 #include "core/backend.hpp"
 #include "core/cpu_simulator.hpp"
 #include "host_triad.hpp"

@@ -6,7 +6,7 @@
 // kernel is cuda/cluster_kernels.cu, its per-thread functions cuda/cluster.hpp; the backend code it
 // shares with the other CUDA backends is backends/cuda_common.
 #include "backends/cuda_common/cuda_backend.hpp"
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 
 namespace sb {
 

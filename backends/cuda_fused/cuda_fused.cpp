@@ -4,7 +4,7 @@
 // cpu_naive. The kernel is cuda/fused_kernels.cu, its phases cuda/fused.hpp; the backend code it
 // shares with cuda_naive and cuda_smem is backends/cuda_common.
 #include "backends/cuda_common/cuda_backend.hpp"
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 
 namespace sb {
 

@@ -4,7 +4,7 @@
 // cuda/lanes_kernels.cu, its thread program cuda/lanes.hpp; the backend code it shares with the
 // other CUDA backends is backends/cuda_common.
 #include "backends/cuda_common/cuda_backend.hpp"
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 
 namespace sb {
 

@@ -4,7 +4,7 @@
 // Bit-identical to cpu_naive. The kernel is cuda/march_kernels.cu, its warp program cuda/march.hpp;
 // the backend code it shares with the other CUDA backends is backends/cuda_common.
 #include "backends/cuda_common/cuda_backend.hpp"
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 
 namespace sb {
 

@@ -2,7 +2,7 @@
 // straight from global memory (through the caches). The kernel is cuda/naive_kernels.cu; the
 // backend code it shares with cuda_smem is backends/cuda_common.
 #include "backends/cuda_common/cuda_backend.hpp"
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 
 namespace sb {
 

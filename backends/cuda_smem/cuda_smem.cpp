@@ -4,7 +4,7 @@
 // cuda/smem_kernels.cu, its staging cuda/tile.hpp; the backend code it shares with cuda_naive is
 // backends/cuda_common.
 #include "backends/cuda_common/cuda_backend.hpp"
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 
 namespace sb {
 

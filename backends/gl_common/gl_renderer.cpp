@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 #include "gl_context.hpp"
 #include "mesh_geometry.hpp"
 #include "png_writer.hpp"

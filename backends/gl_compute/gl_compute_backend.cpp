@@ -25,7 +25,7 @@
 #include "backends/gl_common/gl_renderer.hpp"
 #include "backends/gl_common/gl_state.hpp"
 #include "backends/gl_common/gl_util.hpp"
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 #include "core/backend.hpp"
 
 namespace sb {

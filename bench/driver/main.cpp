@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 #include "core/environment.hpp"
 #include "core/h5.hpp"
 #include "agree.hpp"

@@ -14,7 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "backends/registry_entries.hpp"
+#include "backends/registry.hpp"
 #include "core/environment.hpp"
 #include "core/h5.hpp"
 #include "core/results_file.hpp"
