@@ -1,15 +1,16 @@
 // The registry: every backend springbench knows of, in the order `list` and sweeps use.
 // A new backend adds its folder under backends/ and one line here.
-#include <fstream>
-#include <sstream>
-
-#include "registry_entries.hpp"
+#include "registry.hpp"
 
 #ifndef SPRINGBENCH_HAVE_GL
 #define SPRINGBENCH_HAVE_GL 0
 #endif
 #ifndef SPRINGBENCH_HAVE_CUDA
 #define SPRINGBENCH_HAVE_CUDA 0
+#endif
+
+#if SPRINGBENCH_HAVE_GL
+#include "backends/gl_common/gl_renderer.hpp"
 #endif
 
 namespace sb {
@@ -54,13 +55,13 @@ const std::vector<BackendEntry>& backend_registry() {
   return entries;
 }
 
-#if !SPRINGBENCH_HAVE_GL
-std::unique_ptr<Renderer> create_renderer(const BackendOptions&) { throw BackendError(std::string("no renderer: ") + kNoGl); }
+std::unique_ptr<Renderer> create_renderer(const BackendOptions& options) {
+#if SPRINGBENCH_HAVE_GL
+  return std::make_unique<GlRenderer>(options);
+#else
+  (void)options;
+  throw BackendError(std::string("no renderer: ") + kNoGl);
 #endif
-
-std::string renderer_name_problem(const std::string& name) {
-  if (name == "points" || name == "compute" || name == "cuda") return "";
-  return "--renderer: '" + name + "' is not points, compute or cuda";
 }
 
 Availability probe_backend(const BackendEntry& entry, const BackendOptions& options) {
@@ -82,15 +83,6 @@ std::vector<std::pair<const BackendEntry*, Availability>> probe_every_backend(co
   return out;
 }
 
-std::string run_label(const BackendEntry& entry, const BackendOptions& options) {
-  std::string label = entry.name;
-  if (options.render) {
-    if (entry.honours_render_path && options.render_path != "interop") label += "+" + options.render_path;
-    if (options.renderer != "points") label += "+" + options.renderer;
-  }
-  return label + (entry.variant_suffix ? entry.variant_suffix(options) : "");
-}
-
 BackendEntry unbuilt_backend(const std::string& name, const std::string& description, const std::string& reason) {
   BackendEntry e;
   e.name = name;
@@ -99,29 +91,6 @@ BackendEntry unbuilt_backend(const std::string& name, const std::string& descrip
   e.probe = [reason](const BackendOptions&) { return Availability{false, reason}; };
   e.create = nullptr;
   return e;
-}
-
-size_t host_memory_available() {
-  std::ifstream in("/proc/meminfo");
-  std::string key;
-  size_t kb = 0;
-  std::string unit;
-  while (in >> key >> kb >> unit)
-    if (key == "MemAvailable:") return kb * 1024;
-  return static_cast<size_t>(-1);  // unknown: do not refuse
-}
-
-std::string format_bytes(double bytes) {
-  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
-  int u = 0;
-  while (bytes >= 1024 && u < 4) {
-    bytes /= 1024;
-    ++u;
-  }
-  std::ostringstream out;
-  out.precision(bytes < 10 ? 2 : 1);
-  out << std::fixed << bytes << " " << units[u];
-  return out.str();
 }
 
 }  // namespace sb

@@ -2,7 +2,7 @@ file(GLOB scenario_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bench/scenarios
 sb_embed_files(embedded_scenarios_cpp embedded_scenarios ${scenario_files})
 
 add_library(springbench_core STATIC
-  environment.cpp h5.cpp integrators.cpp model.cpp results_file.cpp scenario.cpp
+  backend.cpp environment.cpp h5.cpp integrators.cpp model.cpp results_file.cpp scenario.cpp
   ${embedded_scenarios_cpp})
 add_dependencies(springbench_core sb_build_info)
 target_include_directories(springbench_core PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/core

@@ -1,8 +1,9 @@
-// The Backend interface and the registry of backends by name.
+// The Backend interface: what every backend implements and what the driver calls.
 //
 // Like BabelStream's Stream<T>, every call is blocking: when step() returns the frame's work is
 // done, so the driver can time, download and compare between calls. A backend lives in its own
-// folder under backends/ and is registered by one line in backends/registry.cpp.
+// folder under backends/ and is listed by one line in backends/registry.cpp, which the programs
+// ask for backends by name (backends/registry.hpp).
 #pragma once
 
 #include <cstddef>
@@ -55,6 +56,9 @@ struct BackendOptions {
   bool cuda_graph = true;              // CUDA backends: each frame replayed as one CUDA graph
   bool cuda_pdl = false;               // CUDA backends: programmatic dependent launch between kernels
 };
+
+// "" when `name` is a renderer (--renderer points|compute|cuda), else the one-line reason.
+std::string renderer_name_problem(const std::string& name);
 
 // Draws a grid. Implemented by the GL renderer (backends/gl_common); a backend either hands it
 // host positions or a GL buffer of its own. Each call returns the GPU time it took in ms.
@@ -158,24 +162,5 @@ struct BackendEntry {
 // the compute renderer, then the backend's variant suffix (cuda_smem+external+compute+fast), so
 // that one file holds every combination.
 std::string run_label(const BackendEntry& entry, const BackendOptions& options);
-
-// Every backend springbench knows of, built in or not, in a fixed order.
-const std::vector<BackendEntry>& backend_registry();
-const BackendEntry* find_backend(const std::string& name);
-// Whether `entry` can run here with these options: its probe, and --renderer cuda only for a
-// backend that rasterises in CUDA. Every caller asks through this.
-Availability probe_backend(const BackendEntry& entry, const BackendOptions& options);
-// Every registered backend with its availability, in registry order. The programs that time
-// (springbench run, springbench_microbench) call it before timing anything: on an NVIDIA GPU the
-// CUDA probe leaves a CUDA context in the process, and that holds the SM clock up for the GL
-// backends too. With only a GL context the driver let it fall from 1980 to 345 MHz within 4 s of
-// gl_compute's mostly idle frames on an H100, 3x its frame time (results/gate-20261213/notes.md).
-std::vector<std::pair<const BackendEntry*, Availability>> probe_every_backend(const BackendOptions& options);
-// For backends that were not compiled into this binary: always unavailable with the reason.
-BackendEntry unbuilt_backend(const std::string& name, const std::string& description, const std::string& reason);
-
-// Host memory available for a new allocation now (MemAvailable), in bytes.
-size_t host_memory_available();
-std::string format_bytes(double bytes);
 
 }  // namespace sb

@@ -153,6 +153,29 @@ std::string nvidia_smi_query(const std::string& fields) {
   return out;
 }
 
+size_t host_memory_available() {
+  std::ifstream in("/proc/meminfo");
+  std::string key;
+  size_t kb = 0;
+  std::string unit;
+  while (in >> key >> kb >> unit)
+    if (key == "MemAvailable:") return kb * 1024;
+  return static_cast<size_t>(-1);  // unknown: do not refuse
+}
+
+std::string format_bytes(double bytes) {
+  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+  int u = 0;
+  while (bytes >= 1024 && u < 4) {
+    bytes /= 1024;
+    ++u;
+  }
+  std::ostringstream out;
+  out.precision(bytes < 10 ? 2 : 1);
+  out << std::fixed << bytes << " " << units[u];
+  return out.str();
+}
+
 Attributes provenance_attributes(const std::string& command_line) {
   Attributes a;
   a.text["springbench_version"] = springbench_version();

@@ -1,6 +1,7 @@
 // Where and how a result was made: written into every output file and report.
 #pragma once
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,11 @@ std::vector<int> parse_cpu_list(const std::string& text);
 std::string utc_timestamp();    // ISO 8601
 // GPU name and driver from nvidia-smi, if there is one ("" otherwise).
 std::string nvidia_smi_query(const std::string& fields);
+
+// Host memory available for a new allocation now (MemAvailable), in bytes; SIZE_MAX when unknown.
+size_t host_memory_available();
+// A byte count for a message: "1.50 GiB", "512 B".
+std::string format_bytes(double bytes);
 
 // Every provenance attribute of a sweep; `command_line` as the user typed it.
 Attributes provenance_attributes(const std::string& command_line);

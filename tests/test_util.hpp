@@ -17,6 +17,7 @@
 #include <string>
 #include <thread>
 
+#include "backends/registry.hpp"
 #include "core/backend.hpp"
 #include "core/scenario.hpp"
 

@@ -15,6 +15,7 @@
 #endif
 
 #include "core/backend.hpp"
+#include "core/environment.hpp"
 #include "simd_simulator.hpp"
 #include "thread_pinning.hpp"
 

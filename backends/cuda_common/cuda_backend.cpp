@@ -7,6 +7,7 @@
 #include <memory>
 #include <vector>
 
+#include "core/environment.hpp"
 #include "cuda/cluster.hpp"
 #include "cuda/cuda_check.hpp"
 #include "cuda/pass_schedule.hpp"

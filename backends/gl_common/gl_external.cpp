@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "core/backend.hpp"
+#include "core/environment.hpp"
 #include "gl_context.hpp"
 #include "gl_util.hpp"
 

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "backends/registry.hpp"
+#include "core/environment.hpp"
 #include "gl_context.hpp"
 #include "mesh_geometry.hpp"
 #include "png_writer.hpp"
@@ -592,10 +592,6 @@ std::map<std::string, std::string> GlRenderer::run_attributes() const {
                       "GL_NV_shader_atomic_int64), then a resolve pass"
                     : "a pass of a 32-bit atomicMin of depth, a pass of a 32-bit atomicMin of the index at that depth "
                       "(" + raster_.why_32bit + "), then a resolve pass")}};
-}
-
-std::unique_ptr<Renderer> create_renderer(const BackendOptions& options) {
-  return std::make_unique<GlRenderer>(options);
 }
 
 }  // namespace sb

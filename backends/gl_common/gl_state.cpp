@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "core/backend.hpp"
+#include "core/environment.hpp"
 #include "gl_context.hpp"
 #include "gl_util.hpp"
 

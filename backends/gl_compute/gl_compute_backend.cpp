@@ -27,6 +27,7 @@
 #include "backends/gl_common/gl_util.hpp"
 #include "backends/registry.hpp"
 #include "core/backend.hpp"
+#include "core/environment.hpp"
 
 namespace sb {
 

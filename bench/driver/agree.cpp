@@ -11,6 +11,7 @@
 #include <random>
 #include <sstream>
 
+#include "backends/registry.hpp"
 #include "core/cpu_simulator.hpp"
 #include "core/environment.hpp"
 #include "core/h5.hpp"
