@@ -12,19 +12,6 @@
 
 namespace sb {
 
-BackendEntry cpu_naive_entry();
-BackendEntry cpu_omp_entry();
-BackendEntry cpu_f64_entry();
-BackendEntry gl_tf_entry();
-BackendEntry gl_compute_entry();
-BackendEntry gl_tf_passthrough_entry();
-BackendEntry cuda_naive_entry();
-BackendEntry cuda_smem_entry();
-BackendEntry cuda_fused_entry();
-BackendEntry cuda_march_entry();
-BackendEntry cuda_cluster_entry();
-BackendEntry cuda_lanes_entry();
-
 // Every backend springbench knows of, built in or not, in a fixed order.
 const std::vector<BackendEntry>& backend_registry();
 const BackendEntry* find_backend(const std::string& name);

@@ -1,6 +1,8 @@
 // cpu_naive, cpu_omp and cpu_f64 behind the Backend interface: cpu_naive and cpu_f64 run
 // CpuSimulator (the paper's unoptimised loops; cpu_f64 over OpenMP threads in double), cpu_omp runs
 // CpuOmpSimulator (vectorised, pinned threads; bit-identical to cpu_naive).
+#include "cpu_backend.hpp"
+
 #include <chrono>
 #include <memory>
 #include <thread>
@@ -9,7 +11,6 @@
 #include <omp.h>
 #endif
 
-#include "backends/registry.hpp"
 #include "core/backend.hpp"
 #include "core/cpu_simulator.hpp"
 #include "host_triad.hpp"
@@ -172,42 +173,40 @@ std::map<std::string, std::string> host_environment(const BackendOptions&) { ret
 
 }  // namespace
 
-BackendEntry cpu_naive_entry() {
-  return {"cpu_naive", "single-thread CPU, float32 (the paper's unoptimised CPU code)", true,
-          [](const BackendOptions&) { return always_available("one CPU thread"); },
-          [] { return std::unique_ptr<Backend>(new CpuBackend<float>(false)); }, host_environment};
+BackendEntry cpu_naive_entry(BackendEntry e) {
+  e.probe = [](const BackendOptions&) { return always_available("one CPU thread"); };
+  e.create = [] { return std::unique_ptr<Backend>(new CpuBackend<float>(false)); };
+  e.environment = host_environment;
+  return e;
 }
 
-BackendEntry cpu_omp_entry() {
-  return {"cpu_omp",
-          "OpenMP CPU, float32, vectorised across the nodes of a row (AVX-512 or AVX2), rows in guided blocks "
-          "over pinned threads",
-          true,
-          [](const BackendOptions& o) {
+BackendEntry cpu_omp_entry(BackendEntry e) {
+  e.probe = [](const BackendOptions& o) {
 #ifdef _OPENMP
-            bool is_auto = true;
-            cpu_simd::SimdPath path = cpu_simd::SimdPath::Scalar;
-            if (std::string why = omp_options_problem(o, path, is_auto); !why.empty()) return Availability{false, why};
-            int t = o.threads > 0 ? o.threads : default_thread_count();
-            return Availability{true, std::to_string(t) + " OpenMP threads, " + cpu_simd::path_name(path) + " (" +
-                                          std::to_string(cpu_simd::path_lanes(path)) + " float lanes)"};
+    bool is_auto = true;
+    cpu_simd::SimdPath path = cpu_simd::SimdPath::Scalar;
+    if (std::string why = omp_options_problem(o, path, is_auto); !why.empty()) return Availability{false, why};
+    int t = o.threads > 0 ? o.threads : default_thread_count();
+    return Availability{true, std::to_string(t) + " OpenMP threads, " + cpu_simd::path_name(path) + " (" +
+                                  std::to_string(cpu_simd::path_lanes(path)) + " float lanes)"};
 #else
-            (void)o;
-            return Availability{false, "built without OpenMP"};
+    (void)o;
+    return Availability{false, "built without OpenMP"};
 #endif
-          },
-          [] { return std::unique_ptr<Backend>(new CpuOmpBackend()); }, host_environment,
-          false,
-          [](const BackendOptions& o) {
-            return std::string(o.cpu_stream_stores ? "+streaming" : "") +
-                   (o.cpu_schedule == "guided" ? "" : "+" + o.cpu_schedule);
-          }};
+  };
+  e.create = [] { return std::unique_ptr<Backend>(new CpuOmpBackend()); };
+  e.environment = host_environment;
+  e.variant_suffix = [](const BackendOptions& o) {
+    return std::string(o.cpu_stream_stores ? "+streaming" : "") + (o.cpu_schedule == "guided" ? "" : "+" + o.cpu_schedule);
+  };
+  return e;
 }
 
-BackendEntry cpu_f64_entry() {
-  return {"cpu_f64", "OpenMP CPU in float64: the reference for agreement checks (not in default sweeps)", false,
-          [](const BackendOptions&) { return always_available("float64 reference"); },
-          [] { return std::unique_ptr<Backend>(new CpuBackend<double>(true)); }, host_environment};
+BackendEntry cpu_f64_entry(BackendEntry e) {
+  e.probe = [](const BackendOptions&) { return always_available("float64 reference"); };
+  e.create = [] { return std::unique_ptr<Backend>(new CpuBackend<double>(true)); };
+  e.environment = host_environment;
+  return e;
 }
 
 }  // namespace sb

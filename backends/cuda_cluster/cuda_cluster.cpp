@@ -5,15 +5,17 @@
 // fit the cluster's shared memory is refused with the numbers. Bit-identical to cpu_naive. The
 // kernel is cuda/cluster_kernels.cu, its per-thread functions cuda/cluster.hpp; the backend code it
 // shares with the other CUDA backends is backends/cuda_common.
+#include "cuda_cluster.hpp"
+
+#include <utility>
+
 #include "backends/cuda_common/cuda_backend.hpp"
-#include "backends/registry.hpp"
 
 namespace sb {
 
-BackendEntry cuda_cluster_entry() {
-  // Small grids only, so not in the default sweep (registry.cpp): asked for by name.
-  return gpu::make_cuda_entry(gpu::cluster_kernels_exact(), gpu::cluster_kernels_fast(), "cuda_cluster",
-                              "CUDA, a small grid in one thread-block cluster's shared memory for a whole frame");
+BackendEntry cuda_cluster_entry(BackendEntry e) {
+  return gpu::make_cuda_entry(std::move(e), gpu::cluster_kernels_exact(),
+                              gpu::cluster_kernels_fast());
 }
 
 }  // namespace sb

@@ -478,12 +478,7 @@ class CudaBackend final : public Backend {
 
 }  // namespace
 
-BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, const std::string& name,
-                             const std::string& description) {
-  BackendEntry e;
-  e.name = name;
-  e.description = description;
-  e.in_default_sweep = true;
+BackendEntry make_cuda_entry(BackendEntry e, const KernelSet& exact, const KernelSet& fast) {
   e.honours_render_path = true;  // runs of external and readback are stored as <name>+external, <name>+readback
   e.rasterises_in_cuda = true;
   const KernelSet* k = &exact;
@@ -498,7 +493,7 @@ BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, cons
                             options.renderer == "cuda" ? "--renderer cuda shares its image with GL as " + why : why};
     return a;
   };
-  e.create = [k, f, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, *f, name)); };
+  e.create = [k, f, name = e.name] { return std::unique_ptr<Backend>(new CudaBackend(*k, *f, name)); };
   const bool fused = exact.launch_substeps != nullptr;
   e.variant_suffix = [fused](const BackendOptions& o) {
     const BackendOptions defaults;

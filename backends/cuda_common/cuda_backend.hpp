@@ -11,10 +11,10 @@
 namespace sb {
 namespace gpu {
 
-// A registry entry for a CUDA backend running `exact` or, with --cuda-math fast, `fast`: the same
+// The registry entry `listed` (backends/registry.cpp's name, description and default-sweep flag)
+// completed for a CUDA backend that runs `exact` or, with --cuda-math fast, `fast`: the same
 // kernels compiled with fast math (cuda/kernel_math.hpp).
-BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, const std::string& name,
-                             const std::string& description);
+BackendEntry make_cuda_entry(BackendEntry listed, const KernelSet& exact, const KernelSet& fast);
 
 }  // namespace gpu
 }  // namespace sb

@@ -3,14 +3,17 @@
 // multiple of 16, W / 16 nodes per block row; default 32x4). Bit-identical to cpu_naive. The kernel is
 // cuda/lanes_kernels.cu, its thread program cuda/lanes.hpp; the backend code it shares with the
 // other CUDA backends is backends/cuda_common.
+#include "cuda_lanes.hpp"
+
+#include <utility>
+
 #include "backends/cuda_common/cuda_backend.hpp"
-#include "backends/registry.hpp"
 
 namespace sb {
 
-BackendEntry cuda_lanes_entry() {
-  return gpu::make_cuda_entry(gpu::lanes_kernels_exact(), gpu::lanes_kernels_fast(), "cuda_lanes",
-                              "CUDA, 16 lanes per node, each spring on its own lane (small grids)");
+BackendEntry cuda_lanes_entry(BackendEntry e) {
+  return gpu::make_cuda_entry(std::move(e), gpu::lanes_kernels_exact(),
+                              gpu::lanes_kernels_fast());
 }
 
 }  // namespace sb

@@ -3,14 +3,17 @@
 // to the neighbouring lane by warp shuffles, no shared memory (--block 32xH: H warps per block).
 // Bit-identical to cpu_naive. The kernel is cuda/march_kernels.cu, its warp program cuda/march.hpp;
 // the backend code it shares with the other CUDA backends is backends/cuda_common.
+#include "cuda_march.hpp"
+
+#include <utility>
+
 #include "backends/cuda_common/cuda_backend.hpp"
-#include "backends/registry.hpp"
 
 namespace sb {
 
-BackendEntry cuda_march_entry() {
-  return gpu::make_cuda_entry(gpu::march_kernels_exact(), gpu::march_kernels_fast(), "cuda_march",
-                              "CUDA, warps marching down column strips, springs once in registers and shuffles");
+BackendEntry cuda_march_entry(BackendEntry e) {
+  return gpu::make_cuda_entry(std::move(e), gpu::march_kernels_exact(),
+                              gpu::march_kernels_fast());
 }
 
 }  // namespace sb

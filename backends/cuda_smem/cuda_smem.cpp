@@ -3,13 +3,17 @@
 // shared memory, then every thread computes its node from the tile. The kernel is
 // cuda/smem_kernels.cu, its staging cuda/tile.hpp; the backend code it shares with cuda_naive is
 // backends/cuda_common.
+#include "cuda_smem.hpp"
+
+#include <utility>
+
 #include "backends/cuda_common/cuda_backend.hpp"
-#include "backends/registry.hpp"
 
 namespace sb {
 
-BackendEntry cuda_smem_entry() {
-  return gpu::make_cuda_entry(gpu::smem_kernels_exact(), gpu::smem_kernels_fast(), "cuda_smem", "CUDA, shared-memory tiles with a 2-node halo");
+BackendEntry cuda_smem_entry(BackendEntry e) {
+  return gpu::make_cuda_entry(std::move(e), gpu::smem_kernels_exact(),
+                              gpu::smem_kernels_fast());
 }
 
 }  // namespace sb

@@ -25,7 +25,6 @@
 #include "backends/gl_common/gl_renderer.hpp"
 #include "backends/gl_common/gl_state.hpp"
 #include "backends/gl_common/gl_util.hpp"
-#include "backends/registry.hpp"
 #include "core/backend.hpp"
 #include "core/environment.hpp"
 
@@ -305,11 +304,7 @@ class GlComputeBackend final : public Backend {
 
 }  // namespace
 
-BackendEntry gl_compute_entry() {
-  BackendEntry e;
-  e.name = "gl_compute";
-  e.description = "GLSL compute shader over shader storage buffers";
-  e.in_default_sweep = true;
+BackendEntry gl_compute_entry(BackendEntry e) {
   e.probe = probe_gl_compute;
   e.create = [] { return std::unique_ptr<Backend>(new GlComputeBackend()); };
   e.environment = [](const BackendOptions& o) { return GlContext::acquire(o.gl_device).environment(); };

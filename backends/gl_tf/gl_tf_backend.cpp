@@ -10,6 +10,8 @@
 // float4 positions and velocities through the same vertex-attribute fetch and transform-feedback
 // capture, with no neighbour fetches and no physics, as many passes per substep as gl_tf runs for
 // the integrator. Its time is what the hardware path itself costs; its state never changes.
+#include "gl_tf_backend.hpp"
+
 #include <algorithm>
 #include <map>
 #include <memory>
@@ -21,7 +23,6 @@
 #include "backends/gl_common/gl_renderer.hpp"
 #include "backends/gl_common/gl_state.hpp"
 #include "backends/gl_common/gl_util.hpp"
-#include "backends/registry.hpp"
 #include "core/backend.hpp"
 
 namespace sb {
@@ -351,11 +352,7 @@ class GlTfBackend final : public Backend {
 
 }  // namespace
 
-BackendEntry gl_tf_entry() {
-  BackendEntry e;
-  e.name = "gl_tf";
-  e.description = "GLSL vertex shader + transform feedback (the paper's pipeline)";
-  e.in_default_sweep = true;
+BackendEntry gl_tf_entry(BackendEntry e) {
   e.probe = probe_gl_tf;
   e.create = [] { return std::unique_ptr<Backend>(new GlTfBackend(false)); };
   e.environment = [](const BackendOptions& o) { return GlContext::acquire(o.gl_device).environment(); };
@@ -364,11 +361,7 @@ BackendEntry gl_tf_entry() {
 
 // Not a simulation: the cost of gl_tf's passes when the shader only copies the state. Run it with
 // --integrator explicit_euler for the report's pass-through column (one copy pass per substep).
-BackendEntry gl_tf_passthrough_entry() {
-  BackendEntry e;
-  e.name = "gl_tf_passthrough";
-  e.description = "transform-feedback pass-through: gl_tf's passes with a copy-only shader (no physics; its cost)";
-  e.in_default_sweep = false;
+BackendEntry gl_tf_passthrough_entry(BackendEntry e) {
   e.probe = probe_gl_tf;
   e.create = [] { return std::unique_ptr<Backend>(new GlTfBackend(true)); };
   e.environment = [](const BackendOptions& o) { return GlContext::acquire(o.gl_device).environment(); };
