@@ -47,19 +47,27 @@ if(SPRINGBENCH_CUDA)
     find_package(CUDAToolkit REQUIRED)
     set(CMAKE_CUDA_STANDARD 17)
     set(CMAKE_CUDA_STANDARD_REQUIRED ON)
+    # One CUDA runtime for the whole program: the shared libcudart that CUDA::cudart names, also for
+    # the objects nvcc compiles (CMake's default would add the static runtime beside it).
+    set(CMAKE_CUDA_RUNTIME_LIBRARY Shared)
     set(SPRINGBENCH_HAVE_CUDA 1)
   else()
     message(STATUS "springbench: no CUDA compiler found: building without the CUDA backends")
   endif()
 endif()
 message(STATUS "springbench: GL backends ${SPRINGBENCH_HAVE_GL}, CUDA backends ${SPRINGBENCH_HAVE_CUDA}")
+# Which optional parts this build has, for the code that uses them where they were built (the
+# registry, CUDA's interop with GL) and for the tests that skip what is not.
+add_compile_definitions(SPRINGBENCH_HAVE_GL=${SPRINGBENCH_HAVE_GL} SPRINGBENCH_HAVE_CUDA=${SPRINGBENCH_HAVE_CUDA})
 
-# ---- Text files built into the binary (shaders, scenarios).
-function(sb_embed_files out_var func)
+# ---- Text files built into the binary (shaders, scenarios): the source that defines func(),
+# which `header` declares.
+function(sb_embed_files out_var func header)
   set(out "${CMAKE_CURRENT_BINARY_DIR}/${func}.cpp")
   list(JOIN ARGN "|" joined)
   add_custom_command(OUTPUT "${out}"
-    COMMAND ${CMAKE_COMMAND} -DOUT=${out} -DFUNC=${func} "-DFILES=${joined}" -P ${PROJECT_SOURCE_DIR}/cmake/embed_files.cmake
+    COMMAND ${CMAKE_COMMAND} -DOUT=${out} -DFUNC=${func} -DHEADER=${header} "-DFILES=${joined}"
+            -P ${PROJECT_SOURCE_DIR}/cmake/embed_files.cmake
     DEPENDS ${ARGN} ${PROJECT_SOURCE_DIR}/cmake/embed_files.cmake
     COMMENT "Embedding ${func}" VERBATIM)
   set(${out_var} "${out}" PARENT_SCOPE)
@@ -76,7 +84,11 @@ add_custom_target(sb_build_info ALL
   BYPRODUCTS ${PROJECT_BINARY_DIR}/generated/build_info.hpp
   COMMENT "Recording the git commit" VERBATIM)
 
+# ---- The layers, each a library that may use only those below it (cmake/layers.cmake): core, then
+# the CUDA kernels, then the backends and the registry that lists them, then the programs.
+include(cmake/layers.cmake)
 add_subdirectory(core)
+add_subdirectory(cuda)
 add_subdirectory(backends)
 add_subdirectory(bench)
 if(SPRINGBENCH_TESTS)

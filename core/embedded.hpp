@@ -1,4 +1,5 @@
-// Text files built into the binary at build time (cmake/embed_files.cmake).
+// Text files built into the binary at build time (cmake/embed_files.cmake): the built-in
+// scenarios here, the shaders in backends/gl_common/embedded_shaders.hpp.
 #pragma once
 
 #include <string>
@@ -12,7 +13,6 @@ struct EmbeddedFile {
 };
 
 const std::vector<EmbeddedFile>& embedded_scenarios();  // bench/scenarios/*.json
-const std::vector<EmbeddedFile>& embedded_shaders();    // shaders/*
 
 // The embedded file of that name, or nullptr.
 const EmbeddedFile* find_embedded(const std::vector<EmbeddedFile>& files, const std::string& name);

@@ -1,8 +1,7 @@
 // cuda_cluster: a small grid resident in one thread-block cluster's distributed shared memory for
 // a whole launch, four threads per node (cuda/cluster.hpp, whose functions the host emulation runs
 // too). One kernel per integrator: the substep schedule and each pass's kind are then known when it
-// is compiled. Compiled exact and, through cluster_kernels_fast.cu, with --use_fast_math
-// (kernel_math.hpp).
+// is compiled. Compiled exact and fast (kernel_math.hpp).
 #include <cooperative_groups.h>
 
 #include "cuda_check.hpp"
@@ -174,7 +173,8 @@ size_t shared_bytes(Integrator, int, int, int) { return 0; }
 
 }  // namespace
 
-const KernelSet& SB_KERNEL_SET(cluster_kernels)() {
+template <>
+const KernelSet& cluster_kernels<kKernelMath>() {
   static const KernelSet set{"cluster",
                              "the whole grid in the distributed shared memory of one thread-block cluster (up to "
                              "16 blocks, each owning a band of rows) for every substep of a launch, a cluster "

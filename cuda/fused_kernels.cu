@@ -1,7 +1,7 @@
 // cuda_fused: temporal blocking, k substeps per launch from a shared-memory tile with a halo of 2
 // nodes per pass (cuda/fused.hpp, whose fused_block the host emulation runs too). One kernel per
 // integrator: the substep schedule and each pass's kind are then known when it is compiled.
-// Compiled exact and, through fused_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
+// Compiled exact and fast (kernel_math.hpp).
 #include "cuda_check.hpp"
 #include "fused.hpp"
 #include "kernel_launch.hpp"
@@ -48,7 +48,8 @@ size_t shared_bytes(Integrator integrator, int bw, int bh, int substeps_per_laun
 
 }  // namespace
 
-const KernelSet& SB_KERNEL_SET(fused_kernels)() {
+template <>
+const KernelSet& fused_kernels<kKernelMath>() {
   static const KernelSet set{"fused",
                              "temporal blocking: --fuse K substeps (every pass of each) per launch from a "
                              "shared-memory tile with a halo of 2 nodes per pass, recomputed by every block that "

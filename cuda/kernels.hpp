@@ -1,5 +1,5 @@
 // The host side of the CUDA kernels: one KernelSet per backend (cuda/naive_kernels.cu,
-// cuda/smem_kernels.cu), so that the backend code (backends/cuda_common) is written once.
+// cuda/smem_kernels.cu, ...), so that the backend code (backends/cuda_common) is written once.
 #pragma once
 
 #include <cuda_runtime_api.h>
@@ -80,18 +80,14 @@ struct KernelSet {
   int block_x_multiple = 0;
 };
 
-const KernelSet& naive_kernels_exact();
-const KernelSet& naive_kernels_fast();
-const KernelSet& smem_kernels_exact();
-const KernelSet& smem_kernels_fast();
-const KernelSet& fused_kernels_exact();
-const KernelSet& fused_kernels_fast();
-const KernelSet& march_kernels_exact();
-const KernelSet& march_kernels_fast();
-const KernelSet& cluster_kernels_exact();
-const KernelSet& cluster_kernels_fast();
-const KernelSet& lanes_kernels_exact();
-const KernelSet& lanes_kernels_fast();
+// Each CUDA backend's kernel set in either arithmetic. cuda/<name>_kernels.cu defines both: it is
+// compiled once per CudaMath (kernel_math.hpp), each build defining one specialisation.
+template <CudaMath math> const KernelSet& naive_kernels();
+template <CudaMath math> const KernelSet& smem_kernels();
+template <CudaMath math> const KernelSet& fused_kernels();
+template <CudaMath math> const KernelSet& march_kernels();
+template <CudaMath math> const KernelSet& cluster_kernels();
+template <CudaMath math> const KernelSet& lanes_kernels();
 
 }  // namespace gpu
 }  // namespace sb

@@ -3,7 +3,7 @@
 // whose functions the host emulation runs too). For small grids, where a thread per node leaves the
 // SMs nearly empty and one thread's chain of springs is the pass's time. The frozen approximations
 // evaluate a node's forces at several of its own states and keep cuda_naive's thread per node.
-// Compiled exact and, through lanes_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
+// Compiled exact and fast (kernel_math.hpp).
 #include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
@@ -72,7 +72,8 @@ void allow_shared_bytes(size_t) {}
 
 }  // namespace
 
-const KernelSet& SB_KERNEL_SET(lanes_kernels)() {
+template <>
+const KernelSet& lanes_kernels<kKernelMath>() {
   static const KernelSet set{"lanes",
                              "16 lanes per node: each of its twelve springs on its own lane, gathered by shuffles "
                              "into the group's first lane, which sums them in order and updates the node; the "

@@ -2,8 +2,7 @@
 // three rows of state in registers; each spring computed once and shared with the neighbouring lane
 // by warp shuffles (cuda/march.hpp, whose march_warp the host emulation runs too). No shared memory.
 // The frozen approximations evaluate a node's forces at several of its own states and keep the
-// per-node path (naive_thread). Compiled exact and, through march_kernels_fast.cu, with
-// --use_fast_math (kernel_math.hpp).
+// per-node path (naive_thread). Compiled exact and fast (kernel_math.hpp).
 #include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
@@ -108,7 +107,8 @@ void allow_shared_bytes(size_t) {}
 
 }  // namespace
 
-const KernelSet& SB_KERNEL_SET(march_kernels)() {
+template <>
+const KernelSet& march_kernels<kKernelMath>() {
   static const KernelSet set{"march",
                              "one warp per strip of 28 columns and " SB_MARCH_STR(SB_MARCH_ROWS) " rows marching "
                              "down its columns, three rows of state in registers; each spring computed once and "

@@ -1,7 +1,6 @@
 // cuda_naive: one thread per node, neighbours read straight from global memory. The thread's
 // whole work is naive_thread (cuda/node_pass.hpp), which the host emulation runs too.
-// Compiled twice: exact (-fmad=false, IEEE division and square root) and, through
-// naive_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
+// Compiled exact and fast (kernel_math.hpp).
 #include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
@@ -32,7 +31,8 @@ void allow_shared_bytes(size_t) {}
 
 }  // namespace
 
-const KernelSet& SB_KERNEL_SET(naive_kernels)() {
+template <>
+const KernelSet& naive_kernels<kKernelMath>() {
   static const KernelSet set{"naive", "one thread per node, neighbours read from global memory", kKernelMath, 8, 8,
                              launch, nullptr, attributes, shared_bytes, allow_shared_bytes};
   return set;

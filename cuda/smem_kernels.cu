@@ -1,8 +1,7 @@
 // cuda_smem: 2-D blocks that stage their tile of the pass's source state plus a 2-node halo in
 // shared memory, compute each spring the block needs once into shared memory, then every node of
 // the block from them. The three steps are smem_stage_thread, smem_springs_thread and
-// smem_compute_thread (cuda/tile.hpp), which the host emulation runs too. Compiled exact and,
-// through smem_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
+// smem_compute_thread (cuda/tile.hpp), which the host emulation runs too. Compiled exact and fast (kernel_math.hpp).
 #include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
@@ -59,7 +58,8 @@ void allow_shared_bytes(size_t bytes) {
 
 }  // namespace
 
-const KernelSet& SB_KERNEL_SET(smem_kernels)() {
+template <>
+const KernelSet& smem_kernels<kKernelMath>() {
   static const KernelSet set{"smem",
                              "2-D blocks stage their tile of positions and velocities plus a 2-node halo in shared "
                              "memory, compute each spring once there (F_ji = -F_ij), then every node from it",

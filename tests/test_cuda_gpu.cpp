@@ -379,7 +379,7 @@ std::string expected_default_block(const std::string& name, Integrator integrato
 #if SPRINGBENCH_HAVE_CUDA
   int optin = 0;
   SB_CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, 0));
-  const sb::gpu::KernelSet& k = sb::gpu::fused_kernels_exact();
+  const sb::gpu::KernelSet& k = sb::gpu::fused_kernels<sb::gpu::CudaMath::Exact>();
   for (BlockShape b : {BlockShape{k.default_block_x, k.default_block_y}, BlockShape{16, 16}, BlockShape{16, 8}})
     if (k.shared_bytes(integrator, b.x, b.y, substeps_per_launch) <= static_cast<size_t>(optin)) return b.text();
 #else

@@ -1,5 +1,5 @@
+# cuda_cluster: a small grid in one thread-block cluster (its kernels are in cuda/).
 if(SPRINGBENCH_HAVE_CUDA)
-  target_sources(springbench_backends PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cuda_cluster.cpp)
-  sb_add_cuda_kernels(${PROJECT_SOURCE_DIR}/cuda/cluster_kernels.cu)
-  target_link_libraries(springbench_backends PUBLIC CUDA::cudart)
+  sb_add_backend_library(cuda_cluster cuda_cluster.cpp)
+  target_link_libraries(springbench_cuda_cluster PRIVATE springbench_cuda_common)
 endif()

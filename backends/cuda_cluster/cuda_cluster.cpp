@@ -14,8 +14,8 @@
 namespace sb {
 
 BackendEntry cuda_cluster_entry(BackendEntry e) {
-  return gpu::make_cuda_entry(std::move(e), gpu::cluster_kernels_exact(),
-                              gpu::cluster_kernels_fast());
+  return gpu::make_cuda_entry(std::move(e), gpu::cluster_kernels<gpu::CudaMath::Exact>(),
+                              gpu::cluster_kernels<gpu::CudaMath::Fast>());
 }
 
 }  // namespace sb

@@ -1,5 +1,5 @@
+# cuda_fused: temporal blocking, K substeps per launch (its kernels are in cuda/).
 if(SPRINGBENCH_HAVE_CUDA)
-  target_sources(springbench_backends PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cuda_fused.cpp)
-  sb_add_cuda_kernels(${PROJECT_SOURCE_DIR}/cuda/fused_kernels.cu)
-  target_link_libraries(springbench_backends PUBLIC CUDA::cudart)
+  sb_add_backend_library(cuda_fused cuda_fused.cpp)
+  target_link_libraries(springbench_cuda_fused PRIVATE springbench_cuda_common)
 endif()

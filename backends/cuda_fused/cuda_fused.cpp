@@ -12,8 +12,8 @@
 namespace sb {
 
 BackendEntry cuda_fused_entry(BackendEntry e) {
-  return gpu::make_cuda_entry(std::move(e), gpu::fused_kernels_exact(),
-                              gpu::fused_kernels_fast());
+  return gpu::make_cuda_entry(std::move(e), gpu::fused_kernels<gpu::CudaMath::Exact>(),
+                              gpu::fused_kernels<gpu::CudaMath::Fast>());
 }
 
 }  // namespace sb

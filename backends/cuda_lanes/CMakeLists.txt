@@ -1,5 +1,5 @@
+# cuda_lanes: sixteen lanes per node, for small grids (its kernels are in cuda/).
 if(SPRINGBENCH_HAVE_CUDA)
-  target_sources(springbench_backends PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cuda_lanes.cpp)
-  sb_add_cuda_kernels(${PROJECT_SOURCE_DIR}/cuda/lanes_kernels.cu)
-  target_link_libraries(springbench_backends PUBLIC CUDA::cudart)
+  sb_add_backend_library(cuda_lanes cuda_lanes.cpp)
+  target_link_libraries(springbench_cuda_lanes PRIVATE springbench_cuda_common)
 endif()

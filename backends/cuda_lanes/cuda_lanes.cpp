@@ -12,8 +12,8 @@
 namespace sb {
 
 BackendEntry cuda_lanes_entry(BackendEntry e) {
-  return gpu::make_cuda_entry(std::move(e), gpu::lanes_kernels_exact(),
-                              gpu::lanes_kernels_fast());
+  return gpu::make_cuda_entry(std::move(e), gpu::lanes_kernels<gpu::CudaMath::Exact>(),
+                              gpu::lanes_kernels<gpu::CudaMath::Fast>());
 }
 
 }  // namespace sb

@@ -12,8 +12,8 @@
 namespace sb {
 
 BackendEntry cuda_march_entry(BackendEntry e) {
-  return gpu::make_cuda_entry(std::move(e), gpu::march_kernels_exact(),
-                              gpu::march_kernels_fast());
+  return gpu::make_cuda_entry(std::move(e), gpu::march_kernels<gpu::CudaMath::Exact>(),
+                              gpu::march_kernels<gpu::CudaMath::Fast>());
 }
 
 }  // namespace sb

@@ -1,5 +1,5 @@
+# cuda_naive: the paper's unoptimised CUDA version (its kernels are in cuda/).
 if(SPRINGBENCH_HAVE_CUDA)
-  target_sources(springbench_backends PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cuda_naive.cpp)
-  sb_add_cuda_kernels(${PROJECT_SOURCE_DIR}/cuda/naive_kernels.cu)
-  target_link_libraries(springbench_backends PUBLIC CUDA::cudart)
+  sb_add_backend_library(cuda_naive cuda_naive.cpp)
+  target_link_libraries(springbench_cuda_naive PRIVATE springbench_cuda_common)
 endif()

@@ -10,8 +10,8 @@
 namespace sb {
 
 BackendEntry cuda_naive_entry(BackendEntry e) {
-  return gpu::make_cuda_entry(std::move(e), gpu::naive_kernels_exact(),
-                              gpu::naive_kernels_fast());
+  return gpu::make_cuda_entry(std::move(e), gpu::naive_kernels<gpu::CudaMath::Exact>(),
+                              gpu::naive_kernels<gpu::CudaMath::Fast>());
 }
 
 }  // namespace sb

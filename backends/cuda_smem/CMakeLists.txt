@@ -1,5 +1,5 @@
+# cuda_smem: the paper's optimised CUDA version (shared-memory tiles) (its kernels are in cuda/).
 if(SPRINGBENCH_HAVE_CUDA)
-  target_sources(springbench_backends PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cuda_smem.cpp)
-  sb_add_cuda_kernels(${PROJECT_SOURCE_DIR}/cuda/smem_kernels.cu)
-  target_link_libraries(springbench_backends PUBLIC CUDA::cudart)
+  sb_add_backend_library(cuda_smem cuda_smem.cpp)
+  target_link_libraries(springbench_cuda_smem PRIVATE springbench_cuda_common)
 endif()

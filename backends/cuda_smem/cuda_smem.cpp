@@ -12,8 +12,8 @@
 namespace sb {
 
 BackendEntry cuda_smem_entry(BackendEntry e) {
-  return gpu::make_cuda_entry(std::move(e), gpu::smem_kernels_exact(),
-                              gpu::smem_kernels_fast());
+  return gpu::make_cuda_entry(std::move(e), gpu::smem_kernels<gpu::CudaMath::Exact>(),
+                              gpu::smem_kernels<gpu::CudaMath::Fast>());
 }
 
 }  // namespace sb

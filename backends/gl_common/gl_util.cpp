@@ -5,7 +5,7 @@
 #include <sstream>
 
 #include "core/backend.hpp"
-#include "core/embedded.hpp"
+#include "embedded_shaders.hpp"
 
 namespace sb {
 

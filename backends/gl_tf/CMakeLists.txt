@@ -1,5 +1,5 @@
-# gl_tf: the paper's vertex shader + transform feedback pipeline (needs backends/gl_common).
-if(NOT SPRINGBENCH_HAVE_GL)
-  return()
+# gl_tf and gl_tf_passthrough: the paper's vertex shader + transform feedback pipeline.
+if(SPRINGBENCH_HAVE_GL)
+  sb_add_backend_library(gl_tf gl_tf_backend.cpp)
+  target_link_libraries(springbench_gl_tf PRIVATE springbench_gl_common)
 endif()
-target_sources(springbench_backends PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/gl_tf_backend.cpp)
