@@ -22,6 +22,8 @@ endif()
 include(GoogleTest)
 gtest_discover_tests(springbench_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
 
+add_subdirectory(layers)
+
 # The Python scripts' tests (tests/python/test_*.py) run with Debian's interpreter, which has numpy,
 # h5py and matplotlib.
 file(GLOB py_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/test_*.py)
