@@ -2,8 +2,7 @@
 // grid, the loop a careful programmer writes first: float4 state (xyz + mass), each node gathering
 // its neighbours with a bounds check, no explicit SIMD, no constraints (no pinned nodes, drag or
 // colliders: every node has the scenario's mass and moves). Not a backend: springbench_microbench
-// times it beside cpu_omp so that the ratio of the two is measured on every machine (issue 14's
-// target: cpu_omp on one thread at least 2x this at 512^2). Where a scenario has no constraints
+// times it beside cpu_omp so that the ratio of the two is measured on every machine. Where a scenario has no constraints
 // it computes exactly what cpu_naive computes (tests/test_scalar_reference.cpp): the same float
 // operations in the physics core's order.
 #pragma once

@@ -73,8 +73,9 @@ SB_HD void neighbour_offset(int k, int& dx, int& dy) {
 SB_HD int neighbour_kind(int k) { return k < 4 ? kStructural : (k < 8 ? kShear : kBend); }
 
 // ---------------------------------------------------------------------------------------------
-// Everything a step needs, for one grid size. Built on the host by make_model_params() (params.hpp)
-// and passed by value to kernels and as uniforms to shaders.
+// Everything a step needs, for one grid size. Built on the host by RunSetup (model.hpp: its
+// base_params(), and params() per substep with the frame's drag) and passed by value to kernels
+// and as uniforms to shaders.
 template <class T>
 struct ModelParams {
   int n;                    // nodes per side

@@ -2,11 +2,10 @@
 // a whole launch (by default a whole frame: every substep and every pass), with each node's twelve
 // springs computed by four threads at once.
 //
-// Why: at 64^2 a pass is 4096 nodes, a few percent of the GPU's threads, and its time is one
-// thread's chain of about 1000 dependent instructions plus a launch per pass (results/h200-20261215:
-// 5.71 us per substep of semi-implicit Euler with frames as graphs). Here a frame of 16 substeps is
-// one launch, no pass touches global memory, a pass ends at a cluster barrier (hardware, not a
-// kernel boundary), and a node's chain is three springs long, not twelve.
+// Why: on a small grid a pass has a few percent of the GPU's threads, and its time is one
+// thread's chain of dependent instructions plus a launch per pass. Here a frame is one launch, no
+// pass touches global memory, a pass ends at a cluster barrier (hardware, not a kernel boundary),
+// and a node's chain is three springs long, not twelve.
 //
 // Layout: the cluster's C blocks own rows in order, block r the rows [r R, r R + R), R = ceil(n / C)
 // (cluster_layout). Each block carves the integrator's state planes (pass_schedule.hpp) over its

@@ -2,8 +2,7 @@
 // `--cuda-pdl on`, compute capability 9.0 and later).
 //
 // Why: at small grids a frame of many substeps is a chain of short kernels, each waiting for the
-// one before to finish before it is even launched (results/h200-20261215: 5.7 us per substep at
-// 64^2 with frames as graphs). With PDL a kernel lets the next one launch as soon as all its own
+// one before to finish before it is even launched. With PDL a kernel lets the next one launch as soon as all its own
 // blocks have started; the next one's blocks then wait in begin_dependent_pass until it has
 // finished and its writes are visible, so only the launch latency is overlapped, never the work:
 // every read and every write of a pass comes after that wait, and the results are the same bit for

@@ -2,9 +2,8 @@
 // node, lane k < 12 computing the node's spring k, the group's first lane summing the twelve in
 // node_acceleration's order and doing the integrator's update (node_pass, as every kernel does).
 //
-// For small grids: at 64^2 a pass has 4096 nodes, a few warps per SM, and one thread per node
-// spends the pass on its twelve springs' dependent chain of IEEE divisions and square roots (about
-// 1000 instructions, results/h100-20261221). Sixteen lanes per node put the springs side by side;
+// For small grids: there a pass has a few warps per SM, and one thread per node spends the pass on
+// its twelve springs' dependent chain of IEEE divisions and square roots. Sixteen lanes per node put the springs side by side;
 // what stays serial per node is the sum and the update. Bit-identical to cpu_naive: each lane
 // computes its spring with the physics core's spring_force from the same operands
 // (neighbour_spring_force), and node_acceleration adds the twelve in the same order.

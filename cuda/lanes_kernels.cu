@@ -15,8 +15,8 @@ namespace sb {
 namespace gpu {
 namespace {
 
-// The default block, 32 x 4 (2 x 4 nodes): at 64^2 with dependent launches 4.93-4.95 us per
-// substep against 5.43-5.48 us at 64 x 4 (results/tuning-h200-20261221, two calls).
+// The default block, 32 x 4 (2 x 4 nodes): on small grids narrower blocks spread a grid over more
+// SMs, and 32 x 4 was the faster of the shapes tried.
 // Block (bx, by) of bw x bh threads: columns bx * bw / 16 .., rows by * bh ..; thread x's group is
 // x / 16, its lane x % 16. Every thread reaches the shuffles (none returns early), so each warp's
 // mask is its threads: all 32, or the first 16 of a block's last warp when bw * bh is an odd

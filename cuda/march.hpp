@@ -33,9 +33,8 @@ namespace gpu {
 constexpr int kWarpLanes = 32;
 constexpr int kMarchHalo = 2;                                  // lanes on each side that own no column
 constexpr int kMarchColumns = kWarpLanes - 2 * kMarchHalo;     // columns a warp owns
-// The march's tuning (issue 12), fixed at build time: a study build sets them through CMake
-// (SPRINGBENCH_MARCH_TUNING, backends/cuda_march/CMakeLists.txt) and records them in the run's
-// cuda_variant. Every choice gives the same bits: only when a row is read, and from where, changes.
+// The march's tuning, fixed at build time: a study build sets them through CMake
+// (SPRINGBENCH_MARCH_TUNING, cuda/CMakeLists.txt) and records them in the run's cuda_variant. Every choice gives the same bits: only when a row is read, and from where, changes.
 #ifndef SB_MARCH_ROWS
 #define SB_MARCH_ROWS 16
 #endif
@@ -45,12 +44,10 @@ constexpr int kMarchColumns = kWarpLanes - 2 * kMarchHalo;     // columns a warp
 #ifndef SB_MARCH_REREAD
 #define SB_MARCH_REREAD 1
 #endif
-// Rows of the main loop per trip on the device (1: a loop, as the default has been). The loop moves
-// its window a row on every trip (r1 = r0, s2p = s2, s10a = s10b, ...: 32 floats), and the exact
-// kernel's loop has 84 MOVs in 733 instructions (results/h100-20261221/profile/current/sass.txt.gz);
-// unrolled, the compiler can rename instead of move. Only the code changes, never the operations.
-// Measured (results/limits-h200-20261224): unrolled 3 or 5 times the moves halve, but spills or
-// fewer blocks per SM make the kernel 2-13% slower, so the default stays 1.
+// Rows of the main loop per trip on the device (1: a loop). The loop moves its window a row on
+// every trip (r1 = r0, s2p = s2, s10a = s10b, ...: 32 floats), which costs moves; unrolled, the
+// compiler can rename instead of move. Only the code changes, never the operations. Unrolling
+// removes moves but costs spills or blocks per SM, which cost more, so the default stays 1.
 #ifndef SB_MARCH_UNROLL
 #define SB_MARCH_UNROLL 1
 #endif

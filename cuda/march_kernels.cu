@@ -39,13 +39,10 @@ struct DeviceWarp {
 };
 
 constexpr int kBlockWarps = 4;  // the default block: 32 x 4 threads, four row strips
-// Left to itself ptxas gives the exact kernels 107-116 registers (4 blocks, 16 warps per SM). The
-// one-pass kernels are latency-bound (ncu: long_scoreboard the top stall), so occupancy is worth
-// registers until spills cost more (results/tuning-h200-20261221): asked for 5 blocks they fit in
-// 96 (31% theoretical occupancy, 28 B of spill stores); at 4 blocks (108) they are 10% slower on an
-// H200. 6 blocks (80 registers, 160 B of spills) depends on the card: on the H200 4% faster at
-// 2048^2 and 1.5% at 4096^2, on the H100 equal at 2048^2 and 5% slower at 1024^2 and 4096^2 (the
-// spills' traffic competes for its smaller bandwidth), so 5 stays; 7 and 8 blocks lose on both.
+// Left to itself ptxas gives the exact kernels registers for 4 blocks per SM. The one-pass kernels
+// are latency-bound (waiting on global loads), so occupancy is worth registers until spills cost
+// more: 5 blocks per SM, with a few spills, is the count that won on the cards measured (fewer
+// lose occupancy, more spill until the spills' traffic costs more than the occupancy gains).
 // Midpoint's second and RK4's stages read the base state and accumulators too and keep 4. A study
 // build may ask for another count (SB_MARCH_MIN_BLOCKS, for the one-pass kernels).
 #ifndef SB_MARCH_MIN_BLOCKS

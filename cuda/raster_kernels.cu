@@ -16,8 +16,8 @@ __global__ void raster_project_kernel(const float4* __restrict__ positions, int 
   const float4 p = positions[index];
   std::uint32_t pixel = 0;
   unsigned long long value = 0;
-  // raster_offer compares the depths before it pays for the colour (ncu had this kernel at 82% of
-  // the SM's throughput with every point's colour computed); the atomic only for a point that may win.
+  // raster_offer compares the depths before it pays for the colour, which would otherwise be most
+  // of this kernel's work; the atomic only for a point that may win.
   if (raster_offer(view, p.x, p.y, p.z, p.w, index, raster, &pixel, &value)) atomicMin(&raster[pixel], value);
 }
 

@@ -25,7 +25,7 @@ vec4 node_position(uint index) { return positions[index * uint(position_stride)]
 // it is not drawn), the window position snapped to the rasteriser's sub-pixel grid as GL's is,
 // then the pixel whose centre lies in the point's square [x - 1/2, x + 1/2) x [y - 1/2, y + 1/2):
 // a point on a pixel's edge belongs to the pixel below and to the left, as llvmpipe draws it
-// (without the snapping and this rule, about 1% of the points at 64^2 land one pixel off). The depth is the window depth's bits (non-negative
+// (without the snapping and this rule, some points land one pixel off). The depth is the window depth's bits (non-negative
 // floats order as their bits do). The same view_projection * vec4(p, 1) as points.vert.
 bool project_to_pixel(vec3 p, out uint pixel, out uint depth_bits) {
   vec4 clip = view_projection * vec4(p, 1.0);

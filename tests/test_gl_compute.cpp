@@ -42,10 +42,8 @@ sb::ComputeLimits minimum_limits() {
 }
 
 // The bound is gl_backend_checks.hpp's, for the same reason as gl_tf's: gl_compute runs the same
-// GLSL functions. Measured on llvmpipe (Mesa 22.3.6): gl_compute == cpu_naive bit for bit, every
-// integrator, both scenarios, every work-group size tried (spread 0, as gl_tf's); cpu_naive vs
-// cpu_f64 on the same runs: positions 1.2e-6 .. 6.2e-4, velocities 1.0e-5 .. 0.66 (explicit
-// Euler's drape).
+// GLSL functions. On llvmpipe gl_compute equals cpu_naive bit for bit, every integrator and
+// work-group size, as gl_tf does.
 void expect_agreement(const std::string& scenario, int n, long long frames, sb::GlWorkgroup g = {}) {
   sbtest::expect_agrees_with_cpu_naive("gl_compute", scenario, n, frames, serial(g));
 }
@@ -266,7 +264,8 @@ TEST(GlCompute, TheRendererDrawsItsPositionBuffer) {
   auto b = e->create();
   b->init(setup, o, &renderer);
   // The timer must see the frame's work with the renderer's framebuffer bound too: on llvmpipe a
-  // GL_TIME_ELAPSED query missed each frame's first dispatch there (it read 10% of the wall time).
+  // GL_TIME_ELAPSED query missed each frame's first dispatch there (it read a small part of the wall
+  // time).
   double sim_ms = 0, wall_ms = 0;
   for (long long f = 0; f < 31; ++f) {  // an odd number of frames: the state is in the second set
     glFinish();

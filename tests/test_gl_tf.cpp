@@ -14,12 +14,10 @@ namespace {
 using sbtest::serial_options;
 sb::BackendOptions serial() { return serial_options(); }
 
-// The bound is gl_backend_checks.hpp's. Measured on llvmpipe (Mesa 22.3.6): gl_tf == cpu_naive bit
-// for bit, every integrator, both scenarios below (spread 0, with or without `precise`: llvmpipe
-// neither fuses nor approximates); cpu_naive vs cpu_f64 there: positions 1e-6 .. 7e-4, velocities
-// 1e-5 .. 0.66 (explicit Euler's drape). Wrong shaders tried on purpose fail it by far: no global
-// damping (positions off by 1e-3, 500x the spread), no velocity projection at the sphere
-// (0.6 .. 1.1), RK4's stage 3 reading the start-of-step state (3e-2).
+// The bound is gl_backend_checks.hpp's. On llvmpipe gl_tf equals cpu_naive bit for bit, every
+// integrator, both scenarios below, with or without `precise` (llvmpipe neither fuses nor
+// approximates). Wrong shaders fail it by far: no global damping, no velocity projection at the
+// sphere, RK4's stage 3 reading the start-of-step state.
 
 // The paper's scenario: pinned corners, the drag (held for 60 frames, then released), the sphere.
 TEST(GlTf, AgreesWithCpuNaiveForEveryIntegratorOnThePaperScenario) {

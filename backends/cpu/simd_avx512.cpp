@@ -43,7 +43,8 @@ void row_avx512(const Constants& c, const Arrays& a, Pass pass, int iy, const in
   Kernel<Avx512>::run(c, a, pass, iy, pinned, pinned_count, drag_col);
   // Back to code built for SSE with the upper halves of the vector registers clean: GCC leaves them
   // dirty after a call whose argument is a vector (a lane mask), and every legacy SSE instruction
-  // after that paid for it (the scalar code after the AVX2 kernel ran 4x slower here).
+  // after that paid a state-transition penalty (the scalar code after the kernel ran several
+  // times slower).
   _mm256_zeroupper();
 }
 

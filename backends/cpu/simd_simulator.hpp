@@ -36,11 +36,10 @@ constexpr const char* kPathChoices = "auto, scalar, avx2 or avx512";
 
 // How a pass's rows go to the threads (--cpu-schedule): in blocks that start at rows / threads and
 // shrink to kDynamicRows, each to whichever thread is free (Guided, the default), kDynamicRows at a
-// time (Dynamic), or one contiguous block each (Static, as the first touch). On the 16-core H200
-// hosts a static team waited 28-47% of its time for its slowest thread, dynamic rows removed the
-// wait but cost each thread 1.2-1.5x the time per node (its neighbour rows in other cores' caches),
-// and guided blocks kept most of both (results/tuning-h200-20261221). Rows are independent, so
-// every schedule gives the same bits.
+// time (Dynamic), or one contiguous block each (Static, as the first touch). A static team waits
+// for its slowest thread; dynamic rows remove the wait but cost each thread time per node (its
+// neighbour rows in other cores' caches); guided blocks keep most of both. Rows are independent,
+// so every schedule gives the same bits.
 enum class RowSchedule { Guided, Dynamic, Static };
 constexpr int kDynamicRows = 4;
 

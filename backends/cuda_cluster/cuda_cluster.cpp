@@ -1,7 +1,7 @@
 // cuda_cluster: not in the paper. A small grid resident in the distributed shared memory of one
 // thread-block cluster (up to 16 blocks, one per SM) for a whole frame: one launch per frame, a
-// cluster barrier between passes, four threads per node. For the grids where launches and one
-// thread's chain of instructions are the frame (64^2 to about 200^2); a grid whose state does not
+// cluster barrier between passes, four threads per node. For the small grids where launches and
+// one thread's chain of instructions are the frame; a grid whose state does not
 // fit the cluster's shared memory is refused with the numbers. Bit-identical to cpu_naive. The
 // kernel is cuda/cluster_kernels.cu, its per-thread functions cuda/cluster.hpp; the backend code it
 // shares with the other CUDA backends is backends/cuda_common.

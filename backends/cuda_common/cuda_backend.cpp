@@ -348,10 +348,9 @@ class CudaBackend final : public Backend {
       auto t1 = Clock::now();
       draw_ms = renderer_->draw_host_positions(readback_.get<float>(), n_);
       // Hand the GPU back to CUDA inside the render timer: after GL's upload and draw, the first
-      // CUDA work waits about 0.16 ms for its context (measured on an H200, results/h200-20261215:
-      // the next frame's sim_ms was 0.171 ms at 64^2 on this path against 0.010 ms with interop, and
-      // 0.017 ms once a tiny CUDA operation had run first). That cost comes from rendering this
-      // way, so it belongs to render_ms, not to the kernels' sim_ms.
+      // CUDA work waits for the GPU to switch back to its context, many times a small grid's
+      // kernels. That cost comes from rendering this way, so it belongs to render_ms, not to the
+      // kernels' sim_ms.
       auto t2 = Clock::now();
       SB_CUDA_CHECK(cudaMemsetAsync(handback_scratch_.get(), 0, 16, s));
       SB_CUDA_CHECK(cudaStreamSynchronize(s));

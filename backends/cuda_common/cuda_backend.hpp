@@ -1,6 +1,6 @@
-// The one implementation of the CUDA backends behind the Backend interface; cuda_naive and
-// cuda_smem differ only in their KernelSet (cuda/kernels.hpp), that is, in where a node's
-// neighbours are read from.
+// The one implementation of the CUDA backends behind the Backend interface; the six CUDA backends
+// differ only in their KernelSet (cuda/kernels.hpp): how their kernels read a node's neighbours and
+// how many substeps a launch runs.
 #pragma once
 
 #include <string>

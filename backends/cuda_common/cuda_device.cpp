@@ -67,7 +67,7 @@ CopyBandwidth measure_copy_bandwidth(int device) {
     SB_CUDA_CHECK(cudaSetDevice(device));
     size_t free_bytes = 0, total_bytes = 0;
     SB_CUDA_CHECK(cudaMemGetInfo(&free_bytes, &total_bytes));
-    size_t bytes = size_t(256) << 20;  // 2 x 256 MiB: far beyond the L2 cache (50 MiB on H100)
+    size_t bytes = size_t(256) << 20;  // 2 x 256 MiB: far beyond any GPU's L2 cache
     if (4 * bytes > free_bytes) bytes = (free_bytes / 8) >> 20 << 20;
     if (bytes < (size_t(16) << 20)) {
       r.why_not = "not measured: only " + format_bytes(double(free_bytes)) + " of device memory free";

@@ -2,7 +2,7 @@
 // RK4's stages included) from a shared-memory tile whose halo of 2 nodes per pass is recomputed by
 // every block that needs it, the state written to global memory once per launch. Bit-identical to
 // cpu_naive. The kernel is cuda/fused_kernels.cu, its phases cuda/fused.hpp; the backend code it
-// shares with cuda_naive and cuda_smem is backends/cuda_common.
+// shares with the other CUDA backends is backends/cuda_common.
 #include "cuda_fused.hpp"
 
 #include <utility>

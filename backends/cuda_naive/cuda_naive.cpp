@@ -1,6 +1,6 @@
 // cuda_naive: the paper's unoptimised CUDA version. One thread per node; every neighbour is read
 // straight from global memory (through the caches). The kernel is cuda/naive_kernels.cu; the
-// backend code it shares with cuda_smem is backends/cuda_common.
+// backend code it shares with the other CUDA backends is backends/cuda_common.
 #include "cuda_naive.hpp"
 
 #include <utility>

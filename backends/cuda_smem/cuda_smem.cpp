@@ -1,8 +1,8 @@
 // cuda_smem: the paper's optimised CUDA version. 2-D blocks (--block WxH, 8x8 by default, the
 // paper's best) stage their tile of the pass's positions and velocities plus a 2-node halo in
 // shared memory, then every thread computes its node from the tile. The kernel is
-// cuda/smem_kernels.cu, its staging cuda/tile.hpp; the backend code it shares with cuda_naive is
-// backends/cuda_common.
+// cuda/smem_kernels.cu, its staging cuda/tile.hpp; the backend code it shares with the other CUDA
+// backends is backends/cuda_common.
 #include "cuda_smem.hpp"
 
 #include <utility>

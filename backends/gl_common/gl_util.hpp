@@ -76,7 +76,7 @@ struct TimerChoice {
 // Counts how many repeats of `work` (idempotent GL commands) take kTimerCalibrationMs, then times
 // that many inside one GL_TIME_ELAPSED query, as a frame is timed (no glFinish within), against
 // the host clock. The query is chosen if it read between half and all of the wall time: on a GPU
-// it reads nearly all of it (idle gaps count on the GPU's clock too); llvmpipe's reads 0-6%.
+// it reads nearly all of it (idle gaps count on the GPU's clock too); llvmpipe's reads a small part.
 constexpr double kTimerCalibrationMs = 20;
 TimerChoice pick_timer(const std::function<void()>& work);
 

@@ -48,8 +48,8 @@ Uuid to_uuid(const uint8_t* bytes) {
 }
 
 // One Vulkan instance for the whole process, made on first use and never destroyed (the OS reclaims
-// it at exit). On an H200 (results/h200-20261215/notes.md) every GL call of a process that had made
-// and destroyed a Vulkan instance of the NVIDIA driver (the external path's probe) failed with
+// it at exit). With the NVIDIA driver, every GL call of a process that had made and destroyed a
+// Vulkan instance (the external path's probe) has been seen to fail with
 // eglMakeCurrent: EGL_NOT_INITIALIZED; the instance and the GL context share the driver's core
 // library. Whether its destruction is the cause is not established: keeping one instance for the
 // process's life takes that step out.

@@ -129,8 +129,8 @@ class GlComputeBackend final : public Backend {
     timer_text_ = timer_choice_.describe();
     // llvmpipe runs a dispatch at the call and takes a query's start time only at its next flush
     // (here the first barrier) where a framebuffer is bound, as it is once the renderer exists: the
-    // query then misses each frame's first dispatch (explicit Euler read 0.08 of 0.74 ms a frame at
-    // 64 x 64), while the calibration, many dispatches in one query, misses only one of them and
+    // query then misses each frame's first dispatch (most of explicit Euler's frame), while the
+    // calibration, many dispatches in one query, misses only one of them and
     // passes. A glFlush after glBeginQuery would fix the reading there but, on a GPU, would add the
     // host's command recording to the span; so the software device gets the host clock.
     if (timer_choice_.kind == GlTimerKind::TimeElapsedQuery && context_->device().software) {

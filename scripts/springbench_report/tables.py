@@ -383,8 +383,8 @@ def roofline_flatness(data):
 
 def pass_cost_lines(data, single="explicit_euler", bound=1.3):
     """Per GPU label and N, each multi-pass integrator's cost per pass (median sim per substep over its
-    passes_per_substep) against the same label's single-pass explicit Euler at that N: issue 12 asks
-    for at most 1.3x."""
+    passes_per_substep) against the same label's single-pass explicit Euler at that N, and whether it
+    stays within `bound` times it."""
     lines = []
     for label in gpu_labels(data):
         base = {run.n: per_substep for run in data.runs_of(label, single)

@@ -916,7 +916,7 @@ def report_with_scaling(tmp, main, scaling):
 
 
 class CpuRows(unittest.TestCase):
-    """Issue 14: the CPU set-up under Tables 1 and 2, the CPU rows' share of the host's triad, and the
+    """The CPU set-up under Tables 1 and 2, the CPU rows' share of the host's triad, and the
     thread-scaling table built from one file per thread count."""
 
     TRIAD = {"host_triad_gbs": "40.5", "host_triad_threads": "16", "host_triad_one_thread_gbs": "12.25"}
@@ -1057,7 +1057,7 @@ class CpuRows(unittest.TestCase):
 
 
 class CpuTopology(unittest.TestCase):
-    """Issue 14: the host's topology (physical cores, SMT, sockets) recorded in the sweeps is stated
+    """The host's topology (physical cores, SMT, sockets) recorded in the sweeps is stated
     under Tables 1 and 2, in the environment and beside the thread-scaling table, which says when the
     largest team shared physical cores; sweeps without it read as before."""
 
