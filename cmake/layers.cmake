@@ -29,8 +29,4 @@ function(sb_export_headers target)
     set(scope PUBLIC)
   endif()
   target_include_directories(${target} ${scope} "${root}")
-  # __FILE__ in a header reached through the link reads as the header's path in the source tree
-  # (backends/cuda_common/device_memory.hpp), as CUDA error messages show it.
-  target_compile_options(${target} ${scope} "$<$<COMPILE_LANGUAGE:CXX>:-fmacro-prefix-map=${root}/=>"
-                                            "$<$<COMPILE_LANGUAGE:CUDA>:-Xcompiler=-fmacro-prefix-map=${root}/=>")
 endfunction()
