@@ -2,8 +2,8 @@
 //
 // Like BabelStream's Stream<T>, every call is blocking: when step() returns the frame's work is
 // done, so the driver can time, download and compare between calls. A backend lives in its own
-// folder under backends/ and is listed by one line in backends/registry.cpp, which the programs
-// ask for backends by name (backends/registry.hpp).
+// folder under backends/ and is listed by one line in backends/registry.cpp; the programs find
+// backends by name through the registry (backends/registry.hpp).
 #pragma once
 
 #include <cstddef>
