@@ -3,8 +3,8 @@
 // whose functions the host emulation runs too). For small grids, where a thread per node leaves the
 // SMs nearly empty and one thread's chain of springs is the pass's time. The frozen approximations
 // evaluate a node's forces at several of its own states and keep cuda_naive's thread per node.
-// Compiled exact and, through lanes_kernels_fast.cu, with --use_fast_math (kernel_math.hpp).
-#include "backends/cuda_common/cuda_check.hpp"
+// Compiled exact and fast (kernel_math.hpp).
+#include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"
@@ -15,8 +15,8 @@ namespace sb {
 namespace gpu {
 namespace {
 
-// The default block, 32 x 4 (2 x 4 nodes): at 64^2 with dependent launches 4.93-4.95 us per
-// substep against 5.43-5.48 us at 64 x 4 (results/tuning-h200-20261221, two calls).
+// The default block, 32 x 4 (2 x 4 nodes): on small grids narrower blocks spread a grid over more
+// SMs, and 32 x 4 was the faster of the shapes tried.
 // Block (bx, by) of bw x bh threads: columns bx * bw / 16 .., rows by * bh ..; thread x's group is
 // x / 16, its lane x % 16. Every thread reaches the shuffles (none returns early), so each warp's
 // mask is its threads: all 32, or the first 16 of a block's last warp when bw * bh is an odd
@@ -72,7 +72,8 @@ void allow_shared_bytes(size_t) {}
 
 }  // namespace
 
-const KernelSet& SB_KERNEL_SET(lanes_kernels)() {
+template <>
+const KernelSet& lanes_kernels<kKernelMath>() {
   static const KernelSet set{"lanes",
                              "16 lanes per node: each of its twelve springs on its own lane, gathered by shuffles "
                              "into the group's first lane, which sums them in order and updates the node; the "

@@ -2,9 +2,8 @@
 // three rows of state in registers; each spring computed once and shared with the neighbouring lane
 // by warp shuffles (cuda/march.hpp, whose march_warp the host emulation runs too). No shared memory.
 // The frozen approximations evaluate a node's forces at several of its own states and keep the
-// per-node path (naive_thread). Compiled exact and, through march_kernels_fast.cu, with
-// --use_fast_math (kernel_math.hpp).
-#include "backends/cuda_common/cuda_check.hpp"
+// per-node path (naive_thread). Compiled exact and fast (kernel_math.hpp).
+#include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
 #include "kernels.hpp"
@@ -40,13 +39,10 @@ struct DeviceWarp {
 };
 
 constexpr int kBlockWarps = 4;  // the default block: 32 x 4 threads, four row strips
-// Left to itself ptxas gives the exact kernels 107-116 registers (4 blocks, 16 warps per SM). The
-// one-pass kernels are latency-bound (ncu: long_scoreboard the top stall), so occupancy is worth
-// registers until spills cost more (results/tuning-h200-20261221): asked for 5 blocks they fit in
-// 96 (31% theoretical occupancy, 28 B of spill stores); at 4 blocks (108) they are 10% slower on an
-// H200. 6 blocks (80 registers, 160 B of spills) depends on the card: on the H200 4% faster at
-// 2048^2 and 1.5% at 4096^2, on the H100 equal at 2048^2 and 5% slower at 1024^2 and 4096^2 (the
-// spills' traffic competes for its smaller bandwidth), so 5 stays; 7 and 8 blocks lose on both.
+// Left to itself ptxas gives the exact kernels registers for 4 blocks per SM. The one-pass kernels
+// are latency-bound (waiting on global loads), so occupancy is worth registers until spills cost
+// more: 5 blocks per SM, with a few spills, is the count that won on the cards measured (fewer
+// lose occupancy, more spill until the spills' traffic costs more than the occupancy gains).
 // Midpoint's second and RK4's stages read the base state and accumulators too and keep 4. A study
 // build may ask for another count (SB_MARCH_MIN_BLOCKS, for the one-pass kernels).
 #ifndef SB_MARCH_MIN_BLOCKS
@@ -139,7 +135,8 @@ void allow_shared_bytes(size_t) {}
 
 }  // namespace
 
-const KernelSet& SB_KERNEL_SET(march_kernels)() {
+template <>
+const KernelSet& march_kernels<kKernelMath>() {
   static const KernelSet set{"march",
                              "one warp per strip of 28 columns and up to " SB_MARCH_STR(SB_MARCH_ROWS) " rows "
                              "marching down its columns, three rows of state in registers; each spring computed once and "

@@ -7,13 +7,14 @@
 #include <memory>
 #include <vector>
 
+#include "core/environment.hpp"
 #include "cuda/cluster.hpp"
+#include "cuda/cuda_check.hpp"
 #include "cuda/diagnostics_kernels.hpp"
 #include "cuda/frame_gate.hpp"
 #include "cuda/pass_schedule.hpp"
 #include "cuda/raster.hpp"
 #include "cuda/state_layout.hpp"
-#include "cuda_check.hpp"
 #include "cuda_device.hpp"
 #include "device_memory.hpp"
 #include "external_interop.hpp"
@@ -401,10 +402,9 @@ class CudaBackend final : public Backend {
       auto t1 = Clock::now();
       draw_ms = renderer_->draw_host_positions(readback_.get<float>(), n_);
       // Hand the GPU back to CUDA inside the render timer: after GL's upload and draw, the first
-      // CUDA work waits about 0.16 ms for its context (measured on an H200, results/h200-20261215:
-      // the next frame's sim_ms was 0.171 ms at 64^2 on this path against 0.010 ms with interop, and
-      // 0.017 ms once a tiny CUDA operation had run first). That cost comes from rendering this
-      // way, so it belongs to render_ms, not to the kernels' sim_ms.
+      // CUDA work waits for the GPU to switch back to its context, many times a small grid's
+      // kernels. That cost comes from rendering this way, so it belongs to render_ms, not to the
+      // kernels' sim_ms.
       auto t2 = Clock::now();
       SB_CUDA_CHECK(cudaMemsetAsync(handback_scratch_.get(), 0, 16, s));
       SB_CUDA_CHECK(cudaStreamSynchronize(s));
@@ -557,12 +557,7 @@ class CudaBackend final : public Backend {
 
 }  // namespace
 
-BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, const std::string& name,
-                             const std::string& description) {
-  BackendEntry e;
-  e.name = name;
-  e.description = description;
-  e.in_default_sweep = true;
+BackendEntry make_cuda_entry(BackendEntry e, const KernelSet& exact, const KernelSet& fast) {
   e.honours_render_path = true;  // runs of external and readback are stored as <name>+external, <name>+readback
   e.rasterises_in_cuda = true;
   const KernelSet* k = &exact;
@@ -577,7 +572,7 @@ BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, cons
                             options.renderer == "cuda" ? "--renderer cuda shares its image with GL as " + why : why};
     return a;
   };
-  e.create = [k, f, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, *f, name)); };
+  e.create = [k, f, name = e.name] { return std::unique_ptr<Backend>(new CudaBackend(*k, *f, name)); };
   const bool fused = exact.launch_substeps != nullptr;
   e.variant_suffix = [fused](const BackendOptions& o) {
     const BackendOptions defaults;

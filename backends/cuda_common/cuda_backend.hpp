@@ -1,6 +1,6 @@
-// The one implementation of the CUDA backends behind the Backend interface; cuda_naive and
-// cuda_smem differ only in their KernelSet (cuda/kernels.hpp), that is, in where a node's
-// neighbours are read from.
+// The one implementation of the CUDA backends behind the Backend interface; the six CUDA backends
+// differ only in their KernelSet (cuda/kernels.hpp): how their kernels read a node's neighbours and
+// how many substeps a launch runs.
 #pragma once
 
 #include <string>
@@ -11,10 +11,10 @@
 namespace sb {
 namespace gpu {
 
-// A registry entry for a CUDA backend running `exact` or, with --cuda-math fast, `fast`: the same
+// The registry entry `listed` (backends/registry.cpp's name, description and default-sweep flag)
+// completed for a CUDA backend that runs `exact` or, with --cuda-math fast, `fast`: the same
 // kernels compiled with fast math (cuda/kernel_math.hpp).
-BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, const std::string& name,
-                             const std::string& description);
+BackendEntry make_cuda_entry(BackendEntry listed, const KernelSet& exact, const KernelSet& fast);
 
 }  // namespace gpu
 }  // namespace sb

@@ -26,8 +26,8 @@
 #include "backends/gl_common/gl_renderer.hpp"
 #include "backends/gl_common/gl_state.hpp"
 #include "backends/gl_common/gl_util.hpp"
-#include "backends/registry_entries.hpp"
 #include "core/backend.hpp"
+#include "core/environment.hpp"
 
 namespace sb {
 
@@ -53,48 +53,6 @@ std::string gl_compute_workgroup_problem(const GlWorkgroup& g, const ComputeLimi
     return name + " has more than GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS = " + std::to_string(l.max_invocations) +
            " invocations";
   return "";
-}
-
-DispatchShape gl_compute_dispatch_shape(int n, const GlWorkgroup& g, const ComputeLimits& l) {
-  DispatchShape d;
-  const long long nodes = static_cast<long long>(n) * n;
-  long long x = 0, y = 0;
-  if (g.tiled()) {
-    x = (n + g.x - 1) / g.x;
-    y = (n + g.y - 1) / g.y;
-  } else {
-    const long long groups = (nodes + g.x - 1) / g.x;
-    x = groups <= l.max_count_x ? groups : l.max_count_x;
-    y = (groups + x - 1) / x;
-  }
-  d.groups = x * y;
-  d.idle = d.groups * g.invocations() - nodes;
-  if (x > l.max_count_x || y > l.max_count_y)
-    d.problem = "grid " + std::to_string(n) + " needs " + std::to_string(x) + " x " + std::to_string(y) +
-                " work groups of " + g.text() + ", more than GL_MAX_COMPUTE_WORK_GROUP_COUNT's " +
-                std::to_string(l.max_count_x) + " x " + std::to_string(l.max_count_y);
-  d.x = static_cast<int>(std::min<long long>(x, l.max_count_x));
-  d.y = static_cast<int>(std::min<long long>(y, l.max_count_y));
-  return d;
-}
-
-ComputeLimits compute_limits() {
-  GLint size[2] = {0, 0}, count[2] = {0, 0}, invocations = 0;
-  GLint64 block = 0;
-  for (GLuint i = 0; i < 2; ++i) {
-    glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_SIZE, i, &size[i]);
-    glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_COUNT, i, &count[i]);
-  }
-  glGetIntegerv(GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS, &invocations);
-  glGetInteger64v(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &block);
-  ComputeLimits l;
-  l.max_size_x = size[0];
-  l.max_size_y = size[1];
-  l.max_count_x = count[0];
-  l.max_count_y = count[1];
-  l.max_invocations = invocations;
-  l.max_block_bytes = block;
-  return l;
 }
 
 namespace {
@@ -174,8 +132,8 @@ class GlComputeBackend final : public Backend {
     timer_text_ = timer_choice_.describe();
     // llvmpipe runs a dispatch at the call and takes a query's start time only at its next flush
     // (here the first barrier) where a framebuffer is bound, as it is once the renderer exists: the
-    // query then misses each frame's first dispatch (explicit Euler read 0.08 of 0.74 ms a frame at
-    // 64 x 64), while the calibration, many dispatches in one query, misses only one of them and
+    // query then misses each frame's first dispatch (most of explicit Euler's frame), while the
+    // calibration, many dispatches in one query, misses only one of them and
     // passes. A glFlush after glBeginQuery would fix the reading there but, on a GPU, would add the
     // host's command recording to the span; so the software device gets the host clock.
     if (timer_choice_.kind == GlTimerKind::TimeElapsedQuery && context_->device().software) {
@@ -360,11 +318,7 @@ class GlComputeBackend final : public Backend {
 
 }  // namespace
 
-BackendEntry gl_compute_entry() {
-  BackendEntry e;
-  e.name = "gl_compute";
-  e.description = "GLSL compute shader over shader storage buffers";
-  e.in_default_sweep = true;
+BackendEntry gl_compute_entry(BackendEntry e) {
   e.probe = probe_gl_compute;
   e.create = [] { return std::unique_ptr<Backend>(new GlComputeBackend()); };
   e.environment = [](const BackendOptions& o) { return GlContext::acquire(o.gl_device).environment(); };
