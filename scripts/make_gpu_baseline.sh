@@ -1,18 +1,18 @@
 #!/usr/bin/env bash
 # A GPU baseline for the perf gate: springbench_microbench over every GPU backend this machine
-# has (the default: 5 integrators x 64..2048, 9 repetitions), on the GPU machine, from the bundle.
+# has (the default: 5 integrators x 64..2048, 9 repetitions), on the GPU host.
 #
-#   OUT=/some/folder scripts/make_gpu_baseline.sh [springbench_microbench options]
+#   OUT=DIR scripts/make_gpu_baseline.sh [springbench_microbench options]
 #   scripts/make_gpu_baseline.sh --card-name      # prints <card> (e.g. nvidia-h100-80gb-hbm3)
 #
-# Writes, in $OUT (named after the card, e.g. nvidia-h100-80gb-hbm3):
+# Writes, in DIR (named after the card, e.g. nvidia-h100-80gb-hbm3):
 #   <card>.json  the Google Benchmark JSON (every repetition), the baseline itself
 #   <card>.md    beside it: the card, driver, CUDA version, clocks, host, commit, date and the
 #                exact commands that made it
 #   <card>.log   what the program printed
 # Copy <card>.json and <card>.md into results/baselines/ and commit them (results/baselines/
 # README.md). A CI job on a GPU runner makes its new run with this same script (same options)
-# and gates it: scripts/perf_gate.py --fail-on-missing results/baselines/<card>.json $OUT/<card>.json
+# and gates it: scripts/perf_gate.py --fail-on-missing results/baselines/<card>.json DIR/<card>.json
 #
 # One backend at a time, each in its own process; after each, what is done so far is merged into
 # <card>.json, so a run cut short by a time limit still leaves a valid file of the backends
@@ -20,17 +20,15 @@
 # --grids 64,256,1024, or --backends cuda_naive,cuda_smem to make the baseline in several calls,
 # then join the files with scripts/perf_gate.py merge).
 #
-# On the GPU machine (see ../shared/device/README.md): build here, bundle, and run it there:
-#   cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES=90
-#   cmake --build build -j2 --target springbench_microbench
-#   ../shared/device/prepare.sh build/bench/springbench_microbench
-#   device run, carry [".device"]:  source .device/env.sh && scripts/make_gpu_baseline.sh
+# The program: MICROBENCH if set; else, where this script is an installed one or a bundle's
+# (share/springbench/scripts/ of springbench-<version>-Linux.tar.gz), the springbench_microbench
+# of that tree; else the one on PATH. `scripts/gpu_session.sh baseline` builds or finds it and runs
+# this script with the options of the committed baselines.
 # A program built from a dirty tree is refused (exit 2) unless BASELINE_ALLOW_DIRTY=1.
-# BASELINE_NAME overrides the card's name; PYTHON the Python with numpy; MICROBENCH the program (default: the one in PATH,
-# i.e. .device/bin after env.sh, else build*/bench/springbench_microbench).
+# BASELINE_NAME overrides the card's name; PYTHON the Python with numpy. Nothing is written
+# outside DIR.
 set -uo pipefail
-cd "$(dirname "$0")/.." || exit 2
-root=$PWD
+here=$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")" && pwd)
 die() { echo "make_gpu_baseline: error: $*" >&2; exit 2; }
 
 command -v nvidia-smi >/dev/null 2>&1 || die "no nvidia-smi: this is not a machine with an NVIDIA GPU"
@@ -44,16 +42,17 @@ if [ "${1:-}" = "--card-name" ]; then  # the baseline's file name, for a CI job:
   echo "$slug"
   exit 0
 fi
-[ -n "${OUT:-}" ] || die "set OUT to the folder to write into (on the device machine it is set for you)"
+[ -n "${OUT:-}" ] || die "set OUT to the folder to write into"
 mkdir -p "$OUT" || die "cannot create $OUT"
 
-# The bundle's environment, when it is here and not yet sourced.
-if ! command -v springbench_microbench >/dev/null 2>&1 && [ -f .device/env.sh ]; then
-  # shellcheck disable=SC1091
-  source .device/env.sh
+mb=${MICROBENCH:-}
+if [ -z "$mb" ]; then
+  case $here in
+    */share/springbench/scripts) mb=${here%/share/springbench/scripts}/bin/springbench_microbench ;;  # installed
+    *) mb=$(command -v springbench_microbench 2>/dev/null || true) ;;
+  esac
 fi
-mb=${MICROBENCH:-$(command -v springbench_microbench 2>/dev/null || ls build*/bench/springbench_microbench 2>/dev/null | head -1)}
-[ -n "$mb" ] && [ -x "$mb" ] || die "springbench_microbench not found (source .device/env.sh, or set MICROBENCH)"
+[ -n "$mb" ] && [ -x "$mb" ] || die "springbench_microbench not found (set MICROBENCH, or put it on PATH)"
 # results/baselines/ takes only a clean build's baseline (tests/python/test_perf_gate.py,
 # CommittedBaselines): refuse a dirty one now, before minutes of GPU time, not after.
 built_from=$("$mb" --version 2>/dev/null | sed -n 's/^springbench_microbench .* (\(.*\))$/\1/p')
@@ -63,9 +62,9 @@ case "$built_from" in
     [ "${BASELINE_ALLOW_DIRTY:-0}" = 1 ] ||
       die "$mb was built from a tree with uncommitted changes ($built_from): commit, rebuild and bundle again (BASELINE_ALLOW_DIRTY=1 makes a baseline anyway, as a record only)" ;;
 esac
-# shellcheck source=numpy_python.sh
-source scripts/numpy_python.sh
-python=$(numpy_python)
+# shellcheck source=find_python.sh
+source "$here/find_python.sh"
+python=$(find_python numpy)
 [ -n "$python" ] || die "no python3 with numpy found (perf_gate.py merges the per-backend files); set PYTHON"
 
 cuda_version=$(nvidia-smi 2>/dev/null | sed -n 's/.*CUDA Version: *\([0-9.]*\).*/\1/p' | head -1)
@@ -74,7 +73,7 @@ clocks=$(nvidia-smi --query-gpu=clocks.sm,clocks.max.sm,clocks.mem,clocks.max.me
 json="$OUT/$slug.json"
 md="$OUT/$slug.md"
 log="$OUT/$slug.log"
-parts=$(mktemp -d)
+parts=$(mktemp -d "$OUT/.make_gpu_baseline.XXXXXX") || die "cannot write into $OUT"
 trap 'rm -rf "$parts"' EXIT
 : >"$log"
 started=$(date -u +%Y-%m-%dT%H:%M:%SZ)
@@ -113,7 +112,7 @@ write_md() {
     echo "- backends in the file: ${done_backends[*]:-none}"
     [ ${#failed[@]} -eq 0 ] || echo "- FAILED or cut short: ${failed[*]}"
     echo
-    echo "Commands (from the project root, after \`source .device/env.sh\`): the script,"
+    echo "Commands: the script (MICROBENCH: $mb),"
     echo
     echo "    OUT=\$OUT scripts/make_gpu_baseline.sh $args_text"
     echo
@@ -143,7 +142,7 @@ for b in $backends; do
   fi
   [ $rc -eq 0 ] || failed+=("$b (exit $rc: a benchmark failed; see the log)")
   # What is done so far, as one file (valid even if a later backend is cut short).
-  "$python" "$root/scripts/perf_gate.py" merge "$json" "$parts"/*.json >>"$log" 2>&1 || failed+=("merge after $b")
+  "$python" "$here/perf_gate.py" merge "$json" "$parts"/*.json >>"$log" 2>&1 || failed+=("merge after $b")
 done
 write_md "finished"
 

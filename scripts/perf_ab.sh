@@ -68,9 +68,9 @@ die() {
   exit 2
 }
 # A Python with numpy for perf_gate.py.
-# shellcheck source=numpy_python.sh
-source "$here/numpy_python.sh"
-PY=$(numpy_python)
+# shellcheck source=find_python.sh
+source "$here/find_python.sh"
+PY=$(find_python numpy)
 say() { echo "perf_ab: $*"; }
 
 backends=cpu_omp,cpu_naive,gl_tf,gl_compute
