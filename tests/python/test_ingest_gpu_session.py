@@ -15,7 +15,7 @@ import unittest
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 SCRIPTS = os.path.join(ROOT, "scripts")
-SCRIPT = os.path.join(SCRIPTS, "ingest_device_session.sh")
+SCRIPT = os.path.join(SCRIPTS, "ingest_gpu_session.sh")
 BINARY = os.environ.get("SPRINGBENCH_BINARY")
 
 
