@@ -50,7 +50,7 @@ set(sb_scripts_dest ${CMAKE_INSTALL_DATADIR}/springbench/scripts)
 install(PROGRAMS
           ${sb_scripts}/report.py ${sb_scripts}/plot_agreement.py ${sb_scripts}/perf_gate.py
           ${sb_scripts}/timing_tables.py ${sb_scripts}/ncu_summary.py
-          ${sb_scripts}/make_gpu_baseline.sh ${sb_scripts}/perf_ab.sh
+          ${sb_scripts}/gpu_session.sh ${sb_scripts}/make_gpu_baseline.sh ${sb_scripts}/perf_ab.sh
         DESTINATION ${sb_scripts_dest} COMPONENT programs)
 install(FILES ${sb_scripts}/find_python.sh ${sb_scripts}/paper_tables.csv
         DESTINATION ${sb_scripts_dest} COMPONENT programs)
@@ -69,6 +69,7 @@ endfunction()
 sb_launcher(springbench_report report.py numpy h5py matplotlib)
 sb_launcher(springbench_plot_agreement plot_agreement.py numpy h5py matplotlib)
 sb_launcher(springbench_perf_gate perf_gate.py numpy)
+sb_launcher(springbench_gpu_session gpu_session.sh)
 # `source bin/springbench_env.sh`: PATH, and the GPU host's EGL and Vulkan vendor files.
 install(FILES ${PROJECT_SOURCE_DIR}/cmake/install/springbench_env.sh DESTINATION ${CMAKE_INSTALL_BINDIR}
         COMPONENT programs)

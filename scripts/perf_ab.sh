@@ -5,8 +5,9 @@
 # shared CI runner included, because both sides are measured there, side by side.
 #
 #   scripts/perf_ab.sh [options] BASE_REF [HEAD_REF]     HEAD_REF defaults to HEAD
-#   scripts/perf_ab.sh [options] --binaries A_BIN B_BIN  two programs built already (a GPU machine)
-#   scripts/perf_ab.sh [--cuda] --build-only DIR BASE_REF [HEAD_REF]   only build, for such a machine
+#   scripts/perf_ab.sh [options] --binaries A_BIN B_BIN  two programs built already (a GPU host
+#                                                         without a compiler)
+#   scripts/perf_ab.sh [--cuda] --build-only DIR BASE_REF [HEAD_REF]   only build, for such a host
 #
 # Run it from inside the git repository whose commits it builds. Each side is the commit's
 # committed code (a worktree of it, removed after the build), built in its own folder with the
@@ -46,7 +47,12 @@
 #   --binaries A B       skip the builds: time these two springbench_microbench programs
 #   --build-only DIR     build both sides, copy them to DIR/springbench_microbench_base and
 #                        DIR/springbench_microbench_head (with DIR/commits.txt), and stop: for a GPU
-#                        machine that cannot build (results/baselines/README.md, "The second way")
+#                        host that cannot build. Carry DIR there beside the bundle
+#                        (springbench-<version>-Linux.tar.gz) and run the bundle's copy of this
+#                        script with --binaries DIR/springbench_microbench_base
+#                        DIR/springbench_microbench_head (an installed perf_ab.sh lets the two load
+#                        the libraries of its tree's lib/), or gpu_session.sh's baseline phase
+#                        with AB_BUILDS=DIR
 #   --work DIR           scratch folder (default: a new one under $TMPDIR, removed at the end);
 #                        kept when given, and a side already built there is reused
 #   --out DIR            write base.json, head.json (the merged repetitions), gate.txt and, after a
@@ -60,8 +66,16 @@
 # build that failed, or a program that refused the options (one line on stderr, "perf_ab: error: ...").
 set -euo pipefail
 
-here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+here=$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")" && pwd)
 GATE="$here/perf_gate.py"
+# Installed (share/springbench/scripts/ of an installed tree or a bundle): programs built elsewhere
+# load the shared libraries of the tree's lib/, as its own programs do (the programs only: Python
+# keeps the host's).
+with_libs=()
+case $here in
+  */share/springbench/scripts)
+    with_libs=(env "LD_LIBRARY_PATH=${here%/share/springbench/scripts}/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}") ;;
+esac
 
 die() {
   echo "perf_ab: error: $*" >&2
@@ -245,7 +259,7 @@ measure() {
       rc=0
       # --backends all: each side registers what it has; the filter picks the same names on both,
       # so a backend or integrator one side lacks is simply absent there.
-      "$bin" --backends all --integrators all --grids "$grids" --threads "$threads" "${extra[@]}" \
+      "${with_libs[@]}" "$bin" --backends all --integrators all --grids "$grids" --threads "$threads" "${extra[@]}" \
         "--benchmark_filter=$flt" "--benchmark_repetitions=$reps" "--benchmark_min_time=$min_time" \
         "--benchmark_out=$runs/${side}_$r.json" --benchmark_out_format=json >"$runs/${side}_$r.log" 2>&1 || rc=$?
       if [ "$rc" -ne 0 ] && [ "$rc" -ne 1 ]; then

@@ -94,9 +94,9 @@ class Bundle(unittest.TestCase):
     def test_the_archive_is_named_and_laid_out_for_a_user(self):
         self.assertEqual(os.path.basename(self.archives[0]), f"springbench-{self.version}-Linux.tar.gz")
         self.assertEqual(os.path.basename(self.root), f"springbench-{self.version}-Linux")
-        for rel in ("bin/springbench_env.sh", "bin/springbench_report",
+        for rel in ("bin/springbench_env.sh", "bin/springbench_report", "bin/springbench_gpu_session",
                     "share/springbench/scripts/report.py", "share/springbench/scripts/springbench_report/cli.py",
-                    "share/springbench/scripts/paper_tables.csv"):
+                    "share/springbench/scripts/paper_tables.csv", "share/springbench/scripts/gpu_session.sh"):
             self.assertTrue(os.path.isfile(os.path.join(self.root, rel)), rel)
         for program in self.programs():
             self.assertTrue(os.access(program, os.X_OK), program)
