@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""A short table of what Nsight Compute measured, from the CSV exports device_session.sh writes
+"""A short table of what Nsight Compute measured, from the CSV exports that gpu_session.sh profile writes
 (`ncu --import R.ncu-rep --page details --csv`, gzipped): one row per profiled kernel launch with
 its duration, throughputs, occupancy, the top warp stall reasons and the instruction mix, and the time
 the kernel would take at its instruction count if every scheduler issued every cycle (duration x
@@ -12,7 +12,7 @@ Each DIR holds <backend>_<integrator>.details.csv.gz (and .raw.csv.gz for the in
 the stall reasons); a malformed or truncated file is one line naming it and exit status 2.
 --mix DIR[:N] ...: the executed instruction mix instead, from the SASS source page
 (`ncu --import R --page source --print-source sass --csv`, <backend>_<integrator>.source.csv.gz,
-written by device_session.sh with PROFILE_MIX=1): per kernel, the warp instructions executed in
+written by gpu_session.sh profile): per kernel, the warp instructions executed in
 each class of opcode (MIX_CLASSES) per node the kernel updates and as a share of all."""
 import csv
 import glob

@@ -1,14 +1,15 @@
 #!/usr/bin/python3
-"""scripts/ingest_device_session.sh on a session's output made here: small real CPU and llvmpipe
-sweeps under the names device_session.sh gives them (sweep_roofline.h5, sweep_stiff.h5,
-render.h5, and logs.tar.gz with scaling_t<T>.h5 and gl_tile_<WxH>.h5). The reports must be
-written where the script says, from those files (the thread-scaling table from the scaling files,
-the work-group table from the tiles), a missing input must be said and not fail, and an existing
-result folder must be refused and left as it was."""
+"""scripts/ingest_gpu_session.sh on a session's output made here: small real CPU and llvmpipe
+sweeps under the names gpu_session.sh gives them, in its phase folders (sweep/sweep.h5,
+sweep/sweep_stiff.h5, roofline/roofline.h5 with a work-group file, cpu/scaling_t<T>.h5,
+tests/agree.h5, baseline/ with an A/B gate, profile/). The reports must be written where the
+script says, from those files (the thread-scaling table from the scaling files, the work-group
+table from the shapes), what results/ does not keep must be left out, a missing input must be said
+and not fail, and an existing result folder must be refused and left as it was."""
 import os
+import re
 import shutil
 import subprocess
-import tarfile
 import tempfile
 import unittest
 
@@ -24,45 +25,60 @@ def sweep(out, *args):
                     *args], check=True, capture_output=True)
 
 
+def write(path, text):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w") as fh:
+        fh.write(text)
+
+
 @unittest.skipIf(BINARY is None, "springbench is not built (set SPRINGBENCH_BINARY)")
 class Ingest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.tmp = tempfile.mkdtemp(prefix="ingest_")
-        cls.came_back = os.path.join(cls.tmp, "out")
-        logs = os.path.join(cls.tmp, "logs")
-        os.makedirs(cls.came_back)
-        os.makedirs(logs)
-        sweep(os.path.join(cls.came_back, "sweep_roofline.h5"), "--backend", "cpu_omp,gl_compute", "--integrator",
+        cls.session = os.path.join(cls.tmp, "session")
+        s = {p: os.path.join(cls.session, p) for p in ("sweep", "roofline", "cpu", "tests", "baseline", "profile")}
+        for d in s.values():
+            os.makedirs(d)
+        sweep(os.path.join(s["sweep"], "sweep.h5"), "--backend", "cpu_omp,gl_compute", "--integrator",
               "explicit_euler", "--grid", "16", "--threads", "1")
-        sweep(os.path.join(cls.came_back, "sweep_stiff.h5"), "--scenario", "stiff_cloth", "--backend", "cpu_omp",
+        sweep(os.path.join(s["sweep"], "sweep_stiff.h5"), "--scenario", "stiff_cloth", "--backend", "cpu_omp",
               "--integrator", "semi_implicit_euler", "--grid", "16", "--threads", "1")
+        sweep(os.path.join(s["roofline"], "roofline.h5"), "--backend", "gl_compute", "--integrator", "explicit_euler",
+              "--grid", "16")
+        sweep(os.path.join(s["roofline"], "workgroup_8x4.h5"), "--backend", "gl_compute", "--integrator",
+              "explicit_euler", "--grid", "16", "--workgroup", "8x4")
         for t in (1, 2):
-            sweep(os.path.join(logs, f"scaling_t{t}.h5"), "--backend", "cpu_omp", "--integrator",
+            sweep(os.path.join(s["cpu"], f"scaling_t{t}.h5"), "--backend", "cpu_omp", "--integrator",
                   "semi_implicit_euler", "--grid", "16", "--threads", str(t))
         # The largest team again with streaming stores, into the same file, as the session does (a
         # vector path is needed; the scalar one refuses them).
         listing = subprocess.run([BINARY, "list"], capture_output=True, text=True).stdout
-        cls.streaming = "cpu_simd_supported: avx" in listing
+        cls.streaming = re.search(r"cpu_simd_supported\s.*avx", listing) is not None
         if cls.streaming:
-            sweep(os.path.join(logs, "scaling_t2.h5"), "--backend", "cpu_omp", "--integrator", "semi_implicit_euler",
-                  "--grid", "16", "--threads", "2", "--cpu-stream-stores", "on")
-        sweep(os.path.join(logs, "gl_tile_8x4.h5"), "--backend", "gl_compute", "--integrator", "explicit_euler",
-              "--grid", "16", "--workgroup", "8x4")
-        # The session's A/B step (issue 17): the gate of two builds, here one build against itself.
+            sweep(os.path.join(s["cpu"], "scaling_t2.h5"), "--backend", "cpu_omp", "--integrator",
+                  "semi_implicit_euler", "--grid", "16", "--threads", "2", "--cpu-stream-stores", "on")
+        subprocess.run([BINARY, "agree", "--backend", "cpu_omp", "--grid", "8", "--frames", "5", "--threads", "1",
+                        "--out", os.path.join(s["tests"], "agree.h5")], check=True, capture_output=True)
+        # The baseline phase's A/B gate of two builds, here one build against itself.
         microbench = os.path.join(os.path.dirname(BINARY), "springbench_microbench")
-        if os.path.exists(microbench):
-            with open(os.path.join(logs, "ab.log"), "w") as fh:
+        cls.ab = os.path.exists(microbench)
+        if cls.ab:
+            with open(os.path.join(s["baseline"], "ab.log"), "w") as fh:
                 subprocess.run(["bash", os.path.join(SCRIPTS, "perf_ab.sh"), "--binaries", microbench, microbench,
                                 "--backends", "cpu_naive", "--integrators", "explicit_euler", "--grids", "16",
-                                "--rounds", "3", "--reps", "3", "--out", os.path.join(logs, "ab")],
+                                "--rounds", "3", "--reps", "3", "--out", os.path.join(s["baseline"], "ab")],
                                stdout=fh, stderr=subprocess.STDOUT, check=True)
-        with open(os.path.join(logs, "sweep.log"), "w") as fh:
-            fh.write("==== roofline: springbench run --grid 16\n==== roofline: exit 0 after 1 s\n")
-        with tarfile.open(os.path.join(cls.came_back, "logs.tar.gz"), "w:gz") as tar:
-            tar.add(logs, arcname=".")
+        write(os.path.join(s["sweep"], "sweep.log"), "==== sweep gpu: springbench run --grid 16\n"
+              "==== sweep gpu: exit 0 after 1 s\n")
+        # A profile label: the report (not kept) and its CSV export (kept).
+        write(os.path.join(s["profile"], "exact", "grid.txt"), "2048\n")
+        write(os.path.join(s["profile"], "exact", "cuda_naive_explicit_euler.ncu-rep"), "binary report\n")
+        # Snapshots results/ keeps (128^2, 512^2, 2048^2) and one it does not.
+        for n in (64, 128):
+            write(os.path.join(s["sweep"], "snapshots", f"cuda_naive_explicit_euler_{n}.png"), "png\n")
         cls.result = os.path.join(cls.tmp, "result")
-        cls.p = subprocess.run(["bash", SCRIPT, cls.came_back, cls.result, "test card"], capture_output=True,
+        cls.p = subprocess.run(["bash", SCRIPT, cls.session, cls.result, "test card"], capture_output=True,
                                text=True)
 
     @classmethod
@@ -75,79 +91,81 @@ class Ingest(unittest.TestCase):
 
     def test_reports_from_the_files_that_came_back(self):
         self.assertEqual(self.p.returncode, 0, self.p.stdout + self.p.stderr)
-        main = self.read("REPORT.md")
+        main = self.read("sweep/REPORT.md")
         self.assertIn("# springbench report: test card", main)
-        self.assertIn("sweep_roofline.h5", main)
+        self.assertIn("sweep.h5", main)
         # The thread scaling from the two scaling files, 1 and 2 threads.
-        self.assertIn("logs/scaling_t1.h5", main)
-        self.assertIn("logs/scaling_t2.h5", main)
+        self.assertIn("scaling_t1.h5", main)
+        self.assertIn("scaling_t2.h5", main)
         if self.streaming:
             self.assertIn("- 16², semi_implicit_euler, cpu_omp+streaming: ", main)
-        self.assertIn("# springbench report: test card: stiff_cloth", self.read("stiff/REPORT.md"))
-        tiles = self.read("gl_tiles.md")
-        self.assertIn("| gl_compute/explicit_euler/16 | 8x4 |", tiles)
-        self.assertIn("| gl_compute/explicit_euler/16 | 256 |", tiles)  # the roofline's run, the default
+        self.assertIn("# springbench report: test card: stiff_cloth", self.read("sweep/stiff/REPORT.md"))
+        self.assertIn("# springbench report: test card: the roofline", self.read("roofline/REPORT.md"))
+        self.assertIn("# springbench report: test card: cpu_omp's thread scaling", self.read("cpu/REPORT.md"))
+        shapes = self.read("roofline/workgroups.md")
+        self.assertIn("| gl_compute/explicit_euler/16 | 8x4 |", shapes)
+        self.assertIn("| gl_compute/explicit_euler/16 | 256 |", shapes)  # the roofline's run, the default
+        self.assertIn("cpu_omp", self.read("tests/agreement.md"))
+
+    def test_what_results_does_not_keep_is_left_out(self):
+        self.assertIn("left out 1 Nsight Compute report(s)", self.p.stdout)
+        self.assertFalse(os.path.exists(os.path.join(self.result, "profile", "exact",
+                                                     "cuda_naive_explicit_euler.ncu-rep")))
+        self.assertEqual(self.read("profile/exact/grid.txt"), "2048\n")
+        snapshots = os.path.join(self.result, "sweep", "snapshots")
+        self.assertTrue(os.path.isfile(os.path.join(snapshots, "cuda_naive_explicit_euler_128.png")))
+        self.assertFalse(os.path.exists(os.path.join(snapshots, "cuda_naive_explicit_euler_64.png")))
+        # The session's folder itself is left as it was.
+        self.assertTrue(os.path.isfile(os.path.join(self.session, "sweep", "snapshots",
+                                                    "cuda_naive_explicit_euler_64.png")))
+        self.assertTrue(os.path.isfile(os.path.join(self.session, "profile", "exact",
+                                                    "cuda_naive_explicit_euler.ncu-rep")))
 
     def test_the_ab_gate_verdict_is_shown(self):
-        if not os.path.exists(os.path.join(os.path.dirname(BINARY), "springbench_microbench")):
+        if not self.ab:
             self.skipTest("springbench_microbench is not built")
-        self.assertIn("ingest: the GPU A/B gate (logs/ab/gate.txt", self.p.stdout)
+        self.assertIn("ingest: the GPU A/B gate (baseline/ab/gate.txt", self.p.stdout)
         self.assertIn("perf_ab: pass", self.p.stdout)
-        self.assertIn("frame/cpu_naive/explicit_euler/16", self.read("logs/ab/gate.txt"))
+        self.assertIn("frame/cpu_naive/explicit_euler/16", self.read("baseline/ab/gate.txt"))
 
     def test_what_did_not_come_back_is_said(self):
-        self.assertIn("no render.h5: no report in", self.p.stdout)
-        self.assertIn("no snapshots.tar.gz came back", self.p.stdout)
-        self.assertIn("no profile.tar.gz came back", self.p.stdout)
+        self.assertIn("no render/render.h5: no report in render", self.p.stdout)
         self.assertFalse(os.path.exists(os.path.join(self.result, "render")))
-        self.assertIn("==== roofline: exit 0 after 1 s", self.p.stdout)
+        self.assertIn("sweep/sweep.log:==== sweep gpu: exit 0 after 1 s", self.p.stdout)
 
     def test_an_existing_result_folder_is_refused_and_kept(self):
-        before = self.read("REPORT.md")
-        p = subprocess.run(["bash", SCRIPT, self.came_back, self.result, "again"], capture_output=True, text=True)
+        before = self.read("sweep/REPORT.md")
+        p = subprocess.run(["bash", SCRIPT, self.session, self.result, "again"], capture_output=True, text=True)
         self.assertEqual(p.returncode, 2)
         self.assertEqual(p.stderr.strip().count("\n"), 0)
         self.assertIn("exists already (never overwritten)", p.stderr)
-        self.assertEqual(self.read("REPORT.md"), before)
+        self.assertEqual(self.read("sweep/REPORT.md"), before)
 
-    def test_without_the_roofline_the_scaling_has_a_report_of_its_own(self):
-        # As when the session's time ran out before the roofline (or its sweep failed): only the
-        # logs came back, with the thread-scaling files in them.
-        only_logs = os.path.join(self.tmp, "only_logs")
-        os.makedirs(only_logs)
-        shutil.copy(os.path.join(self.came_back, "logs.tar.gz"), only_logs)
+    def test_the_cpu_phase_alone_has_its_report(self):
+        # A session that ran only the cpu phase (it needs no GPU).
+        only_cpu = os.path.join(self.tmp, "only_cpu")
+        shutil.copytree(os.path.join(self.session, "cpu"), os.path.join(only_cpu, "cpu"))
         result = os.path.join(self.tmp, "result_cpu")
-        p = subprocess.run(["bash", SCRIPT, only_logs, result, "cpu only"], capture_output=True, text=True)
+        p = subprocess.run(["bash", SCRIPT, only_cpu, result, "cpu only"], capture_output=True, text=True)
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
-        self.assertIn("no sweep_roofline.h5: the thread scaling's report is in", p.stdout)
+        self.assertIn("no sweep/sweep.h5: no report in sweep", p.stdout)
         with open(os.path.join(result, "cpu", "REPORT.md")) as fh:
             text = fh.read()
         self.assertIn("# springbench report: cpu only: cpu_omp's thread scaling", text)
-        self.assertIn("logs/scaling_t2.h5", text)
-        self.assertFalse(os.path.exists(os.path.join(result, "REPORT.md")))
+        self.assertIn("scaling_t2.h5", text)
+        self.assertEqual(sorted(os.listdir(result)), ["cpu"])
 
-    def test_the_profile_is_kept_once(self):
-        # The session's logs.tar.gz holds its profile/ as well as profile.tar.gz does: one copy is kept.
-        came_back, result = os.path.join(self.tmp, "out_profile"), os.path.join(self.tmp, "result_profile")
-        packed = os.path.join(self.tmp, "packed_profile")
-        os.makedirs(os.path.join(packed, "profile", "exact2048"))
-        os.makedirs(came_back)
-        with open(os.path.join(packed, "profile", "exact2048", "grid.txt"), "w") as fh:
-            fh.write("2048\n")
-        for name in ("logs", "profile"):
-            with tarfile.open(os.path.join(came_back, f"{name}.tar.gz"), "w:gz") as tar:
-                tar.add(os.path.join(packed, "profile"), arcname="profile" if name == "profile" else "./profile")
-        p = subprocess.run(["bash", SCRIPT, came_back, result, "test card"], capture_output=True, text=True)
-        self.assertIn("logs/profile is profile/ again: removed", p.stdout, p.stdout + p.stderr)
-        self.assertFalse(os.path.exists(os.path.join(result, "logs", "profile")))
-        self.assertTrue(os.path.isfile(os.path.join(result, "profile", "exact2048", "grid.txt")))
-
-    def test_a_missing_folder_is_one_line(self):
-        p = subprocess.run(["bash", SCRIPT, os.path.join(self.tmp, "nothing"), os.path.join(self.tmp, "r2"), "t"],
-                           capture_output=True, text=True)
-        self.assertEqual(p.returncode, 2)
-        self.assertIn("is not a folder", p.stderr)
-        self.assertFalse(os.path.exists(os.path.join(self.tmp, "r2")))
+    def test_a_missing_or_empty_folder_is_one_line(self):
+        for name, make in (("nothing", False), ("empty", True)):
+            with self.subTest(name):
+                src = os.path.join(self.tmp, name)
+                if make:
+                    os.makedirs(src)
+                dst = os.path.join(self.tmp, "r_" + name)
+                p = subprocess.run(["bash", SCRIPT, src, dst, "t"], capture_output=True, text=True)
+                self.assertEqual(p.returncode, 2)
+                self.assertEqual(len(p.stderr.strip().splitlines()), 1, p.stderr)
+                self.assertFalse(os.path.exists(dst))
 
 
 if __name__ == "__main__":
