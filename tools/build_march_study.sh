@@ -1,19 +1,24 @@
 #!/usr/bin/env bash
-# Builds springbench once per cuda_march tuning of the register and row-reading study (issue 12:
-# ncu found cuda_march at 96 registers, 31% theoretical occupancy and long_scoreboard its top stall,
-# results/h100-20261221), into build-march/springbench_march_<name>; make_device_bundle.sh packs
-# whatever is there and device_session.sh's tuning phase runs each. The tunings are cuda/march.hpp's
-# and cuda/march_kernels.cu's build-time knobs (SPRINGBENCH_MARCH_TUNING); every one gives the same
-# bits (the host emulation checks every way of reading the rows), and each run records its tuning in
-# cuda_variant. The default tuning is build/'s springbench itself.
+# Builds springbench once per cuda_march tuning of the register and row-reading study (its results:
+# results/tuning-h200-20261221, results/limits-h200-20261224), into build-march/springbench_march_<name>.
+# The tunings are cuda/march.hpp's and cuda/march_kernels.cu's build-time knobs
+# (SPRINGBENCH_MARCH_TUNING); every one gives the same bits (the host emulation checks every way of
+# reading the rows), and each run records its tuning in cuda_variant. The default tuning is a
+# plain build's springbench.
 #
-#   scripts/build_march_study.sh            the tunings below
-#   scripts/build_march_study.sh NAME=DEFS  one, DEFS as "SB_MARCH_PREFETCH=1;SB_MARCH_MIN_BLOCKS=4"
+#   tools/build_march_study.sh            the tunings below
+#   tools/build_march_study.sh NAME=DEFS  one, DEFS as "SB_MARCH_PREFETCH=1;SB_MARCH_MIN_BLOCKS=4"
+#
+# Run each on the GPU host beside the default, e.g.
+#   build-march/springbench_march_b4 run --backend cuda_march --integrator explicit_euler --grid 1024,2048 \
+#     --render off --out march_b4.h5
+# and put the files side by side with scripts/tuning_summary.py b4=march_b4.h5 ...
+# CUDA_ARCHITECTURES (default 90) is the card's compute capability.
 set -euo pipefail
 root=$(git rev-parse --show-toplevel)
 cd "$root"
-export PATH=/usr/local/cuda/bin:$PATH
-command -v nvcc >/dev/null || { echo "build_march_study: error: nvcc not found" >&2; exit 2; }
+command -v nvcc >/dev/null || [ -x /usr/local/cuda/bin/nvcc ] || { echo "build_march_study: error: nvcc not found" >&2; exit 2; }
+command -v nvcc >/dev/null || export PATH=/usr/local/cuda/bin:$PATH
 
 tunings=("$@")
 if [ ${#tunings[@]} -eq 0 ]; then
@@ -35,9 +40,11 @@ rm -f build-march/springbench_march_*
 for t in "${tunings[@]}"; do
   name=${t%%=*} defs=${t#*=}
   case $name in *[!a-z0-9_]*|"") echo "build_march_study: error: tuning name '$name' is not [a-z0-9_]+" >&2; exit 2 ;; esac
-  cmake -S . -B build-march/tree -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES=90 "${launcher[@]}" \
-    -DSPRINGBENCH_MARCH_TUNING="$defs" >/dev/null
-  ninja -C build-march/tree bench/springbench >/dev/null
-  cp build-march/tree/bench/springbench "build-march/springbench_march_$name"
+  cmake -S . -B build-march/tree -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES="${CUDA_ARCHITECTURES:-90}" \
+    "${launcher[@]}" -DSPRINGBENCH_TESTS=OFF -DSPRINGBENCH_MICROBENCH=OFF -DSPRINGBENCH_MARCH_TUNING="$defs" >/dev/null
+  cmake --build build-march/tree --target springbench >/dev/null
+  rm -rf build-march/install
+  cmake --install build-march/tree --prefix build-march/install --component programs >/dev/null
+  cp build-march/install/bin/springbench "build-march/springbench_march_$name"
   echo "build_march_study: build-march/springbench_march_$name ($defs)"
 done

@@ -3,8 +3,8 @@
 changes nothing. Runs perf_ab.sh's benchmark phase RUNS times with the same program on both
 sides (A/A), keeps every run's files, and counts the runs that failed.
 
-    /usr/bin/python3 scripts/perf_ab_false_alarms.py --binary BIN --runs 20 --out DIR [-- PERF_AB_OPTIONS]
-    /usr/bin/python3 scripts/perf_ab_false_alarms.py --analyse DIR     # the counts again, from DIR
+    /usr/bin/python3 tools/perf_ab_false_alarms.py --binary BIN --runs 20 --out DIR [-- PERF_AB_OPTIONS]
+    /usr/bin/python3 tools/perf_ab_false_alarms.py --analyse DIR     # the counts again, from DIR
 
 BIN is a springbench_microbench built as perf_ab.sh builds it (Release, CUDA off). Options after
 `--` go to perf_ab.sh (the defaults are its own: that is what CI runs). DIR must not exist; it
@@ -28,11 +28,11 @@ import subprocess
 import sys
 import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
+SCRIPTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts")
+sys.path.insert(0, SCRIPTS)
 import perf_gate  # noqa: E402
 
-PERF_AB = os.path.join(HERE, "perf_ab.sh")
+PERF_AB = os.path.join(SCRIPTS, "perf_ab.sh")
 THRESHOLDS = (0.05, 0.10, 0.15, 0.20)
 ALPHAS = (0.01, 0.05)
 
