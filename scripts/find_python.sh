@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # Sourced by the scripts and launchers that run Python. find_python [MODULE...] prints the first
 # interpreter that imports every MODULE (default: numpy), trying $PYTHON, then python3 on PATH,
 # then /usr/bin/python3 (a distribution's, which has its numpy, h5py and matplotlib packages where

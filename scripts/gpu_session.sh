@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# shellcheck disable=SC2054  # commas separate the values of options, not array elements
 # springbench's checks and measurements on a GPU host, phase by phase, into one output folder.
 #
 #   OUT=DIR scripts/gpu_session.sh PHASE [PHASE...]
@@ -73,7 +74,7 @@ for p in "$@"; do
   case $p in
     all) phases+=(tests sweep roofline render cpu baseline profile) ;;
     tests | sweep | roofline | render | cpu | baseline | profile) phases+=("$p") ;;
-    -h | --help) sed -n '2,/^set -u/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
+    -h | --help) sed -n '3,/^set -u/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
     *) echo "gpu_session: unknown phase '$p'" >&2; usage ;;
   esac
 done
@@ -217,15 +218,15 @@ phase_sweep() {
   gpu=$(default_sweep 'cuda_|gl_')
   cpu=$(default_sweep 'cpu_')
   cuda=$(default_sweep 'cuda_')
-  step "sweep gpu" sweep.log 2400 "$SB" run --backend "$gpu" --grid $GRIDS "${snap[@]}" "${common[@]}" --out "$dir/sweep.h5"
-  [ -n "$(available gl_tf_passthrough)" ] && step "sweep passthrough" sweep.log 600 "$SB" run --backend gl_tf_passthrough --integrator explicit_euler --grid $GRIDS \
+  step "sweep gpu" sweep.log 2400 "$SB" run --backend "$gpu" --grid "$GRIDS" "${snap[@]}" "${common[@]}" --out "$dir/sweep.h5"
+  [ -n "$(available gl_tf_passthrough)" ] && step "sweep passthrough" sweep.log 600 "$SB" run --backend gl_tf_passthrough --integrator explicit_euler --grid "$GRIDS" \
     "${common[@]}" --out "$dir/sweep.h5"
   [ -n "$cuda" ] && step "sweep readback" sweep.log 900 "$SB" run --backend "$cuda" --render-path readback \
-    --integrator explicit_euler,rk4 --grid $GRIDS "${common[@]}" --out "$dir/sweep.h5"
+    --integrator explicit_euler,rk4 --grid "$GRIDS" "${common[@]}" --out "$dir/sweep.h5"
   # The CPU backends at the grids they finish in minutes: cpu_naive, the paper's single thread, up to 512^2.
   local small_grids
   small_grids=$(echo "${GRIDS//,/ }" | tr ' ' '\n' | awk '$1 <= 512' | paste -sd, -)
-  [[ ,$cpu, == *,cpu_omp,* ]] && step "sweep cpu_omp" sweep.log 1800 "$SB" run --backend cpu_omp --grid $GRIDS \
+  [[ ,$cpu, == *,cpu_omp,* ]] && step "sweep cpu_omp" sweep.log 1800 "$SB" run --backend cpu_omp --grid "$GRIDS" \
     "${snap[@]}" "${common[@]}" --out "$dir/sweep.h5"
   [[ ,$cpu, == *,cpu_naive,* ]] && [ -n "$small_grids" ] && step "sweep cpu_naive" sweep.log 1800 "$SB" run \
     --backend cpu_naive --grid "$small_grids" "${snap[@]}" "${common[@]}" --out "$dir/sweep.h5"
@@ -285,7 +286,7 @@ phase_roofline() {
 phase_render() {
   # One file: each combination is a label of its own (<backend>[+external|+readback][+compute|+cuda]).
   # Diagnostics only at the first and last frame, so that the large grids time frames, not downloads.
-  local rc=(run --integrator explicit_euler --grid $GRIDS --frames 60 --warmup 10 --diagnostics-every 70 --render on
+  local rc=(run --integrator explicit_euler --grid "$GRIDS" --frames 60 --warmup 10 --diagnostics-every 70 --render on
             "${quiet[@]}" --out "$dir/render.h5")
   local gpu cuda renderer path
   gpu=$(default_sweep 'cuda_|gl_')

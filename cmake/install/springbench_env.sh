@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # The environment of an installed springbench or an extracted bundle, for bash:
 #
 #   source <prefix>/bin/springbench_env.sh
