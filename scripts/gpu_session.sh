@@ -54,6 +54,7 @@
 #                       `scripts/perf_ab.sh --cuda BASE HEAD` builds and gates in one command)
 #   GRIDS               the sweep and render phases' grid sizes (default: 64,128,256,512,1024,2048)
 #   CPU_THREADS         the cpu phase's largest team (default: nproc)
+#   CPU_GRIDS           the cpu phase's grid sizes for the thread scaling (default: 1024,2048)
 #   TESTS_FILTER        the tests phase's --gtest_filter (default: Cuda*:Gl*)
 #   NCU                 the ncu program (default: ncu on PATH or beside nvcc)
 #
@@ -75,7 +76,7 @@ for p in "$@"; do
     all) phases+=(tests sweep roofline render cpu baseline profile) ;;
     tests | sweep | roofline | render | cpu | baseline | profile) phases+=("$p") ;;
     -h | --help) sed -n '3,/^set -u/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
-    *) echo "gpu_session: unknown phase '$p'" >&2; usage ;;
+    *) die "unknown phase '$p' (the phases: tests sweep roofline render cpu baseline profile all)" ;;
   esac
 done
 [ -n "${OUT:-}" ] || die "set OUT to the folder to write into (OUT=DIR $0 PHASE ...)"
@@ -321,7 +322,7 @@ phase_cpu() {
   for t in "${counts[@]}"; do
     local frames=40
     [ "$t" = 1 ] && frames=120
-    local sc=(run --backend cpu_omp --integrator semi_implicit_euler --grid 1024,2048 --threads "$t" --render off
+    local sc=(run --backend cpu_omp --integrator semi_implicit_euler --grid "${CPU_GRIDS:-1024,2048}" --threads "$t" --render off
               --frames "$frames" --warmup 10 --diagnostics-every 25 "${quiet[@]}" --out "$dir/scaling_t$t.h5")
     step "cpu_omp $t threads" cpu.log 900 env -u OMP_WAIT_POLICY "$SB" "${sc[@]}"
     # The largest team again with streaming stores (cpu_omp+streaming): whether its writes' read

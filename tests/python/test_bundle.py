@@ -159,6 +159,23 @@ class Bundle(unittest.TestCase):
         self.assertIn("# springbench report: bundle", report)
         self.assertIn("cpu_omp", report)
 
+    def test_the_bundled_session_runs_the_bundled_programs(self):
+        # The cpu phase needs no GPU: from the bundle's own launcher, it takes the bundle's programs.
+        if not os.path.exists(os.path.join(self.root, "bin", "springbench_microbench")):
+            self.skipTest("springbench_microbench is not built")
+        out = os.path.join(self.work, "session")
+        p = self.bare(os.path.join(self.root, "bin", "springbench_gpu_session"), "cpu",
+                      env={"OUT": out, "CPU_THREADS": "1", "CPU_GRIDS": "32"})
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        self.assertIn(f"gpu_session: programs: {self.root}/bin ", p.stdout)
+        self.assertIn("gpu_session: every step passed", p.stdout)
+        with h5py.File(os.path.join(out, "cpu", "scaling_t1.h5")) as f:
+            self.assertEqual(list(f["runs"]), ["cpu_omp"])
+            self.assertEqual(list(f["runs/cpu_omp/semi_implicit_euler"]), ["32"])
+            self.assertIn(self.root, str(f.attrs["command_line"]))
+        with open(os.path.join(out, "cpu", "cpu_reference.json")) as f:
+            self.assertIn("frame/cpu_scalar_reference/semi_implicit_euler/512", f.read())
+
     def test_the_bundled_tests_drive_the_bundled_program(self):
         tests = os.path.join(self.root, "bin", "springbench_tests")
         if not os.path.exists(tests):
