@@ -1,14 +1,16 @@
 #!/usr/bin/python3
-"""The runs two sweep files have in common, side by side: each run's median sim_ms (warm-up
-dropped) in A and in B and the change from A to B, with the diagnostics each used and their median
-cost per checked frame. For two sweeps of one program that differ in one setting (diagnostics_every
-1 against 1000, say), or two programs on one card.
+"""Runs side by side: each run's median sim_ms (warm-up dropped) in A and in B and the change
+from A to B, with the diagnostics each used and their median cost per checked frame.
 
     /usr/bin/python3 scripts/compare_sweeps.py A.h5 B.h5 [--label-a TEXT] [--label-b TEXT] [--out TABLE.md]
+    /usr/bin/python3 scripts/compare_sweeps.py FILE.h5 --backends A,B [--out TABLE.md]
 
-Runs are matched by their path (label/integrator/N); only ok runs in both are compared. The table
-is Markdown; --out writes it to a new file (an existing one is not replaced), else to stdout.
-Errors are one line and exit status 2."""
+Two files: the runs they have in common, matched by path (label/integrator/N), for two sweeps of
+one program that differ in one setting (diagnostics_every 1 against 1000, say) or two programs on
+one card. One file with --backends: two run labels of it at each integrator and N they share
+(cuda_naive against cuda_march, say), with the ratio B/A per frame and per pass. Only ok runs are
+compared. The table is Markdown; --out writes it to a new file (an existing one is not replaced),
+else to stdout. Errors are one line and exit status 2."""
 import argparse
 import os
 import sys
@@ -44,8 +46,9 @@ def runs_of(path):
             cost = cost[np.isfinite(cost)]
             where = obj.attrs.get("diagnostics", "host")  # before the attribute, every run diagnosed on the host
             where = where.decode() if isinstance(where, bytes) else str(where)
+            passes = int(obj.attrs["passes_per_substep"]) * int(obj.attrs["substeps"])
             out[name] = (float(np.median(sim)), where.split(":")[0], float(np.median(cost)) if cost.size else None,
-                         int(obj.attrs["diagnostics_every"]))
+                         int(obj.attrs["diagnostics_every"]), passes)
 
         try:
             f["runs"].visititems(visit)
@@ -57,11 +60,46 @@ def runs_of(path):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("a")
-    ap.add_argument("b")
+    ap.add_argument("b", nargs="?")
     ap.add_argument("--label-a", default="A")
     ap.add_argument("--label-b", default="B")
+    ap.add_argument("--backends", help="A,B: two run labels of one file")
     ap.add_argument("--out")
     args = ap.parse_args()
+    if (args.b is None) == (args.backends is None):
+        fail("give two files, or one file and --backends A,B (see --help)")
+    if args.backends:
+        text = backends_table(args.a, args.backends)
+    else:
+        text = files_table(args)
+    write(args.out, text)
+
+
+def backends_table(path, backends):
+    labels = backends.split(",")
+    if len(labels) != 2 or not all(labels):
+        fail(f"--backends {backends}: not two run labels A,B")
+    runs = runs_of(path)
+    la, lb = labels
+    pairs = {}
+    for k in runs:
+        label, rest = k.split("/", 1)
+        if label in labels:
+            pairs.setdefault(rest, {})[label] = runs[k]
+    common = sorted((r for r in pairs if len(pairs[r]) == 2), key=lambda r: (r.split("/")[0], int(r.split("/")[1])))
+    if not common:
+        fail(f"{path}: no integrator and N with ok runs of both {la} and {lb}")
+    lines = [f"Median sim_ms over the measured frames, from {path}; per pass = per frame / (substeps x passes).", "",
+             f"| integrator/N | {la} ms per frame | {lb} ms per frame | {la} ms per pass | {lb} ms per pass | "
+             f"{lb} / {la} |", "|---|---|---|---|---|---|"]
+    for r in common:
+        a, b = pairs[r][la], pairs[r][lb]
+        lines.append(f"| {r} | {a[0]:.4f} | {b[0]:.4f} | {a[0] / a[4]:.5f} | {b[0] / b[4]:.5f} | "
+                     f"{b[0] / a[0]:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+def files_table(args):
     a, b = runs_of(args.a), runs_of(args.b)
     common = sorted(set(a) & set(b), key=lambda k: (k.split("/")[0], k.split("/")[1], int(k.split("/")[2])))
     if not common:
@@ -79,24 +117,27 @@ def main():
         ra, rb = a[k], b[k]
         change = (rb[0] - ra[0]) / ra[0] * 100 if ra[0] > 0 else float("nan")
         lines.append(f"| {k} | {ra[0]:.4f} | {rb[0]:.4f} | {change:+.1f}% | {diag(ra)} | {diag(rb)} |")
-    text = "\n".join(lines) + "\n"
-    if args.out:
-        if os.path.lexists(args.out):
-            fail(f"--out {args.out}: exists; not replaced")
-        try:
-            tmp = f"{args.out}.partial-{os.getpid()}"
-            with open(tmp, "w") as f:
-                f.write(text)
-            os.rename(tmp, args.out)
-        except OSError as e:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            print(f"compare_sweeps.py: error: --out {args.out}: {e.strerror}", file=sys.stderr)
-            sys.exit(1)
-    else:
+    return "\n".join(lines) + "\n"
+
+
+def write(out, text):
+    if not out:
         sys.stdout.write(text)
+        return
+    if os.path.lexists(out):
+        fail(f"--out {out}: exists; not replaced")
+    tmp = f"{out}.partial-{os.getpid()}"
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+        os.rename(tmp, out)
+    except OSError as e:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        print(f"compare_sweeps.py: error: --out {out}: {e.strerror}", file=sys.stderr)
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,80 @@
+#!/usr/bin/python3
+"""Tests of scripts/compare_sweeps.py on crafted sweep files: the medians (warm-up dropped), the
+change, the per-pass ratio, and its refusals."""
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import h5py
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+SCRIPT = os.path.join(ROOT, "scripts", "compare_sweeps.py")
+
+
+def sweep(path, runs):
+    with h5py.File(path, "w") as f:
+        f.attrs["schema_version"] = 1
+        for (label, integrator, n), (sim, every, substeps, where) in runs.items():
+            g = f.create_group(f"runs/{label}/{integrator}/{n}")
+            g.attrs.update({"status": "ok", "warmup": 2, "diagnostics_every": every, "passes_per_substep": 1,
+                            "substeps": substeps})
+            if where:
+                g.attrs["diagnostics"] = where + ": how"
+            g["sim_ms"] = np.asarray(sim, dtype=np.float64)
+            g["diagnostics_ms"] = np.asarray([9.0, 9.0] + [0.5] * (len(sim) - 2))
+
+
+def run(*args):
+    return subprocess.run([sys.executable, SCRIPT, *args], capture_output=True, text=True)
+
+
+class CompareSweeps(unittest.TestCase):
+    def setUp(self):
+        self.d = tempfile.TemporaryDirectory()
+        self.a, self.b = os.path.join(self.d.name, "a.h5"), os.path.join(self.d.name, "b.h5")
+        sweep(self.a, {("cuda_naive", "explicit_euler", 64): ([100, 100, 1, 2, 3], 1000, 1, None),
+                       ("cuda_march", "explicit_euler", 64): ([100, 100, 4, 4, 4], 1000, 1, None)})
+        sweep(self.b, {("cuda_naive", "explicit_euler", 64): ([100, 100, 3, 3, 3], 1, 1, "device"),
+                       ("cpu_naive", "explicit_euler", 64): ([1, 1, 1], 1, 1, "host")})
+
+    def tearDown(self):
+        self.d.cleanup()
+
+    def test_two_files(self):
+        p = run(self.a, self.b, "--label-a", "every 1000", "--label-b", "every 1")
+        self.assertEqual(p.returncode, 0, p.stderr)
+        row = [l for l in p.stdout.splitlines() if l.startswith("| cuda_naive/")]
+        self.assertEqual(len(row), 1)  # cuda_march and cpu_naive are in one file only
+        cells = [c.strip() for c in row[0].split("|")[1:-1]]
+        self.assertEqual(cells[1:4], ["2.0000", "3.0000", "+50.0%"])
+        self.assertEqual(cells[4], "host every 1000, 0.500 ms per check")
+        self.assertEqual(cells[5], "device every 1, 0.500 ms per check")
+
+    def test_two_backends_of_one_file(self):
+        p = run(self.a, "--backends", "cuda_naive,cuda_march")
+        self.assertEqual(p.returncode, 0, p.stderr)
+        row = [l for l in p.stdout.splitlines() if l.startswith("| explicit_euler/64")][0]
+        self.assertEqual([c.strip() for c in row.split("|")[1:-1]][-1], "2.000")
+
+    def test_refusals(self):
+        out = os.path.join(self.d.name, "t.md")
+        open(out, "w").close()
+        foreign = os.path.join(self.d.name, "f.h5")
+        h5py.File(foreign, "w").close()
+        for args, text in [((self.a,), "give two files"), ((self.a, "nope.h5"), "no such file"),
+                           ((self.a, foreign), "not a springbench sweep file"), ((self.a, self.d.name), "not a regular file"),
+                           ((self.a, self.b, "--out", out), "exists; not replaced"),
+                           ((self.a, "--backends", "cuda_naive"), "not two run labels")]:
+            p = run(*args)
+            self.assertEqual(p.returncode, 2, (args, p.stderr))
+            self.assertEqual(len(p.stderr.strip().splitlines()), 1, p.stderr)
+            self.assertIn(text, p.stderr)
+        self.assertEqual(os.path.getsize(out), 0)
+
+
+if __name__ == "__main__":
+    unittest.main()
