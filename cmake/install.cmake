@@ -49,10 +49,10 @@ set(sb_scripts ${PROJECT_SOURCE_DIR}/scripts)
 set(sb_scripts_dest ${CMAKE_INSTALL_DATADIR}/springbench/scripts)
 install(PROGRAMS
           ${sb_scripts}/report.py ${sb_scripts}/plot_agreement.py ${sb_scripts}/perf_gate.py
-          ${sb_scripts}/timing_tables.py ${sb_scripts}/ncu_summary.py
+          ${sb_scripts}/timing_tables.py ${sb_scripts}/ncu_summary.py ${sb_scripts}/compare_sweeps.py
           ${sb_scripts}/gpu_session.sh ${sb_scripts}/make_gpu_baseline.sh ${sb_scripts}/perf_ab.sh
         DESTINATION ${sb_scripts_dest} COMPONENT programs)
-install(FILES ${sb_scripts}/find_python.sh ${sb_scripts}/paper_tables.csv
+install(FILES ${sb_scripts}/find_python.sh ${sb_scripts}/paper_tables.csv ${sb_scripts}/safe_io.py
         DESTINATION ${sb_scripts_dest} COMPONENT programs)
 install(DIRECTORY ${sb_scripts}/springbench_report DESTINATION ${sb_scripts_dest} COMPONENT programs
         FILES_MATCHING PATTERN "*.py" PATTERN "__pycache__" EXCLUDE)
