@@ -1,5 +1,7 @@
 #include "scenario.hpp"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -281,13 +283,90 @@ std::string scenario_to_json(const Scenario& s) {
   return j.dump();
 }
 
+namespace {
+
+// Where the parser is in the document, as a field path ("springs.shear.ks", "gravity[1]"), and
+// the keys each open object has had so far: nlohmann's parser keeps the last of two equal keys
+// without a word, and reports a number too large for a double without naming its field.
+class JsonPathTracker {
+ public:
+  // The field of the value the parser is at (the one it failed on).
+  std::string field() const {
+    std::string out;
+    for (size_t i = 0; i < levels_.size(); ++i) {
+      const Level& level = levels_[i];
+      // The innermost array's element is the one not yet counted (the parser fails before it ends).
+      if (level.is_array) out += "[" + std::to_string(level.index + (i + 1 == levels_.size() ? 1 : 0)) + "]";
+      else if (!level.key.empty()) out += (out.empty() ? "" : ".") + level.key;
+    }
+    return out.empty() ? "the file" : out;
+  }
+  // The parser's callback: follows the path, and throws ScenarioError on a key given twice.
+  bool event(json::parse_event_t event, const json& parsed, const std::string& source) {
+    using E = json::parse_event_t;
+    switch (event) {
+      case E::object_start:
+      case E::array_start:
+        next_element();
+        levels_.push_back({event == E::array_start, -1, "", {}});
+        break;
+      case E::key: {
+        Level& top = levels_.back();
+        top.key = parsed.get<std::string>();
+        if (!top.keys.insert(top.key).second)
+          throw ScenarioError("scenario " + source + ": " + field() +
+                              ": given twice (each field once; a JSON parser would keep only the last)");
+        break;
+      }
+      case E::object_end:
+      case E::array_end:
+        levels_.pop_back();
+        break;
+      case E::value:
+        next_element();
+        break;
+    }
+    return true;
+  }
+
+ private:
+  struct Level {
+    bool is_array;
+    long long index;  // the current element of an array
+    std::string key;  // the current key of an object
+    std::set<std::string> keys;
+  };
+  void next_element() {
+    if (!levels_.empty() && levels_.back().is_array) ++levels_.back().index;
+  }
+  std::vector<Level> levels_;
+};
+
+// The token a number-overflow message quotes ("number overflow parsing '1e999'").
+std::string quoted_token(const std::string& message) {
+  size_t open = message.find('\''), close = message.rfind('\'');
+  return open != std::string::npos && close > open ? message.substr(open + 1, close - open - 1) : "";
+}
+
+}  // namespace
+
 Scenario parse_scenario(const std::string& json_text, const std::string& source) {
   json root;
+  JsonPathTracker where;
   try {
-    root = json::parse(json_text);
+    root = json::parse(json_text, [&](int, json::parse_event_t event, json& parsed) {
+      return where.event(event, parsed, source);
+    });
   } catch (const json::parse_error& e) {
     // e.what() is long and multi-part; keep the byte position, which is what a user needs.
     throw ScenarioError("scenario " + source + ": not valid JSON (parse error at byte " + std::to_string(e.byte) + ")");
+  } catch (const json::out_of_range& e) {
+    // The one range error of parsing: a number beyond a double's range (406).
+    std::string token = quoted_token(e.what());
+    throw ScenarioError("scenario " + source + ": " + where.field() + ": " + (token.empty() ? "a number" : token) +
+                        " is beyond the range of a double (about ±1.8e308)");
+  } catch (const json::exception& e) {
+    throw ScenarioError("scenario " + source + ": cannot be read as JSON (" + e.what() + ")");
   }
   Scenario s;
   s.source = source;
@@ -379,16 +458,34 @@ std::vector<BuiltinScenario> builtin_scenarios() {
 Scenario load_scenario(const std::string& name_or_path) {
   if (const EmbeddedFile* f = find_embedded(embedded_scenarios(), name_or_path + ".json"))
     return parse_scenario(f->text, "built-in:" + name_or_path);
-  std::ifstream in(name_or_path, std::ios::binary);
-  if (!in) {
+  struct stat st {};
+  if (stat(name_or_path.c_str(), &st) != 0) {
     std::string known;
     for (const auto& b : builtin_scenarios()) known += (known.empty() ? "" : ", ") + b.name;
     throw ScenarioError("scenario '" + name_or_path + "': no built-in scenario of that name (" + known +
-                        ") and no readable file there");
+                        ") and no file there");
   }
-  std::stringstream text;
-  text << in.rdbuf();
-  return parse_scenario(text.str(), name_or_path);
+  // Checked before opening: a FIFO would block the read, a folder reads as nothing.
+  if (S_ISDIR(st.st_mode))
+    throw ScenarioError("scenario " + name_or_path + " is a folder; --scenario takes a built-in name or a JSON file");
+  if (!S_ISREG(st.st_mode))
+    throw ScenarioError("scenario " + name_or_path + " is not a regular file; --scenario takes a built-in name or a "
+                        "JSON file");
+  auto too_large = [&](unsigned long long bytes) {
+    return ScenarioError("scenario " + name_or_path + " is " + std::to_string(bytes) +
+                         " bytes; scenario files are at most " + std::to_string(kMaxScenarioBytes) +
+                         " bytes (1 MiB: each run stores its scenario)");
+  };
+  if (static_cast<unsigned long long>(st.st_size) > kMaxScenarioBytes) throw too_large(st.st_size);
+  std::ifstream in(name_or_path, std::ios::binary);
+  if (!in) throw ScenarioError("scenario " + name_or_path + ": cannot be read (permissions?)");
+  // At most one byte past the limit, in case the file grew since stat.
+  std::string text(kMaxScenarioBytes + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<size_t>(in.gcount()));
+  if (in.bad()) throw ScenarioError("scenario " + name_or_path + ": cannot be read");
+  if (text.size() > kMaxScenarioBytes) throw too_large(text.size());
+  return parse_scenario(text, name_or_path);
 }
 
 }  // namespace sb

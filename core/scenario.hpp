@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -92,7 +93,11 @@ void check_nodes_fit(const Scenario& s, int n);
 Scenario parse_scenario(const std::string& json_text, const std::string& source);
 // The scenario as canonical JSON with every default filled in: what a run stores, so it can be rerun.
 std::string scenario_to_json(const Scenario& s);
-// NAME (a built-in scenario) or a path to a JSON file.
+// The largest scenario file load_scenario reads: every run stores its scenario's text.
+constexpr size_t kMaxScenarioBytes = 1024 * 1024;
+
+// NAME (a built-in scenario) or a path to a JSON file (a regular file of at most
+// kMaxScenarioBytes); throws ScenarioError naming the file and the problem.
 Scenario load_scenario(const std::string& name_or_path);
 
 struct BuiltinScenario {
