@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <thread>
 
@@ -49,6 +50,34 @@ bool locked_by_another(const std::string& path, bool for_writing) {
 }
 
 void pause_before_retry() { std::this_thread::sleep_for(std::chrono::milliseconds(10 + std::rand() % 20)); }
+
+// Says once, after a second of waiting (two sweeps taking turns wait far less), that an open is
+// waiting for another process's lock, on what and for how long at most.
+class LockWaitNotice {
+ public:
+  LockWaitNotice(const std::string& path, bool for_writing) : path_(path), for_writing_(for_writing) {}
+  void waiting() {
+    if (said_) return;
+    if (!started_) {
+      started_ = true;
+      since_ = Clock::now();
+      return;
+    }
+    if (Clock::now() - since_ < std::chrono::seconds(1)) return;
+    said_ = true;
+    std::fprintf(stderr,
+                 "springbench: waiting for %s: another process has it open (%s); waiting until it is closed, "
+                 "at most %lld s\n",
+                 path_.c_str(), for_writing_ ? "a reader or another writer" : "a writer",
+                 static_cast<long long>(kLockWait.count()));
+  }
+
+ private:
+  std::string path_;
+  bool for_writing_;
+  bool started_ = false, said_ = false;
+  Clock::time_point since_;
+};
 
 }  // namespace
 
@@ -255,14 +284,17 @@ std::vector<float> Location::read_floats(const std::string& name, std::vector<hs
   return out;
 }
 
-File File::open_or_create(const std::string& path) {
+File File::open_or_create(const std::string& path, const std::function<void(const Location&)>& initialise_new) {
   silence_hdf5_errors();
   const auto deadline = Clock::now() + kLockWait;
+  LockWaitNotice notice(path, true);
   for (;;) {
     const bool waited_long = Clock::now() > deadline;
     struct stat st {};
     if (stat(path.c_str(), &st) == 0) {
+      if (!S_ISREG(st.st_mode)) throw H5Error("output " + path + " is not a regular file; not touching it");
       if (locked_by_another(path, true) && !waited_long) {
+        notice.waiting();
         pause_before_retry();
         continue;
       }
@@ -273,6 +305,7 @@ File File::open_or_create(const std::string& path) {
       if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
       // Another process got there first (HDF5's flock failed: EWOULDBLOCK), and may be gone already.
       if ((errno == EWOULDBLOCK || locked_by_another(path, true)) && !waited_long) {
+        notice.waiting();
         pause_before_retry();
         continue;
       }
@@ -286,6 +319,15 @@ File File::open_or_create(const std::string& path) {
     std::string temp = path.substr(0, slash + 1) + "." + path.substr(slash + 1) + ".creating-" + std::to_string(getpid());
     hid_t id = H5Fcreate(temp.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
     if (id < 0) throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
+    if (initialise_new) {
+      try {
+        initialise_new(Location(Handle(id, nullptr, "creating " + path)));  // not owned: closed below
+      } catch (...) {
+        H5Fclose(id);
+        ::unlink(temp.c_str());
+        throw;
+      }
+    }
     if (H5Fclose(id) < 0) {
       ::unlink(temp.c_str());
       throw H5Error("cannot create " + path + ": HDF5 could not write its header");
@@ -297,7 +339,11 @@ File File::open_or_create(const std::string& path) {
       throw H5Error("cannot create " + path + ": " + std::strerror(err));
     if (linked != 0) {  // a file system without hard links: created in place
       id = H5Fcreate(path.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
-      if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
+      if (id >= 0) {
+        File file(Handle(id, H5Fclose, "opening " + path), path);
+        if (initialise_new) initialise_new(file);
+        return file;
+      }
       if (stat(path.c_str(), &st) == 0 && !waited_long) continue;
       throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
     }
@@ -307,8 +353,14 @@ File File::open_or_create(const std::string& path) {
 File File::open_read_only(const std::string& path) {
   silence_hdf5_errors();
   const auto deadline = Clock::now() + kLockWait;
-  while (locked_by_another(path, false) && Clock::now() < deadline) pause_before_retry();
   struct stat st {};
+  // Checked before any open: a FIFO would wait forever for a writer.
+  if (stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode)) throw H5Error(path + " is not a regular file");
+  LockWaitNotice notice(path, false);
+  while (locked_by_another(path, false) && Clock::now() < deadline) {
+    notice.waiting();
+    pause_before_retry();
+  }
   if (stat(path.c_str(), &st) == 0 && H5Fis_hdf5(path.c_str()) <= 0)
     throw H5Error(path + " exists and is not an HDF5 file; not touching it");
   for (;;) {
@@ -317,6 +369,7 @@ File File::open_read_only(const std::string& path) {
     if (id >= 0) return File(Handle(id, H5Fclose, "opening " + path), path);
     bool locked = errno == EWOULDBLOCK || locked_by_another(path, false);
     if (!locked || Clock::now() > deadline) throw H5Error("cannot open " + path + " as an HDF5 file");
+    notice.waiting();
     pause_before_retry();
   }
 }

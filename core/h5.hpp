@@ -5,6 +5,7 @@
 #include <hdf5.h>
 
 #include <cstdint>
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -83,8 +84,12 @@ class File : public Location {
   // Opens an existing file for writing, or creates it. Throws H5Error naming the path. HDF5
   // locks a file it opens (flock: exclusive for writing, shared for reading) and fails at once
   // while another process holds a conflicting lock; both opens wait for such a lock to go (two
-  // sweeps appending to one file take turns, each holding it only while it writes a run).
-  static File open_or_create(const std::string& path);
+  // sweeps appending to one file take turns, each holding it only while it writes a run); a wait
+  // of more than a second is said once on stderr. A new file is given to `initialise_new` (its
+  // root attributes, say) before it appears under its name, so that no other process meets it
+  // without them. A path that is there but not a regular file is refused before any open.
+  static File open_or_create(const std::string& path,
+                             const std::function<void(const Location&)>& initialise_new = nullptr);
   static File open_read_only(const std::string& path);
   // Writes what HDF5 holds in memory. The file is first grown, its blocks allocated, to where
   // HDF5 has placed everything (its end of allocation, and some room): HDF5 rewrites some of its

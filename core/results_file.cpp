@@ -8,8 +8,10 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 
 #include "h5.hpp"
 
@@ -41,9 +43,8 @@ double run_bytes_bound(const RunRecord& run) {
   return 8.0 * per_frame + 1.01 * states + attribute_bytes(run.attributes) + kMetadataAllowance;
 }
 
-// Makes sure `bytes` more fit in the file at `path` (which may not exist yet): under this
-// process's file-size limit, and on the disk, where they are reserved beyond the file's end
-// (fallocate, keeping its size) so that no other writer takes them first. Throws OutputFullError.
+}  // namespace
+
 void ensure_room(const std::string& path, double bytes) {
   struct stat st {};
   double size = stat(path.c_str(), &st) == 0 ? double(st.st_size) : 0.0;
@@ -74,7 +75,6 @@ void ensure_room(const std::string& path, double bytes) {
   }
 }
 
-// Gives back what ensure_room reserved beyond the file's end and the write did not use.
 void release_room(const std::string& path, double bytes) {
   struct stat st {};
   int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
@@ -84,12 +84,16 @@ void release_room(const std::string& path, double bytes) {
   ::close(fd);
 }
 
-// Opens the file, makes sure of `room` bytes, runs `check` (which may refuse, having written
-// nothing) and `write`, and closes the file; a write that throws leaves the file abandoned.
+namespace {
+
+// Opens the file (a new one given to `initialise_new` first), makes sure of `room` bytes, runs
+// `check` (which may refuse, having written nothing) and `write`, and closes the file; a write
+// that throws leaves the file abandoned.
 template <class Check, class Write>
-void write_with_room(const std::string& path, double room, Check check, Write write) {
+void write_with_room(const std::string& path, double room, Check check, Write write,
+                     const std::function<void(const h5::Location&)>& initialise_new = nullptr) {
   if (!std::filesystem::exists(path)) ensure_room(path, room);  // the file-size limit, before a file is made
-  h5::File file = h5::File::open_or_create(path);
+  h5::File file = h5::File::open_or_create(path, initialise_new);
   ensure_room(path, room);  // now that this process holds the file: from where other writers left it
   check(file);
   try {
@@ -104,26 +108,61 @@ void write_with_room(const std::string& path, double room, Check check, Write wr
 
 }  // namespace
 
+void write_whole_file(const std::string& path, const std::string& bytes) {
+  const std::string partial = path + ".partial-" + std::to_string(getpid());
+  auto fail = [&](const std::string& step, int err) {
+    ::unlink(partial.c_str());
+    throw std::runtime_error("cannot write " + path + ": " + step + ": " + std::strerror(err));
+  };
+  int fd = ::open(partial.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
+  for (size_t done = 0; done < bytes.size();) {
+    ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      int err = n < 0 ? errno : ENOSPC;
+      ::close(fd);
+      fail("writing", err);
+    }
+    done += static_cast<size_t>(n);
+  }
+  if (::fsync(fd) != 0) {
+    int err = errno;
+    ::close(fd);
+    fail("syncing", err);
+  }
+  if (::close(fd) != 0) fail("closing", errno);
+  if (::rename(partial.c_str(), path.c_str()) != 0) fail("renaming " + partial + " onto it", errno);
+}
+
 std::string run_path(const std::string& backend, const std::string& integrator, int n) {
   return "runs/" + backend + "/" + integrator + "/" + std::to_string(n);
 }
 
 ResultsFile::ResultsFile(const std::string& path, const Attributes& provenance, int deflate_level)
     : path_(path), deflate_level_(deflate_level) {
+  // A new file has its root provenance and schema_version before it appears under its name, so
+  // that a file without them is never one of springbench's own: such a file is not touched.
+  auto initialise_new = [&](const h5::Location& file) {
+    write_attributes(file, provenance);
+    file.set_attribute("schema_version", static_cast<long long>(kSchemaVersion));
+  };
   auto check = [&](const h5::File& file) {
-    if (file.has_attribute("schema_version") && file.int_attribute("schema_version") != kSchemaVersion)
+    if (!file.has_attribute("schema_version"))
+      throw h5::H5Error("output " + path + " is an HDF5 file but not a springbench sweep file (no schema_version "
+                        "attribute); not touching it");
+    if (file.int_attribute("schema_version") != kSchemaVersion)
       throw h5::H5Error("output " + path + " has schema version " + std::to_string(file.int_attribute("schema_version")) +
                         ", this springbench writes " + std::to_string(kSchemaVersion) + "; use a new file");
   };
-  write_with_room(path, kMetadataAllowance + 2 * attribute_bytes(provenance), check, [&](h5::File& file) {
-    if (!file.has_attribute("schema_version")) {
-      write_attributes(file, provenance);
-      file.set_attribute("schema_version", static_cast<long long>(kSchemaVersion));
-    }
-    h5::Location sweeps = file.require_groups("sweeps");
-    sweep_ = static_cast<int>(sweeps.children().size());
-    write_attributes(sweeps.create_group(std::to_string(sweep_)), provenance);
-  });
+  write_with_room(
+      path, kMetadataAllowance + 2 * attribute_bytes(provenance), check,
+      [&](h5::File& file) {
+        h5::Location sweeps = file.require_groups("sweeps");
+        sweep_ = static_cast<int>(sweeps.children().size());
+        write_attributes(sweeps.create_group(std::to_string(sweep_)), provenance);
+      },
+      initialise_new);
 }
 
 bool ResultsFile::has_run(const std::string& backend, const std::string& integrator, int n) const {

@@ -46,6 +46,19 @@ struct OutputFullError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Makes sure `bytes` more fit in the file at `path` (which may not exist yet): under this
+// process's file-size limit, and on the disk, where they are reserved beyond the file's end
+// (fallocate, keeping its size) so that no other writer takes them first. Throws OutputFullError.
+void ensure_room(const std::string& path, double bytes);
+// Gives back what ensure_room reserved beyond the file's end and the writes did not use.
+void release_room(const std::string& path, double bytes);
+
+// Writes a small output file (a picture, a table) whole: under a temporary name beside `path`,
+// every write, the sync and the close checked, then renamed onto it, so that a failed write (a
+// full disk, the file-size limit) or a killed process leaves no partial file under its name.
+// Throws std::runtime_error naming the file and the failing step; the temporary file is gone.
+void write_whole_file(const std::string& path, const std::string& bytes);
+
 class ResultsFile {
  public:
   // Opens or creates the file, writes the root provenance if it is new and records this sweep

@@ -1,10 +1,9 @@
 // stb_image_write's one implementation in the binary (libstb-dev).
 #include "png_writer.hpp"
 
-#include <unistd.h>
-
-#include <cstdio>
 #include <stdexcept>
+
+#include "core/results_file.hpp"
 
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmissing-field-initializers"
@@ -18,17 +17,16 @@ namespace sb {
 
 void write_png_rgb(const std::string& path, int width, int height, const std::vector<unsigned char>& rgb) {
   if (rgb.size() != static_cast<size_t>(width) * height * 3) throw std::runtime_error("write_png: wrong image size");
-  // Written beside the path and renamed onto it, so that a sweep killed mid-write leaves no
-  // half-written picture under the run's name.
-  const std::string partial = path + ".partial-" + std::to_string(getpid());
-  if (!stbi_write_png(partial.c_str(), width, height, 3, rgb.data(), width * 3)) {
-    std::remove(partial.c_str());
-    throw std::runtime_error("cannot write PNG " + path);
-  }
-  if (std::rename(partial.c_str(), path.c_str()) != 0) {
-    std::remove(partial.c_str());
-    throw std::runtime_error("cannot write PNG " + path + " (renaming " + partial + " onto it failed)");
-  }
+  // Encoded in memory, then written whole with every step checked (stb's own file writer checks
+  // neither its writes nor the close: on a full disk it leaves an empty file and reports success).
+  std::vector<unsigned char> png;
+  auto append = [](void* context, void* data, int size) {
+    auto* out = static_cast<std::vector<unsigned char>*>(context);
+    out->insert(out->end(), static_cast<unsigned char*>(data), static_cast<unsigned char*>(data) + size);
+  };
+  if (!stbi_write_png_to_func(append, &png, width, height, 3, rgb.data(), width * 3))
+    throw std::runtime_error("cannot encode PNG " + path);
+  write_whole_file(path, std::string(png.begin(), png.end()));
 }
 
 }  // namespace sb

@@ -11,6 +11,7 @@
 #include "agree.hpp"
 #include "backends/cpu/cpu_simulator.hpp"
 #include "core/environment.hpp"
+#include "core/results_file.hpp"
 #include "sweep.hpp"
 
 namespace sb {
@@ -69,8 +70,7 @@ struct Output {
   std::string dir;
   std::ostringstream markdown;
   void write(const std::string& name, const std::string& text) const {
-    if (dir.empty()) return;
-    std::ofstream(dir + "/" + name) << text;
+    if (!dir.empty()) write_whole_file(dir + "/" + name, text);
   }
 };
 
@@ -195,9 +195,18 @@ int run_study(const StudyPlan& given) {
   Output out;
   out.dir = plan.out_dir;
   if (!out.dir.empty()) {
+    // A table already there is never replaced, nor is anything that is not a folder written into.
+    namespace fs = std::filesystem;
     std::error_code ec;
-    std::filesystem::create_directories(out.dir, ec);
-    if (ec) throw UsageError("--out " + out.dir + ": cannot create this folder");
+    if (fs::exists(out.dir, ec) && !fs::is_directory(out.dir, ec))
+      throw UsageError("--out " + out.dir + " is not a folder (study --out names a folder for " + plan.kind +
+                       ".csv and " + plan.kind + ".md)");
+    for (const std::string& name : {plan.kind + ".csv", plan.kind + ".md"})
+      if (fs::exists(out.dir + "/" + name, ec))
+        throw UsageError("--out " + out.dir + " already holds " + name + "; results already written are never "
+                         "overwritten: choose another folder");
+    fs::create_directories(out.dir, ec);
+    if (ec) throw UsageError("--out " + out.dir + ": cannot create this folder (" + ec.message() + ")");
   }
   int status = plan.kind == "order" ? order_study(plan, out) : stability_study(plan, out);
   out.markdown << "Made by `" << plan.command_line << "` (springbench " << springbench_version() << ", commit "
