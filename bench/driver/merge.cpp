@@ -1,6 +1,7 @@
 #include "merge.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -231,13 +232,61 @@ void copy_attributes(const Location& from, const Location& to) {
   }
 }
 
-// The temporary output, removed unless it was linked into place.
-struct TempFile {
-  std::string path;
-  ~TempFile() {
-    if (!path.empty()) ::unlink(path.c_str());
+// The temporary output, removed unless it was linked into place: on every way out, and on
+// SIGINT or SIGTERM, whose handler removes it and ends the process (exit status 130, as an
+// interrupted sweep). The handler only unlinks and writes, which are async-signal-safe.
+char g_temp_path[4096];
+extern "C" void remove_temp_and_exit(int) {
+  if (g_temp_path[0]) ::unlink(g_temp_path);
+  static const char message[] = "springbench: merge interrupted; nothing written\n";
+  (void)!::write(STDERR_FILENO, message, sizeof message - 1);
+  ::_exit(130);
+}
+
+class TempFile {
+ public:
+  explicit TempFile(std::string path) : path_(std::move(path)) {
+    if (path_.size() >= sizeof g_temp_path) usage_error("merge: the output's path is too long");
+    std::memcpy(g_temp_path, path_.c_str(), path_.size() + 1);
+    struct sigaction sa {};
+    sa.sa_handler = remove_temp_and_exit;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
   }
+  ~TempFile() {
+    if (!path_.empty()) ::unlink(path_.c_str());
+    g_temp_path[0] = '\0';
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  const std::string& path() const { return path_; }
+  // Linked into place: from here an interruption no longer undoes the merge, so the signals
+  // wait (they stay blocked: merge is the process's last work).
+  void linked() {
+    sigset_t signals;
+    sigemptyset(&signals);
+    sigaddset(&signals, SIGINT);
+    sigaddset(&signals, SIGTERM);
+    sigprocmask(SIG_BLOCK, &signals, nullptr);
+  }
+  void forget() { path_.clear(); }
+
+ private:
+  std::string path_;
+  struct sigaction old_int_ {}, old_term_ {};
 };
+
+// An upper bound on the merged file's size: every input whole (the output copies at most every
+// run and sweep of each), and room for HDF5's own structures and the merge's attributes.
+double merged_size_bound(const std::vector<Input>& inputs) {
+  double bytes = 256.0 * 1024.0;
+  for (const auto& in : inputs) {
+    struct stat st {};
+    if (stat(in.path.c_str(), &st) == 0) bytes += double(st.st_size) + 64.0 * 1024.0;
+  }
+  return bytes;
+}
 
 std::string shard_name(long long k, long long n) { return std::to_string(k) + "/" + std::to_string(n); }
 
@@ -352,17 +401,26 @@ int run_merge(const MergePlan& plan) {
 
   // Written whole under a temporary name in OUT's folder, then linked to OUT, which fails rather
   // than replace a file that appeared in the meantime.
-  TempFile temp;
-  temp.path = folder + "/." + base + ".merging-" + std::to_string(getpid()) + "-" +
-              std::to_string(std::chrono::steady_clock::now().time_since_epoch().count());
+  TempFile temp(folder + "/." + base + ".merging-" + std::to_string(getpid()) + "-" +
+                std::to_string(std::chrono::steady_clock::now().time_since_epoch().count()));
+  const double room = merged_size_bound(inputs);
   size_t sweep_count = 0;
   {
-    hid_t id = H5Fcreate(temp.path.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
+    hid_t id = H5Fcreate(temp.path().c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
     if (id < 0) {
-      temp.path.clear();
+      temp.forget();
       usage_error("merge: cannot create " + plan.out_path + " (is " + folder + " writable?)");
     }
-    Location out(Handle(id, H5Fclose, "creating " + temp.path));
+    // Room first, as a sweep makes sure of it before each run: HDF5 cannot take back a write that
+    // fails half-way (past the file-size limit or on a full disk it may crash in H5Ocopy).
+    try {
+      ensure_room(temp.path(), room);
+    } catch (const OutputFullError& e) {
+      usage_error("merge: " + plan.out_path + ": " + e.what() + " (an upper bound: the inputs' size); nothing written");
+    }
+    // Not closed on a failure: closing would flush what HDF5 holds for the half-written part. The
+    // temporary file goes either way.
+    Location out(Handle(id, nullptr, "creating " + temp.path()));
     std::string reading;  // the input being read, for a message if it is damaged
     try {
       Handle lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose, "link property list");
@@ -404,23 +462,28 @@ int run_merge(const MergePlan& plan) {
       out.set_attribute("merge_command_line", plan.command_line);
       out.set_attribute("merge_date", utc_timestamp());
       if (H5Fflush(out.id(), H5F_SCOPE_GLOBAL) < 0) throw H5Error("HDF5: flushing the file failed");
+      sweeps = Location(Handle());
+      if (H5Fclose(id) < 0) throw H5Error("HDF5: closing the file failed");
     } catch (const H5Error& e) {
       if (!reading.empty()) usage_error("merge: input " + reading + " is damaged: " + e.what() + "; nothing written");
       throw std::runtime_error("merge: writing " + plan.out_path + ": " + e.what() + "; nothing written");
     }
   }
-  int fd = ::open(temp.path.c_str(), O_RDONLY | O_CLOEXEC);
+  release_room(temp.path(), room);
+  int fd = ::open(temp.path().c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0 || fsync(fd) != 0) {
+    int err = errno;
     if (fd >= 0) ::close(fd);
-    throw std::runtime_error("merge: writing " + plan.out_path + ": " + std::strerror(errno) + "; nothing written");
+    throw std::runtime_error("merge: writing " + plan.out_path + ": " + std::strerror(err) + "; nothing written");
   }
   ::close(fd);
-  if (::link(temp.path.c_str(), plan.out_path.c_str()) != 0) {
+  if (::link(temp.path().c_str(), plan.out_path.c_str()) != 0) {
     int err = errno;
     if (err == EEXIST)
       usage_error("merge: " + plan.out_path + " appeared while merging; not replacing it (nothing written)");
     throw std::runtime_error("merge: cannot create " + plan.out_path + ": " + std::strerror(err) + "; nothing written");
   }
+  temp.linked();
   if (!plan.quiet)
     std::printf("merged %zu runs%s and %zu sweeps from %zu files into %s\n", kept.size(),
                 folded ? (" (" + std::to_string(folded) + " identical duplicates kept once)").c_str() : "", sweep_count,
