@@ -169,12 +169,18 @@ int run_agree(const AgreePlan& plan) {
       std::vector<double> bound;
       HostState ref_state, model_state, naive_state, state;
       long long reference_diverged = -1;
+      std::string reference_detail;
       for (long long f = 0; f < total; ++f) {
         reference.step_frame(f);
         reference.download(ref_state);
         size_t bad = 0;
         if (!state_is_bounded(ref_state, setup.layout_centre(), setup.divergence_distance(), bad)) {
           reference_diverged = f;
+          const dvec3& x = ref_state.x[bad];
+          std::ostringstream d;
+          d << "node " << node_name(bad, n) << " at (" << x.x << ", " << x.y << ", " << x.z
+            << ") is non-finite or beyond " << setup.divergence_distance() << " of the layout's centre";
+          reference_detail = d.str();
           break;
         }
         double spread = 0, scale = 0;
@@ -224,12 +230,25 @@ int run_agree(const AgreePlan& plan) {
       std::string label = std::string(info.name) + " " + std::to_string(n) + "^2";
       std::unique_ptr<h5::File> out;
       if (write_out) out = std::make_unique<h5::File>(h5::File::open_or_create(plan.out_path));
-      if (reference_diverged >= 0)
-        std::printf("%s: the float64 reference diverged at frame %lld; compared up to there\n", label.c_str(),
-                    reference_diverged);
+      // A reference that diverges within the checked horizon leaves nothing to check the backends
+      // against over it: the comparison fails (the scenario, the time step or the grid is unstable
+      // for this integrator). Beyond the horizon it only shortens the long-horizon report.
+      const bool reference_failed = reference_diverged >= 0 && reference_diverged < plan.frames;
+      if (reference_failed) {
+        ++failures;
+        std::printf("FAIL %-11s %s: the float64 reference diverged at frame %lld of the %d checked (%s): no "
+                    "reference to check against; choose a stable scenario, time step or integrator\n",
+                    "reference", label.c_str(), reference_diverged, plan.frames, reference_detail.c_str());
+      } else if (reference_diverged >= 0) {
+        std::printf("%s: the float64 reference diverged at frame %lld, after the %d checked; the long horizon is "
+                    "reported up to there\n",
+                    label.c_str(), reference_diverged, plan.frames);
+      }
       for (auto& t : tracks) {
         std::string status;
-        if (!t.failure.empty()) {
+        if (reference_failed) {
+          status = "not checked: the float64 reference diverged at frame " + std::to_string(reference_diverged);
+        } else if (!t.failure.empty()) {
           status = "failed: " + t.failure;
           ++failures;
           std::printf("FAIL %-11s %s: %s\n", t.backend.c_str(), label.c_str(), status.c_str());
@@ -239,13 +258,14 @@ int run_agree(const AgreePlan& plan) {
           std::printf("FAIL %-11s %s: %s\n", t.backend.c_str(), label.c_str(), t.crossing_detail.c_str());
         } else {
           status = "ok";
-          size_t k = static_cast<size_t>(std::min<long long>(plan.frames, t.max_ref.size())) - 1;
+          // The reference held over the checked frames, so every one of them was compared.
+          size_t k = static_cast<size_t>(plan.frames) - 1;
           std::printf("ok   %-11s %s: at frame %zu deviation %s of extent (bound %s, worst %.2f of bound at frame "
                       "%lld), vs cpu_naive %s\n",
                       t.backend.c_str(), label.c_str(), k, fmt(t.max_ref[k]).c_str(), fmt(bound[k]).c_str(),
                       t.worst_ratio, t.worst_frame, fmt(t.max_naive[k]).c_str());
         }
-        if (plan.long_frames > plan.frames && !t.max_ref.empty() && t.failure.empty()) {
+        if (plan.long_frames > plan.frames && !reference_failed && !t.max_ref.empty() && t.failure.empty()) {
           std::string growth;
           for (long long f = plan.frames - 1; f < static_cast<long long>(t.max_ref.size()); f += std::max(1, (plan.long_frames - plan.frames) / 4))
             growth += " " + std::to_string(f) + ": " + fmt(t.max_ref[f]) + " (" + fmt(t.max_ref[f] / bound[f]) + " of bound)";
