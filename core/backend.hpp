@@ -151,6 +151,10 @@ struct BackendEntry {
   std::function<std::string(const BackendOptions&)> variant_suffix = nullptr;
   // It can draw with --renderer cuda (rasterise its own device state in CUDA): the CUDA backends.
   bool rasterises_in_cuda = false;
+  // The backend options it reads (--threads, --block, ...), beyond the renderer's (--renderer,
+  // --resolution, --gl-device with rendering on) and --render-path (honours_render_path). A sweep
+  // says which given options a planned backend ignores.
+  std::vector<std::string> reads_options = {};
 };
 
 // The run's name under /runs/ with these options: the backend's, then, when rendering is on,

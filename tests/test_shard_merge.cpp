@@ -76,6 +76,47 @@ TEST(DriverShard, PlanPrintsEveryRunWithTheOptionsThatShapeIt) {
   EXPECT_EQ(count_lines(bad.output), 1) << bad.output;
 }
 
+// An option that a planned backend does not read is said once per sweep on stderr and marked in
+// that backend's plan lines (and run records); a run for which nothing is ignored plans as before.
+TEST(DriverShard, OptionsABackendIgnoresAreSaidOnceAndMarkedInThePlan) {
+  const std::string plan = sbtest::springbench() + " plan --render off --backend cpu_naive,cpu_omp --integrator rk4 "
+                           "--grid 8 --frames 3";
+  auto r = sbtest::run_with_timeout(plan + " --threads 2 --block 16x8 >/dev/null");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("springbench: --threads does not apply to cpu_naive (ignored for those runs)\n"),
+            std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("springbench: --block does not apply to cpu_naive, cpu_omp (ignored for those runs)\n"),
+            std::string::npos) << r.output;
+  EXPECT_EQ(count_lines(r.output), 3) << r.output;  // the two notes and the digest
+  auto lines = sbtest::run_with_timeout(plan + " --threads 2 --block 16x8 2>/dev/null");
+  std::istringstream in(lines.output);
+  std::string naive, omp;
+  std::getline(in, naive);
+  std::getline(in, omp);
+  EXPECT_EQ(nlohmann::json::parse(naive)["ignored_options"], nlohmann::json({"--threads", "--block"})) << naive;
+  EXPECT_EQ(nlohmann::json::parse(omp)["ignored_options"], nlohmann::json({"--block"})) << omp;
+  // cpu_omp reads --threads: nothing is ignored, and its lines have no such field (their digest
+  // is what it was before the field existed).
+  auto only_omp = run_command(sbtest::springbench() + " plan --render off --backend cpu_omp --integrator rk4 --grid 8 "
+                              "--frames 3 --threads 2");
+  EXPECT_EQ(only_omp.output.find("ignored"), std::string::npos) << only_omp.output;
+  EXPECT_EQ(only_omp.output.find("does not apply"), std::string::npos) << only_omp.output;
+  // Rendering off: the renderer's options apply to no backend.
+  auto render = sbtest::run_with_timeout(plan + " --resolution 64x64 >/dev/null");
+  EXPECT_NE(render.output.find("--resolution does not apply to cpu_naive, cpu_omp with rendering off"),
+            std::string::npos) << render.output;
+  // A sweep records what its runs ignored.
+  std::string out = sbtest::temp_dir() + "/s.h5";
+  auto run = run_command(sbtest::springbench() + " run --render off --quiet --backend cpu_naive,cpu_omp --integrator "
+                         "rk4 --grid 8 --frames 3 --threads 2 --out " + out);
+  ASSERT_EQ(run.status, 0) << run.output;
+  EXPECT_NE(run.output.find("springbench: --threads does not apply to cpu_naive (ignored for those runs)\n"),
+            std::string::npos) << run.output;
+  sb::h5::File f = sb::h5::File::open_read_only(out);
+  EXPECT_EQ(f.open_group("runs/cpu_naive/rk4/8").string_attribute("ignored_options"), "--threads");
+  EXPECT_FALSE(f.open_group("runs/cpu_omp/rk4/8").has_attribute("ignored_options"));
+}
+
 TEST(DriverShard, ShardsAreDisjointCoverThePlanAndAreBalancedByCost) {
   std::vector<nlohmann::json> plan = plan_lines("");
   double total = 0, largest = 0;
@@ -190,10 +231,10 @@ TEST(DriverMerge, MergedShardsHoldTheOneProcessSweepWithSweepsRenumbered) {
 
 TEST(DriverMerge, ARunInTwoInputsIsAnErrorNamingBothUnlessIdentical) {
   std::string dir = sbtest::temp_dir();
-  std::string opts = " --render off --quiet --backend cpu_naive --integrator rk4 --grid 8 --frames 2 --warmup 0";
+  std::string opts = " --render off --quiet --backend cpu_naive --integrator rk4 --frames 2 --warmup 0";
   std::string a = dir + "/a.h5", b = dir + "/b.h5", c = dir + "/c.h5";
-  ASSERT_EQ(run_command(sbtest::springbench() + " run" + opts + " --out " + a).status, 0);
-  ASSERT_EQ(run_command(sbtest::springbench() + " run" + opts + " --out " + b).status, 0);
+  ASSERT_EQ(run_command(sbtest::springbench() + " run" + opts + " --grid 8 --out " + a).status, 0);
+  ASSERT_EQ(run_command(sbtest::springbench() + " run" + opts + " --grid 8 --out " + b).status, 0);
   ASSERT_EQ(run_command(sbtest::springbench() + " run" + opts + " --grid 12 --out " + c).status, 0);
   size_t sa = checksum(a), sb_ = checksum(b);
   auto r = run_command(sbtest::springbench() + " merge " + dir + "/m.h5 " + a + " " + b);

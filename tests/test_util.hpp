@@ -3,6 +3,7 @@
 #pragma once
 
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -156,6 +157,85 @@ inline bool wait_for_text(const std::string& path, const std::string& text, doub
 inline void stop_process(pid_t pid, int signal) {
   kill(pid, signal);
   for (int i = 0; i < 200 && kill(pid, 0) == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+}
+
+// A child process running a shell command (exec'ed by /bin/sh, so that a single command's pid is
+// the command's own), in its own process group, its stdout and stderr into a log file, with an
+// optional file-size limit (RLIMIT_FSIZE, bytes). wait() never waits past its timeout: the
+// group is killed then.
+class Child {
+ public:
+  explicit Child(const std::string& command, rlim_t file_size_limit = RLIM_INFINITY) {
+    char log[] = "/tmp/springbench_child_XXXXXX";
+    int fd = mkstemp(log);
+    if (fd < 0) throw std::runtime_error("mkstemp failed");
+    log_ = log;
+    pid_ = fork();
+    if (pid_ == 0) {
+      setpgid(0, 0);
+      if (file_size_limit != RLIM_INFINITY) {
+        struct rlimit limit {file_size_limit, file_size_limit};
+        setrlimit(RLIMIT_FSIZE, &limit);
+      }
+      dup2(fd, 1);
+      dup2(fd, 2);
+      execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    close(fd);
+    if (pid_ < 0) throw std::runtime_error("fork failed");
+  }
+  Child(const Child&) = delete;
+  Child& operator=(const Child&) = delete;
+  ~Child() {
+    if (pid_ > 0 && status_ < 0) wait(0);
+    unlink(log_.c_str());
+  }
+  pid_t pid() const { return pid_; }
+  // Whether it has ended (its status then kept).
+  bool ended() {
+    if (status_ >= 0) return true;
+    int st = 0;
+    if (waitpid(pid_, &st, WNOHANG) != pid_) return false;
+    status_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    return true;
+  }
+  // The exit status (128 + signal if a signal ended it); -1 after `timeout_s`, when its process
+  // group is killed.
+  int wait(double timeout_s) {
+    for (int i = 0; !ended(); ++i) {
+      if (i >= timeout_s * 200) {
+        kill(-pid_, SIGKILL);
+        int st = 0;
+        waitpid(pid_, &st, 0);
+        status_ = 1000;
+        timed_out_ = true;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return timed_out_ ? -1 : status_;
+  }
+  std::string output() const {
+    std::ifstream in(log_, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int status_ = -1;
+  bool timed_out_ = false;
+  std::string log_;
+};
+
+// A shell command run to its end (at most `timeout_s`; status -1 if it ran longer and was killed).
+inline CommandResult run_with_timeout(const std::string& command, double timeout_s = 120,
+                                      rlim_t file_size_limit = RLIM_INFINITY) {
+  Child child(command, file_size_limit);
+  CommandResult r;
+  r.status = child.wait(timeout_s);
+  r.output = child.output();
+  return r;
 }
 
 // A fresh, empty folder for one test.

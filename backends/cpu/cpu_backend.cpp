@@ -201,13 +201,16 @@ BackendEntry cpu_omp_entry() {
           [](const BackendOptions& o) {
             return std::string(o.cpu_stream_stores ? "+streaming" : "") +
                    (o.cpu_schedule == "guided" ? "" : "+" + o.cpu_schedule);
-          }};
+          },
+          false,
+          {"--threads", "--cpu-simd", "--cpu-stream-stores", "--cpu-schedule"}};
 }
 
 BackendEntry cpu_f64_entry() {
   return {"cpu_f64", "OpenMP CPU in float64: the reference for agreement checks (not in default sweeps)", false,
           [](const BackendOptions&) { return always_available("float64 reference"); },
-          [] { return std::unique_ptr<Backend>(new CpuBackend<double>(true)); }, host_environment};
+          [] { return std::unique_ptr<Backend>(new CpuBackend<double>(true)); }, host_environment,
+          false, nullptr, false, {"--threads"}};
 }
 
 }  // namespace sb

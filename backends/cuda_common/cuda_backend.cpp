@@ -499,6 +499,8 @@ BackendEntry make_cuda_entry(const KernelSet& exact, const KernelSet& fast, cons
   };
   e.create = [k, f, name] { return std::unique_ptr<Backend>(new CudaBackend(*k, *f, name)); };
   const bool fused = exact.launch_substeps != nullptr;
+  e.reads_options = {"--block", "--cuda-math", "--cuda-graph", "--cuda-pdl"};
+  if (fused) e.reads_options.push_back("--fuse");
   e.variant_suffix = [fused](const BackendOptions& o) {
     const BackendOptions defaults;
     std::string suffix;

@@ -354,6 +354,7 @@ BackendEntry gl_compute_entry() {
   e.probe = probe_gl_compute;
   e.create = [] { return std::unique_ptr<Backend>(new GlComputeBackend()); };
   e.environment = [](const BackendOptions& o) { return GlContext::acquire(o.gl_device).environment(); };
+  e.reads_options = {"--gl-device", "--workgroup"};
   return e;
 }
 

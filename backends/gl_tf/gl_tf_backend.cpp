@@ -359,6 +359,7 @@ BackendEntry gl_tf_entry() {
   e.probe = probe_gl_tf;
   e.create = [] { return std::unique_ptr<Backend>(new GlTfBackend(false)); };
   e.environment = [](const BackendOptions& o) { return GlContext::acquire(o.gl_device).environment(); };
+  e.reads_options = {"--gl-device"};
   return e;
 }
 
@@ -372,6 +373,7 @@ BackendEntry gl_tf_passthrough_entry() {
   e.probe = probe_gl_tf;
   e.create = [] { return std::unique_ptr<Backend>(new GlTfBackend(true)); };
   e.environment = [](const BackendOptions& o) { return GlContext::acquire(o.gl_device).environment(); };
+  e.reads_options = {"--gl-device"};
   return e;
 }
 

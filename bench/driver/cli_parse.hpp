@@ -83,4 +83,29 @@ inline bool parse_on_off(const std::string& flag, const std::string& value) {
   return value == "on";
 }
 
+// The most threads --threads (and OMP_NUM_THREADS) may ask for.
+constexpr long long kMaxThreads = 4096;
+
+// OMP_NUM_THREADS, which OpenMP reads when it first starts a team, must be what --threads
+// accepts (a thread count per nesting level, "8" or "8,2"), each 1..kMaxThreads: beyond that
+// libgomp fails to start the threads and crashes. Unset or empty is fine.
+inline void check_omp_num_threads_environment() {
+  const char* env = std::getenv("OMP_NUM_THREADS");
+  if (!env || !*env) return;
+  const std::string value = env;
+  for (std::string level : split_list(value)) {
+    level.erase(0, level.find_first_not_of(" \t"));
+    level.erase(level.find_last_not_of(" \t") + 1);
+    char* end = nullptr;
+    errno = 0;
+    long long v = std::strtoll(level.c_str(), &end, 10);
+    if (level.empty() || *end != '\0' || errno != 0 || v < 1)
+      usage_error("OMP_NUM_THREADS='" + value + "' is not a thread count (1.." + std::to_string(kMaxThreads) +
+                  "); set it to one, or unset it");
+    if (v > kMaxThreads)
+      usage_error("OMP_NUM_THREADS=" + value + " asks for more than " + std::to_string(kMaxThreads) +
+                  " threads (the most --threads allows); set it lower, or unset it");
+  }
+}
+
 }  // namespace sb

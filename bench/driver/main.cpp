@@ -1,5 +1,7 @@
 // springbench: the driver. `springbench --help` says what it does.
 #include <algorithm>
+#include <cerrno>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -38,16 +40,19 @@ list   Every backend (available here or not, with the reason), the integrators a
 
 run    A sweep: every selected backend x integrator x grid size, one run after another, each
        written to the output file as soon as it finishes, then a summary table on stdout.
-  --scenario NAME|FILE   built-in scenario name or a JSON file (default: paper)
+  --scenario NAME|FILE   built-in scenario name or a JSON file of at most 1 MiB, each field once
+                         (default: paper)
   --backend a,b          backends (default: every available backend of the default sweep)
   --integrator x,y       integrators, or "all" (default: the paper's five)
   --grid 64,128,...      grid sizes N of N x N grids (default: the scenario's grid_sizes)
-                         A name or size given twice in --backend, --integrator or --grid is an
-                         error, before anything runs.
+                         A name or size given twice in --backend, --integrator or --grid, or one
+                         of these options given twice, is an error, before anything runs. Of any
+                         other option given twice, the later value counts.
   --frames F             measured frames per run (default: the scenario's)
   --warmup W             warm-up frames run first and left out of the statistics (default: the scenario's)
   --substeps S           substeps per frame (default: the scenario's)
-  --threads T            OpenMP threads for cpu_omp (default: OMP_NUM_THREADS or every core)
+  --threads T            OpenMP threads for cpu_omp and cpu_f64, 1..4096 (default: OMP_NUM_THREADS,
+                         which must be 1..4096 too, or every core)
   --cpu-simd P           cpu_omp's vector kernel: auto (the widest this CPU has: avx512, else avx2,
                          else scalar), scalar, avx2 or avx512; one this CPU lacks is an error
   --cpu-stream-stores on|off
@@ -59,8 +64,10 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          each to whichever thread is free (guided, the default), 4 at a time
                          (dynamic), or in one contiguous block per thread (static); same results;
                          stored as cpu_omp+dynamic and cpu_omp+static
-  --out FILE.h5          output file (default: results/sweep-<UTC time>.h5); an existing file is
-                         added to, never overwritten: a run already in it is an error
+  --out FILE.h5          output file (default: sweep-<UTC time>.h5 in the current folder); an
+                         existing springbench sweep file is added to, never overwritten: a run
+                         already in it is an error; any other existing file (not HDF5, another
+                         program's HDF5 file, a folder, a FIFO) is refused and left as it was
   --render on|off        draw every frame through the renderer (default: on when a renderer can
                          be made here, else off with a note)
   --render-path interop|external|readback
@@ -92,7 +99,9 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
   --workgroup N|WxH      gl_compute work group: N consecutive nodes (default 256), or a tile of W
                          columns by H rows of the grid, dispatched in 2-D
-  --snapshot DIR         write a PNG of each run's final frame into DIR
+  --snapshot DIR         write a PNG of each run's final frame into DIR (made if missing); a picture
+                         that cannot be written (a full disk) is left out, the run kept without
+                         it and said so, and the sweep exits 1
   --snapshot-style points|mesh
                          points: the last frame as the renderer drew it (the default); mesh: the
                          final state drawn once more, untimed, as a lit triangle mesh with the
@@ -104,29 +113,39 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          estimated cost (node-substeps x force evaluations); N shards with the same
                          options run every planned run once (the shard is recorded in /sweeps/<k>)
   --quiet                no progress on stderr
+  A backend option that a planned backend does not read (--threads for cpu_naive, --block for a
+  CPU backend, --resolution with rendering off) is said once on stderr, and recorded with the
+  run as ignored_options.
 
 plan   The runs that run would make with the same options (--shard K/N: that shard's), one JSON
-       object per line: the run's backend, integrator, N and every option that shapes it. Nothing
-       runs, nothing is written; stderr says the plan's digest and run count.
+       object per line: the run's backend, integrator, N and every option that shapes it, and
+       ignored_options where the backend ignores some. Nothing runs, nothing is written; what run
+       would refuse before its first run (the output file, memory, the snapshot folder, the
+       renderer) plan refuses too. stderr says the plan's digest and run count.
 
 merge  OUT.h5 (a new file, never an existing one; written whole under a temporary name, then
        renamed) with every run and every sweep's provenance of the inputs: /sweeps/<k> renumbered
        in input order, each run's sweep attribute following its sweep. A run in two inputs is an
        error naming both files, unless the two are identical (then kept once). Inputs are only read.
+       Room for OUT (at most the inputs' size) is made sure of first, on the disk and under the
+       file-size limit; on any failure, and on SIGINT or SIGTERM (exit 130), the temporary file
+       is removed and OUT not made.
   --shards N             the inputs are the N shards of one plan (run --shard K/N): every shard
                          must be there, complete and of the same plan, else the missing or
                          incomplete shards are named and nothing is written
 
 agree  Every selected backend x integrator x grid against the float64 CPU model and against
        cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
-       backend, integrator, frame, node and both positions. Bounds: README "Agreement".
+       backend, integrator, frame, node and both positions, and when the float64 reference itself
+       diverges within the checked frames (nothing to check against). Bounds: README "Agreement".
   --scenario, --backend, --integrator, --threads, --cpu-simd, --cpu-stream-stores, --cpu-schedule,
   --gl-device, --block,
   --cuda-math, --fuse as for run
   --grid N,...           grid sizes (default 32)
   --frames F             the checked horizon (default 50)
   --long-frames L        also run to frame L and report how the deviation grows (not checked)
-  --margin M             bound = M x the deviation the float32 rounding model gives (default 10)
+  --margin M             bound = M x the deviation the float32 rounding model gives; finite, > 0
+                         (default 10)
   --seeds S              runs of the rounding model (default 3)
   --out FILE.h5          per-frame deviations and bounds (a new file; scripts/plot_agreement.py draws them)
 
@@ -135,73 +154,145 @@ study  order: each integrator's error against a float64 RK4 reference at h = dt/
        integrator by bisection. Both on the scenario's own run length.
   --scenario, --integrator, --threads, --frames, --warmup as for run
   --grid N,...           (default 16 for order, 32,128 for stability)
-  --out DIR              write <kind>.csv and <kind>.md there
+  --out DIR              write <kind>.csv and <kind>.md there (made if missing; either file
+                         there already is an error: tables are never replaced)
 
-Exit status: 0 when every run finished (ok or diverged), 1 when a run failed or the output file
-had no room for one (the runs before it are kept), 2 for a usage error, 130 when interrupted.
-Errors are one line on stderr.
+Exit status: 0 when every run finished (ok or diverged), 1 when a run failed, a snapshot could
+not be written or the output file had no room for a run (the runs before it are kept), 2 for a
+usage error (found before anything is written), 130 when interrupted. Errors are one line on
+stderr.
 )";
 
+// The command line as a POSIX shell reads it back: a word of only safe characters as it is,
+// any other in single quotes, each ' in it as '\''.
 std::string join_command_line(int argc, char** argv) {
   std::string out;
   for (int i = 0; i < argc; ++i) {
     if (i) out += ' ';
     std::string a = argv[i];
-    bool plain = !a.empty() && a.find_first_of(" \t\"'$\\") == std::string::npos;
-    out += plain ? a : "'" + a + "'";
+    const char* safe = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_@%+=:,./-";
+    if (!a.empty() && a.find_first_not_of(safe) == std::string::npos) {
+      out += a;
+      continue;
+    }
+    out += '\'';
+    for (char c : a) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    out += '\'';
   }
   return out;
 }
 
-// --flag value and --flag=value, in any order; unknown flags are errors.
+// The options one command takes: those with a value (--flag value or --flag=value) and switches.
+struct OptionSpec {
+  std::vector<std::string> valued, switches;
+  bool positionals = false;  // words that are not options (merge's files) are allowed
+};
+
+// The backends' options (BackendOptions), which run, plan, agree and list read alike.
+const std::vector<std::string> kBackendOptionFlags = {
+    "--threads", "--cpu-simd", "--cpu-stream-stores", "--cpu-schedule", "--render-path", "--renderer", "--block",
+    "--cuda-math", "--fuse", "--cuda-graph", "--cuda-pdl", "--gl-device", "--resolution", "--workgroup"};
+
+// The list options: given twice, which list was meant is unclear, so it is an error (as is a name
+// given twice in one list). A later value of any other option replaces an earlier one.
+const std::vector<std::string> kListFlags = {"--backend", "--integrator", "--grid"};
+
+OptionSpec with_backend_options(std::vector<std::string> valued) {
+  valued.insert(valued.end(), kBackendOptionFlags.begin(), kBackendOptionFlags.end());
+  return {valued, {"--quiet", "--help"}};
+}
+
+OptionSpec options_of(const std::string& command) {
+  if (command == "run" || command == "plan")
+    return with_backend_options({"--scenario", "--backend", "--integrator", "--grid", "--frames", "--warmup",
+                                 "--substeps", "--diagnostics-every", "--render", "--snapshot", "--snapshot-style",
+                                 "--final-states-max", "--compress", "--shard", "--out"});
+  if (command == "agree")
+    return with_backend_options({"--scenario", "--backend", "--integrator", "--grid", "--frames", "--long-frames",
+                                 "--seeds", "--margin", "--out"});
+  if (command == "list") {
+    OptionSpec spec = with_backend_options({});
+    spec.switches = {"--help"};
+    return spec;
+  }
+  if (command == "study")
+    return {{"--scenario", "--frames", "--warmup", "--grid", "--integrator", "--threads", "--out"},
+            {"--quiet", "--help"}};
+  if (command == "merge") return {{"--shards"}, {"--quiet", "--help"}, true};
+  return {{}, {"--help"}};
+}
+
+// --flag value and --flag=value, in any order. Every word is checked against the command's
+// options as it is read: an unknown option is named as such, never taken for a value.
 class Args {
  public:
-  Args(int argc, char** argv, int first) {
+  Args(int argc, char** argv, int first, const std::string& command) {
+    const OptionSpec spec = options_of(command);
+    auto in = [](const std::vector<std::string>& names, const std::string& name) {
+      return std::find(names.begin(), names.end(), name) != names.end();
+    };
     for (int i = first; i < argc; ++i) {
       std::string a = argv[i];
-      if (a.rfind("--", 0) != 0) usage_error("unexpected argument '" + a + "' (options start with --)");
+      if (a == "-h") a = "--help";
+      if (a.size() <= 2 || a.rfind("--", 0) != 0) {
+        if (spec.positionals && (a.empty() || a[0] != '-')) {
+          positionals_.push_back(a);
+          continue;
+        }
+        usage_error("unexpected argument '" + a + "' (options start with --; see springbench " + command +
+                    " --help)");
+      }
       auto eq = a.find('=');
-      if (eq != std::string::npos) {
-        items_.push_back({a.substr(0, eq), a.substr(eq + 1), true});
-      } else if (a == "--quiet" || a == "--help") {
-        items_.push_back({a, "", true});
+      std::string flag = a.substr(0, eq);
+      bool valued = in(spec.valued, flag);
+      if (!valued && !in(spec.switches, flag))
+        usage_error("unknown option " + flag + " for springbench " + command + " (see springbench --help)");
+      if (!valued) {
+        if (eq != std::string::npos) usage_error(flag + " is a switch and takes no value (got " + a + ")");
+        items_.push_back({flag, ""});
+      } else if (eq != std::string::npos) {
+        items_.push_back({flag, a.substr(eq + 1)});
       } else {
-        if (i + 1 >= argc) usage_error(a + " needs a value");
-        items_.push_back({a, argv[++i], true});
+        if (i + 1 >= argc) usage_error(flag + " needs a value");
+        std::string value = argv[i + 1];
+        if (value.rfind("--", 0) == 0)
+          usage_error(flag + " needs a value (the next word, " + value + ", is an option; for a value that starts "
+                      "with --, write " + flag + "=VALUE)");
+        items_.push_back({flag, value});
+        ++i;
       }
     }
   }
-  // The last value of a flag, if given.
-  bool get(const std::string& flag, std::string& value) {
-    bool found = false;
-    for (auto& it : items_)
+  // The value of a flag, if given: the last one given, except for a list option, which may be
+  // given once.
+  bool get(const std::string& flag, std::string& value) const {
+    int found = 0;
+    for (const auto& it : items_)
       if (it.flag == flag) {
+        if (found++ && std::count(kListFlags.begin(), kListFlags.end(), flag))
+          usage_error(flag + " is given twice (" + value + ", then " + it.value + "); give one list, e.g. " + flag +
+                      " " + value + "," + it.value);
         value = it.value;
-        it.unused = false;
-        found = true;
       }
-    return found;
+    return found > 0;
   }
-  bool has(const std::string& flag) {
+  bool has(const std::string& flag) const {
     std::string ignored;
     return get(flag, ignored);
   }
-  void reject_unused() const {
-    for (const auto& it : items_)
-      if (it.unused) usage_error("unknown option " + it.flag + " (see springbench --help)");
-  }
+  const std::vector<std::string>& positionals() const { return positionals_; }
 
  private:
   struct Item {
     std::string flag, value;
-    bool unused;
   };
   std::vector<Item> items_;
+  std::vector<std::string> positionals_;
 };
 
 void read_backend_options(Args& args, BackendOptions& o) {
   std::string v;
-  if (args.get("--threads", v)) o.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
+  if (args.get("--threads", v)) o.threads = static_cast<int>(parse_int("--threads", v, 1, kMaxThreads));
   if (args.get("--cpu-simd", v)) o.cpu_simd = parse_cpu_simd("--cpu-simd", v);
   if (args.get("--cpu-stream-stores", v)) o.cpu_stream_stores = parse_on_off("--cpu-stream-stores", v);
   if (args.get("--cpu-schedule", v)) o.cpu_schedule = parse_cpu_schedule("--cpu-schedule", v);
@@ -311,7 +402,6 @@ std::vector<const BackendEntry*> select_backends(Args& args, const BackendOption
 int command_list(Args& args) {
   BackendOptions options;
   read_backend_options(args, options);
-  args.reject_unused();
   // Columns as wide as the longest name; what several backends run on (one GL context, one CUDA
   // device) is printed once, under the backends that share it.
   size_t width = 0;
@@ -353,6 +443,34 @@ int command_list(Args& args) {
   std::printf("\nscenarios (built in; --scenario also takes a JSON file):\n");
   for (const auto& s : builtin_scenarios()) std::printf("  %-12s %s\n", s.name.c_str(), s.description.c_str());
   return 0;
+}
+
+// The backend options given on the command line.
+std::vector<std::string> given_backend_options(const Args& args) {
+  std::vector<std::string> given;
+  for (const auto& flag : kBackendOptionFlags)
+    if (args.has(flag)) given.push_back(flag);
+  return given;
+}
+
+// One note per given option that some planned backend ignores: "--threads does not apply to
+// cpu_naive, gl_tf (ignored for their runs)".
+void note_ignored_options(const std::vector<const BackendEntry*>& backends, const BackendOptions& options,
+                          const std::vector<std::string>& given, std::vector<std::string>& notes) {
+  for (const auto& flag : given) {
+    std::string who;
+    for (const BackendEntry* e : backends) {
+      auto ignored = ignored_options(*e, options, given);
+      if (std::count(ignored.begin(), ignored.end(), flag)) who += (who.empty() ? "" : ", ") + e->name;
+    }
+    if (!who.empty())
+      notes.push_back(flag + " does not apply to " + who +
+                      (options.render || (flag != "--renderer" && flag != "--resolution" &&
+                                          flag != "--render-path" && flag != "--gl-device")
+                           ? ""
+                           : " with rendering off") +
+                      " (ignored for those runs)");
+  }
 }
 
 // The options of run (and plan, which prints what run would do): one parser for both, so that
@@ -415,14 +533,16 @@ SweepPlan read_sweep_plan(Args& args, const std::string& command_line) {
   if (args.get("--out", v)) {
     plan.out_path = v;
   } else {
+    // In the current folder: results/ is the project's archive of published runs.
     std::time_t now = std::time(nullptr);
     std::tm tm{};
     gmtime_r(&now, &tm);
     char buf[64];
-    std::strftime(buf, sizeof buf, "results/sweep-%Y%m%dT%H%M%SZ.h5", &tm);
+    std::strftime(buf, sizeof buf, "sweep-%Y%m%dT%H%M%SZ.h5", &tm);
     plan.out_path = buf;
   }
-  args.reject_unused();
+  plan.given_options = given_backend_options(args);
+  note_ignored_options(plan.backends, plan.options, plan.given_options, plan.notes);
   return plan;
 }
 
@@ -432,7 +552,7 @@ int command_run(Args& args, const std::string& command_line) {
   print_summary_table(result, plan.out_path);
   if (result.interrupted) return 130;
   for (const auto& r : result.runs)
-    if (r.status == "failed") return 1;
+    if (r.status == "failed" || !r.snapshot_error.empty()) return 1;
   return 0;
 }
 
@@ -440,6 +560,9 @@ int command_run(Args& args, const std::string& command_line) {
 int command_plan(Args& args, const std::string& command_line) {
   SweepPlan plan = read_sweep_plan(args, command_line);
   std::vector<PlannedRun> runs = plan_runs(plan);
+  // What run would refuse before writing anything (the output file, memory, the snapshot
+  // folder, the renderer), checked without writing.
+  check_sweep(plan, plan.shard_count > 0 ? shard_runs(runs, plan.shard_index, plan.shard_count) : runs);
   std::string shard;
   std::vector<int> owner;  // empty: every run is shown
   if (plan.shard_count > 0) {
@@ -457,27 +580,15 @@ int command_plan(Args& args, const std::string& command_line) {
   return 0;
 }
 
-int command_merge(int argc, char** argv, const std::string& command_line) {
+int command_merge(Args& args, const std::string& command_line) {
   MergePlan plan;
   plan.command_line = command_line;
-  std::vector<std::string> positional;
-  for (int i = 2; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--shards" || a.rfind("--shards=", 0) == 0) {
-      std::string v = a == "--shards" ? (i + 1 < argc ? argv[++i] : "") : a.substr(9);
-      plan.expect_shards = static_cast<int>(parse_int("--shards", v, 1, 1000000));
-    } else if (a == "--quiet") {
-      plan.quiet = true;
-    } else if (a == "--help") {
-      std::fputs(kHelp, stdout);
-      std::exit(0);
-    } else if (a.rfind("--", 0) == 0) {
-      usage_error("unknown option " + a + " (springbench merge [--shards N] OUT.h5 IN.h5 ...)");
-    } else {
-      positional.push_back(a);
-    }
-  }
-  if (positional.size() < 2) usage_error("merge needs an output and at least one input: springbench merge OUT.h5 IN.h5 ...");
+  std::string v;
+  if (args.get("--shards", v)) plan.expect_shards = static_cast<int>(parse_int("--shards", v, 1, 1000000));
+  plan.quiet = args.has("--quiet");
+  const std::vector<std::string>& positional = args.positionals();
+  if (positional.size() < 2)
+    usage_error("merge needs an output and at least one input: springbench merge OUT.h5 IN.h5 ...");
   plan.out_path = positional[0];
   plan.inputs.assign(positional.begin() + 1, positional.end());
   return run_merge(plan);
@@ -495,30 +606,38 @@ int command_agree(Args& args, const std::string& command_line) {
   plan.integrators = select_integrators(args);
   std::vector<std::string> notes;
   plan.backends = select_backends(args, plan.options, notes);
-  for (const auto& note : notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
   if (args.get("--frames", v)) plan.frames = static_cast<int>(parse_int("--frames", v, 1, 100000000));
   if (args.get("--long-frames", v)) plan.long_frames = static_cast<int>(parse_int("--long-frames", v, 0, 100000000));
   if (args.get("--seeds", v)) plan.seeds = static_cast<int>(parse_int("--seeds", v, 1, 100));
   if (args.get("--margin", v)) {
     char* end = nullptr;
+    errno = 0;
     plan.margin = std::strtod(v.c_str(), &end);
-    if (v.empty() || *end || !(plan.margin > 0)) usage_error("--margin: '" + v + "' is not a positive number");
+    // A bound of infinitely many times the rounding model's deviation would be a check that cannot fail.
+    if (v.empty() || *end || errno == ERANGE || !std::isfinite(plan.margin) || !(plan.margin > 0))
+      usage_error("--margin: '" + v + "' is not a finite positive number");
   }
   if (args.get("--out", v)) plan.out_path = v;
   plan.quiet = args.has("--quiet");
-  args.reject_unused();
   if (plan.backends.empty()) usage_error("nothing to compare: no available backend was selected");
+  // Said once every check has passed, so that an error stays one line.
+  note_ignored_options(plan.backends, plan.options, given_backend_options(args), notes);
+  for (const auto& note : notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
   return run_agree(plan);
 }
 
 int command_study(int argc, char** argv, const std::string& command_line) {
   if (argc < 3) usage_error("study needs a kind: springbench study order|stability [options]");
+  if (!std::strcmp(argv[2], "--help") || !std::strcmp(argv[2], "-h")) {
+    std::fputs(kHelp, stdout);
+    return 0;
+  }
   if (std::strcmp(argv[2], "order") && std::strcmp(argv[2], "stability"))
     usage_error(std::string("unknown study '") + argv[2] + "' (known: order, stability)");
   StudyPlan plan;
   plan.kind = argv[2];
   plan.command_line = command_line;
-  Args args(argc, argv, 3);
+  Args args(argc, argv, 3, "study");
   std::string v;
   plan.scenario = load_scenario(args.get("--scenario", v) ? v : "paper");
   if (args.get("--frames", v)) plan.scenario.frames = static_cast<int>(parse_int("--frames", v, 1, 100000000));
@@ -526,10 +645,9 @@ int command_study(int argc, char** argv, const std::string& command_line) {
   plan.grids = select_grids(args, plan.kind == "order" ? std::vector<int>{16} : std::vector<int>{32, 128});
   check_nodes_fit_every_grid(plan.scenario, plan.grids);
   plan.integrators = select_integrators(args);
-  if (args.get("--threads", v)) plan.threads = static_cast<int>(parse_int("--threads", v, 1, 4096));
+  if (args.get("--threads", v)) plan.threads = static_cast<int>(parse_int("--threads", v, 1, kMaxThreads));
   if (args.get("--out", v)) plan.out_dir = v;
   plan.quiet = args.has("--quiet");
-  args.reject_unused();
   return run_study(plan);
 }
 
@@ -552,9 +670,14 @@ int main(int argc, char** argv) {
       return 0;
     }
     std::string command = argv[1];
+    const std::vector<std::string> commands = {"list", "run", "plan", "merge", "agree", "study"};
+    if (!std::count(commands.begin(), commands.end(), command))
+      throw UsageError("unknown command '" + command +
+                       "' (list, run, plan, merge, agree, study; see springbench --help)");
+    // OpenMP reads OMP_NUM_THREADS when it first starts a team; merge starts none.
+    if (command != "merge") check_omp_num_threads_environment();
     if (command == "study") return command_study(argc, argv, command_line);
-    if (command == "merge") return command_merge(argc, argv, command_line);
-    Args args(argc, argv, 2);
+    Args args(argc, argv, 2, command);
     if (args.has("--help")) {
       std::fputs(kHelp, stdout);
       return 0;
@@ -562,8 +685,8 @@ int main(int argc, char** argv) {
     if (command == "list") return command_list(args);
     if (command == "run") return command_run(args, command_line);
     if (command == "plan") return command_plan(args, command_line);
-    if (command == "agree") return command_agree(args, command_line);
-    throw UsageError("unknown command '" + command + "' (list, run, plan, merge, agree, study; see springbench --help)");
+    if (command == "merge") return command_merge(args, command_line);
+    return command_agree(args, command_line);
   } catch (const UsageError& e) {
     std::fprintf(stderr, "springbench: error: %s\n", e.what());
     return 2;

@@ -1,13 +1,16 @@
 #include "sweep.hpp"
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <sstream>
@@ -118,6 +121,19 @@ void parse_shard(const std::string& flag, const std::string& value, int& k, int&
   usage_error(flag + ": '" + value + "' is not K/N with 1 <= K <= N (shard K of N, e.g. 1/4)");
 }
 
+std::vector<std::string> ignored_options(const BackendEntry& entry, const BackendOptions& options,
+                                         const std::vector<std::string>& given) {
+  std::vector<std::string> ignored;
+  for (const auto& flag : given) {
+    bool reads = std::count(entry.reads_options.begin(), entry.reads_options.end(), flag) > 0;
+    if (flag == "--renderer" || flag == "--resolution") reads = options.render;
+    else if (flag == "--gl-device") reads = reads || options.render;
+    else if (flag == "--render-path") reads = options.render && entry.honours_render_path;
+    if (!reads) ignored.push_back(flag);
+  }
+  return ignored;
+}
+
 std::string plan_run_json(const SweepPlan& plan, const PlannedRun& run, size_t index) {
   const BackendOptions& o = plan.options;
   const Scenario& sc = plan.scenario;
@@ -154,6 +170,9 @@ std::string plan_run_json(const SweepPlan& plan, const PlannedRun& run, size_t i
   j["snapshot"] = !plan.snapshot_dir.empty();
   j["snapshot_style"] = plan.snapshot_style;
   j["scenario"] = nlohmann::ordered_json::parse(sc.json);
+  // Only where there are some, so that a plan without them keeps its digest.
+  if (auto ignored = ignored_options(*run.entry, o, plan.given_options); !ignored.empty())
+    j["ignored_options"] = ignored;
   return j.dump();
 }
 
@@ -196,44 +215,112 @@ std::string snapshot_path(const SweepPlan& plan, const PlannedRun& pr) {
          ".png";
 }
 
-// The folder exists (or is made) and is writable, and no planned run's picture is there already:
-// an earlier sweep's snapshots are never overwritten.
+// The folder is there and writable, or can be made (its nearest existing ancestor is a writable
+// folder), and no planned run's picture is there already: an earlier sweep's snapshots are never
+// overwritten. Nothing is made here.
 void check_snapshot_folder(const SweepPlan& plan, const std::vector<PlannedRun>& runs) {
   if (plan.snapshot_dir.empty()) return;
+  namespace fs = std::filesystem;
   std::error_code ec;
-  std::filesystem::create_directories(plan.snapshot_dir, ec);
-  if (ec || access(plan.snapshot_dir.c_str(), W_OK) != 0)
-    throw UsageError("--snapshot " + plan.snapshot_dir + ": cannot create or write this folder");
+  const std::string what = "--snapshot " + plan.snapshot_dir;
+  fs::path existing = fs::absolute(plan.snapshot_dir, ec);
+  while (!existing.empty() && !fs::exists(existing, ec) && existing != existing.parent_path())
+    existing = existing.parent_path();
+  if (!fs::is_directory(existing, ec))
+    throw UsageError(what + ": " + existing.string() + " is not a folder");
+  if (access(existing.c_str(), W_OK | X_OK) != 0)
+    throw UsageError(what + ": cannot " +
+                     (fs::exists(plan.snapshot_dir, ec) ? "write this folder"
+                                                        : "create this folder (" + existing.string() + " is not writable)"));
   for (const PlannedRun& pr : runs) {
     const std::string png = snapshot_path(plan, pr);
-    if (std::filesystem::exists(png, ec))
-      throw UsageError("--snapshot " + plan.snapshot_dir + ": " + png +
+    if (fs::exists(png, ec))
+      throw UsageError(what + ": " + png +
                        " exists already (snapshots are never overwritten): name another folder or move it");
   }
 }
 
-// ---- The output file.
-
-// Created (or opened) before any run, so that an unwritable path fails first, and checked for
-// runs that are already there: earlier results are never overwritten.
-std::unique_ptr<ResultsFile> open_output(const SweepPlan& plan, const std::vector<PlannedRun>& runs,
-                                         const Attributes& shard) {
-  std::error_code ec;
-  auto parent = std::filesystem::path(plan.out_path).parent_path();
-  if (!parent.empty() && !std::filesystem::is_directory(parent, ec))
-    throw UsageError("--out " + plan.out_path + ": folder " + parent.string() + " does not exist");
-  if (std::filesystem::exists(plan.out_path, ec)) {
-    try {
-      h5::File f = h5::File::open_read_only(plan.out_path);
-      for (const auto& r : runs)
-        if (f.has_child(run_path(r.label, integrator_info(r.integrator).name, r.n)))
-          throw UsageError("--out " + plan.out_path + " already holds /" +
-                           run_path(r.label, integrator_info(r.integrator).name, r.n) +
-                           "; results already written are never overwritten: choose another --out");
-    } catch (const h5::H5Error& e) {
-      throw UsageError(std::string("--out: ") + e.what());
+// The folders of --snapshot that this sweep made, removed again (if still empty) unless kept:
+// a sweep refused before its first run leaves no folder behind.
+class MadeFolders {
+ public:
+  explicit MadeFolders(const std::string& dir) {
+    if (dir.empty()) return;
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    for (fs::path p = fs::absolute(dir, ec); !p.empty() && !fs::exists(p, ec) && p != p.parent_path();
+         p = p.parent_path())
+      made_.push_back(p);
+    fs::create_directories(dir, ec);
+    if (ec) {
+      discard();
+      throw UsageError("--snapshot " + dir + ": cannot create this folder: " + ec.message());
     }
   }
+  ~MadeFolders() { discard(); }
+  void keep() { made_.clear(); }
+
+ private:
+  void discard() {
+    std::error_code ec;
+    for (const auto& p : made_) std::filesystem::remove(p, ec);  // innermost first; only empty folders go
+    made_.clear();
+  }
+  std::vector<std::filesystem::path> made_;
+};
+
+// ---- The output file.
+
+// What kind of thing a path that is not a regular file is, for a message.
+std::string file_kind(mode_t mode) {
+  if (S_ISDIR(mode)) return "a folder";
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISSOCK(mode)) return "a socket";
+  if (S_ISCHR(mode) || S_ISBLK(mode)) return "a device";
+  return "not a regular file";
+}
+
+// Whether the sweep may write to --out, writing nothing: a new file in a writable folder, or an
+// existing springbench sweep file of this schema that holds none of the planned runs (results
+// already written are never overwritten, and a file springbench did not make is not touched).
+void check_output(const SweepPlan& plan, const std::vector<PlannedRun>& runs) {
+  const std::string& path = plan.out_path;
+  const std::string what = "--out " + path;
+  auto parent = std::filesystem::path(path).parent_path();
+  const std::string folder = parent.empty() ? "." : parent.string();
+  struct stat st {};
+  if (stat(folder.c_str(), &st) != 0 || !S_ISDIR(st.st_mode))
+    throw UsageError(what + ": folder " + folder + " does not exist");
+  if (stat(path.c_str(), &st) != 0) {
+    if (errno != ENOENT) throw UsageError(what + ": " + std::strerror(errno));
+    if (access(folder.c_str(), W_OK | X_OK) != 0)
+      throw UsageError(what + ": cannot create a file in " + folder + " (" + std::strerror(errno) + ")");
+    return;
+  }
+  // Checked before any HDF5 call: opening a FIFO would wait forever for a writer.
+  if (!S_ISREG(st.st_mode))
+    throw UsageError(what + " is " + file_kind(st.st_mode) +
+                     "; --out names an HDF5 file (a new one, or a springbench sweep file to add runs to)");
+  try {
+    h5::File f = h5::File::open_read_only(path);
+    if (!f.has_attribute("schema_version"))
+      throw UsageError(what + " is an HDF5 file but not a springbench sweep file (no schema_version attribute); "
+                       "not touching it: choose another --out");
+    if (long long schema = f.int_attribute("schema_version"); schema != kSchemaVersion)
+      throw UsageError(what + " has schema version " + std::to_string(schema) + ", this springbench writes " +
+                       std::to_string(kSchemaVersion) + "; use a new file");
+    for (const auto& r : runs)
+      if (f.has_child(run_path(r.label, integrator_info(r.integrator).name, r.n)))
+        throw UsageError(what + " already holds /" + run_path(r.label, integrator_info(r.integrator).name, r.n) +
+                         "; results already written are never overwritten: choose another --out");
+  } catch (const h5::H5Error& e) {
+    throw UsageError(std::string("--out: ") + e.what());
+  }
+}
+
+// Opened (or created) once every check has passed; ResultsFile checks the file again (another
+// sweep may have written to it since) with the file locked, before it records this sweep.
+std::unique_ptr<ResultsFile> open_output(const SweepPlan& plan, const Attributes& shard) {
   try {
     Attributes prov = provenance_attributes(plan.command_line);
     prov.text["scenario_name"] = plan.scenario.name;
@@ -273,6 +360,17 @@ std::unique_ptr<Renderer> make_renderer(const SweepPlan& plan) {
     throw UsageError(std::string(e.what()) + " (use --render off to measure the simulation alone)");
   }
 }
+
+}  // namespace
+
+std::unique_ptr<Renderer> check_sweep(const SweepPlan& plan, const std::vector<PlannedRun>& runs) {
+  check_host_memory(plan);
+  check_snapshot_folder(plan, runs);
+  check_output(plan, runs);
+  return make_renderer(plan);
+}
+
+namespace {
 
 // ---- Each run.
 
@@ -358,6 +456,10 @@ RunRecord start_record(const SweepPlan& plan, const PlannedRun& pr, const Render
   at.integer["warmup"] = sc.warmup;
   at.integer["diagnostics_every"] = sc.diagnostics_every;
   at.text["render"] = plan.options.render ? "on" : "off";
+  std::string ignored;
+  for (const auto& flag : ignored_options(*pr.entry, plan.options, plan.given_options))
+    ignored += (ignored.empty() ? "" : " ") + flag;
+  if (!ignored.empty()) at.text["ignored_options"] = ignored;
   if (pr.entry->honours_render_path && plan.options.render) at.text["render_path"] = plan.options.render_path;
   if (renderer)
     for (const auto& [k, v] : renderer->run_attributes()) at.text[k] = v;
@@ -430,7 +532,7 @@ bool run_frames(const SweepPlan& plan, const RunSetup& setup, Backend& backend, 
 // After the frames: an ok run's final state (up to --final-states-max) and snapshot, and the
 // bytes a frame moves.
 void record_final_state(const SweepPlan& plan, const PlannedRun& pr, const RunSetup& setup, const HostState& final_state,
-                        Backend& backend, Renderer* renderer, const RunSummary& summary, RunRecord& rec) {
+                        Backend& backend, Renderer* renderer, RunSummary& summary, RunRecord& rec) {
   if (pr.n <= plan.final_states_max && summary.status == "ok") {
     rec.final_positions.resize(final_state.nodes() * 3);
     rec.final_velocities.resize(final_state.nodes() * 3);
@@ -444,14 +546,19 @@ void record_final_state(const SweepPlan& plan, const PlannedRun& pr, const RunSe
     }
   }
   if (!plan.snapshot_dir.empty() && renderer && summary.status == "ok") {
+    // A picture that cannot be written (a full disk) leaves no file and no snapshot attribute;
+    // the run's measurements stand, and the sweep's exit status says a snapshot is missing.
     const std::string png = snapshot_path(plan, pr);
-    if (plan.snapshot_style == "mesh") {
-      rec.attributes.text["snapshot_style"] = "mesh: " + renderer->write_mesh_png(png, setup, final_state);
-    } else {
-      renderer->write_png(png);
-      rec.attributes.text["snapshot_style"] = "points: the last frame as the renderer drew it";
+    try {
+      std::string style = plan.snapshot_style == "mesh"
+                              ? "mesh: " + renderer->write_mesh_png(png, setup, final_state)
+                              : (renderer->write_png(png), "points: the last frame as the renderer drew it");
+      rec.attributes.text["snapshot_style"] = style;
+      rec.attributes.text["snapshot"] = png;
+    } catch (const std::exception& e) {
+      summary.snapshot_error = e.what();
+      rec.attributes.text["snapshot_error"] = e.what();
     }
-    rec.attributes.text["snapshot"] = png;
   }
   double bytes = backend.bytes_per_substep() * plan.scenario.substeps;
   if (bytes > 0) rec.attributes.number["bytes_per_frame"] = bytes;
@@ -531,15 +638,16 @@ SweepResult run_sweep(const SweepPlan& plan) {
     shard.text["plan_digest"] = plan_digest(plan, runs);
     runs = shard_runs(runs, plan.shard_index, plan.shard_count);
     shard.integer["shard_runs"] = static_cast<long long>(runs.size());
-    if (!plan.quiet)
-      std::fprintf(stderr, "springbench: shard %d/%d: %zu of the plan's %zu runs\n", plan.shard_index,
-                   plan.shard_count, runs.size(), planned);
   }
-  check_host_memory(plan);
-  check_snapshot_folder(plan, runs);
-  std::unique_ptr<ResultsFile> out = open_output(plan, runs, shard);
+  // Every check first, then the snapshot folder and the output file: a refused sweep writes nothing.
+  std::unique_ptr<Renderer> renderer = check_sweep(plan, runs);
+  MadeFolders snapshot_folders(plan.snapshot_dir);
+  std::unique_ptr<ResultsFile> out = open_output(plan, shard);
+  snapshot_folders.keep();
   record_sweep_environment(plan, *out);
-  std::unique_ptr<Renderer> renderer = make_renderer(plan);
+  if (plan.shard_count > 0 && !plan.quiet)
+    std::fprintf(stderr, "springbench: shard %d/%d: %zu of the plan's %lld runs\n", plan.shard_index,
+                 plan.shard_count, runs.size(), shard.integer.at("plan_runs"));
   for (const auto& note : plan.notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
 
   SignalGuard signals;
@@ -569,6 +677,9 @@ SweepResult run_sweep(const SweepPlan& plan) {
                                std::to_string(result.runs.size()) + " runs finished before it are in the file");
     }
     progress.run_written(summary);
+    if (!summary.snapshot_error.empty())
+      std::fprintf(stderr, "springbench: %s: no snapshot: %s; the run is kept without one\n", label.c_str(),
+                   summary.snapshot_error.c_str());
     result.runs.push_back(summary);
   }
   return result;
@@ -591,8 +702,12 @@ void print_summary_table(const SweepResult& result, const std::string& out_path)
                   where.c_str(), r.reason.c_str());
     }
   }
-  std::printf("%zu runs written to %s%s\n", result.runs.size(), out_path.c_str(),
-              result.interrupted ? " (sweep interrupted)" : "");
+  size_t no_snapshot = 0;
+  for (const auto& r : result.runs) no_snapshot += !r.snapshot_error.empty();
+  std::string missing = no_snapshot ? "; " + std::to_string(no_snapshot) + " snapshot" + (no_snapshot == 1 ? "" : "s") +
+                                          " could not be written" : "";
+  std::printf("%zu runs written to %s%s%s\n", result.runs.size(), out_path.c_str(),
+              result.interrupted ? " (sweep interrupted)" : "", missing.c_str());
 }
 
 }  // namespace sb

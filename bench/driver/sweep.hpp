@@ -2,6 +2,7 @@
 // output file as soon as it finishes.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -29,7 +30,15 @@ struct SweepPlan {
   std::vector<std::string> notes;
   // --shard K/N: run only the K-th (1..N) of N disjoint parts of the plan; 0/0 runs all of it.
   int shard_index = 0, shard_count = 0;
+  // The backend options given on the command line (--threads, --block, ...), to say which of
+  // them a backend ignores.
+  std::vector<std::string> given_options;
 };
+
+// The options of `given` that `entry`'s runs ignore with these options: those it does not read
+// (BackendEntry::reads_options), and the renderer's when rendering is off.
+std::vector<std::string> ignored_options(const BackendEntry& entry, const BackendOptions& options,
+                                         const std::vector<std::string>& given);
 
 // One run of a plan, in the plan's order (backend, then integrator, then grid size).
 struct PlannedRun {
@@ -74,6 +83,7 @@ struct RunSummary {
   double median_render_ms = 0, median_frame_ms = 0;
   double achieved_gbs = 0;
   long long converged_frame = -1;
+  std::string snapshot_error = {};  // why --snapshot's picture of an ok run could not be written ("" if it was)
 };
 
 struct SweepResult {
@@ -81,8 +91,14 @@ struct SweepResult {
   bool interrupted = false;
 };
 
-// Checks the plan against the output file and memory, then runs it. Throws UsageError for
-// problems found before the first run (nothing is written then, except a new file's header).
+// Every check run_sweep makes before it writes anything, writing nothing: host memory, the
+// snapshot folder, the output file (a regular file or absent, a springbench sweep file of this
+// schema, in a writable folder, none of `runs` in it already) and, with rendering on, the
+// renderer, which it returns. Throws UsageError. `plan` runs it too.
+std::unique_ptr<Renderer> check_sweep(const SweepPlan& plan, const std::vector<PlannedRun>& runs);
+
+// Checks the plan (check_sweep), then runs it. Throws UsageError for problems found before the
+// first run, which leave no file and no folder written or changed.
 SweepResult run_sweep(const SweepPlan& plan);
 
 

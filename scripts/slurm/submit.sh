@@ -7,7 +7,7 @@
 #   scripts/slurm/submit.sh [options] -- [springbench run options]
 #     --shards N            array tasks, one shard each (default 4)
 #     --results DIR         results folder on a file system every node sees (default
-#                           results/slurm-<UTC time>); logs go to DIR/logs
+#                           slurm-<UTC time> in the current folder); logs go to DIR/logs
 #     --gres SPEC           generic resources per task, e.g. gpu:1 for the GPU backends
 #     --gpu                 the same as --gres gpu:1
 #     --cpus-per-task C     CPUs per task (default 1): cpu_omp runs on that many threads
@@ -19,8 +19,9 @@
 #     --no-report           merge only
 #     --skip-plan-check     do not plan here first (a login node that lacks the nodes' GPU)
 #
-# The run options are checked here first with `springbench plan` (written to DIR/plan.jsonl):
-# a typo fails now, not in every task. Name --backend and --render explicitly: a node plans with
+# The run options are checked here first with `springbench plan` (written to DIR/plan.jsonl),
+# which refuses what each task's `springbench run` would refuse before its first run (the options,
+# the scenario, the output file in DIR, memory, the renderer): a typo fails now, not in every task. Name --backend and --render explicitly: a node plans with
 # what it has, and `springbench merge --shards N` refuses shards of different plans.
 # The tasks run in the folder submit.sh was run from (relative paths in the run options hold).
 # Prints the array's and the merge job's ids (array_job=ID, merge_job=ID).
@@ -58,7 +59,8 @@ done
 command -v sbatch >/dev/null || die "sbatch is not on the PATH (no Slurm here?)"
 [ -x "$springbench" ] || die "$springbench is not an executable (build it, or give --springbench)"
 springbench=$(cd "$(dirname "$springbench")" && pwd)/$(basename "$springbench")
-[ -n "$results" ] || results="$root/results/slurm-$(date -u +%Y%m%dT%H%M%SZ)"
+# Not under the repository's results/, its archive of published runs: that is written only on purpose.
+[ -n "$results" ] || results="slurm-$(date -u +%Y%m%dT%H%M%SZ)"
 created=0
 [ -e "$results" ] || created=1
 mkdir -p "$results/logs"
@@ -67,7 +69,8 @@ for f in "$results"/shard-*-of-*.h5 "$results/sweep.h5"; do
   [ -e "$f" ] && die "$results already holds $(basename "$f"): results are never overwritten; choose another --results"
 done
 if [ $plan_check = 1 ]; then
-  if ! "$springbench" plan "$@" > "$results/plan.jsonl"; then
+  # With the first task's output file: plan checks it as run will (no file is written).
+  if ! "$springbench" plan "$@" --out "$results/shard-1-of-$shards.h5" > "$results/plan.jsonl"; then
     [ $created = 1 ] && rm -rf "$results"  # nothing submitted: leave no empty results folder
     die "springbench plan refused the run options (above); nothing submitted"
   fi
