@@ -6,6 +6,7 @@
 #include <signal.h>
 
 #include <chrono>
+#include <cstring>
 #include <fstream>
 #include <thread>
 #include <map>
@@ -74,6 +75,42 @@ TEST(Agree, RefusesToOverwriteAnExistingFile) {
   EXPECT_NE(r.output.find("never overwrites"), std::string::npos) << r.output;
 }
 
+// A float64 reference that diverges within the checked frames leaves nothing to check against:
+// agree says so and fails (exit 1, as for a backend that leaves its bound), whether it diverges
+// at frame 0 (which used to crash agree) or at frame 1 (which used to compare one frame and pass).
+TEST(Agree, AReferenceThatDivergesFailsTheCheckAndSaysSo) {
+  std::string dir = sbtest::temp_dir();
+  std::string stiff = sbtest::small_scenario_json();
+  for (const char* spring : {"\"structural\": {\"ks\": 50", "\"shear\": {\"ks\": 50", "\"bend\": {\"ks\": 50"}) {
+    std::string to = std::string(spring, std::strlen(spring) - 2) + "1e12";
+    stiff.replace(stiff.find(spring), std::strlen(spring), to);
+  }
+  struct Case {
+    std::string dt;
+    long long frame;
+  };
+  for (const Case& c : {Case{"1", 0}, Case{"0.0166667", 1}}) {
+    SCOPED_TRACE("dt " + c.dt);
+    std::string text = stiff;
+    text.replace(text.find("\"dt\": 0.0166667"), 15, "\"dt\": " + c.dt);
+    std::string scenario = dir + "/stiff_" + std::to_string(c.frame) + ".json", out = dir + "/a" + std::to_string(c.frame) + ".h5";
+    std::ofstream(scenario) << text;
+    auto r = run_command(sbtest::springbench() + " agree --scenario " + scenario +
+                         " --backend cpu_naive --integrator rk4 --grid 8 --frames 20 --out " + out);
+    EXPECT_EQ(r.status, 1) << r.output;
+    EXPECT_NE(r.output.find("FAIL reference   rk4 8^2: the float64 reference diverged at frame " +
+                            std::to_string(c.frame) + " of the 20 checked (node "),
+              std::string::npos)
+        << r.output;
+    EXPECT_EQ(r.output.find("ok   cpu_naive"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("agreement: FAILED"), std::string::npos) << r.output;
+    sb::h5::File f = sb::h5::File::open_read_only(out);
+    EXPECT_EQ(f.open_group("agree/cpu_naive/rk4/8").string_attribute("status"),
+              "not checked: the float64 reference diverged at frame " + std::to_string(c.frame));
+    EXPECT_EQ(f.open_group("agree/cpu_naive/rk4/8").int_attribute("reference_diverged_frame"), c.frame);
+  }
+}
+
 // Parses `study stability`'s markdown table: integrator -> dt_max at the first grid.
 std::map<std::string, double> stability_table(const std::string& text) {
   std::map<std::string, double> out;
@@ -118,6 +155,17 @@ TEST(Study, OrderStudyWritesItsTableAndCsv) {
   for (std::string line; std::getline(csv, line);) ++rows;
   EXPECT_EQ(rows, 25);  // 5 integrators x 5 step sizes
   EXPECT_NE(r.output.find("| explicit_euler | 1 |"), std::string::npos);
+}
+
+// study --out names a folder for <kind>.csv and <kind>.md: a table already there is never
+// replaced, and a path that is not a folder is refused, both before the study runs.
+TEST(Study, NeverReplacesATableAlreadyThere) {
+  std::string dir = sbtest::temp_dir();
+  std::ofstream(dir + "/order.md") << "my notes";
+  auto r = run_command(sbtest::springbench() + " study order --grid 8 --frames 20 --warmup 0 --quiet --out " + dir);
+  sbtest::expect_one_line_error(r, "--out " + dir + " already holds order.md");
+  EXPECT_EQ(sbtest::read_file(dir + "/order.md"), "my notes");
+  EXPECT_FALSE(std::ifstream(dir + "/order.csv").good());
 }
 
 }  // namespace

@@ -250,6 +250,40 @@ TEST(Driver, BadCommandsAndStudiesGiveOneLineNamingTheWord) {
   }
 }
 
+// The recorded command line is one a POSIX shell reads back into the same words, whatever
+// they hold (a quote, a space, a $).
+TEST(Driver, TheRecordedCommandLineReadsBackInAShell) {
+  std::string dir = sbtest::temp_dir();
+  std::string out = dir + "/it's a $HOME \"sweep\".h5";
+  auto quoted = [](const std::string& word) {
+    std::string q = "'";
+    for (char c : word) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    return q + "'";
+  };
+  auto r = run_command(sb_run("--backend cpu_naive --integrator rk4 --grid 8 --frames 2 --out " + quoted(out)));
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::string line = sb::h5::File::open_read_only(out).string_attribute("command_line");
+  // Pasted back into a shell, every word comes back as it was.
+  auto words = run_command("printf '<%s>' " + line);
+  EXPECT_EQ(words.output, "<" + sbtest::springbench() + "><run><--render><off><--quiet><--backend><cpu_naive>"
+                          "<--integrator><rk4><--grid><8><--frames><2><--out><" + out + ">") << line;
+}
+
+// Without --out, the sweep goes to sweep-<UTC time>.h5 in the current folder (results/ is the
+// project's archive, written only on purpose).
+TEST(Driver, TheDefaultOutputIsANewFileInTheCurrentFolder) {
+  std::string dir = sbtest::temp_dir();
+  auto r = run_command("cd " + dir + " && " + sb_run("--backend cpu_naive --integrator rk4 --grid 8 --frames 2"));
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::vector<std::string> made;
+  for (const auto& e : fs::directory_iterator(dir)) made.push_back(e.path().filename().string());
+  ASSERT_EQ(made.size(), 1u);
+  EXPECT_TRUE(std::regex_match(made[0], std::regex("sweep-[0-9]{8}T[0-9]{6}Z\\.h5"))) << made[0];
+  EXPECT_NE(r.output.find("1 runs written to " + made[0]), std::string::npos) << r.output;
+  auto help = run_command(sbtest::springbench() + " run --help");
+  EXPECT_NE(help.output.find("(default: sweep-<UTC time>.h5 in the current folder)"), std::string::npos);
+}
+
 TEST(Driver, AStoredScenarioRunsAgainWithTheSameDivergenceDistance) {
   std::string dir = sbtest::temp_dir();
   std::string first = dir + "/first.h5", again = dir + "/again.h5", scenario = dir + "/stored.json";
