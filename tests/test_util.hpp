@@ -184,6 +184,7 @@ class Child {
     }
     close(fd);
     if (pid_ < 0) throw std::runtime_error("fork failed");
+    setpgid(pid_, pid_);  // as the child does: whichever runs first makes the group
   }
   Child(const Child&) = delete;
   Child& operator=(const Child&) = delete;
@@ -206,6 +207,7 @@ class Child {
     for (int i = 0; !ended(); ++i) {
       if (i >= timeout_s * 200) {
         kill(-pid_, SIGKILL);
+        kill(pid_, SIGKILL);
         int st = 0;
         waitpid(pid_, &st, 0);
         status_ = 1000;
