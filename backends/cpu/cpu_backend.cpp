@@ -199,6 +199,7 @@ BackendEntry cpu_omp_entry(BackendEntry e) {
   e.variant_suffix = [](const BackendOptions& o) {
     return std::string(o.cpu_stream_stores ? "+streaming" : "") + (o.cpu_schedule == "guided" ? "" : "+" + o.cpu_schedule);
   };
+  e.reads_options = {"--threads", "--cpu-simd", "--cpu-stream-stores", "--cpu-schedule"};
   return e;
 }
 
@@ -206,6 +207,7 @@ BackendEntry cpu_f64_entry(BackendEntry e) {
   e.probe = [](const BackendOptions&) { return always_available("float64 reference"); };
   e.create = [] { return std::unique_ptr<Backend>(new CpuBackend<double>(true)); };
   e.environment = host_environment;
+  e.reads_options = {"--threads"};
   return e;
 }
 

@@ -371,6 +371,7 @@ BackendEntry gl_tf_entry(BackendEntry e) {
   e.probe = probe_gl_tf;
   e.create = [] { return std::unique_ptr<Backend>(new GlTfBackend(false)); };
   e.environment = [](const BackendOptions& o) { return GlContext::acquire(o.gl_device).environment(); };
+  e.reads_options = {"--gl-device"};
   return e;
 }
 
@@ -380,6 +381,7 @@ BackendEntry gl_tf_passthrough_entry(BackendEntry e) {
   e.probe = probe_gl_tf;
   e.create = [] { return std::unique_ptr<Backend>(new GlTfBackend(true)); };
   e.environment = [](const BackendOptions& o) { return GlContext::acquire(o.gl_device).environment(); };
+  e.reads_options = {"--gl-device"};
   return e;
 }
 
