@@ -127,8 +127,7 @@ const BackendEntry* find_backend(const std::string& name) {
 
 std::vector<std::pair<const BackendEntry*, Availability>> probe_every_backend(const BackendOptions& options) {
   std::vector<std::pair<const BackendEntry*, Availability>> out;
-  for (const auto& e : backend_registry())
-    out.emplace_back(&e, probe_backend(e, options));
+  for (const auto& e : backend_registry()) out.emplace_back(&e, probe_backend(e, options));
   return out;
 }
 

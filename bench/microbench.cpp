@@ -123,10 +123,10 @@ Config parse_command_line(int argc, char** argv, bool& help, bool& version) {
   Config c;
   c.options.render = false;
   c.passthrough.push_back(argv[0]);
-  const std::set<std::string> valued = {"--backends", "--integrators", "--grids",  "--scenario", "--substeps",
-                                        "--warmup",   "--threads",     "--block",  "--gl-device", "--workgroup",
-                                        "--cpu-simd", "--cpu-stream-stores", "--cpu-schedule", "--cuda-math", "--cuda-graph",
-                                        "--cuda-pdl", "--fuse"};
+  const std::set<std::string> valued = {
+      "--backends",     "--integrators", "--grids",      "--scenario",  "--substeps", "--warmup",
+      "--threads",      "--block",       "--gl-device",  "--workgroup", "--cpu-simd", "--cpu-stream-stores",
+      "--cpu-schedule", "--cuda-math",   "--cuda-graph", "--cuda-pdl",  "--fuse"};
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a.rfind("--benchmark_", 0) == 0 || a.rfind("--v=", 0) == 0) {
@@ -151,33 +151,48 @@ Config parse_command_line(int argc, char** argv, bool& help, bool& version) {
       flag = a.substr(0, eq);
       value = a.substr(eq + 1);
     }
-    if (!valued.count(flag))
-      throw UsageError("unknown option '" + a + "' (see springbench_microbench --help)");
+    if (!valued.count(flag)) throw UsageError("unknown option '" + a + "' (see springbench_microbench --help)");
     if (eq == std::string::npos) {
       if (i + 1 >= argc) throw UsageError(flag + " needs a value");
       value = argv[++i];
     }
-    if (flag == "--backends") c.backends = value;
-    else if (flag == "--integrators") c.integrators = value;
-    else if (flag == "--grids") c.grids = value;
-    else if (flag == "--scenario") c.scenario = value;
-    else if (flag == "--substeps") c.substeps = static_cast<int>(parse_int(flag, value, 1, 100000));
-    else if (flag == "--warmup") c.warmup = static_cast<int>(parse_int(flag, value, 0, 1000000));
-    else if (flag == "--threads") c.options.threads = static_cast<int>(parse_int(flag, value, 1, 4096));
-    else if (flag == "--cpu-simd") c.options.cpu_simd = parse_cpu_simd(flag, value);
-    else if (flag == "--cpu-stream-stores") c.options.cpu_stream_stores = parse_on_off(flag, value);
-    else if (flag == "--cpu-schedule") c.options.cpu_schedule = parse_cpu_schedule(flag, value);
+    if (flag == "--backends")
+      c.backends = value;
+    else if (flag == "--integrators")
+      c.integrators = value;
+    else if (flag == "--grids")
+      c.grids = value;
+    else if (flag == "--scenario")
+      c.scenario = value;
+    else if (flag == "--substeps")
+      c.substeps = static_cast<int>(parse_int(flag, value, 1, 100000));
+    else if (flag == "--warmup")
+      c.warmup = static_cast<int>(parse_int(flag, value, 0, 1000000));
+    else if (flag == "--threads")
+      c.options.threads = static_cast<int>(parse_int(flag, value, 1, 4096));
+    else if (flag == "--cpu-simd")
+      c.options.cpu_simd = parse_cpu_simd(flag, value);
+    else if (flag == "--cpu-stream-stores")
+      c.options.cpu_stream_stores = parse_on_off(flag, value);
+    else if (flag == "--cpu-schedule")
+      c.options.cpu_schedule = parse_cpu_schedule(flag, value);
     else if (flag == "--block") {
       parse_shape(flag, value, c.options.block_x, c.options.block_y, 1, 1024);
-      if (c.options.block_x * c.options.block_y > 1024) throw UsageError("--block: " + value + " has more than 1024 threads");
-    } else if (flag == "--gl-device") c.options.gl_device = value;
-    else if (flag == "--workgroup") c.options.gl_workgroup = parse_workgroup(flag, value);
-    else if (flag == "--fuse") c.options.fuse_substeps = static_cast<int>(parse_int(flag, value, 1, 64));
+      if (c.options.block_x * c.options.block_y > 1024)
+        throw UsageError("--block: " + value + " has more than 1024 threads");
+    } else if (flag == "--gl-device")
+      c.options.gl_device = value;
+    else if (flag == "--workgroup")
+      c.options.gl_workgroup = parse_workgroup(flag, value);
+    else if (flag == "--fuse")
+      c.options.fuse_substeps = static_cast<int>(parse_int(flag, value, 1, 64));
     else if (flag == "--cuda-math") {
       if (value != "exact" && value != "fast") throw UsageError("--cuda-math: '" + value + "' is not exact or fast");
       c.options.cuda_math = value;
-    } else if (flag == "--cuda-graph") c.options.cuda_graph = parse_on_off(flag, value);
-    else if (flag == "--cuda-pdl") c.options.cuda_pdl = parse_on_off(flag, value);
+    } else if (flag == "--cuda-graph")
+      c.options.cuda_graph = parse_on_off(flag, value);
+    else if (flag == "--cuda-pdl")
+      c.options.cuda_pdl = parse_on_off(flag, value);
   }
   return c;
 }
@@ -247,8 +262,10 @@ class MedianKeepingReporter final : public benchmark::BenchmarkReporter {
     for (const Run& r : runs) {
       if (r.error_occurred) continue;
       const std::string name = r.run_name.function_name;
-      if (r.run_type == Run::RT_Aggregate && r.aggregate_name == "median") medians_[name] = r.GetAdjustedRealTime();
-      else if (r.run_type == Run::RT_Iteration && r.repetitions <= 1) medians_[name] = r.GetAdjustedRealTime();
+      if (r.run_type == Run::RT_Aggregate && r.aggregate_name == "median")
+        medians_[name] = r.GetAdjustedRealTime();
+      else if (r.run_type == Run::RT_Iteration && r.repetitions <= 1)
+        medians_[name] = r.GetAdjustedRealTime();
     }
     inner_->ReportRuns(runs);
   }
@@ -310,7 +327,7 @@ BackendOptions g_options;
 int g_warmup = 10;
 long long g_horizon = 110;  // the scenario's warm-up + frames: where every integrator is known to stay finite
 std::map<std::string, std::string> g_failed;  // benchmark -> why
-bool g_sample_sm_clock = false;                // nvidia-smi is here: each GPU benchmark records the SM clock
+bool g_sample_sm_clock = false;               // nvidia-smi is here: each GPU benchmark records the SM clock
 
 std::string attributes_label(const std::map<std::string, std::string>& attrs) {
   std::string out;
@@ -394,8 +411,8 @@ void run_frames(benchmark::State& state, const Case& c) {
   state.counters["node_updates_per_s"] = benchmark::Counter(nodes * substeps * iters, benchmark::Counter::kIsRate);
   double bytes_per_frame = b.bytes_per_substep() * substeps;
   if (bytes_per_frame > 0) {
-    state.counters["bytes_per_frame"] = benchmark::Counter(bytes_per_frame, benchmark::Counter::kDefaults,
-                                                           benchmark::Counter::kIs1024);
+    state.counters["bytes_per_frame"] =
+        benchmark::Counter(bytes_per_frame, benchmark::Counter::kDefaults, benchmark::Counter::kIs1024);
     state.counters["bytes_per_s"] = benchmark::Counter(bytes_per_frame * iters, benchmark::Counter::kIsRate);
   }
   state.counters["episodes"] = benchmark::Counter(static_cast<double>(g_live.episodes));
@@ -462,7 +479,9 @@ int run(int argc, char** argv) {
         continue;
       }
       auto id = parse_integrator(name);
-      if (!id) throw UsageError("--integrators: unknown integrator '" + name + "' (known: " + integrator_names() + ", or all)");
+      if (!id)
+        throw UsageError("--integrators: unknown integrator '" + name + "' (known: " + integrator_names() +
+                         ", or all)");
       integrators.push_back(*id);
     }
     if (integrators.empty()) throw UsageError("--integrators: none given");
@@ -559,12 +578,14 @@ int run(int argc, char** argv) {
       for (const auto& [k, v] : e->environment(g_options)) benchmark::AddCustomContext(e->name + "." + k, v);
     std::unique_ptr<Backend> probe = e->create();
     const bool reference = e == &scalar_reference_entry();
-    if (reference && std::find(integrators.begin(), integrators.end(), Integrator::SemiImplicitEuler) == integrators.end())
+    if (reference &&
+        std::find(integrators.begin(), integrators.end(), Integrator::SemiImplicitEuler) == integrators.end())
       std::fprintf(stderr, "springbench_microbench: skipping %s: it runs semi_implicit_euler only\n", kScalarReference);
     for (Integrator in : integrators)
       for (int n : grids) {
         if (reference && in != Integrator::SemiImplicitEuler) continue;
-        Case c{e, in, n, "frame/" + run_label(*e, g_options) + "/" + integrator_info(in).name + "/" + std::to_string(n)};
+        Case c{e, in, n,
+               "frame/" + run_label(*e, g_options) + "/" + integrator_info(in).name + "/" + std::to_string(n)};
         MemoryNeed need = probe->memory_need(n, in);
         if (double(need.host_bytes) > double(host_available)) {
           std::fprintf(stderr, "springbench_microbench: skipping %s: needs %s of host memory, %s is available\n",
@@ -580,8 +601,10 @@ int run(int argc, char** argv) {
   }
   benchmark::AddCustomContext("unavailable_backends", unavailable.empty() ? "none" : unavailable);
   if (registered == 0) {
-    std::fprintf(stderr, "springbench_microbench: error: no benchmark to run: none of the selected backends is available here%s\n",
-                 cfg.short_mode ? "" : " (--short runs the CPU backends)");
+    std::fprintf(
+        stderr,
+        "springbench_microbench: error: no benchmark to run: none of the selected backends is available here%s\n",
+        cfg.short_mode ? "" : " (--short runs the CPU backends)");
     return 1;
   }
 

@@ -2,9 +2,9 @@
 // grid, the loop a careful programmer writes first: float4 state (xyz + mass), each node gathering
 // its neighbours with a bounds check, no explicit SIMD, no constraints (no pinned nodes, drag or
 // colliders: every node has the scenario's mass and moves). Not a backend: springbench_microbench
-// times it beside cpu_omp so that the ratio of the two is measured on every machine. Where a scenario has no constraints
-// it computes exactly what cpu_naive computes (tests/test_scalar_reference.cpp): the same float
-// operations in the physics core's order.
+// times it beside cpu_omp so that the ratio of the two is measured on every machine. Where a scenario has no
+// constraints it computes exactly what cpu_naive computes (tests/test_scalar_reference.cpp): the same float operations
+// in the physics core's order.
 #pragma once
 
 #include <cmath>
@@ -54,7 +54,8 @@ class ScalarReference {
     const int n = n_;
     int dxs[kNeighbourCount], dys[kNeighbourCount];
     float ks[kNeighbourCount], kd[kNeighbourCount], rest[kNeighbourCount];
-    for (int k = 0; k < kNeighbourCount; ++k) dxs[k] = dx_[k], dys[k] = dy_[k], ks[k] = ks_[k], kd[k] = kd_[k], rest[k] = rest_[k];
+    for (int k = 0; k < kNeighbourCount; ++k)
+      dxs[k] = dx_[k], dys[k] = dy_[k], ks[k] = ks_[k], kd[k] = kd_[k], rest[k] = rest_[k];
     const float gx = gravity_[0], gy = gravity_[1], gz = gravity_[2], c = damping_, h = h_;
     const Float4* pos = pos_.data();
     const Float4* vel = vel_.data();

@@ -39,23 +39,23 @@ struct GlWorkgroup {
 
 // What the command line passes to backends. Each backend reads the options that concern it.
 struct BackendOptions {
-  int threads = 0;                     // CPU threads (0: OMP_NUM_THREADS or every core)
-  std::string cpu_simd = "auto";       // cpu_omp's vector kernel: auto, scalar, avx2 or avx512
-  bool cpu_stream_stores = false;      // cpu_omp: the output state through non-temporal stores
+  int threads = 0;                      // CPU threads (0: OMP_NUM_THREADS or every core)
+  std::string cpu_simd = "auto";        // cpu_omp's vector kernel: auto, scalar, avx2 or avx512
+  bool cpu_stream_stores = false;       // cpu_omp: the output state through non-temporal stores
   std::string cpu_schedule = "guided";  // cpu_omp: rows "guided" (shrinking blocks), "dynamic" or "static"
-  bool render = true;                  // draw every frame through the renderer
-  std::string render_path = "interop"; // CUDA backends: "interop", "external" or "readback"
-  std::string renderer = "points";     // "points" (GL_POINTS), "compute" (compute-shader rasteriser) or
-                                       // "cuda" (the CUDA backends rasterise in CUDA themselves)
-  bool raster_force_32bit = false;     // tests: the compute renderer's 32-bit fallback where 64-bit atomics exist
-  int block_x = 0, block_y = 0;        // CUDA block shape; 0 x 0: the backend's own default
-  int fuse_substeps = 0;               // cuda_fused: substeps per launch (--fuse K); 0: up to 4, as fits
-  std::string gl_device = "auto";      // EGL device: auto, nvidia, llvmpipe (software), or an index
+  bool render = true;                   // draw every frame through the renderer
+  std::string render_path = "interop";  // CUDA backends: "interop", "external" or "readback"
+  std::string renderer = "points";      // "points" (GL_POINTS), "compute" (compute-shader rasteriser) or
+                                        // "cuda" (the CUDA backends rasterise in CUDA themselves)
+  bool raster_force_32bit = false;      // tests: the compute renderer's 32-bit fallback where 64-bit atomics exist
+  int block_x = 0, block_y = 0;         // CUDA block shape; 0 x 0: the backend's own default
+  int fuse_substeps = 0;                // cuda_fused: substeps per launch (--fuse K); 0: up to 4, as fits
+  std::string gl_device = "auto";       // EGL device: auto, nvidia, llvmpipe (software), or an index
   int resolution_x = 1024, resolution_y = 1024;  // offscreen framebuffer
-  GlWorkgroup gl_workgroup;            // gl_compute's work groups (--workgroup N or WxH)
-  std::string cuda_math = "exact";     // CUDA backends: "exact" (bit-identical to cpu_naive) or "fast"
-  bool cuda_graph = true;              // CUDA backends: each frame replayed as one CUDA graph
-  bool cuda_pdl = false;               // CUDA backends: programmatic dependent launch between kernels
+  GlWorkgroup gl_workgroup;                      // gl_compute's work groups (--workgroup N or WxH)
+  std::string cuda_math = "exact";               // CUDA backends: "exact" (bit-identical to cpu_naive) or "fast"
+  bool cuda_graph = true;                        // CUDA backends: each frame replayed as one CUDA graph
+  bool cuda_pdl = false;                         // CUDA backends: programmatic dependent launch between kernels
 };
 
 // "" when `name` is a renderer (--renderer points|compute|cuda), else the one-line reason.

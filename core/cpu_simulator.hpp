@@ -14,15 +14,11 @@
 
 namespace sb {
 
-template <class T>
-struct alignas(4 * sizeof(T)) Vec4 {
-  T x, y, z, w;
-};
+template <class T> struct alignas(4 * sizeof(T)) Vec4 { T x, y, z, w; };
 template <class T> inline vec3<T> xyz(const Vec4<T>& a) { return vec3<T>{a.x, a.y, a.z}; }
 template <class T> inline Vec4<T> with_w(vec3<T> a, T w) { return Vec4<T>{a.x, a.y, a.z, w}; }
 
-template <class T>
-class CpuSimulator {
+template <class T> class CpuSimulator {
  public:
   // threads <= 0 runs serially.
   void init(const RunSetup& setup, int threads) {
@@ -56,9 +52,7 @@ class CpuSimulator {
   // The threads worth using for checks and studies on an n x n grid: below about 128^2 nodes a
   // pass is shorter than a fork/join, and on a loaded machine (ctest -j on two cores) every
   // barrier can wait out a scheduler slice, so small grids run serially. Same bits either way.
-  static int useful_threads(int n, int requested) {
-    return static_cast<long long>(n) * n >= 128 * 128 ? requested : 0;
-  }
+  static int useful_threads(int n, int requested) { return static_cast<long long>(n) * n >= 128 * 128 ? requested : 0; }
 
   // Bytes of state this simulator holds for a grid (for the up-front memory check).
   static size_t bytes_needed(int n, Integrator integrator) {
@@ -119,8 +113,7 @@ class CpuSimulator {
 
  private:
   // Runs body(ix, iy) for every node, rows split over threads when threads_ > 0.
-  template <class Body>
-  void for_each_node(Body&& body) {
+  template <class Body> void for_each_node(Body&& body) {
     const int n = n_;
 #pragma omp parallel for schedule(static) if (threads_ > 0) num_threads(threads_ > 0 ? threads_ : 1)
     for (int iy = 0; iy < n; ++iy)
@@ -136,8 +129,7 @@ class CpuSimulator {
     };
   }
 
-  template <class Update>
-  void single_pass(const ModelParams<T>& p, Update&& update) {
+  template <class Update> void single_pass(const ModelParams<T>& p, Update&& update) {
     (void)p;
     auto fetch = fetch_from(pos_, vel_);
     for_each_node([&](int ix, int iy, size_t i) {

@@ -41,8 +41,8 @@ SB_HD double displacement_term(vec3<double> x, vec3<double> x_before) {
 SB_HD bool is_finite(double a) { return a - a == 0.0; }
 // Finite and within `distance` of `centre`.
 SB_HD bool node_is_bounded(vec3<double> x, vec3<double> v, vec3<double> centre, double distance) {
-  const bool finite = is_finite(x.x) && is_finite(x.y) && is_finite(x.z) && is_finite(v.x) && is_finite(v.y) &&
-                      is_finite(v.z);
+  const bool finite =
+      is_finite(x.x) && is_finite(x.y) && is_finite(x.z) && is_finite(v.x) && is_finite(v.y) && is_finite(v.z);
   const vec3<double> d = x - centre;
   return finite && dot(d, d) <= distance * distance;
 }
@@ -57,9 +57,9 @@ struct NodeDiagnostics {
   bool bounded;
 };
 template <class PositionAt>
-SB_HD NodeDiagnostics node_diagnostics(const ModelParams<double>& p, int ix, int iy, vec3<double> x,
-                                       vec3<double> v, double w, vec3<double> x_before, vec3<double> centre,
-                                       double distance, PositionAt&& position_at) {
+SB_HD NodeDiagnostics node_diagnostics(const ModelParams<double>& p, int ix, int iy, vec3<double> x, vec3<double> v,
+                                       double w, vec3<double> x_before, vec3<double> centre, double distance,
+                                       PositionAt&& position_at) {
   NodeDiagnostics d{kinetic_term(w, v), gravity_term(p, w, x), displacement_term(x, x_before),
                     node_is_bounded(x, v, centre, distance)};
   for (int k = kFirstForwardSpring; k < kNeighbourCount; k += kForwardSpringStep) {
@@ -71,9 +71,9 @@ SB_HD NodeDiagnostics node_diagnostics(const ModelParams<double>& p, int ix, int
 
 // A whole state's diagnostics, however they were reduced.
 struct StateDiagnostics {
-  double kinetic = 0;           // sum of the kinetic terms
-  double potential = 0;         // sum of the gravity and spring terms
-  double max_displacement = 0;  // the largest displacement_term since the last check
+  double kinetic = 0;             // sum of the kinetic terms
+  double potential = 0;           // sum of the gravity and spring terms
+  double max_displacement = 0;    // the largest displacement_term since the last check
   long long unbounded_node = -1;  // the first node (lowest index) that is not bounded; -1: none
 };
 

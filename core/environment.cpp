@@ -70,8 +70,10 @@ std::vector<int> parse_cpu_list(const std::string& text) {
     int lo = 0, hi = 0;
     char dash = 0, extra = 0;
     int fields = std::sscanf(item.c_str(), "%d%c%d%c", &lo, &dash, &hi, &extra);
-    if (fields == 1) hi = lo;
-    else if (fields != 3 || dash != '-') return {};
+    if (fields == 1)
+      hi = lo;
+    else if (fields != 3 || dash != '-')
+      return {};
     if (lo < 0 || hi < lo || hi - lo > 1 << 16) return {};
     for (int c = lo; c <= hi; ++c) cpus.push_back(c);
   }
@@ -114,7 +116,8 @@ CpuTopology cpu_topology(const std::string& sys_root) {
   }
   if (!online.empty())
     for (int index = 0; index < 8; ++index) {
-      const std::string cache = cpu_dir + "/cpu" + std::to_string(online.front()) + "/cache/index" + std::to_string(index);
+      const std::string cache =
+          cpu_dir + "/cpu" + std::to_string(online.front()) + "/cache/index" + std::to_string(index);
       if (first_line(cache + "/level") == "3") {
         t.l3_cache = first_line(cache + "/size");
         break;
@@ -123,7 +126,8 @@ CpuTopology cpu_topology(const std::string& sys_root) {
   if (DIR* d = opendir((sys_root + "/node").c_str())) {
     while (dirent* e = readdir(d)) {
       const char* name = e->d_name;
-      if (std::strncmp(name, "node", 4) == 0 && name[4] && std::isdigit(static_cast<unsigned char>(name[4]))) ++t.numa_nodes;
+      if (std::strncmp(name, "node", 4) == 0 && name[4] && std::isdigit(static_cast<unsigned char>(name[4])))
+        ++t.numa_nodes;
     }
     closedir(d);
   }

@@ -10,7 +10,7 @@
 namespace sb {
 
 std::string springbench_version();
-std::string git_commit();       // at build time; "-dirty" when the tree had changes
+std::string git_commit();  // at build time; "-dirty" when the tree had changes
 // What `<program> --version` prints, "<program> <version> (<commit>)\n": one format for every
 // program, since make_gpu_baseline.sh reads the commit from it.
 std::string version_line(const std::string& program);
@@ -33,7 +33,7 @@ struct CpuTopology {
 CpuTopology cpu_topology(const std::string& sys_root = "/sys/devices/system");
 // A sysfs CPU list ("0-3,8,10-11") as CPU numbers; empty for text that is not one.
 std::vector<int> parse_cpu_list(const std::string& text);
-std::string utc_timestamp();    // ISO 8601
+std::string utc_timestamp();  // ISO 8601
 // GPU name and driver from nvidia-smi, if there is one ("" otherwise).
 std::string nvidia_smi_query(const std::string& fields);
 

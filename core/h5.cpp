@@ -118,16 +118,16 @@ Location Location::open_group(const std::string& path) const {
 }
 
 Location Location::create_group(const std::string& name) const {
-  return Location(
-      Handle(H5Gcreate2(id(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose, "creating group " + name));
+  return Location(Handle(H5Gcreate2(id(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose,
+                         "creating group " + name));
 }
 
 Location Location::require_groups(const std::string& path) const {
   Handle lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose, "link property list");
   check_status(H5Pset_create_intermediate_group(lcpl.id(), 1), "intermediate groups");
   if (has_child(path)) return open_group(path);
-  return Location(Handle(H5Gcreate2(id(), path.c_str(), lcpl.id(), H5P_DEFAULT, H5P_DEFAULT), H5Gclose,
-                         "creating group " + path));
+  return Location(
+      Handle(H5Gcreate2(id(), path.c_str(), lcpl.id(), H5P_DEFAULT, H5P_DEFAULT), H5Gclose, "creating group " + path));
 }
 
 std::vector<std::string> Location::children() const {
@@ -262,8 +262,8 @@ void Location::write_floats(const std::string& name, const std::vector<float>& v
     check_status(H5Pset_shuffle(dcpl.id()), "shuffle filter");
     check_status(H5Pset_deflate(dcpl.id(), static_cast<unsigned>(deflate_level)), "deflate filter");
   }
-  Handle set(H5Dcreate2(id(), name.c_str(), H5T_IEEE_F32LE, space.id(), H5P_DEFAULT, dcpl.id(), H5P_DEFAULT),
-             H5Dclose, "creating dataset " + name);
+  Handle set(H5Dcreate2(id(), name.c_str(), H5T_IEEE_F32LE, space.id(), H5P_DEFAULT, dcpl.id(), H5P_DEFAULT), H5Dclose,
+             "creating dataset " + name);
   if (!values.empty())
     check_status(H5Dwrite(set.id(), H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()),
                  "writing dataset " + name);
@@ -316,7 +316,8 @@ File File::open_or_create(const std::string& path, const std::function<void(cons
     // made under a temporary name and linked into place, which fails if another process got
     // there first (H5F_ACC_EXCL and link() never replace a file that appeared in the meantime).
     auto slash = path.rfind('/');
-    std::string temp = path.substr(0, slash + 1) + "." + path.substr(slash + 1) + ".creating-" + std::to_string(getpid());
+    std::string temp =
+        path.substr(0, slash + 1) + "." + path.substr(slash + 1) + ".creating-" + std::to_string(getpid());
     hid_t id = H5Fcreate(temp.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
     if (id < 0) throw H5Error("cannot create " + path + " (does the folder exist and is it writable?)");
     if (initialise_new) {

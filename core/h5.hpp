@@ -46,9 +46,9 @@ class Location {
 
   bool has_child(const std::string& path) const;  // "a/b/c" relative to this location
   Location open_group(const std::string& path) const;
-  Location create_group(const std::string& name) const;                // one level
-  Location require_groups(const std::string& path) const;             // creates each missing level
-  std::vector<std::string> children() const;                          // names, in creation order
+  Location create_group(const std::string& name) const;                  // one level
+  Location require_groups(const std::string& path) const;                // creates each missing level
+  std::vector<std::string> children() const;                             // names, in creation order
   void move_link(const std::string& from, const std::string& to) const;  // paths relative to this
   void remove_link(const std::string& path) const;
 

@@ -12,14 +12,13 @@ constexpr int kState = 32;
 const std::vector<IntegratorInfo>& all_integrators() {
   static const std::vector<IntegratorInfo> table = {
       {Integrator::ExplicitEuler, "explicit_euler", "explicit Euler",
-       "x' = x + h v, v' = v + h a(x, v): the position uses the old velocity", 1, 1, 1, true, false, true,
-       2 * kState},
+       "x' = x + h v, v' = v + h a(x, v): the position uses the old velocity", 1, 1, 1, true, false, true, 2 * kState},
       {Integrator::SemiImplicitEuler, "semi_implicit_euler", "\"implicit\" Euler",
-       "v' = v + h a(x, v), x' = x + h v' (symplectic Euler; the paper's \"implicit\")", 1, 1, 1, true, false,
-       true, 2 * kState},
+       "v' = v + h a(x, v), x' = x + h v' (symplectic Euler; the paper's \"implicit\")", 1, 1, 1, true, false, true,
+       2 * kState},
       {Integrator::Midpoint, "midpoint", "midpoint",
-       "RK2 midpoint, coupled stages: pass 1 writes every node's midpoint state, pass 2 reads it", 2, 2, 2, true,
-       false, true,
+       "RK2 midpoint, coupled stages: pass 1 writes every node's midpoint state, pass 2 reads it", 2, 2, 2, true, false,
+       true,
        // pass 1: read base, write mid; pass 2: read base + mid, write end
        2 * kState + 3 * kState},
       {Integrator::Rk4, "rk4", "RK4",
@@ -33,8 +32,8 @@ const std::vector<IntegratorInfo>& all_integrators() {
        "velocity",
        1, 1, 2, true, false, true, 2 * kState},
       {Integrator::MidpointFrozen, "midpoint_frozen", "",
-       "APPROXIMATION: midpoint in one pass with neighbours frozen at the start-of-step state", 1, 2, 1, false,
-       true, false, 2 * kState},
+       "APPROXIMATION: midpoint in one pass with neighbours frozen at the start-of-step state", 1, 2, 1, false, true,
+       false, 2 * kState},
       {Integrator::Rk4Frozen, "rk4_frozen", "",
        "APPROXIMATION: RK4 in one pass with neighbours frozen at the start-of-step state (what the paper's "
        "Table 3 cost suggests)",
@@ -57,9 +56,12 @@ std::optional<Integrator> parse_integrator(const std::string& name) {
     Integrator id;
   };
   static const Alias aliases[] = {
-      {"euler", Integrator::ExplicitEuler},          {"implicit_euler", Integrator::SemiImplicitEuler},
-      {"implicit", Integrator::SemiImplicitEuler},   {"symplectic_euler", Integrator::SemiImplicitEuler},
-      {"rk2", Integrator::Midpoint},                 {"runge_kutta4", Integrator::Rk4},
+      {"euler", Integrator::ExplicitEuler},
+      {"implicit_euler", Integrator::SemiImplicitEuler},
+      {"implicit", Integrator::SemiImplicitEuler},
+      {"symplectic_euler", Integrator::SemiImplicitEuler},
+      {"rk2", Integrator::Midpoint},
+      {"runge_kutta4", Integrator::Rk4},
   };
   for (const auto& a : aliases)
     if (name == a.alias) return a.id;

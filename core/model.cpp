@@ -40,14 +40,26 @@ RunSetup::RunSetup(const Scenario& scenario, int n, Integrator integrator)
   auto pin = [&](int ix, int iy) { initial_.w[static_cast<size_t>(iy) * n + ix] = -1.0; };
   switch (s.pin_pattern) {
     case Scenario::PinPattern::None: break;
-    case Scenario::PinPattern::TopCorners: pin(0, 0); pin(n - 1, 0); break;
-    case Scenario::PinPattern::AllCorners: pin(0, 0); pin(n - 1, 0); pin(0, n - 1); pin(n - 1, n - 1); break;
+    case Scenario::PinPattern::TopCorners:
+      pin(0, 0);
+      pin(n - 1, 0);
+      break;
+    case Scenario::PinPattern::AllCorners:
+      pin(0, 0);
+      pin(n - 1, 0);
+      pin(0, n - 1);
+      pin(n - 1, n - 1);
+      break;
     case Scenario::PinPattern::Edge:
       for (int k = 0; k < n; ++k) {
-        if (s.pin_edge == "top") pin(k, 0);
-        else if (s.pin_edge == "bottom") pin(k, n - 1);
-        else if (s.pin_edge == "left") pin(0, k);
-        else pin(n - 1, k);
+        if (s.pin_edge == "top")
+          pin(k, 0);
+        else if (s.pin_edge == "bottom")
+          pin(k, n - 1);
+        else if (s.pin_edge == "left")
+          pin(0, k);
+        else
+          pin(n - 1, k);
       }
       break;
     case Scenario::PinPattern::Nodes:
@@ -98,8 +110,8 @@ RunSetup::RunSetup(const Scenario& scenario, int n, Integrator integrator)
   centre_ = layout(0, 0) * 0.5 + layout(n - 1, n - 1) * 0.5;
   double duration = (s.frames + s.warmup) * s.dt;
   double g = norm(p.gravity);
-  divergence_distance_ = s.divergence_distance > 0 ? s.divergence_distance
-                                                   : 100.0 * extent_ + 0.5 * g * duration * duration + 1.0;
+  divergence_distance_ =
+      s.divergence_distance > 0 ? s.divergence_distance : 100.0 * extent_ + 0.5 * g * duration * duration + 1.0;
   if (drag_node_ >= 0)
     for (const auto& k : s.drag_keyframes) divergence_distance_ += norm(dvec3{k.offset[0], k.offset[1], k.offset[2]});
 }

@@ -46,8 +46,7 @@ class RunSetup {
   // x0 would make the method first order). Computed once here so that every backend uploads the same.
   const std::vector<dvec3>& verlet_previous_positions() const;
   // Parameters of substep `substep` of frame `frame`, in T (the drag is evaluated in double first).
-  template <class T>
-  ModelParams<T> params(long long frame, int substep) const;
+  template <class T> ModelParams<T> params(long long frame, int substep) const;
   // The substep's parameters without the drag: what stays fixed for the whole run.
   const ModelParams<double>& base_params() const { return base_; }
   int drag_node() const { return drag_node_; }
@@ -76,8 +75,7 @@ class RunSetup {
   dvec3 centre_{0, 0, 0};
 };
 
-template <class T, class S>
-ModelParams<T> convert_params(const ModelParams<S>& p) {
+template <class T, class S> ModelParams<T> convert_params(const ModelParams<S>& p) {
   ModelParams<T> q{};
   q.n = p.n;
   for (int i = 0; i < 3; ++i) {
@@ -101,8 +99,7 @@ ModelParams<T> convert_params(const ModelParams<S>& p) {
   return q;
 }
 
-template <class T>
-ModelParams<T> RunSetup::params(long long frame, int substep) const {
+template <class T> ModelParams<T> RunSetup::params(long long frame, int substep) const {
   ModelParams<double> p = base_;
   drag_at(frame, substep, p.drag_node, p.drag_pos, p.drag_vel);
   return convert_params<T>(p);

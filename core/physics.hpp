@@ -19,24 +19,26 @@ namespace sb {
 
 // ---------------------------------------------------------------------------------------------
 // Small vector type. Plain struct so that it is trivially copyable into CUDA kernel parameters.
-template <class T>
-struct vec3 {
-  T x, y, z;
-};
+template <class T> struct vec3 { T x, y, z; };
 
 template <class T> SB_HD vec3<T> make_vec3(T x, T y, T z) { return vec3<T>{x, y, z}; }
 template <class T> SB_HD vec3<T> operator+(vec3<T> a, vec3<T> b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 template <class T> SB_HD vec3<T> operator-(vec3<T> a, vec3<T> b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 template <class T> SB_HD vec3<T> operator*(vec3<T> a, T s) { return {a.x * s, a.y * s, a.z * s}; }
-template <class T> SB_HD vec3<T>& operator+=(vec3<T>& a, vec3<T> b) { a = a + b; return a; }
+template <class T> SB_HD vec3<T>& operator+=(vec3<T>& a, vec3<T> b) {
+  a = a + b;
+  return a;
+}
 template <class T> SB_HD T dot(vec3<T> a, vec3<T> b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
-template <class T> SB_HD T sb_sqrt(T v) { using std::sqrt; return sqrt(v); }
+template <class T> SB_HD T sb_sqrt(T v) {
+  using std::sqrt;
+  return sqrt(v);
+}
 
 // One node's state as the stages see it: position, velocity and the mass slot (the paper's layout:
 // w holds the mass, or -1 for a pinned node).
-template <class T>
-struct NodeState {
+template <class T> struct NodeState {
   vec3<T> x;
   vec3<T> v;
   T w;
@@ -56,18 +58,54 @@ constexpr int kNeighbourCount = 12;
 // 8-11 flexion/bend (two steps along each axis).
 SB_HD void neighbour_offset(int k, int& dx, int& dy) {
   switch (k) {
-    case 0: dx = 1; dy = 0; break;
-    case 1: dx = -1; dy = 0; break;
-    case 2: dx = 0; dy = 1; break;
-    case 3: dx = 0; dy = -1; break;
-    case 4: dx = 1; dy = 1; break;
-    case 5: dx = -1; dy = -1; break;
-    case 6: dx = 1; dy = -1; break;
-    case 7: dx = -1; dy = 1; break;
-    case 8: dx = 2; dy = 0; break;
-    case 9: dx = -2; dy = 0; break;
-    case 10: dx = 0; dy = 2; break;
-    default: dx = 0; dy = -2; break;
+    case 0:
+      dx = 1;
+      dy = 0;
+      break;
+    case 1:
+      dx = -1;
+      dy = 0;
+      break;
+    case 2:
+      dx = 0;
+      dy = 1;
+      break;
+    case 3:
+      dx = 0;
+      dy = -1;
+      break;
+    case 4:
+      dx = 1;
+      dy = 1;
+      break;
+    case 5:
+      dx = -1;
+      dy = -1;
+      break;
+    case 6:
+      dx = 1;
+      dy = -1;
+      break;
+    case 7:
+      dx = -1;
+      dy = 1;
+      break;
+    case 8:
+      dx = 2;
+      dy = 0;
+      break;
+    case 9:
+      dx = -2;
+      dy = 0;
+      break;
+    case 10:
+      dx = 0;
+      dy = 2;
+      break;
+    default:
+      dx = 0;
+      dy = -2;
+      break;
   }
 }
 SB_HD int neighbour_kind(int k) { return k < 4 ? kStructural : (k < 8 ? kShear : kBend); }
@@ -76,8 +114,7 @@ SB_HD int neighbour_kind(int k) { return k < 4 ? kStructural : (k < 8 ? kShear :
 // Everything a step needs, for one grid size. Built on the host by RunSetup (model.hpp: its
 // base_params(), and params() per substep with the frame's drag) and passed by value to kernels
 // and as uniforms to shaders.
-template <class T>
-struct ModelParams {
+template <class T> struct ModelParams {
   int n;                    // nodes per side
   T ks[3];                  // stiffness per SpringKind
   T kd[3];                  // spring damping per SpringKind (damps relative velocity along the spring)
@@ -87,7 +124,7 @@ struct ModelParams {
   T h;                      // time step of one substep
   T inv_h;                  // 1 / h, for Verlet's velocity estimate
   int ground_enabled;
-  T ground_y;               // ground plane y >= ground_y (the paper's positivity constraint)
+  T ground_y;  // ground plane y >= ground_y (the paper's positivity constraint)
   int sphere_enabled;
   vec3<T> sphere_centre;
   T sphere_radius;
@@ -108,8 +145,7 @@ struct ModelParams {
 // Seen from its other end a spring's force is the exact negation, F_ji == -F_ij bit for bit (d and u
 // negate exactly, |d|, u . d and the magnitude do not change): the CUDA pair kernels compute each
 // spring once and rely on it.
-template <class T>
-SB_HD vec3<T> spring_force(vec3<T> xi, vec3<T> vi, vec3<T> xj, vec3<T> vj, T ks, T kd, T rest) {
+template <class T> SB_HD vec3<T> spring_force(vec3<T> xi, vec3<T> vi, vec3<T> xj, vec3<T> vj, T ks, T kd, T rest) {
   vec3<T> d = xi - xj;
   T len2 = dot(d, d);
   if (!(len2 > T(0))) return vec3<T>{T(0), T(0), T(0)};
@@ -129,22 +165,19 @@ SB_HD int opposite_neighbour(int k) { return k ^ 1; }
 // `static constexpr bool kSpringForces = true` yields instead the force of the node's spring k itself,
 // spring(k, ix, iy, jx, jy): the CUDA pair kernels compute each spring once per pass and hand the
 // same bits to both ends (F_ji == -F_ij), so the sum below is unchanged.
-template <class F, class = void>
-struct yields_spring_forces : std::false_type {};
+template <class F, class = void> struct yields_spring_forces : std::false_type {};
 template <class F>
 struct yields_spring_forces<F, std::void_t<decltype(F::kSpringForces)>> : std::bool_constant<F::kSpringForces> {};
 // A type that declares `static constexpr bool kForceSum = true` yields the node's whole force instead,
 // force_sum(): node_base_force plus the twelve spring forces added in neighbour order (a spring to a
 // node outside the grid as -0.0f, which leaves every float as it is: x + -0 == x). cuda_march sums
 // them that way as its marching window produces them.
-template <class F, class = void>
-struct yields_force_sum : std::false_type {};
+template <class F, class = void> struct yields_force_sum : std::false_type {};
 template <class F>
 struct yields_force_sum<F, std::void_t<decltype(F::kForceSum)>> : std::bool_constant<F::kForceSum> {};
 
 // The force on a node before its springs: gravity and the global damping.
-template <class T>
-SB_HD vec3<T> node_base_force(const ModelParams<T>& p, vec3<T> vi, T mass) {
+template <class T> SB_HD vec3<T> node_base_force(const ModelParams<T>& p, vec3<T> vi, T mass) {
   return p.gravity * mass - vi * p.damping;
 }
 
@@ -160,8 +193,8 @@ SB_HD bool neighbour_of(int k, int ix, int iy, int n, int& jx, int& jy) {
 // The force on node (ix, iy) through its spring k, its neighbour's state read through a callable
 // `fetch` (above), into f; false, and f untouched, where the neighbour is outside the grid (no spring).
 template <class T, class Fetch>
-SB_HD bool neighbour_spring_force(int k, int ix, int iy, const ModelParams<T>& p, vec3<T> xi, vec3<T> vi,
-                                  Fetch&& fetch, vec3<T>& f) {
+SB_HD bool neighbour_spring_force(int k, int ix, int iy, const ModelParams<T>& p, vec3<T> xi, vec3<T> vi, Fetch&& fetch,
+                                  vec3<T>& f) {
   int jx, jy;
   if (!neighbour_of(k, ix, iy, p.n, jx, jy)) return false;
   vec3<T> xj, vj;
@@ -202,8 +235,7 @@ SB_HD vec3<T> node_acceleration(int ix, int iy, const ModelParams<T>& p, vec3<T>
 // inside is pushed to its surface), then the ground plane. The inward normal velocity is removed
 // (an inelastic contact). Verlet keeps no velocity, so it passes project_velocity = false and the
 // projection of the position changes its implied velocity by itself.
-template <class T>
-SB_HD void apply_colliders(const ModelParams<T>& p, vec3<T>& x, vec3<T>& v, bool project_velocity) {
+template <class T> SB_HD void apply_colliders(const ModelParams<T>& p, vec3<T>& x, vec3<T>& v, bool project_velocity) {
   if (p.sphere_enabled) {
     vec3<T> d = x - p.sphere_centre;
     T r2 = dot(d, d);
@@ -225,17 +257,14 @@ SB_HD void apply_colliders(const ModelParams<T>& p, vec3<T>& x, vec3<T>& v, bool
 
 // A node whose motion is prescribed rather than integrated: pinned (velocity zero, stays put) or
 // the dragged node (moves along the drag path).
-template <class T>
-SB_HD bool is_kinematic(const ModelParams<T>& p, int index, T w) {
+template <class T> SB_HD bool is_kinematic(const ModelParams<T>& p, int index, T w) {
   return is_pinned_mass(w) || index == p.drag_node;
 }
-template <class T>
-SB_HD vec3<T> kinematic_velocity(const ModelParams<T>& p, int index) {
+template <class T> SB_HD vec3<T> kinematic_velocity(const ModelParams<T>& p, int index) {
   return index == p.drag_node ? p.drag_vel : vec3<T>{T(0), T(0), T(0)};
 }
 // End-of-substep state of a kinematic node (x0 = its position at the start of the substep).
-template <class T>
-SB_HD void kinematic_end(const ModelParams<T>& p, int index, vec3<T> x0, vec3<T>& x1, vec3<T>& v1) {
+template <class T> SB_HD void kinematic_end(const ModelParams<T>& p, int index, vec3<T> x0, vec3<T>& x1, vec3<T>& v1) {
   if (index == p.drag_node) {
     x1 = p.drag_pos;
     v1 = p.drag_vel;
@@ -253,10 +282,13 @@ SB_HD void kinematic_end(const ModelParams<T>& p, int index, vec3<T> x0, vec3<T>
 
 // 1. Explicit Euler: x' = x + h v ; v' = v + h a(x, v).
 template <class T, class Fetch>
-SB_HD void explicit_euler_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> s, Fetch&& fetch,
-                               vec3<T>& x1, vec3<T>& v1) {
+SB_HD void explicit_euler_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> s, Fetch&& fetch, vec3<T>& x1,
+                               vec3<T>& v1) {
   int index = iy * p.n + ix;
-  if (is_kinematic(p, index, s.w)) { kinematic_end(p, index, s.x, x1, v1); return; }
+  if (is_kinematic(p, index, s.w)) {
+    kinematic_end(p, index, s.x, x1, v1);
+    return;
+  }
   vec3<T> a = node_acceleration(ix, iy, p, s.x, s.v, s.w, fetch);
   x1 = s.x + s.v * p.h;
   v1 = s.v + a * p.h;
@@ -265,10 +297,13 @@ SB_HD void explicit_euler_node(int ix, int iy, const ModelParams<T>& p, NodeStat
 
 // 2. Semi-implicit (symplectic) Euler, the paper's "implicit": v' = v + h a(x, v) ; x' = x + h v'.
 template <class T, class Fetch>
-SB_HD void semi_implicit_euler_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> s, Fetch&& fetch,
-                                    vec3<T>& x1, vec3<T>& v1) {
+SB_HD void semi_implicit_euler_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> s, Fetch&& fetch, vec3<T>& x1,
+                                    vec3<T>& v1) {
   int index = iy * p.n + ix;
-  if (is_kinematic(p, index, s.w)) { kinematic_end(p, index, s.x, x1, v1); return; }
+  if (is_kinematic(p, index, s.w)) {
+    kinematic_end(p, index, s.x, x1, v1);
+    return;
+  }
   vec3<T> a = node_acceleration(ix, iy, p, s.x, s.v, s.w, fetch);
   v1 = s.v + a * p.h;
   x1 = s.x + v1 * p.h;
@@ -284,21 +319,27 @@ SB_HD void kinematic_stage(const ModelParams<T>& p, int index, vec3<T> x0, T c, 
 
 // 3. Midpoint (RK2), pass 1 of 2: the midpoint state x_m = x + h/2 v, v_m = v + h/2 a(x, v).
 template <class T, class Fetch>
-SB_HD void midpoint_stage1_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> s, Fetch&& fetch,
-                                vec3<T>& xm, vec3<T>& vm) {
+SB_HD void midpoint_stage1_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> s, Fetch&& fetch, vec3<T>& xm,
+                                vec3<T>& vm) {
   int index = iy * p.n + ix;
   T half_h = p.h * T(0.5);
-  if (is_kinematic(p, index, s.w)) { kinematic_stage(p, index, s.x, T(0.5), xm, vm); return; }
+  if (is_kinematic(p, index, s.w)) {
+    kinematic_stage(p, index, s.x, T(0.5), xm, vm);
+    return;
+  }
   vec3<T> a = node_acceleration(ix, iy, p, s.x, s.v, s.w, fetch);
   xm = s.x + s.v * half_h;
   vm = s.v + a * half_h;
 }
 // Pass 2 of 2: v' = v + h a(x_m, v_m), x' = x + h v_m; `fetch` reads the midpoint state.
 template <class T, class Fetch>
-SB_HD void midpoint_stage2_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> base, vec3<T> xm,
-                                vec3<T> vm, Fetch&& fetch, vec3<T>& x1, vec3<T>& v1) {
+SB_HD void midpoint_stage2_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> base, vec3<T> xm, vec3<T> vm,
+                                Fetch&& fetch, vec3<T>& x1, vec3<T>& v1) {
   int index = iy * p.n + ix;
-  if (is_kinematic(p, index, base.w)) { kinematic_end(p, index, base.x, x1, v1); return; }
+  if (is_kinematic(p, index, base.w)) {
+    kinematic_end(p, index, base.x, x1, v1);
+    return;
+  }
   vec3<T> a = node_acceleration(ix, iy, p, xm, vm, base.w, fetch);
   v1 = base.v + a * p.h;
   x1 = base.x + vm * p.h;
@@ -309,19 +350,20 @@ SB_HD void midpoint_stage2_node(int ix, int iy, const ModelParams<T>& p, NodeSta
 // state S_s (S_1 is the start-of-step state), adds its weighted k_s to the accumulator and writes
 // the next stage state S_{s+1} = S_1 + c h k_s; pass 4 writes the end-of-step state
 // S_1 + h/6 (k1 + 2 k2 + 2 k3 + k4) instead.
-template <class T>
-SB_HD T rk4_next_stage_fraction(int stage) { return stage == 3 ? T(1) : T(0.5); }
+template <class T> SB_HD T rk4_next_stage_fraction(int stage) { return stage == 3 ? T(1) : T(0.5); }
 
 template <class T, class Fetch>
-SB_HD void rk4_stage_node(int stage, int ix, int iy, const ModelParams<T>& p, NodeState<T> base, vec3<T> xs,
-                          vec3<T> vs, vec3<T> acc_x_in, vec3<T> acc_v_in, Fetch&& fetch, vec3<T>& x_out,
-                          vec3<T>& v_out, vec3<T>& acc_x_out, vec3<T>& acc_v_out) {
+SB_HD void rk4_stage_node(int stage, int ix, int iy, const ModelParams<T>& p, NodeState<T> base, vec3<T> xs, vec3<T> vs,
+                          vec3<T> acc_x_in, vec3<T> acc_v_in, Fetch&& fetch, vec3<T>& x_out, vec3<T>& v_out,
+                          vec3<T>& acc_x_out, vec3<T>& acc_v_out) {
   int index = iy * p.n + ix;
   if (is_kinematic(p, index, base.w)) {
     acc_x_out = acc_x_in;
     acc_v_out = acc_v_in;
-    if (stage == 4) kinematic_end(p, index, base.x, x_out, v_out);
-    else kinematic_stage(p, index, base.x, rk4_next_stage_fraction<T>(stage), x_out, v_out);
+    if (stage == 4)
+      kinematic_end(p, index, base.x, x_out, v_out);
+    else
+      kinematic_stage(p, index, base.x, rk4_next_stage_fraction<T>(stage), x_out, v_out);
     return;
   }
   vec3<T> kx = vs;
@@ -350,8 +392,7 @@ SB_HD void rk4_stage_node(int stage, int ix, int iy, const ModelParams<T>& p, No
 // 5. Position Verlet: x' = 2x - x_prev + h^2 a(x, v~), v~ = (x - x_prev) / h. The velocity slot
 // holds x_prev; the pass writes x' and the new x_prev (= x). `fetch` must yield neighbours'
 // velocity estimates the same way (verlet_velocity).
-template <class T>
-SB_HD vec3<T> verlet_velocity(const ModelParams<T>& p, vec3<T> x, vec3<T> x_prev) {
+template <class T> SB_HD vec3<T> verlet_velocity(const ModelParams<T>& p, vec3<T> x, vec3<T> x_prev) {
   return (x - x_prev) * p.inv_h;
 }
 template <class T, class Fetch>
@@ -376,10 +417,13 @@ SB_HD void verlet_node(int ix, int iy, const ModelParams<T>& p, vec3<T> x, vec3<
 // evaluated with its neighbours held at the start-of-step state. Cheaper (one pass, one read of
 // the neighbours) but not the midpoint or RK4 method of the grid as a whole.
 template <class T, class Fetch>
-SB_HD void midpoint_frozen_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> s, Fetch&& fetch,
-                                vec3<T>& x1, vec3<T>& v1) {
+SB_HD void midpoint_frozen_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> s, Fetch&& fetch, vec3<T>& x1,
+                                vec3<T>& v1) {
   int index = iy * p.n + ix;
-  if (is_kinematic(p, index, s.w)) { kinematic_end(p, index, s.x, x1, v1); return; }
+  if (is_kinematic(p, index, s.w)) {
+    kinematic_end(p, index, s.x, x1, v1);
+    return;
+  }
   T half_h = p.h * T(0.5);
   vec3<T> a1 = node_acceleration(ix, iy, p, s.x, s.v, s.w, fetch);
   vec3<T> xm = s.x + s.v * half_h;
@@ -391,10 +435,13 @@ SB_HD void midpoint_frozen_node(int ix, int iy, const ModelParams<T>& p, NodeSta
 }
 
 template <class T, class Fetch>
-SB_HD void rk4_frozen_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> s, Fetch&& fetch,
-                           vec3<T>& x1, vec3<T>& v1) {
+SB_HD void rk4_frozen_node(int ix, int iy, const ModelParams<T>& p, NodeState<T> s, Fetch&& fetch, vec3<T>& x1,
+                           vec3<T>& v1) {
   int index = iy * p.n + ix;
-  if (is_kinematic(p, index, s.w)) { kinematic_end(p, index, s.x, x1, v1); return; }
+  if (is_kinematic(p, index, s.w)) {
+    kinematic_end(p, index, s.x, x1, v1);
+    return;
+  }
   T half_h = p.h * T(0.5);
   vec3<T> k1x = s.v;
   vec3<T> k1v = node_acceleration(ix, iy, p, s.x, s.v, s.w, fetch);

@@ -21,7 +21,7 @@ namespace sb {
 struct RasterView {
   float view_projection[16];  // column-major, as GL takes it
   int width = 0, height = 0;
-  float subpixel_steps = 256;  // 2^GL_SUBPIXEL_BITS
+  float subpixel_steps = 256;        // 2^GL_SUBPIXEL_BITS
   float subpixel_step = 1.0f / 256;  // its reciprocal, exact (a power of two)
   int nodes_per_side = 0;
   float rest_origin[3], rest_step_u[3], rest_step_v[3];  // the initial layout (point_colour.glsl)
@@ -84,7 +84,8 @@ SB_HD std::uint32_t raster_point_colour(const RasterView& v, float x, float y, f
   float c[3];
   const float at_rest[3] = {0.2f, 0.4f, 0.95f}, middle[3] = {0.3f, 0.85f, 0.5f}, far[3] = {1.0f, 0.9f, 0.35f};
   for (int k = 0; k < 3; ++k)
-    c[k] = t < 0.5f ? at_rest[k] + (middle[k] - at_rest[k]) * (2.0f * t) : middle[k] + (far[k] - middle[k]) * (2.0f * t - 1.0f);
+    c[k] = t < 0.5f ? at_rest[k] + (middle[k] - at_rest[k]) * (2.0f * t)
+                    : middle[k] + (far[k] - middle[k]) * (2.0f * t - 1.0f);
   const bool line = v.grid_line_every > 0 &&
                     (ix % v.grid_line_every < v.grid_line_width || iy % v.grid_line_every < v.grid_line_width);
   const float dim = line ? 0.6f : 1.0f;
@@ -137,8 +138,7 @@ inline std::vector<unsigned char> raster_rgb_rows(const std::vector<std::uint32_
 }
 
 // n x n positions of a host state as the float4s a GPU backend holds (w: the mass slot).
-template <class State>
-std::vector<float> raster_positions(const State& s) {
+template <class State> std::vector<float> raster_positions(const State& s) {
   std::vector<float> xyzw(4 * s.x.size());
   for (size_t i = 0; i < s.x.size(); ++i) {
     xyzw[4 * i + 0] = static_cast<float>(s.x[i].x);

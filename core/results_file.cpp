@@ -37,9 +37,9 @@ double attribute_bytes(const Attributes& a) {
 
 // An upper bound on what writing `run` adds to the file (deflate may grow data by a little).
 double run_bytes_bound(const RunRecord& run) {
-  double per_frame = double(run.sim_ms.size() + run.render_ms.size() + run.frame_ms.size() +
-                            run.max_displacement.size() + run.kinetic_energy.size() + run.potential_energy.size() +
-                            run.diagnostics_ms.size());
+  double per_frame =
+      double(run.sim_ms.size() + run.render_ms.size() + run.frame_ms.size() + run.max_displacement.size() +
+             run.kinetic_energy.size() + run.potential_energy.size() + run.diagnostics_ms.size());
   double states = double(run.final_positions.size() + run.final_velocities.size()) * sizeof(float);
   return 8.0 * per_frame + 1.01 * states + attribute_bytes(run.attributes) + kMetadataAllowance;
 }
@@ -150,11 +150,13 @@ ResultsFile::ResultsFile(const std::string& path, const Attributes& provenance, 
   };
   auto check = [&](const h5::File& file) {
     if (!file.has_attribute("schema_version"))
-      throw h5::H5Error("output " + path + " is an HDF5 file but not a springbench sweep file (no schema_version "
+      throw h5::H5Error("output " + path +
+                        " is an HDF5 file but not a springbench sweep file (no schema_version "
                         "attribute); not touching it");
     if (file.int_attribute("schema_version") != kSchemaVersion)
-      throw h5::H5Error("output " + path + " has schema version " + std::to_string(file.int_attribute("schema_version")) +
-                        ", this springbench writes " + std::to_string(kSchemaVersion) + "; use a new file");
+      throw h5::H5Error("output " + path + " has schema version " +
+                        std::to_string(file.int_attribute("schema_version")) + ", this springbench writes " +
+                        std::to_string(kSchemaVersion) + "; use a new file");
   };
   write_with_room(
       path, kMetadataAllowance + 2 * attribute_bytes(provenance), check,
@@ -172,9 +174,9 @@ bool ResultsFile::has_run(const std::string& backend, const std::string& integra
 }
 
 void ResultsFile::add_sweep_attributes(const Attributes& extra) {
-  write_with_room(path_, kMetadataAllowance + attribute_bytes(extra), [](const h5::File&) {}, [&](h5::File& file) {
-    write_attributes(file.open_group("sweeps/" + std::to_string(sweep_)), extra);
-  });
+  write_with_room(
+      path_, kMetadataAllowance + attribute_bytes(extra), [](const h5::File&) {},
+      [&](h5::File& file) { write_attributes(file.open_group("sweeps/" + std::to_string(sweep_)), extra); });
 }
 
 void ResultsFile::write_run(const RunRecord& run) {
@@ -202,7 +204,8 @@ void ResultsFile::write_run(const RunRecord& run) {
       g.write_doubles("diagnostics_ms", run.diagnostics_ms);
       std::vector<hsize_t> shape = {static_cast<hsize_t>(run.n), static_cast<hsize_t>(run.n), 3};
       if (!run.final_positions.empty()) g.write_floats("final_positions", run.final_positions, shape, deflate_level_);
-      if (!run.final_velocities.empty()) g.write_floats("final_velocities", run.final_velocities, shape, deflate_level_);
+      if (!run.final_velocities.empty())
+        g.write_floats("final_velocities", run.final_velocities, shape, deflate_level_);
     }
     file.flush();
     file.move_link(temp, final_path);

@@ -45,7 +45,8 @@ namespace {
 // fields it does not know (a misspelt field would otherwise be silently ignored).
 class FieldReader {
  public:
-  FieldReader(const json& obj, std::string path, const std::string& source) : obj_(obj), path_(std::move(path)), source_(source) {
+  FieldReader(const json& obj, std::string path, const std::string& source)
+      : obj_(obj), path_(std::move(path)), source_(source) {
     if (!obj_.is_object()) fail(path_.empty() ? "the file" : path_, "must be a JSON object");
   }
 
@@ -81,8 +82,8 @@ class FieldReader {
     if (!v.is_number_integer()) fail(field_path(key), "must be an integer (got " + v.dump() + ")");
     long long i = v.get<long long>();
     if (i < lo || i > hi)
-      fail(field_path(key), "must be between " + std::to_string(lo) + " and " + std::to_string(hi) + " (got " +
-                                v.dump() + ")");
+      fail(field_path(key),
+           "must be between " + std::to_string(lo) + " and " + std::to_string(hi) + " (got " + v.dump() + ")");
     return static_cast<int>(i);
   }
   bool boolean(const std::string& key, bool fallback) {
@@ -156,8 +157,10 @@ NodeRef parse_node_ref(const FieldReader& r, const json& v, const std::string& w
       }
     }
   }
-  r.fail(where, "must be [ix, iy] (integers; negative counts from the far end) or {\"uv\": [u, v]} with u, v in "
-                "0..1 (got " + v.dump() + ")");
+  r.fail(where,
+         "must be [ix, iy] (integers; negative counts from the far end) or {\"uv\": [u, v]} with u, v in "
+         "0..1 (got " +
+             v.dump() + ")");
 }
 
 void parse_springs(FieldReader r, Scenario& s) {
@@ -177,29 +180,39 @@ void parse_springs(FieldReader r, Scenario& s) {
 
 void parse_layout(FieldReader r, Scenario& s) {
   std::string o = r.string("orientation", "horizontal");
-  if (o == "horizontal") s.orientation = Scenario::Orientation::Horizontal;
-  else if (o == "vertical") s.orientation = Scenario::Orientation::Vertical;
-  else r.fail(r.field_path("orientation"), "must be \"horizontal\" or \"vertical\" (got \"" + o + "\")");
+  if (o == "horizontal")
+    s.orientation = Scenario::Orientation::Horizontal;
+  else if (o == "vertical")
+    s.orientation = Scenario::Orientation::Vertical;
+  else
+    r.fail(r.field_path("orientation"), "must be \"horizontal\" or \"vertical\" (got \"" + o + "\")");
   s.origin = r.vec3("origin", {0, 0, 0});
   bool has_extent = r.has("extent"), has_spacing = r.has("spacing");
   if (has_extent == has_spacing)
-    r.fail(r.field_path("extent"), "give exactly one of extent [w, h] (fixed size) or spacing [dx, dy] (fixed spacing)");
+    r.fail(r.field_path("extent"),
+           "give exactly one of extent [w, h] (fixed size) or spacing [dx, dy] (fixed spacing)");
   s.size_by_extent = has_extent;
-  if (has_extent) s.extent = r.pair("extent", {1, 1}, 0);
-  else s.spacing = r.pair("spacing", {1, 1}, 0);
+  if (has_extent)
+    s.extent = r.pair("extent", {1, 1}, 0);
+  else
+    s.spacing = r.pair("spacing", {1, 1}, 0);
   r.reject_unknown();
 }
 
 void parse_pinned(FieldReader r, Scenario& s) {
   std::string pattern = r.string("pattern", "top_corners");
-  if (pattern == "none") s.pin_pattern = Scenario::PinPattern::None;
-  else if (pattern == "top_corners") s.pin_pattern = Scenario::PinPattern::TopCorners;
-  else if (pattern == "corners") s.pin_pattern = Scenario::PinPattern::AllCorners;
-  else if (pattern == "edge") s.pin_pattern = Scenario::PinPattern::Edge;
-  else if (pattern == "nodes") s.pin_pattern = Scenario::PinPattern::Nodes;
+  if (pattern == "none")
+    s.pin_pattern = Scenario::PinPattern::None;
+  else if (pattern == "top_corners")
+    s.pin_pattern = Scenario::PinPattern::TopCorners;
+  else if (pattern == "corners")
+    s.pin_pattern = Scenario::PinPattern::AllCorners;
+  else if (pattern == "edge")
+    s.pin_pattern = Scenario::PinPattern::Edge;
+  else if (pattern == "nodes")
+    s.pin_pattern = Scenario::PinPattern::Nodes;
   else
-    r.fail(r.field_path("pattern"),
-           "must be one of none, top_corners, corners, edge, nodes (got \"" + pattern + "\")");
+    r.fail(r.field_path("pattern"), "must be one of none, top_corners, corners, edge, nodes (got \"" + pattern + "\")");
   if (s.pin_pattern == Scenario::PinPattern::Edge) {
     s.pin_edge = r.string("edge", "");
     if (s.pin_edge != "top" && s.pin_edge != "bottom" && s.pin_edge != "left" && s.pin_edge != "right")
@@ -252,8 +265,10 @@ std::string scenario_to_json(const Scenario& s) {
   j["description"] = s.description;
   j["grid_sizes"] = s.grid_sizes;
   j["layout"] = {{"orientation", orientation_name(s.orientation)}, {"origin", s.origin}};
-  if (s.size_by_extent) j["layout"]["extent"] = s.extent;
-  else j["layout"]["spacing"] = s.spacing;
+  if (s.size_by_extent)
+    j["layout"]["extent"] = s.extent;
+  else
+    j["layout"]["spacing"] = s.spacing;
   j["mass"] = s.mass;
   j["springs"] = {{"structural", springs(s.structural)}, {"shear", springs(s.shear)}, {"bend", springs(s.bend)}};
   j["damping"] = s.damping;
@@ -296,8 +311,10 @@ class JsonPathTracker {
     for (size_t i = 0; i < levels_.size(); ++i) {
       const Level& level = levels_[i];
       // The innermost array's element is the one not yet counted (the parser fails before it ends).
-      if (level.is_array) out += "[" + std::to_string(level.index + (i + 1 == levels_.size() ? 1 : 0)) + "]";
-      else if (!level.key.empty()) out += (out.empty() ? "" : ".") + level.key;
+      if (level.is_array)
+        out += "[" + std::to_string(level.index + (i + 1 == levels_.size() ? 1 : 0)) + "]";
+      else if (!level.key.empty())
+        out += (out.empty() ? "" : ".") + level.key;
     }
     return out.empty() ? "the file" : out;
   }
@@ -319,12 +336,8 @@ class JsonPathTracker {
         break;
       }
       case E::object_end:
-      case E::array_end:
-        levels_.pop_back();
-        break;
-      case E::value:
-        next_element();
-        break;
+      case E::array_end: levels_.pop_back(); break;
+      case E::value: next_element(); break;
     }
     return true;
   }
@@ -354,9 +367,8 @@ Scenario parse_scenario(const std::string& json_text, const std::string& source)
   json root;
   JsonPathTracker where;
   try {
-    root = json::parse(json_text, [&](int, json::parse_event_t event, json& parsed) {
-      return where.event(event, parsed, source);
-    });
+    root = json::parse(
+        json_text, [&](int, json::parse_event_t event, json& parsed) { return where.event(event, parsed, source); });
   } catch (const json::parse_error& e) {
     // e.what() is long and multi-part; keep the byte position, which is what a user needs.
     throw ScenarioError("scenario " + source + ": not valid JSON (parse error at byte " + std::to_string(e.byte) + ")");
@@ -469,7 +481,8 @@ Scenario load_scenario(const std::string& name_or_path) {
   if (S_ISDIR(st.st_mode))
     throw ScenarioError("scenario " + name_or_path + " is a folder; --scenario takes a built-in name or a JSON file");
   if (!S_ISREG(st.st_mode))
-    throw ScenarioError("scenario " + name_or_path + " is not a regular file; --scenario takes a built-in name or a "
+    throw ScenarioError("scenario " + name_or_path +
+                        " is not a regular file; --scenario takes a built-in name or a "
                         "JSON file");
   auto too_large = [&](unsigned long long bytes) {
     return ScenarioError("scenario " + name_or_path + " is " + std::to_string(bytes) +

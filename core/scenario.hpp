@@ -34,8 +34,8 @@ struct NodeRef {
 };
 
 struct DragKeyframe {
-  double frame = 0;   // time in frames from the start of the run
-  Vec3d offset{};     // displacement from the node's initial position
+  double frame = 0;  // time in frames from the start of the run
+  Vec3d offset{};    // displacement from the node's initial position
 };
 
 struct Scenario {

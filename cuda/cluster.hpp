@@ -35,8 +35,8 @@
 namespace sb {
 namespace gpu {
 
-constexpr int kClusterLanes = 4;                                       // threads per node
-constexpr int kClusterLaneSprings = kNeighbourCount / kClusterLanes;   // springs per thread
+constexpr int kClusterLanes = 4;                                      // threads per node
+constexpr int kClusterLaneSprings = kNeighbourCount / kClusterLanes;  // springs per thread
 static_assert(kNeighbourCount % kClusterLanes == 0, "the lanes share a node's springs evenly");
 constexpr int kClusterMaxBlocks = 16;  // the largest cluster Hopper schedules (a non-portable size)
 
@@ -64,8 +64,7 @@ SB_HD unsigned long long cluster_block_bytes(Integrator integrator, int n, int b
 
 // Neighbours (and the node itself) from their owner's planes. map(address, rank) is `address`, an
 // address in this block's planes, in block `rank`'s planes.
-template <class Map>
-struct ClusterSource {
+template <class Map> struct ClusterSource {
   const F4* pos;
   const F4* vel;
   ClusterLayout layout;
@@ -80,8 +79,8 @@ struct ClusterSource {
 // Lane `lane`'s springs of node (ix, iy), whose stage state is (sp, sv): out[j] is spring
 // 3 lane + j as node_acceleration computes it, or -0.0f where the far end is outside the grid.
 template <PassKind K, class Source>
-SB_HD void cluster_lane_springs(int ix, int iy, int lane, F4 sp, F4 sv, const ModelParams<float>& p,
-                                const Source& src, vec3<float> (&out)[kClusterLaneSprings]) {
+SB_HD void cluster_lane_springs(int ix, int iy, int lane, F4 sp, F4 sv, const ModelParams<float>& p, const Source& src,
+                                vec3<float> (&out)[kClusterLaneSprings]) {
   const vec3<float> xi = xyz(sp), vi = spring_velocity<K>(p, sp, sv);
   auto fetch = neighbour_fetch<K>(p, src);
 #if defined(__CUDA_ARCH__)
@@ -93,8 +92,7 @@ SB_HD void cluster_lane_springs(int ix, int iy, int lane, F4 sp, F4 sv, const Mo
 }
 
 // The force on a node of stage state (sp, sv) before its springs (lane 0 starts the sum with it).
-template <PassKind K>
-SB_HD vec3<float> cluster_base_force(const ModelParams<float>& p, F4 sp, F4 sv) {
+template <PassKind K> SB_HD vec3<float> cluster_base_force(const ModelParams<float>& p, F4 sp, F4 sv) {
   return node_base_force(p, spring_velocity<K>(p, sp, sv), sp.w);
 }
 

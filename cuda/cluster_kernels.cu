@@ -120,8 +120,7 @@ __global__ void __launch_bounds__(kMaxThreads, 1) cluster_kernel(ModelParams<flo
 }
 
 struct ClusterKernels {
-  template <Integrator I>
-  static auto of() { return cluster_kernel<I>; }
+  template <Integrator I> static auto of() { return cluster_kernel<I>; }
 };
 
 // The largest cluster (16, 8, 4, 2 or 1 blocks) whose blocks' planes fit the card's shared memory
@@ -162,8 +161,9 @@ ClusterChoice choose_cluster(Integrator integrator, int n, int threads) {
 void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelParams<float>& p, int bw, int bh,
                      bool pdl, cudaStream_t stream, const ClusterChoice& c) {
   dispatch_integrator_kernel<ClusterKernels>(integrator, [&](auto kernel) {
-    SB_LAUNCH_CLUSTER_KERNEL("cluster_kernel", integrator_info(integrator).name, kernel, static_cast<unsigned>(c.blocks),
-                             dim3(static_cast<unsigned>(bw * bh)), c.bytes_per_block, stream, pdl, p, args);
+    SB_LAUNCH_CLUSTER_KERNEL("cluster_kernel", integrator_info(integrator).name, kernel,
+                             static_cast<unsigned>(c.blocks), dim3(static_cast<unsigned>(bw * bh)), c.bytes_per_block,
+                             stream, pdl, p, args);
   });
 }
 
@@ -173,26 +173,17 @@ size_t shared_bytes(Integrator, int, int, int) { return 0; }
 
 }  // namespace
 
-template <>
-const KernelSet& cluster_kernels<kKernelMath>() {
+template <> const KernelSet& cluster_kernels<kKernelMath>() {
   static const KernelSet set{"cluster",
                              "the whole grid in the distributed shared memory of one thread-block cluster (up to "
                              "16 blocks, each owning a band of rows) for every substep of a launch, a cluster "
                              "barrier between passes; four threads per node, three springs each, the force sum handed "
                              "from lane to lane by warp shuffles in neighbour order",
-                             kKernelMath,
-                             32,
-                             kMaxThreads / 32,
-                             nullptr,
-                             launch_substeps,
-                             integrator_kernel_attributes<ClusterKernels>,
-                             shared_bytes,
+                             kKernelMath, 32, kMaxThreads / 32, nullptr, launch_substeps,
+                             integrator_kernel_attributes<ClusterKernels>, shared_bytes,
                              // The backend allows its run's planes once more after choosing: choose_cluster
                              // leaves a kernel's limit at what it last tried.
-                             allow_shared_bytes_of_every_integrator<ClusterKernels>,
-                             0,
-                             nullptr,
-                             choose_cluster};
+                             allow_shared_bytes_of_every_integrator<ClusterKernels>, 0, nullptr, choose_cluster};
   return set;
 }
 

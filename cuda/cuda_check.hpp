@@ -1,7 +1,8 @@
 // Every CUDA runtime call goes through one of these macros, and every kernel launch through
 // SB_LAUNCH_KERNEL (cuda/kernel_launch.hpp), which calls check_launch: a failure throws
 // sb::BackendError with one line that names the error, the call, the file and the line, e.g.
-//   CUDA error cudaErrorMemoryAllocation (out of memory) in cudaMalloc(&p, bytes) at backends/cuda_common/device_memory.hpp:20
+//   CUDA error cudaErrorMemoryAllocation (out of memory) in cudaMalloc(&p, bytes) at
+//   backends/cuda_common/device_memory.hpp:20
 #pragma once
 
 #include <cuda_runtime_api.h>

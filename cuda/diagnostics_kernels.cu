@@ -8,8 +8,8 @@ namespace gpu {
 namespace {
 
 // One partial per block: each thread adds its nodes in turn, then the block halves its partials.
-__global__ void __launch_bounds__(kDiagnosticsThreads) diagnostics_kernel(DiagnosticsArgs a, long long nodes,
-                                                                          DiagnosticsPartial* partials) {
+__global__ void __launch_bounds__(kDiagnosticsThreads)
+    diagnostics_kernel(DiagnosticsArgs a, long long nodes, DiagnosticsPartial* partials) {
   __shared__ DiagnosticsPartial s[kDiagnosticsThreads];
   const int t = static_cast<int>(threadIdx.x);
   const long long stride = static_cast<long long>(gridDim.x) * kDiagnosticsThreads;
@@ -28,9 +28,8 @@ __global__ void __launch_bounds__(kDiagnosticsThreads) diagnostics_kernel(Diagno
 }
 
 // The blocks' partials into one, in the same way.
-__global__ void __launch_bounds__(kDiagnosticsThreads) diagnostics_final_kernel(const DiagnosticsPartial* partials,
-                                                                                int blocks,
-                                                                                DiagnosticsPartial* result) {
+__global__ void __launch_bounds__(kDiagnosticsThreads)
+    diagnostics_final_kernel(const DiagnosticsPartial* partials, int blocks, DiagnosticsPartial* result) {
   __shared__ DiagnosticsPartial s[kDiagnosticsThreads];
   const int t = static_cast<int>(threadIdx.x);
   DiagnosticsPartial acc = empty_partial();

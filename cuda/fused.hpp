@@ -147,9 +147,8 @@ SB_HD void fused_block(const FusedBlock& b, Integrator integrator, const FusedAr
       if (k >= count) break;
       const Pass& pass = passes[k];
       dispatch_pass_kind(pass.kind, [&](auto kind) {
-        each_thread([&](int t, int threads) {
-          fused_pass_thread<decltype(kind)::value>(b, t, threads, g_pass, p, pass.args);
-        });
+        each_thread(
+            [&](int t, int threads) { fused_pass_thread<decltype(kind)::value>(b, t, threads, g_pass, p, pass.args); });
       });
       ++g_pass;
     }

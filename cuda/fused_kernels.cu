@@ -12,12 +12,15 @@ namespace sb {
 namespace gpu {
 namespace {
 
-template <Integrator I>
-__global__ void fused_kernel(ModelParams<float> fixed, FusedArgs args) {
+template <Integrator I> __global__ void fused_kernel(ModelParams<float> fixed, FusedArgs args) {
   begin_dependent_pass();
   extern __shared__ float4 fused_tile[];  // fused_tile_bytes: the integrator's state planes over the tile
-  const FusedBlock b{static_cast<int>(blockIdx.x), static_cast<int>(blockIdx.y), static_cast<int>(blockDim.x),
-                     static_cast<int>(blockDim.y), args.passes, fixed.n};
+  const FusedBlock b{static_cast<int>(blockIdx.x),
+                     static_cast<int>(blockIdx.y),
+                     static_cast<int>(blockDim.x),
+                     static_cast<int>(blockDim.y),
+                     args.passes,
+                     fixed.n};
   const int t = static_cast<int>(threadIdx.y * blockDim.x + threadIdx.x);
   const int threads = static_cast<int>(blockDim.x * blockDim.y);
   fused_block(b, I, args, fixed, reinterpret_cast<F4*>(fused_tile), [&](auto&& phase) {
@@ -28,8 +31,7 @@ __global__ void fused_kernel(ModelParams<float> fixed, FusedArgs args) {
 
 // From an integrator known at run time to its kernel.
 struct FusedKernels {
-  template <Integrator I>
-  static auto of() { return fused_kernel<I>; }
+  template <Integrator I> static auto of() { return fused_kernel<I>; }
 };
 
 void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelParams<float>& p, int bw, int bh,
@@ -43,13 +45,13 @@ void launch_substeps(Integrator integrator, const FusedArgs& args, const ModelPa
 }
 
 size_t shared_bytes(Integrator integrator, int bw, int bh, int substeps_per_launch) {
-  return static_cast<size_t>(fused_tile_bytes(integrator, bw, bh, substeps_per_launch * passes_per_substep(integrator)));
+  return static_cast<size_t>(
+      fused_tile_bytes(integrator, bw, bh, substeps_per_launch * passes_per_substep(integrator)));
 }
 
 }  // namespace
 
-template <>
-const KernelSet& fused_kernels<kKernelMath>() {
+template <> const KernelSet& fused_kernels<kKernelMath>() {
   static const KernelSet set{"fused",
                              "temporal blocking: --fuse K substeps (every pass of each) per launch from a "
                              "shared-memory tile with a halo of 2 nodes per pass, recomputed by every block that "

@@ -31,12 +31,21 @@ namespace gpu {
 // March: cuda_march as built (MarchReadsBuilt); the March* after Cluster: each way of reading its
 // rows (cuda/march.hpp, MarchReads), whichever the build chose.
 enum class KernelVariant {
-  Naive, Smem, Fused, March, Cluster, MarchReread, MarchPrefetch, MarchKeep, MarchPrefetchKeep, Lanes,
-  MarchRows4, MarchRows2  // cuda_march with 4 and 2 rows per warp (a small grid's strips)
+  Naive,
+  Smem,
+  Fused,
+  March,
+  Cluster,
+  MarchReread,
+  MarchPrefetch,
+  MarchKeep,
+  MarchPrefetchKeep,
+  Lanes,
+  MarchRows4,
+  MarchRows2  // cuda_march with 4 and 2 rows per warp (a small grid's strips)
 };
 
-template <PassKind K>
-void emulate_naive_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
+template <PassKind K> void emulate_naive_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
   const ModelParams<float> p = with_drag(params, a.drag);  // as naive_kernel does
   const int blocks_x = (p.n + bw - 1) / bw, blocks_y = (p.n + bh - 1) / bh;
   for (int by = 0; by < blocks_y; ++by)
@@ -45,8 +54,7 @@ void emulate_naive_pass(const ModelParams<float>& params, const PassArgs& a, int
         for (int tx = 0; tx < bw; ++tx) naive_thread<K>(bx * bw + tx, by * bh + ty, p, a);
 }
 
-template <PassKind K>
-void emulate_smem_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
+template <PassKind K> void emulate_smem_pass(const ModelParams<float>& params, const PassArgs& a, int bw, int bh) {
   const ModelParams<float> p = with_drag(params, a.drag);  // as smem_kernel does
   const int blocks_x = (p.n + bw - 1) / bw, blocks_y = (p.n + bh - 1) / bh;
   const float nan = std::nanf("");
@@ -81,12 +89,10 @@ struct HostWarp {
       for (size_t k = 0; k < sizeof(MarchLane) / sizeof(float); ++k)
         std::memcpy(reinterpret_cast<char*>(&l) + k * sizeof(float), &nan, sizeof(float));
   }
-  template <class F>
-  void each(F&& f) {
+  template <class F> void each(F&& f) {
     for (int l = 0; l < kWarpLanes; ++l) f(lanes[l], l);
   }
-  template <class Dst, class Src>
-  void move(Dst&& dst, Src&& src, int delta) {
+  template <class Dst, class Src> void move(Dst&& dst, Src&& src, int delta) {
     const float nan = std::nanf("");
     vec3<float> in[kWarpLanes];
     for (int l = 0; l < kWarpLanes; ++l) {
@@ -100,14 +106,15 @@ struct HostWarp {
 // cuda_march: every warp of the pass in turn, each owning `rows` rows (one of kMarchRowChoices; the
 // frozen passes one node at a time, as its per-node kernel does). The block shape only groups warps
 // on the device and changes nothing here.
-template <PassKind K, class R, int Rows>
-void emulate_march_strips(const ModelParams<float>& p, const PassArgs& a) {
+template <PassKind K, class R, int Rows> void emulate_march_strips(const ModelParams<float>& p, const PassArgs& a) {
   for (int wy = 0; wy < march_strips_y(p.n, Rows); ++wy)
     for (int wx = 0; wx < march_warps_x(p.n); ++wx) {
       const MarchStrip s = march_strip(wx, wy, Rows);
       HostWarp w;
-      if (march_interior(s, p.n, Rows)) march_warp<K, false, Rows, R>(w, s, p, a);
-      else march_warp<K, true, Rows, R>(w, s, p, a);
+      if (march_interior(s, p.n, Rows))
+        march_warp<K, false, Rows, R>(w, s, p, a);
+      else
+        march_warp<K, true, Rows, R>(w, s, p, a);
     }
 }
 template <PassKind K, class R>
@@ -128,8 +135,7 @@ void emulate_march_pass(const ModelParams<float>& params, const PassArgs& a, int
 // cuda_lanes: every node's group in turn, its twelve lanes before its first lane's update (the
 // kernel's shuffles); a lane with no spring leaves NaN, which node_acceleration must not read. The
 // frozen passes one node at a time.
-template <PassKind K>
-void emulate_lanes_pass(const ModelParams<float>& params, const PassArgs& a) {
+template <PassKind K> void emulate_lanes_pass(const ModelParams<float>& params, const PassArgs& a) {
   const ModelParams<float> p = with_drag(params, a.drag);  // as lanes_kernel does
   for (int iy = 0; iy < p.n; ++iy)
     for (int ix = 0; ix < p.n; ++ix) {
@@ -149,16 +155,26 @@ void emulate_lanes_pass(const ModelParams<float>& params, const PassArgs& a) {
 
 template <PassKind K>
 void emulate_pass(KernelVariant v, const ModelParams<float>& p, const PassArgs& a, int bw, int bh) {
-  if (v == KernelVariant::Naive) emulate_naive_pass<K>(p, a, bw, bh);
-  else if (v == KernelVariant::March) emulate_march_pass<K, MarchReadsBuilt>(p, a);
-  else if (v == KernelVariant::MarchRows4) emulate_march_pass<K, MarchReadsBuilt>(p, a, 4);
-  else if (v == KernelVariant::MarchRows2) emulate_march_pass<K, MarchReadsBuilt>(p, a, 2);
-  else if (v == KernelVariant::Lanes) emulate_lanes_pass<K>(p, a);
-  else if (v == KernelVariant::MarchReread) emulate_march_pass<K, MarchReads<false, true>>(p, a);
-  else if (v == KernelVariant::MarchPrefetch) emulate_march_pass<K, MarchReads<true, true>>(p, a);
-  else if (v == KernelVariant::MarchKeep) emulate_march_pass<K, MarchReads<false, false>>(p, a);
-  else if (v == KernelVariant::MarchPrefetchKeep) emulate_march_pass<K, MarchReads<true, false>>(p, a);
-  else emulate_smem_pass<K>(p, a, bw, bh);
+  if (v == KernelVariant::Naive)
+    emulate_naive_pass<K>(p, a, bw, bh);
+  else if (v == KernelVariant::March)
+    emulate_march_pass<K, MarchReadsBuilt>(p, a);
+  else if (v == KernelVariant::MarchRows4)
+    emulate_march_pass<K, MarchReadsBuilt>(p, a, 4);
+  else if (v == KernelVariant::MarchRows2)
+    emulate_march_pass<K, MarchReadsBuilt>(p, a, 2);
+  else if (v == KernelVariant::Lanes)
+    emulate_lanes_pass<K>(p, a);
+  else if (v == KernelVariant::MarchReread)
+    emulate_march_pass<K, MarchReads<false, true>>(p, a);
+  else if (v == KernelVariant::MarchPrefetch)
+    emulate_march_pass<K, MarchReads<true, true>>(p, a);
+  else if (v == KernelVariant::MarchKeep)
+    emulate_march_pass<K, MarchReads<false, false>>(p, a);
+  else if (v == KernelVariant::MarchPrefetchKeep)
+    emulate_march_pass<K, MarchReads<true, false>>(p, a);
+  else
+    emulate_smem_pass<K>(p, a, bw, bh);
 }
 
 inline void emulate_pass(KernelVariant v, const Pass& pass, const ModelParams<float>& p, int bw, int bh) {

@@ -79,8 +79,7 @@ void launch_cluster_kernel(const char* file, int line, const char* name, const c
 // The sets with one kernel per integrator (cuda_fused, cuda_cluster), whose substep schedule and
 // pass kinds are then known when it is compiled: Kernels::of<I>() is integrator I's kernel.
 // f(kernel) with the kernel of an integrator known at run time.
-template <class Kernels, class F>
-void dispatch_integrator_kernel(Integrator integrator, F&& f) {
+template <class Kernels, class F> void dispatch_integrator_kernel(Integrator integrator, F&& f) {
   switch (integrator) {
     case Integrator::ExplicitEuler: f(Kernels::template of<Integrator::ExplicitEuler>()); return;
     case Integrator::SemiImplicitEuler: f(Kernels::template of<Integrator::SemiImplicitEuler>()); return;
@@ -102,8 +101,7 @@ cudaError_t integrator_kernel_attributes(Integrator integrator, PassKind, cudaFu
 
 // Allows every integrator's kernel `bytes` of dynamic shared memory per block (the opt-in that
 // blocks above 48 KiB need); checked.
-template <class Kernels>
-void allow_shared_bytes_of_every_integrator(size_t bytes) {
+template <class Kernels> void allow_shared_bytes_of_every_integrator(size_t bytes) {
   for (const auto& info : all_integrators())
     dispatch_integrator_kernel<Kernels>(info.id, [&](auto kernel) {
       SB_CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, static_cast<int>(bytes)));

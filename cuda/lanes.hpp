@@ -3,10 +3,10 @@
 // node_acceleration's order and doing the integrator's update (node_pass, as every kernel does).
 //
 // For small grids: there a pass has a few warps per SM, and one thread per node spends the pass on
-// its twelve springs' dependent chain of IEEE divisions and square roots. Sixteen lanes per node put the springs side by side;
-// what stays serial per node is the sum and the update. Bit-identical to cpu_naive: each lane
-// computes its spring with the physics core's spring_force from the same operands
-// (neighbour_spring_force), and node_acceleration adds the twelve in the same order.
+// its twelve springs' dependent chain of IEEE divisions and square roots. Sixteen lanes per node put the springs side
+// by side; what stays serial per node is the sum and the update. Bit-identical to cpu_naive: each lane computes its
+// spring with the physics core's spring_force from the same operands (neighbour_spring_force), and node_acceleration
+// adds the twelve in the same order.
 #pragma once
 
 #include "node_pass.hpp"

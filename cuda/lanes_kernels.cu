@@ -21,8 +21,7 @@ namespace {
 // x / 16, its lane x % 16. Every thread reaches the shuffles (none returns early), so each warp's
 // mask is its threads: all 32, or the first 16 of a block's last warp when bw * bh is an odd
 // multiple of 16.
-template <PassKind K>
-__global__ void lanes_kernel(ModelParams<float> params, PassArgs a) {
+template <PassKind K> __global__ void lanes_kernel(ModelParams<float> params, PassArgs a) {
   begin_dependent_pass();
   const ModelParams<float> p = with_drag(params, a.drag);
   const int lane = static_cast<int>(threadIdx.x) % kLanesPerNode;
@@ -52,8 +51,8 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
   dispatch_pass_kind(pass.kind, [&](auto kind) {
     constexpr PassKind K = decltype(kind)::value;
     if constexpr (kEvaluatesForcesOnce<K>) {
-      SB_LAUNCH_KERNEL("lanes_kernel", pass_kind_name(kind), lanes_kernel<K>,
-                       grid, dim3(static_cast<unsigned>(bw), static_cast<unsigned>(bh)), 0, stream, pdl, p, pass.args);
+      SB_LAUNCH_KERNEL("lanes_kernel", pass_kind_name(kind), lanes_kernel<K>, grid,
+                       dim3(static_cast<unsigned>(bw), static_cast<unsigned>(bh)), 0, stream, pdl, p, pass.args);
     } else {
       // The frozen approximations: one thread per node, as cuda_naive, on blocks of bw / 16 x bh threads.
       const dim3 block(static_cast<unsigned>(lanes_block_columns(bw)), static_cast<unsigned>(bh));
@@ -72,14 +71,23 @@ void allow_shared_bytes(size_t) {}
 
 }  // namespace
 
-template <>
-const KernelSet& lanes_kernels<kKernelMath>() {
+template <> const KernelSet& lanes_kernels<kKernelMath>() {
   static const KernelSet set{"lanes",
                              "16 lanes per node: each of its twelve springs on its own lane, gathered by shuffles "
                              "into the group's first lane, which sums them in order and updates the node; the "
                              "frozen approximations one thread per node",
-                             kKernelMath, 2 * kLanesPerNode, 4, launch, nullptr, attributes, shared_bytes,
-                             allow_shared_bytes, 0, lanes_grid_blocks, nullptr, kLanesPerNode};
+                             kKernelMath,
+                             2 * kLanesPerNode,
+                             4,
+                             launch,
+                             nullptr,
+                             attributes,
+                             shared_bytes,
+                             allow_shared_bytes,
+                             0,
+                             lanes_grid_blocks,
+                             nullptr,
+                             kLanesPerNode};
   return set;
 }
 

@@ -32,10 +32,11 @@ namespace sb {
 namespace gpu {
 
 constexpr int kWarpLanes = 32;
-constexpr int kMarchHalo = 2;                                  // lanes on each side that own no column
-constexpr int kMarchColumns = kWarpLanes - 2 * kMarchHalo;     // columns a warp owns
+constexpr int kMarchHalo = 2;                               // lanes on each side that own no column
+constexpr int kMarchColumns = kWarpLanes - 2 * kMarchHalo;  // columns a warp owns
 // The march's tuning, fixed at build time: a study build sets them through CMake
-// (SPRINGBENCH_MARCH_TUNING, cuda/CMakeLists.txt) and records them in the run's cuda_variant. Every choice gives the same bits: only when a row is read, and from where, changes.
+// (SPRINGBENCH_MARCH_TUNING, cuda/CMakeLists.txt) and records them in the run's cuda_variant. Every choice gives the
+// same bits: only when a row is read, and from where, changes.
 #ifndef SB_MARCH_ROWS
 #define SB_MARCH_ROWS 16
 #endif
@@ -53,13 +54,12 @@ constexpr int kMarchColumns = kWarpLanes - 2 * kMarchHalo;     // columns a warp
 #define SB_MARCH_UNROLL 1
 #endif
 constexpr int kMarchUnroll = SB_MARCH_UNROLL;  // a name: #pragma unroll does not expand macros
-constexpr int kMarchRows = SB_MARCH_ROWS;  // rows a warp owns on a large grid
+constexpr int kMarchRows = SB_MARCH_ROWS;      // rows a warp owns on a large grid
 // How a lane reads its rows. Prefetch: row t+1 is read while row t's springs are computed (8 more
 // live registers) instead of waited for at the start of its step. Reread: row t-2 is read again at
 // row t (an L1 hit) instead of kept in registers from row t-1's step. The host emulation runs every
 // combination; the kernels use the build's (MarchReadsBuilt).
-template <bool Prefetch, bool Reread>
-struct MarchReads {
+template <bool Prefetch, bool Reread> struct MarchReads {
   static constexpr bool kPrefetch = Prefetch;
   static constexpr bool kReread = Reread;
 };
@@ -109,11 +109,11 @@ struct MarchRow {
 
 // A lane's registers while it marches; at row t:
 struct MarchLane {
-  MarchRow r2, r1, r0;        // rows t-2 (read again at row t, or kept), t-1, t of the lane's column
-  F4 next_p, next_v;          // Prefetch: row t+1 as read, in flight while row t is computed
-  vec3<float> xk, vk;         // lane+1's row t-1 (its x and spring velocity)
-  vec3<float> x1, v1;         // shuffled in: lane+1's row t
-  vec3<float> x2, v2;         // shuffled in: lane+2's row t-1
+  MarchRow r2, r1, r0;                  // rows t-2 (read again at row t, or kept), t-1, t of the lane's column
+  F4 next_p, next_v;                    // Prefetch: row t+1 as read, in flight while row t is computed
+  vec3<float> xk, vk;                   // lane+1's row t-1 (its x and spring velocity)
+  vec3<float> x1, v1;                   // shuffled in: lane+1's row t
+  vec3<float> x2, v2;                   // shuffled in: lane+2's row t-1
   vec3<float> s0, s2, s4, s6, s8, s10;  // this row's springs (above)
   vec3<float> s0l, s4l, s6l, s8l;       // shuffled in: lane-1's s0, s4, s6 and lane-2's s8
   vec3<float> s2p, s4lp, s6p;           // the previous row's s2, s4l and s6
@@ -126,8 +126,7 @@ struct MarchLane {
 // on finish one; the last row only completes S10 and the last node.
 enum class MarchStep { Load, First, Second, Main, Last };
 
-template <PassKind K>
-SB_HD MarchRow march_row(const ModelParams<float>& p, F4 pos, F4 vel) {
+template <PassKind K> SB_HD MarchRow march_row(const ModelParams<float>& p, F4 pos, F4 vel) {
   return MarchRow{pos, vel, spring_velocity<K>(p, pos, vel)};
 }
 
@@ -267,16 +266,14 @@ SB_HD void march_sum(MarchLane& L, int lane, const MarchStrip& s, int t, const M
   L.vk = L.v1;
 }
 
-template <class Warp>
-SB_HD void exchange_states(Warp& w) {
+template <class Warp> SB_HD void exchange_states(Warp& w) {
   w.move([](MarchLane& l) -> vec3<float>& { return l.x1; }, [](const MarchLane& l) { return xyz(l.r0.p); }, 1);
   w.move([](MarchLane& l) -> vec3<float>& { return l.v1; }, [](const MarchLane& l) { return l.r0.vs; }, 1);
   w.move([](MarchLane& l) -> vec3<float>& { return l.x2; }, [](const MarchLane& l) { return l.xk; }, 1);
   w.move([](MarchLane& l) -> vec3<float>& { return l.v2; }, [](const MarchLane& l) { return l.vk; }, 1);
 }
 
-template <MarchStep S, class Warp>
-SB_HD void exchange_springs(Warp& w) {
+template <MarchStep S, class Warp> SB_HD void exchange_springs(Warp& w) {
   if constexpr (S == MarchStep::Last) return;
   if constexpr (S == MarchStep::Second || S == MarchStep::Main) {
     w.move([](MarchLane& l) -> vec3<float>& { return l.s0l; }, [](const MarchLane& l) { return l.s0; }, -1);

@@ -18,12 +18,8 @@ namespace {
 struct DeviceWarp {
   MarchLane L;
   int lane;
-  template <class F>
-  __device__ __forceinline__ void each(F&& f) {
-    f(L, lane);
-  }
-  template <class Dst, class Src>
-  __device__ __forceinline__ void move(Dst&& dst, Src&& src, int delta) {
+  template <class F> __device__ __forceinline__ void each(F&& f) { f(L, lane); }
+  template <class Dst, class Src> __device__ __forceinline__ void move(Dst&& dst, Src&& src, int delta) {
     const vec3<float> v = src(L);
     vec3<float>& d = dst(L);
     if (delta > 0) {
@@ -54,7 +50,7 @@ constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4St
 #define SB_MARCH_STR2(x) #x
 #define SB_MARCH_STR(x) SB_MARCH_STR2(x)
 // The build's tuning, for the run's cuda_variant attribute.
-#define SB_MARCH_TUNING_TEXT                                                                                      \
+#define SB_MARCH_TUNING_TEXT \
   "; tuning: " SB_MARCH_STR(SB_MARCH_ROWS) " rows per warp, rows " SB_MARCH_STR(SB_MARCH_PREFETCH) " ahead, row t-2 " \
   "read again " SB_MARCH_STR(SB_MARCH_REREAD) " (1 yes, 0 kept), launch bounds for " SB_MARCH_STR(                  \
       SB_MARCH_MIN_BLOCKS) " blocks per SM, main loop unrolled " SB_MARCH_STR(SB_MARCH_UNROLL)
@@ -69,8 +65,10 @@ __global__ void __launch_bounds__(32 * kBlockWarps, kMinBlocks<K>) march_kernel(
   if (wy >= march_strips_y(p.n, Rows)) return;  // the whole warp
   const MarchStrip s = march_strip(static_cast<int>(blockIdx.x), wy, Rows);
   DeviceWarp w{MarchLane{}, static_cast<int>(threadIdx.x)};
-  if (march_interior(s, p.n, Rows)) march_warp<K, false, Rows>(w, s, p, a);
-  else march_warp<K, true, Rows>(w, s, p, a);
+  if (march_interior(s, p.n, Rows))
+    march_warp<K, false, Rows>(w, s, p, a);
+  else
+    march_warp<K, true, Rows>(w, s, p, a);
 }
 
 // The current device's multiprocessors, asked once per device.
@@ -103,8 +101,7 @@ void launch_rows(const Pass& pass, const ModelParams<float>& p, int bw, int bh, 
   const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
   const dim3 grid(static_cast<unsigned>(march_warps_x(p.n)),
                   static_cast<unsigned>((march_strips_y(p.n, Rows) + bh - 1) / bh));
-  SB_LAUNCH_KERNEL("march_kernel", pass_kind_name(K), march_kernel<K, Rows>, grid, block, 0, stream, pdl, p,
-                   pass.args);
+  SB_LAUNCH_KERNEL("march_kernel", pass_kind_name(K), march_kernel<K, Rows>, grid, block, 0, stream, pdl, p, pass.args);
 }
 
 void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool pdl, cudaStream_t stream) {
@@ -112,9 +109,12 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
     constexpr PassKind K = decltype(kind)::value;
     if constexpr (kEvaluatesForcesOnce<K>) {
       const int rows = rows_for(p.n);
-      if (rows == 2) launch_rows<K, 2>(pass, p, bw, bh, pdl, stream);
-      else if (rows == 4) launch_rows<K, 4>(pass, p, bw, bh, pdl, stream);
-      else launch_rows<K, kMarchRows>(pass, p, bw, bh, pdl, stream);
+      if (rows == 2)
+        launch_rows<K, 2>(pass, p, bw, bh, pdl, stream);
+      else if (rows == 4)
+        launch_rows<K, 4>(pass, p, bw, bh, pdl, stream);
+      else
+        launch_rows<K, kMarchRows>(pass, p, bw, bh, pdl, stream);
     } else {
       const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
       const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
@@ -135,8 +135,7 @@ void allow_shared_bytes(size_t) {}
 
 }  // namespace
 
-template <>
-const KernelSet& march_kernels<kKernelMath>() {
+template <> const KernelSet& march_kernels<kKernelMath>() {
   static const KernelSet set{"march",
                              "one warp per strip of 28 columns and up to " SB_MARCH_STR(SB_MARCH_ROWS) " rows "
                              "marching down its columns, three rows of state in registers; each spring computed once and "

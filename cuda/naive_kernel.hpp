@@ -12,8 +12,7 @@ namespace sb {
 namespace gpu {
 namespace {
 
-template <PassKind K>
-__global__ void naive_kernel(ModelParams<float> p, PassArgs a) {
+template <PassKind K> __global__ void naive_kernel(ModelParams<float> p, PassArgs a) {
   begin_dependent_pass();
   naive_thread<K>(static_cast<int>(blockIdx.x * blockDim.x + threadIdx.x),
                   static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y), with_drag(p, a.drag), a);
@@ -26,8 +25,10 @@ cudaError_t once_or_naive_attributes(PassKind kind, cudaFuncAttributes* out, Onc
   cudaError_t e = cudaErrorInvalidValue;
   dispatch_pass_kind(kind, [&](auto k) {
     constexpr PassKind K = decltype(k)::value;
-    if constexpr (kEvaluatesForcesOnce<K>) e = cudaFuncGetAttributes(out, once_kernel(k));
-    else e = cudaFuncGetAttributes(out, naive_kernel<K>);
+    if constexpr (kEvaluatesForcesOnce<K>)
+      e = cudaFuncGetAttributes(out, once_kernel(k));
+    else
+      e = cudaFuncGetAttributes(out, naive_kernel<K>);
   });
   return e;
 }

@@ -15,8 +15,8 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
   const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
   const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
   dispatch_pass_kind(pass.kind, [&](auto kind) {
-    SB_LAUNCH_KERNEL("naive_kernel", pass_kind_name(kind), naive_kernel<decltype(kind)::value>, grid, block, 0,
-                     stream, pdl, p, pass.args);
+    SB_LAUNCH_KERNEL("naive_kernel", pass_kind_name(kind), naive_kernel<decltype(kind)::value>, grid, block, 0, stream,
+                     pdl, p, pass.args);
   });
 }
 
@@ -31,10 +31,17 @@ void allow_shared_bytes(size_t) {}
 
 }  // namespace
 
-template <>
-const KernelSet& naive_kernels<kKernelMath>() {
-  static const KernelSet set{"naive", "one thread per node, neighbours read from global memory", kKernelMath, 8, 8,
-                             launch, nullptr, attributes, shared_bytes, allow_shared_bytes};
+template <> const KernelSet& naive_kernels<kKernelMath>() {
+  static const KernelSet set{"naive",
+                             "one thread per node, neighbours read from global memory",
+                             kKernelMath,
+                             8,
+                             8,
+                             launch,
+                             nullptr,
+                             attributes,
+                             shared_bytes,
+                             allow_shared_bytes};
   return set;
 }
 

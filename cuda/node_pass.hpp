@@ -90,7 +90,7 @@ struct PassArgs {
   F4* acc_v;
   F4* out_pos;
   F4* out_vel;
-  int stage;  // RK4: 1..4
+  int stage;                          // RK4: 1..4
   const SubstepDrag* drag = nullptr;  // the substep's drag (nullptr: the ModelParams' own)
 };
 
@@ -109,33 +109,31 @@ struct GlobalSource {
 // The single-pass approximations evaluate a node's forces at several states of its own against
 // neighbours held at the start of the step; every other pass evaluates them once, at the stage state
 // every node reads, so a spring's force there is the same seen from either end.
-template <PassKind K>
-constexpr bool kEvaluatesForcesOnce = K != PassKind::MidpointFrozen && K != PassKind::Rk4Frozen;
+template <PassKind K> constexpr bool kEvaluatesForcesOnce = K != PassKind::MidpointFrozen&& K != PassKind::Rk4Frozen;
 // A Source that also holds the pass's spring forces (cuda_smem's pair tile) says so.
-template <class S, class = void>
-struct holds_spring_forces : std::false_type {};
+template <class S, class = void> struct holds_spring_forces : std::false_type {};
 template <class S>
-struct holds_spring_forces<S, std::void_t<decltype(S::kHoldsSpringForces)>> : std::bool_constant<S::kHoldsSpringForces> {};
+struct holds_spring_forces<S, std::void_t<decltype(S::kHoldsSpringForces)>>
+    : std::bool_constant<S::kHoldsSpringForces> {};
 // A Source that holds the node's whole force sum (cuda_march's registers, cuda/march.hpp) says so.
-template <class S, class = void>
-struct holds_force_sum : std::false_type {};
+template <class S, class = void> struct holds_force_sum : std::false_type {};
 template <class S>
 struct holds_force_sum<S, std::void_t<decltype(S::kHoldsForceSum)>> : std::bool_constant<S::kHoldsForceSum> {};
 
 // The velocity a node's springs see: its velocity, or for Verlet the estimate from x_prev (which the
 // velocity slot holds), as verlet_node uses for the node itself.
-template <PassKind K>
-SB_HD vec3<float> spring_velocity(const ModelParams<float>& p, F4 pos, F4 vel) {
-  if constexpr (K == PassKind::Verlet) return verlet_velocity(p, xyz(pos), xyz(vel));
-  else return xyz(vel);
+template <PassKind K> SB_HD vec3<float> spring_velocity(const ModelParams<float>& p, F4 pos, F4 vel) {
+  if constexpr (K == PassKind::Verlet)
+    return verlet_velocity(p, xyz(pos), xyz(vel));
+  else
+    return xyz(vel);
 }
 
 // What a pass's node function reads its neighbours through (node_acceleration's `fetch`): the
 // Source's precomputed force sum or spring forces where it has them and the pass evaluates forces once;
 // otherwise the neighbours' stage state (for Verlet, the position and the velocity estimate from
 // x_prev, which the velocity slot holds).
-template <PassKind K, class Source>
-SB_HD auto neighbour_fetch(const ModelParams<float>& p, const Source& src) {
+template <PassKind K, class Source> SB_HD auto neighbour_fetch(const ModelParams<float>& p, const Source& src) {
   if constexpr (holds_force_sum<Source>::value) {
     static_assert(kEvaluatesForcesOnce<K>, "a force sum is one evaluation of the node's forces");
     return src.force();
@@ -167,15 +165,20 @@ SB_HD void node_pass(int ix, int iy, int i, const ModelParams<float>& p, const P
     store4(a.out_pos + i, with_w(x1, sp.w));
     store4(a.out_vel + i, with_w(xp1, sp.w));
   } else {
-    if constexpr (K == PassKind::ExplicitEuler || K == PassKind::SemiImplicitEuler ||
-                  K == PassKind::MidpointFrozen || K == PassKind::Rk4Frozen || K == PassKind::MidpointStage1) {
+    if constexpr (K == PassKind::ExplicitEuler || K == PassKind::SemiImplicitEuler || K == PassKind::MidpointFrozen ||
+                  K == PassKind::Rk4Frozen || K == PassKind::MidpointStage1) {
       NodeState<float> s{xyz(sp), xyz(sv), sp.w};
       vec3<float> x1, v1;
-      if constexpr (K == PassKind::ExplicitEuler) explicit_euler_node(ix, iy, p, s, fetch, x1, v1);
-      else if constexpr (K == PassKind::SemiImplicitEuler) semi_implicit_euler_node(ix, iy, p, s, fetch, x1, v1);
-      else if constexpr (K == PassKind::MidpointFrozen) midpoint_frozen_node(ix, iy, p, s, fetch, x1, v1);
-      else if constexpr (K == PassKind::Rk4Frozen) rk4_frozen_node(ix, iy, p, s, fetch, x1, v1);
-      else midpoint_stage1_node(ix, iy, p, s, fetch, x1, v1);  // writes the midpoint state
+      if constexpr (K == PassKind::ExplicitEuler)
+        explicit_euler_node(ix, iy, p, s, fetch, x1, v1);
+      else if constexpr (K == PassKind::SemiImplicitEuler)
+        semi_implicit_euler_node(ix, iy, p, s, fetch, x1, v1);
+      else if constexpr (K == PassKind::MidpointFrozen)
+        midpoint_frozen_node(ix, iy, p, s, fetch, x1, v1);
+      else if constexpr (K == PassKind::Rk4Frozen)
+        rk4_frozen_node(ix, iy, p, s, fetch, x1, v1);
+      else
+        midpoint_stage1_node(ix, iy, p, s, fetch, x1, v1);  // writes the midpoint state
       store4(a.out_pos + i, with_w(x1, sp.w));
       store4(a.out_vel + i, with_w(v1, 0.0f));
     } else if constexpr (K == PassKind::MidpointStage2) {
@@ -213,8 +216,7 @@ SB_HD void node_pass(int ix, int iy, int i, const ModelParams<float>& p, const P
 
 // cuda_naive's whole thread: one node, neighbours from global memory. Threads past the grid's
 // edge (blocks that do not divide n) do nothing.
-template <PassKind K>
-SB_HD void naive_thread(int ix, int iy, const ModelParams<float>& p, const PassArgs& a) {
+template <PassKind K> SB_HD void naive_thread(int ix, int iy, const ModelParams<float>& p, const PassArgs& a) {
   if (ix >= p.n || iy >= p.n) return;
   node_pass<K>(ix, iy, iy * p.n + ix, p, a, GlobalSource{a.src_pos, a.src_vel, p.n});
 }

@@ -25,8 +25,7 @@ namespace gpu {
 #if defined(__CUDACC__)
 #pragma nv_exec_check_disable
 #endif
-template <class F>
-SB_HD void dispatch_pass_kind(PassKind kind, F&& f) {
+template <class F> SB_HD void dispatch_pass_kind(PassKind kind, F&& f) {
   using K = PassKind;
   switch (kind) {
     case K::ExplicitEuler: f(std::integral_constant<K, K::ExplicitEuler>{}); return;
@@ -48,7 +47,10 @@ inline int integrator_pass_kinds(Integrator integrator, PassKind (&out)[2]) {
     case Integrator::MidpointFrozen: out[0] = PassKind::MidpointFrozen; return 1;
     case Integrator::Rk4Frozen: out[0] = PassKind::Rk4Frozen; return 1;
     case Integrator::Verlet: out[0] = PassKind::Verlet; return 1;
-    case Integrator::Midpoint: out[0] = PassKind::MidpointStage1; out[1] = PassKind::MidpointStage2; return 2;
+    case Integrator::Midpoint:
+      out[0] = PassKind::MidpointStage1;
+      out[1] = PassKind::MidpointStage2;
+      return 2;
     case Integrator::Rk4: out[0] = PassKind::Rk4Stage; return 1;
   }
   return 0;
@@ -163,7 +165,7 @@ SB_HD void end_substep(StateBuffers& b) {
 // The passes of one substep, in order, into `out`; returns how many (1, 2 or 4). Each pass reads
 // the substep's drag from `drag`.
 SB_HD int substep_passes(Integrator integrator, const StateBuffers& b, Pass (&out)[4],
-                          const SubstepDrag* drag = nullptr) {
+                         const SubstepDrag* drag = nullptr) {
   const int count = substep_passes_without_drag(integrator, b, out);
   for (int k = 0; k < count; ++k) out[k].args.drag = drag;
   return count;

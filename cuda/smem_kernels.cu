@@ -12,8 +12,7 @@ namespace sb {
 namespace gpu {
 namespace {
 
-template <PassKind K>
-__global__ void smem_kernel(ModelParams<float> params, PassArgs a) {
+template <PassKind K> __global__ void smem_kernel(ModelParams<float> params, PassArgs a) {
   begin_dependent_pass();
   const ModelParams<float> p = with_drag(params, a.drag);
   extern __shared__ float4 smem_tile[];  // tile_bytes(bw, bh): positions, velocities, spring planes
@@ -37,8 +36,8 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
   const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
   const size_t smem = static_cast<size_t>(tile_bytes(bw, bh));
   dispatch_pass_kind(pass.kind, [&](auto kind) {
-    SB_LAUNCH_KERNEL("smem_kernel", pass_kind_name(kind), smem_kernel<decltype(kind)::value>, grid, block, smem,
-                     stream, pdl, p, pass.args);
+    SB_LAUNCH_KERNEL("smem_kernel", pass_kind_name(kind), smem_kernel<decltype(kind)::value>, grid, block, smem, stream,
+                     pdl, p, pass.args);
   });
 }
 
@@ -58,12 +57,18 @@ void allow_shared_bytes(size_t bytes) {
 
 }  // namespace
 
-template <>
-const KernelSet& smem_kernels<kKernelMath>() {
+template <> const KernelSet& smem_kernels<kKernelMath>() {
   static const KernelSet set{"smem",
                              "2-D blocks stage their tile of positions and velocities plus a 2-node halo in shared "
                              "memory, compute each spring once there (F_ji = -F_ij), then every node from it",
-                             kKernelMath, 8, 8, launch, nullptr, attributes, shared_bytes, allow_shared_bytes};
+                             kKernelMath,
+                             8,
+                             8,
+                             launch,
+                             nullptr,
+                             attributes,
+                             shared_bytes,
+                             allow_shared_bytes};
   return set;
 }
 

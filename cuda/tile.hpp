@@ -76,8 +76,7 @@ SB_HD unsigned long long tile_bytes(int bw, int bh) {
 
 // Which cells thread (tx, ty) of block (bx, by) loads: calls copy(cell, node) for each in-grid
 // cell it owns, cell being the tile index and node the grid index iy * n + ix.
-template <class Copy>
-SB_HD void stage_tile(int bx, int by, int tx, int ty, int bw, int bh, int n, Copy&& copy) {
+template <class Copy> SB_HD void stage_tile(int bx, int by, int tx, int ty, int bw, int bh, int n, Copy&& copy) {
   const TileGeometry g = tile_geometry(bx, by, bw, bh);
   const int threads = bw * bh;
   const int cells = g.cells();
@@ -158,8 +157,7 @@ SB_HD void smem_stage_thread(int bx, int by, int tx, int ty, int bw, int bh, int
 // them (Verlet: the velocity estimate from x_prev), so the force has the bits node_acceleration
 // would compute at the spring's origin.
 template <PassKind K>
-SB_HD void smem_springs_thread(int bx, int by, int tx, int ty, int bw, int bh, const ModelParams<float>& p,
-                               F4* tile) {
+SB_HD void smem_springs_thread(int bx, int by, int tx, int ty, int bw, int bh, const ModelParams<float>& p, F4* tile) {
   const TileGeometry g = tile_geometry(bx, by, bw, bh);
   const SpringBox box = spring_box(bx, by, bw, bh);
   const TileSource src{tile, tile + g.cells(), g};

@@ -24,10 +24,10 @@ inline std::string gl_unavailable() {
   sb::Availability a = sb::GlContext::probe("auto");
   return a.available ? "" : a.reason;
 }
-#define SKIP_WITHOUT_GL()                                               \
-  do {                                                                  \
-    std::string why_ = ::sbtest::gl_unavailable();                      \
-    if (!why_.empty()) GTEST_SKIP() << "no GL here: " << why_;          \
+#define SKIP_WITHOUT_GL()                                      \
+  do {                                                         \
+    std::string why_ = ::sbtest::gl_unavailable();             \
+    if (!why_.empty()) GTEST_SKIP() << "no GL here: " << why_; \
   } while (0)
 #endif
 

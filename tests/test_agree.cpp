@@ -21,7 +21,8 @@ using sbtest::run_command;
 
 TEST(Agree, CpuBackendsStayWithinTheirBoundsAndCpuOmpEqualsCpuNaive) {
   std::string out = sbtest::temp_dir() + "/agree.h5";
-  auto r = run_command(sbtest::springbench() + " agree --backend cpu_naive,cpu_omp,cpu_f64 --grid 16 --frames 40 --out " + out);
+  auto r = run_command(sbtest::springbench() +
+                       " agree --backend cpu_naive,cpu_omp,cpu_f64 --grid 16 --frames 40 --out " + out);
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("agreement: every backend within its bound"), std::string::npos);
   for (const char* in : {"explicit_euler", "semi_implicit_euler", "midpoint", "rk4", "verlet"})
@@ -34,7 +35,7 @@ TEST(Agree, CpuBackendsStayWithinTheirBoundsAndCpuOmpEqualsCpuNaive) {
     ASSERT_EQ(vs_naive.size(), 40u);
     for (double d : vs_naive) EXPECT_EQ(d, 0.0);  // bit for bit
     std::vector<double> dev = omp.read_doubles("max_deviation"), bound = omp.read_doubles("bound");
-    EXPECT_GT(dev.back(), 0.0);  // float32 does differ from float64 ...
+    EXPECT_GT(dev.back(), 0.0);                                           // float32 does differ from float64 ...
     for (size_t k = 0; k < dev.size(); ++k) EXPECT_LE(dev[k], bound[k]);  // ... within the bound
     // The float64 backend is the reference's own arithmetic: no deviation at all.
     for (double d : f.open_group(std::string("agree/cpu_f64/") + in + "/16").read_doubles("max_deviation"))
@@ -56,8 +57,11 @@ TEST(Agree, AKilledCheckLeavesEveryFinishedComparisonReadable) {
   std::string dir = sbtest::temp_dir();
   std::string out = dir + "/agree.h5", log = dir + "/log";
   // The 8^2 comparison takes a moment, the 160^2 one minutes: kill it during the second.
-  pid_t pid = sbtest::start_in_background(sbtest::springbench() + " agree --backend cpu_naive --integrator rk4 "
-                                          "--grid 8,160 --frames 20 --long-frames 8000 --out " + out, log);
+  pid_t pid = sbtest::start_in_background(sbtest::springbench() +
+                                              " agree --backend cpu_naive --integrator rk4 "
+                                              "--grid 8,160 --frames 20 --long-frames 8000 --out " +
+                                              out,
+                                          log);
   ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: long horizon")) << sbtest::read_file(log);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   sbtest::stop_process(pid, SIGKILL);  // no chance to clean up
@@ -93,7 +97,8 @@ TEST(Agree, AReferenceThatDivergesFailsTheCheckAndSaysSo) {
     SCOPED_TRACE("dt " + c.dt);
     std::string text = stiff;
     text.replace(text.find("\"dt\": 0.0166667"), 15, "\"dt\": " + c.dt);
-    std::string scenario = dir + "/stiff_" + std::to_string(c.frame) + ".json", out = dir + "/a" + std::to_string(c.frame) + ".h5";
+    std::string scenario = dir + "/stiff_" + std::to_string(c.frame) + ".json",
+                out = dir + "/a" + std::to_string(c.frame) + ".h5";
     std::ofstream(scenario) << text;
     auto r = run_command(sbtest::springbench() + " agree --scenario " + scenario +
                          " --backend cpu_naive --integrator rk4 --grid 8 --frames 20 --out " + out);

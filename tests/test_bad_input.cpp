@@ -29,10 +29,14 @@ FolderState folder_state(const std::string& dir) {
   FolderState state;
   for (const auto& e : fs::recursive_directory_iterator(dir)) {
     std::string rel = fs::relative(e.path(), dir).string();
-    if (e.is_fifo()) state[rel] = "fifo";
-    else if (e.is_directory()) state[rel] = "folder";
-    else if (e.is_regular_file()) state[rel] = std::to_string(std::hash<std::string>{}(sbtest::read_file(e.path().string())));
-    else state[rel] = "other";
+    if (e.is_fifo())
+      state[rel] = "fifo";
+    else if (e.is_directory())
+      state[rel] = "folder";
+    else if (e.is_regular_file())
+      state[rel] = std::to_string(std::hash<std::string>{}(sbtest::read_file(e.path().string())));
+    else
+      state[rel] = "other";
   }
   return state;
 }
@@ -41,8 +45,10 @@ FolderState folder_state(const std::string& dir) {
 std::string changes(const FolderState& before, const FolderState& after) {
   std::string out;
   for (const auto& [path, what] : after)
-    if (!before.count(path)) out += " made " + path + ";";
-    else if (before.at(path) != what) out += " changed " + path + ";";
+    if (!before.count(path))
+      out += " made " + path + ";";
+    else if (before.at(path) != what)
+      out += " changed " + path + ";";
   for (const auto& [path, what] : before)
     if (!after.count(path)) out += " removed " + path + ";";
   return out;
@@ -158,7 +164,8 @@ TEST(BadInput, EveryRefusalIsOneLineBelow128AndLeavesEveryFileAsItWas) {
       // A key given twice, a file too large, a folder, a FIFO.
       {run + "--scenario twice.json --out x.h5", 2, "twice.json: springs.shear.ks: given twice"},
       {"plan --backend cpu_naive --scenario twice_top.json", 2, "twice_top.json: mass: given twice"},
-      {run + "--scenario huge.json --out x.h5", 2, "huge.json is 1048577 bytes; scenario files are at most 1048576 bytes"},
+      {run + "--scenario huge.json --out x.h5", 2,
+       "huge.json is 1048577 bytes; scenario files are at most 1048576 bytes"},
       {run + "--scenario folder --out x.h5", 2, "scenario folder is a folder"},
       {run + "--scenario fifo.json --out x.h5", 2, "scenario fifo.json is not a regular file"},
       // --out that is not a new file or a springbench sweep file.
@@ -220,21 +227,24 @@ TEST(Faults, ASnapshotOntoAFullDiskLeavesNoFileAndIsRecordedAsMissing) {
   if (renderer.status != 0) GTEST_SKIP() << "no renderer here: " << renderer.output;
   const std::string dir = sbtest::temp_dir(), snaps = dir + "/snaps", out = dir + "/out.h5";
   fs::create_directory(snaps);
-  const std::string sweep = sbtest::springbench() + " run --render on --backend cpu_naive --integrator rk4 --grid 8 "
-                            "--frames 2 --warmup 0 --quiet --snapshot " + snaps + " --out " + out;
+  const std::string sweep = sbtest::springbench() +
+                            " run --render on --backend cpu_naive --integrator rk4 --grid 8 "
+                            "--frames 2 --warmup 0 --quiet --snapshot " +
+                            snaps + " --out " + out;
   // On a tmpfs filled to its last block; else under a file-size limit that the sweep file keeps
   // under and a 4096 x 4096 picture does not.
-  std::string command = on_tmpfs(snaps, "64k", "dd if=/dev/zero of=" + snaps + "/filler bs=4k 2>/dev/null\n" + sweep +
-                                                   "\necho \"exit=$?\"\nls -A " + snaps);
+  std::string command = on_tmpfs(
+      snaps, "64k",
+      "dd if=/dev/zero of=" + snaps + "/filler bs=4k 2>/dev/null\n" + sweep + "\necho \"exit=$?\"\nls -A " + snaps);
   const bool full_disk = !command.empty();
-  auto r = full_disk ? run_with_timeout(command, 300)
-                     : run_with_timeout(sweep + " --resolution 4096x4096; echo \"exit=$?\"; ls -A " + snaps, 300,
-                                        256 * 1024);
+  auto r = full_disk
+               ? run_with_timeout(command, 300)
+               : run_with_timeout(sweep + " --resolution 4096x4096; echo \"exit=$?\"; ls -A " + snaps, 300, 256 * 1024);
   SCOPED_TRACE(full_disk ? "a full tmpfs" : "RLIMIT_FSIZE");
   EXPECT_NE(r.output.find("exit=1\n"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("springbench: cpu_naive rk4 8^2: no snapshot: cannot write " + snaps +
-                          "/cpu_naive_rk4_8.png: writing: " + (full_disk ? "No space left on device" : "File too large") +
-                          "; the run is kept without one"),
+                          "/cpu_naive_rk4_8.png: writing: " +
+                          (full_disk ? "No space left on device" : "File too large") + "; the run is kept without one"),
             std::string::npos)
       << r.output;
   EXPECT_NE(r.output.find("1 runs written to " + out + "; 1 snapshot could not be written"), std::string::npos)
@@ -265,14 +275,16 @@ TEST(Faults, MergeWithoutRoomRefusesAndLeavesNoFile) {
     EXPECT_EQ(r.status, 2) << r.output;
     EXPECT_EQ(count_lines(r.output), 1) << r.output;
     EXPECT_NE(r.output.find("springbench: error: merge: " + dir + "/m.h5: it would pass the file-size limit"),
-              std::string::npos) << r.output;
+              std::string::npos)
+        << r.output;
     EXPECT_NE(r.output.find("nothing written"), std::string::npos) << r.output;
     EXPECT_EQ(changes(before, folder_state(dir)), "");
   }
   const std::string full = dir + "/full";
   fs::create_directory(full);
-  std::string command = on_tmpfs(full, "300k", sbtest::springbench() + " merge " + full + "/m.h5 " + a + " " + b +
-                                                   "\necho \"exit=$?\"\nls -A " + full);
+  std::string command =
+      on_tmpfs(full, "300k",
+               sbtest::springbench() + " merge " + full + "/m.h5 " + a + " " + b + "\necho \"exit=$?\"\nls -A " + full);
   if (command.empty()) GTEST_SKIP() << "no tmpfs may be mounted here: the full disk is not tested";
   SCOPED_TRACE("a full tmpfs");
   auto r = run_with_timeout(command, 120);
@@ -288,7 +300,8 @@ TEST(Faults, AnInterruptedMergeLeavesNoFile) {
   const std::string dir = sbtest::temp_dir();
   // Two runs of 1024^2 with final states (50 MB): their copy and sync take long enough to be
   // interrupted in the middle.
-  const std::string in = make_sweep(dir + "/big.h5", "--backend cpu_omp --integrator rk4,verlet --grid 1024 --frames 1");
+  const std::string in =
+      make_sweep(dir + "/big.h5", "--backend cpu_omp --integrator rk4,verlet --grid 1024 --frames 1");
   for (int signal : {SIGINT, SIGTERM}) {
     SCOPED_TRACE(signal == SIGINT ? "SIGINT" : "SIGTERM");
     const std::string out = dir + "/m.h5";
@@ -323,10 +336,14 @@ TEST(Faults, ARunWaitingForAReadersLockSaysSoAndGoesOnWhenItIsReleased) {
   // flock -s takes the shared lock an HDF5 reader holds.
   sbtest::Child reader("exec flock -s " + out + " sleep 3");
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  auto r = run_with_timeout(sbtest::springbench() + " run --render off --quiet --backend cpu_naive --integrator verlet "
-                            "--grid 8 --frames 2 --out " + out, 120);
+  auto r = run_with_timeout(sbtest::springbench() +
+                                " run --render off --quiet --backend cpu_naive --integrator verlet "
+                                "--grid 8 --frames 2 --out " +
+                                out,
+                            120);
   EXPECT_EQ(r.status, 0) << r.output;
-  const std::string notice = "springbench: waiting for " + out + ": another process has it open (a reader or another "
+  const std::string notice = "springbench: waiting for " + out +
+                             ": another process has it open (a reader or another "
                              "writer); waiting until it is closed, at most 300 s\n";
   ASSERT_NE(r.output.find(notice), std::string::npos) << r.output;
   EXPECT_EQ(r.output.find(notice, r.output.find(notice) + 1), std::string::npos) << "said more than once";

@@ -146,8 +146,9 @@ TEST(OrderOfAccuracy, MeasuredSlopesMatchEachIntegratorsOrder) {
     double order;
     int base_substeps;
   };
-  for (Expect e : {Expect{Integrator::ExplicitEuler, 1, 8}, Expect{Integrator::SemiImplicitEuler, 1, 8},
-                   Expect{Integrator::Midpoint, 2, 4}, Expect{Integrator::Rk4, 4, 1}, Expect{Integrator::Verlet, 2, 4}}) {
+  for (Expect e :
+       {Expect{Integrator::ExplicitEuler, 1, 8}, Expect{Integrator::SemiImplicitEuler, 1, 8},
+        Expect{Integrator::Midpoint, 2, 4}, Expect{Integrator::Rk4, 4, 1}, Expect{Integrator::Verlet, 2, 4}}) {
     SCOPED_TRACE(name_of(e.in));
     double e1 = error(run(e.in, e.base_substeps));
     double e2 = error(run(e.in, 2 * e.base_substeps));
@@ -247,8 +248,8 @@ TEST(Drag, DraggedNodeFollowsItsKeyframedPathThenIsReleased) {
 
 TEST(OpenMP, CpuOmpEqualsCpuNaiveBitForBitWithAnyThreadCount) {
   Scenario sc = sbtest::builtin("paper");
-  for (Integrator in : {Integrator::ExplicitEuler, Integrator::SemiImplicitEuler, Integrator::Midpoint,
-                        Integrator::Rk4, Integrator::Verlet, Integrator::MidpointFrozen, Integrator::Rk4Frozen}) {
+  for (Integrator in : {Integrator::ExplicitEuler, Integrator::SemiImplicitEuler, Integrator::Midpoint, Integrator::Rk4,
+                        Integrator::Verlet, Integrator::MidpointFrozen, Integrator::Rk4Frozen}) {
     SCOPED_TRACE(name_of(in));
     RunSetup setup(sc, 37, in);  // odd size: rows do not split evenly
     HostState naive = sbtest::run_backend("cpu_naive", setup, 80);

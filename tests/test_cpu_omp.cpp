@@ -28,9 +28,9 @@ using sb::RunSetup;
 using sb::cpu_simd::SimdPath;
 using dvec3 = sb::dvec3;
 
-const Integrator kEvery[] = {Integrator::ExplicitEuler, Integrator::SemiImplicitEuler, Integrator::Midpoint,
-                             Integrator::Rk4,           Integrator::Verlet,            Integrator::MidpointFrozen,
-                             Integrator::Rk4Frozen};
+const Integrator kEvery[] = {
+    Integrator::ExplicitEuler, Integrator::SemiImplicitEuler, Integrator::Midpoint, Integrator::Rk4,
+    Integrator::Verlet,        Integrator::MidpointFrozen,    Integrator::Rk4Frozen};
 
 // A 1 x 1 horizontal cloth at y = 0 with a sphere bulging up through its middle and the ground just
 // under it; pinned nodes at two corners and, where the grid has room, in the interior (two of them
@@ -109,9 +109,9 @@ void expect_path_equals_cpu_naive(SimdPath path, bool stream_stores = false) {
       for (int threads : {1, 3}) {
         HostState omp = sbtest::run_backend("cpu_omp", setup, 20, with_path(name, threads, stream_stores));
         auto d = sbtest::compare_states(naive, omp);
-        EXPECT_TRUE(d.identical) << name << (stream_stores ? " streaming" : "") << ", " << threads << " threads: largest difference " << d.max_position
-                                 << " at node " << d.position_node << ", velocity " << d.max_velocity << " at node "
-                                 << d.velocity_node;
+        EXPECT_TRUE(d.identical) << name << (stream_stores ? " streaming" : "") << ", " << threads
+                                 << " threads: largest difference " << d.max_position << " at node " << d.position_node
+                                 << ", velocity " << d.max_velocity << " at node " << d.velocity_node;
       }
     }
 }
@@ -178,7 +178,8 @@ TEST(CpuOmpSimd, StreamingStoresAreRecordedAndRefusedOnTheScalarPath) {
   auto streaming = e->create();
   streaming->init(setup, with_path("auto", 1, true), nullptr);
   EXPECT_EQ(streaming->run_attributes()["cpu_stores"].rfind("streaming:", 0), 0u);
-  auto r = sbtest::run_command(sbtest::springbench() + " run --render off --backend cpu_omp --cpu-stream-stores yes "
+  auto r = sbtest::run_command(sbtest::springbench() +
+                               " run --render off --backend cpu_omp --cpu-stream-stores yes "
                                "--grid 8");
   EXPECT_EQ(r.status, 2);
   EXPECT_EQ(r.output, "springbench: error: --cpu-stream-stores: 'yes' is not on or off\n");
@@ -263,8 +264,10 @@ TEST(CpuOmpSimd, ThreadsArePinnedAndTheCallersMaskIsRestored) {
     b->init(setup, with_path("auto", 2), nullptr);
     b->step(0);
     std::string pinning = b->run_attributes()["cpu_pinning"];
-    if (std::getenv("OMP_PROC_BIND")) EXPECT_EQ(pinning.rfind("bound by OpenMP", 0), 0u) << pinning;
-    else EXPECT_EQ(pinning.rfind("pinned by springbench", 0), 0u) << pinning;
+    if (std::getenv("OMP_PROC_BIND"))
+      EXPECT_EQ(pinning.rfind("bound by OpenMP", 0), 0u) << pinning;
+    else
+      EXPECT_EQ(pinning.rfind("pinned by springbench", 0), 0u) << pinning;
   }
   ASSERT_EQ(sched_getaffinity(0, sizeof after, &after), 0);
   EXPECT_TRUE(CPU_EQUAL(&before, &after));
@@ -276,8 +279,8 @@ sb::h5::File cpu_omp_sweep(const std::string& args) {
   const std::string out = sbtest::temp_dir() + "/sweep.h5";
   auto r = sbtest::run_command(sbtest::springbench() + " run --render off --quiet --backend cpu_omp " + args +
                                " --out " + out);
-  if (r.status != 0) throw std::runtime_error("springbench run " + args + ": exit " + std::to_string(r.status) + ": " +
-                                              r.output);
+  if (r.status != 0)
+    throw std::runtime_error("springbench run " + args + ": exit " + std::to_string(r.status) + ": " + r.output);
   return sb::h5::File::open_read_only(out);
 }
 
@@ -337,7 +340,8 @@ TEST(CpuOmpSimd, TheClockProbesChainsAddEveryLink) {
     if (!sb::cpu_simd::path_supported(path)) continue;
     const std::string name = sb::cpu_simd::path_name(path);
     SCOPED_TRACE(name);
-    sb::h5::File f = cpu_omp_sweep("--threads 2 --cpu-simd " + name + " --integrator explicit_euler --grid 32 --frames 2");
+    sb::h5::File f =
+        cpu_omp_sweep("--threads 2 --cpu-simd " + name + " --integrator explicit_euler --grid 32 --frames 2");
     sb::h5::Location run = f.open_group("runs/cpu_omp/explicit_euler/32");
     const double rate = std::atof(run.string_attribute("cpu_clock_probe_adds_per_ns").c_str());
     const std::string range = run.string_attribute("cpu_clock_probe_range");

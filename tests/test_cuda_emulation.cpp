@@ -159,8 +159,8 @@ void check_springs(int n, BlockShape b) {
         EXPECT_EQ(times, 1) << "spring computed " << times << " times";
         if (read.count(key) == 0) ++unread[key.first];
       }
-      const bool interior = b.x >= 2 && b.y >= 2 && bx * b.x >= 2 && by * b.y >= 2 && (bx + 1) * b.x + 2 <= n &&
-                            (by + 1) * b.y + 3 <= n;
+      const bool interior =
+          b.x >= 2 && b.y >= 2 && bx * b.x >= 2 && by * b.y >= 2 && (bx + 1) * b.x + 2 <= n && (by + 1) * b.y + 3 <= n;
       if (!interior) continue;
       for (const auto& [plane, count] : unread) {
         int dx, dy;
@@ -248,8 +248,8 @@ TEST(CudaSchedule, PassesReadAndWriteDistinctBuffersAndMoveTheModelledBytes) {
       for (int k = 0; k < count; ++k) {
         const sb::gpu::PassArgs& a = passes[k].args;
         std::set<const F4*> reads = {a.src_pos, a.src_vel};
-        const bool staged = passes[k].kind == PassKind::MidpointStage2 ||
-                            (passes[k].kind == PassKind::Rk4Stage && a.stage > 1);
+        const bool staged =
+            passes[k].kind == PassKind::MidpointStage2 || (passes[k].kind == PassKind::Rk4Stage && a.stage > 1);
         if (staged) reads.insert({a.base_pos, a.base_vel});
         const bool acc_read = passes[k].kind == PassKind::Rk4Stage && a.stage > 1;
         const bool acc_write = passes[k].kind == PassKind::Rk4Stage && a.stage < 4;
@@ -342,8 +342,8 @@ TEST(CudaEmulation, NaiveKernelMatchesCpuNaiveBitForBit) {
       HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
       check_reference(setup, ref);
       for (BlockShape b : {BlockShape{8, 8}, BlockShape{7, 5}}) {
-        std::string what = std::string("naive ") + sb::integrator_info(in).name + " n " + std::to_string(n) +
-                           " block " + b.text();
+        std::string what =
+            std::string("naive ") + sb::integrator_info(in).name + " n " + std::to_string(n) + " block " + b.text();
         expect_identical(ref, emulate(KernelVariant::Naive, setup, kFrames, b), what);
       }
     }
@@ -357,8 +357,8 @@ TEST(CudaEmulation, SmemKernelMatchesCpuNaiveBitForBitForEveryBlockShape) {
       HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
       check_reference(setup, ref);
       for (const BlockShape& b : sbtest::test_block_shapes()) {
-        std::string what = std::string("smem ") + sb::integrator_info(in).name + " n " + std::to_string(n) +
-                           " block " + b.text();
+        std::string what =
+            std::string("smem ") + sb::integrator_info(in).name + " n " + std::to_string(n) + " block " + b.text();
         expect_identical(ref, emulate(KernelVariant::Smem, setup, kFrames, b), what);
       }
     }
@@ -464,8 +464,8 @@ TEST(CudaEmulation, FusedKernelMatchesCpuNaiveBitForBit) {
     check_reference(setup, ref);
     for (int fuse : fuses)
       for (BlockShape b : {BlockShape{8, 8}, BlockShape{7, 5}}) {
-        std::string what = std::string("fused ") + sb::integrator_info(in).name + " k " + std::to_string(fuse) +
-                           " block " + b.text();
+        std::string what =
+            std::string("fused ") + sb::integrator_info(in).name + " k " + std::to_string(fuse) + " block " + b.text();
         expect_identical(ref, emulate(KernelVariant::Fused, setup, kFrames, b, fuse), what);
       }
   }
@@ -534,7 +534,8 @@ TEST(CudaEmulation, ClusterKernelMatchesCpuNaiveBitForBit) {
     RunSetup setup(sc, 37, in);
     HostState ref = sbtest::run_backend("cpu_naive", setup, 6);
     for (int fuse : {8, 3}) {
-      std::string what = std::string("cluster ") + sb::integrator_info(in).name + " 8 substeps, k " + std::to_string(fuse);
+      std::string what =
+          std::string("cluster ") + sb::integrator_info(in).name + " 8 substeps, k " + std::to_string(fuse);
       expect_identical(ref, emulate(KernelVariant::Cluster, setup, 6, {16, 1024}, fuse), what);
     }
   }
@@ -558,7 +559,8 @@ TEST(CudaEmulation, AClusterReadFromTheWrongBlockWouldShowUp) {
   std::vector<F4> smem(4 * block_cells);
   std::vector<sb::gpu::StateBuffers> planes;
   for (int r = 0; r < 4; ++r) {
-    planes.push_back(sb::gpu::carve_planes(smem.data() + r * block_cells, l.plane_cells(), Integrator::SemiImplicitEuler));
+    planes.push_back(
+        sb::gpu::carve_planes(smem.data() + r * block_cells, l.plane_cells(), Integrator::SemiImplicitEuler));
     for (int c = 0; c < l.rows_of(r) * 20; ++c) {
       planes[r].pos[c] = pos[l.first_row(r) * 20 + c];
       planes[r].vel[c] = vel[l.first_row(r) * 20 + c];
@@ -637,7 +639,8 @@ TEST(CudaEmulation, AnUnstagedCellWouldShowUp) {
   std::vector<F4> pos, vel;
   sb::gpu::initial_arrays(setup, pos, vel);
   std::vector<F4> out_pos(pos.size()), out_vel(vel.size());
-  sb::gpu::PassArgs a{pos.data(), vel.data(), pos.data(), vel.data(), nullptr, nullptr, out_pos.data(), out_vel.data(), 0};
+  sb::gpu::PassArgs a{pos.data(), vel.data(),     pos.data(),     vel.data(), nullptr,
+                      nullptr,    out_pos.data(), out_vel.data(), 0};
   const sb::ModelParams<float> p = setup.params<float>(0, 0);
   const int bw = 8, bh = 8;
   const float nan = std::nanf("");

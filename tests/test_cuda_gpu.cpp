@@ -162,13 +162,14 @@ TEST(CudaRegistry, ExternalPathIsRefusedUpFrontWithTheReason) {
       EXPECT_NE(why.find("Vulkan"), std::string::npos) << why;
     }
   }
-  auto r = sbtest::run_command(sbtest::springbench() + " run --quiet --backend cuda_naive --render-path external "
-                               "--grid 16 --frames 2 --out " + sbtest::temp_dir() + "/never.h5");
+  auto r = sbtest::run_command(sbtest::springbench() +
+                               " run --quiet --backend cuda_naive --render-path external "
+                               "--grid 16 --frames 2 --out " +
+                               sbtest::temp_dir() + "/never.h5");
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
 }
 #endif
-
 
 // ---------------------------------------------------------------------------------------------
 // On a GPU.
@@ -193,13 +194,13 @@ AgreementBound agreement_bound(const HostState& naive, const HostState& f64) {
   return {4 * d.max_position + 64 * FLT_EPSILON * xmax, 4 * d.max_velocity + 64 * FLT_EPSILON * vmax};
 }
 
-void expect_agreement(const HostState& naive, const AgreementBound& bound, const HostState& gpu, const std::string& what,
-                      bool exact = true) {
+void expect_agreement(const HostState& naive, const AgreementBound& bound, const HostState& gpu,
+                      const std::string& what, bool exact = true) {
   sbtest::StateDiff d = sbtest::compare_states(naive, gpu);
-  EXPECT_LE(d.max_position, bound.position) << what << ": position differs by " << d.max_position << " at node "
-                                            << d.position_node;
-  EXPECT_LE(d.max_velocity, bound.velocity) << what << ": velocity differs by " << d.max_velocity << " at node "
-                                            << d.velocity_node;
+  EXPECT_LE(d.max_position, bound.position)
+      << what << ": position differs by " << d.max_position << " at node " << d.position_node;
+  EXPECT_LE(d.max_velocity, bound.velocity)
+      << what << ": velocity differs by " << d.max_velocity << " at node " << d.velocity_node;
   if (exact) {
     EXPECT_TRUE(d.identical) << what << ": exact kernels, so expected bit for bit equal to cpu_naive; differs by "
                              << d.max_position << " (position, node " << d.position_node << "), " << d.max_velocity
@@ -257,7 +258,8 @@ TEST(CudaGpu, GraphAndLaunchedFramesAreIdentical) {
       RunSetup setup(sc, 37, in);
       HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
       for (const char* name : kCudaBackends) {
-        std::string what = std::string(name) + " " + sb::integrator_info(in).name + " substeps " + std::to_string(substeps);
+        std::string what =
+            std::string(name) + " " + sb::integrator_info(in).name + " substeps " + std::to_string(substeps);
         HostState graph = sbtest::run_backend(name, setup, kFrames);
         HostState plain = sbtest::run_backend(name, setup, kFrames, launched);
         EXPECT_TRUE(sbtest::compare_states(graph, plain).identical) << what;
@@ -337,8 +339,8 @@ TEST(CudaGpu, SmemAgreesForBlockShapesThatDoNotDivideTheGrid) {
       HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
       AgreementBound bound = agreement_bound(naive, sbtest::run_backend("cpu_f64", setup, kFrames));
       for (const BlockShape& b : shapes) {
-        std::string what = std::string("cuda_smem ") + sb::integrator_info(in).name + " " + std::to_string(n) +
-                           "^2 block " + b.text();
+        std::string what =
+            std::string("cuda_smem ") + sb::integrator_info(in).name + " " + std::to_string(n) + "^2 block " + b.text();
         expect_agreement(naive, bound, sbtest::run_backend("cuda_smem", setup, kFrames, with_block(b)), what);
       }
       // cuda_naive takes the block shape too.
@@ -452,7 +454,8 @@ TEST(CudaGpu, ClusterAgreesWithCpuNaiveBitForBit) {
       RunSetup setup(sc, n, in);
       HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
       AgreementBound bound = agreement_bound(naive, sbtest::run_backend("cpu_f64", setup, kFrames));
-      const std::string what = std::string("cuda_cluster ") + sb::integrator_info(in).name + " " + std::to_string(n) + "^2";
+      const std::string what =
+          std::string("cuda_cluster ") + sb::integrator_info(in).name + " " + std::to_string(n) + "^2";
       expect_agreement(naive, bound, sbtest::run_backend("cuda_cluster", setup, kFrames), what);
       if (n != 37) continue;
       expect_agreement(naive, bound, sbtest::run_backend("cuda_cluster", setup, kFrames, launched), what + " +nograph");
@@ -512,8 +515,8 @@ TEST(CudaGpu, MarchAndLanesRefuseABlockOfAWidthTheyCannotRun) {
     BlockShape block;
     const char* rule;
   };
-  for (const Case& c : {Case{"cuda_march", {16, 4}, "32 threads wide"},
-                        Case{"cuda_lanes", {24, 4}, "a multiple of 16 threads wide"}}) {
+  for (const Case& c :
+       {Case{"cuda_march", {16, 4}, "32 threads wide"}, Case{"cuda_lanes", {24, 4}, "a multiple of 16 threads wide"}}) {
     RunSetup setup(sbtest::everything_scenario(), 20, Integrator::ExplicitEuler);
     std::unique_ptr<sb::Backend> be = sb::find_backend(c.backend)->create();
     try {
@@ -711,9 +714,10 @@ TEST(CudaGpu, CudaRendererDrawsWhatTheEmulationAndTheComputeRendererDraw) {
       const size_t differ_emulated = sbtest::differing_pixels(image, emulated);
       const size_t differ_compute = sbtest::differing_pixels(image, compute);
       const size_t pixels = image.size() / 3;
-      std::printf("[ images   ] %s %d^2 --renderer cuda: %zu pixels drawn; %zu differ from the host emulation, %zu "
-                  "from the compute renderer\n",
-                  name, n, drawn, differ_emulated, differ_compute);
+      std::printf(
+          "[ images   ] %s %d^2 --renderer cuda: %zu pixels drawn; %zu differ from the host emulation, %zu "
+          "from the compute renderer\n",
+          name, n, drawn, differ_emulated, differ_compute);
       EXPECT_GT(drawn, std::min(size_t(n) * n, pixels / 8) / 2);
       EXPECT_LE(differ_emulated, pixels / 1000);
       EXPECT_LE(differ_compute, pixels / 1000);
@@ -725,8 +729,10 @@ TEST(CudaGpu, SweepThroughTheDriverRecordsBandwidth) {
   SKIP_WITHOUT_BACKEND("cuda_smem");
   const std::string out = sbtest::temp_dir() + "/cuda.h5";
   auto r = sbtest::run_command(sbtest::springbench() +
-                               " run --backend cuda_naive,cuda_smem,cuda_fused,cuda_march,cuda_lanes --integrator all --grid 37,64 --frames 4 --warmup 1 "
-                               "--render off --quiet --out " + out);
+                               " run --backend cuda_naive,cuda_smem,cuda_fused,cuda_march,cuda_lanes --integrator all "
+                               "--grid 37,64 --frames 4 --warmup 1 "
+                               "--render off --quiet --out " +
+                               out);
   ASSERT_EQ(r.status, 0) << r.output;
   sb::h5::File f = sb::h5::File::open_read_only(out);
   for (const char* name : kCudaBackends)

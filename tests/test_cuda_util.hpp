@@ -28,7 +28,8 @@ inline sb::Scenario everything_scenario() {
              "keyframes": [{"frame": 0, "offset": [0, 0, 0]}, {"frame": 6, "offset": [0, -0.2, 0.05]}]},
     "ground": {"enabled": true, "height": 0.9},
     "sphere": {"enabled": true, "centre": [0.1, 0.75, 0.2], "radius": 0.3}
-  })", "test:cuda_everything");
+  })",
+                            "test:cuda_everything");
 }
 
 inline const std::vector<sb::Integrator>& all_integrator_ids() {

@@ -77,8 +77,12 @@ Check check_state(const RunSetup& setup, const HostState& now, const HostState& 
   HostState downloaded, before_downloaded;
   sb::gpu::arrays_to_host(setup, c.pos.data(), vel.data(), downloaded);
   sb::gpu::arrays_to_host(setup, before.data(), unused.data(), before_downloaded);
-  sb::gpu::DiagnosticsArgs args{c.pos.data(), vel.data(), before.data(), setup.base_params(),
-                                setup.integrator() == Integrator::Verlet, setup.layout_centre(),
+  sb::gpu::DiagnosticsArgs args{c.pos.data(),
+                                vel.data(),
+                                before.data(),
+                                setup.base_params(),
+                                setup.integrator() == Integrator::Verlet,
+                                setup.layout_centre(),
                                 setup.divergence_distance()};
   c.device = sb::gpu::to_state_diagnostics(sb::gpu::diagnose_on_host(args, static_cast<long long>(now.nodes())));
   c.host = sb::host_diagnostics(setup, downloaded, before_downloaded);
@@ -136,8 +140,8 @@ TEST(DeviceDiagnostics, NamesTheLowestUnboundedNodeAsTheHostDoes) {
   HostState s = setup.initial_state();
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const size_t far = 300000, first = 262200, late = 7;
-  s.x[far].y = 1e30;           // beyond the divergence distance
-  s.v[first].x = nan;          // a non-finite velocity
+  s.x[far].y = 1e30;   // beyond the divergence distance
+  s.v[first].x = nan;  // a non-finite velocity
   Check c = check_state(setup, s, setup.initial_state());
   EXPECT_EQ(c.device.unbounded_node, static_cast<long long>(first));
   EXPECT_EQ(c.host.unbounded_node, static_cast<long long>(first));
@@ -198,7 +202,8 @@ TEST(DeviceDiagnostics, GpuBackendsAgreeWithTheHost) {
       continue;
     }
     ++ran;
-    for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Verlet, Integrator::Rk4}) check_backend(name, sc, 37, in, 6);
+    for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Verlet, Integrator::Rk4})
+      check_backend(name, sc, 37, in, 6);
     // More nodes than the reduction has threads: each thread takes several.
     check_backend(name, sc, 520, Integrator::SemiImplicitEuler, 2);
   }
@@ -247,7 +252,8 @@ TEST(DeviceDiagnostics, TheRunRecordSaysWhereTheyRanAndWhatTheyCost) {
   const std::string backends = gl ? "cpu_naive,gl_compute" : "cpu_naive";
   const auto r = sbtest::run_command(sbtest::springbench() + " run --backend " + backends +
                                      " --integrator semi_implicit_euler --grid 16 --frames 4 --warmup 1 --render off"
-                                     " --quiet --out " + out);
+                                     " --quiet --out " +
+                                     out);
   ASSERT_EQ(r.status, 0) << r.output;
   sb::h5::File f = sb::h5::File::open_read_only(out);
   sb::h5::Location cpu = f.open_group("runs/cpu_naive/semi_implicit_euler/16");

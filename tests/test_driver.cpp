@@ -156,10 +156,12 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
       {"unknown option", "--frame 10 --out " + out, "unknown option --frame"},
       {"missing scenario", "--scenario " + dir + "/nope.json --out " + out, "no built-in scenario of that name"},
       {"invalid JSON", "--scenario " + scenario_file("a.json", "{\"name\": ") + " --out " + out, "not valid JSON"},
-      {"wrong type", "--scenario " + scenario_file("b.json", with("\"mass\": 1.0", "\"mass\": \"heavy\"")) + " --out " + out,
+      {"wrong type",
+       "--scenario " + scenario_file("b.json", with("\"mass\": 1.0", "\"mass\": \"heavy\"")) + " --out " + out,
        "mass: must be a number"},
       {"negative stiffness",
-       "--scenario " + scenario_file("c.json", with("\"shear\": {\"ks\": 50", "\"shear\": {\"ks\": -5")) + " --out " + out,
+       "--scenario " + scenario_file("c.json", with("\"shear\": {\"ks\": 50", "\"shear\": {\"ks\": -5")) + " --out " +
+           out,
        "springs.shear.ks: must be > 0"},
       {"misspelt field", "--scenario " + scenario_file("d.json", with("\"damping\"", "\"dampng\"")) + " --out " + out,
        "dampng: unknown field"},
@@ -183,7 +185,8 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
       {"bad cuda-pdl switch", "--cuda-pdl yes --out " + out, "--cuda-pdl: 'yes' is not on or off"},
       {"bad cuda-graph switch", "--cuda-graph 1 --out " + out, "--cuda-graph: '1' is not on or off"},
       {"bad render switch", "--render yes --out " + out, "--render: 'yes' is not on or off"},
-      {"bad cpu schedule", "--cpu-schedule auto --out " + out, "--cpu-schedule: 'auto' is not guided, dynamic or static"},
+      {"bad cpu schedule", "--cpu-schedule auto --out " + out,
+       "--cpu-schedule: 'auto' is not guided, dynamic or static"},
       {"bad render path", "--render-path shared --out " + out,
        "--render-path: 'shared' is not interop, external or readback"},
       // A repeated name or size would run twice and fail the second time ("already holds"), after
@@ -203,18 +206,22 @@ TEST(Driver, BadInputGivesOneLineAndExitTwoAndWritesNothing) {
       // runs (the 128^2 run would fit; 16^2 does not).
       {"pinned node outside the grid",
        "--scenario " +
-           scenario_file("h.json", with("{\"pattern\": \"top_corners\"}", "{\"pattern\": \"nodes\", \"nodes\": [[0, 0], [100, 100]]}")) +
+           scenario_file("h.json", with("{\"pattern\": \"top_corners\"}",
+                                        "{\"pattern\": \"nodes\", \"nodes\": [[0, 0], [100, 100]]}")) +
            " --backend cpu_naive --grid 128,16 --out " + out,
        "pinned.nodes[1]: [100, 100] is outside the 16 x 16 grid (indices 0..15, or -16..-1"},
       {"pinned node outside, counted from the far end",
        "--scenario " +
-           scenario_file("i.json", with("{\"pattern\": \"top_corners\"}", "{\"pattern\": \"nodes\", \"nodes\": [[-17, 0]]}")) +
+           scenario_file("i.json",
+                         with("{\"pattern\": \"top_corners\"}", "{\"pattern\": \"nodes\", \"nodes\": [[-17, 0]]}")) +
            " --backend cpu_naive --out " + out,
        "pinned.nodes[0]: [-17, 0] is outside the 16 x 16 grid"},
       {"drag node outside the grid",
        "--scenario " +
-           scenario_file("j.json", with("\"pinned\"", "\"drag\": {\"node\": [3, 40], \"keyframes\": [{\"frame\": 0, "
-                                                   "\"offset\": [0, 0, 0]}, {\"frame\": 5, \"offset\": [0, -1, 0]}]}, \"pinned\"")) +
+           scenario_file("j.json",
+                         with("\"pinned\"",
+                              "\"drag\": {\"node\": [3, 40], \"keyframes\": [{\"frame\": 0, "
+                              "\"offset\": [0, 0, 0]}, {\"frame\": 5, \"offset\": [0, -1, 0]}]}, \"pinned\"")) +
            " --backend cpu_naive --grid 8 --out " + out,
        "drag.node: [3, 40] is outside the 8 x 8 grid"},
       {"zero divergence distance",
@@ -265,8 +272,11 @@ TEST(Driver, TheRecordedCommandLineReadsBackInAShell) {
   std::string line = sb::h5::File::open_read_only(out).string_attribute("command_line");
   // Pasted back into a shell, every word comes back as it was.
   auto words = run_command("printf '<%s>' " + line);
-  EXPECT_EQ(words.output, "<" + sbtest::springbench() + "><run><--render><off><--quiet><--backend><cpu_naive>"
-                          "<--integrator><rk4><--grid><8><--frames><2><--out><" + out + ">") << line;
+  EXPECT_EQ(words.output, "<" + sbtest::springbench() +
+                              "><run><--render><off><--quiet><--backend><cpu_naive>"
+                              "<--integrator><rk4><--grid><8><--frames><2><--out><" +
+                              out + ">")
+      << line;
 }
 
 // Without --out, the sweep goes to sweep-<UTC time>.h5 in the current folder (results/ is the
@@ -287,7 +297,8 @@ TEST(Driver, TheDefaultOutputIsANewFileInTheCurrentFolder) {
 TEST(Driver, AStoredScenarioRunsAgainWithTheSameDivergenceDistance) {
   std::string dir = sbtest::temp_dir();
   std::string first = dir + "/first.h5", again = dir + "/again.h5", scenario = dir + "/stored.json";
-  ASSERT_EQ(run_command(sb_run("--backend cpu_naive --integrator verlet --grid 8 --frames 3 --out " + first)).status, 0);
+  ASSERT_EQ(run_command(sb_run("--backend cpu_naive --integrator verlet --grid 8 --frames 3 --out " + first)).status,
+            0);
   double distance;
   {
     sb::h5::File f = sb::h5::File::open_read_only(first);
@@ -296,7 +307,8 @@ TEST(Driver, AStoredScenarioRunsAgainWithTheSameDivergenceDistance) {
     EXPECT_GT(distance, 0);
     std::ofstream(scenario) << g.string_attribute("scenario");
   }
-  auto r = run_command(sb_run("--scenario " + scenario + " --backend cpu_naive --integrator verlet --grid 8 --out " + again));
+  auto r = run_command(
+      sb_run("--scenario " + scenario + " --backend cpu_naive --integrator verlet --grid 8 --out " + again));
   ASSERT_EQ(r.status, 0) << r.output;
   sb::h5::File f = sb::h5::File::open_read_only(again);
   EXPECT_EQ(f.open_group("runs/cpu_naive/verlet/8").double_attribute("divergence_distance"), distance);
@@ -321,8 +333,10 @@ TEST(Driver, DivergedRunIsReportedWithItsFrameAndHasNoTiming) {
   text.replace(text.find("\"dt\": 0.0166667"), 15, "\"dt\": 0.2");
   std::ofstream(scenario) << text;
   std::string out = dir + "/d.h5";
-  auto r = run_command(sb_run("--scenario " + scenario + " --backend cpu_naive --integrator explicit_euler --grid 8 "
-                              "--frames 400 --out " + out));
+  auto r = run_command(sb_run("--scenario " + scenario +
+                              " --backend cpu_naive --integrator explicit_euler --grid 8 "
+                              "--frames 400 --out " +
+                              out));
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("diverged at frame"), std::string::npos) << r.output;
   sb::h5::File f = sb::h5::File::open_read_only(out);
@@ -340,8 +354,11 @@ TEST(Driver, InterruptedSweepKeepsEveryFinishedRunAndNoHalfWrittenOne) {
   std::string dir = sbtest::temp_dir();
   std::string out = dir + "/i.h5", log = dir + "/log";
   // 3000 frames: the 8^2 run takes a fraction of a second, the 400^2 one minutes.
-  pid_t pid = sbtest::start_in_background(sbtest::springbench() + " run --render off --backend cpu_naive --integrator "
-                                          "rk4,verlet,midpoint --grid 8,400 --frames 3000 --out " + out, log);
+  pid_t pid = sbtest::start_in_background(sbtest::springbench() +
+                                              " run --render off --backend cpu_naive --integrator "
+                                              "rk4,verlet,midpoint --grid 8,400 --frames 3000 --out " +
+                                              out,
+                                          log);
   // Wait for the first (small, quick) run to finish; the next is long.
   ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: ok")) << sbtest::read_file(log);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
@@ -372,8 +389,10 @@ void expect_whole_run(const sb::h5::File& f, const std::string& path, size_t fra
 void expect_readers_open(const std::string& path) {
   auto dump = run_command("h5dump " + path + " > /dev/null");
   EXPECT_EQ(dump.status, 0) << dump.output;
-  auto py = run_command("/usr/bin/python3 -c \"import h5py, sys; f = h5py.File(sys.argv[1], 'r'); "
-                        "f.visititems(lambda name, obj: obj[()] if isinstance(obj, h5py.Dataset) else None)\" " + path);
+  auto py = run_command(
+      "/usr/bin/python3 -c \"import h5py, sys; f = h5py.File(sys.argv[1], 'r'); "
+      "f.visititems(lambda name, obj: obj[()] if isinstance(obj, h5py.Dataset) else None)\" " +
+      path);
   EXPECT_EQ(py.status, 0) << py.output;
 }
 
@@ -382,12 +401,17 @@ TEST(Driver, FileSizeLimitFailsTheRunInProgressAndKeepsEveryFinishedRun) {
   std::string out = dir + "/full.h5";
   // 600 blocks (300 or 600 KiB: dash counts 512-byte blocks, bash 1024): room for the 8^2 and
   // 16^2 runs, not for the 200^2 run's final states (960 KB).
-  auto r = run_command("ulimit -f 600 && " + sb_run("--backend cpu_naive --integrator explicit_euler --grid 8,16,200,24 "
-                                                    "--frames 3 --warmup 1 --out " + out));
+  auto r =
+      run_command("ulimit -f 600 && " + sb_run("--backend cpu_naive --integrator explicit_euler --grid 8,16,200,24 "
+                                               "--frames 3 --warmup 1 --out " +
+                                               out));
   EXPECT_EQ(r.status, 1) << r.output;  // not 128 + SIGXFSZ: the process reports the full file itself
   EXPECT_EQ(count_lines(r.output), 1) << r.output;
   EXPECT_EQ(r.output.rfind("springbench: error: writing cpu_naive explicit_euler 200^2 to " + out +
-                               ": it would pass the file-size limit (ulimit -f: ", 0), 0u) << r.output;
+                               ": it would pass the file-size limit (ulimit -f: ",
+                           0),
+            0u)
+      << r.output;
   EXPECT_NE(r.output.find("the 2 runs finished before it are in the file"), std::string::npos) << r.output;
   sb::h5::File f = sb::h5::File::open_read_only(out);
   expect_whole_run(f, "runs/cpu_naive/explicit_euler/8", 4, 8);
@@ -404,8 +428,11 @@ TEST(Driver, KilledSweepLeavesAFileThatOpensWithEveryFinishedRun) {
   // with the file closed between runs). First during a long run's frames ...
   {
     std::string out = dir + "/k.h5", log = dir + "/k.log";
-    pid_t pid = sbtest::start_in_background(sbtest::springbench() + " run --render off --backend cpu_naive --integrator "
-                                            "rk4,verlet --grid 8,400 --frames 3000 --warmup 0 --out " + out, log);
+    pid_t pid = sbtest::start_in_background(sbtest::springbench() +
+                                                " run --render off --backend cpu_naive --integrator "
+                                                "rk4,verlet --grid 8,400 --frames 3000 --warmup 0 --out " +
+                                                out,
+                                            log);
     ASSERT_TRUE(sbtest::wait_for_text(log, "rk4 8^2: ok")) << sbtest::read_file(log);
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     sbtest::stop_process(pid, SIGKILL);
@@ -418,8 +445,11 @@ TEST(Driver, KilledSweepLeavesAFileThatOpensWithEveryFinishedRun) {
   for (int delay_ms : {150, 300, 450, 600}) {
     SCOPED_TRACE("killed after " + std::to_string(delay_ms) + " ms");
     std::string out = dir + "/w" + std::to_string(delay_ms) + ".h5", log = out + ".log";
-    pid_t pid = sbtest::start_in_background(sbtest::springbench() + " run --render off --backend cpu_omp --integrator "
-                                            "all --grid 96,100,104 --frames 2 --warmup 0 --out " + out, log);
+    pid_t pid = sbtest::start_in_background(sbtest::springbench() +
+                                                " run --render off --backend cpu_omp --integrator "
+                                                "all --grid 96,100,104 --frames 2 --warmup 0 --out " +
+                                                out,
+                                            log);
     std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
     sbtest::stop_process(pid, SIGKILL);
     std::string text = sbtest::read_file(log);
@@ -444,27 +474,33 @@ TEST(Driver, TwoSweepsAppendingToOneFileAtOnceKeepAllTheirRuns) {
   std::string dir = sbtest::temp_dir();
   std::string out = dir + "/shared.h5";
   const std::string grids = "8,9,10,11,12,13";
-  pid_t a = sbtest::start_in_background(sb_run("--backend cpu_naive --integrator all --grid " + grids +
-                                               " --frames 3 --warmup 0 --out " + out), dir + "/a.log");
-  pid_t b = sbtest::start_in_background(sb_run("--backend cpu_omp --integrator all --grid " + grids +
-                                               " --frames 3 --warmup 0 --out " + out), dir + "/b.log");
+  pid_t a = sbtest::start_in_background(
+      sb_run("--backend cpu_naive --integrator all --grid " + grids + " --frames 3 --warmup 0 --out " + out),
+      dir + "/a.log");
+  pid_t b = sbtest::start_in_background(
+      sb_run("--backend cpu_omp --integrator all --grid " + grids + " --frames 3 --warmup 0 --out " + out),
+      dir + "/b.log");
   for (int i = 0; i < 1200 && (kill(a, 0) == 0 || kill(b, 0) == 0); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  EXPECT_NE(sbtest::read_file(dir + "/a.log").find("42 runs written to"), std::string::npos) << sbtest::read_file(dir + "/a.log");
-  EXPECT_NE(sbtest::read_file(dir + "/b.log").find("42 runs written to"), std::string::npos) << sbtest::read_file(dir + "/b.log");
+  EXPECT_NE(sbtest::read_file(dir + "/a.log").find("42 runs written to"), std::string::npos)
+      << sbtest::read_file(dir + "/a.log");
+  EXPECT_NE(sbtest::read_file(dir + "/b.log").find("42 runs written to"), std::string::npos)
+      << sbtest::read_file(dir + "/b.log");
   sb::h5::File f = sb::h5::File::open_read_only(out);
   EXPECT_EQ(f.open_group("sweeps").children().size(), 2u);
   for (const char* backend : {"cpu_naive", "cpu_omp"})
-    for (const auto& integrator : {"explicit_euler", "semi_implicit_euler", "midpoint", "rk4", "verlet",
-                                   "midpoint_frozen", "rk4_frozen"})
+    for (const auto& integrator :
+         {"explicit_euler", "semi_implicit_euler", "midpoint", "rk4", "verlet", "midpoint_frozen", "rk4_frozen"})
       for (int n = 8; n <= 13; ++n)
         expect_whole_run(f, std::string("runs/") + backend + "/" + integrator + "/" + std::to_string(n), 3, n);
 }
 
 TEST(Driver, ConvergedFrameFollowsTheDisplacementRecord) {
   std::string out = sbtest::temp_dir() + "/c.h5";
-  auto r = run_command(sb_run("--scenario drape --backend cpu_omp --integrator semi_implicit_euler --grid 16 "
-                              "--frames 400 --warmup 0 --out " + out));
+  auto r =
+      run_command(sb_run("--scenario drape --backend cpu_omp --integrator semi_implicit_euler --grid 16 "
+                         "--frames 400 --warmup 0 --out " +
+                         out));
   ASSERT_EQ(r.status, 0) << r.output;
   sb::h5::File f = sb::h5::File::open_read_only(out);
   sb::h5::Location g = f.open_group("runs/cpu_omp/semi_implicit_euler/16");

@@ -83,10 +83,10 @@ TEST(GlCompute, EveryWorkGroupSizeGivesTheSameState) {
   sb::HostState f64 = sbtest::run_backend("cpu_f64", setup, 30, serial());
   sbtest::StateDiff ref = sbtest::compare_states(cpu, f64);
   sb::HostState first;
-  const sb::GlWorkgroup shapes[] = {workgroup(256),    workgroup(1),    workgroup(7),     workgroup(64),
-                                     workgroup(100),    workgroup(500),  workgroup(1024),  workgroup(32, 8),
-                                     workgroup(7, 3),   workgroup(1, 1), workgroup(20, 20), workgroup(64, 16),
-                                     workgroup(1, 20),  workgroup(20, 1), workgroup(5, 4)};
+  const sb::GlWorkgroup shapes[] = {workgroup(256),   workgroup(1),     workgroup(7),      workgroup(64),
+                                    workgroup(100),   workgroup(500),   workgroup(1024),   workgroup(32, 8),
+                                    workgroup(7, 3),  workgroup(1, 1),  workgroup(20, 20), workgroup(64, 16),
+                                    workgroup(1, 20), workgroup(20, 1), workgroup(5, 4)};
   for (const sb::GlWorkgroup& g : shapes) {
     SCOPED_TRACE("work group " + g.text());
     sb::HostState s = sbtest::run_backend("gl_compute", setup, 30, serial(g));
@@ -158,8 +158,10 @@ TEST(GlCompute, TwoDimensionalDispatchReachesEveryNode) {
   sbtest::StateDiff d = sbtest::compare_states(gl, cpu), ref = sbtest::compare_states(cpu, f64);
   std::printf("[ spread   ] 2-D dispatch: gl_compute-cpu_naive: x %.3e v %.3e%s | cpu_naive-cpu_f64: x %.3e v %.3e\n",
               d.max_position, d.max_velocity, d.identical ? " (identical)" : "", ref.max_position, ref.max_velocity);
-  EXPECT_LE(d.max_position, sbtest::kGlSpreadMargin * ref.max_position + sbtest::kGlFloorInExtents * setup.extent()) << d.position_node;
-  EXPECT_LE(d.max_velocity, sbtest::kGlSpreadMargin * ref.max_velocity + sbtest::kGlFloorInExtents * setup.extent()) << d.velocity_node;
+  EXPECT_LE(d.max_position, sbtest::kGlSpreadMargin * ref.max_position + sbtest::kGlFloorInExtents * setup.extent())
+      << d.position_node;
+  EXPECT_LE(d.max_velocity, sbtest::kGlSpreadMargin * ref.max_velocity + sbtest::kGlFloorInExtents * setup.extent())
+      << d.velocity_node;
   // The last node is in the second row of groups: it moved.
   EXPECT_NE(gl.x.back().y, double(float(setup.initial_state().x.back().y)));
 }
@@ -322,9 +324,10 @@ TEST(GlCompute, BothEntryPointsAreAssembledFromTheSharedFiles) {
     const std::string entry = compute ? "update.comp" : "tf_update.vert";
     SCOPED_TRACE(entry);
     try {
-      sb::compile_shader_files(stage, {"update_pass.glsl", entry},
-                               std::string("#define PASS_EXPLICIT_EULER\n") + (compute ? "#define WORKGROUP_SIZE 64\n" : ""),
-                               compute ? "430 core" : "400 core");
+      sb::compile_shader_files(
+          stage, {"update_pass.glsl", entry},
+          std::string("#define PASS_EXPLICIT_EULER\n") + (compute ? "#define WORKGROUP_SIZE 64\n" : ""),
+          compute ? "430 core" : "400 core");
       FAIL() << entry << " compiled without physics.glsl";
     } catch (const sb::BackendError& e) {
       std::string m = e.what();
@@ -337,9 +340,9 @@ TEST(GlCompute, BothEntryPointsAreAssembledFromTheSharedFiles) {
     GLuint s = stage == GL_VERTEX_SHADER
                    ? sb::compile_shader_files(stage, {"physics.glsl", "update_pass.glsl", "tf_update.vert"},
                                               "#define PASS_RK4_STAGE\n#define RK4_STAGE 2\n")
-                   : sb::compile_shader_files(stage, {"physics.glsl", "update_pass.glsl", "update.comp"},
-                                              "#define PASS_RK4_STAGE\n#define RK4_STAGE 2\n#define WORKGROUP_SIZE 64\n",
-                                              "430 core");
+                   : sb::compile_shader_files(
+                         stage, {"physics.glsl", "update_pass.glsl", "update.comp"},
+                         "#define PASS_RK4_STAGE\n#define RK4_STAGE 2\n#define WORKGROUP_SIZE 64\n", "430 core");
     EXPECT_NE(s, 0u);
     glDeleteShader(s);
   }
@@ -367,8 +370,8 @@ TEST(GlTfPassthrough, CopiesTheStateUnchanged) {
   SKIP_WITHOUT_BACKEND("gl_tf_passthrough");
   const sb::BackendEntry* e = sb::find_backend("gl_tf_passthrough");
   EXPECT_FALSE(e->in_default_sweep);
-  for (sb::Integrator integrator : {sb::Integrator::ExplicitEuler, sb::Integrator::Midpoint, sb::Integrator::Rk4,
-                                    sb::Integrator::Verlet}) {
+  for (sb::Integrator integrator :
+       {sb::Integrator::ExplicitEuler, sb::Integrator::Midpoint, sb::Integrator::Rk4, sb::Integrator::Verlet}) {
     const auto& info = sb::integrator_info(integrator);
     SCOPED_TRACE(info.name);
     sb::RunSetup setup = perturbed(integrator);

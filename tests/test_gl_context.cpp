@@ -53,13 +53,15 @@ TEST(GlUnavailable, CpuRunsGoOnWithRenderingOff) {
   std::string dir = sbtest::temp_dir();
   auto r = sbtest::run_command(kNoEgl + sbtest::springbench() +
                                " run --quiet --backend cpu_naive --integrator verlet --grid 16 --frames 2 --warmup 0 "
-                               "--out " + dir + "/x.h5");
+                               "--out " +
+                               dir + "/x.h5");
   EXPECT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("rendering off: "), std::string::npos) << r.output;
   // Asking for rendering without GL is a usage error with the reason, not a crash.
   auto on = sbtest::run_command(kNoEgl + sbtest::springbench() +
                                 " run --quiet --render on --backend cpu_naive --integrator verlet --grid 16 --frames 2 "
-                                "--warmup 0 --out " + dir + "/y.h5");
+                                "--warmup 0 --out " +
+                                dir + "/y.h5");
   EXPECT_EQ(on.status, 2) << on.output;
   EXPECT_NE(on.output.find("--render off"), std::string::npos) << on.output;
 }

@@ -31,15 +31,17 @@ TEST(GlExternal, TheCheckNamesEveryMissingExtension) {
   for (const char* e : {"GL_EXT_memory_object", "GL_EXT_memory_object_fd", "GL_EXT_semaphore", "GL_EXT_semaphore_fd"}) {
     SCOPED_TRACE(e);
     // "GL_EXT_semaphore" is a prefix of "GL_EXT_semaphore_fd": look for it with what follows it.
-    const bool named = why.find(std::string(e) + ",") != std::string::npos ||
-                       (why.size() >= std::strlen(e) && why.compare(why.size() - std::strlen(e), std::string::npos, e) == 0);
+    const bool named =
+        why.find(std::string(e) + ",") != std::string::npos ||
+        (why.size() >= std::strlen(e) && why.compare(why.size() - std::strlen(e), std::string::npos, e) == 0);
     EXPECT_EQ(named, !context.has_extension(e)) << why;
     all = all && context.has_extension(e);
   }
   if (all) {
     EXPECT_EQ(why.find("lacks"), std::string::npos) << why;
   }
-  std::printf("[ external ] %s: %s\n", context.renderer().c_str(), why.empty() ? "has what the path needs" : why.c_str());
+  std::printf("[ external ] %s: %s\n", context.renderer().c_str(),
+              why.empty() ? "has what the path needs" : why.c_str());
 }
 
 #if SB_VULKAN_EXPORT

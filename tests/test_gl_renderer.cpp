@@ -258,9 +258,10 @@ void expect_cuda_raster_emulation_equals_compute_image(const std::string& backen
   const std::vector<unsigned char> emulated =
       sb::raster_rgb_rows(sb::rasterise_on_host(view, xyzw.data(), n), view.width, view.height);
   const size_t pixels = size_t(side) * side, differ = differing_pixels(compute, emulated);
-  std::printf("[ images   ] %s %d^2: the CUDA rasteriser's host emulation draws %zu pixels, the compute renderer "
-              "%zu; %zu differ (%.4f%%)\n",
-              backend.c_str(), n, drawn_pixels(emulated), drawn_pixels(compute), differ, 100.0 * differ / pixels);
+  std::printf(
+      "[ images   ] %s %d^2: the CUDA rasteriser's host emulation draws %zu pixels, the compute renderer "
+      "%zu; %zu differ (%.4f%%)\n",
+      backend.c_str(), n, drawn_pixels(emulated), drawn_pixels(compute), differ, 100.0 * differ / pixels);
   EXPECT_GT(drawn_pixels(emulated), std::min(size_t(n) * n, pixels / 8) / 2);
   EXPECT_LE(differ, pixels / 1000) << backend << " " << n << "^2";
 }
@@ -326,7 +327,8 @@ TEST(GlRenderer, APointBehindAnotherIsHiddenInBothRenderers) {
     };
     for (auto [front, back] : {std::pair<int, int>{0, 5}, std::pair<int, int>{5, 0}}) {
       SCOPED_TRACE("front node " + std::to_string(front) + ", back node " + std::to_string(back));
-      std::vector<unsigned char> front_alone = frame(front, back, true, false), back_alone = frame(front, back, false, true);
+      std::vector<unsigned char> front_alone = frame(front, back, true, false),
+                                 back_alone = frame(front, back, false, true);
       std::vector<unsigned char> both = frame(front, back, true, true);
       // Each alone lights pixels (one, or GL_POINTS' square), the same ones, in different colours.
       ASSERT_GT(drawn_pixels(front_alone), 0u);
@@ -354,8 +356,10 @@ TEST(GlRenderer, SweepStoresComputeRunsApartAndRecordsTheRenderer) {
   SKIP_WITHOUT_GL();
   std::string dir = sbtest::temp_dir(), out = dir + "/out.h5";
   for (const char* kind : {"points", "compute"}) {
-    auto r = sbtest::run_command(sbtest::springbench() + " run --quiet --backend cpu_naive --integrator verlet --grid 16 "
-                                 "--frames 3 --warmup 0 --resolution 64x64 --renderer " + kind + " --out " + out);
+    auto r = sbtest::run_command(sbtest::springbench() +
+                                 " run --quiet --backend cpu_naive --integrator verlet --grid 16 "
+                                 "--frames 3 --warmup 0 --resolution 64x64 --renderer " +
+                                 kind + " --out " + out);
     ASSERT_EQ(r.status, 0) << r.output;
   }
   sb::h5::File f = sb::h5::File::open_read_only(out);
@@ -371,7 +375,8 @@ TEST(GlRenderer, SweepWritesOneSnapshotPerRun) {
   std::string dir = sbtest::temp_dir();
   auto r = sbtest::run_command(sbtest::springbench() +
                                " run --quiet --backend gl_tf,cpu_naive --integrator verlet --grid 16 --frames 3 "
-                               "--warmup 0 --resolution 128x96 --snapshot " + dir + " --out " + dir + "/out.h5");
+                               "--warmup 0 --resolution 128x96 --snapshot " +
+                               dir + " --out " + dir + "/out.h5");
   ASSERT_EQ(r.status, 0) << r.output;
   for (const char* name : {"/gl_tf_verlet_16.png", "/cpu_naive_verlet_16.png"}) {
     Image im = load_png(dir + name);
@@ -384,10 +389,12 @@ TEST(GlRenderer, SweepWritesOneSnapshotPerRun) {
   const std::string first((std::istreambuf_iterator<char>(before)), std::istreambuf_iterator<char>());
   r = sbtest::run_command(sbtest::springbench() +
                           " run --quiet --backend cpu_naive --integrator verlet --grid 16 --frames 3 --warmup 0 "
-                          "--resolution 64x64 --snapshot-style mesh --snapshot " + dir + " --out " + dir + "/again.h5");
+                          "--resolution 64x64 --snapshot-style mesh --snapshot " +
+                          dir + " --out " + dir + "/again.h5");
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find("cpu_naive_verlet_16.png exists already (snapshots are never overwritten)"),
-            std::string::npos) << r.output;
+            std::string::npos)
+      << r.output;
   EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
   EXPECT_FALSE(std::ifstream(dir + "/again.h5").good());
   std::ifstream after(dir + "/cpu_naive_verlet_16.png", std::ios::binary);
@@ -425,8 +432,9 @@ TEST(GlRenderer, MeshSnapshotIsASurfaceAndHidesWhatIsBehind) {
   const std::string png = sbtest::temp_dir() + "/mesh.png";
   sb::HostState flat = setup.initial_state();
   const std::string what = renderer.write_mesh_png(png, setup, flat);
-  EXPECT_EQ(what, "a lit triangle mesh of the final state, 16x16 vertices, the sphere, the ground; drawn once after "
-                  "the run, not timed");
+  EXPECT_EQ(what,
+            "a lit triangle mesh of the final state, 16x16 vertices, the sphere, the ground; drawn once after "
+            "the run, not timed");
   std::vector<unsigned char> image = load_png(png).rgb;
   EXPECT_EQ(image, renderer.read_rgb());
   for (int j = 0; j + 1 < n; ++j)
@@ -444,7 +452,8 @@ TEST(GlRenderer, MeshSnapshotIsASurfaceAndHidesWhatIsBehind) {
   const sb::dvec3 centre{0, 0.6, 0};
   sb::HostState under = flat;
   for (auto& x : under.x) x.y = 0.3;
-  const sb::dvec3 eye = renderer.eye(), towards_eye = (eye - centre) * (1.0 / std::sqrt(sb::dot(eye - centre, eye - centre)));
+  const sb::dvec3 eye = renderer.eye(),
+                  towards_eye = (eye - centre) * (1.0 / std::sqrt(sb::dot(eye - centre, eye - centre)));
   const sb::dvec3 front = centre + towards_eye * 0.5;
   const double t = (0.3 - eye.y) / (front.y - eye.y);  // the ray eye -> front meets y = 0.3 here
   const sb::dvec3 behind = eye + (front - eye) * t;
@@ -469,16 +478,18 @@ TEST(GlRenderer, MeshSnapshotIsASurfaceAndHidesWhatIsBehind) {
 TEST(GlRenderer, SweepMeshSnapshotShowsTheDrapeLyingOverTheSphere) {
   SKIP_WITHOUT_GL();
   std::string dir = sbtest::temp_dir(), out = dir + "/out.h5";
-  auto r = sbtest::run_command(sbtest::springbench() +
-                               " run --quiet --scenario drape --backend cpu_naive --integrator semi_implicit_euler "
-                               "--grid 24 --frames 100 --warmup 0 --resolution 320x240 --snapshot-style mesh --snapshot " +
-                               dir + " --out " + out);
+  auto r =
+      sbtest::run_command(sbtest::springbench() +
+                          " run --quiet --scenario drape --backend cpu_naive --integrator semi_implicit_euler "
+                          "--grid 24 --frames 100 --warmup 0 --resolution 320x240 --snapshot-style mesh --snapshot " +
+                          dir + " --out " + out);
   ASSERT_EQ(r.status, 0) << r.output;
   sb::h5::File f = sb::h5::File::open_read_only(out);
   sb::h5::Location run = f.open_group("runs/cpu_naive/semi_implicit_euler/24");
-  EXPECT_EQ(run.string_attribute("snapshot_style"),
-            "mesh: a lit triangle mesh of the final state, 24x24 vertices, the sphere, the ground; drawn once after the "
-            "run, not timed");
+  EXPECT_EQ(
+      run.string_attribute("snapshot_style"),
+      "mesh: a lit triangle mesh of the final state, 24x24 vertices, the sphere, the ground; drawn once after the "
+      "run, not timed");
   Image im = load_png(dir + "/cpu_naive_semi_implicit_euler_24.png");
   // The same camera as the run's: the renderer's for the same set-up and resolution.
   sb::BackendOptions o = small_frame();
@@ -489,11 +500,14 @@ TEST(GlRenderer, SweepMeshSnapshotShowsTheDrapeLyingOverTheSphere) {
   Rgb c = pixel_at(im.rgb, im.width, top.x, top.y);
   EXPECT_TRUE(cloth_moved(c)) << "the sphere's top is not under the cloth: " << text(c);
   // The default style draws the points as timed, and says so.
-  r = sbtest::run_command(sbtest::springbench() + " run --quiet --backend cpu_naive --integrator verlet --grid 16 "
-                          "--frames 3 --warmup 0 --resolution 64x64 --snapshot " + dir + " --out " + dir + "/points.h5");
+  r = sbtest::run_command(sbtest::springbench() +
+                          " run --quiet --backend cpu_naive --integrator verlet --grid 16 "
+                          "--frames 3 --warmup 0 --resolution 64x64 --snapshot " +
+                          dir + " --out " + dir + "/points.h5");
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_EQ(sb::h5::File::open_read_only(dir + "/points.h5").open_group("runs/cpu_naive/verlet/16").string_attribute(
-                "snapshot_style"),
+  EXPECT_EQ(sb::h5::File::open_read_only(dir + "/points.h5")
+                .open_group("runs/cpu_naive/verlet/16")
+                .string_attribute("snapshot_style"),
             "points: the last frame as the renderer drew it");
 }
 

@@ -14,7 +14,9 @@ namespace {
 sb::dvec3 vertex(const sb::MeshGeometry& m, size_t k) {
   return {m.positions[4 * k], m.positions[4 * k + 1], m.positions[4 * k + 2]};
 }
-sb::dvec3 normal(const sb::MeshGeometry& m, size_t k) { return {m.normals[3 * k], m.normals[3 * k + 1], m.normals[3 * k + 2]}; }
+sb::dvec3 normal(const sb::MeshGeometry& m, size_t k) {
+  return {m.normals[3 * k], m.normals[3 * k + 1], m.normals[3 * k + 2]};
+}
 
 TEST(MeshGeometry, SamplesKeepTheFirstAndLastNodeAndAtMostMaxSide) {
   EXPECT_EQ(sb::mesh_samples(5, 1024), (std::vector<int>{0, 1, 2, 3, 4}));
@@ -114,6 +116,8 @@ TEST(MeshGeometry, TheSphereAndTheGroundLieOnTheirSurfaces) {
 
 #else
 
-TEST(MeshGeometry, NotBuilt) { GTEST_SKIP() << "built without GL (CMake found no EGL, OpenGL or GLEW): no mesh snapshots"; }
+TEST(MeshGeometry, NotBuilt) {
+  GTEST_SKIP() << "built without GL (CMake found no EGL, OpenGL or GLEW): no mesh snapshots";
+}
 
 #endif

@@ -70,8 +70,10 @@ TEST(OutputFile, RunRecordRoundTrips) {
     std::vector<double> md = g.read_doubles("max_displacement");
     ASSERT_EQ(md.size(), r.max_displacement.size());
     for (size_t i = 0; i < md.size(); ++i) {
-      if (std::isnan(r.max_displacement[i])) EXPECT_TRUE(std::isnan(md[i]));
-      else EXPECT_EQ(md[i], r.max_displacement[i]);
+      if (std::isnan(r.max_displacement[i]))
+        EXPECT_TRUE(std::isnan(md[i]));
+      else
+        EXPECT_EQ(md[i], r.max_displacement[i]);
     }
     std::vector<hsize_t> shape;
     EXPECT_EQ(g.read_floats("final_positions", &shape), r.final_positions);
@@ -119,7 +121,9 @@ TEST(OutputFile, AWriteThatRunsOutOfRoomLeavesTheFileAsItWas) {
     ASSERT_GE(child, 0);
     if (child == 0) {
       signal(SIGXFSZ, SIG_IGN);
-      struct rlimit limit {static_cast<rlim_t>(size + 24 * 1024), static_cast<rlim_t>(size + 24 * 1024)};
+      struct rlimit limit {
+        static_cast<rlim_t>(size + 24 * 1024), static_cast<rlim_t>(size + 24 * 1024)
+      };
       setrlimit(RLIMIT_FSIZE, &limit);
       int code = 3;
       try {
@@ -133,8 +137,7 @@ TEST(OutputFile, AWriteThatRunsOutOfRoomLeavesTheFileAsItWas) {
           file.abandon();
           code = 0;
         }
-      } catch (...) {
-      }
+      } catch (...) {}
       _exit(code);
     }
     int status = 0;
@@ -142,7 +145,8 @@ TEST(OutputFile, AWriteThatRunsOutOfRoomLeavesTheFileAsItWas) {
     ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "child status " << status;
     sb::h5::File f = sb::h5::File::open_read_only(path);
     EXPECT_TRUE(f.has_child("runs/cpu_naive/rk4/6"));
-    EXPECT_EQ(f.open_group("runs/cpu_naive/rk4/6").read_floats("final_positions"), sample_run("cpu_naive", 6).final_positions);
+    EXPECT_EQ(f.open_group("runs/cpu_naive/rk4/6").read_floats("final_positions"),
+              sample_run("cpu_naive", 6).final_positions);
     EXPECT_FALSE(f.has_child("incomplete"));
   }
 }

@@ -51,8 +51,7 @@ struct SingleSpring {
 };
 
 // Integrates the single spring with one of the node update functions and returns the error at t_end.
-template <class StepFn>
-double run_single_spring(const SingleSpring& s, double h, double t_end, StepFn step) {
+template <class StepFn> double run_single_spring(const SingleSpring& s, double h, double t_end, StepFn step) {
   ModelParams<double> p = s.params(h);
   const double a0 = 0.2;
   dvec3 x = s.at(a0), v{0, 0, 0};

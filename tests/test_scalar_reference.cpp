@@ -26,7 +26,8 @@ sb::Scenario unconstrained() {
     "springs": {"structural": {"ks": 50, "kd": 0.5}, "shear": {"ks": 40, "kd": 0.3}, "bend": {"ks": 20, "kd": 0.2}},
     "damping": 0.02, "gravity": [0, -9.81, 0], "dt": 0.016666666666666666, "substeps": 2, "frames": 20, "warmup": 0,
     "pinned": {"pattern": "none"}
-  })", "test:free");
+  })",
+                            "test:free");
 }
 
 TEST(ScalarReference, ComputesCpuNaivesSemiImplicitStepBitForBitWithoutConstraints) {
@@ -82,9 +83,10 @@ std::string microbench() {
 TEST(ScalarReference, TheMicrobenchmarkTimesItBesideCpuOmpAndPrintsTheRatio) {
   const std::string mb = microbench();
   if (access(mb.c_str(), X_OK) != 0) GTEST_SKIP() << "no " << mb << " (built with -DSPRINGBENCH_MICROBENCH=OFF?)";
-  auto r = sbtest::run_command(mb + " --backends cpu_omp,cpu_scalar_reference --integrators semi_implicit_euler,rk4 "
-                                    "--grids 24 --threads 1 --warmup 2 --benchmark_repetitions=3 "
-                                    "--benchmark_min_time=0.01");
+  auto r = sbtest::run_command(mb +
+                               " --backends cpu_omp,cpu_scalar_reference --integrators semi_implicit_euler,rk4 "
+                               "--grids 24 --threads 1 --warmup 2 --benchmark_repetitions=3 "
+                               "--benchmark_min_time=0.01");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("frame/cpu_scalar_reference/semi_implicit_euler/24/manual_time"), std::string::npos);
   EXPECT_EQ(r.output.find("frame/cpu_scalar_reference/rk4"), std::string::npos) << "semi-implicit Euler only";

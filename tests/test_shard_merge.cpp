@@ -50,7 +50,8 @@ std::set<std::string> run_paths(const std::string& path) {
 
 TEST(DriverShard, PlanPrintsEveryRunWithTheOptionsThatShapeIt) {
   auto help = run_command(sbtest::springbench() + " run --help");
-  for (const char* documented : {"springbench plan [run options]", "springbench merge [--shards N] OUT.h5", "--shard K/N"})
+  for (const char* documented :
+       {"springbench plan [run options]", "springbench merge [--shards N] OUT.h5", "--shard K/N"})
     EXPECT_NE(help.output.find(documented), std::string::npos) << documented;
   std::vector<nlohmann::json> plan = plan_lines("");
   ASSERT_EQ(plan.size(), 2u * 3u * 3u);
@@ -79,14 +80,17 @@ TEST(DriverShard, PlanPrintsEveryRunWithTheOptionsThatShapeIt) {
 // An option that a planned backend does not read is said once per sweep on stderr and marked in
 // that backend's plan lines (and run records); a run for which nothing is ignored plans as before.
 TEST(DriverShard, OptionsABackendIgnoresAreSaidOnceAndMarkedInThePlan) {
-  const std::string plan = sbtest::springbench() + " plan --render off --backend cpu_naive,cpu_omp --integrator rk4 "
+  const std::string plan = sbtest::springbench() +
+                           " plan --render off --backend cpu_naive,cpu_omp --integrator rk4 "
                            "--grid 8 --frames 3";
   auto r = sbtest::run_with_timeout(plan + " --threads 2 --block 16x8 >/dev/null");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("springbench: --threads does not apply to cpu_naive (ignored for those runs)\n"),
-            std::string::npos) << r.output;
+            std::string::npos)
+      << r.output;
   EXPECT_NE(r.output.find("springbench: --block does not apply to cpu_naive, cpu_omp (ignored for those runs)\n"),
-            std::string::npos) << r.output;
+            std::string::npos)
+      << r.output;
   EXPECT_EQ(count_lines(r.output), 3) << r.output;  // the two notes and the digest
   auto lines = sbtest::run_with_timeout(plan + " --threads 2 --block 16x8 2>/dev/null");
   std::istringstream in(lines.output);
@@ -97,21 +101,26 @@ TEST(DriverShard, OptionsABackendIgnoresAreSaidOnceAndMarkedInThePlan) {
   EXPECT_EQ(nlohmann::json::parse(omp)["ignored_options"], nlohmann::json({"--block"})) << omp;
   // cpu_omp reads --threads: nothing is ignored, and its lines have no such field (their digest
   // is what it was before the field existed).
-  auto only_omp = run_command(sbtest::springbench() + " plan --render off --backend cpu_omp --integrator rk4 --grid 8 "
+  auto only_omp = run_command(sbtest::springbench() +
+                              " plan --render off --backend cpu_omp --integrator rk4 --grid 8 "
                               "--frames 3 --threads 2");
   EXPECT_EQ(only_omp.output.find("ignored"), std::string::npos) << only_omp.output;
   EXPECT_EQ(only_omp.output.find("does not apply"), std::string::npos) << only_omp.output;
   // Rendering off: the renderer's options apply to no backend.
   auto render = sbtest::run_with_timeout(plan + " --resolution 64x64 >/dev/null");
   EXPECT_NE(render.output.find("--resolution does not apply to cpu_naive, cpu_omp with rendering off"),
-            std::string::npos) << render.output;
+            std::string::npos)
+      << render.output;
   // A sweep records what its runs ignored.
   std::string out = sbtest::temp_dir() + "/s.h5";
-  auto run = run_command(sbtest::springbench() + " run --render off --quiet --backend cpu_naive,cpu_omp --integrator "
-                         "rk4 --grid 8 --frames 3 --threads 2 --out " + out);
+  auto run = run_command(sbtest::springbench() +
+                         " run --render off --quiet --backend cpu_naive,cpu_omp --integrator "
+                         "rk4 --grid 8 --frames 3 --threads 2 --out " +
+                         out);
   ASSERT_EQ(run.status, 0) << run.output;
   EXPECT_NE(run.output.find("springbench: --threads does not apply to cpu_naive (ignored for those runs)\n"),
-            std::string::npos) << run.output;
+            std::string::npos)
+      << run.output;
   sb::h5::File f = sb::h5::File::open_read_only(out);
   EXPECT_EQ(f.open_group("runs/cpu_naive/rk4/8").string_attribute("ignored_options"), "--threads");
   EXPECT_FALSE(f.open_group("runs/cpu_omp/rk4/8").has_attribute("ignored_options"));
@@ -250,7 +259,7 @@ TEST(DriverMerge, ARunInTwoInputsIsAnErrorNamingBothUnlessIdentical) {
   EXPECT_NE(folded.output.find("1 identical duplicates kept once"), std::string::npos) << folded.output;
   EXPECT_EQ(run_paths(m2), (std::set<std::string>{"runs/cpu_naive/rk4/8", "runs/cpu_naive/rk4/12"}));
   sb::h5::File f = sb::h5::File::open_read_only(m2);
-  EXPECT_EQ(f.open_group("sweeps").children().size(), 3u);  // m1's two and a's one
+  EXPECT_EQ(f.open_group("sweeps").children().size(), 3u);                    // m1's two and a's one
   EXPECT_EQ(f.open_group("runs/cpu_naive/rk4/8").int_attribute("sweep"), 0);  // the first copy's
   EXPECT_EQ(checksum(a), sa);
   EXPECT_EQ(checksum(b), sb_);
@@ -259,8 +268,12 @@ TEST(DriverMerge, ARunInTwoInputsIsAnErrorNamingBothUnlessIdentical) {
 TEST(DriverMerge, RefusesAnExistingOutputAndDamagedOrMissingInputsWithOneLine) {
   std::string dir = sbtest::temp_dir();
   std::string a = dir + "/a.h5";
-  ASSERT_EQ(run_command(sbtest::springbench() + " run --render off --quiet --backend cpu_naive --integrator rk4 "
-                                                "--grid 8 --frames 2 --out " + a).status, 0);
+  ASSERT_EQ(run_command(sbtest::springbench() +
+                        " run --render off --quiet --backend cpu_naive --integrator rk4 "
+                        "--grid 8 --frames 2 --out " +
+                        a)
+                .status,
+            0);
   std::string existing = dir + "/existing.h5";
   std::ofstream(existing) << "earlier results";
   std::string garbage = dir + "/garbage.h5";
@@ -306,7 +319,9 @@ TEST(DriverMerge, AMissingOrIncompleteShardIsNamed) {
   for (int k = 1; k <= 3; ++k) {
     files.push_back(dir + "/s" + std::to_string(k) + ".h5");
     ASSERT_EQ(run_command(sbtest::springbench() + " run" + kOptions + " --shard " + std::to_string(k) + "/3 --out " +
-                          files.back()).status, 0);
+                          files.back())
+                  .status,
+              0);
   }
   std::string out = dir + "/m.h5";
   auto missing = run_command(sbtest::springbench() + " merge --shards 3 " + out + " " + files[0] + " " + files[2]);
@@ -330,9 +345,10 @@ TEST(DriverMerge, AMissingOrIncompleteShardIsNamed) {
   EXPECT_FALSE(fs::exists(out));
   // Shards of another plan (other frames) are refused.
   std::string other = dir + "/other.h5";
-  ASSERT_EQ(run_command(sbtest::springbench() + " run" + kOptions + " --frames 4 --shard 2/3 --out " + other).status, 0);
-  auto mixed = run_command(sbtest::springbench() + " merge --shards 3 " + out + " " + files[0] + " " + other + " " +
-                           files[2]);
+  ASSERT_EQ(run_command(sbtest::springbench() + " run" + kOptions + " --frames 4 --shard 2/3 --out " + other).status,
+            0);
+  auto mixed =
+      run_command(sbtest::springbench() + " merge --shards 3 " + out + " " + files[0] + " " + other + " " + files[2]);
   EXPECT_EQ(mixed.status, 2) << mixed.output;
   EXPECT_NE(mixed.output.find("shards of different plans"), std::string::npos) << mixed.output;
   EXPECT_FALSE(fs::exists(out));

@@ -46,12 +46,12 @@ inline sb::BackendOptions render_off() {
 
 // Skips the calling test, with the reason, when the registered backend `name` cannot run here
 // (not built, no device, no GL context); a name missing from the registry fails the test.
-#define SKIP_WITHOUT_BACKEND(name)                                                    \
-  do {                                                                                \
-    const sb::BackendEntry* entry_ = sb::find_backend(name);                          \
-    ASSERT_NE(entry_, nullptr) << (name) << " is not in the registry";                \
-    sb::Availability a_ = entry_->probe(::sbtest::render_off());                      \
-    if (!a_.available) GTEST_SKIP() << "no " << (name) << " here: " << a_.reason;     \
+#define SKIP_WITHOUT_BACKEND(name)                                                \
+  do {                                                                            \
+    const sb::BackendEntry* entry_ = sb::find_backend(name);                      \
+    ASSERT_NE(entry_, nullptr) << (name) << " is not in the registry";            \
+    sb::Availability a_ = entry_->probe(::sbtest::render_off());                  \
+    if (!a_.available) GTEST_SKIP() << "no " << (name) << " here: " << a_.reason; \
   } while (0)
 
 // Runs a registered backend from the set-up's initial state for `frames` frames; nullptr
@@ -175,7 +175,9 @@ class Child {
     if (pid_ == 0) {
       setpgid(0, 0);
       if (file_size_limit != RLIM_INFINITY) {
-        struct rlimit limit {file_size_limit, file_size_limit};
+        struct rlimit limit {
+          file_size_limit, file_size_limit
+        };
         setrlimit(RLIMIT_FSIZE, &limit);
       }
       dup2(fd, 1);

@@ -29,13 +29,13 @@
 #include <thread>
 #include <vector>
 
-#define CHECK(call)                                                                              \
-  do {                                                                                           \
-    cudaError_t e_ = (call);                                                                     \
-    if (e_ != cudaSuccess) {                                                                     \
+#define CHECK(call)                                                                               \
+  do {                                                                                            \
+    cudaError_t e_ = (call);                                                                      \
+    if (e_ != cudaSuccess) {                                                                      \
       std::fprintf(stderr, "%s:%d: %s: %s\n", __FILE__, __LINE__, #call, cudaGetErrorString(e_)); \
-      std::exit(1);                                                                              \
-    }                                                                                            \
+      std::exit(1);                                                                               \
+    }                                                                                             \
   } while (0)
 
 __device__ unsigned long long globaltimer() {
@@ -51,9 +51,9 @@ struct Span {
 };
 
 // One pass: every node reads itself and its four neighbours, writes a new position and velocity.
-__global__ void pass_kernel(const float4* __restrict__ pos, const float4* __restrict__ vel, float4* __restrict__ pos_out,
-                            float4* __restrict__ vel_out, int n, const float* __restrict__ drag, Span* span,
-                            int first_pass) {
+__global__ void pass_kernel(const float4* __restrict__ pos, const float4* __restrict__ vel,
+                            float4* __restrict__ pos_out, float4* __restrict__ vel_out, int n,
+                            const float* __restrict__ drag, Span* span, int first_pass) {
   unsigned long long t0 = globaltimer();
   long long c0 = clock64();
   int x = blockIdx.x * blockDim.x + threadIdx.x, y = blockIdx.y * blockDim.y + threadIdx.y;
@@ -96,8 +96,7 @@ __global__ void pass_kernel(const float4* __restrict__ pos, const float4* __rest
 }
 
 __global__ void gate_kernel(volatile int* flag) {
-  while (*flag == 0) {
-  }
+  while (*flag == 0) {}
 }
 
 double median(std::vector<double> v) {

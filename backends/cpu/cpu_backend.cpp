@@ -46,8 +46,7 @@ RowSchedule row_schedule(const std::string& name) {
   return name == "static" ? RowSchedule::Static : name == "dynamic" ? RowSchedule::Dynamic : RowSchedule::Guided;
 }
 
-template <class T>
-class CpuBackend final : public Backend {
+template <class T> class CpuBackend final : public Backend {
  public:
   explicit CpuBackend(bool parallel) : parallel_(parallel) {}
 
@@ -63,8 +62,8 @@ class CpuBackend final : public Backend {
     sim_.init(setup, threads_);
     n_ = setup.n();
     integrator_ = setup.integrator();
-    bytes_per_substep_ = double(integrator_info(integrator_).bytes_per_node) * double(setup.nodes()) *
-                         (sizeof(T) / 4.0);
+    bytes_per_substep_ =
+        double(integrator_info(integrator_).bytes_per_node) * double(setup.nodes()) * (sizeof(T) / 4.0);
   }
 
   void step(long long frame) override {
@@ -197,7 +196,8 @@ BackendEntry cpu_omp_entry(BackendEntry e) {
   e.create = [] { return std::unique_ptr<Backend>(new CpuOmpBackend()); };
   e.environment = host_environment;
   e.variant_suffix = [](const BackendOptions& o) {
-    return std::string(o.cpu_stream_stores ? "+streaming" : "") + (o.cpu_schedule == "guided" ? "" : "+" + o.cpu_schedule);
+    return std::string(o.cpu_stream_stores ? "+streaming" : "") +
+           (o.cpu_schedule == "guided" ? "" : "+" + o.cpu_schedule);
   };
   e.reads_options = {"--threads", "--cpu-simd", "--cpu-stream-stores", "--cpu-schedule"};
   return e;

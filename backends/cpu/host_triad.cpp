@@ -125,7 +125,8 @@ std::string HostTriad::method() const {
   return "STREAM triad a[i] = b[i] + q c[i] over three arrays of " + format_bytes(double(array_bytes)) +
          " of doubles (2 MiB-aligned, transparent huge pages asked for), " + std::to_string(threads) +
          " OpenMP thread(s), schedule(static), first touched by the block's thread of the largest team measured; "
-         "threads " + pinning + "; best of " + std::to_string(repetitions) +
+         "threads " +
+         pinning + "; best of " + std::to_string(repetitions) +
          " repetitions after 1 warm-up, steady_clock; GB/s counts STREAM's 24 bytes per element (the write's "
          "read-for-ownership not counted), 1 GB = 1e9 bytes";
 }

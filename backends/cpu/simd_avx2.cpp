@@ -28,7 +28,7 @@ struct Avx2 {
   static bool any(M m) { return _mm256_movemask_ps(m) != 0; }
   static V select(M m, V a, V b) { return _mm256_blendv_ps(b, a, m); }  // a where m
   static V zero_unless(M m, V a) { return _mm256_and_ps(m, a); }        // +0 where not m
-  static M lanes_between(int lo, int hi) {  // lanes lo .. hi-1
+  static M lanes_between(int lo, int hi) {                              // lanes lo .. hi-1
     const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     return _mm256_castsi256_ps(_mm256_and_si256(_mm256_cmpgt_epi32(lane, _mm256_set1_epi32(lo - 1)),
                                                 _mm256_cmpgt_epi32(_mm256_set1_epi32(hi), lane)));

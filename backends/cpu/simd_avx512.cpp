@@ -30,7 +30,7 @@ struct Avx512 {
   static bool any(M m) { return m != 0; }
   static V select(M m, V a, V b) { return _mm512_mask_blend_ps(m, b, a); }  // a where m
   static V zero_unless(M m, V a) { return _mm512_maskz_mov_ps(m, a); }      // +0 where not m
-  static M lanes_between(int lo, int hi) {  // lanes lo .. hi-1
+  static M lanes_between(int lo, int hi) {                                  // lanes lo .. hi-1
     return hi <= lo ? M(0) : static_cast<M>((0xFFFFu << lo) & (0xFFFFu >> (16 - hi)));
   }
   static M lanes_of(unsigned bits) { return static_cast<M>(bits); }  // lane l where bit l is set

@@ -23,18 +23,14 @@ namespace sb {
 namespace cpu_simd {
 namespace {
 
-template <class V>
-struct V3 {
-  V x, y, z;
-};
+template <class V> struct V3 { V x, y, z; };
 template <class V> inline V3<V> operator+(V3<V> a, V3<V> b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 template <class V> inline V3<V> operator-(V3<V> a, V3<V> b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 template <class V> inline V3<V> operator*(V3<V> a, V s) { return {a.x * s, a.y * s, a.z * s}; }
 // (a.x b.x + a.y b.y) + a.z b.z, as sb::dot.
 template <class V> inline V dot3(V3<V> a, V3<V> b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
-template <class Isa>
-struct Kernel {
+template <class Isa> struct Kernel {
   using V = typename Isa::V;
   using M = typename Isa::M;
   using Vec = V3<V>;
@@ -52,7 +48,8 @@ struct Kernel {
     constexpr std::size_t kAlign = sizeof(V) - 1;
     if constexpr (!Tail) {
       if (stream && ((reinterpret_cast<std::uintptr_t>(x + i) | reinterpret_cast<std::uintptr_t>(y + i) |
-                      reinterpret_cast<std::uintptr_t>(z + i)) & kAlign) == 0) {
+                      reinterpret_cast<std::uintptr_t>(z + i)) &
+                     kAlign) == 0) {
         Isa::stream(x + i, v.x);
         Isa::stream(y + i, v.y);
         Isa::stream(z + i, v.z);
@@ -295,7 +292,7 @@ struct Kernel {
     const bool edge_row = s.row_bits != 0xFFFu;
     const unsigned all = (1u << W) - 1;
     for (int done = 0; done < n; done += W) {
-      const int start = done + W <= n ? done : n - W;  // the last vector ends at column n-1
+      const int start = done + W <= n ? done : n - W;        // the last vector ends at column n-1
       unsigned store = all & ~((1u << (done - start)) - 1);  // lanes of columns before `done` are done
       store &= ~kinematic_lanes(start, pinned, pinned_count, drag_col);
       if (store == 0) continue;
@@ -308,8 +305,10 @@ struct Kernel {
         }
       }
       const std::size_t i = static_cast<std::size_t>(iy) * n + start;
-      if (store == all) vector<P, false>(c, a, i, M{}, s, reach);
-      else vector<P, true>(c, a, i, Isa::lanes_of(store), s, reach);
+      if (store == all)
+        vector<P, false>(c, a, i, M{}, s, reach);
+      else
+        vector<P, true>(c, a, i, Isa::lanes_of(store), s, reach);
     }
   }
 
@@ -330,8 +329,7 @@ struct Kernel {
 
 // AddChain (simd_pass.hpp) over the Isa's vectors: eight dependent adds per loop trip, so the
 // loop's own instructions run beside the chain. No flag here lets the compiler reassociate them.
-template <class Isa>
-float add_chain(long long links, float step) {
+template <class Isa> float add_chain(long long links, float step) {
   typename Isa::V x = Isa::zero();
   const typename Isa::V s = Isa::set1(step);
   for (long long i = 0; i < links; i += 8)

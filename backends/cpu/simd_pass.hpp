@@ -26,8 +26,8 @@ enum class Pass : int {
 // by the same float operation the physics core does per node (h * 0.5, h * h, h * (1 / 6), ...).
 struct Constants {
   int n;
-  long long offset[12];  // index of neighbour k minus the node's index: dy * n + dx
-  int dx[12], dy[12];     // neighbour k's column and row offsets
+  long long offset[12];            // index of neighbour k minus the node's index: dy * n + dx
+  int dx[12], dy[12];              // neighbour k's column and row offsets
   float ks[12], kd[12], rest[12];  // per neighbour k (its kind's ks and kd)
   float gravity[3];
   float damping;
@@ -66,8 +66,8 @@ struct Arrays {
 // (the two edge rows on each side), lane by lane in the first and last vectors of a row. Those
 // lanes' loads of the missing neighbours read up to 2 floats before or after a row: the arrays
 // have a guard of kArrayGuard zeroed floats on each side.
-using RowKernel = void (*)(const Constants& c, const Arrays& a, Pass pass, int iy, const int* pinned,
-                           int pinned_count, int drag_col);
+using RowKernel = void (*)(const Constants& c, const Arrays& a, Pass pass, int iy, const int* pinned, int pinned_count,
+                           int drag_col);
 constexpr int kArrayGuard = 16;
 
 // The clock probe (simd_simulator.cpp): `links` (a multiple of 8) dependent adds of `step` to a

@@ -39,8 +39,7 @@ bool path_supported(SimdPath path, std::string* why_not) {
   __builtin_cpu_init();
   // libgcc's check includes the OS's support for the registers (XGETBV), not only CPUID.
   if (path == SimdPath::Avx2 && !__builtin_cpu_supports("avx2")) return no("this CPU (or its OS) has no AVX2");
-  if (path == SimdPath::Avx512 && !__builtin_cpu_supports("avx512f"))
-    return no("this CPU (or its OS) has no AVX-512F");
+  if (path == SimdPath::Avx512 && !__builtin_cpu_supports("avx512f")) return no("this CPU (or its OS) has no AVX-512F");
   return true;
 #else
   return no("springbench has vector kernels for x86-64 only");
@@ -55,11 +54,16 @@ SimdPath best_path() {
 
 bool parse_path(const std::string& text, bool& is_auto, SimdPath& path) {
   is_auto = text == "auto";
-  if (is_auto) path = best_path();
-  else if (text == "scalar") path = SimdPath::Scalar;
-  else if (text == "avx2") path = SimdPath::Avx2;
-  else if (text == "avx512") path = SimdPath::Avx512;
-  else return false;
+  if (is_auto)
+    path = best_path();
+  else if (text == "scalar")
+    path = SimdPath::Scalar;
+  else if (text == "avx2")
+    path = SimdPath::Avx2;
+  else if (text == "avx512")
+    path = SimdPath::Avx512;
+  else
+    return false;
   return true;
 }
 
@@ -336,8 +340,7 @@ double ns_since(Clock::time_point t0) { return std::chrono::duration<double, std
 // The rows as --cpu-schedule asked (RowSchedule); each thread times its own rows, so that the
 // attributes can say how much of the team's time went into rows and how much into fork, join and
 // waiting for the slowest thread (two clock reads per thread and pass).
-template <Pass P>
-void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, const Arrays& a) {
+template <Pass P> void CpuOmpSimulator::run_pass(const ModelParams<float>& p, const Constants& c, const Arrays& a) {
   const int n = n_;
   double* busy = thread_busy_ns_.data();
   int team = 1;
@@ -493,8 +496,7 @@ void CpuOmpSimulator::scalar_node(int ix, int iy, const ModelParams<float>& p, c
   } else if constexpr (P == Pass::Midpoint1) {
     midpoint_stage1_node(ix, iy, p, s, base, x1, v1);
   } else if constexpr (P == Pass::Midpoint2) {
-    midpoint_stage2_node(ix, iy, p, s, V{a.sx[i], a.sy[i], a.sz[i]}, V{a.svx[i], a.svy[i], a.svz[i]}, stage, x1,
-                         v1);
+    midpoint_stage2_node(ix, iy, p, s, V{a.sx[i], a.sy[i], a.sz[i]}, V{a.svx[i], a.svy[i], a.svz[i]}, stage, x1, v1);
   } else {
     V ax, av;
     rk4_stage_node(c.rk4_stage, ix, iy, p, s, V{a.sx[i], a.sy[i], a.sz[i]}, V{a.svx[i], a.svy[i], a.svz[i]},
@@ -560,12 +562,15 @@ std::string CpuOmpSimulator::schedule_text() const {
 
 std::string CpuOmpSimulator::stores_text() const {
   if (!stream_stores_) return "normal: every store through the caches";
-  std::string text = "streaming: the output state of every whole vector at an aligned address through non-temporal "
-                     "stores (no read for ownership), an sfence after each thread's rows; partial vectors, pinned "
-                     "and dragged nodes and the RK4 accumulators through the caches";
-  if (!kernel_ || n_ < lanes_) text += " (here rows are shorter than a vector: no vector stores, nothing streams)";
+  std::string text =
+      "streaming: the output state of every whole vector at an aligned address through non-temporal "
+      "stores (no read for ownership), an sfence after each thread's rows; partial vectors, pinned "
+      "and dragged nodes and the RK4 accumulators through the caches";
+  if (!kernel_ || n_ < lanes_)
+    text += " (here rows are shorter than a vector: no vector stores, nothing streams)";
   else if (n_ % lanes_ != 0)
-    text += " (here N is not a multiple of " + std::to_string(lanes_) + " lanes, so only rows that start aligned stream)";
+    text +=
+        " (here N is not a multiple of " + std::to_string(lanes_) + " lanes, so only rows that start aligned stream)";
   return text;
 }
 
@@ -576,7 +581,8 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
     simd = std::string(path_ == SimdPath::Avx512 ? "AVX-512F" : "AVX2") + " kernel, " + lanes +
            " float lanes (one node each), over every free node of each row (springs that leave the grid skipped "
            "for the whole vector in the two edge rows on each side, lane by lane in a row's first and last "
-           "vectors); pinned and dragged nodes" + (n_ < lanes_ ? " and rows shorter than a vector" : "") +
+           "vectors); pinned and dragged nodes" +
+           (n_ < lanes_ ? " and rows shorter than a vector" : "") +
            " go node by node through the physics core's scalar functions";
   } else {
     simd = "scalar: every node through the physics core's scalar functions";
@@ -615,8 +621,8 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
     }
     a["cpu_clock_probe_method"] =
         std::string(c.exact ? "" : "not recorded: a chain's sum was not its length; ") + "at init, " +
-        std::to_string(c.team) + " pinned thread(s) at once each ran " + std::to_string(c.links) +
-        " dependent " + (kernel_ ? std::to_string(lanes_) + "-lane " + cpu_simd::path_name(path_) : "scalar float") +
+        std::to_string(c.team) + " pinned thread(s) at once each ran " + std::to_string(c.links) + " dependent " +
+        (kernel_ ? std::to_string(lanes_) + "-lane " + cpu_simd::path_name(path_) : "scalar float") +
         " adds (the run's SIMD width; three rounds, the last kept): adds_per_ns = the team's median rate, range = "
         "its slowest and fastest thread; a core's clock over the add's latency, so against a one-thread run's it "
         "is the clock a thread kept with the team busy";
@@ -628,7 +634,8 @@ std::map<std::string, std::string> CpuOmpSimulator::attributes() const {
     a["cpu_thread_imbalance"] = num(t.slowest_ns / t.mean_ns);
     a["cpu_thread_ns_per_node"] = num(t.busy_ns / (double(t.passes) * double(n_) * double(n_)));
     a["cpu_thread_time_method"] =
-        "over the " + std::to_string(t.passes) + " passes of the frames after the warm-up: each thread's "
+        "over the " + std::to_string(t.passes) +
+        " passes of the frames after the warm-up: each thread's "
         "steady_clock time in its block of rows, against the pass's wall time from fork to join times the team's "
         "size (busy_share; the rest is fork, join and waiting for the slowest thread); imbalance = the slowest "
         "thread's time over the mean thread's, summed over the passes; ns_per_node = thread time in rows per "

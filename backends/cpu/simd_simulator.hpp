@@ -53,8 +53,8 @@ class CpuOmpSimulator {
   // threads >= 1. `path` must be supported here (path_supported). stream_stores: the passes'
   // output state through non-temporal stores (the vector kernel's; the backend refuses it on the
   // scalar path).
-  void init(const RunSetup& setup, int threads, cpu_simd::SimdPath path, bool path_was_auto,
-            bool stream_stores = false, RowSchedule schedule = RowSchedule::Guided);
+  void init(const RunSetup& setup, int threads, cpu_simd::SimdPath path, bool path_was_auto, bool stream_stores = false,
+            RowSchedule schedule = RowSchedule::Guided);
   void step_frame(long long frame);
   void download(HostState& out) const;
   // x, y, z and the mass slot of every node, 4 floats a node (for the renderer).
@@ -118,10 +118,10 @@ class CpuOmpSimulator {
   // Per pass: each thread's time in its rows (ns), summed over the passes of the counted frames
   // (those past the warm-up) with the pass's wall time times the team's size.
   struct TeamTime {
-    double busy_ns = 0;       // every thread's time in its rows
-    double capacity_ns = 0;   // the pass's wall time (fork to join) times the team's size
-    double slowest_ns = 0;    // the slowest thread's time in its rows
-    double mean_ns = 0;       // the mean thread's
+    double busy_ns = 0;      // every thread's time in its rows
+    double capacity_ns = 0;  // the pass's wall time (fork to join) times the team's size
+    double slowest_ns = 0;   // the slowest thread's time in its rows
+    double mean_ns = 0;      // the mean thread's
     long long passes = 0;
   };
   void account_pass(double wall_ns, int team);

@@ -99,9 +99,12 @@ void ThreadPinning::pin_team(int threads) {
   }
 #endif
   pinned_ = true;
-  description_ = "pinned by springbench (pthread_setaffinity_np), one CPU per thread, physical cores before SMT "
-                 "siblings: thread t -> CPU " + join(cpus_, threads) + "; thread 0 (the calling thread) only while the "
-                 "work runs";
+  description_ =
+      "pinned by springbench (pthread_setaffinity_np), one CPU per thread, physical cores before SMT "
+      "siblings: thread t -> CPU " +
+      join(cpus_, threads) +
+      "; thread 0 (the calling thread) only while the "
+      "work runs";
   if (team != threads || done != threads - 1)
     description_ += "; WARNING: " + std::to_string(done) + " of " + std::to_string(threads - 1) +
                     " worker threads pinned, team of " + std::to_string(team);

@@ -43,8 +43,8 @@ class ThreadPinning {
   };
   int threads_ = 0;
   bool pinned_ = false;
-  std::vector<int> cpus_;      // thread t -> cpus_[t]
-  std::vector<Saved> saved_;   // per team thread
+  std::vector<int> cpus_;     // thread t -> cpus_[t]
+  std::vector<Saved> saved_;  // per team thread
   Saved caller_;
   std::string description_;
 };

@@ -37,8 +37,7 @@ class FrameGraph {
   FrameGraph& operator=(const FrameGraph&) = delete;
   bool ready() const { return exec_ != nullptr; }
   // Records what `enqueue` puts on `stream` into the graph (nothing runs).
-  template <class Enqueue>
-  void capture(cudaStream_t stream, Enqueue&& enqueue) {
+  template <class Enqueue> void capture(cudaStream_t stream, Enqueue&& enqueue) {
     SB_CUDA_CHECK(cudaStreamBeginCapture(stream, cudaStreamCaptureModeThreadLocal));
     try {
       enqueue();
@@ -127,7 +126,8 @@ class CudaBackend final : public Backend {
     n_ = setup.n();
     nodes_ = setup.nodes();
     integrator_ = setup.integrator();
-    const std::string what = "grid " + std::to_string(n_) + "^2 with " + name_ + "/" + integrator_info(integrator_).name;
+    const std::string what =
+        "grid " + std::to_string(n_) + "^2 with " + name_ + "/" + integrator_info(integrator_).name;
 
     // The device: the GL context's card when interop draws, else device 0.
     renderer_ = options.render ? renderer : nullptr;
@@ -162,12 +162,13 @@ class CudaBackend final : public Backend {
     if (fuse_ < 0) throw BackendError("--fuse " + std::to_string(fuse_) + ": at least 1 substep per launch");
     bw_ = options.block_x > 0 ? options.block_x : kernels_->default_block_x;
     bh_ = options.block_y > 0 ? options.block_y : kernels_->default_block_y;
-    if (resident_ && fuse_ == 0) fuse_ = setup.substeps();  // cuda_cluster: a frame per launch
-    else if (fused_) choose_fused_shape(options, setup.substeps(), static_cast<size_t>(optin));
+    if (resident_ && fuse_ == 0)
+      fuse_ = setup.substeps();  // cuda_cluster: a frame per launch
+    else if (fused_)
+      choose_fused_shape(options, setup.substeps(), static_cast<size_t>(optin));
     const int per_launch = std::min(fuse_, setup.substeps());
     const std::string block = "--block " + shape_text(bw_, bh_);
-    if (bw_ < 1 || bh_ < 1 || bw_ * bh_ > 1024)
-      throw BackendError(block + ": a CUDA block has 1 to 1024 threads");
+    if (bw_ < 1 || bh_ < 1 || bw_ * bh_ > 1024) throw BackendError(block + ": a CUDA block has 1 to 1024 threads");
     if (kernels_->required_block_x > 0 && bw_ != kernels_->required_block_x)
       throw BackendError(block + ": the " + std::string(kernels_->variant) + " kernel runs blocks " +
                          std::to_string(kernels_->required_block_x) + " threads wide (one warp per row of the block)");
@@ -201,8 +202,8 @@ class CudaBackend final : public Backend {
                  __LINE__);
       registers_ = std::max(registers_, attr.numRegs);
       if (bw_ * bh_ > attr.maxThreadsPerBlock)
-        throw BackendError(block + ": " + std::to_string(bw_ * bh_) + " threads per block, but the " + kernels_->variant +
-                           " kernel of the " + pass_kind_name(kinds[k]) + " pass allows at most " +
+        throw BackendError(block + ": " + std::to_string(bw_ * bh_) + " threads per block, but the " +
+                           kernels_->variant + " kernel of the " + pass_kind_name(kinds[k]) + " pass allows at most " +
                            std::to_string(attr.maxThreadsPerBlock) + " (it uses " + std::to_string(attr.numRegs) +
                            " registers per thread): use a smaller block");
       if (smem_bytes_ + attr.sharedSizeBytes > static_cast<size_t>(optin))
@@ -263,7 +264,8 @@ class CudaBackend final : public Backend {
       interop_ = std::make_unique<GlInteropBuffer>(*renderer_, frame_bytes);
     else if (renderer_ && render_path_ == "external")
       external_ = std::make_unique<ExternalInteropBuffer>(*renderer_, options, device_, frame_bytes);
-    else if (renderer_) readback_ = PinnedBuffer(frame_bytes);
+    else if (renderer_)
+      readback_ = PinnedBuffer(frame_bytes);
 
     bytes_per_substep_ = double(integrator_info(integrator_).bytes_per_node) * double(nodes_);
     if (readback_.get()) handback_scratch_ = DeviceBuffer(256);
@@ -280,25 +282,31 @@ class CudaBackend final : public Backend {
     auto enqueue_frame = [&] {
       after = bufs_;
       SB_CUDA_CHECK(cudaMemcpyAsync(drag_device_.get(), drags, drag_host_.bytes(), cudaMemcpyHostToDevice, s));
-      advance_frame(after, [&](const Pass& pass) { kernels_->launch(pass, fixed_params_, bw_, bh_, use_pdl_, s); },
-                    [&](const FusedArgs& f) {
-                      kernels_->launch_substeps(integrator_, f, fixed_params_, bw_, bh_, use_pdl_, s, cluster_);
-                    });
+      advance_frame(
+          after, [&](const Pass& pass) { kernels_->launch(pass, fixed_params_, bw_, bh_, use_pdl_, s); },
+          [&](const FusedArgs& f) {
+            kernels_->launch_substeps(integrator_, f, fixed_params_, bw_, bh_, use_pdl_, s, cluster_);
+          });
     };
     // A frame's first replay captures its graph (nothing runs) before the timed part.
     FrameGraph* graph = nullptr;
     if (use_graph_) {
       graph = &graphs_[bufs_.pos == first_pos_ ? 0 : 1];
-      if (!graph->ready()) graph->capture(s, enqueue_frame);
-      else advance_frame(after, [](const Pass&) {}, [](const FusedArgs&) {});
+      if (!graph->ready())
+        graph->capture(s, enqueue_frame);
+      else
+        advance_frame(
+            after, [](const Pass&) {}, [](const FusedArgs&) {});
     }
     {
       // The stream waits at the gate until the whole frame is enqueued: the events then time the
       // GPU's work alone, whatever the host did before.
       FrameGate::Hold hold(*gate_, s);
       SB_CUDA_CHECK(cudaEventRecord(start_->get(), s));
-      if (graph) graph->launch(s);
-      else enqueue_frame();
+      if (graph)
+        graph->launch(s);
+      else
+        enqueue_frame();
       SB_CUDA_CHECK(cudaEventRecord(stop_->get(), s));
     }
     times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
@@ -335,7 +343,8 @@ class CudaBackend final : public Backend {
     constexpr int kAutoFuse = 4;
     const bool auto_block = options.block_x <= 0 && options.block_y <= 0;
     std::vector<int> fuses;
-    if (fuse_ > 0) fuses.push_back(fuse_);
+    if (fuse_ > 0)
+      fuses.push_back(fuse_);
     else
       for (int k = std::min(kAutoFuse, substeps); k >= 1; --k) fuses.push_back(k);
     std::vector<std::pair<int, int>> shapes = {{bw_, bh_}};
@@ -357,8 +366,10 @@ class CudaBackend final : public Backend {
   template <class OnPass, class OnLaunch>
   void advance_frame(StateBuffers& b, OnPass&& on_pass, OnLaunch&& on_launch) const {
     const SubstepDrag* drags = drag_device_.get<SubstepDrag>();
-    if (fused_) for_each_frame_launch(integrator_, b, setup_->substeps(), fuse_, drags, on_launch);
-    else for_each_frame_pass(integrator_, b, setup_->substeps(), drags, on_pass);
+    if (fused_)
+      for_each_frame_launch(integrator_, b, setup_->substeps(), fuse_, drags, on_launch);
+    else
+      for_each_frame_pass(integrator_, b, setup_->substeps(), drags, on_pass);
   }
 
   void render() override {
@@ -424,8 +435,13 @@ class CudaBackend final : public Backend {
 
   bool device_diagnostics(StateDiagnostics& out) override {
     cudaStream_t s = stream_->get();
-    DiagnosticsArgs args{bufs_.pos, bufs_.vel, diag_before_.get<F4>(), setup_->base_params(),
-                         integrator_ == Integrator::Verlet, setup_->layout_centre(), setup_->divergence_distance()};
+    DiagnosticsArgs args{bufs_.pos,
+                         bufs_.vel,
+                         diag_before_.get<F4>(),
+                         setup_->base_params(),
+                         integrator_ == Integrator::Verlet,
+                         setup_->layout_centre(),
+                         setup_->divergence_distance()};
     launch_diagnostics(args, static_cast<long long>(nodes_), diag_partials_.get<DiagnosticsPartial>(),
                        diag_result_.get<DiagnosticsPartial>(), s);
     SB_CUDA_CHECK(
@@ -458,9 +474,10 @@ class CudaBackend final : public Backend {
         {"layout",
          "float4 positions (xyz + mass slot) and float4 velocities (Verlet: x_prev), array of structures, "
          "one device allocation, each array 256-byte aligned"},
-        {"timer", "CUDA events recorded on the backend's stream around the frame's work (the drag's upload and "
-                  "the kernels), the stream held at a gate kernel until the host has enqueued the whole frame, so "
-                  "that the host's time to launch it falls outside the interval"},
+        {"timer",
+         "CUDA events recorded on the backend's stream around the frame's work (the drag's upload and "
+         "the kernels), the stream held at a gate kernel until the host has enqueued the whole frame, so "
+         "that the host's time to launch it falls outside the interval"},
         {"cuda_math", cuda_math_description(kernels_->math)},
         {"cuda_graph", use_graph_ ? "on: each frame (the drag's upload and every pass of every substep) captured once "
                                     "as a CUDA graph and replayed"
@@ -516,8 +533,8 @@ class CudaBackend final : public Backend {
   size_t nodes_ = 0;
   Integrator integrator_ = Integrator::ExplicitEuler;
   int bw_ = 8, bh_ = 8, blocks_x_ = 0, blocks_y_ = 0;
-  bool fused_ = false;  // cuda_fused and cuda_cluster: launches of up to fuse_ substeps
-  bool resident_ = false;  // cuda_cluster: the grid in one cluster of blocks_x_ blocks
+  bool fused_ = false;           // cuda_fused and cuda_cluster: launches of up to fuse_ substeps
+  bool resident_ = false;        // cuda_cluster: the grid in one cluster of blocks_x_ blocks
   ClusterChoice cluster_{0, 0};  // cuda_cluster: the cluster its launches use
   int fuse_ = 1;
   int device_ = 0;
@@ -537,7 +554,7 @@ class CudaBackend final : public Backend {
   bool use_pdl_ = false;
   const F4* first_pos_ = nullptr;  // bufs_.pos at the start: which of the two graphs a frame replays
   FrameGraph graphs_[2];
-  DeviceBuffer handback_scratch_;  // readback: the tiny CUDA operation that ends render()
+  DeviceBuffer handback_scratch_;                           // readback: the tiny CUDA operation that ends render()
   DeviceBuffer diag_before_, diag_partials_, diag_result_;  // device diagnostics (cuda/diagnostics.hpp)
   PinnedBuffer diag_host_;
   StateBuffers bufs_;

@@ -18,9 +18,7 @@ namespace gpu {
 
 namespace {
 
-std::string error_text(cudaError_t e) {
-  return std::string(cudaGetErrorName(e)) + " (" + cudaGetErrorString(e) + ")";
-}
+std::string error_text(cudaError_t e) { return std::string(cudaGetErrorName(e)) + " (" + cudaGetErrorString(e) + ")"; }
 
 std::string version_text(int v) {  // 13000 -> "13.0"
   return std::to_string(v / 1000) + "." + std::to_string((v % 1000) / 10);
@@ -54,11 +52,12 @@ Availability probe_uncached(const KernelSet& kernels) {
   if (e != cudaSuccess) {
     (void)cudaGetLastError();
     return {false, std::string("CUDA device 0 (") + prop.name + ", compute capability " + cc +
-                       ") cannot run this build's kernels (built for CMAKE_CUDA_ARCHITECTURES " + SB_CUDA_ARCHITECTURES +
-                       "): " + error_text(e)};
+                       ") cannot run this build's kernels (built for CMAKE_CUDA_ARCHITECTURES " +
+                       SB_CUDA_ARCHITECTURES + "): " + error_text(e)};
   }
   return {true, std::string(prop.name) + ", compute capability " + cc + ", " +
-                    format_bytes(double(prop.totalGlobalMem)) + (count > 1 ? " (device 0 of " + std::to_string(count) + ")" : "")};
+                    format_bytes(double(prop.totalGlobalMem)) +
+                    (count > 1 ? " (device 0 of " + std::to_string(count) + ")" : "")};
 }
 
 CopyBandwidth measure_copy_bandwidth(int device) {

@@ -24,10 +24,10 @@ std::map<std::string, std::string> cuda_environment(int device);
 
 struct CopyBandwidth {
   bool measured = false;
-  std::string why_not;       // when not measured
-  double best_gbs = 0;       // bytes read plus written per second, best of the repetitions
+  std::string why_not;  // when not measured
+  double best_gbs = 0;  // bytes read plus written per second, best of the repetitions
   double median_gbs = 0;
-  size_t buffer_bytes = 0;   // size of each of the two buffers
+  size_t buffer_bytes = 0;  // size of each of the two buffers
   int repetitions = 0;
   std::string method() const;
 };
@@ -43,7 +43,6 @@ const CopyBandwidth* copy_bandwidth_if_measured(int device);
 void require_device_memory(size_t bytes, const std::string& what);
 
 std::string device_name(int device);
-
 
 }  // namespace gpu
 }  // namespace sb

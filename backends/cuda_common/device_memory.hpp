@@ -12,8 +12,7 @@ namespace sb {
 namespace gpu {
 
 // Memory from one CUDA allocator, freed by its partner: device memory or pinned host memory.
-template <class Allocator>
-class CudaAllocation {
+template <class Allocator> class CudaAllocation {
  public:
   CudaAllocation() = default;
   explicit CudaAllocation(size_t bytes) : bytes_(bytes) {
@@ -38,10 +37,7 @@ class CudaAllocation {
     ptr_ = nullptr;
     bytes_ = 0;
   }
-  template <class T = void>
-  T* get() const {
-    return static_cast<T*>(ptr_);
-  }
+  template <class T = void> T* get() const { return static_cast<T*>(ptr_); }
   size_t bytes() const { return bytes_; }
 
  private:

@@ -99,7 +99,8 @@ struct ExternalInteropBuffer::Shared {
   }
 
   void import_into_gl() {
-    gl_buffer = std::make_unique<GlImportedBuffer>(exporter->memory_fd(), allocation_bytes, bytes, exporter->dedicated());
+    gl_buffer =
+        std::make_unique<GlImportedBuffer>(exporter->memory_fd(), allocation_bytes, bytes, exporter->dedicated());
     gl_written = std::make_unique<GlImportedSemaphore>(exporter->semaphore_fd(written));
     gl_drawn = std::make_unique<GlImportedSemaphore>(exporter->semaphore_fd(drawn));
   }
@@ -147,8 +148,8 @@ ExternalInteropBuffer::ExternalInteropBuffer(Renderer& renderer, const BackendOp
   SB_CUDA_CHECK(cudaGetDeviceProperties(&prop, cuda_device));
   if (to_uuid(prop.uuid.bytes) != device_uuid)
     throw BackendError("--render-path external: CUDA device " + std::to_string(cuda_device) + " (" + prop.name + ", " +
-                       uuid_text(to_uuid(prop.uuid.bytes)) + ") is not the GL context's GPU (" + uuid_text(device_uuid) +
-                       ")");
+                       uuid_text(to_uuid(prop.uuid.bytes)) + ") is not the GL context's GPU (" +
+                       uuid_text(device_uuid) + ")");
   Shared& s = *shared_;
   s.exporter = std::make_unique<VulkanExporter>(device_uuid, driver_uuid, true);
   s.bytes = bytes;
@@ -163,8 +164,7 @@ ExternalInteropBuffer::~ExternalInteropBuffer() {
   if (shared_ && shared_->gl_buffer) {
     try {
       renderer_.release_gl_buffer(shared_->gl_buffer->buffer());  // the renderer forgets it; Shared deletes it
-    } catch (...) {
-    }
+    } catch (...) {}
   }
 }
 
@@ -202,7 +202,8 @@ void ExternalInteropBuffer::hand_to_gl(cudaStream_t stream) {
 #else  // built without Vulkan or without GL
 
 #if SPRINGBENCH_HAVE_GL
-#define SB_EXTERNAL_INTEROP_MISSING "this build has no Vulkan (CMake found no libvulkan-dev) to export the shared memory"
+#define SB_EXTERNAL_INTEROP_MISSING \
+  "this build has no Vulkan (CMake found no libvulkan-dev) to export the shared memory"
 #else
 #define SB_EXTERNAL_INTEROP_MISSING "this build has no GL"
 #endif

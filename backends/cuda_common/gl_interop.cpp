@@ -23,9 +23,10 @@ int gl_context_cuda_device() {
   cudaError_t e = cudaGLGetDevices(&count, devices, 4, cudaGLDeviceListAll);
   if (e != cudaSuccess || count == 0) {
     (void)cudaGetLastError();
-    throw BackendError(std::string("--render-path interop: the renderer's GL context is not on a CUDA device (cudaGLGetDevices: ") +
-                       (e != cudaSuccess ? cudaGetErrorName(e) : "no device") +
-                       "); use --gl-device nvidia, or --render-path readback");
+    throw BackendError(
+        std::string("--render-path interop: the renderer's GL context is not on a CUDA device (cudaGLGetDevices: ") +
+        (e != cudaSuccess ? cudaGetErrorName(e) : "no device") +
+        "); use --gl-device nvidia, or --render-path readback");
   }
   return devices[0];
 }
@@ -47,8 +48,7 @@ GlInteropBuffer::~GlInteropBuffer() {
   if (buffer_) {
     try {
       renderer_.release_gl_buffer(buffer_);
-    } catch (...) {
-    }
+    } catch (...) {}
   }
 }
 
@@ -78,7 +78,8 @@ void GlInteropBuffer::write(const void* src, size_t bytes, cudaStream_t stream) 
 #else  // built without GL headers
 
 int gl_context_cuda_device() {
-  throw BackendError("--render-path interop: this build has no CUDA-GL interop (GL/gl.h was not found); use --render-path readback");
+  throw BackendError(
+      "--render-path interop: this build has no CUDA-GL interop (GL/gl.h was not found); use --render-path readback");
 }
 GlInteropBuffer::GlInteropBuffer(Renderer& renderer, size_t bytes) : renderer_(renderer), bytes_(bytes) {
   gl_context_cuda_device();

@@ -69,8 +69,7 @@ const DeviceList& devices() {
       return out;
     }
     auto query_devices = reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
-    auto query_string =
-        reinterpret_cast<PFNEGLQUERYDEVICESTRINGEXTPROC>(eglGetProcAddress("eglQueryDeviceStringEXT"));
+    auto query_string = reinterpret_cast<PFNEGLQUERYDEVICESTRINGEXTPROC>(eglGetProcAddress("eglQueryDeviceStringEXT"));
     // EGL_EXT_device_base is enumeration + query in one name (some drivers list only that one);
     // and where the entry points exist, they are tried even if the string leaves them out.
     bool enumeration = has_word(client, "EGL_EXT_device_enumeration") || has_word(client, "EGL_EXT_device_base");
@@ -79,7 +78,8 @@ const DeviceList& devices() {
       if (!listed && !(query_devices && query_string)) {
         out.why_none = std::string("EGL lacks ") + need +
                        ": no EGL vendor library (NVIDIA's or Mesa's) with the device platform was found (client "
-                       "extensions: " + client + ")";
+                       "extensions: " +
+                       client + ")";
         return out;
       }
     }
@@ -160,11 +160,13 @@ std::vector<int> candidates(const std::string& choice, std::string& why) {
     if (out.empty()) why = "no Mesa software EGL device (EGL devices: " + device_list_text() + ")";
   } else if (all_digits(choice) && choice.size() < 6) {
     int i = std::stoi(choice);
-    if (i < static_cast<int>(list.info.size())) out.push_back(i);
-    else why = "no EGL device " + choice + " (EGL devices: " + device_list_text() + ")";
+    if (i < static_cast<int>(list.info.size()))
+      out.push_back(i);
+    else
+      why = "no EGL device " + choice + " (EGL devices: " + device_list_text() + ")";
   } else {
-    why = "unknown --gl-device '" + choice + "' (auto, nvidia, llvmpipe, or a device index; EGL devices: " +
-          device_list_text() + ")";
+    why = "unknown --gl-device '" + choice +
+          "' (auto, nvidia, llvmpipe, or a device index; EGL devices: " + device_list_text() + ")";
   }
   return out;
 }
@@ -174,24 +176,51 @@ std::map<std::string, std::string> g_failures;  // choice -> why it gave no cont
 
 // The GL 2+ functions gl_common itself calls (GL 1.1 ones are linked directly, never null).
 std::vector<NamedGlFunction> common_functions() {
-  return {SB_GL_FUNCTION(glGetStringi), SB_GL_FUNCTION(glGenBuffers), SB_GL_FUNCTION(glBindBuffer),
-          SB_GL_FUNCTION(glBufferData), SB_GL_FUNCTION(glBufferSubData), SB_GL_FUNCTION(glGetBufferSubData),
-          SB_GL_FUNCTION(glDeleteBuffers), SB_GL_FUNCTION(glGenVertexArrays),
-          SB_GL_FUNCTION(glBindVertexArray), SB_GL_FUNCTION(glDeleteVertexArrays),
-          SB_GL_FUNCTION(glVertexAttribPointer), SB_GL_FUNCTION(glEnableVertexAttribArray),
-          SB_GL_FUNCTION(glCreateShader), SB_GL_FUNCTION(glShaderSource), SB_GL_FUNCTION(glCompileShader),
-          SB_GL_FUNCTION(glGetShaderiv), SB_GL_FUNCTION(glGetShaderInfoLog), SB_GL_FUNCTION(glDeleteShader),
-          SB_GL_FUNCTION(glCreateProgram), SB_GL_FUNCTION(glAttachShader), SB_GL_FUNCTION(glDetachShader),
-          SB_GL_FUNCTION(glLinkProgram), SB_GL_FUNCTION(glGetProgramiv), SB_GL_FUNCTION(glGetProgramInfoLog),
-          SB_GL_FUNCTION(glDeleteProgram), SB_GL_FUNCTION(glUseProgram),
-          SB_GL_FUNCTION(glTransformFeedbackVaryings), SB_GL_FUNCTION(glGetUniformLocation),
-          SB_GL_FUNCTION(glUniform1i), SB_GL_FUNCTION(glUniformMatrix4fv), SB_GL_FUNCTION(glGenQueries),
-          SB_GL_FUNCTION(glDeleteQueries), SB_GL_FUNCTION(glGetQueryiv), SB_GL_FUNCTION(glBeginQuery),
-          SB_GL_FUNCTION(glEndQuery), SB_GL_FUNCTION(glGetQueryObjectui64v), SB_GL_FUNCTION(glGenFramebuffers),
-          SB_GL_FUNCTION(glBindFramebuffer), SB_GL_FUNCTION(glFramebufferRenderbuffer),
-          SB_GL_FUNCTION(glCheckFramebufferStatus), SB_GL_FUNCTION(glDeleteFramebuffers),
-          SB_GL_FUNCTION(glGenRenderbuffers), SB_GL_FUNCTION(glBindRenderbuffer),
-          SB_GL_FUNCTION(glRenderbufferStorage), SB_GL_FUNCTION(glDeleteRenderbuffers)};
+  return {SB_GL_FUNCTION(glGetStringi),
+          SB_GL_FUNCTION(glGenBuffers),
+          SB_GL_FUNCTION(glBindBuffer),
+          SB_GL_FUNCTION(glBufferData),
+          SB_GL_FUNCTION(glBufferSubData),
+          SB_GL_FUNCTION(glGetBufferSubData),
+          SB_GL_FUNCTION(glDeleteBuffers),
+          SB_GL_FUNCTION(glGenVertexArrays),
+          SB_GL_FUNCTION(glBindVertexArray),
+          SB_GL_FUNCTION(glDeleteVertexArrays),
+          SB_GL_FUNCTION(glVertexAttribPointer),
+          SB_GL_FUNCTION(glEnableVertexAttribArray),
+          SB_GL_FUNCTION(glCreateShader),
+          SB_GL_FUNCTION(glShaderSource),
+          SB_GL_FUNCTION(glCompileShader),
+          SB_GL_FUNCTION(glGetShaderiv),
+          SB_GL_FUNCTION(glGetShaderInfoLog),
+          SB_GL_FUNCTION(glDeleteShader),
+          SB_GL_FUNCTION(glCreateProgram),
+          SB_GL_FUNCTION(glAttachShader),
+          SB_GL_FUNCTION(glDetachShader),
+          SB_GL_FUNCTION(glLinkProgram),
+          SB_GL_FUNCTION(glGetProgramiv),
+          SB_GL_FUNCTION(glGetProgramInfoLog),
+          SB_GL_FUNCTION(glDeleteProgram),
+          SB_GL_FUNCTION(glUseProgram),
+          SB_GL_FUNCTION(glTransformFeedbackVaryings),
+          SB_GL_FUNCTION(glGetUniformLocation),
+          SB_GL_FUNCTION(glUniform1i),
+          SB_GL_FUNCTION(glUniformMatrix4fv),
+          SB_GL_FUNCTION(glGenQueries),
+          SB_GL_FUNCTION(glDeleteQueries),
+          SB_GL_FUNCTION(glGetQueryiv),
+          SB_GL_FUNCTION(glBeginQuery),
+          SB_GL_FUNCTION(glEndQuery),
+          SB_GL_FUNCTION(glGetQueryObjectui64v),
+          SB_GL_FUNCTION(glGenFramebuffers),
+          SB_GL_FUNCTION(glBindFramebuffer),
+          SB_GL_FUNCTION(glFramebufferRenderbuffer),
+          SB_GL_FUNCTION(glCheckFramebufferStatus),
+          SB_GL_FUNCTION(glDeleteFramebuffers),
+          SB_GL_FUNCTION(glGenRenderbuffers),
+          SB_GL_FUNCTION(glBindRenderbuffer),
+          SB_GL_FUNCTION(glRenderbufferStorage),
+          SB_GL_FUNCTION(glDeleteRenderbuffers)};
 }
 
 }  // namespace
@@ -249,10 +278,15 @@ struct GlContextFactory {
       config = EGL_NO_CONFIG_KHR;
     }
     for (int minor = kNewestMinor; minor >= 0 && !c->context_; --minor) {
-      const EGLint attribs[] = {EGL_CONTEXT_MAJOR_VERSION, kMajor, EGL_CONTEXT_MINOR_VERSION, minor,
-                                EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+      const EGLint attribs[] = {EGL_CONTEXT_MAJOR_VERSION,
+                                kMajor,
+                                EGL_CONTEXT_MINOR_VERSION,
+                                minor,
+                                EGL_CONTEXT_OPENGL_PROFILE_MASK,
+                                EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
 #ifndef NDEBUG
-                                EGL_CONTEXT_OPENGL_DEBUG, EGL_TRUE,
+                                EGL_CONTEXT_OPENGL_DEBUG,
+                                EGL_TRUE,
 #endif
                                 EGL_NONE};
       EGLContext ctx = eglCreateContext(dpy, config, EGL_NO_CONTEXT, attribs);
@@ -293,8 +327,7 @@ struct GlContextFactory {
     glGetIntegerv(GL_NUM_EXTENSIONS, &count);
     for (GLint i = 0; i < count; ++i)
       c->extensions_.push_back(safe(reinterpret_cast<const char*>(glGetStringi(GL_EXTENSIONS, i))));
-    while (glGetError() != GL_NO_ERROR) {
-    }
+    while (glGetError() != GL_NO_ERROR) {}
     return c;
   }
 };
@@ -348,8 +381,8 @@ bool GlContext::has_extension(const std::string& name) const {
 }
 
 std::map<std::string, std::string> GlContext::environment() const {
-  return {{"gl_vendor", vendor_}, {"gl_renderer", renderer_}, {"gl_version", version_},
-          {"egl_device", device_.describe()}};
+  return {
+      {"gl_vendor", vendor_}, {"gl_renderer", renderer_}, {"gl_version", version_}, {"egl_device", device_.describe()}};
 }
 
 std::string GlContext::summary() const { return renderer_ + ", OpenGL " + version_ + ", EGL " + device_.describe(); }

@@ -19,12 +19,12 @@ namespace sb {
 // One EGL device as eglQueryDevicesEXT lists it.
 struct EglDeviceInfo {
   int index = 0;
-  std::string extensions;  // the device's extension string
-  std::string vendor;      // EGL_VENDOR through EGL_EXT_device_query_name, where the driver has it
-  std::string renderer;    // EGL_RENDERER_EXT, likewise
-  std::string drm_file;    // EGL_DRM_DEVICE_FILE_EXT or the render node, where known
-  bool nvidia = false;     // NVIDIA's own EGL driver (EGL_NV_device_cuda, or vendor "NVIDIA")
-  bool software = false;   // Mesa's software rasteriser (EGL_MESA_device_software): llvmpipe
+  std::string extensions;        // the device's extension string
+  std::string vendor;            // EGL_VENDOR through EGL_EXT_device_query_name, where the driver has it
+  std::string renderer;          // EGL_RENDERER_EXT, likewise
+  std::string drm_file;          // EGL_DRM_DEVICE_FILE_EXT or the render node, where known
+  bool nvidia = false;           // NVIDIA's own EGL driver (EGL_NV_device_cuda, or vendor "NVIDIA")
+  bool software = false;         // Mesa's software rasteriser (EGL_MESA_device_software): llvmpipe
   std::string describe() const;  // "device 1: NVIDIA (/dev/dri/card1)"
 };
 
@@ -75,7 +75,8 @@ struct NamedGlFunction {
   const char* name;
   const void* address;
 };
-#define SB_GL_FUNCTION(f) ::sb::NamedGlFunction{#f, reinterpret_cast<const void*>(f)}
+#define SB_GL_FUNCTION(f) \
+  ::sb::NamedGlFunction { #f, reinterpret_cast < const void*>(f) }
 // Throws BackendError naming every function in `functions` that GLEW left null (`who` says who needs them).
 void require_gl_functions(const std::string& who, const std::vector<NamedGlFunction>& functions);
 

@@ -52,7 +52,8 @@ GlDiagnostics::GlDiagnostics(const RunSetup& setup, GLuint initial_positions) {
   blocks_program_ = build("", "diagnostics.comp");
   final_program_ = build("#define FINAL_PASS 1\n", "diagnostics.comp [final]");
   nodes_ = static_cast<long long>(setup.nodes());
-  groups_ = static_cast<int>(std::min<long long>(std::max<long long>((nodes_ + kThreads - 1) / kThreads, 1), kMaxGroups));
+  groups_ =
+      static_cast<int>(std::min<long long>(std::max<long long>((nodes_ + kThreads - 1) / kThreads, 1), kMaxGroups));
   const ModelParams<double>& p = setup.base_params();
   Params params{};
   std::copy(p.ks, p.ks + 3, params.ks);

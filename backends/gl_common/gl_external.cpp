@@ -18,16 +18,16 @@ std::string gl_external_memory_problem(const GlContext& context) {
     if (!context.has_extension(e)) missing += (missing.empty() ? "" : ", ") + std::string(e);
   if (!missing.empty()) return "the GL context (" + context.renderer() + ") lacks " + missing;
   const std::vector<NamedGlFunction> functions = {
-      SB_GL_FUNCTION(glCreateMemoryObjectsEXT), SB_GL_FUNCTION(glDeleteMemoryObjectsEXT),
-      SB_GL_FUNCTION(glImportMemoryFdEXT),      SB_GL_FUNCTION(glBufferStorageMemEXT),
-      SB_GL_FUNCTION(glMemoryObjectParameterivEXT),
-      SB_GL_FUNCTION(glGetUnsignedBytevEXT),    SB_GL_FUNCTION(glGetUnsignedBytei_vEXT),
-      SB_GL_FUNCTION(glGenSemaphoresEXT),       SB_GL_FUNCTION(glDeleteSemaphoresEXT),
-      SB_GL_FUNCTION(glImportSemaphoreFdEXT),   SB_GL_FUNCTION(glWaitSemaphoreEXT),
-      SB_GL_FUNCTION(glSignalSemaphoreEXT)};
+      SB_GL_FUNCTION(glCreateMemoryObjectsEXT),     SB_GL_FUNCTION(glDeleteMemoryObjectsEXT),
+      SB_GL_FUNCTION(glImportMemoryFdEXT),          SB_GL_FUNCTION(glBufferStorageMemEXT),
+      SB_GL_FUNCTION(glMemoryObjectParameterivEXT), SB_GL_FUNCTION(glGetUnsignedBytevEXT),
+      SB_GL_FUNCTION(glGetUnsignedBytei_vEXT),      SB_GL_FUNCTION(glGenSemaphoresEXT),
+      SB_GL_FUNCTION(glDeleteSemaphoresEXT),        SB_GL_FUNCTION(glImportSemaphoreFdEXT),
+      SB_GL_FUNCTION(glWaitSemaphoreEXT),           SB_GL_FUNCTION(glSignalSemaphoreEXT)};
   for (const auto& f : functions)
     if (!f.address) missing += (missing.empty() ? "" : ", ") + std::string(f.name);
-  if (!missing.empty()) return "the GL context (" + context.renderer() + ") lists the extensions but GLEW loaded no " + missing;
+  if (!missing.empty())
+    return "the GL context (" + context.renderer() + ") lists the extensions but GLEW loaded no " + missing;
   return "";
 }
 
@@ -95,7 +95,8 @@ GlImportedSemaphore::GlImportedSemaphore(int fd) {
   if (e != GL_NO_ERROR) {
     close(fd);
     glDeleteSemaphoresEXT(1, &semaphore_);
-    throw BackendError(std::string("GL error ") + gl_error_name(e) + " after glImportSemaphoreFdEXT (GL_HANDLE_TYPE_OPAQUE_FD_EXT)");
+    throw BackendError(std::string("GL error ") + gl_error_name(e) +
+                       " after glImportSemaphoreFdEXT (GL_HANDLE_TYPE_OPAQUE_FD_EXT)");
   }
 }
 

@@ -72,7 +72,7 @@ constexpr double kGroundHalfWidthInExtents = 1.5;
 // The colliders are drawn a little inside their surfaces: the cloth lies on them (the collision
 // puts nodes exactly on the surface, and a triangle between two nodes on the sphere is a chord,
 // inside it), so drawn true to size they would cover it in depth.
-constexpr double kSphereDrawnRadius = 0.985;     // of the radius
+constexpr double kSphereDrawnRadius = 0.985;  // of the radius
 constexpr double kGroundDrawnBelowInExtents = 0.002;
 constexpr int kSphereRings = 48, kSphereSegments = 96;
 const dvec3 kLightDirection{0.3, 1.0, 0.5};
@@ -81,9 +81,9 @@ const dvec3 kLightDirection{0.3, 1.0, 0.5};
 constexpr double kDisplacementScale = 0.125;
 
 std::vector<NamedGlFunction> compute_raster_functions() {
-  return {SB_GL_FUNCTION(glDispatchCompute), SB_GL_FUNCTION(glMemoryBarrier), SB_GL_FUNCTION(glBindBufferBase),
-          SB_GL_FUNCTION(glBindImageTexture), SB_GL_FUNCTION(glTexStorage2D), SB_GL_FUNCTION(glClearBufferData),
-          SB_GL_FUNCTION(glGetIntegeri_v), SB_GL_FUNCTION(glGetInteger64v)};
+  return {SB_GL_FUNCTION(glDispatchCompute),  SB_GL_FUNCTION(glMemoryBarrier), SB_GL_FUNCTION(glBindBufferBase),
+          SB_GL_FUNCTION(glBindImageTexture), SB_GL_FUNCTION(glTexStorage2D),  SB_GL_FUNCTION(glClearBufferData),
+          SB_GL_FUNCTION(glGetIntegeri_v),    SB_GL_FUNCTION(glGetInteger64v)};
 }
 
 }  // namespace
@@ -137,7 +137,8 @@ GlRenderer::GlRenderer(const BackendOptions& options)
     raster_.atomic64 = available && !options.raster_force_32bit;
     if (!available) {
       for (const char* e : {"GL_ARB_gpu_shader_int64", "GL_NV_shader_atomic_int64"})
-        if (!context_.has_extension(e)) raster_.why_32bit += (raster_.why_32bit.empty() ? "this context lacks " : ", ") + std::string(e);
+        if (!context_.has_extension(e))
+          raster_.why_32bit += (raster_.why_32bit.empty() ? "this context lacks " : ", ") + std::string(e);
     } else if (!raster_.atomic64) {
       raster_.why_32bit = "64-bit atomics available but the 32-bit variant was asked for";
     }
@@ -292,8 +293,10 @@ void GlRenderer::set_uniforms(const Uniforms& u, int n, int stride_bytes) const 
 }
 
 void GlRenderer::draw(GLuint buffer, int n, int stride_bytes) {
-  if (compute_) draw_compute(buffer, n, stride_bytes);
-  else draw_points(buffer, n, stride_bytes);
+  if (compute_)
+    draw_compute(buffer, n, stride_bytes);
+  else
+    draw_points(buffer, n, stride_bytes);
   drawn_ = true;
 }
 
@@ -331,14 +334,16 @@ void GlRenderer::create_compute_raster() {
   // GLSL 4.50 where the context has it: glslang, for one, knows the 64-bit atomics from 4.50 on.
   const bool glsl450 = context_.major_version() > 4 || context_.minor_version() >= 5;
   auto program = [&](const std::string& name, const std::string& file, const std::string& defines) {
-    return link_program(name, {compile_shader_files(GL_COMPUTE_SHADER, {"point_colour.glsl", "raster_common.glsl", file},
-                                                    variant + defines, glsl450 ? "450 core" : "430 core")});
+    return link_program(name,
+                        {compile_shader_files(GL_COMPUTE_SHADER, {"point_colour.glsl", "raster_common.glsl", file},
+                                              variant + defines, glsl450 ? "450 core" : "430 core")});
   };
   if (raster_.atomic64) {
     raster_.project = program("raster_project", "raster_project.comp", group);
   } else {
     raster_.project = program("raster_project (depth pass)", "raster_project.comp", group + "#define DEPTH_PASS 1\n");
-    raster_.project_index = program("raster_project (index pass)", "raster_project.comp", group + "#define INDEX_PASS 1\n");
+    raster_.project_index =
+        program("raster_project (index pass)", "raster_project.comp", group + "#define INDEX_PASS 1\n");
     raster_.project_index_uniforms = uniforms_of(raster_.project_index);
   }
   raster_.resolve = program("raster_resolve", "raster_resolve.comp", "");
@@ -351,8 +356,9 @@ void GlRenderer::create_compute_raster() {
   for (GLuint* b : {&raster_.depth, &raster_.index}) {
     glGenBuffers(1, b);
     glBindBuffer(GL_SHADER_STORAGE_BUFFER, *b);
-    glBufferData(GL_SHADER_STORAGE_BUFFER, static_cast<GLsizeiptr>(pixels * sizeof(GLuint) * (raster_.atomic64 ? 2 : 1)),
-                 nullptr, GL_DYNAMIC_COPY);
+    glBufferData(GL_SHADER_STORAGE_BUFFER,
+                 static_cast<GLsizeiptr>(pixels * sizeof(GLuint) * (raster_.atomic64 ? 2 : 1)), nullptr,
+                 GL_DYNAMIC_COPY);
     glClearBufferData(GL_SHADER_STORAGE_BUFFER, GL_R32UI, GL_RED_INTEGER, GL_UNSIGNED_INT, &empty);
     if (raster_.atomic64) break;  // one buffer of 64-bit values
   }
@@ -539,18 +545,21 @@ std::string GlRenderer::write_mesh_png(const std::string& path, const RunSetup& 
   for (const Part& part : parts) {
     const MeshGeometry& m = part.mesh;
     glBindBuffer(GL_ARRAY_BUFFER, buffers[0]);
-    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.positions.size() * sizeof(float)), m.positions.data(), GL_STREAM_DRAW);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.positions.size() * sizeof(float)), m.positions.data(),
+                 GL_STREAM_DRAW);
     glVertexAttribPointer(0, 4, GL_FLOAT, GL_FALSE, 0, nullptr);
     glBindBuffer(GL_ARRAY_BUFFER, buffers[1]);
-    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.normals.size() * sizeof(float)), m.normals.data(), GL_STREAM_DRAW);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.normals.size() * sizeof(float)), m.normals.data(),
+                 GL_STREAM_DRAW);
     glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 0, nullptr);
     glBindBuffer(GL_ARRAY_BUFFER, buffers[2]);
-    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.nodes.size() * sizeof(int)), m.nodes.data(), GL_STREAM_DRAW);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.nodes.size() * sizeof(int)), m.nodes.data(),
+                 GL_STREAM_DRAW);
     glVertexAttribIPointer(2, 1, GL_INT, 0, nullptr);
     for (GLuint a = 0; a < 3; ++a) glEnableVertexAttribArray(a);
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, buffers[3]);
-    glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.indices.size() * sizeof(std::uint32_t)), m.indices.data(),
-                 GL_STREAM_DRAW);
+    glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.indices.size() * sizeof(std::uint32_t)),
+                 m.indices.data(), GL_STREAM_DRAW);
     glUniform3fv(solid_colour, 1, part.colour);
     glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(m.indices.size()), GL_UNSIGNED_INT, nullptr);
   }
@@ -562,8 +571,8 @@ std::string GlRenderer::write_mesh_png(const std::string& path, const RunSetup& 
   glUseProgram(0);
   check_gl("drawing the mesh snapshot");
   write_png_rgb(path, width_, height_, read_rgb());
-  std::string what = "a lit triangle mesh of the final state, " + std::to_string(side) + "x" + std::to_string(side) +
-                     " vertices";
+  std::string what =
+      "a lit triangle mesh of the final state, " + std::to_string(side) + "x" + std::to_string(side) + " vertices";
   if (side < state.n)
     what += " (one node in " + std::to_string(samples[1] - samples[0]) + " each way, and the last row and column)";
   if (p.sphere_enabled) what += ", the sphere";
@@ -591,7 +600,8 @@ std::map<std::string, std::string> GlRenderer::run_attributes() const {
                     ? "one pass of one 64-bit atomicMin of depth and colour per point (GL_ARB_gpu_shader_int64, "
                       "GL_NV_shader_atomic_int64), then a resolve pass"
                     : "a pass of a 32-bit atomicMin of depth, a pass of a 32-bit atomicMin of the index at that depth "
-                      "(" + raster_.why_32bit + "), then a resolve pass")}};
+                      "(" +
+                          raster_.why_32bit + "), then a resolve pass")}};
 }
 
 }  // namespace sb

@@ -84,8 +84,8 @@ class GlRenderer final : public Renderer {
   // The uniforms of point_colour.glsl and the camera, per program.
   struct Uniforms {
     GLint view_projection = -1, nodes_per_side = -1, rest_origin = -1, rest_step_u = -1, rest_step_v = -1,
-          displacement_scale = -1, grid_line_every = -1, grid_line_width = -1, image_size = -1,
-          position_stride = -1, subpixel_steps = -1, background = -1;
+          displacement_scale = -1, grid_line_every = -1, grid_line_width = -1, image_size = -1, position_stride = -1,
+          subpixel_steps = -1, background = -1;
   };
   struct ComputeRaster {
     bool atomic64 = false;
@@ -93,7 +93,7 @@ class GlRenderer final : public Renderer {
     GLuint project = 0, project_index = 0, resolve = 0;  // project_index: the 32-bit variant's second pass
     Uniforms project_uniforms, project_index_uniforms, resolve_uniforms;
     GLuint depth = 0, index = 0;  // per-pixel buffers: the 64-bit values in `depth` alone, or depth and index
-    ComputeLimits limits;  // the projection pass's dispatch must fit them
+    ComputeLimits limits;         // the projection pass's dispatch must fit them
   };
 
   void draw(GLuint buffer, int n, int stride_bytes);
@@ -114,7 +114,7 @@ class GlRenderer final : public Renderer {
   bool cuda_raster_ = false;
   GLuint image_buffer_ = 0;  // --renderer cuda: the backend's, with what orders its writes first
   std::function<void()> image_ready_;
-  float subpixel_steps_ = 256;  // 2^GL_SUBPIXEL_BITS
+  float subpixel_steps_ = 256;                       // 2^GL_SUBPIXEL_BITS
   GLuint framebuffer_ = 0, colour_ = 0, depth_ = 0;  // colour_: a texture, so that a compute pass can write it
   GLuint program_ = 0;
   Uniforms points_uniforms_;
@@ -133,7 +133,7 @@ class GlRenderer final : public Renderer {
   std::array<float, 3> rest_origin_{}, rest_step_u_{}, rest_step_v_{};
   float displacement_scale_ = 1;
   bool drawn_ = false;
-  TimerChoice timer_choice_;         // picked once the framebuffer exists, by timing draws into it
+  TimerChoice timer_choice_;  // picked once the framebuffer exists, by timing draws into it
   std::unique_ptr<GlTimer> timer_;
 };
 

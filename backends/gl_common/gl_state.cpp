@@ -116,8 +116,8 @@ GLuint upload_connectivity(GlBufferPool& pool, int n, const std::string& who) {
   return pool.make(connectivity.size() * sizeof(GLint), connectivity.data(), GL_STATIC_DRAW, who);
 }
 
-GridBuffers upload_grid(GlBufferPool& pool, const RunSetup& setup, GLenum usage, bool copy_only,
-                        bool with_connectivity, const std::string& who) {
+GridBuffers upload_grid(GlBufferPool& pool, const RunSetup& setup, GLenum usage, bool copy_only, bool with_connectivity,
+                        const std::string& who) {
   const size_t nodes = setup.nodes();
   const int n = setup.n();
   const Integrator integrator = setup.integrator();

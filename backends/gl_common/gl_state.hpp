@@ -91,8 +91,8 @@ class GlBufferPool {
 // connectivity (only `with_connectivity`: gl_tf's texture buffer; gl_compute computes neighbour
 // indices from the grid) holds physics.hpp's neighbour order. `usage` for the state buffers (the
 // paper's GL_DYNAMIC_COPY); the connectivity is GL_STATIC_DRAW.
-GridBuffers upload_grid(GlBufferPool& pool, const RunSetup& setup, GLenum usage, bool copy_only,
-                        bool with_connectivity, const std::string& who);
+GridBuffers upload_grid(GlBufferPool& pool, const RunSetup& setup, GLenum usage, bool copy_only, bool with_connectivity,
+                        const std::string& who);
 
 // Reads a state set back into `out` (Verlet's velocity slot converted to (x - x_prev) / h).
 // Callers that wrote the buffers from shaders issue the memory barrier first.

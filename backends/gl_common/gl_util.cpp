@@ -98,8 +98,10 @@ GLuint compile_shader_files(GLenum stage, const std::vector<std::string>& files,
     legend += (legend.empty() ? "" : ", ") + std::to_string(i + 1) + " = " + files[i];
   }
   std::string variant = defines.empty() ? "" : " [" + one_line(defines) + "]";
-  return compile_shader(stage, name + variant + " (log positions are source:line in each file, " + legend +
-                                    "; Mesa's compiler gives source 0)", source);
+  return compile_shader(
+      stage,
+      name + variant + " (log positions are source:line in each file, " + legend + "; Mesa's compiler gives source 0)",
+      source);
 }
 
 GLuint link_program(const std::string& name, const std::vector<GLuint>& shaders,

@@ -14,9 +14,9 @@
 namespace sb {
 
 struct MeshGeometry {
-  std::vector<float> positions;  // 4 floats per vertex: xyz and, for the cloth, the node's mass slot
-  std::vector<float> normals;    // 3 floats per vertex, unit length
-  std::vector<int> nodes;        // the cloth vertex's node index in the grid; -1 for a collider's
+  std::vector<float> positions;        // 4 floats per vertex: xyz and, for the cloth, the node's mass slot
+  std::vector<float> normals;          // 3 floats per vertex, unit length
+  std::vector<int> nodes;              // the cloth vertex's node index in the grid; -1 for a collider's
   std::vector<std::uint32_t> indices;  // 3 per triangle
   size_t vertices() const { return nodes.size(); }
   size_t triangles() const { return indices.size() / 3; }

@@ -29,13 +29,13 @@ const char* vk_result_name(VkResult r) {
 
 void check_vk(VkResult r, const char* what) {
   if (r != VK_SUCCESS)
-    throw BackendError(std::string("Vulkan error ") + vk_result_name(r) + " (" + std::to_string(int(r)) + ") in " + what);
+    throw BackendError(std::string("Vulkan error ") + vk_result_name(r) + " (" + std::to_string(int(r)) + ") in " +
+                       what);
 }
 #define SB_VK_CHECK(call) check_vk((call), #call)
 
 // A Vulkan structure of type T, zeroed, with its sType.
-template <class T>
-T vk_struct(VkStructureType type) {
+template <class T> T vk_struct(VkStructureType type) {
   T s{};
   s.sType = type;
   return s;
@@ -120,8 +120,8 @@ struct VulkanExporter::Vulkan {
       }
     }
     if (!physical)
-      throw BackendError("no Vulkan 1.1 device of the GL context's GPU and driver (GL device " + uuid_text(device_uuid) +
-                         ", driver " + uuid_text(driver_uuid) + "; Vulkan lists " +
+      throw BackendError("no Vulkan 1.1 device of the GL context's GPU and driver (GL device " +
+                         uuid_text(device_uuid) + ", driver " + uuid_text(driver_uuid) + "; Vulkan lists " +
                          (seen.empty() ? std::string("none") : seen) + ")");
   }
 
@@ -148,7 +148,8 @@ struct VulkanExporter::Vulkan {
       throw BackendError("the Vulkan device " + name + " cannot export a buffer's memory as an opaque fd");
     dedicated_only = (mf & VK_EXTERNAL_MEMORY_FEATURE_DEDICATED_ONLY_BIT) != 0;
     if (semaphores) {
-      auto si = vk_struct<VkPhysicalDeviceExternalSemaphoreInfo>(VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_EXTERNAL_SEMAPHORE_INFO);
+      auto si =
+          vk_struct<VkPhysicalDeviceExternalSemaphoreInfo>(VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_EXTERNAL_SEMAPHORE_INFO);
       si.handleType = VK_EXTERNAL_SEMAPHORE_HANDLE_TYPE_OPAQUE_FD_BIT;
       auto sp = vk_struct<VkExternalSemaphoreProperties>(VK_STRUCTURE_TYPE_EXTERNAL_SEMAPHORE_PROPERTIES);
       vkGetPhysicalDeviceExternalSemaphoreProperties(physical, &si, &sp);
@@ -208,7 +209,8 @@ size_t VulkanExporter::allocate_memory(size_t bytes) {
   for (uint32_t i = 0; i < mp.memoryTypeCount && type == UINT32_MAX; ++i)
     if ((req.memoryTypeBits & (1u << i)) && (mp.memoryTypes[i].propertyFlags & VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT))
       type = i;
-  if (type == UINT32_MAX) throw BackendError("the Vulkan device " + vk_->name + " has no device-local memory for the buffer");
+  if (type == UINT32_MAX)
+    throw BackendError("the Vulkan device " + vk_->name + " has no device-local memory for the buffer");
   auto export_info = vk_struct<VkExportMemoryAllocateInfo>(VK_STRUCTURE_TYPE_EXPORT_MEMORY_ALLOCATE_INFO);
   export_info.handleTypes = VK_EXTERNAL_MEMORY_HANDLE_TYPE_OPAQUE_FD_BIT;
   auto dedicated = vk_struct<VkMemoryDedicatedAllocateInfo>(VK_STRUCTURE_TYPE_MEMORY_DEDICATED_ALLOCATE_INFO);

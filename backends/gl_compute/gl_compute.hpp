@@ -16,7 +16,8 @@ BackendEntry gl_compute_entry(BackendEntry listed);
 
 // "" when a context of OpenGL major.minor with these extensions runs compute shaders over shader
 // storage buffers as gl_compute's (#version 430) shaders need: OpenGL 4.3. Otherwise the reason.
-std::string gl_compute_support_problem(int major, int minor, const std::function<bool(const std::string&)>& has_extension);
+std::string gl_compute_support_problem(int major, int minor,
+                                       const std::function<bool(const std::string&)>& has_extension);
 
 // "" when the work group fits the context's limits, else the reason.
 std::string gl_compute_workgroup_problem(const GlWorkgroup& workgroup, const ComputeLimits& limits);

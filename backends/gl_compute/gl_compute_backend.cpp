@@ -31,7 +31,8 @@
 
 namespace sb {
 
-std::string gl_compute_support_problem(int major, int minor, const std::function<bool(const std::string&)>& has_extension) {
+std::string gl_compute_support_problem(int major, int minor,
+                                       const std::function<bool(const std::string&)>& has_extension) {
   if (major > 4 || (major == 4 && minor >= 3)) return "";
   std::string version = "OpenGL " + std::to_string(major) + "." + std::to_string(minor);
   std::string have;
@@ -45,8 +46,8 @@ std::string gl_compute_workgroup_problem(const GlWorkgroup& g, const ComputeLimi
   const std::string name = "--workgroup " + g.text();
   if (g.x < 1 || g.y < 0) return name + " is not a work group";
   if (g.x > l.max_size_x)
-    return name + (g.tiled() ? " is wider than" : " is larger than") + " GL_MAX_COMPUTE_WORK_GROUP_SIZE[0] = " +
-           std::to_string(l.max_size_x);
+    return name + (g.tiled() ? " is wider than" : " is larger than") +
+           " GL_MAX_COMPUTE_WORK_GROUP_SIZE[0] = " + std::to_string(l.max_size_x);
   if (g.y > l.max_size_y)
     return name + " is taller than GL_MAX_COMPUTE_WORK_GROUP_SIZE[1] = " + std::to_string(l.max_size_y);
   if (g.invocations() > l.max_invocations)
@@ -65,7 +66,6 @@ std::vector<NamedGlFunction> gl_compute_functions() {
           SB_GL_FUNCTION(glGetIntegeri_v),   SB_GL_FUNCTION(glUniform1f),     SB_GL_FUNCTION(glUniform3f),
           SB_GL_FUNCTION(glUniform1i),       SB_GL_FUNCTION(glGetInteger64v)};
 }
-
 
 // Throws BackendError with the reason gl_compute cannot run on this context with `options`.
 void require_gl_compute(const GlContext& context, const BackendOptions& options) {
@@ -138,8 +138,10 @@ class GlComputeBackend final : public Backend {
     // host's command recording to the span; so the software device gets the host clock.
     if (timer_choice_.kind == GlTimerKind::TimeElapsedQuery && context_->device().software) {
       timer_choice_.kind = GlTimerKind::FinishAndHostClock;
-      timer_text_ = "glFinish + host steady clock (on llvmpipe GL_TIME_ELAPSED misses each frame's first dispatch; "
-                    "its calibration read " + timer_text_ + ")";
+      timer_text_ =
+          "glFinish + host steady clock (on llvmpipe GL_TIME_ELAPSED misses each frame's first dispatch; "
+          "its calibration read " +
+          timer_text_ + ")";
     }
     timer_ = std::make_unique<GlTimer>(timer_choice_.kind);
     check_gl("gl_compute's timer check");
@@ -209,7 +211,8 @@ class GlComputeBackend final : public Backend {
                     " (" + std::to_string(dispatch_.idle) + " invocations idle)";
     a["glsl_version"] = kGlslVersion;
     a["timer"] = timer_text_;
-    if (auto* gl_renderer = dynamic_cast<const GlRenderer*>(renderer_)) a["render_timer"] = gl_renderer->timer().describe();
+    if (auto* gl_renderer = dynamic_cast<const GlRenderer*>(renderer_))
+      a["render_timer"] = gl_renderer->timer().describe();
     a["bytes_counted"] =
         "the integrator's float4 state traffic (every pass input read once and every output written once); "
         "neighbour fetches through the caches not counted";
@@ -242,14 +245,15 @@ class GlComputeBackend final : public Backend {
   GLuint program_for(const PassKind& kind) {
     auto it = program_of_kind_.find(&kind);
     if (it != program_of_kind_.end()) return programs_[it->second].program;
-    const std::string shape = workgroup_.tiled() ? "#define WORKGROUP_TILE_X " + std::to_string(workgroup_.x) +
-                                                       "\n#define WORKGROUP_TILE_Y " + std::to_string(workgroup_.y) + "\n"
-                                                 : "#define WORKGROUP_SIZE " + std::to_string(workgroup_.x) + "\n";
+    const std::string shape = workgroup_.tiled()
+                                  ? "#define WORKGROUP_TILE_X " + std::to_string(workgroup_.x) +
+                                        "\n#define WORKGROUP_TILE_Y " + std::to_string(workgroup_.y) + "\n"
+                                  : "#define WORKGROUP_SIZE " + std::to_string(workgroup_.x) + "\n";
     const std::string defines = std::string(kind.defines) + shape;
-    GLuint id = link_program(
-        std::string("update.comp [") + kind.name + "]",
-        {compile_shader_files(GL_COMPUTE_SHADER, {"physics.glsl", "update_pass.glsl", "update.comp"}, defines,
-                              kGlslVersion)});
+    GLuint id =
+        link_program(std::string("update.comp [") + kind.name + "]",
+                     {compile_shader_files(GL_COMPUTE_SHADER, {"physics.glsl", "update_pass.glsl", "update.comp"},
+                                           defines, kGlslVersion)});
     programs_.push_back(model_uniforms(id));
     program_of_kind_[&kind] = programs_.size() - 1;
     return id;

@@ -31,11 +31,17 @@ namespace {
 
 // The GL 2+ functions gl_tf calls beyond gl_common's.
 std::vector<NamedGlFunction> gl_tf_functions() {
-  return {SB_GL_FUNCTION(glGenTransformFeedbacks), SB_GL_FUNCTION(glBindTransformFeedback),
-          SB_GL_FUNCTION(glDeleteTransformFeedbacks), SB_GL_FUNCTION(glBindBufferBase),
-          SB_GL_FUNCTION(glBeginTransformFeedback), SB_GL_FUNCTION(glEndTransformFeedback),
-          SB_GL_FUNCTION(glTexBuffer), SB_GL_FUNCTION(glActiveTexture), SB_GL_FUNCTION(glUniform1f),
-          SB_GL_FUNCTION(glUniform3f), SB_GL_FUNCTION(glUniform1i)};
+  return {SB_GL_FUNCTION(glGenTransformFeedbacks),
+          SB_GL_FUNCTION(glBindTransformFeedback),
+          SB_GL_FUNCTION(glDeleteTransformFeedbacks),
+          SB_GL_FUNCTION(glBindBufferBase),
+          SB_GL_FUNCTION(glBeginTransformFeedback),
+          SB_GL_FUNCTION(glEndTransformFeedback),
+          SB_GL_FUNCTION(glTexBuffer),
+          SB_GL_FUNCTION(glActiveTexture),
+          SB_GL_FUNCTION(glUniform1f),
+          SB_GL_FUNCTION(glUniform3f),
+          SB_GL_FUNCTION(glUniform1i)};
 }
 
 // Everything gl_tf needs from the context, or the reason it cannot run.
@@ -57,14 +63,16 @@ Availability probe_gl_tf(const BackendOptions& options) {
 class GlTfBackend final : public Backend {
  public:
   // passthrough: gl_tf_passthrough, the copy-only variant.
-  explicit GlTfBackend(bool passthrough) : passthrough_(passthrough), name_(passthrough ? "gl_tf_passthrough" : "gl_tf") {}
+  explicit GlTfBackend(bool passthrough)
+      : passthrough_(passthrough), name_(passthrough ? "gl_tf_passthrough" : "gl_tf") {}
   ~GlTfBackend() override { release(); }
 
   MemoryNeed memory_need(int n, Integrator integrator) const override {
     size_t nodes = static_cast<size_t>(n) * n;
     MemoryNeed need;
     // The state buffers, the connectivity and the device diagnostics' positions of the last check.
-    need.device_bytes = nodes * ((float4_buffer_count(integrator, passthrough_) + 1) * kFloat4 + kConnectivityBytesPerNode);
+    need.device_bytes =
+        nodes * ((float4_buffer_count(integrator, passthrough_) + 1) * kFloat4 + kConnectivityBytesPerNode);
     // Host staging for the upload at init and for downloads.
     need.host_bytes = nodes * (2 * kFloat4 + kConnectivityBytesPerNode);
     return need;
@@ -102,8 +110,9 @@ class GlTfBackend final : public Backend {
     check_gl(name_ + "'s timer check");
     const IntegratorInfo& info = integrator_info(integrator_);
     // gl_tf_passthrough: per pass, the float4 position and velocity read and written (64 bytes).
-    bytes_per_substep_ = passthrough_ ? double(nodes_) * info.passes * 4 * kFloat4
-                                      : double(nodes_) * (info.bytes_per_node + double(info.passes) * kConnectivityBytesPerNode);
+    bytes_per_substep_ = passthrough_
+                             ? double(nodes_) * info.passes * 4 * kFloat4
+                             : double(nodes_) * (info.bytes_per_node + double(info.passes) * kConnectivityBytesPerNode);
   }
 
   void step(long long frame) override {
@@ -156,9 +165,10 @@ class GlTfBackend final : public Backend {
         "buffer sets (GL_DYNAMIC_COPY), 12 neighbour indices per node in a connectivity texture buffer";
     const std::string passes = std::to_string(info.passes) + (info.passes > 1 ? " passes" : " pass") + " per substep";
     if (passthrough_) {
-      a["variant"] = "transform-feedback pass-through: a vertex shader that only copies the float4 position and "
-                     "velocity through transform feedback (no neighbour fetches, no physics), " + passes +
-                     " as gl_tf runs for this integrator; not a simulation";
+      a["variant"] =
+          "transform-feedback pass-through: a vertex shader that only copies the float4 position and "
+          "velocity through transform feedback (no neighbour fetches, no physics), " +
+          passes + " as gl_tf runs for this integrator; not a simulation";
       a["bytes_counted"] = "per node and pass, the float4 position and velocity read and written (64 bytes)";
     } else {
       a["variant"] = "vertex shader + transform feedback, " + passes +
@@ -168,7 +178,8 @@ class GlTfBackend final : public Backend {
           "fetches through the texture cache not counted";
     }
     a["timer"] = timer_choice_.describe();
-    if (auto* gl_renderer = dynamic_cast<const GlRenderer*>(renderer_)) a["render_timer"] = gl_renderer->timer().describe();
+    if (auto* gl_renderer = dynamic_cast<const GlRenderer*>(renderer_))
+      a["render_timer"] = gl_renderer->timer().describe();
     return a;
   }
 
@@ -177,7 +188,7 @@ class GlTfBackend final : public Backend {
     const PassKind* kind;
     GLuint program;
     GLuint update_vao;
-    GLuint feedback;  // transform feedback object with the pass's output buffers bound
+    GLuint feedback;                                   // transform feedback object with the pass's output buffers bound
     GLuint neighbour_positions, neighbour_velocities;  // texture buffers over the forces' input state
   };
   struct Substep {

@@ -57,7 +57,8 @@ Deviation position_deviation(const HostState& a, const HostState& b) {
 class RoundingModel {
  public:
   RoundingModel(const RunSetup& setup, unsigned seed, int threads)
-      : rng_(seed), drag_node_(setup.drag_node()),
+      : rng_(seed),
+        drag_node_(setup.drag_node()),
         size_(kUnitRoundoff * std::sqrt(double(setup.substeps() * integrator_info(setup.integrator()).passes))) {
     sim_.init(setup, threads);
     perturb();
@@ -237,13 +238,15 @@ int run_agree(const AgreePlan& plan) {
       const bool reference_failed = reference_diverged >= 0 && reference_diverged < plan.frames;
       if (reference_failed) {
         ++failures;
-        std::printf("FAIL %-11s %s: the float64 reference diverged at frame %lld of the %d checked (%s): no "
-                    "reference to check against; choose a stable scenario, time step or integrator\n",
-                    "reference", label.c_str(), reference_diverged, plan.frames, reference_detail.c_str());
+        std::printf(
+            "FAIL %-11s %s: the float64 reference diverged at frame %lld of the %d checked (%s): no "
+            "reference to check against; choose a stable scenario, time step or integrator\n",
+            "reference", label.c_str(), reference_diverged, plan.frames, reference_detail.c_str());
       } else if (reference_diverged >= 0) {
-        std::printf("%s: the float64 reference diverged at frame %lld, after the %d checked; the long horizon is "
-                    "reported up to there\n",
-                    label.c_str(), reference_diverged, plan.frames);
+        std::printf(
+            "%s: the float64 reference diverged at frame %lld, after the %d checked; the long horizon is "
+            "reported up to there\n",
+            label.c_str(), reference_diverged, plan.frames);
       }
       for (auto& t : tracks) {
         std::string status;
@@ -261,15 +264,18 @@ int run_agree(const AgreePlan& plan) {
           status = "ok";
           // The reference held over the checked frames, so every one of them was compared.
           size_t k = static_cast<size_t>(plan.frames) - 1;
-          std::printf("ok   %-11s %s: at frame %zu deviation %s of extent (bound %s, worst %.2f of bound at frame "
-                      "%lld), vs cpu_naive %s\n",
-                      t.backend.c_str(), label.c_str(), k, fmt(t.max_ref[k]).c_str(), fmt(bound[k]).c_str(),
-                      t.worst_ratio, t.worst_frame, fmt(t.max_naive[k]).c_str());
+          std::printf(
+              "ok   %-11s %s: at frame %zu deviation %s of extent (bound %s, worst %.2f of bound at frame "
+              "%lld), vs cpu_naive %s\n",
+              t.backend.c_str(), label.c_str(), k, fmt(t.max_ref[k]).c_str(), fmt(bound[k]).c_str(), t.worst_ratio,
+              t.worst_frame, fmt(t.max_naive[k]).c_str());
         }
         if (plan.long_frames > plan.frames && !reference_failed && !t.max_ref.empty() && t.failure.empty()) {
           std::string growth;
-          for (long long f = plan.frames - 1; f < static_cast<long long>(t.max_ref.size()); f += std::max(1, (plan.long_frames - plan.frames) / 4))
-            growth += " " + std::to_string(f) + ": " + fmt(t.max_ref[f]) + " (" + fmt(t.max_ref[f] / bound[f]) + " of bound)";
+          for (long long f = plan.frames - 1; f < static_cast<long long>(t.max_ref.size());
+               f += std::max(1, (plan.long_frames - plan.frames) / 4))
+            growth +=
+                " " + std::to_string(f) + ": " + fmt(t.max_ref[f]) + " (" + fmt(t.max_ref[f] / bound[f]) + " of bound)";
           std::printf("     %-11s %s: long horizon, deviation of extent at frame%s\n", t.backend.c_str(), label.c_str(),
                       growth.c_str());
         }

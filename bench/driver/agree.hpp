@@ -19,12 +19,12 @@ struct AgreePlan {
   std::vector<const BackendEntry*> backends;
   std::vector<Integrator> integrators;
   std::vector<int> grids;
-  int frames = 50;        // the short horizon: every backend must stay within its bound
-  int long_frames = 0;    // a longer horizon, reported (growth of the deviation), not enforced
-  double margin = 10;     // the bound is margin x the deviation float32 rounding produces
-  int seeds = 3;          // Monte Carlo runs of the rounding model
+  int frames = 50;      // the short horizon: every backend must stay within its bound
+  int long_frames = 0;  // a longer horizon, reported (growth of the deviation), not enforced
+  double margin = 10;   // the bound is margin x the deviation float32 rounding produces
+  int seeds = 3;        // Monte Carlo runs of the rounding model
   BackendOptions options;
-  std::string out_path;   // HDF5 file of the per-frame deviations ("" for none)
+  std::string out_path;  // HDF5 file of the per-frame deviations ("" for none)
   bool quiet = false;
   std::string command_line;
 };

@@ -190,8 +190,9 @@ struct OptionSpec {
 
 // The backends' options (BackendOptions), which run, plan, agree and list read alike.
 const std::vector<std::string> kBackendOptionFlags = {
-    "--threads", "--cpu-simd", "--cpu-stream-stores", "--cpu-schedule", "--render-path", "--renderer", "--block",
-    "--cuda-math", "--fuse", "--cuda-graph", "--cuda-pdl", "--gl-device", "--resolution", "--workgroup"};
+    "--threads",  "--cpu-simd",  "--cpu-stream-stores", "--cpu-schedule", "--render-path",
+    "--renderer", "--block",     "--cuda-math",         "--fuse",         "--cuda-graph",
+    "--cuda-pdl", "--gl-device", "--resolution",        "--workgroup"};
 
 // The list options: given twice, which list was meant is unclear, so it is an error (as is a name
 // given twice in one list). A later value of any other option replaces an earlier one.
@@ -239,8 +240,7 @@ class Args {
           positionals_.push_back(a);
           continue;
         }
-        usage_error("unexpected argument '" + a + "' (options start with --; see springbench " + command +
-                    " --help)");
+        usage_error("unexpected argument '" + a + "' (options start with --; see springbench " + command + " --help)");
       }
       auto eq = a.find('=');
       std::string flag = a.substr(0, eq);
@@ -256,8 +256,10 @@ class Args {
         if (i + 1 >= argc) usage_error(flag + " needs a value");
         std::string value = argv[i + 1];
         if (value.rfind("--", 0) == 0)
-          usage_error(flag + " needs a value (the next word, " + value + ", is an option; for a value that starts "
-                      "with --, write " + flag + "=VALUE)");
+          usage_error(flag + " needs a value (the next word, " + value +
+                      ", is an option; for a value that starts "
+                      "with --, write " +
+                      flag + "=VALUE)");
         items_.push_back({flag, value});
         ++i;
       }
@@ -422,8 +424,8 @@ int command_list(Args& args) {
     bool repeats = std::any_of(env.begin(), env.end(), [&](const auto& kv) {
       return kv.second.size() >= 12 && a.reason.find(kv.second) != std::string::npos;
     });
-    std::printf("%s%s%s\n", indent.c_str(), a.available ? "" : "reason: ",
-                repeats ? "runs on: the device listed below" : a.reason.c_str());
+    std::printf("%s%s%s\n", indent.c_str(),
+                a.available ? "" : "reason: ", repeats ? "runs on: the device listed below" : a.reason.c_str());
     if (env.empty()) continue;
     auto group = std::find_if(shared.begin(), shared.end(), [&](const auto& g) { return g.first == env; });
     if (group == shared.end()) group = shared.insert(shared.end(), {env, {}});
@@ -465,8 +467,8 @@ void note_ignored_options(const std::vector<const BackendEntry*>& backends, cons
     }
     if (!who.empty())
       notes.push_back(flag + " does not apply to " + who +
-                      (options.render || (flag != "--renderer" && flag != "--resolution" &&
-                                          flag != "--render-path" && flag != "--gl-device")
+                      (options.render || (flag != "--renderer" && flag != "--resolution" && flag != "--render-path" &&
+                                          flag != "--gl-device")
                            ? ""
                            : " with rendering off") +
                       " (ignored for those runs)");
@@ -517,8 +519,10 @@ SweepPlan read_sweep_plan(Args& args, const std::string& command_line) {
 
   if (args.get("--snapshot", v)) {
     if (!plan.options.render && render == "off") usage_error("--snapshot needs rendering on");
-    if (plan.options.render) plan.snapshot_dir = v;
-    else plan.notes.push_back("no snapshots: rendering is off here");
+    if (plan.options.render)
+      plan.snapshot_dir = v;
+    else
+      plan.notes.push_back("no snapshots: rendering is off here");
   }
   if (args.get("--snapshot-style", v)) {
     if (v != "points" && v != "mesh") usage_error("--snapshot-style: '" + v + "' is not points or mesh");
@@ -570,8 +574,7 @@ int command_plan(Args& args, const std::string& command_line) {
     owner = shard_owners(runs, plan.shard_count);
   }
   for (size_t i = 0; i < runs.size(); ++i)
-    if (owner.empty() || owner[i] == plan.shard_index)
-      std::printf("%s\n", plan_run_json(plan, runs[i], i + 1).c_str());
+    if (owner.empty() || owner[i] == plan.shard_index) std::printf("%s\n", plan_run_json(plan, runs[i], i + 1).c_str());
   if (!plan.quiet) {
     for (const auto& note : plan.notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
     std::fprintf(stderr, "springbench: plan %s: %zu runs%s\n", plan_digest(plan, runs).c_str(), runs.size(),

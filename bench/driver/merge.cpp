@@ -109,7 +109,8 @@ Input catalogue(const std::string& path) {
               Location g = ig.open_group(n);
               r.sweep = g.has_attribute("sweep") ? g.int_attribute("sweep") : in.sweeps.front().index;
               if (!in.sweep(r.sweep))
-                throw H5Error("its sweep attribute names /sweeps/" + std::to_string(r.sweep) + ", which is not in the file");
+                throw H5Error("its sweep attribute names /sweeps/" + std::to_string(r.sweep) +
+                              ", which is not in the file");
               in.runs.push_back(r);
             }
           }
@@ -156,7 +157,8 @@ Blob read_attribute(const Location& loc, const std::string& name) {
   Handle native(H5Tget_native_type(type.id(), H5T_DIR_DEFAULT), H5Tclose, "native type of " + name);
   hssize_t count = H5Sget_simple_extent_npoints(space.id());
   b.bytes.resize(H5Tget_size(native.id()) * static_cast<size_t>(std::max<hssize_t>(count, 0)));
-  if (H5Tdetect_class(native.id(), H5T_VLEN) > 0) throw H5Error("attribute " + name + " has a type merge cannot compare");
+  if (H5Tdetect_class(native.id(), H5T_VLEN) > 0)
+    throw H5Error("attribute " + name + " has a type merge cannot compare");
   if (!b.bytes.empty() && H5Aread(attr.id(), native.id(), b.bytes.data()) < 0)
     throw H5Error("reading attribute " + name);
   return b;
@@ -274,7 +276,8 @@ class TempFile {
 
  private:
   std::string path_;
-  struct sigaction old_int_ {}, old_term_ {};
+  struct sigaction old_int_ {
+  }, old_term_{};
 };
 
 // An upper bound on the merged file's size: every input whole (the output copies at most every
@@ -299,9 +302,9 @@ struct Kept {
 void check_shards(const std::vector<Input>& inputs, const std::vector<Kept>& kept, int expected) {
   const std::string what = "merge --shards " + std::to_string(expected) + ": ";
   std::string digest, digest_from;
-  std::map<long long, long long> planned;                  // shard -> its planned runs
-  std::map<long long, std::set<std::string>> have;         // shard -> its runs in the inputs
-  std::map<long long, std::set<std::string>> files;        // shard -> the inputs that hold it
+  std::map<long long, long long> planned;            // shard -> its planned runs
+  std::map<long long, std::set<std::string>> have;   // shard -> its runs in the inputs
+  std::map<long long, std::set<std::string>> files;  // shard -> the inputs that hold it
   for (const auto& in : inputs)
     for (const auto& s : in.sweeps) {
       std::string where = in.path + (s.from_root ? "" : " /sweeps/" + std::to_string(s.index));

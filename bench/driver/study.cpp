@@ -117,13 +117,15 @@ int order_study(const StudyPlan& plan, Output& out) {
         HostState st = run_f64(sc, n, in, plan.threads, ok, bad);
         double e = ok ? max_position_error(st, reference) : INFINITY;
         double slope = NAN;
-        if (!errors.empty() && std::isfinite(e) && std::isfinite(errors.back()) && e > 0) slope = std::log2(errors.back() / e);
+        if (!errors.empty() && std::isfinite(e) && std::isfinite(errors.back()) && e > 0)
+          slope = std::log2(errors.back() / e);
         errors.push_back(e);
         csv << n << "," << info.name << "," << s << "," << g(sc.dt / s) << "," << (ok ? g(e) : "diverged") << ","
             << (std::isnan(slope) ? "" : g(slope)) << "\n";
         out.markdown << " " << (ok ? g(e) : "diverged at frame " + std::to_string(bad)) << " |";
         if (!std::isnan(slope)) slopes += (slopes.empty() ? "" : ", ") + g(slope);
-        if (!plan.quiet) std::fprintf(stderr, "order %d^2 %s h=dt/%d: %s\n", n, info.name, s, ok ? g(e).c_str() : "diverged");
+        if (!plan.quiet)
+          std::fprintf(stderr, "order %d^2 %s h=dt/%d: %s\n", n, info.name, s, ok ? g(e).c_str() : "diverged");
       }
       out.markdown << " " << slopes << " |\n";
     }
@@ -142,7 +144,9 @@ int stability_study(const StudyPlan& plan, Output& out) {
   out.markdown << "## Stability: largest stable time step on the `" << base.name << "` scenario\n\n"
                << "Largest dt (one substep per frame) at which a run of " << base.frames + base.warmup
                << " frames stays bounded (finite, within the divergence distance), float32 CPU arithmetic; "
-                  "the scenario's own dt is " << g(base.dt) << " s. Found by doubling or halving, then bisection "
+                  "the scenario's own dt is "
+               << g(base.dt)
+               << " s. Found by doubling or halving, then bisection "
                   "in log space to within 1%. Drag keyframes are in frames, so the drag spans the same frames.\n\n"
                << "| integrator |";
   for (int n : plan.grids) out.markdown << " dt_max at " << n << "^2 | x scenario dt |";
@@ -172,10 +176,13 @@ int stability_study(const StudyPlan& plan, Output& out) {
       }
       while (hi / lo > 1.01) {
         double mid = std::sqrt(lo * hi);
-        if (stable(mid)) lo = mid;
-        else hi = mid;
+        if (stable(mid))
+          lo = mid;
+        else
+          hi = mid;
       }
-      csv << n << "," << info.name << "," << g(lo) << "," << g(lo / base.dt) << "," << base.frames + base.warmup << "\n";
+      csv << n << "," << info.name << "," << g(lo) << "," << g(lo / base.dt) << "," << base.frames + base.warmup
+          << "\n";
       out.markdown << " " << g(lo) << " | " << g(lo / base.dt) << " |";
       if (!plan.quiet) std::fprintf(stderr, "stability %d^2 %s: dt_max %s\n", n, info.name, g(lo).c_str());
     }
@@ -203,7 +210,8 @@ int run_study(const StudyPlan& given) {
                        ".csv and " + plan.kind + ".md)");
     for (const std::string& name : {plan.kind + ".csv", plan.kind + ".md"})
       if (fs::exists(out.dir + "/" + name, ec))
-        throw UsageError("--out " + out.dir + " already holds " + name + "; results already written are never "
+        throw UsageError("--out " + out.dir + " already holds " + name +
+                         "; results already written are never "
                          "overwritten: choose another folder");
     fs::create_directories(out.dir, ec);
     if (ec) throw UsageError("--out " + out.dir + ": cannot create this folder (" + ec.message() + ")");

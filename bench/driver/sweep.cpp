@@ -31,7 +31,8 @@ extern "C" void on_signal(int sig) { g_signal.store(sig); }
 
 // SIGINT/SIGTERM end the sweep between frames: the run in progress is dropped, the file stays whole.
 struct SignalGuard {
-  struct sigaction old_int {}, old_term {};
+  struct sigaction old_int {
+  }, old_term{};
   SignalGuard() {
     struct sigaction sa {};
     sa.sa_handler = on_signal;
@@ -51,9 +52,12 @@ std::string format_duration(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "?";
   long s = std::lround(seconds);
   char buf[32];
-  if (s >= 3600) std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, (s / 60) % 60);
-  else if (s >= 60) std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
-  else std::snprintf(buf, sizeof buf, "%lds", s);
+  if (s >= 3600)
+    std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, (s / 60) % 60);
+  else if (s >= 60)
+    std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
+  else
+    std::snprintf(buf, sizeof buf, "%lds", s);
   return buf;
 }
 
@@ -126,9 +130,12 @@ std::vector<std::string> ignored_options(const BackendEntry& entry, const Backen
   std::vector<std::string> ignored;
   for (const auto& flag : given) {
     bool reads = std::count(entry.reads_options.begin(), entry.reads_options.end(), flag) > 0;
-    if (flag == "--renderer" || flag == "--resolution") reads = options.render;
-    else if (flag == "--gl-device") reads = reads || options.render;
-    else if (flag == "--render-path") reads = options.render && entry.honours_render_path;
+    if (flag == "--renderer" || flag == "--resolution")
+      reads = options.render;
+    else if (flag == "--gl-device")
+      reads = reads || options.render;
+    else if (flag == "--render-path")
+      reads = options.render && entry.honours_render_path;
     if (!reads) ignored.push_back(flag);
   }
   return ignored;
@@ -226,12 +233,12 @@ void check_snapshot_folder(const SweepPlan& plan, const std::vector<PlannedRun>&
   fs::path existing = fs::absolute(plan.snapshot_dir, ec);
   while (!existing.empty() && !fs::exists(existing, ec) && existing != existing.parent_path())
     existing = existing.parent_path();
-  if (!fs::is_directory(existing, ec))
-    throw UsageError(what + ": " + existing.string() + " is not a folder");
+  if (!fs::is_directory(existing, ec)) throw UsageError(what + ": " + existing.string() + " is not a folder");
   if (access(existing.c_str(), W_OK | X_OK) != 0)
     throw UsageError(what + ": cannot " +
-                     (fs::exists(plan.snapshot_dir, ec) ? "write this folder"
-                                                        : "create this folder (" + existing.string() + " is not writable)"));
+                     (fs::exists(plan.snapshot_dir, ec)
+                          ? "write this folder"
+                          : "create this folder (" + existing.string() + " is not writable)"));
   for (const PlannedRun& pr : runs) {
     const std::string png = snapshot_path(plan, pr);
     if (fs::exists(png, ec))
@@ -304,7 +311,8 @@ void check_output(const SweepPlan& plan, const std::vector<PlannedRun>& runs) {
   try {
     h5::File f = h5::File::open_read_only(path);
     if (!f.has_attribute("schema_version"))
-      throw UsageError(what + " is an HDF5 file but not a springbench sweep file (no schema_version attribute); "
+      throw UsageError(what +
+                       " is an HDF5 file but not a springbench sweep file (no schema_version attribute); "
                        "not touching it: choose another --out");
     if (long long schema = f.int_attribute("schema_version"); schema != kSchemaVersion)
       throw UsageError(what + " has schema version " + std::to_string(schema) + ", this springbench writes " +
@@ -419,7 +427,8 @@ class Progress {
                    label_.c_str(), s.median_sim_ms, s.median_render_ms);
     else
       std::fprintf(stderr, "[run %zu/%zu] %s: %s%s: %s\n", index_ + 1, count_, label_.c_str(), s.status.c_str(),
-                   s.status_frame >= 0 ? (" at frame " + std::to_string(s.status_frame)).c_str() : "", s.reason.c_str());
+                   s.status_frame >= 0 ? (" at frame " + std::to_string(s.status_frame)).c_str() : "",
+                   s.reason.c_str());
   }
 
  private:
@@ -444,9 +453,9 @@ RunRecord start_record(const SweepPlan& plan, const PlannedRun& pr, const Render
   at.text["scenario"] = sc.json;
   at.text["scenario_name"] = sc.name;
   at.text["integrator_description"] = info.description;
-  at.text["stages"] = info.coupled_stages ? (info.passes > 1 ? "coupled: one pass per stage over the whole grid"
-                                                             : "single stage")
-                                          : "frozen neighbours: an approximation, one pass";
+  at.text["stages"] = info.coupled_stages
+                          ? (info.passes > 1 ? "coupled: one pass per stage over the whole grid" : "single stage")
+                          : "frozen neighbours: an approximation, one pass";
   at.integer["approximation"] = info.approximation ? 1 : 0;
   at.integer["passes_per_substep"] = info.passes;
   at.number["dt"] = sc.dt;
@@ -542,8 +551,9 @@ bool run_frames(const SweepPlan& plan, const RunSetup& setup, Backend& backend, 
 
 // After the frames: an ok run's final state (up to --final-states-max) and snapshot, and the
 // bytes a frame moves.
-void record_final_state(const SweepPlan& plan, const PlannedRun& pr, const RunSetup& setup, const HostState& final_state,
-                        Backend& backend, Renderer* renderer, RunSummary& summary, RunRecord& rec) {
+void record_final_state(const SweepPlan& plan, const PlannedRun& pr, const RunSetup& setup,
+                        const HostState& final_state, Backend& backend, Renderer* renderer, RunSummary& summary,
+                        RunRecord& rec) {
   if (pr.n <= plan.final_states_max && summary.status == "ok") {
     rec.final_positions.resize(final_state.nodes() * 3);
     rec.final_velocities.resize(final_state.nodes() * 3);
@@ -669,8 +679,8 @@ SweepResult run_sweep(const SweepPlan& plan) {
   snapshot_folders.keep();
   record_sweep_environment(plan, *out);
   if (plan.shard_count > 0 && !plan.quiet)
-    std::fprintf(stderr, "springbench: shard %d/%d: %zu of the plan's %lld runs\n", plan.shard_index,
-                 plan.shard_count, runs.size(), shard.integer.at("plan_runs"));
+    std::fprintf(stderr, "springbench: shard %d/%d: %zu of the plan's %lld runs\n", plan.shard_index, plan.shard_count,
+                 runs.size(), shard.integer.at("plan_runs"));
   for (const auto& note : plan.notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
 
   SignalGuard signals;
@@ -696,8 +706,9 @@ SweepResult run_sweep(const SweepPlan& plan) {
       out->write_run(rec);
     } catch (const std::exception& e) {
       // The file is full or failed: the sweep ends here, with the runs already in the file kept.
-      throw std::runtime_error("writing " + label + " to " + plan.out_path + ": " + e.what() + "; that run is lost, the " +
-                               std::to_string(result.runs.size()) + " runs finished before it are in the file");
+      throw std::runtime_error("writing " + label + " to " + plan.out_path + ": " + e.what() +
+                               "; that run is lost, the " + std::to_string(result.runs.size()) +
+                               " runs finished before it are in the file");
     }
     progress.run_written(summary);
     if (!summary.snapshot_error.empty())
@@ -709,8 +720,8 @@ SweepResult run_sweep(const SweepPlan& plan) {
 }
 
 void print_summary_table(const SweepResult& result, const std::string& out_path) {
-  std::printf("%-11s %-20s %6s  %-8s %12s %21s %10s %10s %8s %9s\n", "backend", "integrator", "N", "status",
-              "sim ms", "sim p10-p90", "render ms", "frame ms", "GB/s", "converged");
+  std::printf("%-11s %-20s %6s  %-8s %12s %21s %10s %10s %8s %9s\n", "backend", "integrator", "N", "status", "sim ms",
+              "sim p10-p90", "render ms", "frame ms", "GB/s", "converged");
   for (const auto& r : result.runs) {
     if (r.status == "ok") {
       char spread[64], gbs[32], conv[32];
@@ -728,7 +739,8 @@ void print_summary_table(const SweepResult& result, const std::string& out_path)
   size_t no_snapshot = 0;
   for (const auto& r : result.runs) no_snapshot += !r.snapshot_error.empty();
   std::string missing = no_snapshot ? "; " + std::to_string(no_snapshot) + " snapshot" + (no_snapshot == 1 ? "" : "s") +
-                                          " could not be written" : "";
+                                          " could not be written"
+                                    : "";
   std::printf("%zu runs written to %s%s%s\n", result.runs.size(), out_path.c_str(),
               result.interrupted ? " (sweep interrupted)" : "", missing.c_str());
 }

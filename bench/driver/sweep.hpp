@@ -19,9 +19,9 @@ struct SweepPlan {
   std::vector<int> grids;
   BackendOptions options;
   std::string out_path;
-  std::string snapshot_dir;        // "" for none
+  std::string snapshot_dir;               // "" for none
   std::string snapshot_style = "points";  // "points": the last frame as drawn; "mesh": a lit mesh of the final state
-  int final_states_max = 1 << 30;  // store final states only for n <= this
+  int final_states_max = 1 << 30;         // store final states only for n <= this
   int deflate_level = 0;
   bool quiet = false;
   std::string command_line;
@@ -100,7 +100,6 @@ std::unique_ptr<Renderer> check_sweep(const SweepPlan& plan, const std::vector<P
 // Checks the plan (check_sweep), then runs it. Throws UsageError for problems found before the
 // first run, which leave no file and no folder written or changed.
 SweepResult run_sweep(const SweepPlan& plan);
-
 
 // The per-frame statistics every report uses: linear-interpolated percentile (numpy's default).
 double percentile(std::vector<double> values, double q);
