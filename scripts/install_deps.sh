@@ -6,7 +6,7 @@ packages=(
   cmake ninja-build g++ git pkg-config ccache
   libhdf5-dev hdf5-tools nlohmann-json3-dev
   libglew-dev libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libstb-dev libvulkan-dev mesa-vulkan-drivers
-  libbenchmark-dev libgtest-dev
+  libbenchmark-dev libgtest-dev clang-format
   python3 python3-numpy python3-h5py python3-matplotlib
 )
 missing=()
