@@ -77,4 +77,18 @@ struct StateDiagnostics {
   long long unbounded_node = -1;  // the first node (lowest index) that is not bounded; -1: none
 };
 
+// A reduction's sums as a state's diagnostics: a state with an unbounded node has no energies or
+// displacement to report.
+inline StateDiagnostics reduced_diagnostics(double kinetic, double potential, double max_displacement,
+                                            long long unbounded_node) {
+  StateDiagnostics d;
+  d.unbounded_node = unbounded_node;
+  if (unbounded_node < 0) {
+    d.kinetic = kinetic;
+    d.potential = potential;
+    d.max_displacement = max_displacement;
+  }
+  return d;
+}
+
 }  // namespace sb

@@ -108,14 +108,7 @@ inline DiagnosticsPartial diagnose_on_host(const DiagnosticsArgs& a, long long n
 }
 
 inline StateDiagnostics to_state_diagnostics(const DiagnosticsPartial& r) {
-  StateDiagnostics d;
-  d.unbounded_node = r.unbounded_node;
-  if (r.unbounded_node < 0) {
-    d.kinetic = r.kinetic;
-    d.potential = r.potential;
-    d.max_displacement = r.max_displacement;
-  }
-  return d;
+  return reduced_diagnostics(r.kinetic, r.potential, r.max_displacement, r.unbounded_node);
 }
 
 }  // namespace gpu

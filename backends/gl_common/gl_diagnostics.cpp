@@ -110,14 +110,13 @@ StateDiagnostics GlDiagnostics::run(StateBuffers state) {
   for (GLuint i = 0; i <= 4; ++i) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, i, 0);
   glUseProgram(0);
   check_gl("the GL diagnostics");
-  StateDiagnostics d;
-  d.unbounded_node = r.unbounded_node;
-  if (r.unbounded_node < 0) {
-    d.kinetic = r.kinetic;
-    d.potential = r.potential;
-    d.max_displacement = r.max_displacement;
-  }
-  return d;
+  return reduced_diagnostics(r.kinetic, r.potential, r.max_displacement, r.unbounded_node);
+}
+
+bool GlDiagnostics::run(const std::unique_ptr<GlDiagnostics>& d, StateBuffers state, StateDiagnostics& out) {
+  if (!d) return false;
+  out = d->run(state);
+  return true;
 }
 
 std::string GlDiagnostics::description() {

@@ -5,6 +5,7 @@
 
 #include <GL/glew.h>
 
+#include <memory>
 #include <string>
 
 #include "core/diagnostics.hpp"
@@ -28,6 +29,8 @@ class GlDiagnostics {
 
   // The diagnostics of the state in `state`, the displacement from the previous call's positions.
   StateDiagnostics run(StateBuffers state);
+  // A GL backend's Backend::device_diagnostics: false where it has none (`d` null).
+  static bool run(const std::unique_ptr<GlDiagnostics>& d, StateBuffers state, StateDiagnostics& out);
   static std::string description();
 
  private:

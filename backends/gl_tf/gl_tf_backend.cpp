@@ -144,9 +144,7 @@ class GlTfBackend final : public Backend {
   }
 
   bool device_diagnostics(StateDiagnostics& out) override {
-    if (!diagnostics_) return false;
-    out = diagnostics_->run(buffers_.state[current_]);
-    return true;
+    return GlDiagnostics::run(diagnostics_, buffers_.state[current_], out);
   }
   std::string device_diagnostics_description() const override {
     return diagnostics_ ? GlDiagnostics::description() : "";
