@@ -24,7 +24,10 @@
 #             graphs on and off, dependent launches, cuda_cluster and cuda_fused's K (sweep_stiff.h5)
 #   roofline  rendering off, every CUDA backend and gl_compute at 256..2048, exact and
 #             --cuda-math fast, and at 4096 and 8192 (roofline.h5: achieved bandwidth against the
-#             card's); cuda_smem's block shapes (block_<WxH>.h5) and gl_compute's work groups
+#             card's); every GPU backend at 64 and 2048 with diagnostics every frame and every 1000
+#             (diag_every1.h5, diag_every1000.h5: the timer against the host's work between frames);
+#             cuda_march against cuda_naive at 64..8192 (march_paper.h5, march_stiff.h5);
+#             cuda_smem's block shapes (block_<WxH>.h5) and gl_compute's work groups
 #             (workgroup_<W>.h5) at 2048
 #   render    the renderers (GL_POINTS, the compute rasteriser, the CUDA rasteriser) and the CUDA
 #             render paths (interop, external, readback) at 64..2048, with snapshots (render.h5)
@@ -268,6 +271,26 @@ phase_roofline() {
   step "roofline fast" sweep.log 1200 "$SB" run --backend "$cuda" --cuda-math fast --grid 256,1024,2048 "${rf[@]}"
   step "roofline big grids" sweep.log 1200 "$SB" run --backend "$cuda" --integrator explicit_euler,semi_implicit_euler \
     --grid 4096,8192 --frames 10 --warmup 2 --diagnostics-every 12 --render off "${quiet[@]}" --out "$dir/roofline.h5"
+  # The frame timer against the host's work between frames: every GPU backend of the default sweep
+  # with diagnostics every frame and every 1000 frames, minutes apart (their medians should agree:
+  # scripts/compare_sweeps.py diag_every1000.h5 diag_every1.h5).
+  local gpu every
+  gpu=$(default_sweep 'cuda_|gl_')
+  for every in 1 1000; do
+    step "timer, diagnostics every $every" sweep.log 300 "$SB" run --backend "$gpu" --integrator explicit_euler \
+      --grid 64,2048 --frames 60 --warmup 10 --diagnostics-every "$every" --render off "${quiet[@]}" \
+      --out "$dir/diag_every$every.h5"
+  done
+  # cuda_march against cuda_naive at every N, one pass a frame and stiff_cloth's 16
+  # (scripts/compare_sweeps.py FILE --backends cuda_naive,cuda_march).
+  if [[ ,$cuda, == *,cuda_march,* && ,$cuda, == *,cuda_naive,* ]]; then
+    step "march against naive" sweep.log 600 "$SB" run --backend cuda_naive,cuda_march --integrator explicit_euler \
+      --grid 64,128,256,512,1024,2048,4096,8192 --frames 60 --warmup 10 --diagnostics-every 1000 --render off \
+      "${quiet[@]}" --out "$dir/march_paper.h5"
+    step "march against naive, stiff_cloth" sweep.log 600 "$SB" run --scenario stiff_cloth --backend cuda_naive,cuda_march \
+      --integrator semi_implicit_euler --grid 64,128,256,512,1024,2048,4096,8192 --frames 60 --warmup 10 \
+      --diagnostics-every 1000 --render off "${quiet[@]}" --out "$dir/march_stiff.h5"
+  fi
   # Launch shapes at 2048^2, one file per shape (scripts/timing_tables.py variants block|workgroup).
   local shape
   if [[ ,$cuda, == *,cuda_smem,* ]]; then
