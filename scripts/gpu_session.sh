@@ -58,7 +58,7 @@
 #   GRIDS               the sweep and render phases' grid sizes (default: 64,128,256,512,1024,2048)
 #   CPU_THREADS         the cpu phase's largest team (default: nproc)
 #   CPU_GRIDS           the cpu phase's grid sizes for the thread scaling (default: 1024,2048)
-#   TESTS_FILTER        the tests phase's --gtest_filter (default: Cuda*:Gl*)
+#   TESTS_FILTER        the tests phase's --gtest_filter (default: Cuda*:Gl*:DeviceDiagnostics*)
 #   NCU                 the ncu program (default: ncu on PATH or beside nvcc)
 #
 # Each step's command and exit status go to OUT/<phase>/<log>.log ("==== NAME: ..." lines); at
@@ -192,7 +192,7 @@ GRIDS=${GRIDS:-64,128,256,512,1024,2048}
 quiet=(--final-states-max 0 --quiet)
 
 phase_tests() {
-  step "gpu tests" tests.log 1800 "$TESTS" --gtest_filter="${TESTS_FILTER:-Cuda*:Gl*}" --gtest_brief=1 \
+  step "gpu tests" tests.log 1800 "$TESTS" --gtest_filter="${TESTS_FILTER:-Cuda*:Gl*:DeviceDiagnostics*}" --gtest_brief=1 \
     --gtest_output="xml:$dir/tests.xml"
   local sanitizer tool
   sanitizer=$(cuda_tool compute-sanitizer)
