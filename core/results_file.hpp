@@ -1,4 +1,4 @@
-// The sweep file's schema (README "Output file"). One HDF5 file holds any number of sweeps:
+// The sweep file's schema (docs/file-format.md). One HDF5 file holds any number of sweeps:
 //
 //   /                          provenance of the sweep that created the file, schema_version
 //   /sweeps/<k>                provenance of each sweep that wrote to it (k = 0, 1, ...)

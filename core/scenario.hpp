@@ -1,5 +1,5 @@
 // A scenario: everything about the experiment except the backend and the integrator. Read from a
-// JSON file (bench/scenarios/*.json are built into the binary by name); see README "Scenario files".
+// JSON file (bench/scenarios/*.json are built into the binary by name); see docs/user-guide.md, "Scenarios".
 #pragma once
 
 #include <array>

@@ -118,8 +118,8 @@ def write_files(out, checked, command_line, cases):
         with open(path, "w") as md:
             md.write("## Agreement with the float64 CPU model\n\n"
                      f"Largest position deviation from the float64 model relative to the grid's extent, checked over "
-                     f"{checked} frames against the bound `springbench agree` derives from float32 rounding (README, "
-                     f"\"Agreement between backends\"). Made by `{command_line}`.\n\n")
+                     f"{checked} frames against the bound `springbench agree` derives from float32 rounding (docs/user-guide.md, "
+                     f"\"Agreement\"). Made by `{command_line}`.\n\n")
             md.write(f"| integrator | N | backend | status | deviation at frame {checked - 1} | bound | "
                      "worst deviation/bound |\n|---|---|---|---|---|---|---|\n")
             for r in rows:

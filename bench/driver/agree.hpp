@@ -1,6 +1,6 @@
 // springbench agree: every backend x integrator against the float64 build of the CPU model and
-// against cpu_naive, frame by frame, with bounds derived from float32 rounding (README
-// "Agreement between backends").
+// against cpu_naive, frame by frame, with bounds derived from float32 rounding (docs/user-guide.md
+// "Agreement").
 //
 // springbench study order|stability: each integrator's order of accuracy on the real scenario,
 // and the largest stable time step.

@@ -137,7 +137,7 @@ merge  OUT.h5 (a new file, never an existing one; written whole under a temporar
 agree  Every selected backend x integrator x grid against the float64 CPU model and against
        cpu_naive, frame by frame; fails (exit 1) when a backend leaves its bound, printing the
        backend, integrator, frame, node and both positions, and when the float64 reference itself
-       diverges within the checked frames (nothing to check against). Bounds: README "Agreement".
+       diverges within the checked frames (nothing to check against). Bounds: docs/user-guide.md, "Agreement".
   --scenario, --backend, --integrator, --threads, --cpu-simd, --cpu-stream-stores, --cpu-schedule,
   --gl-device, --block,
   --cuda-math, --fuse as for run

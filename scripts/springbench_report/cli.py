@@ -188,7 +188,7 @@ def write_files(args, argv, out, notes_text, paper, data, sections, scaling):
     md.append("## Table 3: the integrators\n")
     md.append("The paper timed the five integrators on transform feedback only, so the paper's numbers stand beside "
               "gl_tf's; the other backends' tables have ours alone. Columns marked (approximation) are the one-pass "
-              "variants that hold the neighbours at the start-of-step state (README, \"The model\"); the paper has no "
+              "variants that hold the neighbours at the start-of-step state (docs/user-guide.md, \"The model\"); the paper has no "
               "numbers for them.\n")
     t3_labels = ["gl_tf"] + [l for l in data.labels if l not in ("gl_tf", PASSTHROUGH_LABEL)]
     for label in t3_labels:
@@ -232,7 +232,7 @@ def write_files(args, argv, out, notes_text, paper, data, sections, scaling):
     md.append(reading(data, paper))
 
     md.extend(agreement_section(sections, "_No agreement or study results were given (`--section FILE.md`; "
-                                          "README, \"Agreement between backends\")._\n"))
+                                          "docs/user-guide.md, \"Agreement\")._\n"))
     md.append("## Notes from profiling\n")
     if notes_text is not None:
         md.append(f"From `{args.notes}`:\n")
