@@ -33,11 +33,11 @@
 #   --grids LIST         grid sizes N (default 64)
 #   --filter REGEX       Google Benchmark filter used instead of the one made from the three lists
 #                        above (the grids still come from --grids)
-#   --rounds R           interleaved rounds (default 6). More rounds catch more: on the 2-core CI
-#                        VM, whose speed flips between two levels 1.45x apart within seconds, the
-#                        planted +30% cpu_omp regression passed 2 of 10 runs at 6 rounds, 0 of 10 at
-#                        12; but 12 rounds failed 2 of 10 A/A runs, 6 rounds 0 of 20
-#                        (results/perf-ab-power-20261221, perf-ab-aa-20261221), so CI keeps 6
+#   --rounds R           interleaved rounds (default 6). More rounds catch a real slow-down more
+#                        often, but on a machine whose speed changes for seconds at a time they
+#                        also shrink the gate's p-values for that noise, so they bring false alarms
+#                        too; CI keeps 6 as the balance of the two (the measurements:
+#                        results/perf-ab-power-20261221/ and results/perf-ab-aa-20261221/)
 #   --reps K             repetitions per process (default 2); R x K must be at least 9, the gate's minimum
 #   --min-time S         --benchmark_min_time per repetition, seconds (default 0.05)
 #   --threads T          cpu_omp's threads (default 1: on a shared 2-core runner a second thread
@@ -47,7 +47,7 @@
 #   --binaries A B       skip the builds: time these two springbench_microbench programs
 #   --build-only DIR     build both sides, copy them to DIR/springbench_microbench_base and
 #                        DIR/springbench_microbench_head (with DIR/commits.txt), and stop: for a GPU
-#                        host that cannot build. Carry DIR there beside the bundle
+#                        host that cannot build. Copy DIR there beside the bundle
 #                        (springbench-<version>-Linux.tar.gz) and run the bundle's copy of this
 #                        script with --binaries DIR/springbench_microbench_base
 #                        DIR/springbench_microbench_head (an installed perf_ab.sh lets the two load

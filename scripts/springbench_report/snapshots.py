@@ -9,7 +9,7 @@ from .common import grid_name, integrator_key
 def resolve_snapshot(run, recorded):
     h5dir = os.path.dirname(os.path.abspath(run.source.path))
     # As recorded; relative to the file; beside it; in a folder of the same name beside it; in a
-    # snapshots/ folder beside it (where results/ keeps a device run's pictures).
+    # snapshots/ folder beside it (where results/ keeps a GPU run's pictures).
     candidates = [recorded, os.path.join(h5dir, recorded), os.path.join(h5dir, os.path.basename(recorded)),
                   os.path.join(h5dir, os.path.basename(os.path.dirname(recorded)), os.path.basename(recorded)),
                   os.path.join(h5dir, "snapshots", os.path.basename(recorded))]
