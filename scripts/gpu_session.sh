@@ -22,12 +22,12 @@
 #             with snapshots (sweep.h5, the paper's tables), gl_tf_passthrough and the CUDA
 #             backends' readback path beside them; stiff_cloth's 16 substeps at 64 and 2048 with
 #             graphs on and off, dependent launches, cuda_cluster and cuda_fused's K (sweep_stiff.h5)
-#   roofline  rendering off, every CUDA backend and gl_compute at 256..2048, exact and
+#   roofline  rendering off: every GPU backend at 64 and 2048 with diagnostics every frame and
+#             every 1000 (diag_every1.h5, diag_every1000.h5: the timer against the host's work
+#             between frames); cuda_march against cuda_naive at 64..8192 (march_paper.h5,
+#             march_stiff.h5); every CUDA backend and gl_compute at 256..2048, exact and
 #             --cuda-math fast, and at 4096 and 8192 (roofline.h5: achieved bandwidth against the
-#             card's); every GPU backend at 64 and 2048 with diagnostics every frame and every 1000
-#             (diag_every1.h5, diag_every1000.h5: the timer against the host's work between frames);
-#             cuda_march against cuda_naive at 64..8192 (march_paper.h5, march_stiff.h5);
-#             cuda_smem's block shapes (block_<WxH>.h5) and gl_compute's work groups
+#             card's); cuda_smem's block shapes (block_<WxH>.h5) and gl_compute's work groups
 #             (workgroup_<W>.h5) at 2048
 #   render    the renderers (GL_POINTS, the compute rasteriser, the CUDA rasteriser) and the CUDA
 #             render paths (interop, external, readback) at 64..2048, with snapshots (render.h5)
@@ -267,10 +267,6 @@ phase_roofline() {
   gl=$(available gl_compute)
   local rf=(--integrator explicit_euler,semi_implicit_euler,midpoint,rk4 --frames 30 --warmup 5 --diagnostics-every 12
             --render off "${quiet[@]}" --out "$dir/roofline.h5")
-  step roofline sweep.log 1200 "$SB" run --backend "$cuda${gl:+,$gl}" --grid 256,1024,2048 "${rf[@]}"
-  step "roofline fast" sweep.log 1200 "$SB" run --backend "$cuda" --cuda-math fast --grid 256,1024,2048 "${rf[@]}"
-  step "roofline big grids" sweep.log 1200 "$SB" run --backend "$cuda" --integrator explicit_euler,semi_implicit_euler \
-    --grid 4096,8192 --frames 10 --warmup 2 --diagnostics-every 12 --render off "${quiet[@]}" --out "$dir/roofline.h5"
   # The frame timer against the host's work between frames: every GPU backend of the default sweep
   # with diagnostics every frame and every 1000 frames, minutes apart (their medians should agree:
   # scripts/compare_sweeps.py diag_every1000.h5 diag_every1.h5).
@@ -291,6 +287,11 @@ phase_roofline() {
       --integrator semi_implicit_euler --grid 64,128,256,512,1024,2048,4096,8192 --frames 60 --warmup 10 \
       --diagnostics-every 1000 --render off "${quiet[@]}" --out "$dir/march_stiff.h5"
   fi
+  # The achieved bandwidth against the card's, every integrator, exact and fast.
+  step roofline sweep.log 1200 "$SB" run --backend "$cuda${gl:+,$gl}" --grid 256,1024,2048 "${rf[@]}"
+  step "roofline fast" sweep.log 1200 "$SB" run --backend "$cuda" --cuda-math fast --grid 256,1024,2048 "${rf[@]}"
+  step "roofline big grids" sweep.log 1200 "$SB" run --backend "$cuda" --integrator explicit_euler,semi_implicit_euler \
+    --grid 4096,8192 --frames 10 --warmup 2 --diagnostics-every 12 --render off "${quiet[@]}" --out "$dir/roofline.h5"
   # Launch shapes at 2048^2, one file per shape (scripts/timing_tables.py variants block|workgroup).
   local shape
   if [[ ,$cuda, == *,cuda_smem,* ]]; then
