@@ -111,7 +111,12 @@ void main() {
     before[i] = position[i];
   }
 #else
-  for (int g = t; g < groups; g += 256) acc = combine(acc, partials[g]);
+  // A copy first: a member of a restrict buffer cannot be passed as an unqualified parameter
+  // (NVIDIA's compiler refuses it; Mesa's accepts it).
+  for (int g = t; g < groups; g += 256) {
+    Partial p = partials[g];
+    acc = combine(acc, p);
+  }
 #endif
   s_kinetic[t] = acc.kinetic;
   s_potential[t] = acc.potential;
