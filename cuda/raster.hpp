@@ -20,5 +20,9 @@ namespace gpu {
 void launch_cuda_raster(const void* positions, int n, const RasterView& view, unsigned long long* raster,
                         std::uint32_t* image, cudaStream_t stream);
 
+// Loads both kernels, so that their first launch inside a frame (behind the frame gate) does not
+// load a module. Errors throw BackendError.
+void load_cuda_raster();
+
 }  // namespace gpu
 }  // namespace sb

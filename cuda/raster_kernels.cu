@@ -42,5 +42,11 @@ void launch_cuda_raster(const void* positions, int n, const RasterView& view, un
                    dim3(kRasterBlock), 0, stream, false, raster, image, pixels, view);
 }
 
+void load_cuda_raster() {
+  cudaFuncAttributes a{};
+  SB_CUDA_CHECK(cudaFuncGetAttributes(&a, raster_project_kernel));
+  SB_CUDA_CHECK(cudaFuncGetAttributes(&a, raster_resolve_kernel));
+}
+
 }  // namespace gpu
 }  // namespace sb

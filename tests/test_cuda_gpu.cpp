@@ -27,6 +27,7 @@
 #include <cuda_runtime_api.h>
 
 #include "cuda/cuda_check.hpp"
+#include "cuda/frame_gate.hpp"
 #include "backends/cuda_common/external_interop.hpp"
 #include "cuda/kernels.hpp"
 #endif
@@ -390,6 +391,54 @@ std::string expected_default_block(const std::string& name, Integrator integrato
 #endif
   return "8x8";
 }
+
+#if SPRINGBENCH_HAVE_CUDA
+// The frame gate holds its stream until the host releases it, and opens by itself when the host
+// never does, marking the frame: a host blocked while the gate is closed cannot hang the program.
+TEST(CudaGpu, FrameGateHoldsUntilReleasedAndOpensByItselfWhenNeverReleased) {
+  SKIP_WITHOUT_BACKEND("cuda_naive");
+  unsigned* host = nullptr;
+  unsigned* device = nullptr;
+  ASSERT_EQ(cudaHostAlloc(reinterpret_cast<void**>(&host), 2 * sizeof(unsigned), cudaHostAllocMapped), cudaSuccess);
+  ASSERT_EQ(cudaHostGetDevicePointer(reinterpret_cast<void**>(&device), host, 0), cudaSuccess);
+  host[0] = 0;
+  host[1] = ~0u;
+  cudaStream_t s = nullptr;
+  ASSERT_EQ(cudaStreamCreateWithFlags(&s, cudaStreamNonBlocking), cudaSuccess);
+  sb::gpu::load_frame_gate();
+
+  // Released: the stream is held while the counter is behind, then goes on; no timeout is marked.
+  sb::gpu::launch_frame_gate(device, 1, device + 1, s);
+  EXPECT_EQ(cudaStreamQuery(s), cudaErrorNotReady);
+  __atomic_store_n(&host[0], 1u, __ATOMIC_SEQ_CST);
+  EXPECT_EQ(cudaStreamSynchronize(s), cudaSuccess);
+  EXPECT_EQ(__atomic_load_n(&host[1], __ATOMIC_SEQ_CST), ~0u);
+
+  // Never released: the gate opens after its timeout and marks the value it waited for.
+  sb::gpu::launch_frame_gate(device, 2, device + 1, s);
+  EXPECT_EQ(cudaStreamSynchronize(s), cudaSuccess);
+  EXPECT_EQ(__atomic_load_n(&host[1], __ATOMIC_SEQ_CST), 2u);
+  EXPECT_EQ(host[0], 1u);
+
+  EXPECT_EQ(cudaStreamDestroy(s), cudaSuccess);
+  EXPECT_EQ(cudaFreeHost(host), cudaSuccess);
+}
+
+// Every frame of a run passes its gate on the host's release: the run's timer says so, and names no
+// frame opened by the timeout.
+TEST(CudaGpu, NoFrameGateOpensByItsTimeoutInARun) {
+  SKIP_WITHOUT_BACKEND("cuda_naive");
+  const char* injection = std::getenv("CUDA_INJECTION64_PATH");
+  if (injection && *injection) GTEST_SKIP() << "a CUDA tool is attached, so the gate is left out";
+  RunSetup setup(sbtest::everything_scenario(), 64, Integrator::SemiImplicitEuler);
+  std::unique_ptr<sb::Backend> b = sb::find_backend("cuda_naive")->create();
+  b->init(setup, sbtest::render_off(), nullptr);
+  for (long long f = 0; f < 20; ++f) b->step(f);
+  const std::string timer = b->run_attributes()["timer"];
+  EXPECT_NE(timer.find("held at a gate kernel"), std::string::npos) << timer;
+  EXPECT_EQ(timer.find("opened by its timeout"), std::string::npos) << timer;
+}
+#endif
 
 TEST(CudaGpu, RunRecordsBytesCopyBandwidthAndTimes) {
   SKIP_WITHOUT_BACKEND("cuda_smem");

@@ -59,27 +59,41 @@ class FrameGraph {
   cudaGraphExec_t exec_ = nullptr;
 };
 
-// The counter that frame_gate_kernel waits on (cuda/frame_gate.hpp): pinned host memory mapped
-// into the device's address space.
+// The counter that frame_gate_kernel waits on and the frame it last opened by its timeout
+// (cuda/frame_gate.hpp): pinned host memory mapped into the device's address space. A CUDA tool
+// that injects itself into the process (Nsight Compute, Nsight Systems, compute-sanitizer: they set
+// CUDA_INJECTION64_PATH) runs kernels one at a time, so the gate is left out under one.
 class FrameGate {
  public:
-  FrameGate() {
-    SB_CUDA_CHECK(cudaHostAlloc(reinterpret_cast<void**>(&host_), sizeof(unsigned), cudaHostAllocMapped));
-    *host_ = 0;
+  FrameGate() : enabled_(!tool_attached()) {
+    SB_CUDA_CHECK(cudaHostAlloc(reinterpret_cast<void**>(&host_), 2 * sizeof(unsigned), cudaHostAllocMapped));
+    host_[0] = 0;
+    host_[1] = ~0u;
     SB_CUDA_CHECK(cudaHostGetDevicePointer(reinterpret_cast<void**>(&device_), host_, 0));
+    if (enabled_) load_frame_gate();
   }
   ~FrameGate() { SB_CUDA_WARN(cudaFreeHost(host_)); }
   FrameGate(const FrameGate&) = delete;
   FrameGate& operator=(const FrameGate&) = delete;
 
+  static bool tool_attached() {
+    const char* injection = std::getenv("CUDA_INJECTION64_PATH");
+    return injection && *injection;
+  }
+  bool enabled() const { return enabled_; }
+  // Frames whose gate opened by its timeout, so that their interval includes the host's time.
+  long long opened_by_timeout() const { return late_; }
+
   // Closed from construction to destruction: `stream` waits at the gate for the work enqueued
   // meanwhile, and goes on when the hold ends, also when it ends by an exception.
   class Hold {
    public:
-    Hold(FrameGate& g, cudaStream_t stream) : g_(g), value_(*g.host_ + 1) {
-      launch_frame_gate(g_.device_, value_, stream);
+    Hold(FrameGate& g, cudaStream_t stream) : g_(g), value_(g.host_[0] + 1) {
+      if (g_.enabled_) launch_frame_gate(g_.device_, value_, g_.device_ + 1, stream);
     }
-    ~Hold() { __atomic_store_n(g_.host_, value_, __ATOMIC_SEQ_CST); }
+    ~Hold() {
+      if (g_.enabled_) __atomic_store_n(&g_.host_[0], value_, __ATOMIC_SEQ_CST);
+    }
     Hold(const Hold&) = delete;
     Hold& operator=(const Hold&) = delete;
 
@@ -88,8 +102,16 @@ class FrameGate {
     unsigned value_;
   };
 
+  // After the held work has finished (its stop event waited on): counts the hold if its gate opened
+  // by the timeout.
+  void account() {
+    if (enabled_ && __atomic_load_n(&host_[1], __ATOMIC_SEQ_CST) == host_[0]) ++late_;
+  }
+
  private:
-  unsigned* host_ = nullptr;
+  bool enabled_;
+  long long late_ = 0;
+  unsigned* host_ = nullptr;  // [0] the counter, [1] the last value opened by the timeout
   unsigned* device_ = nullptr;
 };
 
@@ -260,6 +282,7 @@ class CudaBackend final : public Backend {
           std::make_unique<ExternalInteropBuffer>(*renderer_, options, device_, pixels * sizeof(std::uint32_t));
       render_start_ = std::make_unique<Event>();
       render_stop_ = std::make_unique<Event>();
+      load_cuda_raster();  // before the first render holds the stream at the gate
     } else if (renderer_ && render_path_ == "interop")
       interop_ = std::make_unique<GlInteropBuffer>(*renderer_, frame_bytes);
     else if (renderer_ && render_path_ == "external")
@@ -310,6 +333,7 @@ class CudaBackend final : public Backend {
       SB_CUDA_CHECK(cudaEventRecord(stop_->get(), s));
     }
     times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
+    gate_->account();
     times_.render_ms = 0;
     bufs_ = after;
   }
@@ -388,6 +412,7 @@ class CudaBackend final : public Backend {
         SB_CUDA_CHECK(cudaEventRecord(render_stop_->get(), s));
       }
       times_.render_ms = elapsed_ms(*render_start_, *render_stop_);
+      gate_->account();
       if (!image_handed_)
         renderer_->use_image_buffer(cuda_image_->gl_buffer(), [this] { cuda_image_->hand_to_gl(stream_->get()); });
       image_handed_ = true;
@@ -461,6 +486,23 @@ class CudaBackend final : public Backend {
   FrameTimes last_frame_times() const override { return times_; }
   double bytes_per_substep() const override { return bytes_per_substep_; }
 
+  std::string timer_description() const {
+    const std::string events =
+        "CUDA events recorded on the backend's stream around the frame's work (the drag's upload "
+        "and the kernels), ";
+    if (!gate_->enabled())
+      return events +
+             "without the frame gate, since a CUDA tool is attached (CUDA_INJECTION64_PATH): the interval also "
+             "holds the host's time to launch the frame";
+    std::string d = events +
+                    "the stream held at a gate kernel until the host has enqueued the whole frame, so that the "
+                    "host's time to launch it falls outside the interval";
+    if (gate_->opened_by_timeout() > 0)
+      d += "; the gate opened by its timeout (the host blocked while it was closed) in " +
+           std::to_string(gate_->opened_by_timeout()) + " frames, whose intervals include the host's time";
+    return d;
+  }
+
   std::map<std::string, std::string> run_attributes() const override {
     std::map<std::string, std::string> a = {
         {"precision", "float32"},
@@ -474,10 +516,7 @@ class CudaBackend final : public Backend {
         {"layout",
          "float4 positions (xyz + mass slot) and float4 velocities (Verlet: x_prev), array of structures, "
          "one device allocation, each array 256-byte aligned"},
-        {"timer",
-         "CUDA events recorded on the backend's stream around the frame's work (the drag's upload and "
-         "the kernels), the stream held at a gate kernel until the host has enqueued the whole frame, so "
-         "that the host's time to launch it falls outside the interval"},
+        {"timer", timer_description()},
         {"cuda_math", cuda_math_description(kernels_->math)},
         {"cuda_graph", use_graph_ ? "on: each frame (the drag's upload and every pass of every substep) captured once "
                                     "as a CUDA graph and replayed"
