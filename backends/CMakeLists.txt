@@ -32,6 +32,7 @@ if(SPRINGBENCH_HAVE_GL)
   target_link_libraries(springbench_registry PRIVATE springbench_gl_common springbench_gl_tf springbench_gl_compute)
 endif()
 if(SPRINGBENCH_HAVE_CUDA)
-  target_link_libraries(springbench_registry PRIVATE springbench_cuda_naive springbench_cuda_smem springbench_cuda_fused
-                                                     springbench_cuda_march springbench_cuda_lanes springbench_cuda_cluster)
+  target_link_libraries(springbench_registry PRIVATE springbench_cuda_common springbench_cuda_naive springbench_cuda_smem
+                                                     springbench_cuda_fused springbench_cuda_march springbench_cuda_lanes
+                                                     springbench_cuda_cluster)
 endif()

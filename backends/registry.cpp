@@ -19,6 +19,7 @@
 #endif
 #if SPRINGBENCH_HAVE_CUDA
 #include "backends/cuda_cluster/cuda_cluster.hpp"
+#include "backends/cuda_common/cuda_device.hpp"
 #include "backends/cuda_fused/cuda_fused.hpp"
 #include "backends/cuda_lanes/cuda_lanes.hpp"
 #include "backends/cuda_march/cuda_march.hpp"
@@ -110,6 +111,15 @@ std::unique_ptr<Renderer> create_renderer(const BackendOptions& options) {
 #else
   (void)options;
   throw BackendError(std::string("no renderer: ") + kNoGl);
+#endif
+}
+
+int cuda_device_count(std::string& why) {
+#if SPRINGBENCH_HAVE_CUDA
+  return gpu::device_count(why);
+#else
+  why = "this springbench was built without CUDA (CMake found no CUDA toolkit, or -DSPRINGBENCH_CUDA=OFF)";
+  return 0;
 #endif
 }
 

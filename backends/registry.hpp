@@ -24,6 +24,10 @@ Availability probe_backend(const BackendEntry& entry, const BackendOptions& opti
 // too; with only a GL context the driver lets the clock fall during gl_compute's mostly idle frames.
 std::vector<std::pair<const BackendEntry*, Availability>> probe_every_backend(const BackendOptions& options);
 
+// The CUDA devices this process sees (CUDA_VISIBLE_DEVICES applies); 0, with `why`, where there
+// is none: no device or driver, or a build without CUDA. Never throws.
+int cuda_device_count(std::string& why);
+
 // The renderer every backend draws through (backends/gl_common). Throws BackendError with the
 // reason when there is none: GL not built, or no EGL device that gives an OpenGL 4.x context.
 std::unique_ptr<Renderer> create_renderer(const BackendOptions& options);

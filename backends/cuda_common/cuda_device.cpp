@@ -31,15 +31,11 @@ std::string fixed(double v, int digits) {
 }
 
 Availability probe_uncached(const KernelSet& kernels) {
-  int count = 0;
-  cudaError_t e = cudaGetDeviceCount(&count);
-  if (e != cudaSuccess) {
-    (void)cudaGetLastError();
-    return {false, "no usable CUDA device: cudaGetDeviceCount failed with " + error_text(e)};
-  }
-  if (count <= 0) return {false, "no CUDA device (cudaGetDeviceCount found none)"};
+  std::string why;
+  const int count = device_count(why);
+  if (count <= 0) return {false, why};
   cudaDeviceProp prop{};
-  e = cudaGetDeviceProperties(&prop, 0);
+  cudaError_t e = cudaGetDeviceProperties(&prop, 0);
   if (e != cudaSuccess) {
     (void)cudaGetLastError();
     return {false, "CUDA device 0 cannot be queried: cudaGetDeviceProperties failed with " + error_text(e)};
@@ -113,6 +109,18 @@ std::map<int, CopyBandwidth>& bandwidth_cache() {
 
 }  // namespace
 
+int device_count(std::string& why) {
+  int count = 0;
+  cudaError_t e = cudaGetDeviceCount(&count);
+  if (e != cudaSuccess) {
+    (void)cudaGetLastError();
+    why = "no usable CUDA device: cudaGetDeviceCount failed with " + error_text(e);
+    return 0;
+  }
+  if (count <= 0) why = "no CUDA device (cudaGetDeviceCount found none)";
+  return std::max(count, 0);
+}
+
 Availability probe_cuda(const KernelSet& kernels) {
   static std::map<const KernelSet*, Availability> cache;
   auto it = cache.find(&kernels);
@@ -176,6 +184,10 @@ std::map<std::string, std::string> cuda_environment(int device) {
     SB_CUDA_CHECK(cudaGetDeviceProperties(&prop, device));
     env["cuda_device"] = prop.name;
     env["cuda_device_index"] = std::to_string(device);
+    // Which card of several, whatever CUDA_VISIBLE_DEVICES numbered it.
+    char bus[32];
+    std::snprintf(bus, sizeof bus, "%04x:%02x:%02x.0", prop.pciDomainID, prop.pciBusID, prop.pciDeviceID);
+    env["cuda_pci_bus_id"] = bus;
     env["cuda_compute_capability"] = std::to_string(prop.major) + "." + std::to_string(prop.minor);
     env["cuda_sm_count"] = std::to_string(prop.multiProcessorCount);
     env["cuda_memory_bytes"] = std::to_string(prop.totalGlobalMem);

@@ -13,11 +13,15 @@
 namespace sb {
 namespace gpu {
 
+// The CUDA devices this process sees (cudaGetDeviceCount, to which CUDA_VISIBLE_DEVICES applies);
+// 0, with `why`, when there is none or no usable driver. Never throws.
+int device_count(std::string& why);
+
 // Whether this process can run `kernels` on CUDA device 0, and why not: no driver, no device, or
 // no kernel image for its architecture. Probed once (cached); never throws.
 Availability probe_cuda(const KernelSet& kernels);
 
-// name -> value pairs for the sweep record: cuda_device, cuda_compute_capability, cuda_memory*,
+// name -> value pairs for the sweep record: cuda_device, cuda_pci_bus_id, cuda_compute_capability, cuda_memory*,
 // cuda_driver_version, cuda_runtime_version, cuda_copy_bandwidth_gbs, ... Never throws (a failure
 // becomes a cuda_error entry).
 std::map<std::string, std::string> cuda_environment(int device);
