@@ -106,6 +106,40 @@ TEST(GlDevice, AutoPicksNvidiaElseTheSoftwareDevice) {
   EXPECT_EQ(&sb::GlContext::acquire(std::to_string(c.device().index)), &c);
 }
 
+#if SPRINGBENCH_HAVE_GL
+// EGL lists every GPU, in its own order, whatever CUDA_VISIBLE_DEVICES says. auto and nvidia take
+// the NVIDIA device that is this process's CUDA device 0 first, so that a process held to one GPU
+// (run --gpus gives each shard one) draws on that GPU, where its CUDA backends run.
+TEST(GlDevice, AutoAndNvidiaTakeTheDeviceOfCudaDevice0First) {
+  auto device = [](int index, bool nvidia, int cuda) {
+    sb::EglDeviceInfo d;
+    d.index = index;
+    d.nvidia = nvidia;
+    d.software = !nvidia;
+    d.cuda_device = cuda;
+    return d;
+  };
+  std::string why;
+  // Held to the third GPU: CUDA sees it alone, as device 0, and the others not at all.
+  std::vector<sb::EglDeviceInfo> held = {device(0, true, -1), device(1, true, -1), device(2, true, 0),
+                                         device(3, false, -1)};
+  EXPECT_EQ(sb::egl_device_candidates(held, "auto", why), (std::vector<int>{2, 0, 1, 3}));
+  EXPECT_EQ(sb::egl_device_candidates(held, "nvidia", why), (std::vector<int>{2, 0, 1}));
+  // Every GPU visible, EGL's order not CUDA's.
+  std::vector<sb::EglDeviceInfo> all = {device(0, true, 1), device(1, true, 0), device(2, false, -1)};
+  EXPECT_EQ(sb::egl_device_candidates(all, "auto", why), (std::vector<int>{1, 0, 2}));
+  // No CUDA device known (a driver without EGL_NV_device_cuda): EGL's order.
+  std::vector<sb::EglDeviceInfo> unknown = {device(0, true, -1), device(1, true, -1), device(2, false, -1)};
+  EXPECT_EQ(sb::egl_device_candidates(unknown, "auto", why), (std::vector<int>{0, 1, 2}));
+  // A device named by the user is the one taken.
+  EXPECT_EQ(sb::egl_device_candidates(held, "llvmpipe", why), (std::vector<int>{3}));
+  EXPECT_EQ(sb::egl_device_candidates(held, "1", why), (std::vector<int>{1}));
+  EXPECT_TRUE(sb::egl_device_candidates(held, "7", why).empty());
+  EXPECT_NE(why.find("no EGL device 7 (EGL devices: device 0 (NVIDIA)"), std::string::npos) << why;
+  EXPECT_NE(why.find("device 2 (NVIDIA, CUDA device 0)"), std::string::npos) << why;
+}
+#endif
+
 TEST(GlShaders, ACompileFailureNamesTheShaderAndGivesTheDriversLog) {
   SKIP_WITHOUT_GL();
   sb::GlContext::acquire("auto");

@@ -70,6 +70,7 @@ const DeviceList& devices() {
     }
     auto query_devices = reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
     auto query_string = reinterpret_cast<PFNEGLQUERYDEVICESTRINGEXTPROC>(eglGetProcAddress("eglQueryDeviceStringEXT"));
+    auto query_attrib = reinterpret_cast<PFNEGLQUERYDEVICEATTRIBEXTPROC>(eglGetProcAddress("eglQueryDeviceAttribEXT"));
     // EGL_EXT_device_base is enumeration + query in one name (some drivers list only that one);
     // and where the entry points exist, they are tried even if the string leaves them out.
     bool enumeration = has_word(client, "EGL_EXT_device_enumeration") || has_word(client, "EGL_EXT_device_base");
@@ -114,6 +115,12 @@ const DeviceList& devices() {
         d.drm_file = safe(query_string(out.handles[i], EGL_DRM_RENDER_NODE_FILE_EXT));
       d.nvidia = has_word(ext, "EGL_NV_device_cuda") || d.vendor.find("NVIDIA") != std::string::npos;
       d.software = has_word(ext, "EGL_MESA_device_software");
+      // The CUDA device handle of this process's CUDA (CUDA_VISIBLE_DEVICES applies to it); a GPU
+      // that CUDA does not see here gives none.
+      EGLAttrib cuda = -1;
+      if (has_word(ext, "EGL_NV_device_cuda") && query_attrib &&
+          query_attrib(out.handles[i], EGL_CUDA_DEVICE_NV, &cuda))
+        d.cuda_device = static_cast<int>(cuda);
       eglGetError();  // a string the driver lacks is not an error of ours
       out.info.push_back(d);
     }
@@ -122,9 +129,9 @@ const DeviceList& devices() {
   return list;
 }
 
-std::string device_list_text() {
+std::string device_list_text(const std::vector<EglDeviceInfo>& devices) {
   std::string out;
-  for (const auto& d : devices().info) out += (out.empty() ? "" : "; ") + d.describe();
+  for (const auto& d : devices) out += (out.empty() ? "" : "; ") + d.describe();
   return out;
 }
 
@@ -138,37 +145,11 @@ bool all_digits(const std::string& s) {
 // The devices `choice` accepts, in the order to try them; empty with `why` when none.
 std::vector<int> candidates(const std::string& choice, std::string& why) {
   const DeviceList& list = devices();
-  std::vector<int> out;
   if (list.info.empty()) {
     why = list.why_none;
-    return out;
+    return {};
   }
-  auto add_if = [&](auto pred) {
-    for (const auto& d : list.info)
-      if (pred(d)) out.push_back(d.index);
-  };
-  if (choice == "auto") {
-    // NVIDIA first (the GPU this project measures), then llvmpipe, then whatever else there is.
-    add_if([](const EglDeviceInfo& d) { return d.nvidia; });
-    add_if([](const EglDeviceInfo& d) { return d.software; });
-    add_if([](const EglDeviceInfo& d) { return !d.nvidia && !d.software; });
-  } else if (choice == "nvidia") {
-    add_if([](const EglDeviceInfo& d) { return d.nvidia; });
-    if (out.empty()) why = "no NVIDIA EGL device (EGL devices: " + device_list_text() + ")";
-  } else if (choice == "llvmpipe" || choice == "software") {
-    add_if([](const EglDeviceInfo& d) { return d.software; });
-    if (out.empty()) why = "no Mesa software EGL device (EGL devices: " + device_list_text() + ")";
-  } else if (all_digits(choice) && choice.size() < 6) {
-    int i = std::stoi(choice);
-    if (i < static_cast<int>(list.info.size()))
-      out.push_back(i);
-    else
-      why = "no EGL device " + choice + " (EGL devices: " + device_list_text() + ")";
-  } else {
-    why = "unknown --gl-device '" + choice +
-          "' (auto, nvidia, llvmpipe, or a device index; EGL devices: " + device_list_text() + ")";
-  }
-  return out;
+  return egl_device_candidates(list.info, choice, why);
 }
 
 std::unique_ptr<GlContext> g_context;
@@ -229,7 +210,45 @@ std::string EglDeviceInfo::describe() const {
   std::string what = nvidia ? "NVIDIA" : software ? "Mesa software rasteriser" : "other";
   if (!renderer.empty()) what += " " + renderer;
   if (!drm_file.empty()) what += ", " + drm_file;
+  if (cuda_device >= 0) what += ", CUDA device " + std::to_string(cuda_device);
   return "device " + std::to_string(index) + " (" + what + ")";
+}
+
+std::vector<int> egl_device_candidates(const std::vector<EglDeviceInfo>& devices, const std::string& choice,
+                                       std::string& why) {
+  std::vector<int> out;
+  auto add_if = [&](auto pred) {
+    for (const auto& d : devices)
+      if (pred(d)) out.push_back(d.index);
+  };
+  // NVIDIA first (the GPU this project measures): the one on this process's CUDA device 0, which
+  // is where the CUDA backends run, then the others in EGL's order.
+  auto add_nvidia = [&] {
+    add_if([](const EglDeviceInfo& d) { return d.nvidia && d.cuda_device == 0; });
+    add_if([](const EglDeviceInfo& d) { return d.nvidia && d.cuda_device != 0; });
+  };
+  if (choice == "auto") {
+    add_nvidia();
+    add_if([](const EglDeviceInfo& d) { return d.software; });
+    add_if([](const EglDeviceInfo& d) { return !d.nvidia && !d.software; });
+    if (out.empty()) why = "no EGL device";
+  } else if (choice == "nvidia") {
+    add_nvidia();
+    if (out.empty()) why = "no NVIDIA EGL device (EGL devices: " + device_list_text(devices) + ")";
+  } else if (choice == "llvmpipe" || choice == "software") {
+    add_if([](const EglDeviceInfo& d) { return d.software; });
+    if (out.empty()) why = "no Mesa software EGL device (EGL devices: " + device_list_text(devices) + ")";
+  } else if (all_digits(choice) && choice.size() < 6) {
+    int i = std::stoi(choice);
+    if (i < static_cast<int>(devices.size()))
+      out.push_back(devices[i].index);
+    else
+      why = "no EGL device " + choice + " (EGL devices: " + device_list_text(devices) + ")";
+  } else {
+    why = "unknown --gl-device '" + choice +
+          "' (auto, nvidia, llvmpipe, or a device index; EGL devices: " + device_list_text(devices) + ")";
+  }
+  return out;
 }
 
 std::vector<EglDeviceInfo> enumerate_egl_devices(std::string& why_none) {

@@ -1,9 +1,12 @@
 // The process's one headless OpenGL context: EGL's device platform (no window system, no
 // surface), shared by the renderer and every GL backend so that they can use each other's buffers.
 //
-// --gl-device picks the EGL device: "auto" (the NVIDIA device if there is one, else Mesa's
+// --gl-device picks the EGL device: "auto" (an NVIDIA device if there is one, else Mesa's
 // software device, llvmpipe), "nvidia", "llvmpipe" (or "software"), or a device index as
-// `springbench list` shows them. GLEW loads the entry points.
+// `springbench list` shows them. Of several NVIDIA devices, "auto" and "nvidia" take the one on
+// this process's CUDA device 0 first (EGL_NV_device_cuda), so that a process held to one GPU by
+// CUDA_VISIBLE_DEVICES draws on that GPU: EGL lists every GPU whatever CUDA_VISIBLE_DEVICES says.
+// GLEW loads the entry points.
 #pragma once
 
 #include <GL/glew.h>
@@ -25,11 +28,17 @@ struct EglDeviceInfo {
   std::string drm_file;          // EGL_DRM_DEVICE_FILE_EXT or the render node, where known
   bool nvidia = false;           // NVIDIA's own EGL driver (EGL_NV_device_cuda, or vendor "NVIDIA")
   bool software = false;         // Mesa's software rasteriser (EGL_MESA_device_software): llvmpipe
-  std::string describe() const;  // "device 1: NVIDIA (/dev/dri/card1)"
+  int cuda_device = -1;          // the CUDA device it is in this process (EGL_CUDA_DEVICE_NV); -1: none
+  std::string describe() const;  // "device 1 (NVIDIA, /dev/dri/card1, CUDA device 0)"
 };
 
 // Every EGL device, or an empty list with `why_none` saying why (no device platform, no vendor).
 std::vector<EglDeviceInfo> enumerate_egl_devices(std::string& why_none);
+
+// The indices of `devices` that --gl-device `choice` accepts, in the order to try them; empty,
+// with `why`, when none does.
+std::vector<int> egl_device_candidates(const std::vector<EglDeviceInfo>& devices, const std::string& choice,
+                                       std::string& why);
 
 class GlContext {
  public:
