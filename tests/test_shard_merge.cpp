@@ -18,6 +18,7 @@ namespace {
 
 using sbtest::count_lines;
 using sbtest::run_command;
+using sbtest::run_paths;
 namespace fs = std::filesystem;
 
 const std::string kOptions =
@@ -36,17 +37,6 @@ std::vector<nlohmann::json> plan_lines(const std::string& extra, int* status = n
 }
 
 size_t checksum(const std::string& path) { return std::hash<std::string>{}(sbtest::read_file(path)); }
-
-std::set<std::string> run_paths(const std::string& path) {
-  std::set<std::string> out;
-  sb::h5::File f = sb::h5::File::open_read_only(path);
-  if (!f.has_child("runs")) return out;
-  sb::h5::Location runs = f.open_group("runs");
-  for (const auto& l : runs.children())
-    for (const auto& i : runs.open_group(l).children())
-      for (const auto& n : runs.open_group(l + "/" + i).children()) out.insert("runs/" + l + "/" + i + "/" + n);
-  return out;
-}
 
 TEST(DriverShard, PlanPrintsEveryRunWithTheOptionsThatShapeIt) {
   auto help = run_command(sbtest::springbench() + " run --help");

@@ -15,11 +15,13 @@
 #include <cstdlib>
 #include <fstream>
 #include <memory>
+#include <set>
 #include <string>
 #include <thread>
 
 #include "backends/registry.hpp"
 #include "core/backend.hpp"
+#include "core/h5.hpp"
 #include "core/scenario.hpp"
 
 namespace sbtest {
@@ -241,6 +243,18 @@ inline CommandResult run_with_timeout(const std::string& command, double timeout
   r.status = child.wait(timeout_s);
   r.output = child.output();
   return r;
+}
+
+// The runs of a sweep file: "runs/<label>/<integrator>/<N>".
+inline std::set<std::string> run_paths(const std::string& path) {
+  std::set<std::string> out;
+  sb::h5::File f = sb::h5::File::open_read_only(path);
+  if (!f.has_child("runs")) return out;
+  sb::h5::Location runs = f.open_group("runs");
+  for (const auto& l : runs.children())
+    for (const auto& i : runs.open_group(l).children())
+      for (const auto& n : runs.open_group(l + "/" + i).children()) out.insert("runs/" + l + "/" + i + "/" + n);
+  return out;
 }
 
 // A fresh, empty folder for one test.

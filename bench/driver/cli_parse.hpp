@@ -20,6 +20,16 @@ struct UsageError : std::runtime_error {
 
 [[noreturn]] inline void usage_error(const std::string& message) { throw UsageError(message); }
 
+// A word as a POSIX shell reads it back: as it is if it holds only safe characters, else in
+// single quotes, each ' in it as '\''.
+inline std::string shell_quote(const std::string& word) {
+  const char* safe = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_@%+=:,./-";
+  if (!word.empty() && word.find_first_not_of(safe) == std::string::npos) return word;
+  std::string out = "'";
+  for (char c : word) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+
 // "a,b,,c" -> {"a", "b", "c"}
 inline std::vector<std::string> split_list(const std::string& s) {
   std::vector<std::string> out;

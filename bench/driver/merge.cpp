@@ -299,7 +299,8 @@ struct Kept {
 };
 
 // --shards N: every sweep a shard of one plan, every shard there with all its planned runs.
-void check_shards(const std::vector<Input>& inputs, const std::vector<Kept>& kept, int expected) {
+void check_shards(const std::vector<Input>& inputs, const std::vector<Kept>& kept, int expected,
+                  const std::vector<int>& absent) {
   const std::string what = "merge --shards " + std::to_string(expected) + ": ";
   std::string digest, digest_from;
   std::map<long long, long long> planned;            // shard -> its planned runs
@@ -328,6 +329,11 @@ void check_shards(const std::vector<Input>& inputs, const std::vector<Kept>& kep
   }
   std::vector<std::string> missing, incomplete;
   for (long long k = 1; k <= expected; ++k) {
+    if (std::count(absent.begin(), absent.end(), k)) {
+      if (planned.count(k))
+        usage_error(what + "shard " + shard_name(k, expected) + " was to be left out, but is given");
+      continue;
+    }
     if (!planned.count(k)) {
       missing.push_back(shard_name(k, expected));
       continue;
@@ -400,7 +406,7 @@ int run_merge(const MergePlan& plan) {
                     "); each run may come from one input only");
       ++folded;
     }
-  if (plan.expect_shards > 0) check_shards(inputs, kept, plan.expect_shards);
+  if (plan.expect_shards > 0) check_shards(inputs, kept, plan.expect_shards, plan.absent_shards);
 
   // Written whole under a temporary name in OUT's folder, then linked to OUT, which fails rather
   // than replace a file that appeared in the meantime.

@@ -11,6 +11,7 @@ struct MergePlan {
   std::string out_path;             // must not exist
   std::vector<std::string> inputs;  // read only
   int expect_shards = 0;            // --shards N: the inputs are the N shards of one plan
+  std::vector<int> absent_shards;   // with expect_shards: shards known to be left out (run --gpus's failed ones)
   std::string command_line;
   bool quiet = false;
 };

@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <limits>
@@ -29,24 +30,28 @@ namespace {
 std::atomic<int> g_signal{0};
 extern "C" void on_signal(int sig) { g_signal.store(sig); }
 
-// SIGINT/SIGTERM end the sweep between frames: the run in progress is dropped, the file stays whole.
-struct SignalGuard {
-  struct sigaction old_int {
-  }, old_term{};
-  SignalGuard() {
-    struct sigaction sa {};
-    sa.sa_handler = on_signal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, &old_int);
-    sigaction(SIGTERM, &sa, &old_term);
-  }
-  ~SignalGuard() {
-    sigaction(SIGINT, &old_int, nullptr);
-    sigaction(SIGTERM, &old_term, nullptr);
-  }
-};
-
 using Clock = std::chrono::steady_clock;
+
+// The driver's own host memory per node: the run's initial state and two downloaded states
+// (current and previous frame), each three dvec3/double arrays, and the float copies of the final state.
+constexpr size_t kDriverBytesPerNode = 3 * (2 * sizeof(dvec3) + sizeof(double)) + 6 * sizeof(float);
+
+}  // namespace
+
+SignalGuard::SignalGuard() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, &old_int_);
+  sigaction(SIGTERM, &sa, &old_term_);
+}
+
+SignalGuard::~SignalGuard() {
+  sigaction(SIGINT, &old_int_, nullptr);
+  sigaction(SIGTERM, &old_term_, nullptr);
+}
+
+int take_signal() { return g_signal.exchange(0); }
 
 std::string format_duration(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "?";
@@ -60,12 +65,6 @@ std::string format_duration(double seconds) {
     std::snprintf(buf, sizeof buf, "%lds", s);
   return buf;
 }
-
-// The driver's own host memory per node: the run's initial state and two downloaded states
-// (current and previous frame), each three dvec3/double arrays, and the float copies of the final state.
-constexpr size_t kDriverBytesPerNode = 3 * (2 * sizeof(dvec3) + sizeof(double)) + 6 * sizeof(float);
-
-}  // namespace
 
 double percentile(std::vector<double> values, double q) {
   if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
@@ -349,6 +348,8 @@ void record_sweep_environment(const SweepPlan& plan, ResultsFile& out) {
   for (const auto& [e, a] : probe_every_backend(plan.options))
     if (!a.available) unavailable += (unavailable.empty() ? "" : "\n") + e->name + ": " + a.reason;
   sweep_attrs.text["unavailable_backends"] = unavailable;
+  // The GPUs this sweep was held to (run --gpus gives each shard one), where something chose them.
+  if (const char* visible = std::getenv("CUDA_VISIBLE_DEVICES")) sweep_attrs.text["cuda_visible_devices"] = visible;
   for (const BackendEntry* e : plan.backends)
     if (e->environment)
       for (const auto& [k, v] : e->environment(plan.options)) sweep_attrs.text[k] = v;
@@ -683,6 +684,7 @@ SweepResult run_sweep(const SweepPlan& plan) {
                  runs.size(), shard.integer.at("plan_runs"));
   for (const auto& note : plan.notes) std::fprintf(stderr, "springbench: %s\n", note.c_str());
 
+  // SIGINT/SIGTERM end the sweep between frames: the run in progress is dropped, the file stays whole.
   SignalGuard signals;
   SweepResult result;
   Progress progress(plan, runs);

@@ -2,6 +2,8 @@
 // output file as soon as it finishes.
 #pragma once
 
+#include <signal.h>
+
 #include <memory>
 #include <string>
 #include <vector>
@@ -100,6 +102,25 @@ std::unique_ptr<Renderer> check_sweep(const SweepPlan& plan, const std::vector<P
 // Checks the plan (check_sweep), then runs it. Throws UsageError for problems found before the
 // first run, which leave no file and no folder written or changed.
 SweepResult run_sweep(const SweepPlan& plan);
+
+// While one lives, SIGINT and SIGTERM only record the signal (take_signal), so that the work ends
+// at a point of its choosing; a blocking call that they interrupt fails with EINTR.
+class SignalGuard {
+ public:
+  SignalGuard();
+  ~SignalGuard();
+  SignalGuard(const SignalGuard&) = delete;
+  SignalGuard& operator=(const SignalGuard&) = delete;
+
+ private:
+  struct sigaction old_int_ {
+  }, old_term_{};
+};
+// The SIGINT or SIGTERM last received under a SignalGuard (0: none), and forgets it.
+int take_signal();
+
+// A time left for the progress lines: "42s", "3m05s", "1h02m"; "?" when not finite.
+std::string format_duration(double seconds);
 
 // The per-frame statistics every report uses: linear-interpolated percentile (numpy's default).
 double percentile(std::vector<double> values, double q);
