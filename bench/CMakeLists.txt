@@ -1,6 +1,7 @@
 # The programs: springbench (driver/) and springbench_microbench. They reach the backends only
 # through the registry (backends/registry.hpp) and the Backend interface (core/backend.hpp).
-add_library(springbench_driver STATIC driver/sweep.cpp driver/agree.cpp driver/study.cpp driver/merge.cpp)
+add_library(springbench_driver STATIC driver/sweep.cpp driver/agree.cpp driver/study.cpp driver/merge.cpp
+                                      driver/gpus.cpp)
 # bench/: the driver's headers (the command-line parsing both programs share) and
 # scalar_reference.hpp (the microbenchmark's and its test's).
 sb_export_headers(springbench_driver bench)

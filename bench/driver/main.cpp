@@ -6,7 +6,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <ctime>
 #include <functional>
 #include <map>
 #include <sstream>
@@ -17,6 +16,7 @@
 #include "core/environment.hpp"
 #include "core/h5.hpp"
 #include "agree.hpp"
+#include "gpus.hpp"
 #include "merge.hpp"
 #include "sweep.hpp"
 
@@ -28,7 +28,7 @@ Pipeline", 2012) over several backends.
 
 usage:
   springbench list [--gl-device D]
-  springbench run [options]
+  springbench run [options] [--gpus N|all]
   springbench plan [run options]
   springbench merge [--shards N] OUT.h5 IN.h5 ...
   springbench agree [options]
@@ -95,7 +95,9 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          it (default off); results are the same bit for bit
   --fuse K               cuda_fused: substeps per launch (default: up to 4, as many as the card's shared
                          memory holds for the integrator; a given K is stored as cuda_fused+kK)
-  --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
+  --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an
+                         index; auto and nvidia take the NVIDIA device of this process's CUDA
+                         device 0 first (EGL_NV_device_cuda)
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
   --workgroup N|WxH      gl_compute work group: N consecutive nodes (default 256), or a tile of W
                          columns by H rows of the grid, dispatched in 2-D
@@ -112,6 +114,20 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --shard K/N            run only the K-th (1..N) of N disjoint parts of the plan, balanced by
                          estimated cost (node-substeps x force evaluations); N shards with the same
                          options run every planned run once (the shard is recorded in /sweeps/<k>)
+  --gpus N|all           run the plan's shards at once, one process per GPU, on N (or all) of the
+                         CUDA devices this process sees (CUDA_VISIBLE_DEVICES applies): shard K is
+                         run --shard K/N (fewer shards if the plan has fewer runs), held to GPU K by
+                         CUDA_VISIBLE_DEVICES (--gl-device auto and nvidia then draw on it) and to
+                         its own block of CPU cores, with every shard's progress on stderr. The
+                         shards' files and logs go in a new folder beside --out (<out>.shards-<pid>),
+                         then the shards are merged into --out, which must be a new file (as for
+                         merge), and their files removed. A shard that fails or is killed is named
+                         with its exit status and log; the others are merged into --out, its file
+                         and log are kept, the command that runs it into --out is printed, and the
+                         exit status is 1. SIGINT and SIGTERM are passed on to the shards (exit 130,
+                         what finished is kept); if this process dies, the shards get SIGTERM.
+                         --gpus 1 is a plain run. Not with --shard. Test hook:
+                         SPRINGBENCH_TEST_GPUS=G pretends that G GPUs are visible, without CUDA
   --quiet                no progress on stderr
   A backend option that a planned backend does not read (--threads for cpu_naive, --block for a
   CPU backend, --resolution with rendering off) is said once on stderr, and recorded with the
@@ -157,28 +173,16 @@ study  order: each integrator's error against a float64 RK4 reference at h = dt/
   --out DIR              write <kind>.csv and <kind>.md there (made if missing; either file
                          there already is an error: tables are never replaced)
 
-Exit status: 0 when every run finished (ok or diverged), 1 when a run failed, a snapshot could
-not be written or the output file had no room for a run (the runs before it are kept), 2 for a
-usage error (found before anything is written), 130 when interrupted. Errors are one line on
-stderr.
+Exit status: 0 when every run finished (ok or diverged), 1 when a run or a --gpus shard failed, a
+snapshot could not be written or the output file had no room for a run (the runs before it are
+kept), 2 for a usage error (found before anything is written), 130 when interrupted. Errors are
+one line on stderr.
 )";
 
-// The command line as a POSIX shell reads it back: a word of only safe characters as it is,
-// any other in single quotes, each ' in it as '\''.
+// The command line as a POSIX shell reads it back.
 std::string join_command_line(int argc, char** argv) {
   std::string out;
-  for (int i = 0; i < argc; ++i) {
-    if (i) out += ' ';
-    std::string a = argv[i];
-    const char* safe = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_@%+=:,./-";
-    if (!a.empty() && a.find_first_not_of(safe) == std::string::npos) {
-      out += a;
-      continue;
-    }
-    out += '\'';
-    for (char c : a) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    out += '\'';
-  }
+  for (int i = 0; i < argc; ++i) out += (i ? " " : "") + shell_quote(argv[i]);
   return out;
 }
 
@@ -204,10 +208,14 @@ OptionSpec with_backend_options(std::vector<std::string> valued) {
 }
 
 OptionSpec options_of(const std::string& command) {
-  if (command == "run" || command == "plan")
-    return with_backend_options({"--scenario", "--backend", "--integrator", "--grid", "--frames", "--warmup",
-                                 "--substeps", "--diagnostics-every", "--render", "--snapshot", "--snapshot-style",
-                                 "--final-states-max", "--compress", "--shard", "--out"});
+  if (command == "run" || command == "plan") {
+    std::vector<std::string> valued = {
+        "--scenario",       "--backend",          "--integrator",        "--grid",   "--frames",
+        "--warmup",         "--substeps",         "--diagnostics-every", "--render", "--snapshot",
+        "--snapshot-style", "--final-states-max", "--compress",          "--shard",  "--out"};
+    if (command == "run") valued.push_back("--gpus");
+    return with_backend_options(valued);
+  }
   if (command == "agree")
     return with_backend_options({"--scenario", "--backend", "--integrator", "--grid", "--frames", "--long-frames",
                                  "--seeds", "--margin", "--out"});
@@ -475,6 +483,16 @@ void note_ignored_options(const std::vector<const BackendEntry*>& backends, cons
   }
 }
 
+// --out, or sweep-<UTC time>.h5 in the current folder (results/ is the project's archive of
+// published runs).
+std::string out_path(const Args& args) {
+  std::string v;
+  if (args.get("--out", v)) return v;
+  std::string now = utc_timestamp();  // 2026-12-24T20:02:01Z -> 20261224T200201Z
+  now.erase(std::remove_if(now.begin(), now.end(), [](char c) { return c == '-' || c == ':'; }), now.end());
+  return "sweep-" + now + ".h5";
+}
+
 // The options of run (and plan, which prints what run would do): one parser for both, so that
 // a plan is exactly what the same options run.
 SweepPlan read_sweep_plan(Args& args, const std::string& command_line) {
@@ -534,23 +552,45 @@ SweepPlan read_sweep_plan(Args& args, const std::string& command_line) {
   plan.quiet = args.has("--quiet");
   if (args.get("--shard", v)) parse_shard("--shard", v, plan.shard_index, plan.shard_count);
 
-  if (args.get("--out", v)) {
-    plan.out_path = v;
-  } else {
-    // In the current folder: results/ is the project's archive of published runs.
-    std::time_t now = std::time(nullptr);
-    std::tm tm{};
-    gmtime_r(&now, &tm);
-    char buf[64];
-    std::strftime(buf, sizeof buf, "sweep-%Y%m%dT%H%M%SZ.h5", &tm);
-    plan.out_path = buf;
-  }
+  plan.out_path = out_path(args);
   plan.given_options = given_backend_options(args);
   note_ignored_options(plan.backends, plan.options, plan.given_options, plan.notes);
   return plan;
 }
 
-int command_run(Args& args, const std::string& command_line) {
+// run --gpus N (N > 1): the sweep's shards at once, one process per GPU. The shards get the
+// options as given (words 2.. of argv), less --gpus and --out.
+int command_run_on_gpus(const Args& args, std::vector<std::string> devices, int argc, char** argv,
+                        const std::string& command_line) {
+  GpuSweep sweep;
+  sweep.devices = std::move(devices);
+  sweep.program = argv[0];
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--gpus" || a == "--out") {
+      ++i;  // and its value (Args has checked that there is one)
+      continue;
+    }
+    if (a.rfind("--gpus=", 0) == 0 || a.rfind("--out=", 0) == 0) continue;
+    sweep.run_args.push_back(a);
+  }
+  sweep.backend_given = args.has("--backend");
+  sweep.render_given = args.has("--render");
+  sweep.out_path = out_path(args);
+  sweep.quiet = args.has("--quiet");
+  sweep.command_line = command_line;
+  return run_gpu_sweep(sweep);
+}
+
+int command_run(Args& args, int argc, char** argv, const std::string& command_line) {
+  std::string v;
+  if (args.get("--gpus", v)) {
+    if (args.has("--shard"))
+      usage_error("--gpus and --shard together: --gpus runs every shard of the plan, one per GPU; give one of them");
+    std::vector<std::string> devices = select_gpus(v);
+    // One GPU: a plain run, on the first device this process sees.
+    if (devices.size() > 1) return command_run_on_gpus(args, std::move(devices), argc, argv, command_line);
+  }
   SweepPlan plan = read_sweep_plan(args, command_line);
   SweepResult result = run_sweep(plan);
   print_summary_table(result, plan.out_path);
@@ -686,7 +726,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (command == "list") return command_list(args);
-    if (command == "run") return command_run(args, command_line);
+    if (command == "run") return command_run(args, argc, argv, command_line);
     if (command == "plan") return command_plan(args, command_line);
     if (command == "merge") return command_merge(args, command_line);
     return command_agree(args, command_line);
