@@ -60,6 +60,19 @@ std::string without_measurements(const std::string& path, const std::string& cop
 // but the sweep number, every dataset, value for value), once what is measured is left out.
 void expect_same_runs(const std::string& a, const std::string& b, const std::string& dir) {
   ASSERT_EQ(run_paths(a), run_paths(b));
+  ASSERT_FALSE(run_paths(a).empty());
+  {
+    // The final states themselves, bit for bit, whatever merge's rule.
+    sb::h5::File fa = sb::h5::File::open_read_only(a), fb = sb::h5::File::open_read_only(b);
+    for (const auto& run : run_paths(a)) {
+      sb::h5::Location ga = fa.open_group(run), gb = fb.open_group(run);
+      EXPECT_EQ(ga.string_attribute("status"), gb.string_attribute("status")) << run;
+      for (const char* d : {"final_positions", "final_velocities"}) {
+        ASSERT_TRUE(ga.has_child(d)) << run << " " << d;
+        EXPECT_EQ(ga.read_floats(d), gb.read_floats(d)) << run << " " << d;
+      }
+    }
+  }
   const std::string ma = without_measurements(a, dir + "/a.stripped.h5");
   const std::string mb = without_measurements(b, dir + "/b.stripped.h5");
   auto m = run_command(sbtest::springbench() + " merge " + dir + "/same.h5 " + ma + " " + mb);
@@ -215,8 +228,9 @@ std::string start_big_shard(sbtest::Child& sweep) {
   return folder[1];
 }
 
-// A shard killed with SIGKILL is named with its GPU, its signal, its file and log, which are kept;
-// the other shards' runs are merged into --out, and the exit status is 1.
+// A shard killed with SIGKILL is named with its GPU and its signal; its log is kept, and its file,
+// which holds no run, is removed; the other shards' runs are merged into --out, value for value
+// as a plain run of those grids makes them, and the exit status is 1.
 TEST(GpuSweep, AKilledShardIsNamedAndTheOthersAreMergedIntoTheOutput) {
   std::string dir = sbtest::temp_dir();
   std::string out = dir + "/k.h5";
@@ -230,13 +244,22 @@ TEST(GpuSweep, AKilledShardIsNamedAndTheOthersAreMergedIntoTheOutput) {
   const std::string text = sweep.output();
   EXPECT_EQ(fs::path(kept).parent_path(), fs::path(dir));
   EXPECT_NE(text.find("springbench: shard 1/3 on GPU 0 (CUDA_VISIBLE_DEVICES=0) was killed by signal 9 (SIGKILL) "
-                      "after 0 of its 1 run; its file " +
-                      kept + "/shard-1-of-3.h5 and its log " + kept + "/shard-1-of-3.log are kept"),
+                      "after 0 of its 1 run; its log " +
+                      kept + "/shard-1-of-3.log is kept\n"),
             std::string::npos)
       << text;
   EXPECT_TRUE(fs::exists(kept + "/shard-1-of-3.log"));
-  EXPECT_EQ(entries(kept), fs::exists(kept + "/shard-1-of-3.h5") ? 2u : 1u) << "the merged shards' files are removed";
+  EXPECT_EQ(entries(kept), 1u) << "only the killed shard's log is kept";
   EXPECT_EQ(run_paths(out), (std::set<std::string>{"runs/cpu_naive/rk4/8", "runs/cpu_naive/rk4/12"}));
+  // The runs kept are the runs a plain sweep of those grids makes.
+  const std::string single = dir + "/single.h5";
+  ASSERT_EQ(run_command(sbtest::springbench() +
+                        " run --quiet --render off --backend cpu_naive --integrator rk4"
+                        " --grid 8,12 --frames 3000 --warmup 0 --out " +
+                        single)
+                .status,
+            0);
+  expect_same_runs(out, single, dir);
   EXPECT_NE(text.find("springbench: shard 1/3 is not in " + out + "; to finish the sweep, run it into that file: " +
                       sbtest::springbench() + " run" + kKillOptions + " --shard 1/3 --out " + out + "\n"),
             std::string::npos)
@@ -244,27 +267,35 @@ TEST(GpuSweep, AKilledShardIsNamedAndTheOthersAreMergedIntoTheOutput) {
   EXPECT_NE(text.find("2 runs written to " + out), std::string::npos) << text;
 }
 
-// SIGTERM to the sweep reaches every shard: each drops only its run in progress; the finished
-// shards are merged into --out, the interrupted one kept; exit status 130.
-TEST(GpuSweep, SigtermStopsEveryShardAndKeepsWhatFinished) {
-  std::string dir = sbtest::temp_dir();
-  std::string out = dir + "/t.h5";
-  sbtest::Child sweep(gpus_run(3, "--gpus 3" + kKillOptions + " --out " + out));
-  const std::string kept = start_big_shard(sweep);
-  ASSERT_FALSE(kept.empty());
-  ASSERT_EQ(kill(sweep.pid(), SIGTERM), 0);
-  // Without the signal passed on, shard 1 would run for minutes: the wait would time out.
-  EXPECT_EQ(sweep.wait(120), 130) << sweep.output();
-  const std::string text = sweep.output();
-  EXPECT_NE(text.find("springbench: signal 15 (SIGTERM): stopping the shards"), std::string::npos) << text;
-  EXPECT_NE(text.find("[shard 1/3] springbench: interrupted during cpu_naive rk4 400^2"), std::string::npos) << text;
-  EXPECT_NE(text.find("springbench: shard 1/3 on GPU 0 (CUDA_VISIBLE_DEVICES=0) exited with status 130"),
-            std::string::npos)
-      << text;
-  EXPECT_EQ(run_paths(out), (std::set<std::string>{"runs/cpu_naive/rk4/8", "runs/cpu_naive/rk4/12"}));
-  EXPECT_TRUE(fs::exists(kept + "/shard-1-of-3.h5"));
-  EXPECT_TRUE(run_paths(kept + "/shard-1-of-3.h5").empty()) << "the run in progress is dropped";
-  EXPECT_NE(text.find("2 runs written to " + out + " (sweep interrupted)"), std::string::npos) << text;
+// SIGINT or SIGTERM to the sweep reaches every shard: each drops only its run in progress; the
+// finished shards are merged into --out; the interrupted shard, which holds no finished run,
+// leaves nothing behind, so that only --out is left; exit status 130.
+TEST(GpuSweep, ASignalStopsEveryShardKeepsWhatFinishedAndLeavesNoOtherFile) {
+  for (int sig : {SIGINT, SIGTERM}) {
+    SCOPED_TRACE(sig);
+    std::string dir = sbtest::temp_dir();
+    std::string out = dir + "/t.h5";
+    sbtest::Child sweep(gpus_run(3, "--gpus 3" + kKillOptions + " --out " + out));
+    const std::string kept = start_big_shard(sweep);
+    ASSERT_FALSE(kept.empty());
+    ASSERT_EQ(kill(sweep.pid(), sig), 0);
+    // Without the signal passed on, shard 1 would run for minutes: the wait would time out.
+    EXPECT_EQ(sweep.wait(120), 130) << sweep.output();
+    const std::string text = sweep.output();
+    EXPECT_NE(text.find("springbench: signal " + std::to_string(sig) + " (SIG" + (sig == SIGINT ? "INT" : "TERM") +
+                        "): stopping the shards"),
+              std::string::npos)
+        << text;
+    EXPECT_NE(text.find("[shard 1/3] springbench: interrupted during cpu_naive rk4 400^2"), std::string::npos) << text;
+    EXPECT_NE(text.find("springbench: shard 1/3 on GPU 0 (CUDA_VISIBLE_DEVICES=0) exited with status 130 after 0 of "
+                        "its 1 run; it had no finished run to keep\n"),
+              std::string::npos)
+        << text;
+    EXPECT_EQ(run_paths(out), (std::set<std::string>{"runs/cpu_naive/rk4/8", "runs/cpu_naive/rk4/12"}));
+    EXPECT_FALSE(fs::exists(kept)) << "the shards' folder is left";
+    EXPECT_EQ(entries(dir), 1u) << "a file other than --out is left";
+    EXPECT_NE(text.find("2 runs written to " + out + " (sweep interrupted)"), std::string::npos) << text;
+  }
 }
 
 // A shard that fails (its file reaches the file-size limit) is named and left out of --out; the
@@ -283,7 +314,7 @@ TEST(GpuSweep, AFailedShardRunsIntoTheOutputWithThePrintedCommand) {
                           "cpu_naive explicit_euler 200^2 to "),
             std::string::npos)
       << r.output;
-  EXPECT_NE(r.output.find("after 0 of its 1 run; its file "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("after 0 of its 1 run; its "), std::string::npos) << r.output;
   ASSERT_EQ(run_paths(out),
             (std::set<std::string>{"runs/cpu_naive/explicit_euler/8", "runs/cpu_naive/explicit_euler/12"}));
   std::smatch command;

@@ -241,7 +241,9 @@ struct Shard {
   std::string partial;     // a line not yet ended
   std::string last_error;  // its last "springbench: error: " line
   Clock::time_point start;
-  size_t finished_runs = 0;  // in its file, once ended
+  size_t finished_runs = 0;      // in its file, once ended
+  bool file_unreadable = false;  // its file is there but cannot be read: kept, as it may hold runs
+  bool merged() const { return finished_runs == runs.size() && !file_unreadable; }
 };
 
 // "1 run", "6 runs"
@@ -249,18 +251,40 @@ std::string runs_text(size_t n) { return std::to_string(n) + (n == 1 ? " run" : 
 
 std::string shard_name(const Shard& s, size_t count) { return std::to_string(s.k) + "/" + std::to_string(count); }
 
-// The shard's runs found in its file (0 if there is no readable file).
-size_t runs_in_file(const Shard& s, const std::vector<PlannedLine>& plan) {
+// The shard's runs found in its file (0 where it made none), and whether the file is there but
+// cannot be read.
+void count_runs_in_file(Shard& s, const std::vector<PlannedLine>& plan) {
+  s.finished_runs = 0;
+  s.file_unreadable = false;
   struct stat st {};
-  if (stat(s.file.c_str(), &st) != 0) return 0;
+  if (stat(s.file.c_str(), &st) != 0) return;
   try {
     h5::File f = h5::File::open_read_only(s.file);
-    size_t found = 0;
-    for (size_t i : s.runs) found += f.has_child(run_path(plan[i].label, plan[i].integrator, plan[i].n));
-    return found;
+    for (size_t i : s.runs) s.finished_runs += f.has_child(run_path(plan[i].label, plan[i].integrator, plan[i].n));
   } catch (const h5::H5Error&) {
-    return 0;
+    s.file_unreadable = true;
   }
+}
+
+// A shard that did not finish: its file is removed when it holds no run (nothing is lost), and
+// its log too when the shard only stopped because this sweep was interrupted. Returns what is
+// kept, for the line that names the shard.
+// Whether the shard ended as a sweep that SIGINT or SIGTERM stops does, while this sweep was
+// interrupted: its log then says nothing that this process has not said.
+bool stopped_by_interrupt(const Shard& s, bool interrupted) {
+  return interrupted && ((WIFEXITED(s.status) && WEXITSTATUS(s.status) == 130) ||
+                         (WIFSIGNALED(s.status) && (WTERMSIG(s.status) == SIGINT || WTERMSIG(s.status) == SIGTERM)));
+}
+
+std::string keep_what_matters(const Shard& s, bool interrupted) {
+  if (s.file_unreadable) return "its file " + s.file + " (unreadable) and its log " + s.log + " are kept";
+  if (s.finished_runs > 0) return "its file " + s.file + " and its log " + s.log + " are kept";
+  ::unlink(s.file.c_str());
+  if (stopped_by_interrupt(s, interrupted)) {
+    ::unlink(s.log.c_str());
+    return "it had no finished run to keep";
+  }
+  return "its log " + s.log + " is kept";
 }
 
 // What the runs in the merged file say, in plan order, for the summary table.
@@ -471,6 +495,7 @@ int run_gpu_sweep(const GpuSweep& sweep) {
     throw std::runtime_error("planning the sweep in a child process failed (exit status " +
                              std::to_string(planned.status) + "); nothing written");
   const std::vector<PlannedLine>& plan = planned.runs;
+  if (plan.empty()) throw std::runtime_error("planning the sweep in a child process gave no run; nothing written");
 
   // One shard per GPU, or per run where there are fewer runs; each shard's runs as run --shard
   // K/count would pick them.
@@ -522,6 +547,20 @@ int run_gpu_sweep(const GpuSweep& sweep) {
       std::fprintf(stderr, "springbench: --gpus: the CPUs are not split among the shards (fewer cores than shards)\n");
   }
   bool interrupted = false;
+  // A shard that cannot be started stops the ones started before it, and leaves no file.
+  auto abandon = [&](const std::string& why) {
+    for (auto& s : shards) {
+      if (s.running) {
+        kill(s.pid, SIGTERM);
+        while (waitpid(s.pid, &s.status, 0) < 0 && errno == EINTR) {}
+      }
+      if (s.log_fd >= 0) close(s.log_fd);
+      ::unlink(s.file.c_str());
+      ::unlink(s.log.c_str());
+    }
+    ::rmdir(folder.c_str());
+    throw std::runtime_error(why + "; the shards started are stopped, nothing written");
+  };
   for (auto& s : shards) {
     Launch launch;
     launch.argv = command_words(s, s.file);
@@ -531,9 +570,14 @@ int run_gpu_sweep(const GpuSweep& sweep) {
     for (int c : s.cpus) CPU_SET(c, &mask);
     if (!s.cpus.empty()) launch.cpus = &mask;
     const int out_fd = ::open(s.log.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_APPEND | O_CLOEXEC, 0666);
-    if (out_fd < 0) throw std::runtime_error("cannot create " + s.log + ": " + std::strerror(errno));
+    if (out_fd < 0) abandon("cannot create " + s.log + ": " + std::strerror(errno));
     launch.output_fd = out_fd;
-    s.pid = spawn(launch);
+    try {
+      s.pid = spawn(launch);
+    } catch (const std::exception& e) {
+      close(out_fd);
+      abandon(e.what());
+    }
     close(out_fd);
     s.log_fd = ::open(s.log.c_str(), O_RDONLY | O_CLOEXEC);
     s.running = true;
@@ -557,10 +601,10 @@ int run_gpu_sweep(const GpuSweep& sweep) {
       s.running = false;
       --running;
       monitor.read_logs();
-      s.finished_runs = runs_in_file(s, plan);
+      count_runs_in_file(s, plan);
       const bool clean = WIFEXITED(s.status) && WEXITSTATUS(s.status) == 0;
       const std::string where = "shard " + shard_name(s, count) + " on GPU " + std::to_string(s.gpu);
-      if (s.finished_runs == s.runs.size()) {
+      if (s.merged()) {
         if (clean)
           monitor.say("springbench: " + where + ": finished, " + runs_text(s.runs.size()));
         else
@@ -571,8 +615,8 @@ int run_gpu_sweep(const GpuSweep& sweep) {
       } else {
         monitor.say("springbench: " + where + " (CUDA_VISIBLE_DEVICES=" + sweep.devices[s.gpu] + ") " +
                         wait_status_text(s.status) + (s.last_error.empty() ? "" : " (" + s.last_error + ")") +
-                        " after " + std::to_string(s.finished_runs) + " of its " + runs_text(s.runs.size()) +
-                        "; its file " + s.file + " and its log " + s.log + " are kept",
+                        " after " + std::to_string(s.finished_runs) + " of its " + runs_text(s.runs.size()) + "; " +
+                        keep_what_matters(s, interrupted),
                     true);
       }
     }
@@ -588,7 +632,7 @@ int run_gpu_sweep(const GpuSweep& sweep) {
   std::vector<std::string> inputs;
   std::vector<int> absent;
   for (const auto& s : shards) {
-    if (s.finished_runs == s.runs.size())
+    if (s.merged())
       inputs.push_back(s.file);
     else
       absent.push_back(s.k);
@@ -597,9 +641,13 @@ int run_gpu_sweep(const GpuSweep& sweep) {
       shards.begin(), shards.end(), [](const Shard& s) { return WIFEXITED(s.status) && WEXITSTATUS(s.status) == 0; });
   const int failed_status = interrupted ? 130 : 1;
   if (inputs.empty()) {
-    std::fprintf(
-        stderr, "springbench: no shard finished all its runs: %s not made; every shard's file and log are kept in %s\n",
-        sweep.out_path.c_str(), folder.c_str());
+    if (::rmdir(folder.c_str()) == 0)
+      std::fprintf(stderr, "springbench: no shard finished all its runs: %s not made, nothing kept\n",
+                   sweep.out_path.c_str());
+    else
+      std::fprintf(stderr,
+                   "springbench: no shard finished all its runs: %s not made; the files named above are kept in %s\n",
+                   sweep.out_path.c_str(), folder.c_str());
     return failed_status;
   }
   MergePlan merge;
@@ -609,7 +657,19 @@ int run_gpu_sweep(const GpuSweep& sweep) {
   merge.absent_shards = absent;
   merge.command_line = sweep.command_line;
   merge.quiet = true;
+  // SIGINT and SIGTERM wait until the merge is done: the shards have ended, and a finished merge
+  // keeps their runs in --out, where an interrupted one would leave them scattered in the folder.
+  sigset_t hold, before;
+  sigemptyset(&hold);
+  sigaddset(&hold, SIGINT);
+  sigaddset(&hold, SIGTERM);
+  sigprocmask(SIG_BLOCK, &hold, &before);
+  struct Unblock {
+    const sigset_t& mask;
+    ~Unblock() { sigprocmask(SIG_SETMASK, &mask, nullptr); }
+  };
   try {
+    Unblock unblock{before};
     run_merge(merge);
   } catch (const std::exception& e) {
     std::string files;
@@ -622,11 +682,17 @@ int run_gpu_sweep(const GpuSweep& sweep) {
                  shell_quote(sweep.out_path).c_str(), files.c_str());
     return failed_status;
   }
+  if (const int sig = take_signal()) {
+    std::fprintf(stderr, "springbench: %s while merging the shards: the merge was finished first\n",
+                 signal_name(sig).c_str());
+    interrupted = true;
+  }
   // Merged: their files go, and the logs of the shards that ended cleanly.
   for (const auto& s : shards) {
-    if (s.finished_runs != s.runs.size()) continue;
+    if (!s.merged()) continue;
     ::unlink(s.file.c_str());
-    if (WIFEXITED(s.status) && WEXITSTATUS(s.status) == 0) ::unlink(s.log.c_str());
+    if ((WIFEXITED(s.status) && WEXITSTATUS(s.status) == 0) || stopped_by_interrupt(s, interrupted))
+      ::unlink(s.log.c_str());
   }
   const bool folder_left = ::rmdir(folder.c_str()) != 0;
 
@@ -635,7 +701,7 @@ int run_gpu_sweep(const GpuSweep& sweep) {
   print_summary_table(result, sweep.out_path);
   std::fflush(stdout);
   for (const auto& s : shards) {
-    if (s.finished_runs == s.runs.size()) continue;
+    if (s.merged()) continue;
     std::string command;
     for (const auto& w : command_words(s, sweep.out_path)) command += (command.empty() ? "" : " ") + shell_quote(w);
     std::fprintf(stderr, "springbench: shard %s is not in %s; to finish the sweep, run it into that file: %s\n",

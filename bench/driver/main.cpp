@@ -122,10 +122,11 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          shards' files and logs go in a new folder beside --out (<out>.shards-<pid>),
                          then the shards are merged into --out, which must be a new file (as for
                          merge), and their files removed. A shard that fails or is killed is named
-                         with its exit status and log; the others are merged into --out, its file
-                         and log are kept, the command that runs it into --out is printed, and the
-                         exit status is 1. SIGINT and SIGTERM are passed on to the shards (exit 130,
-                         what finished is kept); if this process dies, the shards get SIGTERM.
+                         with its exit status and log; the others are merged into --out, its log
+                         (and its file, where it holds a finished run) is kept, the command that
+                         runs it into --out is printed, and the exit status is 1. SIGINT and
+                         SIGTERM are passed on to the shards (exit 130, what finished is merged,
+                         no other file is left); if this process dies, the shards get SIGTERM.
                          --gpus 1 is a plain run. Not with --shard. Test hook:
                          SPRINGBENCH_TEST_GPUS=G pretends that G GPUs are visible, without CUDA
   --quiet                no progress on stderr
@@ -488,7 +489,7 @@ void note_ignored_options(const std::vector<const BackendEntry*>& backends, cons
 std::string out_path(const Args& args) {
   std::string v;
   if (args.get("--out", v)) return v;
-  std::string now = utc_timestamp();  // 2026-12-24T20:02:01Z -> 20261224T200201Z
+  std::string now = utc_timestamp();  // YYYY-MM-DDTHH:MM:SSZ -> YYYYMMDDTHHMMSSZ
   now.erase(std::remove_if(now.begin(), now.end(), [](char c) { return c == '-' || c == ':'; }), now.end());
   return "sweep-" + now + ".h5";
 }
