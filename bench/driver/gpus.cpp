@@ -16,6 +16,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <thread>
 
@@ -266,9 +267,6 @@ void count_runs_in_file(Shard& s, const std::vector<PlannedLine>& plan) {
   }
 }
 
-// A shard that did not finish: its file is removed when it holds no run (nothing is lost), and
-// its log too when the shard only stopped because this sweep was interrupted. Returns what is
-// kept, for the line that names the shard.
 // Whether the shard ended as a sweep that SIGINT or SIGTERM stops does, while this sweep was
 // interrupted: its log then says nothing that this process has not said.
 bool stopped_by_interrupt(const Shard& s, bool interrupted) {
@@ -276,6 +274,9 @@ bool stopped_by_interrupt(const Shard& s, bool interrupted) {
                          (WIFSIGNALED(s.status) && (WTERMSIG(s.status) == SIGINT || WTERMSIG(s.status) == SIGTERM)));
 }
 
+// A shard that did not finish: its file is removed when it holds no run (nothing is lost), and
+// its log too when the shard only stopped because this sweep was interrupted. Returns what is
+// kept, for the line that names the shard.
 std::string keep_what_matters(const Shard& s, bool interrupted) {
   if (s.file_unreadable) return "its file " + s.file + " (unreadable) and its log " + s.log + " are kept";
   if (s.finished_runs > 0) return "its file " + s.file + " and its log " + s.log + " are kept";
@@ -442,8 +443,10 @@ std::string make_shard_folder(const std::string& out) {
 
 std::vector<std::string> select_gpus(const std::string& value) {
   const bool all = value == "all";
-  if (!all && (!is_count(value) || std::stoi(value) < 1))
-    usage_error("--gpus: '" + value + "' is not a number of GPUs (1 or more) or all");
+  const bool digits = !value.empty() && value.find_first_not_of("0123456789") == std::string::npos;
+  // A count too long for is_count is more GPUs than any host has: refused below as too many.
+  const size_t wanted = !digits ? 0 : is_count(value) ? std::stoul(value) : std::numeric_limits<size_t>::max();
+  if (!all && wanted < 1) usage_error("--gpus: '" + value + "' is not a number of GPUs (1 or more) or all");
   std::vector<std::string> devices;
   std::string where;  // what made these devices visible, for the message
   if (const char* hook = std::getenv("SPRINGBENCH_TEST_GPUS"); hook && *hook) {
@@ -468,7 +471,6 @@ std::vector<std::string> select_gpus(const std::string& value) {
       devices.push_back(k < static_cast<int>(entries.size()) ? entries[k] : std::to_string(k));
   }
   if (all) return devices;
-  const size_t wanted = static_cast<size_t>(std::stoi(value));
   if (wanted > devices.size())
     usage_error("--gpus " + value + ": " + std::to_string(devices.size()) +
                 (devices.size() == 1 ? " GPU is" : " GPUs are") + " visible here" + where);
@@ -605,7 +607,7 @@ int run_gpu_sweep(const GpuSweep& sweep) {
       const bool clean = WIFEXITED(s.status) && WEXITSTATUS(s.status) == 0;
       const std::string where = "shard " + shard_name(s, count) + " on GPU " + std::to_string(s.gpu);
       if (s.merged()) {
-        if (clean)
+        if (clean || stopped_by_interrupt(s, interrupted))
           monitor.say("springbench: " + where + ": finished, " + runs_text(s.runs.size()));
         else
           monitor.say("springbench: " + where + ": finished its " + runs_text(s.runs.size()) + " but " +
