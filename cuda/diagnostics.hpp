@@ -23,7 +23,9 @@ constexpr int kDiagnosticsThreads = 256;
 constexpr int kDiagnosticsMaxBlocks = 1024;
 
 // What the reduction reads: the current state, the positions of the previous check (which it
-// replaces with the current ones), and what the terms need.
+// replaces with the current ones), and what the terms need. The reduction covers the nodes
+// first_node + [0, nodes); the arrays hold the nodes from stored_from on (pos[k] is node
+// stored_from + k): both 0 for a whole grid, a slab's rows and its halo for cuda_multi (cuda/slabs.hpp).
 struct DiagnosticsArgs {
   const F4* pos;
   const F4* vel;  // Verlet: x_prev, whose velocity estimate is verlet_velocity's
@@ -32,6 +34,8 @@ struct DiagnosticsArgs {
   bool verlet;
   vec3<double> centre;
   double distance;
+  long long first_node = 0;
+  long long stored_from = 0;
 };
 
 struct DiagnosticsPartial {
@@ -55,18 +59,27 @@ SB_HD DiagnosticsPartial combine(DiagnosticsPartial a, const DiagnosticsPartial&
 
 SB_HD vec3<double> to_double(F4 a) { return vec3<double>{double(a.x), double(a.y), double(a.z)}; }
 
-// Node i's share, read from the float state; the caller then sets before[i] (read here by this
-// node alone) to the current position.
+// Node i's share (i counts the nodes of the whole grid), read from the float state; take_node then
+// sets before (read here by this node alone) to the current position.
 SB_HD DiagnosticsPartial node_partial(const DiagnosticsArgs& a, long long i) {
   const int n = a.params.n;
   const int ix = static_cast<int>(i % n), iy = static_cast<int>(i / n);
-  const F4 p = load4(a.pos + i), q = load4(a.vel + i);
+  const long long k = i - a.stored_from;
+  const F4 p = load4(a.pos + k), q = load4(a.vel + k);
   const vec3<double> x = to_double(p);
   const vec3<double> v = a.verlet ? verlet_velocity(a.params, x, to_double(q)) : to_double(q);
-  const NodeDiagnostics d =
-      node_diagnostics(a.params, ix, iy, x, v, double(p.w), to_double(load4(a.before + i)), a.centre, a.distance,
-                       [&](int jx, int jy) { return to_double(load4(a.pos + static_cast<long long>(jy) * n + jx)); });
+  const NodeDiagnostics d = node_diagnostics(
+      a.params, ix, iy, x, v, double(p.w), to_double(load4(a.before + k)), a.centre, a.distance,
+      [&](int jx, int jy) { return to_double(load4(a.pos + (static_cast<long long>(jy) * n + jx - a.stored_from))); });
   return DiagnosticsPartial{d.kinetic, d.potential, d.displacement, d.bounded ? -1 : i};
+}
+
+// The reduction's `local`th node (0 <= local < nodes): its share, and `before` set to its position.
+SB_HD DiagnosticsPartial take_node(const DiagnosticsArgs& a, long long local) {
+  const long long i = a.first_node + local;
+  const DiagnosticsPartial d = node_partial(a, i);
+  a.before[i - a.stored_from] = a.pos[i - a.stored_from];
+  return d;
 }
 
 inline int diagnostics_blocks(long long nodes) {
@@ -87,10 +100,7 @@ inline DiagnosticsPartial diagnose_on_host(const DiagnosticsArgs& a, long long n
   for (int b = 0; b < blocks; ++b) {
     for (int t = 0; t < T; ++t) {
       DiagnosticsPartial acc = empty_partial();
-      for (long long i = static_cast<long long>(b) * T + t; i < nodes; i += stride) {
-        acc = combine(acc, node_partial(a, i));
-        a.before[i] = a.pos[i];
-      }
+      for (long long i = static_cast<long long>(b) * T + t; i < nodes; i += stride) acc = combine(acc, take_node(a, i));
       s[static_cast<size_t>(t)] = acc;
     }
     for (int width = T / 2; width > 0; width /= 2)

@@ -14,10 +14,8 @@ __global__ void __launch_bounds__(kDiagnosticsThreads)
   const int t = static_cast<int>(threadIdx.x);
   const long long stride = static_cast<long long>(gridDim.x) * kDiagnosticsThreads;
   DiagnosticsPartial acc = empty_partial();
-  for (long long i = static_cast<long long>(blockIdx.x) * kDiagnosticsThreads + t; i < nodes; i += stride) {
-    acc = combine(acc, node_partial(a, i));
-    a.before[i] = a.pos[i];
-  }
+  for (long long i = static_cast<long long>(blockIdx.x) * kDiagnosticsThreads + t; i < nodes; i += stride)
+    acc = combine(acc, take_node(a, i));
   s[t] = acc;
   __syncthreads();
   for (int width = kDiagnosticsThreads / 2; width > 0; width /= 2) {

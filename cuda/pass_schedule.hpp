@@ -77,10 +77,8 @@ SB_HD int state_array_count(Integrator integrator) {
 }
 // Each array starts on a 256-byte boundary (16 F4), so that every row of a power-of-two grid
 // and every array's first row is aligned to whole memory transactions.
-inline size_t padded_nodes(int n) {
-  size_t nodes = static_cast<size_t>(n) * static_cast<size_t>(n);
-  return (nodes + 15) / 16 * 16;
-}
+inline size_t padded_count(size_t nodes) { return (nodes + 15) / 16 * 16; }
+inline size_t padded_nodes(int n) { return padded_count(static_cast<size_t>(n) * static_cast<size_t>(n)); }
 inline size_t state_bytes(int n, Integrator integrator) {
   return static_cast<size_t>(state_array_count(integrator)) * sizeof(F4) * padded_nodes(n);
 }

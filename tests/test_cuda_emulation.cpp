@@ -1,6 +1,7 @@
 // The CUDA kernels' logic on the CPU, on every commit and without a GPU: cuda_smem's tile staging
 // (which thread loads which cell, edges, blocks that do not divide n), the pass schedule's buffers,
-// and both kernels' host emulation against cpu_naive, bit for bit, for all 7 integrators. The
+// cuda_multi's slabs and halo exchange, and the kernels' host emulation against cpu_naive, bit for
+// bit, for all 7 integrators. The
 // emulation runs the kernels' own __host__ __device__ functions (cuda/node_pass.hpp,
 // cuda/tile.hpp) through the backends' own schedule and conversions; g++ compiles it with
 // cpu_naive's -ffp-contract=off, so the arithmetic is the same op for op.
@@ -20,6 +21,8 @@
 #include "cuda/host_emulation.hpp"
 #include "cuda/march.hpp"
 #include "cuda/pass_schedule.hpp"
+#include "cuda/slab_emulation.hpp"
+#include "cuda/slabs.hpp"
 #include "cuda/tile.hpp"
 #include "test_cuda_util.hpp"
 #include "test_util.hpp"
@@ -617,6 +620,193 @@ TEST(CudaEmulation, AFusedCellNobodyLoadedWouldShowUp) {
     }
   EXPECT_EQ(stored, bw * bh);
   EXPECT_GT(nan_nodes, 0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// cuda_multi: row slabs and their halo rows (cuda/slabs.hpp, cuda/slab_emulation.hpp).
+
+// The slabs cover the rows once, in order, as evenly as possible, each with at least the two rows
+// its neighbours' halos take; the interior and the two edges cover each slab's rows once, and the
+// interior's springs reach no row of another slab.
+TEST(CudaSlabs, SlabsCoverTheGridOnceAndTheInteriorReadsOnlyItsOwnRows) {
+  for (int n : {4, 5, 20, 37, 64, 93})
+    for (int slabs = 1; slabs <= n / 2; ++slabs) {
+      SCOPED_TRACE("n " + std::to_string(n) + ", " + std::to_string(slabs) + " slabs");
+      ASSERT_EQ(sb::gpu::slab_layout_problem(n, slabs), "");
+      const sb::gpu::SlabLayout l = sb::gpu::slab_layout(n, slabs);
+      int next = 0;
+      for (int s = 0; s < slabs; ++s) {
+        ASSERT_EQ(l.first_row(s), next);
+        ASSERT_GE(l.rows_of(s), sb::gpu::kHaloRows);
+        EXPECT_LE(l.rows_of(0) - l.rows_of(s), 1);
+        EXPECT_EQ(l.largest_rows(), l.rows_of(0));
+        next = l.end_row(s);
+        const sb::gpu::RowRange in = sb::gpu::interior_rows(l, s), lead = sb::gpu::leading_edge_rows(l, s),
+                                trail = sb::gpu::trailing_edge_rows(l, s);
+        EXPECT_EQ(lead.begin, l.first_row(s));
+        EXPECT_EQ(lead.end, in.begin);
+        EXPECT_EQ(trail.begin, in.end);
+        EXPECT_EQ(trail.end, l.end_row(s));
+        EXPECT_EQ(lead.rows() + in.rows() + trail.rows(), l.rows_of(s));
+        for (int y = in.begin; y < in.end; ++y)
+          for (int dy = -sb::gpu::kHaloRows; dy <= sb::gpu::kHaloRows; ++dy) {
+            const int j = y + dy;
+            EXPECT_TRUE(j < 0 || j >= n || (j >= l.first_row(s) && j < l.end_row(s)))
+                << "interior row " << y << " reaches row " << j;
+          }
+        // An edge row is one whose springs do reach another slab's rows.
+        for (sb::gpu::RowRange edge : {lead, trail})
+          for (int y = edge.begin; y < edge.end; ++y)
+            EXPECT_TRUE((s > 0 && y - sb::gpu::kHaloRows < l.first_row(s)) ||
+                        (s + 1 < slabs && y + sb::gpu::kHaloRows >= l.end_row(s)))
+                << "edge row " << y << " needs no halo";
+      }
+      EXPECT_EQ(next, n);
+    }
+  EXPECT_NE(sb::gpu::slab_layout_problem(37, 19).find("at most 18 slabs"), std::string::npos);
+  EXPECT_NE(sb::gpu::slab_layout_problem(4, 0), "");
+}
+
+// Each halo row a slab receives is the row its neighbour owns at the same grid row, and the halos
+// hold exactly the rows within two of the slab's own.
+TEST(CudaSlabs, EachHaloRowComesFromTheNeighbourThatOwnsIt) {
+  for (int n : {5, 37, 93})
+    for (int slabs : {2, 3, 4, n / 2}) {
+      if (slabs > n / 2) continue;
+      SCOPED_TRACE("n " + std::to_string(n) + ", " + std::to_string(slabs) + " slabs");
+      const sb::gpu::SlabLayout l = sb::gpu::slab_layout(n, slabs);
+      for (int s = 0; s < slabs; ++s) {
+        sb::gpu::HaloMove moves[2];
+        const int count = sb::gpu::moves_into(l, s, moves);
+        EXPECT_EQ(count, (s > 0) + (s + 1 < slabs));
+        std::set<int> halo;
+        for (int k = 0; k < count; ++k) {
+          const sb::gpu::HaloMove& m = moves[k];
+          EXPECT_EQ(m.to, s);
+          EXPECT_EQ(std::abs(m.from - s), 1);
+          for (int r = 0; r < sb::gpu::kHaloRows; ++r) {
+            const int sent = l.origin_row(m.from) + static_cast<int>(m.source / n) + r;
+            const int filled = l.origin_row(s) + static_cast<int>(m.target / n) + r;
+            EXPECT_EQ(m.source % n, 0u);
+            EXPECT_EQ(sent, filled);
+            EXPECT_GE(sent, l.first_row(m.from));
+            EXPECT_LT(sent, l.end_row(m.from));
+            const int local = static_cast<int>(m.target / n) + r;
+            EXPECT_TRUE(local < sb::gpu::kHaloRows || local >= sb::gpu::kHaloRows + l.rows_of(s));
+            EXPECT_LT(local, l.local_rows(s));
+            halo.insert(filled);
+          }
+        }
+        std::set<int> reached;
+        for (int y = l.first_row(s) - sb::gpu::kHaloRows; y < l.end_row(s) + sb::gpu::kHaloRows; ++y)
+          if (y >= 0 && y < n && (y < l.first_row(s) || y >= l.end_row(s))) reached.insert(y);
+        EXPECT_EQ(halo, reached);
+      }
+    }
+}
+
+HostState emulate_slabs(int slabs, const RunSetup& setup, long long frames, sb::gpu::HaloFault fault = {}) {
+  sb::gpu::HostSlabEmulator em(slabs, fault);
+  em.init(setup);
+  for (long long f = 0; f < frames; ++f) em.step_frame(f);
+  HostState out;
+  em.download(out);
+  return out;
+}
+
+// K slabs of one cloth, the halo rows moved between them before every pass: cpu_naive's results bit
+// for bit, every integrator, grids of 37 (not divided by 2, 3 or 4), 64 and 93 rows; and slabs of
+// two and three rows (no interior at all: every row waits for the exchange).
+TEST(CudaEmulation, SlabsMatchCpuNaiveBitForBit) {
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : {37, 64, 93}) {
+      RunSetup setup(sc, n, in);
+      HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      check_reference(setup, ref);
+      for (int slabs : {2, 3, 4})
+        expect_identical(ref, emulate_slabs(slabs, setup, kFrames),
+                         std::string("slabs ") + std::to_string(slabs) + " " + sb::integrator_info(in).name + " n " +
+                             std::to_string(n));
+      if (n == 37)
+        expect_identical(ref, emulate_slabs(n / 2, setup, kFrames),
+                         std::string("18 slabs of 2 and 3 rows ") + sb::integrator_info(in).name);
+    }
+}
+
+// The comparisons above fail when one halo row of one exchange goes wrong: skipped (it keeps the NaN
+// the transport writes while the rows are in flight, whose springs exert no force) or stale (the
+// previous exchange's row), in either direction, and for the row two away that only the bend
+// springs reach as for the nearer one, in a one-pass method and in RK4's stages.
+TEST(CudaEmulation, ASkippedOrStaleHaloRowFailsTheComparison) {
+  const sb::Scenario sc = sbtest::everything_scenario();
+  using Kind = sb::gpu::HaloFault::Kind;
+  for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Rk4}) {
+    RunSetup setup(sc, 37, in);
+    const HostState ref = sbtest::run_backend("cpu_naive", setup, 4);
+    ASSERT_TRUE(sbtest::compare_states(ref, emulate_slabs(3, setup, 4)).identical) << "without a fault";
+    for (Kind kind : {Kind::SkipRow, Kind::StaleRow})
+      for (int from : {0, 2})
+        for (int row : {0, 1}) {
+          // The row two away from slab 1's rows: the first of the halo before them, the last after.
+          const bool bend_only = (from == 0) == (row == 0);
+          const std::string what = std::string(kind == Kind::SkipRow ? "skipped" : "stale") + " row " +
+                                   std::to_string(row) + " from slab " + std::to_string(from) +
+                                   (bend_only ? " (bend springs only) " : " ") + sb::integrator_info(in).name;
+          const HostState got = emulate_slabs(3, setup, 4, sb::gpu::HaloFault{kind, 5, 1, from, row});
+          EXPECT_FALSE(sbtest::compare_states(ref, got).identical) << what << ": not caught";
+        }
+  }
+}
+
+// What the transport's NaN in flight catches: a pass that computes its edge rows before the
+// exchange finishes (as an interior too wide would) changes exactly the two rows at each side of
+// the boundary, against the same pass computed after the exchange.
+TEST(CudaEmulation, ARowComputedBeforeItsHaloArrivedWouldShowUp) {
+  RunSetup setup(sbtest::everything_scenario(), 20, Integrator::SemiImplicitEuler);
+  setup.set_initial_state(sbtest::run_backend("cpu_naive", setup, 3));  // moving: its springs pull
+  const sb::gpu::SlabLayout l = sb::gpu::slab_layout(20, 2);
+  std::vector<F4> pos, vel;
+  sb::gpu::initial_arrays(setup, pos, vel);
+  const sb::ModelParams<float> p = setup.params<float>(0, 0);
+  // One pass over both slabs, every row computed after `begin` and, when `early`, before `finish`;
+  // returns the positions written, in grid order.
+  auto pass = [&](bool early) {
+    std::vector<std::vector<F4>> memory(2);
+    std::vector<sb::gpu::StateBuffers> bufs;
+    for (int s = 0; s < 2; ++s) {
+      memory[s].assign(sb::gpu::slab_state_bytes(l, s, setup.integrator()) / sizeof(F4), F4{0, 0, 0, 0});
+      bufs.push_back(sb::gpu::carve_slab(memory[s].data(), l, s, setup.integrator()));
+      const size_t first = static_cast<size_t>(l.first_row(s)) * 20;
+      std::copy(pos.begin() + first, pos.begin() + first + sb::gpu::owned_nodes(l, s),
+                bufs[s].pos + sb::gpu::owned_offset(l));
+      std::copy(vel.begin() + first, vel.begin() + first + sb::gpu::owned_nodes(l, s),
+                bufs[s].vel + sb::gpu::owned_offset(l));
+    }
+    sb::gpu::HostHaloTransport t(l);
+    const sb::gpu::SlabArrays arrays[2] = {{bufs[0].pos, bufs[0].vel}, {bufs[1].pos, bufs[1].vel}};
+    t.begin(arrays);
+    if (!early) t.finish();
+    for (int s = 0; s < 2; ++s) {
+      sb::gpu::Pass passes[4];
+      sb::gpu::substep_passes(setup.integrator(), bufs[s], passes);
+      for (int iy = l.first_row(s); iy < l.end_row(s); ++iy)
+        for (int ix = 0; ix < 20; ++ix)
+          sb::gpu::slab_thread<PassKind::SemiImplicitEuler>(ix, iy, l.end_row(s), l.origin_row(s), p, passes[0].args);
+    }
+    if (early) t.finish();
+    std::vector<F4> out(pos.size());
+    for (int s = 0; s < 2; ++s)
+      std::copy(bufs[s].pos_out + sb::gpu::owned_offset(l),
+                bufs[s].pos_out + sb::gpu::owned_offset(l) + sb::gpu::owned_nodes(l, s),
+                out.begin() + static_cast<size_t>(l.first_row(s)) * 20);
+    return out;
+  };
+  const std::vector<F4> right = pass(false), early = pass(true);
+  std::set<int> changed;
+  for (size_t i = 0; i < right.size(); ++i)
+    if (std::memcmp(&right[i], &early[i], sizeof(F4)) != 0) changed.insert(static_cast<int>(i / 20));
+  EXPECT_EQ(changed, (std::set<int>{8, 9, 10, 11})) << "the rows within two of the boundary between rows 9 and 10";
 }
 
 // The paper scenario (drag at uv (0.5, 1), pinned corners, one substep) through the smem, naive and

@@ -15,6 +15,7 @@
 #include "core/diagnostics.hpp"
 #include "core/model.hpp"
 #include "cuda/diagnostics.hpp"
+#include "cuda/slab_emulation.hpp"
 #include "cuda/state_layout.hpp"
 #include "test_cuda_util.hpp"
 #include "test_util.hpp"
@@ -129,6 +130,38 @@ TEST(DeviceDiagnostics, PaperScenarioAgreesWithTheHost) {
   RunSetup setup(sc, 128, Integrator::SemiImplicitEuler);
   const HostState now = sbtest::run_backend("cpu_naive", setup, 30);
   expect_agreement(check_state(setup, now, setup.initial_state()), "paper 128");
+}
+
+// cuda_multi's diagnostics in the emulation: each slab's reduction over its own nodes (the forward
+// springs of its last rows reaching the next slab's through the exchanged halo), the partials
+// combined in slab order, against the host's on the state downloaded, check after check.
+TEST(DeviceDiagnostics, SlabEmulationAgreesWithTheHostWithinTheBound) {
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Verlet, Integrator::Rk4})
+    for (int n : {37, 93})
+      for (int slabs : {2, 3, 4}) {
+        const std::string what = std::string(sb::integrator_info(in).name) + " n " + std::to_string(n) + ", " +
+                                 std::to_string(slabs) + " slabs";
+        SCOPED_TRACE(what);
+        RunSetup setup(sc, n, in);
+        sb::gpu::HostSlabEmulator em(slabs);
+        em.init(setup);
+        HostState before = setup.initial_state(), now;
+        em.download(before);
+        for (int f = 0; f < 4; ++f) {
+          em.step_frame(f);
+          const StateDiagnostics d = em.diagnostics();
+          em.download(now);
+          const StateDiagnostics h = sb::host_diagnostics(setup, now, before);
+          const Magnitudes m = magnitudes(setup.base_params(), now);
+          ASSERT_EQ(d.unbounded_node, -1);
+          EXPECT_GT(h.max_displacement, 0.0);
+          EXPECT_EQ(d.max_displacement, h.max_displacement) << "frame " << f;
+          EXPECT_LE(std::fabs(d.kinetic - h.kinetic), sb::kDiagnosticsRelativeBound * m.kinetic) << "frame " << f;
+          EXPECT_LE(std::fabs(d.potential - h.potential), sb::kDiagnosticsRelativeBound * m.potential) << "frame " << f;
+          before = now;
+        }
+      }
 }
 
 // The divergence check names the lowest unbounded node, whichever thread and block found it, and
