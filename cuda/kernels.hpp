@@ -7,7 +7,9 @@
 #include <cstddef>
 #include <string>
 
+#include "core/backend.hpp"
 #include "core/physics.hpp"
+#include "cuda_check.hpp"
 #include "fused.hpp"
 #include "pass_schedule.hpp"
 
@@ -83,6 +85,30 @@ struct KernelSet {
   // (null: the block shape says it all).
   std::string (*layout)(int n) = nullptr;
 };
+
+// The compiled kernel of each pass kind that `integrator` runs in `kernels`, on the current device:
+// refused (BackendError naming `block`) where one allows fewer than `threads` threads per block,
+// each(kind, attributes) for the caller's own checks; returns the most registers per thread any
+// of them uses.
+template <class Each>
+int check_pass_kernels(const KernelSet& kernels, Integrator integrator, int threads, const std::string& block,
+                       Each&& each) {
+  PassKind kinds[2];
+  const int kind_count = integrator_pass_kinds(integrator, kinds);
+  int registers = 0;
+  for (int k = 0; k < kind_count; ++k) {
+    cudaFuncAttributes attr{};
+    check_cuda(kernels.attributes(integrator, kinds[k], &attr), "cudaFuncGetAttributes(<kernel>)", __FILE__, __LINE__);
+    registers = registers > attr.numRegs ? registers : attr.numRegs;
+    if (threads > attr.maxThreadsPerBlock)
+      throw BackendError(block + ": " + std::to_string(threads) + " threads per block, but the " + kernels.variant +
+                         " kernel of the " + pass_kind_name(kinds[k]) + " pass allows at most " +
+                         std::to_string(attr.maxThreadsPerBlock) + " (it uses " + std::to_string(attr.numRegs) +
+                         " registers per thread): use a smaller block");
+    each(kinds[k], attr);
+  }
+  return registers;
+}
 
 // Each CUDA backend's kernel set in either arithmetic. cuda/<name>_kernels.cu defines both: it is
 // compiled once per CudaMath (kernel_math.hpp), each build defining one specialisation.

@@ -192,26 +192,15 @@ class CudaBackend final : public Backend {
                          " blocks along y, CUDA allows 65535: use a taller block");
 
     // What the kernels of this integrator allow for this block shape.
-    PassKind kinds[2];
-    const int kind_count = integrator_pass_kinds(integrator_, kinds);
     if (!resident_) smem_bytes_ = kernels_->shared_bytes(integrator_, bw_, bh_, per_launch);
-    registers_ = 0;
-    for (int k = 0; k < kind_count; ++k) {
-      cudaFuncAttributes attr{};
-      check_cuda(kernels_->attributes(integrator_, kinds[k], &attr), "cudaFuncGetAttributes(<kernel>)", __FILE__,
-                 __LINE__);
-      registers_ = std::max(registers_, attr.numRegs);
-      if (bw_ * bh_ > attr.maxThreadsPerBlock)
-        throw BackendError(block + ": " + std::to_string(bw_ * bh_) + " threads per block, but the " +
-                           kernels_->variant + " kernel of the " + pass_kind_name(kinds[k]) + " pass allows at most " +
-                           std::to_string(attr.maxThreadsPerBlock) + " (it uses " + std::to_string(attr.numRegs) +
-                           " registers per thread): use a smaller block");
-      if (smem_bytes_ + attr.sharedSizeBytes > static_cast<size_t>(optin))
-        throw BackendError(block + (fused_ ? " --fuse " + std::to_string(fuse_) : std::string()) +
-                           ": the shared-memory tile needs " + format_bytes(double(smem_bytes_)) + " per block, " +
-                           device_name_ + " allows at most " + format_bytes(double(optin)) + ": use a smaller block" +
-                           (fused_ ? " or fewer substeps per launch" : ""));
-    }
+    registers_ =
+        check_pass_kernels(*kernels_, integrator_, bw_ * bh_, block, [&](PassKind, const cudaFuncAttributes& attr) {
+          if (smem_bytes_ + attr.sharedSizeBytes > static_cast<size_t>(optin))
+            throw BackendError(block + (fused_ ? " --fuse " + std::to_string(fuse_) : std::string()) +
+                               ": the shared-memory tile needs " + format_bytes(double(smem_bytes_)) + " per block, " +
+                               device_name_ + " allows at most " + format_bytes(double(optin)) +
+                               ": use a smaller block" + (fused_ ? " or fewer substeps per launch" : ""));
+        });
     if (smem_bytes_ > (size_t(48) << 10) || resident_) kernels_->allow_shared_bytes(smem_bytes_);
 
     // The card's copy bandwidth, once per process and before this run allocates anything.
@@ -451,11 +440,8 @@ class CudaBackend final : public Backend {
     return true;
   }
   std::string device_diagnostics_description() const override {
-    return "a CUDA reduction over the device state on the backend's stream after the frame (each node's terms in "
-           "double, " +
-           std::to_string(kDiagnosticsThreads) +
-           "-thread blocks adding their nodes and halving in shared memory, one block over the blocks' partials); "
-           "32 bytes come back per check";
+    return "a CUDA reduction over the device state on the backend's stream after the frame (" +
+           diagnostics_reduction_text() + "); 32 bytes come back per check";
   }
 
   FrameTimes last_frame_times() const override { return times_; }
