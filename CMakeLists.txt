@@ -14,6 +14,7 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 
 option(SPRINGBENCH_GL "Build the GL backends (gl_tf, gl_compute) and the renderer" ON)
 option(SPRINGBENCH_CUDA "Build the CUDA backends when a CUDA compiler is found" ON)
+option(SPRINGBENCH_NCCL "Build cuda_multi's NCCL transport when NCCL is found" ON)
 option(SPRINGBENCH_TESTS "Build the GoogleTest tests" ON)
 option(SPRINGBENCH_MICROBENCH "Build the Google Benchmark microbenchmarks" ON)
 
@@ -51,11 +52,22 @@ if(SPRINGBENCH_CUDA)
     # the objects nvcc compiles (CMake's default would add the static runtime beside it).
     set(CMAKE_CUDA_RUNTIME_LIBRARY Shared)
     set(SPRINGBENCH_HAVE_CUDA 1)
+    # cuda_multi's halo exchange between GPUs through NCCL (cmake/FindNCCL.cmake); without it the
+    # backend moves its halo rows by copies only.
+    if(SPRINGBENCH_NCCL)
+      list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
+      find_package(NCCL)
+    endif()
   else()
     message(STATUS "springbench: no CUDA compiler found: building without the CUDA backends")
   endif()
 endif()
-message(STATUS "springbench: GL backends ${SPRINGBENCH_HAVE_GL}, CUDA backends ${SPRINGBENCH_HAVE_CUDA}")
+set(SPRINGBENCH_HAVE_NCCL 0)
+if(SPRINGBENCH_HAVE_CUDA AND NCCL_FOUND)
+  set(SPRINGBENCH_HAVE_NCCL 1)
+endif()
+message(STATUS "springbench: GL backends ${SPRINGBENCH_HAVE_GL}, CUDA backends ${SPRINGBENCH_HAVE_CUDA}, "
+               "NCCL ${SPRINGBENCH_HAVE_NCCL}")
 # Which optional parts this build has, for the code that uses them where they were built (the
 # registry, CUDA's interop with GL) and for the tests that skip what is not.
 add_compile_definitions(SPRINGBENCH_HAVE_GL=${SPRINGBENCH_HAVE_GL} SPRINGBENCH_HAVE_CUDA=${SPRINGBENCH_HAVE_CUDA})

@@ -24,6 +24,7 @@ add_subdirectory(cuda_fused)
 add_subdirectory(cuda_march)
 add_subdirectory(cuda_lanes)
 add_subdirectory(cuda_cluster)
+add_subdirectory(cuda_multi)
 
 add_library(springbench_registry STATIC registry.cpp)
 sb_export_headers(springbench_registry backends/registry.hpp)
@@ -33,5 +34,6 @@ if(SPRINGBENCH_HAVE_GL)
 endif()
 if(SPRINGBENCH_HAVE_CUDA)
   target_link_libraries(springbench_registry PRIVATE springbench_cuda_naive springbench_cuda_smem springbench_cuda_fused
-                                                     springbench_cuda_march springbench_cuda_lanes springbench_cuda_cluster)
+                                                     springbench_cuda_march springbench_cuda_lanes springbench_cuda_cluster
+                                                     springbench_cuda_multi)
 endif()

@@ -22,6 +22,7 @@
 #include "backends/cuda_fused/cuda_fused.hpp"
 #include "backends/cuda_lanes/cuda_lanes.hpp"
 #include "backends/cuda_march/cuda_march.hpp"
+#include "backends/cuda_multi/cuda_multi.hpp"
 #include "backends/cuda_naive/cuda_naive.hpp"
 #include "backends/cuda_smem/cuda_smem.hpp"
 #endif
@@ -56,7 +57,9 @@ struct Listing {
 #endif
 
 // Not in the default sweep: cpu_f64 (the reference, slow), gl_tf_passthrough (a measurement of
-// gl_tf's cost, not a backend to compare), cuda_lanes and cuda_cluster (small grids only).
+// gl_tf's cost, not a backend to compare), cuda_lanes and cuda_cluster (small grids only), and
+// cuda_multi (its slabs follow the machine's GPU count, so a default sweep would not mean the same
+// run everywhere; on one GPU it is cuda_naive's work in more launches).
 const Listing kBackends[] = {
     {"cpu_naive", "single-thread CPU, float32 (the paper's unoptimised CPU code)", true, cpu_naive_entry, nullptr},
     {"cpu_omp",
@@ -80,6 +83,10 @@ const Listing kBackends[] = {
      CUDA_BACKEND(cuda_lanes_entry)},
     {"cuda_cluster", "CUDA, a small grid in one thread-block cluster's shared memory for a whole frame", false,
      CUDA_BACKEND(cuda_cluster_entry)},
+    {"cuda_multi",
+     "CUDA, one cloth in row slabs over the GPUs (--slabs, --slab-gpus), halo rows exchanged each pass through NCCL "
+     "or copies",
+     false, CUDA_BACKEND(cuda_multi_entry)},
 };
 
 BackendEntry entry_of(const Listing& listing) {

@@ -56,6 +56,10 @@ struct BackendOptions {
   std::string cuda_math = "exact";               // CUDA backends: "exact" (bit-identical to cpu_naive) or "fast"
   bool cuda_graph = true;                        // CUDA backends: each frame replayed as one CUDA graph
   bool cuda_pdl = false;                         // CUDA backends: programmatic dependent launch between kernels
+  int slabs = 0;                                 // cuda_multi: row slabs (--slabs K); 0: one per GPU
+  int slab_gpus = 0;                             // cuda_multi: the GPUs they spread over; 0: all, at most K
+  std::string halo_transport = "auto";           // cuda_multi: "auto", "copy" or "nccl"
+  std::string nccl_id_file;                      // cuda_multi: one process per GPU, NCCL's id in this file
 };
 
 // "" when `name` is a renderer (--renderer points|compute|cuda), else the one-line reason.

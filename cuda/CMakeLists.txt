@@ -14,7 +14,7 @@ endif()
 # Each kernel source is compiled twice (kernel_math.hpp): exact (-fmad=false; IEEE division and
 # square root are nvcc's defaults), bit-identical to cpu_naive, and fast (--use_fast_math).
 set(kernel_sources naive_kernels.cu smem_kernels.cu fused_kernels.cu march_kernels.cu lanes_kernels.cu
-                   cluster_kernels.cu)
+                   cluster_kernels.cu multi_kernels.cu)
 add_library(springbench_cuda_kernels_exact OBJECT ${kernel_sources})
 target_compile_definitions(springbench_cuda_kernels_exact PRIVATE SB_FAST_MATH=0)
 target_compile_options(springbench_cuda_kernels_exact PRIVATE -fmad=false)

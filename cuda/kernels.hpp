@@ -49,7 +49,7 @@ struct ClusterChoice {
 };
 
 struct KernelSet {
-  const char* variant;      // "naive", "smem", "fused", "march", "cluster" or "lanes"
+  const char* variant;      // "naive", "smem", "fused", "march", "cluster", "lanes" or "multi"
   const char* description;  // for run attributes
   CudaMath math;
   int default_block_x, default_block_y;  // the block shape without --block
@@ -84,6 +84,11 @@ struct KernelSet {
   // cuda_march: how its launches lay the n x n grid out on the current device, for the run record
   // (null: the block shape says it all).
   std::string (*layout)(int n) = nullptr;
+  // cuda_multi: one pass over the grid rows [row_begin, row_end) of a slab whose arrays start at grid
+  // row origin_row (cuda/slabs.hpp), in blocks of bw x bh threads on `stream`; checked,
+  // asynchronous. Null for the others.
+  void (*launch_rows)(const Pass& pass, const ModelParams<float>& p, int origin_row, int row_begin, int row_end, int bw,
+                      int bh, cudaStream_t stream) = nullptr;
 };
 
 // The compiled kernel of each pass kind that `integrator` runs in `kernels`, on the current device:
@@ -118,6 +123,7 @@ template <CudaMath math> const KernelSet& fused_kernels();
 template <CudaMath math> const KernelSet& march_kernels();
 template <CudaMath math> const KernelSet& cluster_kernels();
 template <CudaMath math> const KernelSet& lanes_kernels();
+template <CudaMath math> const KernelSet& multi_kernels();
 
 }  // namespace gpu
 }  // namespace sb

@@ -4,14 +4,15 @@ find_package(GTest REQUIRED)
 file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 add_executable(springbench_tests ${test_sources})
 # Beside the programs' libraries, the layers whose headers tests include: cuda/'s host emulation,
-# cpu_omp's simulator, the GL renderer and gl_compute's checks, the CUDA error check and interop.
+# cpu_omp's simulator, the GL renderer and gl_compute's checks, the CUDA error check and interop,
+# cuda_multi's NCCL id file.
 target_link_libraries(springbench_tests PRIVATE springbench_driver springbench_cpu springbench_cuda_headers
                                                 GTest::gtest GTest::gtest_main)
 if(SPRINGBENCH_HAVE_GL)
   target_link_libraries(springbench_tests PRIVATE springbench_gl_common springbench_gl_compute)
 endif()
 if(SPRINGBENCH_HAVE_CUDA)
-  target_link_libraries(springbench_tests PRIVATE springbench_cuda springbench_cuda_common)
+  target_link_libraries(springbench_tests PRIVATE springbench_cuda springbench_cuda_common springbench_cuda_multi)
 endif()
 target_compile_definitions(springbench_tests PRIVATE SPRINGBENCH_BINARY="$<TARGET_FILE:springbench>"
                                                    SPRINGBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

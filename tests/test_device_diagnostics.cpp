@@ -191,15 +191,22 @@ namespace {
 // The backends themselves: every GPU backend that can run here (the GL ones on llvmpipe in CI,
 // the CUDA ones on a GPU) computes its diagnostics on the device, and they agree with the host's
 // on the same state downloaded, check after check (each measuring the displacement from the last).
+// cuda_multi runs three slabs (on one GPU, the copy transport, where there is one).
 const char* const kDeviceBackends[] = {"gl_compute", "gl_tf",      "cuda_naive", "cuda_smem",
-                                       "cuda_fused", "cuda_march", "cuda_lanes"};
+                                       "cuda_fused", "cuda_march", "cuda_lanes", "cuda_multi"};
+
+sb::BackendOptions options_for(const std::string& name) {
+  sb::BackendOptions o = sbtest::render_off();
+  if (name == "cuda_multi") o.slabs = 3;
+  return o;
+}
 
 void check_backend(const std::string& name, const sb::Scenario& sc, int n, Integrator in, int frames) {
   const std::string what = name + " " + sb::integrator_info(in).name + " n " + std::to_string(n);
   SCOPED_TRACE(what);
   RunSetup setup(sc, n, in);
   std::unique_ptr<sb::Backend> b = sb::find_backend(name)->create();
-  b->init(setup, sbtest::render_off(), nullptr);
+  b->init(setup, options_for(name), nullptr);
   HostState before, now;
   b->download(before);  // the initial state as the backend holds it, as the driver's host path starts
   for (int f = 0; f < frames; ++f) {
@@ -257,7 +264,7 @@ TEST(DeviceDiagnostics, GpuBackendsNameTheFirstUnboundedNodeAsTheHostDoes) {
     s.x[1500].x = 1e30f;
     setup.set_initial_state(s);
     std::unique_ptr<sb::Backend> b = sb::find_backend(name)->create();
-    b->init(setup, sbtest::render_off(), nullptr);
+    b->init(setup, options_for(name), nullptr);
     b->step(0);
     StateDiagnostics d;
     ASSERT_TRUE(b->device_diagnostics(d));

@@ -95,6 +95,18 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
                          it (default off); results are the same bit for bit
   --fuse K               cuda_fused: substeps per launch (default: up to 4, as many as the card's shared
                          memory holds for the integrator; a given K is stored as cuda_fused+kK)
+  --slabs K              cuda_multi: cut the cloth into K row slabs, 2 <= 2K <= N (default: one per
+                         GPU of --slab-gpus; stored as cuda_multi+slabsK)
+  --slab-gpus G          cuda_multi: the GPUs the slabs spread over, consecutive slabs per GPU
+                         (default: every visible GPU, at most K; stored as cuda_multi+gpusG)
+  --halo-transport auto|copy|nccl
+                         cuda_multi: how the halo rows move before every pass: NCCL (one rank per GPU,
+                         so K == G), copies (cudaMemcpyAsync, any K and G), or auto: NCCL where each
+                         slab has a GPU of its own and this build has NCCL, else copies
+  --nccl-id-file FILE    cuda_multi: one process per GPU (e.g. an srun task per GPU), each holding the
+                         slab of its rank (SLURM_PROCID of SLURM_NTASKS, or SPRINGBENCH_NCCL_RANK of
+                         SPRINGBENCH_NCCL_RANKS); rank 0 hands NCCL's unique id to the others through
+                         FILE, which every rank must be able to read
   --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
   --workgroup N|WxH      gl_compute work group: N consecutive nodes (default 256), or a tile of W
@@ -190,9 +202,10 @@ struct OptionSpec {
 
 // The backends' options (BackendOptions), which run, plan, agree and list read alike.
 const std::vector<std::string> kBackendOptionFlags = {
-    "--threads",  "--cpu-simd",  "--cpu-stream-stores", "--cpu-schedule", "--render-path",
-    "--renderer", "--block",     "--cuda-math",         "--fuse",         "--cuda-graph",
-    "--cuda-pdl", "--gl-device", "--resolution",        "--workgroup"};
+    "--threads",   "--cpu-simd",       "--cpu-stream-stores", "--cpu-schedule", "--render-path",
+    "--renderer",  "--block",          "--cuda-math",         "--fuse",         "--cuda-graph",
+    "--cuda-pdl",  "--gl-device",      "--resolution",        "--workgroup",    "--slabs",
+    "--slab-gpus", "--halo-transport", "--nccl-id-file"};
 
 // The list options: given twice, which list was meant is unclear, so it is an error (as is a name
 // given twice in one list). A later value of any other option replaces an earlier one.
@@ -321,6 +334,17 @@ void read_backend_options(Args& args, BackendOptions& o) {
   if (args.get("--gl-device", v)) o.gl_device = v;
   if (args.get("--resolution", v)) parse_shape("--resolution", v, o.resolution_x, o.resolution_y, 16, 16384);
   if (args.get("--workgroup", v)) o.gl_workgroup = parse_workgroup("--workgroup", v);
+  if (args.get("--slabs", v)) o.slabs = static_cast<int>(parse_int("--slabs", v, 1, 16384));
+  if (args.get("--slab-gpus", v)) o.slab_gpus = static_cast<int>(parse_int("--slab-gpus", v, 1, 1024));
+  if (args.get("--halo-transport", v)) {
+    if (v != "auto" && v != "copy" && v != "nccl")
+      usage_error("--halo-transport: '" + v + "' is not auto, copy or nccl");
+    o.halo_transport = v;
+  }
+  if (args.get("--nccl-id-file", v)) {
+    if (v.empty()) usage_error("--nccl-id-file: an empty path");
+    o.nccl_id_file = v;
+  }
 }
 
 std::vector<Integrator> select_integrators(Args& args) {

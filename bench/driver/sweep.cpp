@@ -172,6 +172,13 @@ std::string plan_run_json(const SweepPlan& plan, const PlannedRun& run, size_t i
   j["cuda_graph"] = o.cuda_graph;
   j["cuda_pdl"] = o.cuda_pdl;
   j["workgroup"] = o.gl_workgroup.text();
+  // Only for a backend that reads them, so that the other backends' plans keep their digests.
+  if (std::count(run.entry->reads_options.begin(), run.entry->reads_options.end(), "--slabs")) {
+    j["slabs"] = o.slabs;
+    j["slab_gpus"] = o.slab_gpus;
+    j["halo_transport"] = o.halo_transport;
+    j["nccl_id_file"] = o.nccl_id_file;
+  }
   j["final_states"] = run.n <= plan.final_states_max;
   j["compress"] = plan.deflate_level;
   j["snapshot"] = !plan.snapshot_dir.empty();

@@ -1,0 +1,310 @@
+// cuda_multi, the backend: its entry and its refusals everywhere (CI included); the handshake of
+// one process per GPU (the NCCL id file) between processes of this host; and on a GPU, K slabs on
+// one GPU through copies and one slab per GPU through NCCL, bit for bit as cpu_naive. Its slab
+// schedule and halo exchange run without a GPU in test_cuda_emulation.cpp (CudaSlabs.*, the
+// CudaEmulation.Slabs* tests) and its diagnostics in test_device_diagnostics.cpp.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "backends/registry.hpp"
+#include "core/backend.hpp"
+#include "core/h5.hpp"
+#include "test_cuda_util.hpp"
+#include "test_util.hpp"
+
+#if SPRINGBENCH_HAVE_CUDA
+#include <cuda_runtime_api.h>
+
+#include "backends/cuda_multi/nccl_id_file.hpp"
+#endif
+
+namespace {
+
+using sb::HostState;
+using sb::Integrator;
+using sb::RunSetup;
+
+const long long kFrames = 12;
+
+sb::BackendOptions multi_options(int slabs, int gpus = 0, const std::string& transport = "auto") {
+  sb::BackendOptions o = sbtest::render_off();
+  o.slabs = slabs;
+  o.slab_gpus = gpus;
+  o.halo_transport = transport;
+  return o;
+}
+
+// init's refusal, as one line.
+std::string init_error(const RunSetup& setup, const sb::BackendOptions& options) {
+  const sb::BackendEntry* e = sb::find_backend("cuda_multi");
+  if (!e || !e->create) return "not built";
+  std::unique_ptr<sb::Backend> b = e->create();
+  try {
+    b->init(setup, options, nullptr);
+  } catch (const sb::BackendError& err) {
+    return err.what();
+  }
+  return "";
+}
+
+// ---------------------------------------------------------------------------------------------
+// Everywhere.
+
+TEST(CudaMulti, IsListedOutOfTheDefaultSweepWithItsOptionsAndLabels) {
+  const sb::BackendEntry* e = sb::find_backend("cuda_multi");
+  ASSERT_NE(e, nullptr);
+  EXPECT_FALSE(e->in_default_sweep);
+  EXPECT_NE(e->description.find("slabs"), std::string::npos) << e->description;
+  const sb::Availability a = e->probe(sbtest::render_off());
+  EXPECT_FALSE(a.reason.empty());
+  if (!SPRINGBENCH_HAVE_CUDA) {
+    EXPECT_NE(a.reason.find("not built"), std::string::npos) << a.reason;
+    return;
+  }
+  for (const char* flag : {"--slabs", "--slab-gpus", "--halo-transport", "--nccl-id-file", "--block", "--cuda-math"})
+    EXPECT_NE(std::find(e->reads_options.begin(), e->reads_options.end(), flag), e->reads_options.end()) << flag;
+  EXPECT_EQ(sb::run_label(*e, sbtest::render_off()), "cuda_multi");
+  sb::BackendOptions o = multi_options(4, 1, "copy");
+  o.cuda_math = "fast";
+  EXPECT_EQ(sb::run_label(*e, o), "cuda_multi+slabs4+gpus1+copy+fast");
+  // Asking what it needs touches no device: the whole cloth's state and the diagnostics' positions.
+  const size_t nodes = size_t(2048) * 2048;
+  EXPECT_EQ(e->create()->memory_need(2048, Integrator::Rk4).device_bytes, (10 + 1) * 16 * nodes);
+}
+
+// What can be refused without a device is refused before one is looked for, with the reason.
+TEST(CudaMulti, RefusesSlabsAndTransportsItCannotRunWithTheReason) {
+  if (!SPRINGBENCH_HAVE_CUDA) GTEST_SKIP() << "cuda_multi is not built (no CUDA toolkit)";
+  RunSetup setup(sbtest::everything_scenario(), 37, Integrator::SemiImplicitEuler);
+  std::string m = init_error(setup, multi_options(19));
+  EXPECT_NE(m.find("at most 18 slabs"), std::string::npos) << m;
+  EXPECT_NE(m.find("37^2"), std::string::npos) << m;
+  m = init_error(setup, multi_options(2, 0, "pigeon"));
+  EXPECT_NE(m.find("--halo-transport pigeon"), std::string::npos) << m;
+  // One process per GPU, with no rank in the environment (no srun, no SPRINGBENCH_NCCL_RANK).
+  unsetenv("SLURM_PROCID");
+  unsetenv("SPRINGBENCH_NCCL_RANK");
+  sb::BackendOptions ranks = sbtest::render_off();
+  ranks.nccl_id_file = sbtest::temp_dir() + "/id";
+  m = init_error(setup, ranks);
+  EXPECT_TRUE(m.find("SLURM_PROCID") != std::string::npos || m.find("no NCCL") != std::string::npos) << m;
+  EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+}
+
+TEST(CudaMulti, TheCommandLineRefusesBadSlabOptions) {
+  const std::string run = sbtest::springbench() + " run --quiet --backend cuda_multi --grid 16 --frames 1 --out " +
+                          sbtest::temp_dir() + "/never.h5";
+  sbtest::expect_one_line_error(sbtest::run_command(run + " --slabs 0"), "--slabs");
+  sbtest::expect_one_line_error(sbtest::run_command(run + " --slab-gpus x"), "--slab-gpus");
+  sbtest::expect_one_line_error(sbtest::run_command(run + " --halo-transport mpi"), "not auto, copy or nccl");
+}
+
+#if SPRINGBENCH_HAVE_CUDA
+// The id file: rank 0's id reaches another process; a file left by an earlier job (another key) is
+// not taken; a rank that never sees its job's id gives up with one line; a file that is not an id
+// file is never replaced; rank 0 removes the file of its own job only.
+TEST(CudaMultiIdFile, RankZerosIdReachesTheOtherRanksOfItsJobOnly) {
+  const std::string path = sbtest::temp_dir() + "/nccl.id";
+  const std::vector<unsigned char> id = {0x00, 0x7f, 0x80, 0xff, 0x12, 0xab};
+  sb::gpu::publish_nccl_id(path, "job.1", {9, 9, 9, 9, 9, 9});  // an earlier job's, still there
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    try {
+      sb::gpu::publish_nccl_id(path, "job.2", id);
+    } catch (...) {
+      _exit(1);
+    }
+    _exit(0);
+  }
+  const std::vector<unsigned char> got = sb::gpu::wait_for_nccl_id(path, "job.2", id.size(), 30);
+  int status = 0;
+  waitpid(child, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  EXPECT_EQ(got, id);
+  try {
+    sb::gpu::wait_for_nccl_id(path, "job.3", id.size(), 0.3);
+    FAIL() << "no timeout";
+  } catch (const std::runtime_error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("did not publish"), std::string::npos) << m;
+    EXPECT_NE(m.find("job.3"), std::string::npos) << m;
+  }
+  sb::gpu::remove_nccl_id(path, "job.1");  // not its line: kept
+  EXPECT_EQ(access(path.c_str(), F_OK), 0);
+  sb::gpu::remove_nccl_id(path, "job.2");
+  EXPECT_NE(access(path.c_str(), F_OK), 0);
+
+  const std::string foreign = sbtest::temp_dir() + "/results.txt";
+  std::ofstream(foreign) << "someone else's file\n";
+  EXPECT_THROW(sb::gpu::publish_nccl_id(foreign, "job.4", id), std::runtime_error);
+  EXPECT_EQ(sbtest::read_file(foreign), "someone else's file\n");
+}
+
+// The rank from srun's variables, or springbench's own, which win.
+TEST(CudaMultiIdFile, TheRankComesFromSrunOrSpringbenchsVariables) {
+  const char* names[] = {"SPRINGBENCH_NCCL_RANK", "SPRINGBENCH_NCCL_RANKS", "SPRINGBENCH_NCCL_LOCAL_RANK",
+                         "SPRINGBENCH_NCCL_KEY",  "SLURM_PROCID",           "SLURM_NTASKS",
+                         "SLURM_LOCALID",         "SLURM_JOB_ID",           "SLURM_STEP_ID"};
+  for (const char* n : names) unsetenv(n);
+  EXPECT_THROW(sb::gpu::process_rank_from_environment(), std::runtime_error);
+  setenv("SLURM_PROCID", "3", 1);
+  setenv("SLURM_NTASKS", "8", 1);
+  setenv("SLURM_LOCALID", "1", 1);
+  setenv("SLURM_JOB_ID", "4242", 1);
+  setenv("SLURM_STEP_ID", "0", 1);
+  sb::gpu::ProcessRank r = sb::gpu::process_rank_from_environment();
+  EXPECT_EQ(r.rank, 3);
+  EXPECT_EQ(r.ranks, 8);
+  EXPECT_EQ(r.local_rank, 1);
+  EXPECT_EQ(r.key, "4242.0");
+  setenv("SPRINGBENCH_NCCL_RANK", "1", 1);
+  setenv("SPRINGBENCH_NCCL_RANKS", "2", 1);
+  setenv("SPRINGBENCH_NCCL_KEY", "mine", 1);
+  r = sb::gpu::process_rank_from_environment();
+  EXPECT_EQ(r.rank, 1);
+  EXPECT_EQ(r.ranks, 2);
+  EXPECT_EQ(r.key, "mine");
+  setenv("SPRINGBENCH_NCCL_RANK", "2", 1);  // rank 2 of 2
+  EXPECT_THROW(sb::gpu::process_rank_from_environment(), std::runtime_error);
+  setenv("SPRINGBENCH_NCCL_RANK", "one", 1);
+  EXPECT_THROW(sb::gpu::process_rank_from_environment(), std::runtime_error);
+  for (const char* n : names) unsetenv(n);
+}
+#endif
+
+// ---------------------------------------------------------------------------------------------
+// On a GPU.
+
+int cuda_devices() {
+#if SPRINGBENCH_HAVE_CUDA
+  int count = 0;
+  if (cudaGetDeviceCount(&count) != cudaSuccess) {
+    (void)cudaGetLastError();
+    return 0;
+  }
+  return count;
+#else
+  return 0;
+#endif
+}
+
+void expect_identical(const HostState& ref, const HostState& got, const std::string& what) {
+  const sbtest::StateDiff d = sbtest::compare_states(ref, got);
+  EXPECT_TRUE(d.identical) << what << ": differs from cpu_naive by up to " << d.max_position << " in position (node "
+                           << d.position_node << ") and " << d.max_velocity << " in velocity (node " << d.velocity_node
+                           << ")";
+}
+
+// K slabs on one GPU, their halo rows copied between them before every pass.
+TEST(CudaMulti, SlabsOnOneGpuMatchCpuNaiveBitForBit) {
+  SKIP_WITHOUT_BACKEND("cuda_multi");
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : {37, 64, 93}) {
+      RunSetup setup(sc, n, in);
+      const HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      for (int slabs : {2, 3, 4})
+        expect_identical(
+            ref, sbtest::run_backend("cuda_multi", setup, kFrames, multi_options(slabs, 1, "copy")),
+            std::to_string(slabs) + " slabs on one GPU " + sb::integrator_info(in).name + " n " + std::to_string(n));
+      if (n == 37)
+        expect_identical(ref, sbtest::run_backend("cuda_multi", setup, kFrames, multi_options(18, 1, "copy")),
+                         std::string("18 slabs of 2 and 3 rows ") + sb::integrator_info(in).name);
+    }
+}
+
+// One slab per GPU, through NCCL and through peer copies. NCCL runs one rank per GPU (a
+// communicator with two ranks on one device is refused), so this needs two GPUs or more.
+TEST(CudaMulti, OneSlabPerGpuMatchesCpuNaiveBitForBitThroughNcclAndCopies) {
+  SKIP_WITHOUT_BACKEND("cuda_multi");
+  const int gpus = std::min(cuda_devices(), 8);
+  if (gpus < 2) GTEST_SKIP() << "one GPU here: NCCL runs one rank per GPU, so one slab per GPU needs two or more";
+  const sb::Availability nccl = sb::find_backend("cuda_multi")->probe(multi_options(gpus, gpus, "nccl"));
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : sbtest::all_integrator_ids())
+    for (int n : {37, 64, 93}) {
+      RunSetup setup(sc, n, in);
+      const HostState ref = sbtest::run_backend("cpu_naive", setup, kFrames);
+      const std::string what =
+          std::to_string(gpus) + " GPUs " + sb::integrator_info(in).name + " n " + std::to_string(n);
+      expect_identical(ref, sbtest::run_backend("cuda_multi", setup, kFrames, multi_options(gpus, gpus, "copy")),
+                       what + " copies");
+      if (nccl.available)
+        expect_identical(ref, sbtest::run_backend("cuda_multi", setup, kFrames, multi_options(gpus, gpus, "nccl")),
+                         what + " NCCL");
+    }
+  if (!nccl.available) GTEST_SKIP() << "the copies agree; NCCL: " << nccl.reason;
+}
+
+// The run record: the slabs, their rows and GPUs, the transport, and the halo exchange's time apart
+// (and NCCL's all-reduce bandwidth where NCCL moves the rows).
+TEST(CudaMulti, RunRecordsSlabsTransportAndTheHaloExchangeTime) {
+  SKIP_WITHOUT_BACKEND("cuda_multi");
+  RunSetup setup(sbtest::everything_scenario(), 64, Integrator::Rk4);
+  std::unique_ptr<sb::Backend> b = sb::find_backend("cuda_multi")->create();
+  b->init(setup, multi_options(3, 1), nullptr);
+  for (int f = 0; f < 5; ++f) b->step(f);
+  std::map<std::string, std::string> a = b->run_attributes();
+  EXPECT_EQ(a["slabs"], "3");
+  EXPECT_EQ(a["slab_rows"], "22,21,21");
+  EXPECT_EQ(a["halo_rows"], "2");
+  EXPECT_EQ(a["gpus"], "1");
+  EXPECT_EQ(a["slab_devices"], "0,0,0");
+  EXPECT_EQ(a["halo_transport"].rfind("copy: ", 0), 0u) << a["halo_transport"];
+  EXPECT_EQ(a["halo_exchange_frames"], "5");
+  EXPECT_GT(std::stod(a["halo_exchange_ms_median"]), 0.0);
+  EXPECT_GT(b->last_frame_times().sim_ms, 0.0);
+  const int gpus = std::min(cuda_devices(), 8);
+  if (gpus < 2 || !sb::find_backend("cuda_multi")->probe(multi_options(gpus, gpus, "nccl")).available)
+    GTEST_SKIP() << "NCCL's attributes need two GPUs and NCCL";
+  b = sb::find_backend("cuda_multi")->create();
+  b->init(setup, multi_options(gpus, gpus, "nccl"), nullptr);
+  b->step(0);
+  a = b->run_attributes();
+  EXPECT_EQ(a["halo_transport"].rfind("nccl: ", 0), 0u) << a["halo_transport"];
+  EXPECT_GT(std::stod(a["nccl_allreduce_busbw_gbs"]), 0.0) << a["nccl_allreduce_busbw_gbs"];
+  const char* user = std::getenv("NCCL_NVLS_ENABLE");
+  EXPECT_EQ(a["nccl_nvls_enable"], user ? user : "0");
+}
+
+// One process per GPU on this host, as srun would start them: each rank's run through the driver,
+// the unique id handed over by the file, every rank's final state cpu_naive's bit for bit.
+TEST(CudaMulti, OneProcessPerGpuOnThisHostMatchesCpuNaive) {
+  SKIP_WITHOUT_BACKEND("cuda_multi");
+  const int gpus = std::min(cuda_devices(), 4);
+  if (gpus < 2) GTEST_SKIP() << "one GPU here: one process per GPU needs two or more";
+  sb::BackendOptions probe = sbtest::render_off();
+  probe.nccl_id_file = "probe";
+  if (const sb::Availability a = sb::find_backend("cuda_multi")->probe(probe); !a.available) GTEST_SKIP() << a.reason;
+  const std::string dir = sbtest::temp_dir();
+  std::vector<std::unique_ptr<sbtest::Child>> ranks;
+  for (int r = 0; r < gpus; ++r)
+    ranks.push_back(std::make_unique<sbtest::Child>(
+        "SPRINGBENCH_NCCL_RANK=" + std::to_string(r) + " SPRINGBENCH_NCCL_RANKS=" + std::to_string(gpus) +
+        " SPRINGBENCH_NCCL_LOCAL_RANK=" + std::to_string(r) + " SPRINGBENCH_NCCL_KEY=test " + sbtest::springbench() +
+        " run --quiet --render off --backend cpu_naive,cuda_multi --integrator rk4 --grid 64 --frames 6 "
+        "--nccl-id-file " +
+        dir + "/id --out " + dir + "/rank" + std::to_string(r) + ".h5"));
+  for (int r = 0; r < gpus; ++r) {
+    ASSERT_EQ(ranks[r]->wait(300), 0) << "rank " << r << ": " << ranks[r]->output();
+    sb::h5::File f = sb::h5::File::open_read_only(dir + "/rank" + std::to_string(r) + ".h5");
+    const std::vector<float> ref = f.open_group("runs/cpu_naive/rk4/64").read_floats("final_positions");
+    const std::vector<float> got = f.open_group("runs/cuda_multi+ranks/rk4/64").read_floats("final_positions");
+    ASSERT_EQ(ref.size(), got.size());
+    EXPECT_TRUE(ref == got) << "rank " << r;
+  }
+  EXPECT_NE(access((dir + "/id").c_str(), F_OK), 0) << "rank 0 leaves no id file";
+}
+
+}  // namespace
