@@ -363,7 +363,8 @@ class MultiBackend final : public Backend {
         {"block", std::to_string(bw_) + "x" + std::to_string(bh_)},
         {"registers_per_thread", std::to_string(registers_)},
         {"launches_per_pass",
-         "per slab up to 3: its interior and its two edges (a slab of fewer than 5 rows has no interior)"},
+         "per slab up to 3: its interior and its two edges (a slab between two others with fewer than 5 rows has "
+         "no interior)"},
         {"timer",
          "CUDA events on the first slab's compute stream around the frame's work: the drags' upload and every "
          "slab's passes and exchanges (every slab's streams wait for its start event, it waits for their ends); "
