@@ -7,9 +7,13 @@
 #     checks that the merged file holds exactly the runs of the same sweep made in one process,
 #     cpu_naive's final states bit for bit, and that the report was written from it;
 #  2. submits it again with one task cancelled before it runs: the merge job never starts
-#     (afterok), the other shards' files are whole, and merge.sbatch names the missing shard.
+#     (afterok), the other shards' files are whole, and merge.sbatch names the missing shard;
+#  3. starts cuda_multi's ranks as srun starts them, one process per task: each takes its rank,
+#     the step's size and the job's key from srun's variables, and rank 0's NCCL id reaches the
+#     others through the id file (the handover alone: no GPU, no NCCL).
 # The daemons are stopped by their PIDs on the way out. Uses the build of scripts/test.sh
-# (build-tests/, or $SPRINGBENCH_BUILD), building springbench there if it is missing.
+# (build-tests/, or $SPRINGBENCH_BUILD), building springbench and springbench_tests there if they
+# are missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -37,10 +41,11 @@ fi
 
 build=${SPRINGBENCH_BUILD:-$root/build-tests}
 springbench="$build/bench/springbench"
-if [ ! -x "$springbench" ]; then
-  say "building springbench in $build"
+tests="$build/tests/springbench_tests"
+if [ ! -x "$springbench" ] || [ ! -x "$tests" ]; then
+  say "building springbench and springbench_tests in $build"
   cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-  cmake --build "$build" -j "$(nproc)" --target springbench >/dev/null
+  cmake --build "$build" -j "$(nproc)" --target springbench springbench_tests >/dev/null
 fi
 
 work=$(mktemp -d /tmp/springbench-slurm.XXXXXX)
@@ -213,4 +218,14 @@ if "$springbench" merge --shards 4 "$work/results2/sweep.h5" "$work"/results2/sh
 fi
 grep -q "shard 4/4 is missing" "$work/merge3.out" || fail "springbench merge: $(cat "$work/merge3.out")"
 say "a failed task: the merge job stays pending, the other shards' files are whole, the missing shard is named"
+
+# ---- 3. cuda_multi's ranks, one process per srun task (--overcommit: three tasks on any CPU count).
+handshake=CudaMultiIdFile.TheRanksOfAnSrunStepShareRankZerosId
+SPRINGBENCH_TEST_SRUN_ID_FILE="$work/nccl.id" srun --ntasks 3 --overcommit --time 2 \
+  "$tests" --gtest_filter="$handshake" > "$work/srun.log" 2>&1 ||
+  fail "the ranks' handshake under srun: $(tail -n 20 "$work/srun.log")"
+passed=$(grep -c "^\[       OK \] $handshake" "$work/srun.log" || true)
+[ "$passed" = 3 ] || fail "the ranks' handshake passed on $passed of 3 tasks: $(tail -n 20 "$work/srun.log")"
+[ ! -e "$work/nccl.id" ] || fail "rank 0 left the id file"
+say "cuda_multi's ranks under srun: each its own rank and the job's key, rank 0's id through the file to all"
 say "passed in $(( $(date +%s) - start_time )) s"

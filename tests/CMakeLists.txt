@@ -7,7 +7,7 @@ add_executable(springbench_tests ${test_sources})
 # cpu_omp's simulator, the GL renderer and gl_compute's checks, the CUDA error check and interop,
 # cuda_multi's NCCL id file.
 target_link_libraries(springbench_tests PRIVATE springbench_driver springbench_cpu springbench_cuda_headers
-                                                GTest::gtest GTest::gtest_main)
+                                                springbench_nccl_id GTest::gtest GTest::gtest_main)
 if(SPRINGBENCH_HAVE_GL)
   target_link_libraries(springbench_tests PRIVATE springbench_gl_common springbench_gl_compute)
 endif()

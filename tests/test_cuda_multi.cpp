@@ -1,13 +1,15 @@
 // cuda_multi, the backend: its entry and its refusals everywhere (CI included); the handshake of
-// one process per GPU (the NCCL id file) between processes of this host; and on a GPU, K slabs on
-// one GPU through copies and one slab per GPU through NCCL, bit for bit as cpu_naive. Its slab
-// schedule and halo exchange run without a GPU in test_cuda_emulation.cpp (CudaSlabs.*, the
-// CudaEmulation.Slabs* tests) and its diagnostics in test_device_diagnostics.cpp.
+// one process per GPU (the ranks and the NCCL id file) between processes of this host,
+// and under srun from scripts/test_slurm.sh; and on a GPU, K slabs on one GPU through copies and
+// one slab per GPU through NCCL, bit for bit as cpu_naive. Its slab schedule and halo exchange run
+// without a GPU in test_cuda_emulation.cpp (CudaSlabs.*, the CudaEmulation.Slabs* tests) and its
+// diagnostics in test_device_diagnostics.cpp.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <memory>
@@ -15,6 +17,7 @@
 #include <thread>
 #include <vector>
 
+#include "backends/cuda_multi/nccl_id_file.hpp"
 #include "backends/registry.hpp"
 #include "core/backend.hpp"
 #include "core/h5.hpp"
@@ -23,8 +26,6 @@
 
 #if SPRINGBENCH_HAVE_CUDA
 #include <cuda_runtime_api.h>
-
-#include "backends/cuda_multi/nccl_id_file.hpp"
 #endif
 
 namespace {
@@ -108,7 +109,9 @@ TEST(CudaMulti, TheCommandLineRefusesBadSlabOptions) {
   sbtest::expect_one_line_error(sbtest::run_command(run + " --halo-transport mpi"), "not auto, copy or nccl");
 }
 
-#if SPRINGBENCH_HAVE_CUDA
+// ---------------------------------------------------------------------------------------------
+// One process per GPU: the ranks and the handover of NCCL's id, which need no GPU.
+
 // The id file: rank 0's id reaches another process; a file left by an earlier job (another key) is
 // not taken; a rank that never sees its job's id gives up with one line; a file that is not an id
 // file is never replaced; rank 0 removes the file of its own job only.
@@ -181,7 +184,63 @@ TEST(CudaMultiIdFile, TheRankComesFromSrunOrSpringbenchsVariables) {
   EXPECT_THROW(sb::gpu::process_rank_from_environment(), std::runtime_error);
   for (const char* n : names) unsetenv(n);
 }
-#endif
+
+// The ranks of one srun step, as cuda_multi's processes are started across hosts: each reads its
+// rank, the step's size, its local rank and the job's key from srun's variables, and rank 0's id
+// reaches every other rank through the file; rank 0 checks what each received, then removes the
+// file. scripts/test_slurm.sh runs it (srun --ntasks 3, SPRINGBENCH_TEST_SRUN_ID_FILE naming the
+// file); anywhere else it skips.
+TEST(CudaMultiIdFile, TheRanksOfAnSrunStepShareRankZerosId) {
+  const char* path = std::getenv("SPRINGBENCH_TEST_SRUN_ID_FILE");
+  if (!path || !std::getenv("SLURM_PROCID"))
+    GTEST_SKIP() << "runs under srun from scripts/test_slurm.sh (SPRINGBENCH_TEST_SRUN_ID_FILE and SLURM_PROCID unset)";
+  const sb::gpu::ProcessRank who = sb::gpu::process_rank_from_environment();
+  EXPECT_EQ(who.rank, std::atoi(std::getenv("SLURM_PROCID")));
+  EXPECT_EQ(who.ranks, std::atoi(std::getenv("SLURM_NTASKS")));
+  ASSERT_NE(std::getenv("SLURM_JOB_ID"), nullptr);
+  EXPECT_EQ(who.key, std::string(std::getenv("SLURM_JOB_ID")) + "." +
+                         (std::getenv("SLURM_STEP_ID") ? std::getenv("SLURM_STEP_ID") : "0"));
+  if (std::getenv("SLURM_LOCALID")) {
+    EXPECT_EQ(who.local_rank, std::atoi(std::getenv("SLURM_LOCALID")));
+  }
+  ASSERT_GE(who.ranks, 2) << "run it with srun --ntasks 2 or more";
+  const size_t bytes = 128;  // sizeof(ncclUniqueId)
+  auto hex = [](const std::vector<unsigned char>& v) {
+    std::string out;
+    char d[3];
+    for (unsigned char c : v) {
+      std::snprintf(d, sizeof d, "%02x", c);
+      out += d;
+    }
+    return out;
+  };
+  const std::string file = path;
+  if (who.rank != 0) {
+    const std::vector<unsigned char> id = sb::gpu::wait_for_nccl_id(file, who.key, bytes, 60);
+    ASSERT_EQ(id.size(), bytes);
+    // What this rank received, for rank 0 to check (a new file renamed into place: whole or absent).
+    const std::string got = file + ".got" + std::to_string(who.rank);
+    std::ofstream(got + ".tmp") << hex(id) << "\n";
+    ASSERT_EQ(std::rename((got + ".tmp").c_str(), got.c_str()), 0);
+    return;
+  }
+  std::vector<unsigned char> id(bytes);
+  std::ifstream random("/dev/urandom", std::ios::binary);
+  random.read(reinterpret_cast<char*>(id.data()), static_cast<std::streamsize>(bytes));
+  ASSERT_TRUE(random) << "no /dev/urandom";
+  sb::gpu::publish_nccl_id(file, who.key, id);
+  for (int r = 1; r < who.ranks; ++r) {
+    const std::string got = file + ".got" + std::to_string(r);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (access(got.c_str(), F_OK) != 0 && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    ASSERT_EQ(access(got.c_str(), F_OK), 0) << "rank " << r << " received nothing";
+    EXPECT_EQ(sbtest::read_file(got), hex(id) + "\n") << "rank " << r;
+    std::remove(got.c_str());
+  }
+  sb::gpu::remove_nccl_id(file, who.key);
+  EXPECT_NE(access(file.c_str(), F_OK), 0) << "rank 0 leaves no id file";
+}
 
 // ---------------------------------------------------------------------------------------------
 // On a GPU.

@@ -1,6 +1,7 @@
 // cuda_multi with one process per GPU (--nccl-id-file, e.g. one srun task per GPU): which rank this
 // process is, and how rank 0 hands NCCL's unique id to the others through a file that every rank
-// can read (a shared file system across hosts, any directory on one host).
+// can read (a shared file system across hosts, any directory on one host). Needs no CUDA and no
+// NCCL, so that it is tested everywhere.
 //
 // The file holds one line, "springbench-nccl-id 1 <key> <id in hex>". The key names the job (its
 // Slurm job and step, or SPRINGBENCH_NCCL_KEY), so that a rank never takes the id of an earlier job

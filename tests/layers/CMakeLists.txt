@@ -36,6 +36,10 @@ sb_layer_test(cpu springbench_cpu
 sb_layer_test(driver springbench_driver
   FOUND backends/registry.hpp bench/driver/cli_parse.hpp core/cpu_simulator.hpp
   MISSING backends/cpu/simd_simulator.hpp backends/gl_common/gl_renderer.hpp cuda/kernels.hpp)
+# cuda_multi's ranks and id file, built without CUDA, reach nothing but themselves.
+sb_layer_test(nccl_id springbench_nccl_id
+  FOUND backends/cuda_multi/nccl_id_file.hpp
+  MISSING backends/cuda_multi/cuda_multi.hpp core/backend.hpp cuda/slabs.hpp)
 if(SPRINGBENCH_HAVE_GL)
   # gl_common (the renderer) does not include the GL backends that use it.
   sb_layer_test(gl_common springbench_gl_common
