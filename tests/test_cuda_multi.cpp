@@ -1,10 +1,13 @@
 // cuda_multi, the backend: its entry and its refusals everywhere (CI included); the handshake of
-// one process per GPU (the ranks and the NCCL id file) between processes of this host,
+// one process per GPU (the ranks, the NCCL id file, NCCL_COMM_ID) between processes of this host,
 // and under srun from scripts/test_slurm.sh; and on a GPU, K slabs on one GPU through copies and
 // one slab per GPU through NCCL, bit for bit as cpu_naive. Its slab schedule and halo exchange run
 // without a GPU in test_cuda_emulation.cpp (CudaSlabs.*, the CudaEmulation.Slabs* tests) and its
 // diagnostics in test_device_diagnostics.cpp.
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -99,6 +102,18 @@ TEST(CudaMulti, RefusesSlabsAndTransportsItCannotRunWithTheReason) {
   m = init_error(setup, ranks);
   EXPECT_TRUE(m.find("SLURM_PROCID") != std::string::npos || m.find("no NCCL") != std::string::npos) << m;
   EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+  // The id through the environment, with no NCCL_COMM_ID to make it from.
+  setenv("SPRINGBENCH_NCCL_RANK", "0", 1);
+  setenv("SPRINGBENCH_NCCL_RANKS", "2", 1);
+  unsetenv("NCCL_COMM_ID");
+  ranks.nccl_id_file = "env";
+  m = init_error(setup, ranks);
+  EXPECT_TRUE(m.find("--nccl-id-file env: NCCL_COMM_ID is not set") != std::string::npos ||
+              m.find("no NCCL") != std::string::npos)
+      << m;
+  EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+  unsetenv("SPRINGBENCH_NCCL_RANK");
+  unsetenv("SPRINGBENCH_NCCL_RANKS");
 }
 
 TEST(CudaMulti, TheCommandLineRefusesBadSlabOptions) {
@@ -183,6 +198,31 @@ TEST(CudaMultiIdFile, TheRankComesFromSrunOrSpringbenchsVariables) {
   setenv("SPRINGBENCH_NCCL_RANK", "one", 1);
   EXPECT_THROW(sb::gpu::process_rank_from_environment(), std::runtime_error);
   for (const char* n : names) unsetenv(n);
+}
+
+// --nccl-id-file env: every rank's NCCL makes the id from NCCL_COMM_ID, which must name one address
+// (a host or IPv4 address and a port, or a bracketed IPv6 address and a port) before NCCL starts.
+TEST(CudaMultiIdFile, NcclCommIdIsCheckedBeforeNcclStarts) {
+  EXPECT_TRUE(sb::gpu::nccl_id_from_environment("env"));
+  EXPECT_FALSE(sb::gpu::nccl_id_from_environment("./env"));
+  const char* saved = std::getenv("NCCL_COMM_ID");
+  const std::string keep = saved ? saved : "";
+  unsetenv("NCCL_COMM_ID");
+  EXPECT_NE(sb::gpu::nccl_comm_id_problem().find("NCCL_COMM_ID is not set"), std::string::npos);
+  for (const char* good : {"node001:29500", "10.1.2.3:1", "[fe80::1]:65535"}) {
+    setenv("NCCL_COMM_ID", good, 1);
+    EXPECT_EQ(sb::gpu::nccl_comm_id_problem(), "") << good;
+  }
+  for (const char* bad : {"node001", ":29500", "node001:", "node001:0", "node001:65536", "fe80::1:29500", "h:2x"}) {
+    setenv("NCCL_COMM_ID", bad, 1);
+    const std::string m = sb::gpu::nccl_comm_id_problem();
+    EXPECT_NE(m.find("is not <host>:<port>"), std::string::npos) << bad << ": " << m;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+  }
+  if (saved)
+    setenv("NCCL_COMM_ID", keep.c_str(), 1);
+  else
+    unsetenv("NCCL_COMM_ID");
 }
 
 // The ranks of one srun step, as cuda_multi's processes are started across hosts: each reads its
@@ -337,8 +377,25 @@ TEST(CudaMulti, RunRecordsSlabsTransportAndTheHaloExchangeTime) {
   EXPECT_EQ(a["nccl_nvls_enable"], user ? user : "0");
 }
 
+// A TCP port of this host that nothing listens on now, for NCCL_COMM_ID.
+int free_port() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof a;
+  if (fd < 0 || bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
+      getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0) {
+    if (fd >= 0) close(fd);
+    return 0;
+  }
+  close(fd);
+  return ntohs(a.sin_port);
+}
+
 // One process per GPU on this host, as srun would start them: each rank's run through the driver,
-// the unique id handed over by the file, every rank's final state cpu_naive's bit for bit.
+// the unique id handed over by the file, then made from NCCL_COMM_ID (--nccl-id-file env), every
+// rank's final state cpu_naive's bit for bit.
 TEST(CudaMulti, OneProcessPerGpuOnThisHostMatchesCpuNaive) {
   SKIP_WITHOUT_BACKEND("cuda_multi");
   const int gpus = std::min(cuda_devices(), 4);
@@ -347,21 +404,29 @@ TEST(CudaMulti, OneProcessPerGpuOnThisHostMatchesCpuNaive) {
   probe.nccl_id_file = "probe";
   if (const sb::Availability a = sb::find_backend("cuda_multi")->probe(probe); !a.available) GTEST_SKIP() << a.reason;
   const std::string dir = sbtest::temp_dir();
-  std::vector<std::unique_ptr<sbtest::Child>> ranks;
-  for (int r = 0; r < gpus; ++r)
-    ranks.push_back(std::make_unique<sbtest::Child>(
-        "SPRINGBENCH_NCCL_RANK=" + std::to_string(r) + " SPRINGBENCH_NCCL_RANKS=" + std::to_string(gpus) +
-        " SPRINGBENCH_NCCL_LOCAL_RANK=" + std::to_string(r) + " SPRINGBENCH_NCCL_KEY=test " + sbtest::springbench() +
-        " run --quiet --render off --backend cpu_naive,cuda_multi --integrator rk4 --grid 64 --frames 6 "
-        "--nccl-id-file " +
-        dir + "/id --out " + dir + "/rank" + std::to_string(r) + ".h5"));
-  for (int r = 0; r < gpus; ++r) {
-    ASSERT_EQ(ranks[r]->wait(300), 0) << "rank " << r << ": " << ranks[r]->output();
-    sb::h5::File f = sb::h5::File::open_read_only(dir + "/rank" + std::to_string(r) + ".h5");
-    const std::vector<float> ref = f.open_group("runs/cpu_naive/rk4/64").read_floats("final_positions");
-    const std::vector<float> got = f.open_group("runs/cuda_multi+ranks/rk4/64").read_floats("final_positions");
-    ASSERT_EQ(ref.size(), got.size());
-    EXPECT_TRUE(ref == got) << "rank " << r;
+  for (const bool from_env : {false, true}) {
+    SCOPED_TRACE(from_env ? "NCCL_COMM_ID" : "id file");
+    const int port = free_port();
+    ASSERT_GT(port, 0) << "no free port";
+    const std::string id = from_env ? "env" : dir + "/id";
+    const std::string run = from_env ? "env" : "file";
+    std::vector<std::unique_ptr<sbtest::Child>> ranks;
+    for (int r = 0; r < gpus; ++r)
+      ranks.push_back(std::make_unique<sbtest::Child>(
+          "SPRINGBENCH_NCCL_RANK=" + std::to_string(r) + " SPRINGBENCH_NCCL_RANKS=" + std::to_string(gpus) +
+          " SPRINGBENCH_NCCL_LOCAL_RANK=" + std::to_string(r) + " SPRINGBENCH_NCCL_KEY=test" +
+          (from_env ? " NCCL_COMM_ID=127.0.0.1:" + std::to_string(port) : std::string()) + " " + sbtest::springbench() +
+          " run --quiet --render off --backend cpu_naive,cuda_multi --integrator rk4 --grid 64 --frames 6 "
+          "--nccl-id-file " +
+          id + " --out " + dir + "/" + run + "-rank" + std::to_string(r) + ".h5"));
+    for (int r = 0; r < gpus; ++r) {
+      ASSERT_EQ(ranks[r]->wait(300), 0) << "rank " << r << ": " << ranks[r]->output();
+      sb::h5::File f = sb::h5::File::open_read_only(dir + "/" + run + "-rank" + std::to_string(r) + ".h5");
+      const std::vector<float> ref = f.open_group("runs/cpu_naive/rk4/64").read_floats("final_positions");
+      const std::vector<float> got = f.open_group("runs/cuda_multi+ranks/rk4/64").read_floats("final_positions");
+      ASSERT_EQ(ref.size(), got.size());
+      EXPECT_TRUE(ref == got) << "rank " << r;
+    }
   }
   EXPECT_NE(access((dir + "/id").c_str(), F_OK), 0) << "rank 0 leaves no id file";
 }

@@ -10,7 +10,8 @@
 //                    auto: NCCL where each slab has a GPU of its own (K == G > 1) and NCCL was built,
 //                    copies otherwise (K slabs on one GPU, or more slabs than GPUs)
 //   --nccl-id-file F one process per GPU (srun): this process holds slab SLURM_PROCID of
-//                    SLURM_NTASKS, and rank 0 hands NCCL's unique id to the others through F
+//                    SLURM_NTASKS, and rank 0 hands NCCL's unique id to the others through F, or,
+//                    with F = env, every rank's NCCL makes it from NCCL_COMM_ID (rank 0's address)
 #include "cuda_multi.hpp"
 
 #include <algorithm>
@@ -104,6 +105,8 @@ class MultiBackend final : public Backend {
       } catch (const std::runtime_error& e) {
         throw BackendError(e.what());
       }
+      if (nccl_id_from_environment(options.nccl_id_file))
+        if (std::string why = nccl_comm_id_problem(); !why.empty()) throw BackendError("--nccl-id-file env: " + why);
       if (slabs > 0 && slabs != who_.ranks)
         throw BackendError("--slabs " + std::to_string(slabs) + ": with --nccl-id-file there is one slab per rank (" +
                            std::to_string(who_.ranks) + " ranks)");

@@ -134,5 +134,22 @@ void remove_nccl_id(const std::string& path, const std::string& key) {
   if (l.ours && l.key == key) std::remove(path.c_str());
 }
 
+std::string nccl_comm_id_problem() {
+  const char* v = env("NCCL_COMM_ID");
+  if (!v)
+    return "NCCL_COMM_ID is not set: give every rank the same <host>:<port> of rank 0's host (a free port), or use "
+           "an id file";
+  const std::string s = v;
+  const size_t colon = s.rfind(':');
+  const std::string host = colon == std::string::npos ? "" : s.substr(0, colon);
+  const std::string port = colon == std::string::npos ? "" : s.substr(colon + 1);
+  const bool bracketed = host.size() >= 2 && host.front() == '[' && host.back() == ']';
+  const bool host_ok = !host.empty() && (bracketed || host.find(':') == std::string::npos);
+  const bool port_ok = !port.empty() && port.size() <= 5 && port.find_first_not_of("0123456789") == std::string::npos &&
+                       std::stoi(port) >= 1 && std::stoi(port) <= 65535;
+  if (!host_ok || !port_ok) return "NCCL_COMM_ID='" + s + "' is not <host>:<port> or [<ipv6>]:<port>";
+  return "";
+}
+
 }  // namespace gpu
 }  // namespace sb

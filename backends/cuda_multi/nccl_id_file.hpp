@@ -1,7 +1,8 @@
 // cuda_multi with one process per GPU (--nccl-id-file, e.g. one srun task per GPU): which rank this
-// process is, and how rank 0 hands NCCL's unique id to the others through a file that every rank
-// can read (a shared file system across hosts, any directory on one host). Needs no CUDA and no
-// NCCL, so that it is tested everywhere.
+// process is, and how rank 0 hands NCCL's unique id to the others: through a file that every rank
+// can read (a shared file system across hosts, any directory on one host), or through the
+// environment (--nccl-id-file env: NCCL_COMM_ID names rank 0's address, from which every rank's
+// NCCL makes the same id). Needs no CUDA and no NCCL, so that it is tested everywhere.
 //
 // The file holds one line, "springbench-nccl-id 1 <key> <id in hex>". The key names the job (its
 // Slurm job and step, or SPRINGBENCH_NCCL_KEY), so that a rank never takes the id of an earlier job
@@ -40,6 +41,14 @@ std::vector<unsigned char> wait_for_nccl_id(const std::string& path, const std::
 
 // Rank 0, once every rank has joined: removes the id file if it still holds `key`'s line.
 void remove_nccl_id(const std::string& path, const std::string& key);
+
+// The value of --nccl-id-file that takes the id from the environment instead of a file.
+constexpr const char* kNcclIdFromEnvironment = "env";
+inline bool nccl_id_from_environment(const std::string& option) { return option == kNcclIdFromEnvironment; }
+
+// "" when NCCL_COMM_ID names an address NCCL can bootstrap from (<host>:<port>, or [<ipv6>]:<port>),
+// else why not (one line).
+std::string nccl_comm_id_problem();
 
 }  // namespace gpu
 }  // namespace sb

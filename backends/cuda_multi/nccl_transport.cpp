@@ -63,6 +63,11 @@ std::string nccl_version_text() {
   return std::to_string(v / 10000) + "." + std::to_string(v / 100 % 100) + "." + std::to_string(v % 100);
 }
 
+std::string nccl_comm_id_text() {
+  const char* v = std::getenv("NCCL_COMM_ID");
+  return v ? v : "unset";
+}
+
 std::string nccl_nvls_setting() {
   const char* v = std::getenv("NCCL_NVLS_ENABLE");
   return v ? v : "unset";
@@ -83,8 +88,13 @@ NcclHaloTransport::NcclHaloTransport(const SlabLayout& l, DeviceSlab* slab, cons
     : DeviceHaloTransport(l, {slab}) {
   keep_nvls_off();
   ncclUniqueId id;
+  const bool from_env = nccl_id_from_environment(id_file);
   try {
-    if (who.rank == 0) {
+    if (from_env) {
+      // NCCL makes the id from NCCL_COMM_ID on every rank, and rank 0's ncclCommInitRank listens
+      // at that address: no file, nothing handed over.
+      SB_NCCL_CHECK(ncclGetUniqueId(&id));
+    } else if (who.rank == 0) {
       SB_NCCL_CHECK(ncclGetUniqueId(&id));
       const unsigned char* bytes = reinterpret_cast<const unsigned char*>(&id);
       publish_nccl_id(id_file, who.key, std::vector<unsigned char>(bytes, bytes + sizeof id));
@@ -100,9 +110,10 @@ NcclHaloTransport::NcclHaloTransport(const SlabLayout& l, DeviceSlab* slab, cons
   comms_.assign(1, nullptr);
   SB_NCCL_CHECK(ncclCommInitRank(&comms_[0], who.ranks, id, who.rank));
   // Every rank has joined (the call is collective): nobody reads the file any more.
-  if (who.rank == 0) remove_nccl_id(id_file, who.key);
+  if (who.rank == 0 && !from_env) remove_nccl_id(id_file, who.key);
   init_ = "ncclCommInitRank: rank " + std::to_string(who.rank) + " of " + std::to_string(who.ranks) +
-          ", one process per GPU, the unique id through " + id_file;
+          ", one process per GPU, the unique id " +
+          (from_env ? "from NCCL_COMM_ID=" + nccl_comm_id_text() : "through " + id_file);
 }
 
 NcclHaloTransport::~NcclHaloTransport() {

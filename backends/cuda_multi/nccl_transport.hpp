@@ -34,7 +34,8 @@ class NcclHaloTransport final : public DeviceHaloTransport {
  public:
   // Every slab held here, each on its own GPU: ncclCommInitAll.
   NcclHaloTransport(const SlabLayout& l, std::vector<DeviceSlab*> slabs);
-  // One slab held here, rank `who.rank` of `who.ranks`: ncclCommInitRank with the id from `id_file`.
+  // One slab held here, rank `who.rank` of `who.ranks`: ncclCommInitRank with the id from `id_file`,
+  // or from NCCL_COMM_ID where `id_file` is "env".
   NcclHaloTransport(const SlabLayout& l, DeviceSlab* slab, const ProcessRank& who, const std::string& id_file);
   ~NcclHaloTransport() override;
   const char* name() const override { return "nccl"; }
@@ -51,9 +52,10 @@ class NcclHaloTransport final : public DeviceHaloTransport {
   std::string init_;               // how the communicators were made
 };
 
-// NCCL's version ("2.28.9"), and NCCL_NVLS_ENABLE as this process has it.
+// NCCL's version ("2.28.9"), and NCCL_NVLS_ENABLE and NCCL_COMM_ID as this process has them.
 std::string nccl_version_text();
 std::string nccl_nvls_setting();
+std::string nccl_comm_id_text();
 
 }  // namespace gpu
 }  // namespace sb

@@ -106,7 +106,8 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --nccl-id-file FILE    cuda_multi: one process per GPU (e.g. an srun task per GPU), each holding the
                          slab of its rank (SLURM_PROCID of SLURM_NTASKS, or SPRINGBENCH_NCCL_RANK of
                          SPRINGBENCH_NCCL_RANKS); rank 0 hands NCCL's unique id to the others through
-                         FILE, which every rank must be able to read
+                         FILE, which every rank must be able to read; with FILE = env, through the
+                         environment: NCCL_COMM_ID=<host>:<port> of rank 0, the same for every rank
   --gl-device D          EGL device: auto (NVIDIA if present, else llvmpipe), nvidia, llvmpipe, or an index
   --resolution WxH       offscreen framebuffer size (default 1024x1024)
   --workgroup N|WxH      gl_compute work group: N consecutive nodes (default 256), or a tile of W
