@@ -363,6 +363,10 @@ TEST(CudaMulti, RunRecordsSlabsTransportAndTheHaloExchangeTime) {
   EXPECT_EQ(a["halo_transport"].rfind("copy: ", 0), 0u) << a["halo_transport"];
   EXPECT_EQ(a["halo_exchange_frames"], "5");
   EXPECT_GT(std::stod(a["halo_exchange_ms_median"]), 0.0);
+  // RK4's four stages a substep, each a pass with its exchange; the times per pass beside the frame's.
+  EXPECT_EQ(a["passes_per_frame"], std::to_string(4 * setup.substeps()));
+  EXPECT_GT(std::stod(a["sim_ms_per_pass_median"]), 0.0);
+  EXPECT_GT(std::stod(a["halo_exchange_ms_per_pass_median"]), 0.0);
   EXPECT_GT(b->last_frame_times().sim_ms, 0.0);
   const int gpus = std::min(cuda_devices(), 8);
   if (gpus < 2 || !sb::find_backend("cuda_multi")->probe(multi_options(gpus, gpus, "nccl")).available)

@@ -277,6 +277,7 @@ class MultiBackend final : public Backend {
     SB_CUDA_CHECK(cudaEventRecord(stop_->get(), first.compute->get()));
     times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
     times_.render_ms = 0;
+    sim_ms_.push_back(times_.sim_ms);
     halo_ms_.push_back(transport_->frame_ms());
   }
 
@@ -381,12 +382,20 @@ class MultiBackend final : public Backend {
         {"bytes_model",
          "the integrator's bytes_per_node x nodes, as the other CUDA backends; halo exchanges not counted"},
     };
-    if (!halo_ms_.empty()) {
-      std::vector<double> sorted = halo_ms_;
-      std::sort(sorted.begin(), sorted.end());
-      a["halo_exchange_ms_median"] = fixed(sorted[sorted.size() / 2], 4);
-      a["halo_exchange_ms_max"] = fixed(sorted.back(), 4);
-      a["halo_exchange_frames"] = std::to_string(sorted.size());
+    // Per pass as well as per frame: every pass of a frame (each substep's, every stage's) does the
+    // same work and one exchange, so a frame's time over its passes is the time of one.
+    const int passes = passes_per_frame();
+    a["passes_per_frame"] = std::to_string(passes);
+    if (!halo_ms_.empty() && passes > 0) {
+      const auto median = [](std::vector<double> v) {
+        std::sort(v.begin(), v.end());
+        return v[v.size() / 2];
+      };
+      a["halo_exchange_ms_median"] = fixed(median(halo_ms_), 4);
+      a["halo_exchange_ms_max"] = fixed(*std::max_element(halo_ms_.begin(), halo_ms_.end()), 4);
+      a["halo_exchange_frames"] = std::to_string(halo_ms_.size());
+      a["halo_exchange_ms_per_pass_median"] = fixed(median(halo_ms_) / passes, 5);
+      a["sim_ms_per_pass_median"] = fixed(median(sim_ms_) / passes, 5);
     }
 #if SB_HAVE_NCCL
     if (nccl_) {
@@ -407,6 +416,12 @@ class MultiBackend final : public Backend {
   }
 
  private:
+  // The passes of a frame, each with one exchange before it.
+  int passes_per_frame() const {
+    Pass passes[4];
+    return setup_ ? substep_passes_without_drag(integrator_, StateBuffers{}, passes) * setup_->substeps() : 0;
+  }
+
   // The current state's halo rows, exchanged as before a pass.
   void exchange_current_state() {
     std::vector<SlabArrays> state;
@@ -508,7 +523,7 @@ class MultiBackend final : public Backend {
   std::unique_ptr<Event> start_, stop_;
   DeviceBuffer gathered_, gathered_partials_;  // one process per GPU: the gathers of download and diagnostics
   std::vector<F4> readback_;
-  std::vector<double> halo_ms_;  // each frame's halo exchange time
+  std::vector<double> sim_ms_, halo_ms_;  // each frame's time, and its halo exchanges' time
   std::unique_ptr<DeviceHaloTransport> transport_;
 #if SB_HAVE_NCCL
   NcclHaloTransport* nccl_ = nullptr;  // transport_, where it is NCCL's
