@@ -34,6 +34,10 @@ if(SPRINGBENCH_HAVE_GL)
 endif()
 if(SPRINGBENCH_HAVE_CUDA)
   target_link_libraries(springbench_registry PRIVATE springbench_cuda_naive springbench_cuda_smem springbench_cuda_fused
-                                                     springbench_cuda_march springbench_cuda_lanes springbench_cuda_cluster
-                                                     springbench_cuda_multi)
+                                                     springbench_cuda_march springbench_cuda_lanes springbench_cuda_cluster)
+endif()
+# cuda_multi where CMake found NCCL (the registry names the reason where not).
+target_compile_definitions(springbench_registry PRIVATE SPRINGBENCH_HAVE_NCCL=${SPRINGBENCH_HAVE_NCCL})
+if(SPRINGBENCH_HAVE_NCCL)
+  target_link_libraries(springbench_registry PRIVATE springbench_cuda_multi)
 endif()

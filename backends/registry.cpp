@@ -11,6 +11,9 @@
 #ifndef SPRINGBENCH_HAVE_CUDA
 #define SPRINGBENCH_HAVE_CUDA 0
 #endif
+#ifndef SPRINGBENCH_HAVE_NCCL
+#define SPRINGBENCH_HAVE_NCCL 0
+#endif
 
 #if SPRINGBENCH_HAVE_GL
 #include "backends/gl_common/gl_renderer.hpp"
@@ -22,9 +25,11 @@
 #include "backends/cuda_fused/cuda_fused.hpp"
 #include "backends/cuda_lanes/cuda_lanes.hpp"
 #include "backends/cuda_march/cuda_march.hpp"
-#include "backends/cuda_multi/cuda_multi.hpp"
 #include "backends/cuda_naive/cuda_naive.hpp"
 #include "backends/cuda_smem/cuda_smem.hpp"
+#endif
+#if SPRINGBENCH_HAVE_NCCL
+#include "backends/cuda_multi/cuda_multi.hpp"
 #endif
 
 namespace sb {
@@ -33,6 +38,7 @@ namespace {
 
 constexpr const char* kNoGl = "not built: CMake found no EGL + GLEW + OpenGL (or -DSPRINGBENCH_GL=OFF)";
 constexpr const char* kNoCuda = "not built: CMake found no CUDA toolkit (or -DSPRINGBENCH_CUDA=OFF)";
+constexpr const char* kNoNccl = "not built: CMake found no NCCL (or -DSPRINGBENCH_NCCL=OFF)";
 
 // A backend as `list` shows it: its name, its one-line description, whether a run without
 // --backend sweeps it, and what completes its entry: its folder's factory (given the entry with
@@ -54,6 +60,14 @@ struct Listing {
 #define CUDA_BACKEND(factory) factory, nullptr
 #else
 #define CUDA_BACKEND(factory) nullptr, kNoCuda
+#endif
+// cuda_multi needs NCCL as well as CUDA.
+#if SPRINGBENCH_HAVE_NCCL
+#define NCCL_BACKEND(factory) factory, nullptr
+#elif SPRINGBENCH_HAVE_CUDA
+#define NCCL_BACKEND(factory) nullptr, kNoNccl
+#else
+#define NCCL_BACKEND(factory) nullptr, kNoCuda
 #endif
 
 // Not in the default sweep: cpu_f64 (the reference, slow), gl_tf_passthrough (a measurement of
@@ -86,7 +100,7 @@ const Listing kBackends[] = {
     {"cuda_multi",
      "CUDA, one cloth in row slabs over the GPUs (--slabs, --slab-gpus), halo rows exchanged each pass through NCCL "
      "or copies",
-     false, CUDA_BACKEND(cuda_multi_entry)},
+     false, NCCL_BACKEND(cuda_multi_entry)},
 };
 
 BackendEntry entry_of(const Listing& listing) {

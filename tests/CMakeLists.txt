@@ -12,9 +12,10 @@ if(SPRINGBENCH_HAVE_GL)
   target_link_libraries(springbench_tests PRIVATE springbench_gl_common springbench_gl_compute)
 endif()
 if(SPRINGBENCH_HAVE_CUDA)
-  target_link_libraries(springbench_tests PRIVATE springbench_cuda springbench_cuda_common springbench_cuda_multi)
+  target_link_libraries(springbench_tests PRIVATE springbench_cuda springbench_cuda_common)
 endif()
-target_compile_definitions(springbench_tests PRIVATE SPRINGBENCH_BINARY="$<TARGET_FILE:springbench>"
+target_compile_definitions(springbench_tests PRIVATE SPRINGBENCH_HAVE_NCCL=${SPRINGBENCH_HAVE_NCCL}
+                                                   SPRINGBENCH_BINARY="$<TARGET_FILE:springbench>"
                                                    SPRINGBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(springbench_tests springbench)
 if(TARGET springbench_microbench)

@@ -70,8 +70,9 @@ TEST(CudaMulti, IsListedOutOfTheDefaultSweepWithItsOptionsAndLabels) {
   EXPECT_NE(e->description.find("slabs"), std::string::npos) << e->description;
   const sb::Availability a = e->probe(sbtest::render_off());
   EXPECT_FALSE(a.reason.empty());
-  if (!SPRINGBENCH_HAVE_CUDA) {
+  if (!SPRINGBENCH_HAVE_NCCL) {  // built only where CMake found CUDA and NCCL
     EXPECT_NE(a.reason.find("not built"), std::string::npos) << a.reason;
+    EXPECT_NE(a.reason.find(SPRINGBENCH_HAVE_CUDA ? "no NCCL" : "no CUDA"), std::string::npos) << a.reason;
     return;
   }
   for (const char* flag : {"--slabs", "--slab-gpus", "--halo-transport", "--nccl-id-file", "--block", "--cuda-math"})
@@ -87,7 +88,7 @@ TEST(CudaMulti, IsListedOutOfTheDefaultSweepWithItsOptionsAndLabels) {
 
 // What can be refused without a device is refused before one is looked for, with the reason.
 TEST(CudaMulti, RefusesSlabsAndTransportsItCannotRunWithTheReason) {
-  if (!SPRINGBENCH_HAVE_CUDA) GTEST_SKIP() << "cuda_multi is not built (no CUDA toolkit)";
+  if (!SPRINGBENCH_HAVE_NCCL) GTEST_SKIP() << "cuda_multi is not built (it needs CUDA and NCCL)";
   RunSetup setup(sbtest::everything_scenario(), 37, Integrator::SemiImplicitEuler);
   std::string m = init_error(setup, multi_options(19));
   EXPECT_NE(m.find("at most 18 slabs"), std::string::npos) << m;
@@ -100,7 +101,7 @@ TEST(CudaMulti, RefusesSlabsAndTransportsItCannotRunWithTheReason) {
   sb::BackendOptions ranks = sbtest::render_off();
   ranks.nccl_id_file = sbtest::temp_dir() + "/id";
   m = init_error(setup, ranks);
-  EXPECT_TRUE(m.find("SLURM_PROCID") != std::string::npos || m.find("no NCCL") != std::string::npos) << m;
+  EXPECT_NE(m.find("SLURM_PROCID"), std::string::npos) << m;
   EXPECT_EQ(m.find('\n'), std::string::npos) << m;
   // The id through the environment, with no NCCL_COMM_ID to make it from.
   setenv("SPRINGBENCH_NCCL_RANK", "0", 1);
@@ -108,9 +109,7 @@ TEST(CudaMulti, RefusesSlabsAndTransportsItCannotRunWithTheReason) {
   unsetenv("NCCL_COMM_ID");
   ranks.nccl_id_file = "env";
   m = init_error(setup, ranks);
-  EXPECT_TRUE(m.find("--nccl-id-file env: NCCL_COMM_ID is not set") != std::string::npos ||
-              m.find("no NCCL") != std::string::npos)
-      << m;
+  EXPECT_NE(m.find("--nccl-id-file env: NCCL_COMM_ID is not set"), std::string::npos) << m;
   EXPECT_EQ(m.find('\n'), std::string::npos) << m;
   unsetenv("SPRINGBENCH_NCCL_RANK");
   unsetenv("SPRINGBENCH_NCCL_RANKS");

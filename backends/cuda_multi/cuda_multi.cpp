@@ -7,8 +7,8 @@
 //   --slab-gpus G    the GPUs they spread over (default: every visible GPU, at most K); slab s runs on
 //                    GPU s G / K, so that each GPU holds consecutive slabs
 //   --halo-transport auto|copy|nccl
-//                    auto: NCCL where each slab has a GPU of its own (K == G > 1) and NCCL was built,
-//                    copies otherwise (K slabs on one GPU, or more slabs than GPUs)
+//                    auto: NCCL where each slab has a GPU of its own (K == G > 1), copies otherwise
+//                    (K slabs on one GPU, or more slabs than GPUs)
 //   --nccl-id-file F one process per GPU (srun): this process holds slab SLURM_PROCID of
 //                    SLURM_NTASKS, and rank 0 hands NCCL's unique id to the others through F, or,
 //                    with F = env, every rank's NCCL makes it from NCCL_COMM_ID (rank 0's address)
@@ -30,18 +30,11 @@
 #include "device_slabs.hpp"
 #include "nccl_id_file.hpp"
 
-#ifndef SB_HAVE_NCCL
-#define SB_HAVE_NCCL 0
-#endif
-#if SB_HAVE_NCCL
 #include "nccl_transport.hpp"
-#endif
 
 namespace sb {
 namespace gpu {
 namespace {
-
-constexpr const char* kNoNccl = "this build has no NCCL (CMake found none, or -DSPRINGBENCH_NCCL=OFF)";
 
 std::string fixed(double v, int digits) {
   char buf[64];
@@ -96,7 +89,6 @@ class MultiBackend final : public Backend {
     process_ = !options.nccl_id_file.empty();
     int slabs = options.slabs;
     if (process_) {
-      if (!SB_HAVE_NCCL) throw BackendError(std::string("--nccl-id-file: ") + kNoNccl);
       if (transport == "copy")
         throw BackendError("--nccl-id-file: one process per GPU exchanges its halo rows through NCCL, not copies");
       if (options.slab_gpus > 1) throw BackendError("--slab-gpus: with --nccl-id-file each process holds one GPU");
@@ -112,7 +104,6 @@ class MultiBackend final : public Backend {
                            std::to_string(who_.ranks) + " ranks)");
       slabs = who_.ranks;
     }
-    if (transport == "nccl" && !SB_HAVE_NCCL) throw BackendError(std::string("--halo-transport nccl: ") + kNoNccl);
     if (slabs > 0)
       if (std::string why = slab_layout_problem(n_, slabs); !why.empty()) throw BackendError(what + ": " + why);
     Availability a = probe_cuda(*kernels_);
@@ -141,7 +132,7 @@ class MultiBackend final : public Backend {
         device_of.push_back(s * g / slabs);
       }
       gpus_ = g;
-      transport_name_ = transport == "auto" ? (slabs == g && slabs > 1 && SB_HAVE_NCCL ? "nccl" : "copy") : transport;
+      transport_name_ = transport == "auto" ? (slabs == g && slabs > 1 ? "nccl" : "copy") : transport;
       if (transport_name_ == "nccl" && slabs != g)
         throw BackendError("--halo-transport nccl: NCCL runs one rank per GPU, so as many slabs as GPUs (" +
                            std::to_string(slabs) + " slabs on " + std::to_string(g) +
@@ -223,7 +214,6 @@ class MultiBackend final : public Backend {
 
     std::vector<DeviceSlab*> raw;
     for (auto& s : slabs_) raw.push_back(s.get());
-#if SB_HAVE_NCCL
     if (transport_name_ == "nccl") {
       auto nccl = process_ ? std::make_unique<NcclHaloTransport>(layout_, raw[0], who_, options.nccl_id_file)
                            : std::make_unique<NcclHaloTransport>(layout_, raw);
@@ -231,7 +221,6 @@ class MultiBackend final : public Backend {
       allreduce_ = nccl->measure_allreduce();
       transport_ = std::move(nccl);
     }
-#endif
     if (!transport_) transport_ = std::make_unique<CopyHaloTransport>(layout_, raw);
     // One exchange before the first frame: the halo rows of the initial state, and the transport's
     // connections made (NCCL's between ranks) outside the timed frames.
@@ -397,7 +386,6 @@ class MultiBackend final : public Backend {
       a["halo_exchange_ms_per_pass_median"] = fixed(median(halo_ms_) / passes, 5);
       a["sim_ms_per_pass_median"] = fixed(median(sim_ms_) / passes, 5);
     }
-#if SB_HAVE_NCCL
     if (nccl_) {
       a["nccl_version"] = nccl_version_text();
       a["nccl_nvls_enable"] = nccl_nvls_setting();
@@ -411,7 +399,6 @@ class MultiBackend final : public Backend {
         a["nccl_allreduce_busbw_gbs"] = allreduce_.why_not;
       }
     }
-#endif
     return a;
   }
 
@@ -431,15 +418,7 @@ class MultiBackend final : public Backend {
   }
 
   // Every rank's `bytes` from `mine` (device) into `all` (device), on the held slab's stream.
-  void all_gather(const void* mine, void* all, size_t bytes) {
-#if SB_HAVE_NCCL
-    nccl_->all_gather(mine, all, bytes);
-#else
-    (void)mine;
-    (void)all;
-    (void)bytes;
-#endif
-  }
+  void all_gather(const void* mine, void* all, size_t bytes) { nccl_->all_gather(mine, all, bytes); }
 
   // The whole grid's positions (and velocities) on the host, in grid order.
   void gather(std::vector<F4>& pos, std::vector<F4>* vel) {
@@ -525,10 +504,8 @@ class MultiBackend final : public Backend {
   std::vector<F4> readback_;
   std::vector<double> sim_ms_, halo_ms_;  // each frame's time, and its halo exchanges' time
   std::unique_ptr<DeviceHaloTransport> transport_;
-#if SB_HAVE_NCCL
   NcclHaloTransport* nccl_ = nullptr;  // transport_, where it is NCCL's
   AllReduceBandwidth allreduce_;
-#endif
 };
 
 }  // namespace
@@ -537,14 +514,7 @@ class MultiBackend final : public Backend {
 BackendEntry cuda_multi_entry(BackendEntry e) {
   const gpu::KernelSet* k = &gpu::multi_kernels<gpu::CudaMath::Exact>();
   const gpu::KernelSet* f = &gpu::multi_kernels<gpu::CudaMath::Fast>();
-  e.probe = [k](const BackendOptions& options) {
-    Availability a = gpu::probe_cuda(*k);
-    if (a.available && !SB_HAVE_NCCL && (options.halo_transport == "nccl" || !options.nccl_id_file.empty()))
-      return Availability{
-          false, std::string(options.halo_transport == "nccl" ? "--halo-transport nccl: " : "--nccl-id-file: ") +
-                     gpu::kNoNccl};
-    return a;
-  };
+  e.probe = [k](const BackendOptions&) { return gpu::probe_cuda(*k); };
   e.create = [k, f, name = e.name] { return std::unique_ptr<Backend>(new gpu::MultiBackend(*k, *f, name)); };
   e.reads_options = {"--block", "--cuda-math", "--slabs", "--slab-gpus", "--halo-transport", "--nccl-id-file"};
   e.variant_suffix = [](const BackendOptions& o) {
@@ -560,9 +530,7 @@ BackendEntry cuda_multi_entry(BackendEntry e) {
     if (!gpu::probe_cuda(*k).available) return std::map<std::string, std::string>{};
     std::map<std::string, std::string> env = gpu::cuda_environment(0);
     env["cuda_device_count"] = std::to_string(gpu::visible_devices());
-#if SB_HAVE_NCCL
     env["nccl_version"] = gpu::nccl_version_text();
-#endif
     return env;
   };
   return e;

@@ -1,7 +1,7 @@
 // cuda_multi's halo rows through NCCL: one rank per slab, each slab on a GPU of its own. Within one
 // process every rank is held here (ncclCommInitAll); with one process per GPU each process holds
-// its rank (ncclCommInitRank, the unique id handed over by a file: nccl_id_file.hpp). Built only
-// where CMake found NCCL.
+// its rank (ncclCommInitRank, the unique id handed over by a file or made from NCCL_COMM_ID:
+// nccl_id_file.hpp).
 //
 // NVLink multicast (NVLS) stays off: NCCL_NVLS_ENABLE=0 is set in the process's environment before
 // NCCL starts, unless the user has set it; nothing here asks for multicast memory.

@@ -102,7 +102,7 @@ run    A sweep: every selected backend x integrator x grid size, one run after a
   --halo-transport auto|copy|nccl
                          cuda_multi: how the halo rows move before every pass: NCCL (one rank per GPU,
                          so K == G), copies (cudaMemcpyAsync, any K and G), or auto: NCCL where each
-                         slab has a GPU of its own and this build has NCCL, else copies
+                         slab has a GPU of its own, else copies
   --nccl-id-file FILE    cuda_multi: one process per GPU (e.g. an srun task per GPU), each holding the
                          slab of its rank (SLURM_PROCID of SLURM_NTASKS, or SPRINGBENCH_NCCL_RANK of
                          SPRINGBENCH_NCCL_RANKS); rank 0 hands NCCL's unique id to the others through

@@ -59,6 +59,8 @@ if(SPRINGBENCH_HAVE_CUDA)
   sb_layer_test(cuda_naive springbench_cuda_naive
     FOUND backends/cuda_naive/cuda_naive.hpp backends/cuda_common/cuda_backend.hpp
     MISSING backends/cuda_smem/cuda_smem.hpp backends/registry.hpp)
+endif()
+if(SPRINGBENCH_HAVE_NCCL)
   sb_layer_test(cuda_multi springbench_cuda_multi
     FOUND backends/cuda_multi/cuda_multi.hpp backends/cuda_common/device_memory.hpp cuda/slabs.hpp
     MISSING backends/cuda_naive/cuda_naive.hpp backends/registry.hpp)
