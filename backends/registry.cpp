@@ -11,6 +11,9 @@
 #ifndef SPRINGBENCH_HAVE_CUDA
 #define SPRINGBENCH_HAVE_CUDA 0
 #endif
+#ifndef SPRINGBENCH_HAVE_NCCL
+#define SPRINGBENCH_HAVE_NCCL 0
+#endif
 
 #if SPRINGBENCH_HAVE_GL
 #include "backends/gl_common/gl_renderer.hpp"
@@ -26,6 +29,9 @@
 #include "backends/cuda_naive/cuda_naive.hpp"
 #include "backends/cuda_smem/cuda_smem.hpp"
 #endif
+#if SPRINGBENCH_HAVE_NCCL
+#include "backends/cuda_multi/cuda_multi.hpp"
+#endif
 
 namespace sb {
 
@@ -33,6 +39,7 @@ namespace {
 
 constexpr const char* kNoGl = "not built: CMake found no EGL + GLEW + OpenGL (or -DSPRINGBENCH_GL=OFF)";
 constexpr const char* kNoCuda = "not built: CMake found no CUDA toolkit (or -DSPRINGBENCH_CUDA=OFF)";
+constexpr const char* kNoNccl = "not built: CMake found no NCCL (or -DSPRINGBENCH_NCCL=OFF)";
 
 // A backend as `list` shows it: its name, its one-line description, whether a run without
 // --backend sweeps it, and what completes its entry: its folder's factory (given the entry with
@@ -55,9 +62,19 @@ struct Listing {
 #else
 #define CUDA_BACKEND(factory) nullptr, kNoCuda
 #endif
+// cuda_multi needs NCCL as well as CUDA.
+#if SPRINGBENCH_HAVE_NCCL
+#define NCCL_BACKEND(factory) factory, nullptr
+#elif SPRINGBENCH_HAVE_CUDA
+#define NCCL_BACKEND(factory) nullptr, kNoNccl
+#else
+#define NCCL_BACKEND(factory) nullptr, kNoCuda
+#endif
 
 // Not in the default sweep: cpu_f64 (the reference, slow), gl_tf_passthrough (a measurement of
-// gl_tf's cost, not a backend to compare), cuda_lanes and cuda_cluster (small grids only).
+// gl_tf's cost, not a backend to compare), cuda_lanes and cuda_cluster (small grids only), and
+// cuda_multi (its slabs follow the machine's GPU count, so a default sweep would not mean the same
+// run everywhere; on one GPU it is cuda_naive's work in more launches).
 const Listing kBackends[] = {
     {"cpu_naive", "single-thread CPU, float32 (the paper's unoptimised CPU code)", true, cpu_naive_entry, nullptr},
     {"cpu_omp",
@@ -81,6 +98,10 @@ const Listing kBackends[] = {
      CUDA_BACKEND(cuda_lanes_entry)},
     {"cuda_cluster", "CUDA, a small grid in one thread-block cluster's shared memory for a whole frame", false,
      CUDA_BACKEND(cuda_cluster_entry)},
+    {"cuda_multi",
+     "CUDA, one cloth in row slabs over the GPUs (--slabs, --slab-gpus), halo rows exchanged each pass through NCCL "
+     "or copies",
+     false, NCCL_BACKEND(cuda_multi_entry)},
 };
 
 BackendEntry entry_of(const Listing& listing) {

@@ -15,6 +15,7 @@
 #include "core/diagnostics.hpp"
 #include "core/model.hpp"
 #include "cuda/diagnostics.hpp"
+#include "cuda/slab_emulation.hpp"
 #include "cuda/state_layout.hpp"
 #include "test_cuda_util.hpp"
 #include "test_util.hpp"
@@ -131,6 +132,38 @@ TEST(DeviceDiagnostics, PaperScenarioAgreesWithTheHost) {
   expect_agreement(check_state(setup, now, setup.initial_state()), "paper 128");
 }
 
+// cuda_multi's diagnostics in the emulation: each slab's reduction over its own nodes (the forward
+// springs of its last rows reaching the next slab's through the exchanged halo), the partials
+// combined in slab order, against the host's on the state downloaded, check after check.
+TEST(DeviceDiagnostics, SlabEmulationAgreesWithTheHostWithinTheBound) {
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (Integrator in : {Integrator::SemiImplicitEuler, Integrator::Verlet, Integrator::Rk4})
+    for (int n : {37, 93})
+      for (int slabs : {2, 3, 4}) {
+        const std::string what = std::string(sb::integrator_info(in).name) + " n " + std::to_string(n) + ", " +
+                                 std::to_string(slabs) + " slabs";
+        SCOPED_TRACE(what);
+        RunSetup setup(sc, n, in);
+        sb::gpu::HostSlabEmulator em(slabs);
+        em.init(setup);
+        HostState before = setup.initial_state(), now;
+        em.download(before);
+        for (int f = 0; f < 4; ++f) {
+          em.step_frame(f);
+          const StateDiagnostics d = em.diagnostics();
+          em.download(now);
+          const StateDiagnostics h = sb::host_diagnostics(setup, now, before);
+          const Magnitudes m = magnitudes(setup.base_params(), now);
+          ASSERT_EQ(d.unbounded_node, -1);
+          EXPECT_GT(h.max_displacement, 0.0);
+          EXPECT_EQ(d.max_displacement, h.max_displacement) << "frame " << f;
+          EXPECT_LE(std::fabs(d.kinetic - h.kinetic), sb::kDiagnosticsRelativeBound * m.kinetic) << "frame " << f;
+          EXPECT_LE(std::fabs(d.potential - h.potential), sb::kDiagnosticsRelativeBound * m.potential) << "frame " << f;
+          before = now;
+        }
+      }
+}
+
 // The divergence check names the lowest unbounded node, whichever thread and block found it, and
 // the host names the same one.
 TEST(DeviceDiagnostics, NamesTheLowestUnboundedNodeAsTheHostDoes) {
@@ -158,15 +191,22 @@ namespace {
 // The backends themselves: every GPU backend that can run here (the GL ones on llvmpipe in CI,
 // the CUDA ones on a GPU) computes its diagnostics on the device, and they agree with the host's
 // on the same state downloaded, check after check (each measuring the displacement from the last).
+// cuda_multi runs three slabs (on one GPU, the copy transport, where there is one).
 const char* const kDeviceBackends[] = {"gl_compute", "gl_tf",      "cuda_naive", "cuda_smem",
-                                       "cuda_fused", "cuda_march", "cuda_lanes"};
+                                       "cuda_fused", "cuda_march", "cuda_lanes", "cuda_multi"};
+
+sb::BackendOptions options_for(const std::string& name) {
+  sb::BackendOptions o = sbtest::render_off();
+  if (name == "cuda_multi") o.slabs = 3;
+  return o;
+}
 
 void check_backend(const std::string& name, const sb::Scenario& sc, int n, Integrator in, int frames) {
   const std::string what = name + " " + sb::integrator_info(in).name + " n " + std::to_string(n);
   SCOPED_TRACE(what);
   RunSetup setup(sc, n, in);
   std::unique_ptr<sb::Backend> b = sb::find_backend(name)->create();
-  b->init(setup, sbtest::render_off(), nullptr);
+  b->init(setup, options_for(name), nullptr);
   HostState before, now;
   b->download(before);  // the initial state as the backend holds it, as the driver's host path starts
   for (int f = 0; f < frames; ++f) {
@@ -224,7 +264,7 @@ TEST(DeviceDiagnostics, GpuBackendsNameTheFirstUnboundedNodeAsTheHostDoes) {
     s.x[1500].x = 1e30f;
     setup.set_initial_state(s);
     std::unique_ptr<sb::Backend> b = sb::find_backend(name)->create();
-    b->init(setup, sbtest::render_off(), nullptr);
+    b->init(setup, options_for(name), nullptr);
     b->step(0);
     StateDiagnostics d;
     ASSERT_TRUE(b->device_diagnostics(d));
