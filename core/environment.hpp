@@ -41,6 +41,8 @@ std::string nvidia_smi_query(const std::string& fields);
 size_t host_memory_available();
 // A byte count for a message: "1.50 GiB", "512 B".
 std::string format_bytes(double bytes);
+// A number with `digits` decimals, as a run attribute stores a measurement: "2927.4".
+std::string format_fixed(double v, int digits);
 
 // Every provenance attribute of a sweep; `command_line` as the user typed it.
 Attributes provenance_attributes(const std::string& command_line);

@@ -23,12 +23,6 @@ namespace sb {
 
 namespace {
 
-std::string fixed(double v, int digits) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
-  return buf;
-}
-
 struct FreeDeleter {
   void operator()(double* p) const { std::free(p); }
 };
@@ -145,14 +139,14 @@ std::map<std::string, std::string> cpu_environment() {
   const HostTriad& all = host_triads().every_cpu;
   const HostTriad& one = host_triads().one_thread;
   if (all.measured) {
-    env["host_triad_gbs"] = fixed(all.best_gbs, 2);
-    env["host_triad_median_gbs"] = fixed(all.median_gbs, 2);
+    env["host_triad_gbs"] = format_fixed(all.best_gbs, 2);
+    env["host_triad_median_gbs"] = format_fixed(all.median_gbs, 2);
     env["host_triad_threads"] = std::to_string(all.threads);
     env["host_triad_method"] = all.method();
   } else {
     env["host_triad_gbs"] = all.why_not;
   }
-  env["host_triad_one_thread_gbs"] = one.measured ? fixed(one.best_gbs, 2) : one.why_not;
+  env["host_triad_one_thread_gbs"] = one.measured ? format_fixed(one.best_gbs, 2) : one.why_not;
   env["cpu_simd_supported"] = cpu_simd::supported_paths_text();
   return env;
 }

@@ -24,12 +24,6 @@ std::string version_text(int v) {  // 13000 -> "13.0"
   return std::to_string(v / 1000) + "." + std::to_string((v % 1000) / 10);
 }
 
-std::string fixed(double v, int digits) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
-  return buf;
-}
-
 Availability probe_uncached(const KernelSet& kernels) {
   std::string why;
   const int count = device_count(why);
@@ -201,7 +195,7 @@ std::map<std::string, std::string> cuda_environment(int device) {
       env["cuda_memory_clock_khz"] = std::to_string(clock_khz);
       env["cuda_memory_bus_width_bits"] = std::to_string(bus_bits);
       // Double data rate: two transfers per clock.
-      env["cuda_theoretical_bandwidth_gbs"] = fixed(2.0 * clock_khz * 1e3 * (bus_bits / 8.0) / 1e9, 1);
+      env["cuda_theoretical_bandwidth_gbs"] = format_fixed(2.0 * clock_khz * 1e3 * (bus_bits / 8.0) / 1e9, 1);
     } else {
       (void)cudaGetLastError();
     }
@@ -215,8 +209,8 @@ std::map<std::string, std::string> cuda_environment(int device) {
     env["cuda_architectures_built"] = SB_CUDA_ARCHITECTURES;
     const CopyBandwidth& bw = copy_bandwidth(device);
     if (bw.measured) {
-      env["cuda_copy_bandwidth_gbs"] = fixed(bw.best_gbs, 1);
-      env["cuda_copy_bandwidth_median_gbs"] = fixed(bw.median_gbs, 1);
+      env["cuda_copy_bandwidth_gbs"] = format_fixed(bw.best_gbs, 1);
+      env["cuda_copy_bandwidth_median_gbs"] = format_fixed(bw.median_gbs, 1);
       env["cuda_copy_bandwidth_method"] = bw.method();
     } else {
       env["cuda_copy_bandwidth_gbs"] = bw.why_not;

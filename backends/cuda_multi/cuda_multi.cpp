@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "backends/cuda_common/cuda_device.hpp"
+#include "core/environment.hpp"
 #include "backends/cuda_common/device_memory.hpp"
 #include "cuda/diagnostics_kernels.hpp"
 #include "cuda/kernels.hpp"
@@ -35,12 +36,6 @@
 namespace sb {
 namespace gpu {
 namespace {
-
-std::string fixed(double v, int digits) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
-  return buf;
-}
 
 int visible_devices() {
   int count = 0;
@@ -380,17 +375,17 @@ class MultiBackend final : public Backend {
         std::sort(v.begin(), v.end());
         return v[v.size() / 2];
       };
-      a["halo_exchange_ms_median"] = fixed(median(halo_ms_), 4);
-      a["halo_exchange_ms_max"] = fixed(*std::max_element(halo_ms_.begin(), halo_ms_.end()), 4);
+      a["halo_exchange_ms_median"] = format_fixed(median(halo_ms_), 4);
+      a["halo_exchange_ms_max"] = format_fixed(*std::max_element(halo_ms_.begin(), halo_ms_.end()), 4);
       a["halo_exchange_frames"] = std::to_string(halo_ms_.size());
-      a["halo_exchange_ms_per_pass_median"] = fixed(median(halo_ms_) / passes, 5);
-      a["sim_ms_per_pass_median"] = fixed(median(sim_ms_) / passes, 5);
+      a["halo_exchange_ms_per_pass_median"] = format_fixed(median(halo_ms_) / passes, 5);
+      a["sim_ms_per_pass_median"] = format_fixed(median(sim_ms_) / passes, 5);
     }
     if (nccl_) {
       a["nccl_version"] = nccl_version_text();
       a["nccl_nvls_enable"] = nccl_nvls_setting();
       if (allreduce_.measured) {
-        a["nccl_allreduce_busbw_gbs"] = fixed(allreduce_.busbw_gbs, 1);
+        a["nccl_allreduce_busbw_gbs"] = format_fixed(allreduce_.busbw_gbs, 1);
         a["nccl_allreduce_method"] = "ncclAllReduce in place, float sum of " + std::to_string(allreduce_.bytes >> 20) +
                                      " MiB per rank, median of " + std::to_string(allreduce_.repetitions) +
                                      " repetitions (each the longest rank's, CUDA events), bus bandwidth = bytes / "
