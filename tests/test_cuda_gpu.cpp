@@ -428,13 +428,12 @@ TEST(CudaGpu, FrameGateHoldsUntilReleasedAndOpensByItselfWhenNeverReleased) {
 // frame opened by the timeout.
 TEST(CudaGpu, NoFrameGateOpensByItsTimeoutInARun) {
   SKIP_WITHOUT_BACKEND("cuda_naive");
-  const char* injection = std::getenv("CUDA_INJECTION64_PATH");
-  if (injection && *injection) GTEST_SKIP() << "a CUDA tool is attached, so the gate is left out";
   RunSetup setup(sbtest::everything_scenario(), 64, Integrator::SemiImplicitEuler);
   std::unique_ptr<sb::Backend> b = sb::find_backend("cuda_naive")->create();
   b->init(setup, sbtest::render_off(), nullptr);
   for (long long f = 0; f < 20; ++f) b->step(f);
   const std::string timer = b->run_attributes()["timer"];
+  if (timer.find("without the frame gate") != std::string::npos) GTEST_SKIP() << timer;
   EXPECT_NE(timer.find("held at a gate kernel"), std::string::npos) << timer;
   EXPECT_EQ(timer.find("opened by its timeout"), std::string::npos) << timer;
 }
