@@ -42,7 +42,7 @@
 #   --min-time S         --benchmark_min_time per repetition, seconds (default 0.05)
 #   --threads T          cpu_omp's threads (default 1: on a shared 2-core runner a second thread
 #                        waits on whatever else runs there; one thread times the kernel itself)
-#   --confirm C          confirmation phases for flagged benchmarks (default 1; 0: the first gate decides)
+#   --confirm C          confirmation phases for flagged benchmarks (default 2; 0: the first gate decides)
 #   --cuda               build with CUDA (SPRINGBENCH_CUDA=ON; also PERF_AB_CUDA=1)
 #   --binaries A B       skip the builds: time these two springbench_microbench programs
 #   --build-only DIR     build both sides, copy them to DIR/springbench_microbench_base and
@@ -95,7 +95,7 @@ rounds=6
 reps=2
 min_time=0.05
 threads=1
-confirm=1
+confirm=2
 cuda=${PERF_AB_CUDA:-0}
 bin_a=""
 bin_b=""

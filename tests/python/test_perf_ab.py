@@ -155,16 +155,28 @@ class PerfAbOrchestration(unittest.TestCase):
         p, _ = self.run_ab(self.fake("a"), b, "--confirm", "0")
         self.assertEqual(p.returncode, 1, p.stdout)
 
+    def test_a_flag_that_reproduces_once_passes(self):
+        # B is 40% slower in its first phase and the first confirmation (its calls 1-12): a slow
+        # stretch of the machine can span two phases; the second confirmation clears it.
+        b = self.fake("b", slow={"frame/cpu_omp/rk4/64": 1.4}, slow_calls=list(range(1, 13)))
+        p, calls = self.run_ab(self.fake("a"), b)
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        self.assertEqual(p.stdout.count("REGRESSION: frame/cpu_omp/rk4/64/manual_time"), 2, p.stdout)
+        self.assertIn("perf_ab: confirmation 2 of 2: measuring the 1 flagged benchmark(s) again", p.stdout)
+        self.assertRegex(p.stdout, r"(?m)^perf_ab: pass: what the first gate flagged did not reproduce")
+        self.assertEqual(len(calls), 36)
+
     def test_a_regression_that_reproduces_fails(self):
         b = self.fake("b", slow={"frame/gl_tf/rk4/64": 1.3}, always_slow=True)
         out = os.path.join(self.dir, "out")
         p, calls = self.run_ab(self.fake("a"), b, "--out", out)
         self.assertEqual(p.returncode, 1, p.stdout + p.stderr)
         self.assertRegex(p.stdout, r"(?m)^REGRESSION: frame/gl_tf/rk4/64/manual_time: old 5\d\d\.\d us, new 6\d\d\.\d us, \+")
-        self.assertRegex(p.stdout, r"(?m)^perf_ab: FAIL: 1 regression\(s\) .*reproduced in 1 confirmation\(s\): frame/gl_tf/rk4/64$")
-        self.assertEqual(len(calls), 24)
+        self.assertRegex(p.stdout, r"(?m)^perf_ab: FAIL: 1 regression\(s\) .*reproduced in 2 confirmation\(s\): frame/gl_tf/rk4/64$")
+        self.assertEqual(len(calls), 36)
         self.assertEqual(sorted(os.listdir(out)), ["base.json", "confirm1-base.json", "confirm1-gate.txt",
-                                                   "confirm1-head.json", "gate.txt", "head.json"])
+                                                   "confirm1-head.json", "confirm2-base.json", "confirm2-gate.txt",
+                                                   "confirm2-head.json", "gate.txt", "head.json"])
 
 
 @unittest.skipUnless(is_git_checkout(), "the source folder is not a git checkout (perf_ab.sh builds commits)")
