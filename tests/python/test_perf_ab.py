@@ -234,11 +234,12 @@ class PerfAbPlanted(unittest.TestCase):
         self.assertIn("exists already", p.stderr)
 
     # The gate is a statistical test, so it catches the planted slow-down in most runs, not in all:
-    # at the defaults, 8 of 10 single runs on the CI VM (results/perf-ab-power-20261221; one CI run
-    # failed on such a miss). The test asks for a failure in one of up to PLANTED_ATTEMPTS
-    # independent runs, so that CI checks the gate can see it without failing on the odd run a
-    # load pattern hides it in (0.2^3 ~ 1% at that rate); a gate that cannot see it fails all three.
-    PLANTED_ATTEMPTS = 3
+    # 8 of 10 single runs on the CI VM with one confirmation phase (results/perf-ab-power-20261221;
+    # one CI run failed on such a miss), and the second confirmation phase can only lower that. The
+    # test asks for a failure in one of up to PLANTED_ATTEMPTS independent runs, so that CI checks
+    # the gate can see it without failing on the odd run a load pattern hides it in (0.3^4 ~ 1% at
+    # 7 in 10); a gate that cannot see it fails all four.
+    PLANTED_ATTEMPTS = 4
 
     def test_planted_regression_fails(self):
         verdicts = []
