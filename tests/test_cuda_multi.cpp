@@ -399,6 +399,22 @@ int free_port() {
 // One process per GPU on this host, as srun would start them: each rank's run through the driver,
 // the unique id handed over by the file, then made from NCCL_COMM_ID (--nccl-id-file env), every
 // rank's final state cpu_naive's bit for bit.
+// As the one-GPU backends' frames (CudaGpu.NoFrameGateOpensByItsTimeoutInARun): the first slab's
+// stream waits at the gate while the host enqueues every slab's passes and exchanges, and never
+// long enough for the gate to open by itself.
+TEST(CudaMulti, TheFrameGateHoldsEverySlabUntilTheFrameIsEnqueued) {
+  SKIP_WITHOUT_BACKEND("cuda_multi");
+  RunSetup setup(sbtest::everything_scenario(), 64, Integrator::SemiImplicitEuler);
+  std::unique_ptr<sb::Backend> b = sb::find_backend("cuda_multi")->create();
+  b->init(setup, multi_options(3, 1), nullptr);
+  for (long long f = 0; f < 20; ++f) b->step(f);
+  const std::string timer = b->run_attributes()["timer"];
+  if (timer.find("without the frame gate") != std::string::npos) GTEST_SKIP() << timer;
+  EXPECT_NE(timer.find("first slab's compute stream"), std::string::npos) << timer;
+  EXPECT_NE(timer.find("held at a gate kernel"), std::string::npos) << timer;
+  EXPECT_EQ(timer.find("opened by its timeout"), std::string::npos) << timer;
+}
+
 TEST(CudaMulti, OneProcessPerGpuOnThisHostMatchesCpuNaive) {
   SKIP_WITHOUT_BACKEND("cuda_multi");
   const int gpus = std::min(cuda_devices(), 4);

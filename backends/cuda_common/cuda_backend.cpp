@@ -11,13 +11,13 @@
 #include "cuda/cluster.hpp"
 #include "cuda/cuda_check.hpp"
 #include "cuda/diagnostics_kernels.hpp"
-#include "cuda/frame_gate.hpp"
 #include "cuda/pass_schedule.hpp"
 #include "cuda/raster.hpp"
 #include "cuda/state_layout.hpp"
 #include "cuda_device.hpp"
 #include "device_memory.hpp"
 #include "external_interop.hpp"
+#include "frame_gate.hpp"
 #include "gl_interop.hpp"
 
 namespace sb {
@@ -57,62 +57,6 @@ class FrameGraph {
 
  private:
   cudaGraphExec_t exec_ = nullptr;
-};
-
-// The counter that frame_gate_kernel waits on and the frame it last opened by its timeout
-// (cuda/frame_gate.hpp): pinned host memory mapped into the device's address space. A CUDA tool
-// that injects itself into the process (Nsight Compute, Nsight Systems, compute-sanitizer: they set
-// CUDA_INJECTION64_PATH) runs kernels one at a time, so the gate is left out under one.
-class FrameGate {
- public:
-  FrameGate() : enabled_(!tool_attached()) {
-    SB_CUDA_CHECK(cudaHostAlloc(reinterpret_cast<void**>(&host_), 2 * sizeof(unsigned), cudaHostAllocMapped));
-    host_[0] = 0;
-    host_[1] = ~0u;
-    SB_CUDA_CHECK(cudaHostGetDevicePointer(reinterpret_cast<void**>(&device_), host_, 0));
-    if (enabled_) load_frame_gate();
-  }
-  ~FrameGate() { SB_CUDA_WARN(cudaFreeHost(host_)); }
-  FrameGate(const FrameGate&) = delete;
-  FrameGate& operator=(const FrameGate&) = delete;
-
-  static bool tool_attached() {
-    const char* injection = std::getenv("CUDA_INJECTION64_PATH");
-    return injection && *injection;
-  }
-  bool enabled() const { return enabled_; }
-  // Frames whose gate opened by its timeout, so that their interval includes the host's time.
-  long long opened_by_timeout() const { return late_; }
-
-  // Closed from construction to destruction: `stream` waits at the gate for the work enqueued
-  // meanwhile, and goes on when the hold ends, also when it ends by an exception.
-  class Hold {
-   public:
-    Hold(FrameGate& g, cudaStream_t stream) : g_(g), value_(g.host_[0] + 1) {
-      if (g_.enabled_) launch_frame_gate(g_.device_, value_, g_.device_ + 1, stream);
-    }
-    ~Hold() {
-      if (g_.enabled_) __atomic_store_n(&g_.host_[0], value_, __ATOMIC_SEQ_CST);
-    }
-    Hold(const Hold&) = delete;
-    Hold& operator=(const Hold&) = delete;
-
-   private:
-    FrameGate& g_;
-    unsigned value_;
-  };
-
-  // After the held work has finished (its stop event waited on): counts the hold if its gate opened
-  // by the timeout.
-  void account() {
-    if (enabled_ && __atomic_load_n(&host_[1], __ATOMIC_SEQ_CST) == host_[0]) ++late_;
-  }
-
- private:
-  bool enabled_;
-  long long late_ = 0;
-  unsigned* host_ = nullptr;  // [0] the counter, [1] the last value opened by the timeout
-  unsigned* device_ = nullptr;
 };
 
 class CudaBackend final : public Backend {
@@ -473,20 +417,9 @@ class CudaBackend final : public Backend {
   double bytes_per_substep() const override { return bytes_per_substep_; }
 
   std::string timer_description() const {
-    const std::string events =
+    return gate_->timer_description(
         "CUDA events recorded on the backend's stream around the frame's work (the drag's upload "
-        "and the kernels), ";
-    if (!gate_->enabled())
-      return events +
-             "without the frame gate, since a CUDA tool is attached (CUDA_INJECTION64_PATH): the interval also "
-             "holds the host's time to launch the frame";
-    std::string d = events +
-                    "the stream held at a gate kernel until the host has enqueued the whole frame, so that the "
-                    "host's time to launch it falls outside the interval";
-    if (gate_->opened_by_timeout() > 0)
-      d += "; the gate opened by its timeout (the host blocked while it was closed) in " +
-           std::to_string(gate_->opened_by_timeout()) + " frames, whose intervals include the host's time";
-    return d;
+        "and the kernels), ");
   }
 
   std::map<std::string, std::string> run_attributes() const override {

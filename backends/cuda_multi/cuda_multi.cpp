@@ -24,6 +24,7 @@
 #include "backends/cuda_common/cuda_device.hpp"
 #include "core/environment.hpp"
 #include "backends/cuda_common/device_memory.hpp"
+#include "backends/cuda_common/frame_gate.hpp"
 #include "cuda/diagnostics_kernels.hpp"
 #include "cuda/kernels.hpp"
 #include "cuda/slabs.hpp"
@@ -200,6 +201,7 @@ class MultiBackend final : public Backend {
       held_.push_back(h);
     }
     use_device(slabs_[0]->device);
+    gate_ = std::make_unique<FrameGate>();
     start_ = std::make_unique<Event>();
     stop_ = std::make_unique<Event>();
     if (process_) {
@@ -233,33 +235,40 @@ class MultiBackend final : public Backend {
     for (int sub = 0; sub < setup_->substeps(); ++sub) drags[sub] = drag_of(setup_->params<float>(frame, sub));
     DeviceSlab& first = *slabs_[0];
     use_device(first.device);
-    SB_CUDA_CHECK(cudaEventRecord(start_->get(), first.compute->get()));
-    for (size_t k = 0; k < slabs_.size(); ++k) {
-      DeviceSlab& s = *slabs_[k];
-      use_device(s.device);
-      SB_CUDA_CHECK(cudaStreamWaitEvent(s.compute->get(), start_->get(), 0));
-      SB_CUDA_CHECK(
-          cudaMemcpyAsync(s.drags.get(), drags, drag_host_.bytes(), cudaMemcpyHostToDevice, s.compute->get()));
-      held_[k].drags = s.drags.get<SubstepDrag>();
-    }
-    transport_->start_frame();
-    for_each_frame_slab_pass(layout_, integrator_, held_, setup_->substeps(), *transport_,
-                             [&](size_t k, const Pass& pass, RowRange rows) {
-                               DeviceSlab& s = *slabs_[k];
-                               use_device(s.device);
-                               kernels_->launch_rows(pass, fixed_params_, layout_.origin_row(s.slab), rows.begin,
-                                                     rows.end, bw_, bh_, s.compute->get());
-                             });
-    // The first slab's stream waits for the others' ends: its stop event ends the frame.
-    for (size_t k = 1; k < slabs_.size(); ++k) {
-      use_device(slabs_[k]->device);
-      SB_CUDA_CHECK(cudaEventRecord(slabs_[k]->done->get(), slabs_[k]->compute->get()));
+    {
+      // The first slab's stream waits at the gate until the whole frame is enqueued on every slab:
+      // the other slabs' streams wait for its start event, so the interval holds the GPUs' work
+      // alone, whatever the host did before.
+      FrameGate::Hold hold(*gate_, first.compute->get());
+      SB_CUDA_CHECK(cudaEventRecord(start_->get(), first.compute->get()));
+      for (size_t k = 0; k < slabs_.size(); ++k) {
+        DeviceSlab& s = *slabs_[k];
+        use_device(s.device);
+        SB_CUDA_CHECK(cudaStreamWaitEvent(s.compute->get(), start_->get(), 0));
+        SB_CUDA_CHECK(
+            cudaMemcpyAsync(s.drags.get(), drags, drag_host_.bytes(), cudaMemcpyHostToDevice, s.compute->get()));
+        held_[k].drags = s.drags.get<SubstepDrag>();
+      }
+      transport_->start_frame();
+      for_each_frame_slab_pass(layout_, integrator_, held_, setup_->substeps(), *transport_,
+                               [&](size_t k, const Pass& pass, RowRange rows) {
+                                 DeviceSlab& s = *slabs_[k];
+                                 use_device(s.device);
+                                 kernels_->launch_rows(pass, fixed_params_, layout_.origin_row(s.slab), rows.begin,
+                                                       rows.end, bw_, bh_, s.compute->get());
+                               });
+      // The first slab's stream waits for the others' ends: its stop event ends the frame.
+      for (size_t k = 1; k < slabs_.size(); ++k) {
+        use_device(slabs_[k]->device);
+        SB_CUDA_CHECK(cudaEventRecord(slabs_[k]->done->get(), slabs_[k]->compute->get()));
+        use_device(first.device);
+        SB_CUDA_CHECK(cudaStreamWaitEvent(first.compute->get(), slabs_[k]->done->get(), 0));
+      }
       use_device(first.device);
-      SB_CUDA_CHECK(cudaStreamWaitEvent(first.compute->get(), slabs_[k]->done->get(), 0));
+      SB_CUDA_CHECK(cudaEventRecord(stop_->get(), first.compute->get()));
     }
-    use_device(first.device);
-    SB_CUDA_CHECK(cudaEventRecord(stop_->get(), first.compute->get()));
     times_.sim_ms = elapsed_ms(*start_, *stop_);  // waits: step() is blocking
+    gate_->account();
     times_.render_ms = 0;
     sim_ms_.push_back(times_.sim_ms);
     halo_ms_.push_back(transport_->frame_ms());
@@ -353,11 +362,11 @@ class MultiBackend final : public Backend {
         {"launches_per_pass",
          "per slab up to 3: its interior and its two edges (a slab between two others with fewer than 5 rows has "
          "no interior)"},
-        {"timer",
-         "CUDA events on the first slab's compute stream around the frame's work: the drags' upload and every "
-         "slab's passes and exchanges (every slab's streams wait for its start event, it waits for their ends); "
-         "no gate holds the streams, so the interval also holds the host's time to enqueue the frame where the "
-         "host is the slower"},
+        {"timer", gate_ ? gate_->timer_description(
+                              "CUDA events on the first slab's compute stream around the frame's work: the drags' "
+                              "upload and every slab's passes and exchanges (every slab's streams wait for its "
+                              "start event, it waits for their ends), ")
+                        : ""},
         {"halo_exchange_timer",
          "per exchange, CUDA events on each slab's exchange stream from its waits being met to its rows having "
          "arrived, the longest over the slabs; summed over the frame's exchanges (one per pass), overlapping the "
@@ -494,6 +503,7 @@ class MultiBackend final : public Backend {
   PinnedBuffer drag_host_;
   std::vector<std::unique_ptr<DeviceSlab>> slabs_;
   std::vector<HeldSlab> held_;  // slabs_[k]'s state buffers, swapped as the frames go
+  std::unique_ptr<FrameGate> gate_;
   std::unique_ptr<Event> start_, stop_;
   DeviceBuffer gathered_, gathered_partials_;  // one process per GPU: the gathers of download and diagnostics
   std::vector<F4> readback_;
