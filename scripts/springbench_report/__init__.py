@@ -4,6 +4,7 @@
     files        reading the sweep files and the paper's CSV, the statistics checked
     tables       Tables 1-3, bandwidth, roofline, render paths, renderers, thread scaling, every run
     plots        the PNG plots
+    gpu_scaling  cuda_multi's strong and weak scaling over GPUs: its table, targets and plot
     snapshots    the runs' final frames beside the report
     reading      the reading: statements of measured facts
     environment  each sweep's host, GPU, GL, compiler, commit and timers

@@ -19,6 +19,7 @@ from .snapshots import snapshots
 from .reading import reading
 from .environment import environment
 from .cards import cross_card_report
+from .gpu_scaling import gpu_scaling_section
 
 
 # The files report.py wrote into its output folder, one a line: it replaces only those.
@@ -179,6 +180,10 @@ def write_files(args, argv, out, notes_text, paper, data, sections, scaling):
     else:
         md.append("_No thread-scaling files were given (`--scaling FILE.h5`, one `springbench run --threads T` sweep "
                   "per thread count; `scripts/gpu_session.sh cpu` makes them)._\n")
+
+    gpu_scaling = gpu_scaling_section(data, out, save)
+    if gpu_scaling:
+        md.append(gpu_scaling)
 
     md.append(roofline_section(data, save))
     diagnostics = diagnostics_section(data, save)
