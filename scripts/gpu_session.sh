@@ -43,7 +43,16 @@
 #             cuda_cluster and cuda_fused on stiff_cloth, and the CUDA rasteriser: per label
 #             profile/<label>/ the reports, their details, raw metrics and instruction mix as CSV,
 #             and the programs' SASS
-#   all       tests sweep roofline render cpu baseline profile, in that order
+#   scaling   cuda_multi over this host's GPUs (2 or more), rendering off, semi_implicit_euler:
+#             strong scaling at 2048, 8192 and 16384 on 1, 2, 4 and 8 GPUs, as many as the host has
+#             (strong.h5), weak scaling at 4096^2 nodes per GPU (N = 4096 sqrt(G) rounded: weak.h5,
+#             without the run strong.h5 already has, 8192^2 on 4 GPUs), report.py over both
+#             (report/: gpu_scaling.csv, gpu_scaling_targets.csv, gpu_scaling.png), and the
+#             default sweep's GPU backends with springbench run --gpus 1 and --gpus all
+#             (sweep_gpus1.h5, sweep_gpusall.h5), each one's wall time in sweep_times.csv. On a host
+#             with fewer than 2 GPUs it runs nothing and writes the one-line reason to
+#             scaling/SKIP: named alone that is a skipped step (exit 1); under all it is not
+#   all       tests sweep roofline render cpu baseline profile scaling, in that order
 #
 # Knobs (environment):
 #   OUT                 the output folder (required; made if missing)
@@ -60,6 +69,9 @@
 #   CPU_GRIDS           the cpu phase's grid sizes for the thread scaling (default: 1024,2048)
 #   TESTS_FILTER        the tests phase's --gtest_filter (default: Cuda*:Gl*:DeviceDiagnostics*)
 #   NCU                 the ncu program (default: ncu on PATH or beside nvcc)
+#   SCALING_GPUS        the scaling phase's GPU counts, those up to the host's (default: 1,2,4,8)
+#   SCALING_GRIDS       its strong-scaling grid sizes (default: 2048,8192,16384)
+#   SCALING_WEAK_GRID   its weak scaling's grid per GPU: N^2 nodes on each GPU (default: 4096)
 #
 # Each step's command and exit status go to OUT/<phase>/<log>.log ("==== NAME: ..." lines); at
 # the end, one line per step. scripts/ingest_gpu_session.sh OUT RESULT_DIR TITLE turns the folder
@@ -67,19 +79,21 @@
 # timed out, or was skipped (out of time, or a tool missing); 2 a usage error.
 set -u
 usage() {
-  echo "usage: OUT=DIR gpu_session.sh tests|sweep|roofline|render|cpu|baseline|profile|all ..." >&2
+  echo "usage: OUT=DIR gpu_session.sh tests|sweep|roofline|render|cpu|baseline|profile|scaling|all ..." >&2
   exit 2
 }
 die() { echo "gpu_session: error: $*" >&2; exit 2; }
 say() { echo "gpu_session: $*"; }
 [ $# -ge 1 ] || usage
 phases=()
+scaling_named=0  # scaling named on its own: on a host without 2 GPUs its skip is a skipped step
 for p in "$@"; do
   case $p in
-    all) phases+=(tests sweep roofline render cpu baseline profile) ;;
+    all) phases+=(tests sweep roofline render cpu baseline profile scaling) ;;
     tests | sweep | roofline | render | cpu | baseline | profile) phases+=("$p") ;;
+    scaling) phases+=(scaling); scaling_named=1 ;;
     -h | --help) sed -n '3,/^set -u/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
-    *) die "unknown phase '$p' (the phases: tests sweep roofline render cpu baseline profile all)" ;;
+    *) die "unknown phase '$p' (the phases: tests sweep roofline render cpu baseline profile scaling all)" ;;
   esac
 done
 [ -n "${OUT:-}" ] || die "set OUT to the folder to write into (OUT=DIR $0 PHASE ...)"
@@ -91,6 +105,15 @@ if [ -n "${BUDGET:-}" ]; then
   deadline=$((SECONDS + BUDGET))
 else
   deadline=$((SECONDS + 100000000))
+fi
+SCALING_GPUS=${SCALING_GPUS:-1,2,4,8}
+SCALING_GRIDS=${SCALING_GRIDS:-2048,8192,16384}
+SCALING_WEAK_GRID=${SCALING_WEAK_GRID:-4096}
+if [[ " ${phases[*]} " == *" scaling "* ]]; then
+  counts_re='^[1-9][0-9]*(,[1-9][0-9]*)*$'
+  [[ $SCALING_GPUS =~ $counts_re ]] || die "SCALING_GPUS: '$SCALING_GPUS' is not a list of GPU counts such as 1,2,4,8"
+  [[ $SCALING_GRIDS =~ $counts_re ]] || die "SCALING_GRIDS: '$SCALING_GRIDS' is not a list of grid sizes such as 2048,8192"
+  [[ $SCALING_WEAK_GRID =~ ^[1-9][0-9]*$ ]] || die "SCALING_WEAK_GRID: '$SCALING_WEAK_GRID' is not a grid size"
 fi
 gpu_needed=0
 for p in "${phases[@]}"; do [ "$p" != cpu ] && gpu_needed=1; done
@@ -436,6 +459,103 @@ phase_profile() {
   rm -f "$dir/raster/run.h5"
 }
 
+# The GPUs this host gives springbench: cuda_multi's cuda_device_count in springbench list (what
+# cuda_multi and run --gpus see, CUDA_VISIBLE_DEVICES applied); where cuda_multi is not built,
+# nvidia-smi's GPUs, no more than CUDA_VISIBLE_DEVICES names. Sets gpus_here and gpus_from.
+gpu_count() {
+  gpus_here=$("$SB" list 2>/dev/null | awk '$1 == "cuda_device_count" {print $2; exit}')
+  gpus_from="springbench list's cuda_device_count"
+  [[ $gpus_here =~ ^[0-9]+$ ]] && return
+  gpus_here=$(nvidia-smi -L 2>/dev/null | grep -c '^GPU ')
+  gpus_from="nvidia-smi -L"
+  if [ -n "${CUDA_VISIBLE_DEVICES+set}" ]; then
+    local named
+    named=$(echo "$CUDA_VISIBLE_DEVICES" | tr ',' '\n' | grep -c '[^ ]')
+    [ "$named" -lt "$gpus_here" ] && gpus_here=$named && gpus_from="nvidia-smi -L and CUDA_VISIBLE_DEVICES"
+  fi
+}
+now() {  # seconds since the epoch, to the microsecond where bash has EPOCHREALTIME
+  local t=${EPOCHREALTIME:-}
+  [ -n "$t" ] || t=$(date +%s.%N)
+  echo "${t/,/.}"
+}
+# timed_sweep GPUS FILE: the sweep of sweep_args with --gpus GPUS into FILE, and its wall time as a
+# line of sweep_times.csv (the GPUs it ran on, its exit status, or "skipped" out of time).
+timed_sweep() {
+  local status=0 t0 t1 used=$1
+  [ "$1" = all ] && used=$gpus_here
+  t0=$(now)
+  step "sweep --gpus $1" sweep.log 3600 "$SB" "${sweep_args[@]}" --gpus "$1" --out "$2" || status=$?
+  t1=$(now)
+  if [[ ${steps[${#steps[@]} - 1]} == *"skipped: out of time" ]]; then
+    echo "$1,$used,skipped,,${2##*/}" >>"$dir/sweep_times.csv"
+  else
+    echo "$1,$used,$status,$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.3f", b - a }'),${2##*/}" >>"$dir/sweep_times.csv"
+  fi
+}
+
+phase_scaling() {
+  gpu_count
+  if [ "$gpus_here" -lt 2 ]; then
+    local why="SKIP: $gpus_here GPU(s) visible here ($gpus_from); the scaling phase needs 2 or more"
+    echo "$why" >"$dir/SKIP"
+    say "scaling: $why"
+    steps+=("$(printf '%-9s %-34s %s' "$phase" scaling "$why")")
+    [ "$scaling_named" = 1 ] && skipped=$((skipped + 1))
+    return 0
+  fi
+  local counts=() g n
+  for g in ${SCALING_GPUS//,/ }; do [ "$g" -le "$gpus_here" ] && counts+=("$g"); done
+  echo "$gpus_here GPUs ($gpus_from); runs on ${counts[*]}" >"$dir/gpus.txt"
+  # Each GPU count its own sweep: --slabs G puts one slab on each of G GPUs (stored as
+  # cuda_multi+slabsG; NCCL between them, one slab on one GPU exchanges nothing).
+  local sc=(run --backend cuda_multi --integrator semi_implicit_euler --render off --frames 40 --warmup 5
+            --diagnostics-every 1000 "${quiet[@]}")
+  if [ -n "$(available cuda_multi)" ]; then
+    for g in "${counts[@]}"; do
+      step "strong $g GPU(s)" strong.log 1800 "$SB" "${sc[@]}" --grid "$SCALING_GRIDS" --slabs "$g" \
+        --out "$dir/strong.h5"
+    done
+    # The same nodes per GPU on each count. A grid strong.h5 has at that count is the same run
+    # (label, integrator, N): it is not run again, and the report takes it from strong.h5 (one run
+    # may come from one input file only).
+    for g in "${counts[@]}"; do
+      n=$(awk -v n="$SCALING_WEAK_GRID" -v g="$g" 'BEGIN { printf "%d", int(n * sqrt(g) + 0.5) }')
+      if [[ ,$SCALING_GRIDS, == *,$n,* ]]; then
+        echo "==== weak $g GPU(s) ${n}^2: strong.h5's run at $g GPU(s), not run twice" >>"$dir/weak.log"
+        continue
+      fi
+      step "weak $g GPU(s) ${n}^2" weak.log 1200 "$SB" "${sc[@]}" --grid "$n" --slabs "$g" --out "$dir/weak.h5"
+    done
+    local inputs=() f py=""
+    for f in "$dir/strong.h5" "$dir/weak.h5"; do [ -f "$f" ] && inputs+=("$f"); done
+    if [ -f "$scripts/find_python.sh" ]; then
+      # shellcheck source=/dev/null
+      source "$scripts/find_python.sh"
+      py=$(find_python numpy h5py matplotlib)
+    fi
+    if [ ${#inputs[@]} -eq 0 ]; then
+      not_run "scaling report" "no strong.h5 or weak.h5 was written"
+    elif [ -z "$py" ]; then
+      not_run "scaling report" "no Python with numpy, h5py and matplotlib (set PYTHON)"
+    else
+      step "scaling report" report.log 600 "$py" "$scripts/report.py" "${inputs[@]}" --out "$dir/report" \
+        --title "cuda_multi scaling on $gpus_here GPUs"
+    fi
+  else
+    not_run "strong and weak scaling" "cuda_multi not available here (springbench list says why)"
+  fi
+  # The default sweep's GPU backends on one GPU and on all of them, shard per GPU: the CPU
+  # backends would share the host's cores between the shards, so they are left out.
+  local gpu
+  gpu=$(default_sweep 'cuda_|gl_')
+  [ -n "$gpu" ] || { not_run "sweep --gpus 1 and all" "no GPU backend in the default sweep"; return 0; }
+  sweep_args=(run --backend "$gpu" --grid "$GRIDS" --frames 60 --warmup 10 --diagnostics-every 10 "${quiet[@]}")
+  echo "gpus_option,gpus,exit_status,wall_s,file" >"$dir/sweep_times.csv"
+  timed_sweep 1 "$dir/sweep_gpus1.h5"
+  timed_sweep all "$dir/sweep_gpusall.h5"
+}
+
 say "programs: $prefix/bin ($("$SB" --version 2>&1 | head -1)); output: $OUT"
 for phase in "${phases[@]}"; do
   dir=$OUT/$phase
@@ -455,6 +575,18 @@ for phase in "${phases[@]}"; do
       grep -hE 'ERROR SUMMARY|RACECHECK SUMMARY' "$OUT/tests/sanitizer.log" 2>/dev/null
       grep -hE '^agreement: ' "$OUT/tests/agree.log" 2>/dev/null ;;
     cpu) grep -h 'over cpu_scalar_reference' "$OUT/cpu/cpu.log" 2>/dev/null ;;
+    scaling)
+      [ -f "$OUT/scaling/report/REPORT.md" ] &&
+        echo "scaling: the report, with the targets met or missed: $OUT/scaling/report/REPORT.md"
+      # The sweep on every GPU against the one on one GPU, where both finished.
+      awk -F, 'NR > 1 && $3 == 0 { wall[$1] = $4; gpus[$1] = $2 }
+        END {
+          if (!("1" in wall) || !("all" in wall) || wall["1"] <= 0) exit
+          share = wall["all"] / wall["1"]
+          verdict = gpus["all"] == 8 ? (share <= 1 / 6 ? "met" : "missed") : "not measured: the target is for 8 GPUs"
+          printf "scaling: the sweep took %.1f s on 1 GPU and %.1f s on %d (--gpus all): %.3f of it; target at most 1/6 on 8 GPUs: %s\n",
+            wall["1"], wall["all"], gpus["all"], share, verdict
+        }' "$OUT/scaling/sweep_times.csv" 2>/dev/null ;;
   esac
 done
 if [ "$failed" -gt 0 ] || [ "$skipped" -gt 0 ]; then
