@@ -4,7 +4,7 @@
 #   scripts/ingest_gpu_session.sh SESSION_OUT RESULT_DIR TITLE
 #
 # SESSION_OUT is the session's OUT folder, brought back from the host: one folder per phase that
-# ran (tests, sweep, roofline, render, cpu, baseline, profile). RESULT_DIR (which must not exist:
+# ran (tests, sweep, roofline, render, cpu, baseline, profile, scaling). RESULT_DIR (which must not exist:
 # results are never overwritten) gets the same folders without what results/ does not keep (Nsight
 # Compute's .ncu-rep reports, whose CSV exports stay, and the snapshots of grids other than 128^2,
 # 512^2 and 2048^2), and the reports, where their inputs came back:
@@ -15,6 +15,10 @@
 #                           (scripts/timing_tables.py variants over the launch-shape files)
 #   render/REPORT.md        of render/render.h5
 #   cpu/REPORT.md           of the thread-scaling files alone
+#   scaling/report/REPORT.md
+#                           of scaling/strong.h5 and scaling/weak.h5 together (cuda_multi's
+#                           scaling over GPUs), made again here so that it names the files where
+#                           results/ keeps them; a host with one GPU's scaling/SKIP is printed
 #   tests/agreement.md      scripts/plot_agreement.py of tests/agree.h5, with its plots
 #   profile/ncu_summary.md  scripts/ncu_summary.py over every profile/<label>/
 # The A/B gate's verdict (baseline/ab/) is printed, and so is where a baseline for
@@ -33,7 +37,7 @@ py=$(find_python numpy h5py matplotlib)
 [ -d "$src" ] || { echo "ingest: $src is not a folder" >&2; exit 2; }
 [ -e "$dst" ] && { echo "ingest: $dst exists already (never overwritten): name a new folder" >&2; exit 2; }
 phases=()
-for p in tests sweep roofline render cpu baseline profile; do [ -d "$src/$p" ] && phases+=("$p"); done
+for p in tests sweep roofline render cpu baseline profile scaling; do [ -d "$src/$p" ] && phases+=("$p"); done
 [ ${#phases[@]} -gt 0 ] || { echo "ingest: $src holds no phase folder of gpu_session.sh" >&2; exit 2; }
 mkdir -p "$dst" || exit 2
 for p in "${phases[@]}"; do cp -R "$src/$p" "$dst/"; done
@@ -55,6 +59,18 @@ report "$dst/roofline/roofline.h5" "$dst/roofline" "$title: the roofline"
 report "$dst/render/render.h5" "$dst/render" "$title: the renderers and render paths"
 if [ ${#scaling[@]} -gt 0 ]; then
   report "${scaling[1]}" "$dst/cpu" "$title: cpu_omp's thread scaling" "${scaling[@]}"
+fi
+if [ -d "$dst/scaling" ]; then
+  # The strong and weak series in one report: the weak series takes a run from strong.h5.
+  multi=()
+  for f in "$dst/scaling/strong.h5" "$dst/scaling/weak.h5"; do [ -f "$f" ] && multi+=("$f"); done
+  if [ ${#multi[@]} -gt 0 ]; then
+    "$py" "$here/report.py" "${multi[@]}" --out "$dst/scaling/report" --title "$title: cuda_multi's scaling"
+  elif [ -f "$dst/scaling/SKIP" ]; then
+    echo "ingest: scaling: $(head -1 "$dst/scaling/SKIP")"
+  else
+    echo "ingest: no scaling/strong.h5 or scaling/weak.h5: no report in scaling/report"
+  fi
 fi
 variants() {  # variants ATTRIBUTE BACKEND PATTERN OUT: the launch shapes beside the roofline's default
   local files=()

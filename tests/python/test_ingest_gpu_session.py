@@ -5,11 +5,13 @@ sweep/sweep_stiff.h5, roofline/roofline.h5 with a work-group file, cpu/scaling_t
 tests/agree.h5, baseline/ with an A/B gate, profile/). The reports must be written where the
 script says, from those files (the thread-scaling table from the scaling files, the work-group
 table from the shapes), what results/ does not keep must be left out, a missing input must be said
-and not fail, and an existing result folder must be refused and left as it was."""
+and not fail, and an existing result folder must be refused and left as it was. The scaling
+phase's files (written with h5py, no binary needed) give one report of cuda_multi's scaling."""
 import os
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 import unittest
 
@@ -166,6 +168,47 @@ class Ingest(unittest.TestCase):
                 self.assertEqual(p.returncode, 2)
                 self.assertEqual(len(p.stderr.strip().splitlines()), 1, p.stderr)
                 self.assertFalse(os.path.exists(dst))
+
+
+class Scaling(unittest.TestCase):
+    """The scaling phase's strong.h5 and weak.h5 (written with h5py as springbench writes them, so
+    no binary is needed): one report of both, made again in the result folder over the session's
+    own, and a one-GPU host's SKIP line said."""
+
+    def test_one_report_of_strong_and_weak(self):
+        sys.path.insert(0, HERE)
+        sys.path.insert(0, SCRIPTS)
+        from test_report import read_csv, run_report
+        from test_report_gpu_scaling import multi, write_sweep
+        with tempfile.TemporaryDirectory() as tmp:
+            scaling = os.path.join(tmp, "session", "scaling")
+            os.makedirs(scaling)
+            write_sweep(os.path.join(scaling, "strong.h5"), [multi(8192, 1, 8.0), multi(8192, 2, 4.2, "41.5")])
+            write_sweep(os.path.join(scaling, "weak.h5"), [multi(4096, 1, 2.0), multi(5793, 2, 2.1, "40.0")])
+            # The session's own report, naming the host's paths.
+            status, err = run_report([os.path.join(scaling, "strong.h5"), os.path.join(scaling, "weak.h5"),
+                                      "--out", os.path.join(scaling, "report")])
+            self.assertEqual(status, 0, err)
+            result = os.path.join(tmp, "result")
+            p = subprocess.run(["bash", SCRIPT, os.path.join(tmp, "session"), result, "test card"],
+                               capture_output=True, text=True)
+            self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+            with open(os.path.join(result, "scaling", "report", "REPORT.md"), encoding="utf-8") as fh:
+                self.assertIn("# springbench report: test card: cuda_multi's scaling", fh.read())
+            rows = read_csv(os.path.join(result, "scaling", "report", "gpu_scaling.csv"))
+            self.assertEqual(sorted(os.path.relpath(r["input"], result) for r in rows),
+                             ["scaling/strong.h5", "scaling/strong.h5", "scaling/weak.h5", "scaling/weak.h5"])
+            self.assertEqual({r["grid"]: r["strong_speedup"] for r in rows if r["gpus"] == "2"}["8192"],
+                             repr(8.0 / 4.2))
+
+    def test_a_one_gpu_hosts_skip_is_said(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            write(os.path.join(tmp, "session", "scaling", "SKIP"), "SKIP: 1 GPU(s) visible here (nvidia-smi -L); "
+                  "the scaling phase needs 2 or more\n")
+            p = subprocess.run(["bash", SCRIPT, os.path.join(tmp, "session"), os.path.join(tmp, "result"), "t"],
+                               capture_output=True, text=True)
+            self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+            self.assertIn("ingest: scaling: SKIP: 1 GPU(s) visible here", p.stdout)
 
 
 if __name__ == "__main__":
