@@ -30,7 +30,8 @@ def parse_args(argv):
     p = safe_io.ArgumentParser(
         prog="report.py",
         description="Write REPORT.md (Tables 1-3 beside the paper's numbers, bandwidth, plots, snapshots, the "
-                    "environment, a reading of the measurements) and CSV copies of its tables from springbench "
+                    "environment, a reading of the measurements; cuda_multi's scaling over GPUs where the sweeps "
+                    "hold its runs) and CSV copies of its tables from springbench "
                     "sweep files. Run it with /usr/bin/python3, Debian's interpreter with numpy, h5py and "
                     "matplotlib (python3-numpy, python3-h5py, python3-matplotlib); another python3 on the PATH "
                     "may lack them.",

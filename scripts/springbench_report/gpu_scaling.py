@@ -198,7 +198,7 @@ class GpuScaling:
 
 
 def target_text(kind, least):
-    return (f"strong scaling >= {least:.0%}" if kind == "strong" else f"weak scaling >= {least:.0%}")
+    return f"{kind} scaling >= {least:.0%}"
 
 
 def gpu_scaling_table(sc):

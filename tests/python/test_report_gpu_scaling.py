@@ -44,7 +44,7 @@ def multi(n, gpus, per_pass, busbw=None, integrator="semi_implicit_euler", math=
     --slabs G` stores it: label cuda_multi+slabsG, the backend's attributes as text (format_fixed's
     digits), every frame `per_pass` x passes ms."""
     label = f"cuda_multi+slabs{gpus}" + ("+fast" if math == "fast" else "")
-    sim = [per_pass * passes] * 12
+    sim = [per_pass * passes] * 12 if status == "ok" else []  # a run that failed at its start stepped no frame
     attrs = {"render": "off", "scenario_name": "paper", "substeps": 1, "passes_per_substep": passes,
              "diagnostics_every": 1000}
     if status == "ok":
@@ -74,7 +74,8 @@ def write_sweep(path, runs):
             write_run(f, **r)
             g = f[f"runs/{r['label']}/{r['integrator']}/{r['n']}"]
             checked = np.full(len(r["sim"]), np.nan)
-            checked[-1] = 0.5  # the last frame is always checked
+            if len(checked):
+                checked[-1] = 0.5  # the last frame is always checked
             g["diagnostics_ms"] = checked
 
 
@@ -213,6 +214,18 @@ class StrongAndWeak(unittest.TestCase):
             rows = read_csv(os.path.join(out, "gpu_scaling.csv"))
             self.assertEqual({r["weak_note"] for r in rows}, {"no 1-GPU run at 4096²"})
             self.assertEqual({r["weak_efficiency"] for r in rows}, {""})
+
+    def test_a_run_in_both_files_is_one_line_and_exit_2(self):
+        # Why the session does not run 8192² on 4 GPUs into weak.h5 again: each run comes from one file.
+        with tempfile.TemporaryDirectory() as t:
+            again = os.path.join(t, "weak.h5")
+            write_sweep(again, [multi(8192, 4, 2.5, "80.25")])
+            out = os.path.join(t, "report")
+            status, err = run_report([self.strong, again, "--out", out])
+            self.assertEqual(status, 2)
+            self.assertEqual(len(err.strip().splitlines()), 1, err)
+            self.assertIn("run /runs/cuda_multi+slabs4/semi_implicit_euler/8192 is in both", err)
+            self.assertFalse(os.path.exists(out))
 
     def test_the_section_plot_and_manifest(self):
         self.assertIn("## Multi-GPU scaling of cuda_multi", self.text)
