@@ -19,6 +19,7 @@ from .snapshots import snapshots
 from .reading import reading
 from .environment import environment
 from .cards import cross_card_report
+from .gpu_scaling import gpu_scaling_section
 
 
 # The files report.py wrote into its output folder, one a line: it replaces only those.
@@ -29,7 +30,8 @@ def parse_args(argv):
     p = safe_io.ArgumentParser(
         prog="report.py",
         description="Write REPORT.md (Tables 1-3 beside the paper's numbers, bandwidth, plots, snapshots, the "
-                    "environment, a reading of the measurements) and CSV copies of its tables from springbench "
+                    "environment, a reading of the measurements; cuda_multi's scaling over GPUs where the sweeps "
+                    "hold its runs) and CSV copies of its tables from springbench "
                     "sweep files. Run it with /usr/bin/python3, Debian's interpreter with numpy, h5py and "
                     "matplotlib (python3-numpy, python3-h5py, python3-matplotlib); another python3 on the PATH "
                     "may lack them.",
@@ -179,6 +181,10 @@ def write_files(args, argv, out, notes_text, paper, data, sections, scaling):
     else:
         md.append("_No thread-scaling files were given (`--scaling FILE.h5`, one `springbench run --threads T` sweep "
                   "per thread count; `scripts/gpu_session.sh cpu` makes them)._\n")
+
+    gpu_scaling = gpu_scaling_section(data, out, save)
+    if gpu_scaling:
+        md.append(gpu_scaling)
 
     md.append(roofline_section(data, save))
     diagnostics = diagnostics_section(data, save)
