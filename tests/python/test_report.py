@@ -1135,9 +1135,6 @@ class CommandLine(unittest.TestCase):
             self.assertIn("none.h5: no such file", err)
 
 
-if __name__ == "__main__":
-    unittest.main()
-
 
 class DiagnosticsCost(unittest.TestCase):
     """The Diagnostics section: where each run's diagnostics ran and their median cost per checked
@@ -1179,3 +1176,7 @@ class DiagnosticsCost(unittest.TestCase):
             self.assertFalse(os.path.exists(os.path.join(out, "diagnostics.csv")))
             with open(os.path.join(out, "REPORT.md")) as f:
                 self.assertNotIn("## Diagnostics", f.read())
+
+
+if __name__ == "__main__":
+    unittest.main()
