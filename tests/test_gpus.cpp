@@ -335,7 +335,7 @@ TEST(GpuSweep, AFailedShardRunsIntoTheOutputWithThePrintedCommand) {
 
 // On a machine with CUDA devices: --gpus all (one shard per GPU, or a plain run on one) computes
 // what a plain run computes, bit for bit.
-TEST(GpuSweepOnGpus, AllGpusGiveThePlainRunsStates) {
+TEST(CudaGpuSweep, AllGpusGiveThePlainRunsStates) {
   SKIP_WITHOUT_BACKEND("cuda_naive");
   std::string dir = sbtest::temp_dir();
   std::string out = dir + "/all.h5", single = dir + "/single.h5";
