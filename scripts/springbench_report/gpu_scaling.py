@@ -61,7 +61,10 @@ class GpuPoint:
             self.from_label(run)
         self.processes = count(a.get("processes"))
         self.passes = count(a.get("passes_per_frame"))
-        self.per_pass = number(a.get("sim_ms_per_pass_median")) if run.ok else None
+        # The median sim_ms over the measured frames (warm-up dropped, as every other table) over the
+        # frame's passes; the backend's own sim_ms_per_pass_median counts the warm-up frames too.
+        sim = run.stats.get("sim") if run.ok else None
+        self.per_pass = sim[0] / self.passes if sim is not None and self.passes else None
         self.halo_per_pass = number(a.get("halo_exchange_ms_per_pass_median")) if run.ok else None
         self.halo_frame = number(a.get("halo_exchange_ms_median")) if run.ok else None
         self.transport = first_word(a.get("halo_transport")) or ""
@@ -101,7 +104,7 @@ class GpuPoint:
 
     def state(self):
         """Why this run gives no time per pass (for a baseline's note)."""
-        return self.run.state_text() if not self.run.ok else "no sim_ms_per_pass_median recorded"
+        return self.run.state_text() if not self.run.ok else "no sim_ms or passes_per_frame recorded"
 
 
 def canonical(points):
@@ -206,7 +209,7 @@ def gpu_scaling_table(sc):
                "halo exchange ms per pass", "NCCL all-reduce bus GB/s", "strong speed-up", "strong efficiency",
                "weak: per GPU", "weak efficiency", "target", "run"],
               ["scenario", "integrator", "cuda_math", "grid", "gpus", "slabs", "processes", "transport", "backend",
-               "status", "passes_per_frame", "sim_ms_per_pass_median", "halo_exchange_ms_per_pass_median",
+               "status", "passes_per_frame", "ms_per_pass", "halo_exchange_ms_per_pass_median",
                "halo_exchange_ms_median", "nccl_allreduce_busbw_gbs", "nccl_allreduce_busbw_note", "strong_baseline",
                "strong_speedup", "strong_efficiency", "strong_note", "weak_grid_per_gpu", "weak_nodes_per_gpu",
                "weak_baseline", "weak_efficiency", "weak_note", "target", "cuda_device", "input"])
@@ -318,7 +321,7 @@ def plot_gpu_scaling(sc, path):
     ax_t.yaxis.set_major_locator(matplotlib.ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
     ax_t.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
     ax_t.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    ax_t.set_ylabel("ms per pass (sim_ms_per_pass_median)")
+    ax_t.set_ylabel("ms per pass (median sim_ms / passes)")
     ax_t.set_title("cuda_multi: time per pass against GPUs", fontsize=10)
     ax_t.legend(fontsize=7)
     ax_e.axhline(STRONG_TARGET["efficiency"], color="tab:red", lw=0.8, ls="-.",
@@ -343,8 +346,8 @@ def gpu_scaling_section(data, out, save):
     s, w = STRONG_TARGET, WEAK_TARGET
     md = ["## Multi-GPU scaling of cuda_multi\n",
           "One row per cuda_multi run, by scenario, integrator, `cuda_math` and N. The times are the run's own "
-          "records: `sim_ms_per_pass_median` (the frame's simulation time over its passes, the median over the frames "
-          "the backend stepped) and `halo_exchange_ms_per_pass_median` (the halo exchanges' time, which runs "
+          "records: the median `sim_ms` over the measured frames (warm-up dropped) over the frame's passes "
+          "(`passes_per_frame`), and `halo_exchange_ms_per_pass_median` (the halo exchanges' time, which runs "
           "alongside the interiors and is not a share of the pass), and NCCL's all-reduce bus bandwidth measured at "
           "the run's start (`nccl_allreduce_busbw_gbs`; copies have none). Strong scaling: speed-up = T(1) / T(G) "
           "and efficiency = T(1) / (G T(G)), against the 1-GPU cuda_multi run of the same N, scenario, integrator "

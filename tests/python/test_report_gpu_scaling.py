@@ -44,7 +44,9 @@ def multi(n, gpus, per_pass, busbw=None, integrator="semi_implicit_euler", math=
     --slabs G` stores it: label cuda_multi+slabsG, the backend's attributes as text (format_fixed's
     digits), every frame `per_pass` x passes ms."""
     label = f"cuda_multi+slabs{gpus}" + ("+fast" if math == "fast" else "")
-    sim = [per_pass * passes] * 12 if status == "ok" else []  # a run that failed at its start stepped no frame
+    # 7 warm-up frames three times slower than the 5 measured ones, so that the backend's own
+    # sim_ms_per_pass_median (over every frame it stepped) is 3 x per_pass: the table must drop them.
+    sim = [3 * per_pass * passes] * 7 + [per_pass * passes] * 5 if status == "ok" else []  # a failed start steps none
     attrs = {"render": "off", "scenario_name": "paper", "substeps": 1, "passes_per_substep": passes,
              "diagnostics_every": 1000}
     if status == "ok":
@@ -56,13 +58,13 @@ def multi(n, gpus, per_pass, busbw=None, integrator="semi_implicit_euler", math=
             "bytes_per_substep": str(n * n * 64), "passes_per_frame": str(passes),
             "halo_exchange_ms_median": f"{halo * passes:.4f}", "halo_exchange_ms_max": f"{halo * passes:.4f}",
             "halo_exchange_frames": "12", "halo_exchange_ms_per_pass_median": f"{halo:.5f}",
-            "sim_ms_per_pass_median": f"{per_pass:.5f}"})
+            "sim_ms_per_pass_median": f"{3 * per_pass:.5f}"})
         if gpus > 1:
             attrs.update({"nccl_version": "2.21.5", "nccl_nvls_enable": "0 (set by springbench)"})
             attrs["nccl_allreduce_busbw_gbs"] = busbw
             if busbw is not None and not busbw.startswith("not measured"):
                 attrs["nccl_allreduce_method"] = "ncclAllReduce in place, float sum of 64 MiB per rank"
-    return dict(label=label, integrator=integrator, n=n, sim=sim, status=status, reason=reason,
+    return dict(label=label, integrator=integrator, n=n, sim=sim, status=status, reason=reason, warmup=7,
                 frame=0 if status != "ok" else -1, backend="cuda_multi", attrs=attrs)
 
 
@@ -127,7 +129,7 @@ class StrongAndWeak(unittest.TestCase):
         r = self.row(8192, 8)
         self.assertEqual((r["scenario"], r["slabs"], r["processes"], r["transport"], r["backend"], r["status"]),
                          ("paper", "8", "1", "nccl", "cuda_multi+slabs8", "ok"))
-        self.assertEqual(float(r["sim_ms_per_pass_median"]), 1.25)
+        self.assertEqual(float(r["ms_per_pass"]), 1.25)
         self.assertEqual(float(r["halo_exchange_ms_per_pass_median"]), 0.01)
         self.assertEqual(float(r["nccl_allreduce_busbw_gbs"]), 150.5)
         self.assertTrue(r["input"].endswith("strong.h5"))
@@ -153,9 +155,9 @@ class StrongAndWeak(unittest.TestCase):
             r = self.row(2048, gpus)
             self.assertEqual(r["strong_note"], "no 1-GPU run at 2048²")
             self.assertEqual((r["strong_baseline"], r["strong_speedup"], r["strong_efficiency"]), ("", "", ""))
-            self.assertEqual(float(r["sim_ms_per_pass_median"]), {2: 1.0, 4: 0.6}[gpus])  # its own time stands
+            self.assertEqual(float(r["ms_per_pass"]), {2: 1.0, 4: 0.6}[gpus])  # its own time stands
         failed = self.row(16384, 1)  # its GPUs from its label and the sweep, as the backend chose them
-        self.assertEqual((failed["status"], failed["slabs"], failed["sim_ms_per_pass_median"]),
+        self.assertEqual((failed["status"], failed["slabs"], failed["ms_per_pass"]),
                          ("failed: grid 16384^2 needs 27.0 GB on GPU 0", "1", ""))
         r = self.row(16384, 8)
         self.assertEqual(r["strong_note"], "the 1-GPU run at 16384² (cuda_multi+slabs1): failed: grid 16384^2 needs "
