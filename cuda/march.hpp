@@ -85,6 +85,15 @@ inline int march_rows_for(int n, int multiprocessors) {
   return kMarchRowChoices[sizeof(kMarchRowChoices) / sizeof(kMarchRowChoices[0]) - 1];
 }
 
+// Whether an n x n grid runs one thread per node (naive_kernel) instead of marching: where even the
+// fewest rows per warp give fewer warps than the card has multiprocessors, the march leaves most of
+// the card idle and each warp still marches rows + 4 steps in a row, so the one-thread-per-node
+// layout, with a warp per 32 nodes, is the one that fills it.
+inline bool march_per_node(int n, int multiprocessors) {
+  const int fewest = kMarchRowChoices[sizeof(kMarchRowChoices) / sizeof(kMarchRowChoices[0]) - 1];
+  return static_cast<long long>(march_warps_x(n)) * march_strips_y(n, fewest) < multiprocessors;
+}
+
 struct MarchStrip {
   int x0;  // column of lane 0
   int y0;  // first row the warp owns

@@ -2,7 +2,8 @@
 // three rows of state in registers; each spring computed once and shared with the neighbouring lane
 // by warp shuffles (cuda/march.hpp, whose march_warp the host emulation runs too). No shared memory.
 // The frozen approximations evaluate a node's forces at several of its own states and keep the
-// per-node path (naive_thread). Compiled exact and fast (kernel_math.hpp).
+// per-node path (naive_thread), as does every pass of a grid too small for the march to fill the
+// card (march_per_node). Compiled exact and fast (kernel_math.hpp).
 #include "cuda_check.hpp"
 #include "kernel_launch.hpp"
 #include "kernel_math.hpp"
@@ -84,13 +85,23 @@ int multiprocessors() {
 }
 
 int rows_for(int n) { return march_rows_for(n, multiprocessors()); }
+bool per_node(int n) { return march_per_node(n, multiprocessors()); }
 
-void grid_blocks(int n, int, int bh, int& blocks_x, int& blocks_y) {
+void grid_blocks(int n, int bw, int bh, int& blocks_x, int& blocks_y) {
+  if (per_node(n)) {
+    blocks_x = (n + bw - 1) / bw;
+    blocks_y = (n + bh - 1) / bh;
+    return;
+  }
   blocks_x = march_warps_x(n);
   blocks_y = (march_strips_y(n, rows_for(n)) + bh - 1) / bh;
 }
 
 std::string layout(int n) {
+  if (per_node(n))
+    return "one thread per node (naive_kernel): even 2 rows per warp would give " +
+           std::to_string(static_cast<long long>(march_warps_x(n)) * march_strips_y(n, 2)) +
+           " warps, fewer than the card's " + std::to_string(multiprocessors()) + " multiprocessors";
   return std::to_string(rows_for(n)) + " rows per warp (the most of " + std::to_string(kMarchRowChoices[0]) +
          ", 4 and 2 that gives at least " + std::to_string(kMarchWarpsPerMultiprocessor) +
          " warps per multiprocessor, else 2)";
@@ -108,20 +119,22 @@ void launch(const Pass& pass, const ModelParams<float>& p, int bw, int bh, bool 
   dispatch_pass_kind(pass.kind, [&](auto kind) {
     constexpr PassKind K = decltype(kind)::value;
     if constexpr (kEvaluatesForcesOnce<K>) {
-      const int rows = rows_for(p.n);
-      if (rows == 2)
-        launch_rows<K, 2>(pass, p, bw, bh, pdl, stream);
-      else if (rows == 4)
-        launch_rows<K, 4>(pass, p, bw, bh, pdl, stream);
-      else
-        launch_rows<K, kMarchRows>(pass, p, bw, bh, pdl, stream);
-    } else {
-      const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
-      const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
-      // The frozen approximations: one thread per node, as cuda_naive.
-      SB_LAUNCH_KERNEL("naive_kernel", pass_kind_name(kind), naive_kernel<K>, grid, block, 0, stream, pdl, p,
-                       pass.args);
+      if (!per_node(p.n)) {
+        const int rows = rows_for(p.n);
+        if (rows == 2)
+          launch_rows<K, 2>(pass, p, bw, bh, pdl, stream);
+        else if (rows == 4)
+          launch_rows<K, 4>(pass, p, bw, bh, pdl, stream);
+        else
+          launch_rows<K, kMarchRows>(pass, p, bw, bh, pdl, stream);
+        return;
+      }
     }
+    // The frozen approximations, and every pass of a grid too small to march (per_node): one
+    // thread per node, as cuda_naive.
+    const dim3 block(static_cast<unsigned>(bw), static_cast<unsigned>(bh));
+    const dim3 grid(static_cast<unsigned>((p.n + bw - 1) / bw), static_cast<unsigned>((p.n + bh - 1) / bh));
+    SB_LAUNCH_KERNEL("naive_kernel", pass_kind_name(kind), naive_kernel<K>, grid, block, 0, stream, pdl, p, pass.args);
   });
 }
 

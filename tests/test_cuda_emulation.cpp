@@ -426,7 +426,7 @@ TEST(CudaEmulation, MarchShortStripsMatchCpuNaiveBitForBit) {
 }
 
 // The rows per warp: the most that still give the card 16 warps per multiprocessor.
-TEST(CudaEmulation, MarchChoosesFewerRowsWhereItsWarpsWouldNotFillTheCard) {
+TEST(CudaEmulation, MarchChoosesFewerRowsOrOneThreadPerNodeWhereItsWarpsWouldNotFillTheCard) {
   using sb::gpu::march_rows_for;
   EXPECT_EQ(march_rows_for(2048, 132), sb::gpu::kMarchRows);  // 74 x 128 warps
   EXPECT_EQ(march_rows_for(1024, 132), sb::gpu::kMarchRows);  // 37 x 64 = 2368 >= 2112
@@ -434,6 +434,14 @@ TEST(CudaEmulation, MarchChoosesFewerRowsWhereItsWarpsWouldNotFillTheCard) {
   EXPECT_EQ(march_rows_for(256, 132), 2);                     // 10 x 128 = 1280, the fewest
   EXPECT_EQ(march_rows_for(64, 132), 2);
   EXPECT_EQ(march_rows_for(64, 1), 4);  // 3 x 16 = 48 >= 16 fails for 16 rows (3 x 4 = 12)
+  // One thread per node where even 2 rows per warp give fewer warps than multiprocessors.
+  using sb::gpu::march_per_node;
+  EXPECT_TRUE(march_per_node(64, 132));    // 3 x 32 = 96 warps
+  EXPECT_TRUE(march_per_node(84, 132));    // 3 x 42 = 126
+  EXPECT_FALSE(march_per_node(85, 132));   // 4 x 43 = 172
+  EXPECT_FALSE(march_per_node(128, 132));  // 5 x 64 = 320
+  EXPECT_FALSE(march_per_node(2048, 132));
+  EXPECT_FALSE(march_per_node(64, 96));  // 96 warps fill 96 multiprocessors
 }
 
 // cuda_lanes: each spring on its own lane, the sum and update on the group's first lane. Every

@@ -30,6 +30,7 @@
 #include "cuda/frame_gate.hpp"
 #include "backends/cuda_common/external_interop.hpp"
 #include "cuda/kernels.hpp"
+#include "cuda/march.hpp"
 #endif
 #if SPRINGBENCH_HAVE_GL
 #include "backends/gl_common/gl_context.hpp"
@@ -224,6 +225,40 @@ TEST(CudaGpu, EveryIntegratorOfBothBackendsAgreesWithCpuNaive) {
     }
   }
 }
+
+// cuda_march marches where its warps fill the card and runs one thread per node below
+// (march_per_node): both layouts bit for bit equal to cpu_naive for every integrator, and the run's
+// kernel_layout says which ran. The other GPU tests' small grids run per node on a large card, so
+// this is where the march kernels meet the card.
+#if SPRINGBENCH_HAVE_CUDA
+TEST(CudaGpu, MarchMarchesWhereItFillsTheCardAndRunsOneThreadPerNodeBelow) {
+  SKIP_WITHOUT_BACKEND("cuda_march");
+  int device = 0, multiprocessors = 0;
+  ASSERT_EQ(cudaGetDevice(&device), cudaSuccess);
+  ASSERT_EQ(cudaDeviceGetAttribute(&multiprocessors, cudaDevAttrMultiProcessorCount, device), cudaSuccess);
+  // The first grid from 101 on that marches on this card (not a multiple of 28: edge warps too).
+  int marching = 101;
+  while (sb::gpu::march_per_node(marching, multiprocessors)) marching += 28;
+  const sb::Scenario sc = sbtest::everything_scenario();
+  for (int n : {16, marching}) {
+    const bool per_node = sb::gpu::march_per_node(n, multiprocessors);
+    for (Integrator in : sbtest::all_integrator_ids()) {
+      const std::string what = std::string("cuda_march ") + sb::integrator_info(in).name + " " + std::to_string(n) +
+                               "^2 on " + std::to_string(multiprocessors) + " multiprocessors";
+      RunSetup setup(sc, n, in);
+      HostState naive = sbtest::run_backend("cpu_naive", setup, kFrames);
+      std::unique_ptr<sb::Backend> b = sb::find_backend("cuda_march")->create();
+      b->init(setup, sbtest::render_off(), nullptr);
+      for (long long f = 0; f < kFrames; ++f) b->step(f);
+      HostState march;
+      b->download(march);
+      EXPECT_TRUE(sbtest::compare_states(naive, march).identical) << what;
+      const std::string layout = b->run_attributes()["kernel_layout"];
+      EXPECT_EQ(layout.rfind("one thread per node", 0) == 0, per_node) << what << ": " << layout;
+    }
+  }
+}
+#endif
 
 // The fast-math kernels stay within the bound of a different float32 rounding, and are not the
 // exact ones under another name: they differ from cpu_naive somewhere.
