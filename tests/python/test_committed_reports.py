@@ -12,9 +12,11 @@ the test checks that the list is right, so that a report whose inputs come back 
 """
 
 import filecmp
+import gzip
 import os
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -87,8 +89,22 @@ def inputs(cwd, argv):
     return [os.path.normpath(os.path.join(cwd, f)) for f in files]
 
 
+def kept(f):
+    """Whether results/ keeps input F (relative to the root), as it is or gzipped beside it (F.gz)."""
+    return os.path.isfile(os.path.join(ROOT, f)) or os.path.isfile(os.path.join(ROOT, f + ".gz"))
+
+
 def missing_inputs(cwd, argv):
-    return [f for f in inputs(cwd, argv) if not os.path.isfile(os.path.join(ROOT, f))]
+    return [f for f in inputs(cwd, argv) if not kept(f)]
+
+
+def unpack_inputs(scratch, cwd, argv):
+    """Each input that results/ keeps gzipped (F.gz), unpacked into SCRATCH at F, where the report's
+    command reads it."""
+    for f in inputs(cwd, argv):
+        if not os.path.isfile(os.path.join(ROOT, f)):
+            with gzip.open(os.path.join(ROOT, f + ".gz"), "rb") as src, open(os.path.join(scratch, f), "wb") as dst:
+                shutil.copyfileobj(src, dst)
 
 
 def lay_out(scratch, folder):
@@ -128,6 +144,7 @@ class CommittedReports(unittest.TestCase):
                 continue
             with self.subTest(report=folder), tempfile.TemporaryDirectory() as scratch:
                 lay_out(scratch, folder)
+                unpack_inputs(scratch, cwd, argv)
                 r = subprocess.run([sys.executable, REPORT_PY] + argv, cwd=os.path.join(scratch, cwd),
                                    capture_output=True, text=True)
                 self.assertEqual(r.returncode, 0, f"{folder}: report.py failed: {r.stderr}")

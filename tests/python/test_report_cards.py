@@ -10,7 +10,9 @@
 - CommittedResults: the H100, H200 and CPU machine's files under results/ in one report.
 """
 
+import gzip
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -178,9 +180,15 @@ class MergedShards(unittest.TestCase):
 
 class CommittedResults(unittest.TestCase):
     def test_h100_h200_and_a_cpu_machine_in_one_table(self):
-        files = [os.path.join(SOURCE_DIR, "results", p) for p in
-                 ("h100-20261213/sweep_cuda.h5", "h200-20261213/sweep_gpu.h5", "vm-20261213T191143Z/sweep.h5")]
+        kept = ("h100-20261213/sweep_cuda.h5.gz", "h200-20261213/sweep_gpu.h5.gz", "vm-20261213T191143Z/sweep.h5.gz")
         with tempfile.TemporaryDirectory() as t:
+            # results/ keeps them gzipped: unpacked here, each under its run folder's name.
+            files = []
+            for p in kept:
+                files.append(os.path.join(t, p.split("/")[0], os.path.basename(p)[:-3]))
+                os.makedirs(os.path.dirname(files[-1]))
+                with gzip.open(os.path.join(SOURCE_DIR, "results", p), "rb") as src, open(files[-1], "wb") as dst:
+                    shutil.copyfileobj(src, dst)
             out = os.path.join(t, "r")
             status, err = run_report(files + ["--out", out])
             self.assertEqual(status, 0, err)
