@@ -68,6 +68,7 @@ using MarchReadsBuilt = MarchReads<SB_MARCH_PREFETCH != 0, SB_MARCH_REREAD != 0>
 // each side): few rows read more, but give a small grid's pass enough warps to fill the card and a
 // warp fewer steps in a row, each of which waits on its loads.
 constexpr int kMarchRowChoices[] = {kMarchRows, 4, 2};
+constexpr int kMarchFewestRows = kMarchRowChoices[sizeof(kMarchRowChoices) / sizeof(kMarchRowChoices[0]) - 1];
 static_assert(kMarchRows > 4, "the march's row choices run from kMarchRows down to 2");
 
 // Warps over an n x n grid: march_warps_x(n) column strips, march_strips_y(n, rows) row strips.
@@ -82,7 +83,7 @@ inline int march_rows_for(int n, int multiprocessors) {
     if (static_cast<long long>(march_warps_x(n)) * march_strips_y(n, rows) >=
         static_cast<long long>(kMarchWarpsPerMultiprocessor) * multiprocessors)
       return rows;
-  return kMarchRowChoices[sizeof(kMarchRowChoices) / sizeof(kMarchRowChoices[0]) - 1];
+  return kMarchFewestRows;
 }
 
 // Whether an n x n grid runs one thread per node (naive_kernel) instead of marching: where even the
@@ -90,8 +91,7 @@ inline int march_rows_for(int n, int multiprocessors) {
 // the card idle and each warp still marches rows + 4 steps in a row, so the one-thread-per-node
 // layout, with a warp per 32 nodes, is the one that fills it.
 inline bool march_per_node(int n, int multiprocessors) {
-  const int fewest = kMarchRowChoices[sizeof(kMarchRowChoices) / sizeof(kMarchRowChoices[0]) - 1];
-  return static_cast<long long>(march_warps_x(n)) * march_strips_y(n, fewest) < multiprocessors;
+  return static_cast<long long>(march_warps_x(n)) * march_strips_y(n, kMarchFewestRows) < multiprocessors;
 }
 
 struct MarchStrip {

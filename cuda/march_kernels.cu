@@ -99,8 +99,9 @@ void grid_blocks(int n, int bw, int bh, int& blocks_x, int& blocks_y) {
 
 std::string layout(int n) {
   if (per_node(n))
-    return "one thread per node (naive_kernel): even 2 rows per warp would give " +
-           std::to_string(static_cast<long long>(march_warps_x(n)) * march_strips_y(n, 2)) +
+    return "one thread per node (naive_kernel): even " + std::to_string(kMarchFewestRows) +
+           " rows per warp would give " +
+           std::to_string(static_cast<long long>(march_warps_x(n)) * march_strips_y(n, kMarchFewestRows)) +
            " warps, fewer than the card's " + std::to_string(multiprocessors()) + " multiprocessors";
   return std::to_string(rows_for(n)) + " rows per warp (the most of " + std::to_string(kMarchRowChoices[0]) +
          ", 4 and 2 that gives at least " + std::to_string(kMarchWarpsPerMultiprocessor) +
