@@ -4,12 +4,15 @@ from A to B, with the diagnostics each used and their median cost per checked fr
 
     /usr/bin/python3 scripts/compare_sweeps.py A.h5 B.h5 [--label-a TEXT] [--label-b TEXT] [--out TABLE.md]
     /usr/bin/python3 scripts/compare_sweeps.py FILE.h5 --backends A,B [--out TABLE.md]
+    /usr/bin/python3 scripts/compare_sweeps.py FILE.h5 --after-check [--out TABLE.md]
 
 Two files: the runs they have in common, matched by path (label/integrator/N), for two sweeps of
 one program that differ in one setting (diagnostics_every 1 against 1000, say) or two programs on
 one card. One file with --backends: two run labels of it at each integrator and N they share
-(cuda_naive against cuda_march, say), with the ratio B/A per frame and per pass. Only ok runs are
-compared. The table is Markdown; --out writes it to a new file (an existing one is not replaced),
+(cuda_naive against cuda_march, say), with the ratio B/A per frame and per pass. One file with
+--after-check: each run that checked some frames and not others (diagnostics_every 2, say), the
+median sim_ms of the measured frames that follow a checked frame against those that follow an
+unchecked one: whether a check changes the next frame's time. Only ok runs are compared. The table is Markdown; --out writes it to a new file (an existing one is not replaced),
 else to stdout. Errors are one line and exit status 2."""
 import argparse
 import os
@@ -47,8 +50,9 @@ def runs_of(path):
             where = obj.attrs.get("diagnostics", "host")  # before the attribute, every run diagnosed on the host
             where = where.decode() if isinstance(where, bytes) else str(where)
             passes = int(obj.attrs["passes_per_substep"]) * int(obj.attrs["substeps"])
+            checked = np.isfinite(np.asarray(obj["diagnostics_ms"])) if "diagnostics_ms" in obj else None
             out[name] = (float(np.median(sim)), where.split(":")[0], float(np.median(cost)) if cost.size else None,
-                         int(obj.attrs["diagnostics_every"]), passes)
+                         int(obj.attrs["diagnostics_every"]), passes, np.asarray(obj["sim_ms"]), checked, warmup)
 
         try:
             f["runs"].visititems(visit)
@@ -64,11 +68,16 @@ def main():
     ap.add_argument("--label-a", default="A")
     ap.add_argument("--label-b", default="B")
     ap.add_argument("--backends", help="A,B: two run labels of one file")
+    ap.add_argument("--after-check", action="store_true",
+                    help="one file: the frames after a checked frame against those after an unchecked one")
     ap.add_argument("--out")
     args = ap.parse_args()
-    if (args.b is None) == (args.backends is None):
-        fail("give two files, or one file and --backends A,B (see --help)")
-    if args.backends:
+    one_file = args.backends is not None or args.after_check
+    if (args.b is None) != one_file or (args.backends is not None and args.after_check):
+        fail("give two files, or one file and --backends A,B or --after-check (see --help)")
+    if args.after_check:
+        text = after_check_table(args.a)
+    elif args.backends:
         text = backends_table(args.a, args.backends)
     else:
         text = files_table(args)
@@ -97,6 +106,29 @@ def backends_table(path, backends):
         lines.append(f"| {r} | {a[0]:.4f} | {b[0]:.4f} | {a[0] / a[4]:.5f} | {b[0] / b[4]:.5f} | "
                      f"{b[0] / a[0]:.3f} |")
     return "\n".join(lines) + "\n"
+
+
+def after_check_table(path):
+    import numpy as np
+    runs, rows = runs_of(path), []
+    for k in sorted(runs, key=lambda k: (k.split("/")[0], k.split("/")[1], int(k.split("/")[2]))):
+        r = runs[k]
+        sim, checked, warmup = r[5], r[6], r[7]
+        if checked is None:
+            continue
+        frames = np.arange(max(warmup, 1), len(sim))  # measured frames that have a previous frame
+        after = frames[checked[frames - 1]]
+        other = frames[~checked[frames - 1]]
+        if after.size and other.size:
+            a, b = float(np.median(sim[after])), float(np.median(sim[other]))
+            rows.append(f"| {k} | {r[3]} | {a:.5f} ({after.size}) | {b:.5f} ({other.size}) | {(a - b) / b * 100:+.1f}% |")
+    if not rows:
+        fail(f"{path}: no ok run with both frames after a checked frame and frames after an unchecked one "
+             "(diagnostics_every 2, say)")
+    return "\n".join([f"Median sim_ms of the measured frames, from {path}, by whether the frame before was checked "
+                      "(its diagnostics ran); frames in brackets.", "",
+                      "| run | diagnostics every | after a checked frame | after an unchecked frame | change |",
+                      "|---|---|---|---|---|"] + rows) + "\n"
 
 
 def files_table(args):

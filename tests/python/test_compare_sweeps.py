@@ -60,6 +60,26 @@ class CompareSweeps(unittest.TestCase):
         row = [l for l in p.stdout.splitlines() if l.startswith("| explicit_euler/64")][0]
         self.assertEqual([c.strip() for c in row.split("|")[1:-1]][-1], "2.000")
 
+    def test_frames_after_a_checked_frame_against_the_others(self):
+        path = os.path.join(self.d.name, "every2.h5")
+        with h5py.File(path, "w") as f:
+            f.attrs["schema_version"] = 1
+            g = f.create_group("runs/gl_compute/explicit_euler/64")
+            g.attrs.update({"status": "ok", "warmup": 2, "diagnostics_every": 2, "passes_per_substep": 1,
+                            "substeps": 1})
+            # Frames 0, 2, 4, ... checked; the frames after them (3, 5, 7) take 1 ms, the others (2, 4, 6) 2 ms;
+            # the warm-up frames 0 and 1 are left out, frame 2 counts (frame 1, before it, was not checked).
+            g["sim_ms"] = np.asarray([50, 50, 2, 1, 2, 1, 2, 1], dtype=np.float64)
+            g["diagnostics_ms"] = np.asarray([0.1, np.nan] * 4)
+        p = run(path, "--after-check")
+        self.assertEqual(p.returncode, 0, p.stderr)
+        row = [l for l in p.stdout.splitlines() if l.startswith("| gl_compute/")][0]
+        self.assertEqual([c.strip() for c in row.split("|")[1:-1]][1:],
+                         ["2", "1.00000 (3)", "2.00000 (3)", "-50.0%"])
+        p = run(self.a, "--after-check")  # every frame checked or none: nothing to split
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("no ok run with both", p.stderr)
+
     def test_refusals(self):
         out = os.path.join(self.d.name, "t.md")
         open(out, "w").close()
@@ -68,7 +88,9 @@ class CompareSweeps(unittest.TestCase):
         for args, text in [((self.a,), "give two files"), ((self.a, "nope.h5"), "no such file"),
                            ((self.a, foreign), "not a springbench sweep file"), ((self.a, self.d.name), "not a regular file"),
                            ((self.a, self.b, "--out", out), "exists; not replaced"),
-                           ((self.a, "--backends", "cuda_naive"), "not two run labels")]:
+                           ((self.a, "--backends", "cuda_naive"), "not two run labels"),
+                           ((self.a, self.b, "--after-check"), "give two files, or one file"),
+                           ((self.a, "--backends", "cuda_naive,cuda_march", "--after-check"), "give two files")]:
             p = run(*args)
             self.assertEqual(p.returncode, 2, (args, p.stderr))
             self.assertEqual(len(p.stderr.strip().splitlines()), 1, p.stderr)
