@@ -37,6 +37,7 @@ NOT_KEPT = {
     "results/h100-20261213": "sweep_cpu.h5 (1.2 MB) is not kept",
     "results/h100-20261221": "sweep_roofline.h5 and the thread-scaling sweeps (1.5 MB) are not kept",
     "results/h100-20261221/stiff": "sweep_stiff.h5 (1.2 MB) is not kept",
+    "results/h100-20261225/sweep": "sweep.h5 (7.6 MB) is not kept",
     "results/h200-20261213": "sweep_cpu.h5 (1.2 MB) is not kept",
     "results/h200-20261215": "sweep_roofline.h5 and the thread-scaling sweeps (1.0 MB) are not kept",
     "results/h200-20261215/stiff": "sweep_stiff.h5 (0.5 MB) is not kept",
