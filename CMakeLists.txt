@@ -14,7 +14,7 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 
 option(SPRINGBENCH_GL "Build the GL backends (gl_tf, gl_compute) and the renderer" ON)
 option(SPRINGBENCH_CUDA "Build the CUDA backends when a CUDA compiler is found" ON)
-option(SPRINGBENCH_NCCL "Build cuda_multi (one cloth over several GPUs) when NCCL is found" ON)
+option(SPRINGBENCH_NCCL "Build cuda_multi (one cloth over several GPUs) when NCCL's header is found" ON)
 option(SPRINGBENCH_TESTS "Build the GoogleTest tests" ON)
 option(SPRINGBENCH_MICROBENCH "Build the Google Benchmark microbenchmarks" ON)
 
@@ -52,8 +52,8 @@ if(SPRINGBENCH_CUDA)
     # the objects nvcc compiles (CMake's default would add the static runtime beside it).
     set(CMAKE_CUDA_RUNTIME_LIBRARY Shared)
     set(SPRINGBENCH_HAVE_CUDA 1)
-    # cuda_multi exchanges its halo rows between GPUs through NCCL (cmake/FindNCCL.cmake): it is
-    # built only where NCCL is found.
+    # cuda_multi exchanges its halo rows between GPUs through NCCL: it is built only where NCCL's
+    # header is found (cmake/FindNCCL.cmake), and loads libnccl.so.2 at run time.
     if(SPRINGBENCH_NCCL)
       list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
       find_package(NCCL)

@@ -39,7 +39,7 @@ namespace {
 
 constexpr const char* kNoGl = "not built: CMake found no EGL + GLEW + OpenGL (or -DSPRINGBENCH_GL=OFF)";
 constexpr const char* kNoCuda = "not built: CMake found no CUDA toolkit (or -DSPRINGBENCH_CUDA=OFF)";
-constexpr const char* kNoNccl = "not built: CMake found no NCCL (or -DSPRINGBENCH_NCCL=OFF)";
+constexpr const char* kNoNccl = "not built: CMake found no NCCL header, nccl.h (or -DSPRINGBENCH_NCCL=OFF)";
 
 // A backend as `list` shows it: its name, its one-line description, whether a run without
 // --backend sweeps it, and what completes its entry: its folder's factory (given the entry with

@@ -134,6 +134,14 @@ class MultiBackend final : public Backend {
                            std::to_string(slabs) + " slabs on " + std::to_string(g) +
                            " GPUs: use --halo-transport copy)");
     }
+    // NCCL is loaded at run time: where it cannot be, a run that would use it is refused (auto
+    // still means NCCL for one slab per GPU; it does not turn into copies).
+    if (transport_name_ == "nccl")
+      if (std::string why = nccl_problem(); !why.empty())
+        throw BackendError((process_              ? std::string("--nccl-id-file: ")
+                            : transport == "auto" ? "--halo-transport auto (NCCL for one slab per GPU): "
+                                                  : "--halo-transport nccl: ") +
+                           why + (process_ ? "" : " (--halo-transport copy moves the rows without it)"));
     layout_ = slab_layout(n_, slabs);
     renderer_ = options.render ? renderer : nullptr;
     if (renderer_ && options.renderer == "cuda")
@@ -519,7 +527,15 @@ class MultiBackend final : public Backend {
 BackendEntry cuda_multi_entry(BackendEntry e) {
   const gpu::KernelSet* k = &gpu::multi_kernels<gpu::CudaMath::Exact>();
   const gpu::KernelSet* f = &gpu::multi_kernels<gpu::CudaMath::Fast>();
-  e.probe = [k](const BackendOptions&) { return gpu::probe_cuda(*k); };
+  // Asked for NCCL (--halo-transport nccl, --nccl-id-file), unavailable without libnccl.so.2. auto is
+  // refused at init, where the slabs and GPUs say whether it means NCCL.
+  e.probe = [k](const BackendOptions& o) {
+    Availability a = gpu::probe_cuda(*k);
+    if (a.available && (o.halo_transport == "nccl" || !o.nccl_id_file.empty()))
+      if (std::string why = gpu::nccl_problem(); !why.empty())
+        return Availability{false, (o.nccl_id_file.empty() ? "--halo-transport nccl: " : "--nccl-id-file: ") + why};
+    return a;
+  };
   e.create = [k, f, name = e.name] { return std::unique_ptr<Backend>(new gpu::MultiBackend(*k, *f, name)); };
   e.reads_options = {"--block", "--cuda-math", "--slabs", "--slab-gpus", "--halo-transport", "--nccl-id-file"};
   e.variant_suffix = [](const BackendOptions& o) {

@@ -7,26 +7,42 @@
 #include <stdexcept>
 
 #include "core/backend.hpp"
+#include "nccl_library.hpp"
 
 namespace sb {
 namespace gpu {
 namespace {
 
+// Before any call into NCCL (which reads its environment once): NVLink multicast off, unless the
+// user chose otherwise.
+void keep_nvls_off() { setenv("NCCL_NVLS_ENABLE", "0", 0); }
+
+// The process's NCCL (nccl_library.hpp), loaded with NVLink multicast already off.
+const NcclLibrary& loaded_nccl() {
+  keep_nvls_off();
+  return nccl_library();
+}
+
+// NCCL's functions; a BackendError where libnccl.so.2 could not be loaded.
+const NcclApi& nccl() {
+  const NcclLibrary& l = loaded_nccl();
+  if (!l.loaded()) throw BackendError(nccl_problem());
+  return l.api();
+}
+
 void check_nccl(ncclResult_t r, const char* what, const char* file, int line) {
   if (r == ncclSuccess) return;
-  std::string m = std::string("NCCL error ") + ncclGetErrorString(r) + " in " + what + " at " + source_relative(file) +
-                  ":" + std::to_string(line);
-  const char* detail = ncclGetLastError(nullptr);
+  std::string call = what;  // named as in nccl.h: "nccl().Send(...)" is "ncclSend(...)"
+  if (call.rfind("nccl().", 0) == 0) call = "nccl" + call.substr(7);
+  std::string m = std::string("NCCL error ") + nccl().GetErrorString(r) + " in " + call + " at " +
+                  source_relative(file) + ":" + std::to_string(line);
+  const char* detail = nccl().GetLastError(nullptr);
   if (detail && *detail) m += ": " + std::string(detail);
   for (char& c : m)
     if (c == '\n') c = ' ';
   throw BackendError(m);
 }
 #define SB_NCCL_CHECK(call) check_nccl((call), #call, __FILE__, __LINE__)
-
-// Before any call into NCCL (which reads its environment once): NVLink multicast off, unless the
-// user chose otherwise.
-void keep_nvls_off() { setenv("NCCL_NVLS_ENABLE", "0", 0); }
 
 // How long a rank waits for rank 0's id file.
 constexpr double kIdTimeoutS = 300;
@@ -35,18 +51,18 @@ constexpr double kIdTimeoutS = 300;
 // group has ended, so that no group is left open.
 class Group {
  public:
-  Group() { SB_NCCL_CHECK(ncclGroupStart()); }
+  Group() { SB_NCCL_CHECK(nccl().GroupStart()); }
   void add(ncclResult_t r) {
     if (first_ == ncclSuccess) first_ = r;
   }
   void end(const char* what) {
-    const ncclResult_t ended = ncclGroupEnd();
+    const ncclResult_t ended = nccl().GroupEnd();
     open_ = false;
     check_nccl(first_, what, __FILE__, __LINE__);
     check_nccl(ended, what, __FILE__, __LINE__);
   }
   ~Group() {
-    if (open_) (void)ncclGroupEnd();
+    if (open_) (void)nccl().GroupEnd();
   }
 
  private:
@@ -56,10 +72,15 @@ class Group {
 
 }  // namespace
 
+std::string nccl_problem() {
+  const NcclLibrary& l = loaded_nccl();
+  return l.loaded() ? "" : "NCCL is not available: " + l.why_not();
+}
+
 std::string nccl_version_text() {
-  keep_nvls_off();  // before any call into NCCL
+  if (!loaded_nccl().loaded()) return "not loaded: " + loaded_nccl().why_not();
   int v = 0;
-  if (ncclGetVersion(&v) != ncclSuccess) return "unknown";
+  if (nccl().GetVersion(&v) != ncclSuccess) return "unknown";
   return std::to_string(v / 10000) + "." + std::to_string(v / 100 % 100) + "." + std::to_string(v % 100);
 }
 
@@ -79,7 +100,7 @@ NcclHaloTransport::NcclHaloTransport(const SlabLayout& l, std::vector<DeviceSlab
   std::vector<int> devices;
   for (const DeviceSlab* s : slabs_) devices.push_back(s->device);
   comms_.assign(slabs_.size(), nullptr);
-  SB_NCCL_CHECK(ncclCommInitAll(comms_.data(), static_cast<int>(devices.size()), devices.data()));
+  SB_NCCL_CHECK(nccl().CommInitAll(comms_.data(), static_cast<int>(devices.size()), devices.data()));
   init_ = "ncclCommInitAll: " + std::to_string(devices.size()) + " ranks, one per GPU, in one process";
 }
 
@@ -93,9 +114,9 @@ NcclHaloTransport::NcclHaloTransport(const SlabLayout& l, DeviceSlab* slab, cons
     if (from_env) {
       // NCCL makes the id from NCCL_COMM_ID on every rank, and rank 0's ncclCommInitRank listens
       // at that address: no file, nothing handed over.
-      SB_NCCL_CHECK(ncclGetUniqueId(&id));
+      SB_NCCL_CHECK(nccl().GetUniqueId(&id));
     } else if (who.rank == 0) {
-      SB_NCCL_CHECK(ncclGetUniqueId(&id));
+      SB_NCCL_CHECK(nccl().GetUniqueId(&id));
       const unsigned char* bytes = reinterpret_cast<const unsigned char*>(&id);
       publish_nccl_id(id_file, who.key, std::vector<unsigned char>(bytes, bytes + sizeof id));
     } else {
@@ -108,7 +129,7 @@ NcclHaloTransport::NcclHaloTransport(const SlabLayout& l, DeviceSlab* slab, cons
   }
   use_device(slab->device);
   comms_.assign(1, nullptr);
-  SB_NCCL_CHECK(ncclCommInitRank(&comms_[0], who.ranks, id, who.rank));
+  SB_NCCL_CHECK(nccl().CommInitRank(&comms_[0], who.ranks, id, who.rank));
   // Every rank has joined (the call is collective): nobody reads the file any more.
   if (who.rank == 0 && !from_env) remove_nccl_id(id_file, who.key);
   init_ = "ncclCommInitRank: rank " + std::to_string(who.rank) + " of " + std::to_string(who.ranks) +
@@ -120,8 +141,8 @@ NcclHaloTransport::~NcclHaloTransport() {
   for (size_t k = 0; k < comms_.size(); ++k) {
     if (!comms_[k]) continue;
     if (cudaSetDevice(slabs_[k]->device) != cudaSuccess) (void)cudaGetLastError();
-    if (ncclCommDestroy(comms_[k]) != ncclSuccess)
-      std::fprintf(stderr, "springbench: warning: ncclCommDestroy failed: %s\n", ncclGetLastError(comms_[k]));
+    if (nccl().CommDestroy(comms_[k]) != ncclSuccess)
+      std::fprintf(stderr, "springbench: warning: ncclCommDestroy failed: %s\n", nccl().GetLastError(comms_[k]));
   }
 }
 
@@ -144,10 +165,10 @@ void NcclHaloTransport::enqueue(const SlabArrays* arrays) {
     for (int i = 0; i < count; ++i) {
       const int peer = moves[i].from;
       const size_t halo = moves[i].target, sent = halo_move(l_, s, peer).source;
-      group.add(ncclRecv(arrays[k].pos + halo, floats, ncclFloat, peer, comms_[k], stream));
-      group.add(ncclRecv(arrays[k].vel + halo, floats, ncclFloat, peer, comms_[k], stream));
-      group.add(ncclSend(arrays[k].pos + sent, floats, ncclFloat, peer, comms_[k], stream));
-      group.add(ncclSend(arrays[k].vel + sent, floats, ncclFloat, peer, comms_[k], stream));
+      group.add(nccl().Recv(arrays[k].pos + halo, floats, ncclFloat, peer, comms_[k], stream));
+      group.add(nccl().Recv(arrays[k].vel + halo, floats, ncclFloat, peer, comms_[k], stream));
+      group.add(nccl().Send(arrays[k].pos + sent, floats, ncclFloat, peer, comms_[k], stream));
+      group.add(nccl().Send(arrays[k].vel + sent, floats, ncclFloat, peer, comms_[k], stream));
     }
   }
   group.end("ncclSend/ncclRecv of the halo rows");
@@ -156,7 +177,7 @@ void NcclHaloTransport::enqueue(const SlabArrays* arrays) {
 void NcclHaloTransport::all_gather(const void* mine, void* all, size_t bytes) {
   if (slabs_.size() != 1) throw BackendError("NcclHaloTransport::all_gather: one held slab only");
   use_device(slabs_[0]->device);
-  SB_NCCL_CHECK(ncclAllGather(mine, all, bytes, ncclUint8, comms_[0], slabs_[0]->compute->get()));
+  SB_NCCL_CHECK(nccl().AllGather(mine, all, bytes, ncclUint8, comms_[0], slabs_[0]->compute->get()));
 }
 
 AllReduceBandwidth NcclHaloTransport::measure_allreduce() {
@@ -183,8 +204,8 @@ AllReduceBandwidth NcclHaloTransport::measure_allreduce() {
     auto all_reduce = [&] {
       Group group;
       for (size_t k = 0; k < slabs_.size(); ++k)
-        group.add(ncclAllReduce(buffers[k].get(), buffers[k].get(), floats, ncclFloat, ncclSum, comms_[k],
-                                slabs_[k]->exchange->get()));
+        group.add(nccl().AllReduce(buffers[k].get(), buffers[k].get(), floats, ncclFloat, ncclSum, comms_[k],
+                                   slabs_[k]->exchange->get()));
       group.end("ncclAllReduce");
     };
     for (int i = 0; i < warmup; ++i) all_reduce();

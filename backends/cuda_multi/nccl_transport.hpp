@@ -3,6 +3,9 @@
 // its rank (ncclCommInitRank, the unique id handed over by a file or made from NCCL_COMM_ID:
 // nccl_id_file.hpp).
 //
+// NCCL is loaded at run time (nccl_library.hpp); where it cannot be, nccl_problem() says why, and
+// a transport made anyway throws that reason.
+//
 // NVLink multicast (NVLS) stays off: NCCL_NVLS_ENABLE=0 is set in the process's environment before
 // NCCL starts, unless the user has set it; nothing here asks for multicast memory.
 #pragma once
@@ -52,7 +55,12 @@ class NcclHaloTransport final : public DeviceHaloTransport {
   std::string init_;               // how the communicators were made
 };
 
-// NCCL's version ("2.28.9"), and NCCL_NVLS_ENABLE and NCCL_COMM_ID as this process has them.
+// "" where libnccl.so.2 is loaded with every function used here, else the one-line reason
+// ("NCCL is not available: cannot load libnccl.so.2: <dlerror>").
+std::string nccl_problem();
+
+// NCCL's version ("2.28.9", or "not loaded: <why>"), and NCCL_NVLS_ENABLE and NCCL_COMM_ID as this
+// process has them.
 std::string nccl_version_text();
 std::string nccl_nvls_setting();
 std::string nccl_comm_id_text();
