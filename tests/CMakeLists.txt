@@ -14,6 +14,9 @@ endif()
 if(SPRINGBENCH_HAVE_CUDA)
   target_link_libraries(springbench_tests PRIVATE springbench_cuda springbench_cuda_common)
 endif()
+if(SPRINGBENCH_HAVE_NCCL)
+  target_link_libraries(springbench_tests PRIVATE springbench_nccl_library)  # cuda_multi's NCCL loader
+endif()
 target_compile_definitions(springbench_tests PRIVATE SPRINGBENCH_HAVE_NCCL=${SPRINGBENCH_HAVE_NCCL}
                                                    SPRINGBENCH_BINARY="$<TARGET_FILE:springbench>"
                                                    SPRINGBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -30,6 +30,11 @@
 #if SPRINGBENCH_HAVE_CUDA
 #include <cuda_runtime_api.h>
 #endif
+#if SPRINGBENCH_HAVE_NCCL
+#include <dlfcn.h>
+
+#include "backends/cuda_multi/nccl_library.hpp"
+#endif
 
 namespace {
 
@@ -70,7 +75,7 @@ TEST(CudaMulti, IsListedOutOfTheDefaultSweepWithItsOptionsAndLabels) {
   EXPECT_NE(e->description.find("slabs"), std::string::npos) << e->description;
   const sb::Availability a = e->probe(sbtest::render_off());
   EXPECT_FALSE(a.reason.empty());
-  if (!SPRINGBENCH_HAVE_NCCL) {  // built only where CMake found CUDA and NCCL
+  if (!SPRINGBENCH_HAVE_NCCL) {  // built only where CMake found CUDA and NCCL's header
     EXPECT_NE(a.reason.find("not built"), std::string::npos) << a.reason;
     EXPECT_NE(a.reason.find(SPRINGBENCH_HAVE_CUDA ? "no NCCL" : "no CUDA"), std::string::npos) << a.reason;
     return;
@@ -121,6 +126,55 @@ TEST(CudaMulti, TheCommandLineRefusesBadSlabOptions) {
   sbtest::expect_one_line_error(sbtest::run_command(run + " --slabs 0"), "--slabs");
   sbtest::expect_one_line_error(sbtest::run_command(run + " --slab-gpus x"), "--slab-gpus");
   sbtest::expect_one_line_error(sbtest::run_command(run + " --halo-transport mpi"), "not auto, copy or nccl");
+}
+
+// ---------------------------------------------------------------------------------------------
+// NCCL, loaded at run time (nccl_library.hpp): no GPU needed.
+
+// A library that cannot be opened, or that is not NCCL, leaves NCCL unavailable with one line that
+// names the library and says why.
+TEST(CudaMultiNccl, ALibraryThatIsNotThereOrNotNcclLeavesItUnavailableWithTheReason) {
+#if SPRINGBENCH_HAVE_NCCL
+  const sb::gpu::NcclLibrary missing({"libnccl_springbench_absent.so.2"});
+  EXPECT_FALSE(missing.loaded());
+  const std::string m = missing.why_not();
+  EXPECT_NE(m.find("cannot load libnccl_springbench_absent.so.2: "), std::string::npos) << m;
+  ASSERT_EQ(dlopen("libnccl_springbench_absent.so.2", RTLD_NOW), nullptr);
+  EXPECT_NE(m.find(dlerror()), std::string::npos) << m;  // dlerror()'s text
+  EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+  EXPECT_EQ(missing.api().Send, nullptr);
+  const sb::gpu::NcclLibrary not_nccl({"libnccl_springbench_absent.so.2", "libc.so.6"});
+  EXPECT_FALSE(not_nccl.loaded());
+  const std::string n = not_nccl.why_not();
+  EXPECT_NE(n.find("cannot load libnccl_springbench_absent.so.2: "), std::string::npos) << n;
+  EXPECT_NE(n.find("cannot use libc.so.6: it has no ncclAllGather"), std::string::npos) << n;
+  const std::vector<std::string> names = sb::gpu::default_nccl_names();
+  ASSERT_FALSE(names.empty());
+  EXPECT_EQ(names[0], "libnccl.so.2");
+#else
+  GTEST_SKIP() << "cuda_multi is not built (it needs CUDA and NCCL's header)";
+#endif
+}
+
+// Where this build found NCCL and the host's libnccl.so.2 opens, the process's NCCL is that one,
+// every function resolved.
+TEST(CudaMultiNccl, TheHostsLibncclLoadsWhereThereIsOne) {
+#if SPRINGBENCH_HAVE_NCCL
+  void* h = dlopen("libnccl.so.2", RTLD_NOW | RTLD_LOCAL);
+  if (!h) GTEST_SKIP() << "libnccl.so.2 does not load on this host: " << dlerror();
+  dlclose(h);
+  const sb::gpu::NcclLibrary& l = sb::gpu::nccl_library();
+  ASSERT_TRUE(l.loaded()) << l.why_not();
+  EXPECT_EQ(l.path(), "libnccl.so.2");
+  EXPECT_EQ(l.why_not(), "");
+  int version = 0;
+  ASSERT_NE(l.api().GetVersion, nullptr);
+  EXPECT_EQ(l.api().GetVersion(&version), ncclSuccess);
+  EXPECT_GE(version / 10000, 2) << version;  // 2.x: the soname's major
+  EXPECT_NE(std::string(l.api().GetErrorString(ncclInvalidArgument)), "");
+#else
+  GTEST_SKIP() << "cuda_multi is not built (it needs CUDA and NCCL's header)";
+#endif
 }
 
 // ---------------------------------------------------------------------------------------------

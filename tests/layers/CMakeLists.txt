@@ -61,6 +61,10 @@ if(SPRINGBENCH_HAVE_CUDA)
     MISSING backends/cuda_smem/cuda_smem.hpp backends/registry.hpp)
 endif()
 if(SPRINGBENCH_HAVE_NCCL)
+  # cuda_multi's NCCL loader reaches NCCL's header only.
+  sb_layer_test(nccl_library springbench_nccl_library
+    FOUND backends/cuda_multi/nccl_library.hpp nccl.h
+    MISSING backends/cuda_multi/cuda_multi.hpp core/backend.hpp cuda/slabs.hpp)
   sb_layer_test(cuda_multi springbench_cuda_multi
     FOUND backends/cuda_multi/cuda_multi.hpp backends/cuda_common/device_memory.hpp cuda/slabs.hpp
     MISSING backends/cuda_naive/cuda_naive.hpp backends/registry.hpp)
