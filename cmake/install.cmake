@@ -3,8 +3,8 @@
 # `cmake --build <dir> --target package`: the same tree as springbench-<version>-Linux.tar.gz, with
 # every shared library the programs load in lib/ (component runtime_libraries), for a machine with
 # no compiler or package registry. Left out are the libraries that must be the host's own: the C
-# runtime and the GPU driver. The vendor-neutral GL/EGL dispatch (libglvnd) is bundled, since a GPU
-# host may have only the driver's vendor libraries.
+# runtime, the GPU driver and NCCL. The vendor-neutral GL/EGL dispatch (libglvnd) is bundled, since
+# a GPU host may have only the driver's vendor libraries.
 include(GNUInstallDirs)
 
 set(sb_programs springbench)
@@ -35,11 +35,13 @@ endif()
 # package, or with `cmake --install <dir> --component runtime_libraries`.
 install(RUNTIME_DEPENDENCY_SET springbench_runtime
   # The host's own: glibc (its libraries must match its ld.so), the CUDA driver and NVIDIA's
-  # GL/EGL/GLX vendor libraries.
+  # GL/EGL/GLX vendor libraries. And NCCL: cuda_multi loads libnccl.so.2 at run time from the host's
+  # install where it needs it (backends/cuda_multi/nccl_library.hpp), so nothing links it; the
+  # pattern keeps the large library out should anything come to link it again.
   PRE_EXCLUDE_REGEXES
     "^ld-linux" "^linux-vdso"
     "^lib(c|m|dl|pthread|rt|resolv|util|anl|mvec|nsl|BrokenLocale|thread_db)\\.so"
-    "^libcuda\\.so" "^libnvidia-" "^libEGL_nvidia" "^libGLX_nvidia"
+    "^libcuda\\.so" "^libnvidia-" "^libEGL_nvidia" "^libGLX_nvidia" "^libnccl\\.so"
   POST_EXCLUDE_REGEXES "/libcuda\\.so" "/libnvidia-"
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT runtime_libraries EXCLUDE_FROM_ALL)
 
