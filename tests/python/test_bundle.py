@@ -19,9 +19,10 @@ import h5py
 import numpy as np
 
 BINARY = os.environ.get("SPRINGBENCH_BINARY")
-# What the host provides: glibc (with its loader) and the NVIDIA driver's libraries.
+# What the host provides: glibc (with its loader), the NVIDIA driver's libraries and NCCL (which
+# cuda_multi loads at run time where it needs it).
 HOST_OWN = re.compile(r"^(ld-linux|linux-vdso|lib(c|m|dl|pthread|rt|resolv|util|anl|mvec|nsl|BrokenLocale|thread_db)"
-                      r"\.so|libcuda\.so|libnvidia-|libEGL_nvidia|libGLX_nvidia)")
+                      r"\.so|libcuda\.so|libnvidia-|libEGL_nvidia|libGLX_nvidia|libnccl\.so)")
 BARE = {"PATH": "/usr/bin:/bin"}
 
 
@@ -105,7 +106,9 @@ class Bundle(unittest.TestCase):
         lib = os.path.join(self.root, "lib")
         for program in self.programs():
             with self.subTest(program=os.path.basename(program)):
-                _, dynamic = needed(program)
+                names, dynamic = needed(program)
+                # NCCL is loaded at run time (dlopen), so that a host without it runs everything else.
+                self.assertEqual([n for n in names if n.startswith("libnccl")], [])
                 self.assertIn("(RPATH)              Library rpath: [$ORIGIN/../lib]", dynamic)
                 self.assertNotIn("RUNPATH", dynamic)
                 p = self.bare("ldd", program)
