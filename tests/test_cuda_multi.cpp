@@ -93,7 +93,7 @@ TEST(CudaMulti, IsListedOutOfTheDefaultSweepWithItsOptionsAndLabels) {
 
 // What can be refused without a device is refused before one is looked for, with the reason.
 TEST(CudaMulti, RefusesSlabsAndTransportsItCannotRunWithTheReason) {
-  if (!SPRINGBENCH_HAVE_NCCL) GTEST_SKIP() << "cuda_multi is not built (it needs CUDA and NCCL)";
+  if (!SPRINGBENCH_HAVE_NCCL) GTEST_SKIP() << "cuda_multi is not built (it needs CUDA and NCCL's header)";
   RunSetup setup(sbtest::everything_scenario(), 37, Integrator::SemiImplicitEuler);
   std::string m = init_error(setup, multi_options(19));
   EXPECT_NE(m.find("at most 18 slabs"), std::string::npos) << m;
