@@ -12,11 +12,19 @@ one card. One file with --backends: two run labels of it at each integrator and 
 (cuda_naive against cuda_march, say), with the ratio B/A per frame and per pass. One file with
 --after-check: each run that checked some frames and not others (diagnostics_every 2, say), the
 median sim_ms of the measured frames that follow a checked frame against those that follow an
-unchecked one: whether a check changes the next frame's time. Only ok runs are compared. The table is Markdown; --out writes it to a new file (an existing one is not replaced),
-else to stdout. Errors are one line and exit status 2."""
+unchecked one: whether a check changes the next frame's time. Only ok runs are compared. The
+table is Markdown; --out writes it to a new file (an existing one is not replaced), else to
+stdout. Errors are one line and exit status 2."""
 import argparse
+import collections
 import os
 import sys
+
+# One ok run: its median sim_ms over the measured frames, where its diagnostics ran ("device" or
+# "host"), their median cost per checked frame (None without any), diagnostics_every, passes per
+# frame, and every frame's sim_ms with whether that frame was checked (None in files without
+# diagnostics_ms), warm-up frames first.
+Run = collections.namedtuple("Run", "median where cost every passes sim checked warmup")
 
 
 def fail(message):
@@ -51,8 +59,8 @@ def runs_of(path):
             where = where.decode() if isinstance(where, bytes) else str(where)
             passes = int(obj.attrs["passes_per_substep"]) * int(obj.attrs["substeps"])
             checked = np.isfinite(np.asarray(obj["diagnostics_ms"])) if "diagnostics_ms" in obj else None
-            out[name] = (float(np.median(sim)), where.split(":")[0], float(np.median(cost)) if cost.size else None,
-                         int(obj.attrs["diagnostics_every"]), passes, np.asarray(obj["sim_ms"]), checked, warmup)
+            out[name] = Run(float(np.median(sim)), where.split(":")[0], float(np.median(cost)) if cost.size else None,
+                            int(obj.attrs["diagnostics_every"]), passes, np.asarray(obj["sim_ms"]), checked, warmup)
 
         try:
             f["runs"].visititems(visit)
@@ -103,25 +111,31 @@ def backends_table(path, backends):
              f"{lb} / {la} |", "|---|---|---|---|---|---|"]
     for r in common:
         a, b = pairs[r][la], pairs[r][lb]
-        lines.append(f"| {r} | {a[0]:.4f} | {b[0]:.4f} | {a[0] / a[4]:.5f} | {b[0] / b[4]:.5f} | "
-                     f"{b[0] / a[0]:.3f} |")
+        lines.append(f"| {r} | {a.median:.4f} | {b.median:.4f} | {a.median / a.passes:.5f} | "
+                     f"{b.median / b.passes:.5f} | {b.median / a.median:.3f} |")
     return "\n".join(lines) + "\n"
+
+
+def run_order(path):
+    """A run's path label/integrator/N, sorted by label, integrator and N as a number."""
+    label, integrator, n = path.split("/")
+    return label, integrator, int(n)
 
 
 def after_check_table(path):
     import numpy as np
     runs, rows = runs_of(path), []
-    for k in sorted(runs, key=lambda k: (k.split("/")[0], k.split("/")[1], int(k.split("/")[2]))):
+    for k in sorted(runs, key=run_order):
         r = runs[k]
-        sim, checked, warmup = r[5], r[6], r[7]
-        if checked is None:
+        if r.checked is None:
             continue
-        frames = np.arange(max(warmup, 1), len(sim))  # measured frames that have a previous frame
-        after = frames[checked[frames - 1]]
-        other = frames[~checked[frames - 1]]
+        frames = np.arange(max(r.warmup, 1), len(r.sim))  # measured frames that have a previous frame
+        after = frames[r.checked[frames - 1]]
+        other = frames[~r.checked[frames - 1]]
         if after.size and other.size:
-            a, b = float(np.median(sim[after])), float(np.median(sim[other]))
-            rows.append(f"| {k} | {r[3]} | {a:.5f} ({after.size}) | {b:.5f} ({other.size}) | {(a - b) / b * 100:+.1f}% |")
+            a, b = float(np.median(r.sim[after])), float(np.median(r.sim[other]))
+            rows.append(f"| {k} | {r.every} | {a:.5f} ({after.size}) | {b:.5f} ({other.size}) | "
+                        f"{(a - b) / b * 100:+.1f}% |")
     if not rows:
         fail(f"{path}: no ok run with both frames after a checked frame and frames after an unchecked one "
              "(diagnostics_every 2, say)")
@@ -133,7 +147,7 @@ def after_check_table(path):
 
 def files_table(args):
     a, b = runs_of(args.a), runs_of(args.b)
-    common = sorted(set(a) & set(b), key=lambda k: (k.split("/")[0], k.split("/")[1], int(k.split("/")[2])))
+    common = sorted(set(a) & set(b), key=run_order)
     if not common:
         fail(f"{args.a} and {args.b} have no ok run in common")
     la, lb = args.label_a, args.label_b
@@ -142,13 +156,13 @@ def files_table(args):
              "|---|---|---|---|---|---|"]
 
     def diag(r):
-        cost = f", {r[2]:.3f} ms per check" if r[2] is not None else ""
-        return f"{r[1]} every {r[3]}{cost}"
+        cost = f", {r.cost:.3f} ms per check" if r.cost is not None else ""
+        return f"{r.where} every {r.every}{cost}"
 
     for k in common:
         ra, rb = a[k], b[k]
-        change = (rb[0] - ra[0]) / ra[0] * 100 if ra[0] > 0 else float("nan")
-        lines.append(f"| {k} | {ra[0]:.4f} | {rb[0]:.4f} | {change:+.1f}% | {diag(ra)} | {diag(rb)} |")
+        change = (rb.median - ra.median) / ra.median * 100 if ra.median > 0 else float("nan")
+        lines.append(f"| {k} | {ra.median:.4f} | {rb.median:.4f} | {change:+.1f}% | {diag(ra)} | {diag(rb)} |")
     return "\n".join(lines) + "\n"
 
 
