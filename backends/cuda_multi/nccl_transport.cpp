@@ -17,10 +17,11 @@ namespace {
 // user chose otherwise.
 void keep_nvls_off() { setenv("NCCL_NVLS_ENABLE", "0", 0); }
 
-// The process's NCCL (nccl_library.hpp), loaded with NVLink multicast already off.
+// The process's NCCL (nccl_library.hpp), loaded with NVLink multicast already off; the environment
+// is set once, before the first load, not on every call.
 const NcclLibrary& loaded_nccl() {
-  keep_nvls_off();
-  return nccl_library();
+  static const NcclLibrary& library = (keep_nvls_off(), nccl_library());
+  return library;
 }
 
 // NCCL's functions; a BackendError where libnccl.so.2 could not be loaded.
