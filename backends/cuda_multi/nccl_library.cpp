@@ -28,19 +28,9 @@ std::string resolve_all(void* h, NcclApi& a) {
   auto one = [&](const char* symbol, auto& out) {
     if (why.empty()) why = resolve(h, symbol, out);
   };
-  one("ncclAllGather", a.AllGather);
-  one("ncclAllReduce", a.AllReduce);
-  one("ncclCommDestroy", a.CommDestroy);
-  one("ncclCommInitAll", a.CommInitAll);
-  one("ncclCommInitRank", a.CommInitRank);
-  one("ncclGetErrorString", a.GetErrorString);
-  one("ncclGetLastError", a.GetLastError);
-  one("ncclGetUniqueId", a.GetUniqueId);
-  one("ncclGetVersion", a.GetVersion);
-  one("ncclGroupEnd", a.GroupEnd);
-  one("ncclGroupStart", a.GroupStart);
-  one("ncclRecv", a.Recv);
-  one("ncclSend", a.Send);
+#define SB_NCCL_RESOLVE(name) one("nccl" #name, a.name);
+  SB_NCCL_FUNCTIONS(SB_NCCL_RESOLVE)
+#undef SB_NCCL_RESOLVE
   return why;
 }
 

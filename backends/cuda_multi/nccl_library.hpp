@@ -12,21 +12,27 @@
 namespace sb {
 namespace gpu {
 
-// The functions, named as in nccl.h without the "nccl" prefix.
+// The functions cuda_multi calls, each named as in nccl.h without the "nccl" prefix: listed once
+// here, for the table below and for the loader that fills it.
+#define SB_NCCL_FUNCTIONS(X) \
+  X(AllGather)               \
+  X(AllReduce)               \
+  X(CommDestroy)             \
+  X(CommInitAll)             \
+  X(CommInitRank)            \
+  X(GetErrorString)          \
+  X(GetLastError)            \
+  X(GetUniqueId)             \
+  X(GetVersion)              \
+  X(GroupEnd)                \
+  X(GroupStart)              \
+  X(Recv)                    \
+  X(Send)
+
 struct NcclApi {
-  decltype(&::ncclAllGather) AllGather = nullptr;
-  decltype(&::ncclAllReduce) AllReduce = nullptr;
-  decltype(&::ncclCommDestroy) CommDestroy = nullptr;
-  decltype(&::ncclCommInitAll) CommInitAll = nullptr;
-  decltype(&::ncclCommInitRank) CommInitRank = nullptr;
-  decltype(&::ncclGetErrorString) GetErrorString = nullptr;
-  decltype(&::ncclGetLastError) GetLastError = nullptr;
-  decltype(&::ncclGetUniqueId) GetUniqueId = nullptr;
-  decltype(&::ncclGetVersion) GetVersion = nullptr;
-  decltype(&::ncclGroupEnd) GroupEnd = nullptr;
-  decltype(&::ncclGroupStart) GroupStart = nullptr;
-  decltype(&::ncclRecv) Recv = nullptr;
-  decltype(&::ncclSend) Send = nullptr;
+#define SB_NCCL_FIELD(name) decltype(&::nccl##name) name = nullptr;
+  SB_NCCL_FUNCTIONS(SB_NCCL_FIELD)
+#undef SB_NCCL_FIELD
 };
 
 // One load: the first of `names` that dlopen opens and that has every function. Never throws;
