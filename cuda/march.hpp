@@ -10,10 +10,11 @@
 //   S0(t-1) = (c, t-1)-(c+1, t-1)    S8(t-1) = (c, t-1)-(c+2, t-1)   S10(t-2) = (c, t-2)-(c, t)
 // the neighbouring lanes' states coming by warp shuffles (__shfl_down_sync) and the far ends' share
 // by shuffles the other way (F_ji == -F_ij bit for bit, since d and u negate exactly). With those,
-// node (c, t-1) has its force through spring 9 and node (c, t-2) its whole force, added in
+// node (c, t-2) has its whole force and node (c, t-1) its force through spring 9, added in
 // node_acceleration's order (core/physics.hpp, kForceSum); node_pass then does the integrator's
-// update and the writes, as for every other kernel. Lanes 0, 1, 30 and 31 compute springs for
-// their neighbours only and write nothing.
+// update and the writes, as for every other kernel. Node (c, t-2) is finished first and each spring
+// of node (c, t-1) added as soon as it is computed, which keeps few values live at a time. Lanes 0,
+// 1, 30 and 31 compute springs for their neighbours only and write nothing.
 //
 // Inside the grid a warp tests nothing per spring (march_interior); a warp that touches an edge runs
 // the same program with masks: a spring with an end outside the grid becomes -0.0f at its origin and
@@ -124,9 +125,9 @@ struct MarchLane {
   vec3<float> x1, v1;                   // shuffled in: lane+1's row t
   vec3<float> x2, v2;                   // shuffled in: lane+2's row t-1
   vec3<float> s0, s2, s4, s6, s8, s10;  // this row's springs (above)
-  vec3<float> s0l, s4l, s6l, s8l;       // shuffled in: lane-1's s0, s4, s6 and lane-2's s8
-  vec3<float> s2p, s4lp, s6p;           // the previous row's s2, s4l and s6
-  vec3<float> fsum;                     // node (c, t-2)'s force through spring 9
+  vec3<float> s0l, s6l, s8l;            // shuffled in: lane-1's s0 and s6, lane-2's s8
+  vec3<float> s2p, s4lp, s6p;           // the previous row's s2, lane-1's s4 and s6, until row t-1 adds them
+  vec3<float> fsum;                     // node (c, t-2)'s force through spring 9, then (c, t-1)'s
   vec3<float> s10a, s10b;               // S10(t-4) and S10(t-3)
 };
 
@@ -217,32 +218,15 @@ SB_HD void march_load(MarchLane& L, int lane, const MarchStrip& s, int t, const 
   if constexpr (R::kReread && S != MarchStep::Load) L.r2 = march_read<K, Edge>(c, t - 2, p, a);
 }
 
-// After exchange_states: the springs whose far end is row t.
+// Row t's first phase: S10(t-2) = (c, t-2)-(c, t), then node (c, t-2) finished and written (its
+// force: the sum through spring 9, spring 10 and spring 11, S10(t-4) seen from its far end), and the
+// S10 window moved on. Done first, so that row t-2's state and the old sum are dead before row
+// t-1's springs are computed.
 template <PassKind K, bool Edge, MarchStep S>
-SB_HD void march_springs(MarchLane& L, int lane, const MarchStrip& s, int t, const ModelParams<float>& p) {
+SB_HD void march_finish(MarchLane& L, int lane, const MarchStrip& s, int t, const ModelParams<float>& p,
+                        const PassArgs& a) {
   const int c = s.x0 + lane, n = p.n;
-  const vec3<float> xa = xyz(L.r2.p), xb = xyz(L.r1.p), x = xyz(L.r0.p);
-  if constexpr (S == MarchStep::Last) {
-    L.s10 = march_spring<Edge>(in_grid(c, t - 2, n), in_grid(c, t, n), xa, L.r2.vs, x, L.r0.vs, p, 10);
-  } else {
-    const bool b_in = in_grid(c, t - 1, n);
-    L.s2 = march_spring<Edge>(b_in, in_grid(c, t, n), xb, L.r1.vs, x, L.r0.vs, p, 2);
-    L.s4 = march_spring<Edge>(b_in, in_grid(c + 1, t, n), xb, L.r1.vs, L.x1, L.v1, p, 4);
-    L.s6 = march_spring<Edge>(in_grid(c, t, n), in_grid(c + 1, t - 1, n), x, L.r0.vs, L.xk, L.vk, p, 6);
-    if constexpr (S == MarchStep::Second || S == MarchStep::Main) {
-      L.s0 = march_spring<Edge>(b_in, in_grid(c + 1, t - 1, n), xb, L.r1.vs, L.xk, L.vk, p, 0);
-      L.s8 = march_spring<Edge>(b_in, in_grid(c + 2, t - 1, n), xb, L.r1.vs, L.x2, L.v2, p, 8);
-    }
-    L.s10 = march_spring<Edge>(in_grid(c, t - 2, n), in_grid(c, t, n), xa, L.r2.vs, x, L.r0.vs, p, 10);
-  }
-}
-
-// After exchange_springs: node (c, t-1)'s force through spring 9, node (c, t-2) finished and
-// written, and the registers moved on by a row.
-template <PassKind K, bool Edge, MarchStep S>
-SB_HD void march_sum(MarchLane& L, int lane, const MarchStrip& s, int t, const ModelParams<float>& p,
-                     const PassArgs& a) {
-  const int c = s.x0 + lane, n = p.n;
+  L.s10 = march_spring<Edge>(in_grid(c, t - 2, n), in_grid(c, t, n), xyz(L.r2.p), L.r2.vs, xyz(L.r0.p), L.r0.vs, p, 10);
   if constexpr (S == MarchStep::Main || S == MarchStep::Last) {
     const int y = t - 2;
     if (march_owns_lane(lane) && (!Edge || (c < n && y < n))) {
@@ -252,46 +236,68 @@ SB_HD void march_sum(MarchLane& L, int lane, const MarchStrip& s, int t, const M
       node_pass<K>(c, y, y * n + c, p, a, MarchSource{L.r2.p, L.r2.v, f});
     }
   }
-  if constexpr (S == MarchStep::Second || S == MarchStep::Main) {
-    vec3<float> f = node_base_force(p, L.r1.vs, L.r1.p.w);
-    f += L.s0;         // 0: +x
-    f += neg(L.s0l);   // 1: -x
-    f += L.s2;         // 2: +y
-    f += neg(L.s2p);   // 3: -y
-    f += L.s4;         // 4: (+1, +1)
-    f += neg(L.s4lp);  // 5: (-1, -1)
-    f += L.s6p;        // 6: (+1, -1)
-    f += neg(L.s6l);   // 7: (-1, +1)
-    f += L.s8;         // 8: +2x
-    f += neg(L.s8l);   // 9: -2x
-    L.fsum = f;
-  }
-  L.s2p = L.s2;
-  L.s4lp = L.s4l;
-  L.s6p = L.s6;
   L.s10a = L.s10b;
   L.s10b = L.s10;
-  L.xk = L.x1;
-  L.vk = L.v1;
 }
 
-template <class Warp> SB_HD void exchange_states(Warp& w) {
+// Node (c, t-1)'s force through springs 0 .. 9 into fsum, added in node_acceleration's order, each
+// spring computed as soon as its ends are in and added (and handed on) at once, so that few springs
+// are live at a time. Row y0 (First) computes only the springs that row y0+1 needs (S2, S4, S6):
+// node (c, y0-1) belongs to the strip above.
+template <PassKind K, bool Edge, MarchStep S, class Warp>
+SB_HD void march_node_springs(Warp& w, const MarchStrip& s, int t, const ModelParams<float>& p) {
+  constexpr bool kSum = S != MarchStep::First;
+  const int n = p.n;
+  if constexpr (kSum) {
+    w.each([&](MarchLane& L, int lane) {
+      const int c = s.x0 + lane;
+      L.fsum = node_base_force(p, L.r1.vs, L.r1.p.w);
+      L.s0 = march_spring<Edge>(in_grid(c, t - 1, n), in_grid(c + 1, t - 1, n), xyz(L.r1.p), L.r1.vs, L.xk, L.vk, p, 0);
+    });
+    w.move([](MarchLane& l) -> vec3<float>& { return l.s0l; }, [](const MarchLane& l) { return l.s0; }, -1);
+  }
+  w.each([&](MarchLane& L, int lane) {
+    const int c = s.x0 + lane;
+    L.s2 = march_spring<Edge>(in_grid(c, t - 1, n), in_grid(c, t, n), xyz(L.r1.p), L.r1.vs, xyz(L.r0.p), L.r0.vs, p, 2);
+    if constexpr (kSum) {
+      L.fsum += L.s0;        // 0: +x
+      L.fsum += neg(L.s0l);  // 1: -x
+      L.fsum += L.s2;        // 2: +y
+      L.fsum += neg(L.s2p);  // 3: -y
+    }
+    L.s2p = L.s2;
+  });
   w.move([](MarchLane& l) -> vec3<float>& { return l.x1; }, [](const MarchLane& l) { return xyz(l.r0.p); }, 1);
   w.move([](MarchLane& l) -> vec3<float>& { return l.v1; }, [](const MarchLane& l) { return l.r0.vs; }, 1);
-  w.move([](MarchLane& l) -> vec3<float>& { return l.x2; }, [](const MarchLane& l) { return l.xk; }, 1);
-  w.move([](MarchLane& l) -> vec3<float>& { return l.v2; }, [](const MarchLane& l) { return l.vk; }, 1);
-}
-
-template <MarchStep S, class Warp> SB_HD void exchange_springs(Warp& w) {
-  if constexpr (S == MarchStep::Last) return;
-  if constexpr (S == MarchStep::Second || S == MarchStep::Main) {
-    w.move([](MarchLane& l) -> vec3<float>& { return l.s0l; }, [](const MarchLane& l) { return l.s0; }, -1);
+  w.each([&](MarchLane& L, int lane) {
+    const int c = s.x0 + lane;
+    L.s4 = march_spring<Edge>(in_grid(c, t - 1, n), in_grid(c + 1, t, n), xyz(L.r1.p), L.r1.vs, L.x1, L.v1, p, 4);
+    if constexpr (kSum) {
+      L.fsum += L.s4;         // 4: (+1, +1)
+      L.fsum += neg(L.s4lp);  // 5: (-1, -1)
+      L.fsum += L.s6p;        // 6: (+1, -1)
+    }
+    L.s6 = march_spring<Edge>(in_grid(c, t, n), in_grid(c + 1, t - 1, n), xyz(L.r0.p), L.r0.vs, L.xk, L.vk, p, 6);
+    L.s6p = L.s6;
+  });
+  w.move([](MarchLane& l) -> vec3<float>& { return l.s4lp; }, [](const MarchLane& l) { return l.s4; }, -1);
+  w.move([](MarchLane& l) -> vec3<float>& { return l.s6l; }, [](const MarchLane& l) { return l.s6; }, -1);
+  if constexpr (kSum) {
+    w.move([](MarchLane& l) -> vec3<float>& { return l.x2; }, [](const MarchLane& l) { return l.xk; }, 1);
+    w.move([](MarchLane& l) -> vec3<float>& { return l.v2; }, [](const MarchLane& l) { return l.vk; }, 1);
+    w.each([&](MarchLane& L, int lane) {
+      const int c = s.x0 + lane;
+      L.fsum += neg(L.s6l);  // 7: (-1, +1)
+      L.s8 = march_spring<Edge>(in_grid(c, t - 1, n), in_grid(c + 2, t - 1, n), xyz(L.r1.p), L.r1.vs, L.x2, L.v2, p, 8);
+      L.fsum += L.s8;  // 8: +2x
+    });
     w.move([](MarchLane& l) -> vec3<float>& { return l.s8l; }, [](const MarchLane& l) { return l.s8; }, -2);
+    w.each([](MarchLane& L, int) { L.fsum += neg(L.s8l); });  // 9: -2x
   }
-  if constexpr (S != MarchStep::Load && S != MarchStep::Last) {
-    w.move([](MarchLane& l) -> vec3<float>& { return l.s4l; }, [](const MarchLane& l) { return l.s4; }, -1);
-    w.move([](MarchLane& l) -> vec3<float>& { return l.s6l; }, [](const MarchLane& l) { return l.s6; }, -1);
-  }
+  w.each([](MarchLane& L, int) {
+    L.xk = L.x1;
+    L.vk = L.v1;
+  });
 }
 
 template <PassKind K, bool Edge, MarchStep S, class R, class Warp>
@@ -299,17 +305,11 @@ SB_HD void march_step(Warp& w, const MarchStrip& s, int t, const ModelParams<flo
   w.each([&](MarchLane& L, int lane) { march_load<K, Edge, S, R>(L, lane, s, t, p, a); });
   if constexpr (S == MarchStep::Load) {
     // Row y0-1 still needs lane+1's state as "row t-1 of lane+1" at row y0.
-    exchange_states(w);
-    w.each([&](MarchLane& L, int) {
-      L.xk = L.x1;
-      L.vk = L.v1;
-    });
-    return;
+    w.move([](MarchLane& l) -> vec3<float>& { return l.xk; }, [](const MarchLane& l) { return xyz(l.r0.p); }, 1);
+    w.move([](MarchLane& l) -> vec3<float>& { return l.vk; }, [](const MarchLane& l) { return l.r0.vs; }, 1);
   } else {
-    exchange_states(w);
-    w.each([&](MarchLane& L, int lane) { march_springs<K, Edge, S>(L, lane, s, t, p); });
-    exchange_springs<S>(w);
-    w.each([&](MarchLane& L, int lane) { march_sum<K, Edge, S>(L, lane, s, t, p, a); });
+    w.each([&](MarchLane& L, int lane) { march_finish<K, Edge, S>(L, lane, s, t, p, a); });
+    if constexpr (S != MarchStep::Last) march_node_springs<K, Edge, S>(w, s, t, p);
   }
 }
 
