@@ -179,8 +179,14 @@ class GlComputeBackend final : public Backend {
     check_gl("gl_compute download");
   }
 
+  // Every frame's last pass ends with a storage barrier, which the GL may carry out only at the next
+  // dispatch: inside the next frame's timer. The check consumes that barrier with its own dispatches,
+  // so it leaves one of its own behind, and the frame after a check waits on what every other frame
+  // waits on.
   bool device_diagnostics(StateDiagnostics& out) override {
-    return GlDiagnostics::run(diagnostics_, buffers_.state[current_], out);
+    const bool ran = GlDiagnostics::run(diagnostics_, buffers_.state[current_], out);
+    if (ran) glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+    return ran;
   }
   std::string device_diagnostics_description() const override {
     return diagnostics_ ? GlDiagnostics::description() : "";
