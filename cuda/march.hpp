@@ -121,7 +121,7 @@ struct MarchRow {
 struct MarchLane {
   MarchRow r2, r1, r0;                  // rows t-2 (read again at row t, or kept), t-1, t of the lane's column
   F4 next_p, next_v;                    // Prefetch: row t+1 as read, in flight while row t is computed
-  vec3<float> xk, vk;                   // lane+1's row t-1 (its x and spring velocity)
+  vec3<float> xk, vk;                   // shuffled in: lane+1's row t-1 (its x and spring velocity)
   vec3<float> x1, v1;                   // shuffled in: lane+1's row t
   vec3<float> x2, v2;                   // shuffled in: lane+2's row t-1
   vec3<float> s0, s2, s4, s6, s8, s10;  // this row's springs (above)
@@ -242,12 +242,16 @@ SB_HD void march_finish(MarchLane& L, int lane, const MarchStrip& s, int t, cons
 
 // Node (c, t-1)'s force through springs 0 .. 9 into fsum, added in node_acceleration's order, each
 // spring computed as soon as its ends are in and added (and handed on) at once, so that few springs
-// are live at a time. Row y0 (First) computes only the springs that row y0+1 needs (S2, S4, S6):
-// node (c, y0-1) belongs to the strip above.
+// are live at a time. The neighbours' row t-1 is shuffled in again from their r1 rather than kept
+// from the row before, which costs six shuffles a row and saves six registers across the rows. Row
+// y0 (First) computes only the springs that row y0+1 needs (S2, S4, S6): node (c, y0-1) belongs to
+// the strip above.
 template <PassKind K, bool Edge, MarchStep S, class Warp>
 SB_HD void march_node_springs(Warp& w, const MarchStrip& s, int t, const ModelParams<float>& p) {
   constexpr bool kSum = S != MarchStep::First;
   const int n = p.n;
+  w.move([](MarchLane& l) -> vec3<float>& { return l.xk; }, [](const MarchLane& l) { return xyz(l.r1.p); }, 1);
+  w.move([](MarchLane& l) -> vec3<float>& { return l.vk; }, [](const MarchLane& l) { return l.r1.vs; }, 1);
   if constexpr (kSum) {
     w.each([&](MarchLane& L, int lane) {
       const int c = s.x0 + lane;
@@ -283,8 +287,8 @@ SB_HD void march_node_springs(Warp& w, const MarchStrip& s, int t, const ModelPa
   w.move([](MarchLane& l) -> vec3<float>& { return l.s4lp; }, [](const MarchLane& l) { return l.s4; }, -1);
   w.move([](MarchLane& l) -> vec3<float>& { return l.s6l; }, [](const MarchLane& l) { return l.s6; }, -1);
   if constexpr (kSum) {
-    w.move([](MarchLane& l) -> vec3<float>& { return l.x2; }, [](const MarchLane& l) { return l.xk; }, 1);
-    w.move([](MarchLane& l) -> vec3<float>& { return l.v2; }, [](const MarchLane& l) { return l.vk; }, 1);
+    w.move([](MarchLane& l) -> vec3<float>& { return l.x2; }, [](const MarchLane& l) { return xyz(l.r1.p); }, 2);
+    w.move([](MarchLane& l) -> vec3<float>& { return l.v2; }, [](const MarchLane& l) { return l.r1.vs; }, 2);
     w.each([&](MarchLane& L, int lane) {
       const int c = s.x0 + lane;
       L.fsum += neg(L.s6l);  // 7: (-1, +1)
@@ -294,20 +298,12 @@ SB_HD void march_node_springs(Warp& w, const MarchStrip& s, int t, const ModelPa
     w.move([](MarchLane& l) -> vec3<float>& { return l.s8l; }, [](const MarchLane& l) { return l.s8; }, -2);
     w.each([](MarchLane& L, int) { L.fsum += neg(L.s8l); });  // 9: -2x
   }
-  w.each([](MarchLane& L, int) {
-    L.xk = L.x1;
-    L.vk = L.v1;
-  });
 }
 
 template <PassKind K, bool Edge, MarchStep S, class R, class Warp>
 SB_HD void march_step(Warp& w, const MarchStrip& s, int t, const ModelParams<float>& p, const PassArgs& a) {
   w.each([&](MarchLane& L, int lane) { march_load<K, Edge, S, R>(L, lane, s, t, p, a); });
-  if constexpr (S == MarchStep::Load) {
-    // Row y0-1 still needs lane+1's state as "row t-1 of lane+1" at row y0.
-    w.move([](MarchLane& l) -> vec3<float>& { return l.xk; }, [](const MarchLane& l) { return xyz(l.r0.p); }, 1);
-    w.move([](MarchLane& l) -> vec3<float>& { return l.vk; }, [](const MarchLane& l) { return l.r0.vs; }, 1);
-  } else {
+  if constexpr (S != MarchStep::Load) {
     w.each([&](MarchLane& L, int lane) { march_finish<K, Edge, S>(L, lane, s, t, p, a); });
     if constexpr (S != MarchStep::Last) march_node_springs<K, Edge, S>(w, s, t, p);
   }
