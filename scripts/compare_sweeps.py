@@ -5,6 +5,7 @@ from A to B, with the diagnostics each used and their median cost per checked fr
     /usr/bin/python3 scripts/compare_sweeps.py A.h5 B.h5 [--label-a TEXT] [--label-b TEXT] [--out TABLE.md]
     /usr/bin/python3 scripts/compare_sweeps.py FILE.h5 --backends A,B [--out TABLE.md]
     /usr/bin/python3 scripts/compare_sweeps.py FILE.h5 --after-check [--out TABLE.md]
+    (each form also with --frames-before F)
 
 Two files: the runs they have in common, matched by path (label/integrator/N), for two sweeps of
 one program that differ in one setting (diagnostics_every 1 against 1000, say) or two programs on
@@ -12,8 +13,11 @@ one card. One file with --backends: two run labels of it at each integrator and 
 (cuda_naive against cuda_march, say), with the ratio B/A per frame and per pass. One file with
 --after-check: each run that checked some frames and not others (diagnostics_every 2, say), the
 median sim_ms of the measured frames that follow a checked frame against those that follow an
-unchecked one: whether a check changes the next frame's time. Only ok runs are compared. The
-table is Markdown; --out writes it to a new file (an existing one is not replaced), else to
+unchecked one: whether a check changes the next frame's time. Only ok runs are compared, unless
+--frames-before F: then every run's measured frames before frame F only, and runs that diverged
+at frame F or later too (a long run of an unstable integrator: a run checked every frame finds its
+divergence at the first frame it happens, so that its frame bounds F for runs checked less often;
+a run found diverged before F is an error). The table is Markdown; --out writes it to a new file (an existing one is not replaced), else to
 stdout. Errors are one line and exit status 2."""
 import argparse
 import collections
@@ -27,12 +31,17 @@ import sys
 Run = collections.namedtuple("Run", "median where cost every passes sim checked warmup")
 
 
+def measured(before):
+    """The frames a table's medians are over."""
+    return "the measured frames" if before is None else f"the measured frames before frame {before}"
+
+
 def fail(message):
     print(f"compare_sweeps.py: error: {message}", file=sys.stderr)
     sys.exit(2)
 
 
-def runs_of(path):
+def runs_of(path, before=None):
     import h5py
     import numpy as np
     if not os.path.exists(path):
@@ -49,18 +58,30 @@ def runs_of(path):
         out = {}
 
         def visit(name, obj):
-            if not isinstance(obj, h5py.Group) or "status" not in obj.attrs or obj.attrs["status"] != "ok":
+            if not isinstance(obj, h5py.Group) or "status" not in obj.attrs:
                 return
+            status = obj.attrs["status"]
+            status = status.decode() if isinstance(status, bytes) else str(status)
+            if status != "ok" and not (before is not None and status == "diverged"):
+                return
+            if status == "diverged" and int(obj.attrs.get("status_frame", -1)) < before:
+                fail(f"{path}: {name} diverged at frame {int(obj.attrs.get('status_frame', -1))}, before "
+                     f"--frames-before {before}")
             warmup = int(obj.attrs["warmup"])
-            sim = np.asarray(obj["sim_ms"])[warmup:]
-            cost = np.asarray(obj["diagnostics_ms"])[warmup:] if "diagnostics_ms" in obj else np.array([])
+            end = before if before is not None else None
+            if end is not None and (end <= warmup or end > len(obj["sim_ms"])):
+                fail(f"{path}: {name} has frames {warmup} to {len(obj['sim_ms']) - 1} measured: --frames-before "
+                     f"{before} leaves none or reaches past them")
+            all_sim = np.asarray(obj["sim_ms"])[:end]
+            sim = all_sim[warmup:]
+            cost = np.asarray(obj["diagnostics_ms"])[warmup:end] if "diagnostics_ms" in obj else np.array([])
             cost = cost[np.isfinite(cost)]
             where = obj.attrs.get("diagnostics", "host")  # before the attribute, every run diagnosed on the host
             where = where.decode() if isinstance(where, bytes) else str(where)
             passes = int(obj.attrs["passes_per_substep"]) * int(obj.attrs["substeps"])
-            checked = np.isfinite(np.asarray(obj["diagnostics_ms"])) if "diagnostics_ms" in obj else None
+            checked = np.isfinite(np.asarray(obj["diagnostics_ms"])[:end]) if "diagnostics_ms" in obj else None
             out[name] = Run(float(np.median(sim)), where.split(":")[0], float(np.median(cost)) if cost.size else None,
-                            int(obj.attrs["diagnostics_every"]), passes, np.asarray(obj["sim_ms"]), checked, warmup)
+                            int(obj.attrs["diagnostics_every"]), passes, all_sim, checked, warmup)
 
         try:
             f["runs"].visititems(visit)
@@ -78,25 +99,29 @@ def main():
     ap.add_argument("--backends", help="A,B: two run labels of one file")
     ap.add_argument("--after-check", action="store_true",
                     help="one file: the frames after a checked frame against those after an unchecked one")
+    ap.add_argument("--frames-before", type=int, metavar="F",
+                    help="the measured frames before frame F only, diverged runs included (see above)")
     ap.add_argument("--out")
     args = ap.parse_args()
+    if args.frames_before is not None and args.frames_before < 1:
+        fail(f"--frames-before {args.frames_before}: give a frame number of 1 or more")
     one_file = args.backends is not None or args.after_check
     if (args.b is None) != one_file or (args.backends is not None and args.after_check):
         fail("give two files, or one file and --backends A,B or --after-check (see --help)")
     if args.after_check:
-        text = after_check_table(args.a)
+        text = after_check_table(args.a, args.frames_before)
     elif args.backends:
-        text = backends_table(args.a, args.backends)
+        text = backends_table(args.a, args.backends, args.frames_before)
     else:
         text = files_table(args)
     write(args.out, text)
 
 
-def backends_table(path, backends):
+def backends_table(path, backends, before=None):
     labels = backends.split(",")
     if len(labels) != 2 or not all(labels):
         fail(f"--backends {backends}: not two run labels A,B")
-    runs = runs_of(path)
+    runs = runs_of(path, before)
     la, lb = labels
     pairs = {}
     for k in runs:
@@ -106,7 +131,7 @@ def backends_table(path, backends):
     common = sorted((r for r in pairs if len(pairs[r]) == 2), key=lambda r: (r.split("/")[0], int(r.split("/")[1])))
     if not common:
         fail(f"{path}: no integrator and N with ok runs of both {la} and {lb}")
-    lines = [f"Median sim_ms over the measured frames, from {path}; per pass = per frame / (substeps x passes).", "",
+    lines = [f"Median sim_ms over {measured(before)}, from {path}; per pass = per frame / (substeps x passes).", "",
              f"| integrator/N | {la} ms per frame | {lb} ms per frame | {la} ms per pass | {lb} ms per pass | "
              f"{lb} / {la} |", "|---|---|---|---|---|---|"]
     for r in common:
@@ -122,9 +147,9 @@ def run_order(path):
     return label, integrator, int(n)
 
 
-def after_check_table(path):
+def after_check_table(path, before=None):
     import numpy as np
-    runs, rows = runs_of(path), []
+    runs, rows = runs_of(path, before), []
     for k in sorted(runs, key=run_order):
         r = runs[k]
         if r.checked is None:
@@ -139,19 +164,19 @@ def after_check_table(path):
     if not rows:
         fail(f"{path}: no ok run with both frames after a checked frame and frames after an unchecked one "
              "(diagnostics_every 2, say)")
-    return "\n".join([f"Median sim_ms of the measured frames, from {path}, by whether the frame before was checked "
+    return "\n".join([f"Median sim_ms of {measured(before)}, from {path}, by whether the frame before was checked "
                       "(its diagnostics ran); frames in brackets.", "",
                       "| run | diagnostics every | after a checked frame | after an unchecked frame | change |",
                       "|---|---|---|---|---|"] + rows) + "\n"
 
 
 def files_table(args):
-    a, b = runs_of(args.a), runs_of(args.b)
+    a, b = runs_of(args.a, args.frames_before), runs_of(args.b, args.frames_before)
     common = sorted(set(a) & set(b), key=run_order)
     if not common:
         fail(f"{args.a} and {args.b} have no ok run in common")
     la, lb = args.label_a, args.label_b
-    lines = [f"Median sim_ms over the measured frames; {la}: {args.a}, {lb}: {args.b}.", "",
+    lines = [f"Median sim_ms over {measured(args.frames_before)}; {la}: {args.a}, {lb}: {args.b}.", "",
              f"| run | {la} sim ms | {lb} sim ms | change | {la} diagnostics | {lb} diagnostics |",
              "|---|---|---|---|---|---|"]
 

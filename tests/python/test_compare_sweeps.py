@@ -80,6 +80,31 @@ class CompareSweeps(unittest.TestCase):
         self.assertEqual(p.returncode, 2)
         self.assertIn("no ok run with both", p.stderr)
 
+    def test_frames_before_a_divergence(self):
+        # A run checked every frame finds the divergence at frame 6; the same run checked every 1000
+        # finds it only at its last frame, 9. Frames 2..4 (before frame 5) are compared in both.
+        one, late = os.path.join(self.d.name, "every1.h5"), os.path.join(self.d.name, "every1000.h5")
+        for path, sim, found in ((one, [50, 50, 2, 2, 2, 1, 1], 6), (late, [50, 50, 4, 4, 4, 9, 9, 9, 9, 9], 9)):
+            with h5py.File(path, "w") as f:
+                f.attrs["schema_version"] = 1
+                g = f.create_group("runs/gl_compute/explicit_euler/64")
+                g.attrs.update({"status": "diverged", "status_frame": found, "warmup": 2, "diagnostics_every": 1,
+                                "passes_per_substep": 1, "substeps": 1})
+                g["sim_ms"] = np.asarray(sim, dtype=np.float64)
+                g["diagnostics_ms"] = np.asarray([0.5] * len(sim))
+        p = run(late, one)
+        self.assertEqual(p.returncode, 2)  # without --frames-before, diverged runs are not compared
+        p = run(late, one, "--frames-before", "5")
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertIn("before frame 5", p.stdout)
+        row = [l for l in p.stdout.splitlines() if l.startswith("| gl_compute/")][0]
+        self.assertEqual([c.strip() for c in row.split("|")[1:-1]][1:4], ["4.0000", "2.0000", "-50.0%"])
+        p = run(late, one, "--frames-before", "8")  # one found diverged at frame 6, before 8
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("diverged at frame 6", p.stderr)
+        for bad in ("2", "0", "11"):  # no measured frame left, not a frame, past the run's frames
+            self.assertEqual(run(late, late, "--frames-before", bad).returncode, 2, bad)
+
     def test_refusals(self):
         out = os.path.join(self.d.name, "t.md")
         open(out, "w").close()
