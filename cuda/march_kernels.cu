@@ -38,15 +38,22 @@ struct DeviceWarp {
 constexpr int kBlockWarps = 4;  // the default block: 32 x 4 threads, four row strips
 // Left to itself ptxas gives the exact kernels registers for 4 blocks per SM. The one-pass kernels
 // are latency-bound (waiting on global loads), so occupancy is worth registers until spills cost
-// more: 5 blocks per SM, with a few spills, is the count that won on the cards measured (fewer
-// lose occupancy, more spill until the spills' traffic costs more than the occupancy gains).
-// Midpoint's second and RK4's stages read the base state and accumulators too and keep 4. A study
-// build may ask for another count (SB_MARCH_MIN_BLOCKS, for the one-pass kernels).
+// more. The full strips of a large grid run 7 blocks per SM, the count that won on large grids
+// among 5 to 8 (docs/backends.md names the run). The short strips of a small grid cannot fill the
+// card whatever their registers, and spill at 7, so they keep 5. Midpoint's
+// second and RK4's stages read the base state and accumulators too and keep 4. A study build may
+// ask for other counts (SB_MARCH_MIN_BLOCKS for the full strips, SB_MARCH_SHORT_MIN_BLOCKS for the
+// short ones, of the one-pass kernels).
 #ifndef SB_MARCH_MIN_BLOCKS
-#define SB_MARCH_MIN_BLOCKS 5
+#define SB_MARCH_MIN_BLOCKS 7
 #endif
-template <PassKind K>
-constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4Stage ? 4 : SB_MARCH_MIN_BLOCKS;
+#ifndef SB_MARCH_SHORT_MIN_BLOCKS
+#define SB_MARCH_SHORT_MIN_BLOCKS 5
+#endif
+template <PassKind K, int Rows>
+constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4Stage ? 4
+                           : Rows == kMarchRows                                     ? SB_MARCH_MIN_BLOCKS
+                                                                                    : SB_MARCH_SHORT_MIN_BLOCKS;
 
 #define SB_MARCH_STR2(x) #x
 #define SB_MARCH_STR(x) SB_MARCH_STR2(x)
@@ -54,12 +61,14 @@ constexpr int kMinBlocks = K == PassKind::MidpointStage2 || K == PassKind::Rk4St
 #define SB_MARCH_TUNING_TEXT \
   "; tuning: " SB_MARCH_STR(SB_MARCH_ROWS) " rows per warp, rows " SB_MARCH_STR(SB_MARCH_PREFETCH) " ahead, row t-2 " \
   "read again " SB_MARCH_STR(SB_MARCH_REREAD) " (1 yes, 0 kept), launch bounds for " SB_MARCH_STR(                  \
-      SB_MARCH_MIN_BLOCKS) " blocks per SM, main loop unrolled " SB_MARCH_STR(SB_MARCH_UNROLL)
+      SB_MARCH_MIN_BLOCKS) " blocks per SM (short strips " SB_MARCH_STR(SB_MARCH_SHORT_MIN_BLOCKS) "), main loop "     \
+                           "unrolled " SB_MARCH_STR(SB_MARCH_UNROLL)
 
 // Block (bx, by) of 32 x bh threads: column strip bx, row strips by * bh .. by * bh + bh - 1, each
 // of Rows rows.
 template <PassKind K, int Rows>
-__global__ void __launch_bounds__(32 * kBlockWarps, kMinBlocks<K>) march_kernel(ModelParams<float> params, PassArgs a) {
+__global__ void __launch_bounds__(32 * kBlockWarps, kMinBlocks<K, Rows>)
+    march_kernel(ModelParams<float> params, PassArgs a) {
   begin_dependent_pass();
   const ModelParams<float> p = with_drag(params, a.drag);
   const int wy = static_cast<int>(blockIdx.y * blockDim.y + threadIdx.y);

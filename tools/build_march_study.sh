@@ -23,8 +23,9 @@ command -v nvcc >/dev/null || export PATH=/usr/local/cuda/bin:$PATH
 tunings=("$@")
 if [ ${#tunings[@]} -eq 0 ]; then
   tunings=(
-    "b4=SB_MARCH_MIN_BLOCKS=4"
+    "b5=SB_MARCH_MIN_BLOCKS=5"
     "b6=SB_MARCH_MIN_BLOCKS=6"
+    "b8=SB_MARCH_MIN_BLOCKS=8"
     "keep_b4=SB_MARCH_REREAD=0;SB_MARCH_MIN_BLOCKS=4"
     "prefetch_b5=SB_MARCH_PREFETCH=1"
     "prefetch_b4=SB_MARCH_PREFETCH=1;SB_MARCH_MIN_BLOCKS=4"
