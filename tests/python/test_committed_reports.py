@@ -42,6 +42,7 @@ NOT_KEPT = {
     "results/h200-20261215": "sweep_roofline.h5 and the thread-scaling sweeps (1.0 MB) are not kept",
     "results/h200-20261215/stiff": "sweep_stiff.h5 (0.5 MB) is not kept",
     "results/limits-h200-20261224": "sweep_roofline.h5 (1.1 MB) is not kept",
+    "results/march-h200-20261225/sweep": "sweep.h5 (7.6 MB) is not kept",
     "results/raster-h200-20261221/render": "render.h5 (1.5 MB) is not kept",
     "results/raster-h200-20261221/repeat/render": "render.h5 (1.5 MB) is not kept",
     "results/tuning-h200-20261221": "the tuning sweeps (0.8 MB) are not kept",
