@@ -13,7 +13,10 @@ one card. One file with --backends: two run labels of it at each integrator and 
 (cuda_naive against cuda_march, say), with the ratio B/A per frame and per pass. One file with
 --after-check: each run that checked some frames and not others (diagnostics_every 2, say), the
 median sim_ms of the measured frames that follow a checked frame against those that follow an
-unchecked one: whether a check changes the next frame's time. Only ok runs are compared, unless
+unchecked one: whether a check changes the next frame's time. With diagnostics_every 2 the frames
+after a check are all odd, so a backend whose frames alternate in time (two buffer sets in turn)
+reads that alternation as the check's effect: an odd diagnostics_every (3) sets frames of both
+parities on each side. Only ok runs are compared, unless
 --frames-before F: then every run's measured frames before frame F only, and runs that diverged
 at frame F or later too (a long run of an unstable integrator: a run checked every frame finds its
 divergence at the first frame it happens, so that its frame bounds F for runs checked less often;
@@ -165,7 +168,9 @@ def after_check_table(path, before=None):
         fail(f"{path}: no ok run with both frames after a checked frame and frames after an unchecked one "
              "(diagnostics_every 2, say)")
     return "\n".join([f"Median sim_ms of {measured(before)}, from {path}, by whether the frame before was checked "
-                      "(its diagnostics ran); frames in brackets.", "",
+                      "(its diagnostics ran); frames in brackets. With an even diagnostics_every the frames after "
+                      "a check all have one parity: a backend whose frames alternate in time reads that here too.",
+                      "",
                       "| run | diagnostics every | after a checked frame | after an unchecked frame | change |",
                       "|---|---|---|---|---|"] + rows) + "\n"
 
