@@ -1,5 +1,6 @@
-"""The plots (PNG, matplotlib's Agg backend)."""
+"""The plots (PNG, matplotlib's Agg backend, stored with a 256-colour palette)."""
 
+import io
 import math
 
 import numpy as np
@@ -8,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
+from PIL import Image  # noqa: E402  (matplotlib's own dependency)
 
 from .common import (APPROXIMATIONS, COMPUTE, CUDA_BACKENDS, INTEGRATORS, PASSTHROUGH_LABEL, READBACK,
     RENDER_PATHS, TABLE2, TABLE_INTEGRATOR, base_of, fmt_ms)
@@ -66,9 +68,20 @@ def save_figure(fig, path, dpi=100, title=None, title_size=10):
     if title:
         fig.suptitle(title, fontsize=title_size)
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    png = io.BytesIO()
+    fig.savefig(png, dpi=dpi, format="png")
     plt.close(fig)
+    write_palette_png(png, path)
     return True
+
+
+def write_palette_png(png, path):
+    """Matplotlib's truecolour PNG again with a 256-colour palette: a plot has few colours, and the
+    file takes about a third of the bytes, which keeps results/ small."""
+    png.seek(0)
+    with Image.open(png) as im:
+        im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, format="PNG",
+                                                                                     optimize=True)
 
 
 def plot_backends(data, paper, path):
