@@ -20,8 +20,8 @@ parities on each side. Only ok runs are compared, unless
 --frames-before F: then every run's measured frames before frame F only, and runs that diverged
 at frame F or later too (a long run of an unstable integrator: a run checked every frame finds its
 divergence at the first frame it happens, so that its frame bounds F for runs checked less often;
-a run found diverged before F is an error). The table is Markdown; --out writes it to a new file (an existing one is not replaced), else to
-stdout. Errors are one line and exit status 2."""
+a run found diverged before F is an error). The table is Markdown; --out writes it to a new file
+(an existing one is not replaced), else to stdout. Errors are one line and exit status 2."""
 import argparse
 import collections
 import os
@@ -37,6 +37,11 @@ Run = collections.namedtuple("Run", "median where cost every passes sim checked 
 def measured(before):
     """The frames a table's medians are over."""
     return "the measured frames" if before is None else f"the measured frames before frame {before}"
+
+
+def text(attr):
+    """An HDF5 string attribute as str (h5py gives bytes or str, by how it was written)."""
+    return attr.decode() if isinstance(attr, bytes) else str(attr)
 
 
 def fail(message):
@@ -63,15 +68,14 @@ def runs_of(path, before=None):
         def visit(name, obj):
             if not isinstance(obj, h5py.Group) or "status" not in obj.attrs:
                 return
-            status = obj.attrs["status"]
-            status = status.decode() if isinstance(status, bytes) else str(status)
+            status = text(obj.attrs["status"])
             if status != "ok" and not (before is not None and status == "diverged"):
                 return
             if status == "diverged" and int(obj.attrs.get("status_frame", -1)) < before:
                 fail(f"{path}: {name} diverged at frame {int(obj.attrs.get('status_frame', -1))}, before "
                      f"--frames-before {before}")
             warmup = int(obj.attrs["warmup"])
-            end = before if before is not None else None
+            end = before
             if end is not None and (end <= warmup or end > len(obj["sim_ms"])):
                 fail(f"{path}: {name} has frames {warmup} to {len(obj['sim_ms']) - 1} measured: --frames-before "
                      f"{before} leaves none or reaches past them")
@@ -79,8 +83,7 @@ def runs_of(path, before=None):
             sim = all_sim[warmup:]
             cost = np.asarray(obj["diagnostics_ms"])[warmup:end] if "diagnostics_ms" in obj else np.array([])
             cost = cost[np.isfinite(cost)]
-            where = obj.attrs.get("diagnostics", "host")  # before the attribute, every run diagnosed on the host
-            where = where.decode() if isinstance(where, bytes) else str(where)
+            where = text(obj.attrs.get("diagnostics", "host"))  # before the attribute, every run diagnosed on the host
             passes = int(obj.attrs["passes_per_substep"]) * int(obj.attrs["substeps"])
             checked = np.isfinite(np.asarray(obj["diagnostics_ms"])[:end]) if "diagnostics_ms" in obj else None
             out[name] = Run(float(np.median(sim)), where.split(":")[0], float(np.median(cost)) if cost.size else None,
