@@ -40,10 +40,10 @@ constexpr int kBlockWarps = 4;  // the default block: 32 x 4 threads, four row s
 // are latency-bound (waiting on global loads), so occupancy is worth registers until spills cost
 // more. The full strips of a large grid run 7 blocks per SM, the count that won on large grids
 // among 5 to 8 (docs/backends.md names the run). The short strips of a small grid cannot fill the
-// card whatever their registers, and spill at 7, so they keep 5. Midpoint's
-// second and RK4's stages read the base state and accumulators too and keep 4. A study build may
-// ask for other counts (SB_MARCH_MIN_BLOCKS for the full strips, SB_MARCH_SHORT_MIN_BLOCKS for the
-// short ones, of the one-pass kernels).
+// card whatever their registers, and spill at 7, so they keep 5. Midpoint's second and RK4's
+// stages read the base state and accumulators too and keep 4. A study build may ask for other
+// counts (SB_MARCH_MIN_BLOCKS for the full strips, SB_MARCH_SHORT_MIN_BLOCKS for the short ones, of
+// the one-pass kernels).
 #ifndef SB_MARCH_MIN_BLOCKS
 #define SB_MARCH_MIN_BLOCKS 7
 #endif
