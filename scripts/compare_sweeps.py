@@ -27,6 +27,8 @@ import collections
 import os
 import sys
 
+from safe_io import attr_text
+
 # One ok run: its median sim_ms over the measured frames, where its diagnostics ran ("device" or
 # "host"), their median cost per checked frame (None without any), diagnostics_every, passes per
 # frame, and every frame's sim_ms with whether that frame was checked (None in files without
@@ -37,11 +39,6 @@ Run = collections.namedtuple("Run", "median where cost every passes sim checked 
 def measured(before):
     """The frames a table's medians are over."""
     return "the measured frames" if before is None else f"the measured frames before frame {before}"
-
-
-def text(attr):
-    """An HDF5 string attribute as str (h5py gives bytes or str, by how it was written)."""
-    return attr.decode() if isinstance(attr, bytes) else str(attr)
 
 
 def fail(message):
@@ -68,7 +65,7 @@ def runs_of(path, before=None):
         def visit(name, obj):
             if not isinstance(obj, h5py.Group) or "status" not in obj.attrs:
                 return
-            status = text(obj.attrs["status"])
+            status = attr_text(obj.attrs["status"])
             if status != "ok" and not (before is not None and status == "diverged"):
                 return
             if status == "diverged" and int(obj.attrs.get("status_frame", -1)) < before:
@@ -83,7 +80,7 @@ def runs_of(path, before=None):
             sim = all_sim[warmup:]
             cost = np.asarray(obj["diagnostics_ms"])[warmup:end] if "diagnostics_ms" in obj else np.array([])
             cost = cost[np.isfinite(cost)]
-            where = text(obj.attrs.get("diagnostics", "host"))  # before the attribute, every run diagnosed on the host
+            where = attr_text(obj.attrs.get("diagnostics", "host"))  # before the attribute, every run diagnosed on the host
             passes = int(obj.attrs["passes_per_substep"]) * int(obj.attrs["substeps"])
             checked = np.isfinite(np.asarray(obj["diagnostics_ms"])[:end]) if "diagnostics_ms" in obj else None
             out[name] = Run(float(np.median(sim)), where.split(":")[0], float(np.median(cost)) if cost.size else None,

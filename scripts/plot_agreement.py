@@ -29,8 +29,7 @@ MANIFEST = ".plot_agreement_files"
 
 
 def attr(f, name):
-    v = f.attrs.get(name, "")
-    return v.decode() if isinstance(v, bytes) else str(v)
+    return safe_io.attr_text(f.attrs.get(name, ""))
 
 
 # What h5py raises for a file that is damaged inside (a truncated or overwritten part).

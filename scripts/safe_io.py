@@ -62,6 +62,11 @@ def reason(e):
     return e.strerror or str(e)
 
 
+def attr_text(v):
+    """An HDF5 string attribute as str (h5py gives bytes or str, by how it was written)."""
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
 def kind_of(mode):
     for test, name in ((stat.S_ISREG, "a regular file"), (stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"),
                        (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),

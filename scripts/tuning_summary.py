@@ -14,6 +14,7 @@ a regular file, not HDF5, no schema_version attribute, damaged or missing a run'
 import sys
 
 import safe_io
+from safe_io import attr_text
 
 safe_io.require("tuning_summary", "h5py")
 import h5py  # noqa: E402
@@ -26,10 +27,6 @@ class SummaryError(safe_io.ScriptError):
 # What h5py raises for a file that is damaged inside (a truncated or overwritten part), and what a
 # run without an attribute the table needs raises.
 DAMAGED = (OSError, RuntimeError, KeyError, ValueError, TypeError, AttributeError)
-
-
-def text(v):
-    return v.decode() if isinstance(v, bytes) else str(v)
 
 
 def first_line(e):
@@ -58,18 +55,18 @@ def rows_of(label, path, backend=None):
                     for n, run in by_n.items():
                         where = f"/runs/{name}/{integrator}/{n}"
                         a = run.attrs
-                        if text(a.get("status", "")) != "ok":
+                        if attr_text(a.get("status", "")) != "ok":
                             rows.append({"label": label, "run": name, "integrator": integrator, "n": int(n),
-                                         "status": text(a.get("status", "?")) + " " + text(a.get("status_reason", ""))})
+                                         "status": f"{attr_text(a.get('status', '?'))} {attr_text(a.get('status_reason', ''))}"})
                             continue
                         substeps = int(a["substeps"])
-                        variant = text(a.get("cuda_variant", ""))
+                        variant = attr_text(a.get("cuda_variant", ""))
                         copy = float(a["cuda_copy_bandwidth_gbs"]) if "cuda_copy_bandwidth_gbs" in a else None
                         gbs = float(a["achieved_gbs"]) if "achieved_gbs" in a else None
                         rows.append({
                             "label": label, "run": name, "integrator": integrator, "n": int(n), "status": "ok",
-                            "substeps": substeps, "block": text(a.get("block", "")),
-                            "registers": text(a.get("registers_per_thread", "")),
+                            "substeps": substeps, "block": attr_text(a.get("block", "")),
+                            "registers": attr_text(a.get("registers_per_thread", "")),
                             "ms": float(a["median_sim_ms"]) / substeps,
                             "p10": float(a["p10_sim_ms"]) / substeps, "p90": float(a["p90_sim_ms"]) / substeps,
                             "gbs": gbs, "share": gbs / copy if gbs is not None and copy else None,
