@@ -3,7 +3,7 @@
 
     /usr/bin/python3 scripts/plot_agreement.py agree.h5 --out DIR
 
-One PNG per integrator and grid size (agreement_<integrator>_<N>.png): each backend's largest
+One PNG per integrator and grid size (agreement_<integrator>_<N>.png, 256 colours): each backend's largest
 position deviation from the float64 CPU model over the frames, relative to the grid's extent,
 with the bound that `springbench agree` checks (dashed). Also writes agreement.md, a table of
 the result per backend, and .plot_agreement_files, the list of the files it wrote: it replaces no
@@ -11,6 +11,7 @@ other file in DIR. Needs Debian's python3-h5py, python3-numpy and python3-matplo
 (/usr/bin/python3; the python3 first on PATH may lack them).
 """
 import argparse
+import io
 import sys
 
 import safe_io
@@ -23,6 +24,7 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from springbench_report.plots import write_palette_png  # noqa: E402
 
 # The files plot_agreement.py wrote into its output folder, one a line: it replaces only those.
 MANIFEST = ".plot_agreement_files"
@@ -108,7 +110,9 @@ def write_files(out, checked, command_line, cases):
             ax.legend(fontsize=8)
             fig.tight_layout()
             picture = f"agreement_{integrator}_{n}.png"
-            out.write(picture, lambda tmp: fig.savefig(tmp, dpi=110))
+            png = io.BytesIO()
+            fig.savefig(png, format="png", dpi=110)
+            out.write(picture, lambda tmp: write_palette_png(png, tmp))
             pictures.append((integrator, n, picture))
         finally:
             plt.close(fig)

@@ -8,6 +8,7 @@ import tempfile
 import unittest
 
 import h5py
+from PIL import Image
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -27,6 +28,8 @@ class PlotAgreement(unittest.TestCase):
             for name in ("agreement_rk4_8.png", "agreement_verlet_8.png"):
                 with open(os.path.join(out, name), "rb") as png:
                     self.assertEqual(png.read(8), b"\x89PNG\r\n\x1a\n")
+                with Image.open(os.path.join(out, name)) as im:
+                    self.assertEqual(im.mode, "P")  # a plot's few colours as a palette: small files
             lines = open(os.path.join(out, "agreement.md")).read().splitlines()
             self.assertIn("![deviation from float64, rk4, 8x8](agreement_rk4_8.png)", lines)
             first = lines.index(next(l for l in lines if l.startswith("| integrator")))
