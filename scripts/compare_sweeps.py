@@ -5,6 +5,7 @@ from A to B, with the diagnostics each used and their median cost per checked fr
     /usr/bin/python3 scripts/compare_sweeps.py A.h5 B.h5 [--label-a TEXT] [--label-b TEXT] [--out TABLE.md]
     /usr/bin/python3 scripts/compare_sweeps.py FILE.h5 --backends A,B [--out TABLE.md]
     /usr/bin/python3 scripts/compare_sweeps.py FILE.h5 --after-check [--out TABLE.md]
+    /usr/bin/python3 scripts/compare_sweeps.py --pairs NAME=A.h5,B.h5 [--pairs NAME=A.h5,B.h5 ...] [--out TABLE.md]
     (each form also with --frames-before F)
 
 Two files: the runs they have in common, matched by path (label/integrator/N), for two sweeps of
@@ -16,7 +17,10 @@ median sim_ms of the measured frames that follow a checked frame against those t
 unchecked one: whether a check changes the next frame's time. With diagnostics_every 2 the frames
 after a check are all odd, so a backend whose frames alternate in time (two buffer sets in turn)
 reads that alternation as the check's effect: an odd diagnostics_every (3) sets frames of both
-parities on each side. Only ok runs are compared, unless
+parities on each side. --pairs: several pairs of files at once, each named, one column per pair with
+the change from its A to its B for each run, and the largest change of a run either way (repeated
+pairs of diagnostics_every 1000 against 1 made minutes apart, say, or two runs of one setting,
+which show how far apart identical runs fall). Only ok runs are compared, unless
 --frames-before F: then every run's measured frames before frame F only, and runs that diverged
 at frame F or later too (a long run of an unstable integrator: a run checked every frame finds its
 divergence at the first frame it happens, so that its frame bounds F for runs checked less often;
@@ -95,7 +99,7 @@ def runs_of(path, before=None):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("a")
+    ap.add_argument("a", nargs="?")
     ap.add_argument("b", nargs="?")
     ap.add_argument("--label-a", default="A")
     ap.add_argument("--label-b", default="B")
@@ -104,14 +108,20 @@ def main():
                     help="one file: the frames after a checked frame against those after an unchecked one")
     ap.add_argument("--frames-before", type=int, metavar="F",
                     help="the measured frames before frame F only, diverged runs included (see above)")
+    ap.add_argument("--pairs", action="append", metavar="NAME=A.h5,B.h5",
+                    help="a named pair of files; repeat it for a column per pair")
     ap.add_argument("--out")
     args = ap.parse_args()
     if args.frames_before is not None and args.frames_before < 1:
         fail(f"--frames-before {args.frames_before}: give a frame number of 1 or more")
     one_file = args.backends is not None or args.after_check
-    if (args.b is None) != one_file or (args.backends is not None and args.after_check):
-        fail("give two files, or one file and --backends A,B or --after-check (see --help)")
-    if args.after_check:
+    if args.pairs:
+        if args.a is not None or one_file:
+            fail("--pairs takes its files in its own arguments: no file, --backends or --after-check beside it")
+        text = pairs_table(args.pairs, args.frames_before)
+    elif args.a is None or (args.b is None) != one_file or (args.backends is not None and args.after_check):
+        fail("give two files, or one file and --backends A,B or --after-check, or --pairs (see --help)")
+    elif args.after_check:
         text = after_check_table(args.a, args.frames_before)
     elif args.backends:
         text = backends_table(args.a, args.backends, args.frames_before)
@@ -193,6 +203,32 @@ def files_table(args):
         ra, rb = a[k], b[k]
         change = (rb.median - ra.median) / ra.median * 100 if ra.median > 0 else float("nan")
         lines.append(f"| {k} | {ra.median:.4f} | {rb.median:.4f} | {change:+.1f}% | {diag(ra)} | {diag(rb)} |")
+    return "\n".join(lines) + "\n"
+
+
+def pairs_table(specs, before=None):
+    names, changes = [], {}
+    lines = [f"Median sim_ms over {measured(before)}; each column the change from its A to its B:"]
+    for spec in specs:
+        name, eq, files = spec.partition("=")
+        paths = files.split(",")
+        if not eq or not name or "|" in name or len(paths) != 2 or not all(paths):
+            fail(f"--pairs {spec}: not NAME=A.h5,B.h5")
+        if name in names:
+            fail(f"--pairs {spec}: the name {name} is given twice")
+        a, b = runs_of(paths[0], before), runs_of(paths[1], before)
+        names.append(name)
+        lines.append(f"{name}: A {paths[0]}, B {paths[1]}.")
+        for k in set(a) & set(b):
+            if a[k].median > 0:
+                changes.setdefault(k, {})[name] = (b[k].median - a[k].median) / a[k].median * 100
+    if not changes:
+        fail("the pairs have no ok run in common between their A and B")
+    lines += ["", "| run | " + " | ".join(names) + " | largest |", "|---|" + "---:|" * (len(names) + 1)]
+    for k in sorted(changes, key=run_order):
+        c = changes[k]
+        cells = [f"{c[n]:+.1f}%" if n in c else "" for n in names]
+        lines.append(f"| {k} | " + " | ".join(cells) + f" | {max(c.values(), key=abs):+.1f}% |")
     return "\n".join(lines) + "\n"
 
 

@@ -105,6 +105,28 @@ class CompareSweeps(unittest.TestCase):
         for bad in ("2", "0", "11"):  # no measured frame left, not a frame, past the run's frames
             self.assertEqual(run(late, late, "--frames-before", bad).returncode, 2, bad)
 
+    def test_pairs_side_by_side(self):
+        c = os.path.join(self.d.name, "c.h5")
+        sweep(c, {("cuda_naive", "explicit_euler", 64): ([100, 100, 1, 1, 1], 1, 1, "device"),
+                  ("cuda_march", "explicit_euler", 64): ([100, 100, 5, 5, 5], 1, 1, "device")})
+        p = run("--pairs", f"one={self.a},{self.b}", "--pairs", f"two={self.a},{c}")
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertIn(f"one: A {self.a}, B {self.b}.", p.stdout)
+        rows = {l.split("|")[1].strip(): [x.strip() for x in l.split("|")[2:-1]]
+                for l in p.stdout.splitlines() if l.startswith("| cuda_")}
+        # cuda_naive: 2 -> 3 in one, 2 -> 1 in two; cuda_march is in two only (4 -> 5).
+        self.assertEqual(rows["cuda_naive/explicit_euler/64"], ["+50.0%", "-50.0%", "+50.0%"])
+        self.assertEqual(rows["cuda_march/explicit_euler/64"], ["", "+25.0%", "+25.0%"])
+        for args, text in [(("--pairs", f"one={self.a}"), "not NAME=A.h5,B.h5"),
+                           (("--pairs", f"{self.a},{self.b}"), "not NAME=A.h5,B.h5"),
+                           (("--pairs", f"x={self.a},{self.b}", "--pairs", f"x={self.a},{c}"), "given twice"),
+                           ((self.a, "--pairs", f"x={self.a},{self.b}"), "no file, --backends or --after-check"),
+                           (("--pairs", f"x={self.b},{self.b.replace('b.h5', 'nope.h5')}"), "no such file")]:
+            p = run(*args)
+            self.assertEqual(p.returncode, 2, (args, p.stderr))
+            self.assertEqual(len(p.stderr.strip().splitlines()), 1, p.stderr)
+            self.assertIn(text, p.stderr)
+
     def test_refusals(self):
         out = os.path.join(self.d.name, "t.md")
         open(out, "w").close()
