@@ -22,9 +22,12 @@
 #             with snapshots (sweep.h5, the paper's tables), gl_tf_passthrough and the CUDA
 #             backends' readback path beside them; stiff_cloth's 16 substeps at 64 and 2048 with
 #             graphs on and off, dependent launches, cuda_cluster and cuda_fused's K (sweep_stiff.h5)
-#   roofline  rendering off: every GPU backend at 64 and 2048 with diagnostics every frame and
-#             every 1000 (diag_every1.h5, diag_every1000.h5: the timer against the host's work
-#             between frames); cuda_march against cuda_naive at 64..8192 (march_paper.h5,
+#   roofline  rendering off: every GPU backend at 64 and 2048 with diagnostics every 1000 frames
+#             and every frame, in two rounds, each in the default sweep's order and reversed
+#             (timer_<order><round>_every<E>.h5: the timer against the host's work between frames
+#             and against the backend run before; with Python's h5py, timer.md sets each every-1
+#             run beside its every-1000 run and timer_same_setting.md round 1 beside round 2, how
+#             far identical runs fall apart); cuda_march against cuda_naive at 64..8192 (march_paper.h5,
 #             march_stiff.h5); every CUDA backend and gl_compute at 256..2048, exact and
 #             --cuda-math fast, and at 4096 and 8192 (roofline.h5: achieved bandwidth against the
 #             card's); cuda_smem's block shapes (block_<WxH>.h5) and gl_compute's work groups
@@ -291,15 +294,52 @@ phase_roofline() {
   local rf=(--integrator explicit_euler,semi_implicit_euler,midpoint,rk4 --frames 30 --warmup 5 --diagnostics-every 12
             --render off "${quiet[@]}" --out "$dir/roofline.h5")
   # The frame timer against the host's work between frames: every GPU backend of the default sweep
-  # with diagnostics every frame and every 1000 frames, minutes apart (their medians should agree:
-  # scripts/compare_sweeps.py diag_every1000.h5 diag_every1.h5).
-  local gpu every
+  # with diagnostics every 1000 frames and every frame, minutes apart, whose medians should agree.
+  # Each round runs the backends in the default sweep's order and reversed, since a backend can read
+  # slower after another in the same process (gl_compute after gl_tf's every-frame checks on an
+  # H200); two rounds show how far runs of one setting fall apart (scripts/compare_sweeps.py --pairs).
+  local gpu reversed backends every order round
   gpu=$(default_sweep 'cuda_|gl_')
-  for every in 1 1000; do
-    step "timer, diagnostics every $every" sweep.log 300 "$SB" run --backend "$gpu" --integrator explicit_euler \
-      --grid 64,2048 --frames 60 --warmup 10 --diagnostics-every "$every" --render off "${quiet[@]}" \
-      --out "$dir/diag_every$every.h5"
+  reversed=$(awk -F, '{ for (i = NF; i > 0; i--) printf "%s%s", $i, (i > 1 ? "," : "") }' <<<"$gpu")
+  local rounds=(1 2)
+  [ -n "$gpu" ] || { rounds=(); not_run "timer" "no GPU backend in the default sweep"; }
+  for round in "${rounds[@]}"; do
+    for order in forward reverse; do
+      backends=$gpu
+      [ "$order" = reverse ] && backends=$reversed
+      for every in 1000 1; do
+        step "timer $order$round, every $every" timer.log 300 "$SB" run --backend "$backends" \
+          --integrator explicit_euler --grid 64,2048 --frames 60 --warmup 10 --diagnostics-every "$every" \
+          --render off "${quiet[@]}" --out "$dir/timer_$order${round}_every$every.h5"
+      done
+    done
   done
+  local py="" pairs=() same=() t
+  if [ -f "$scripts/find_python.sh" ]; then
+    # shellcheck source=/dev/null
+    source "$scripts/find_python.sh"
+    py=$(find_python numpy h5py)
+  fi
+  for order in forward reverse; do
+    for round in 1 2; do
+      t=timer_$order$round
+      [ -f "$dir/${t}_every1000.h5" ] && [ -f "$dir/${t}_every1.h5" ] &&
+        pairs+=(--pairs "$order$round=${t}_every1000.h5,${t}_every1.h5")
+    done
+    for every in 1000 1; do
+      [ -f "$dir/timer_${order}1_every$every.h5" ] && [ -f "$dir/timer_${order}2_every$every.h5" ] &&
+        same+=(--pairs "$order/every$every=timer_${order}1_every$every.h5,timer_${order}2_every$every.h5")
+    done
+  done
+  if [ -z "$py" ]; then
+    not_run "timer tables" "no Python with numpy and h5py (set PYTHON)"
+  else
+    [ ${#pairs[@]} -eq 0 ] ||
+      step "timer table" timer.log 120 env -C "$dir" "$py" "$scripts/compare_sweeps.py" "${pairs[@]}" --out timer.md
+    [ ${#same[@]} -eq 0 ] ||
+      step "timer same-setting table" timer.log 120 env -C "$dir" "$py" "$scripts/compare_sweeps.py" "${same[@]}" \
+        --out timer_same_setting.md
+  fi
   # cuda_march against cuda_naive at every N, one pass a frame and stiff_cloth's 16
   # (scripts/compare_sweeps.py FILE --backends cuda_naive,cuda_march).
   if [[ ,$cuda, == *,cuda_march,* && ,$cuda, == *,cuda_naive,* ]]; then

@@ -127,9 +127,11 @@ def executable(path, text):
     os.chmod(path, 0o755)
 
 
-class ScalingPhase(unittest.TestCase):
+class StandIns(unittest.TestCase):
+    """A phase run against the stand-ins for the installed tree, nvidia-smi and Python."""
+
     def setUp(self):
-        self.tmp = tempfile.mkdtemp(prefix="gpu_session_scaling_")
+        self.tmp = tempfile.mkdtemp(prefix="gpu_session_stand_ins_")
         self.bin = os.path.join(self.tmp, "bin")
         os.makedirs(self.bin)
         for tool in TOOLS:
@@ -166,6 +168,8 @@ class ScalingPhase(unittest.TestCase):
         with open(self.log) as f:
             return [line.split() for line in f if line.startswith(prefix)]
 
+
+class ScalingPhase(StandIns):
     def multi_runs(self):
         """(grid, slabs, out file) of each cuda_multi run, checking the options every one has."""
         runs = []
@@ -287,6 +291,34 @@ class ScalingPhase(unittest.TestCase):
         self.assertIn("scaling report", p.stdout)  # no file to report on: said, not run
         self.assertEqual([(t["gpus_option"], t["exit_status"], t["wall_s"]) for t in self.sweep_times()],
                          [("1", "skipped", ""), ("all", "skipped", "")])
+
+
+class RooflinePhase(StandIns):
+    def test_the_timer_runs_both_orders_in_two_rounds_and_tables_them(self):
+        p = self.run_session("roofline", FAKE_GPUS="1")
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        runs = []
+        for c in self.commands("springbench run --backend"):
+            out = os.path.relpath(c[c.index("--out") + 1], self.out)
+            if os.path.basename(out).startswith("timer_"):
+                self.assertEqual((c[c.index("--grid") + 1], c[c.index("--frames") + 1], c[c.index("--render") + 1]),
+                                 ("64,2048", "60", "off"), c)
+                runs.append((c[3], c[c.index("--diagnostics-every") + 1], out))
+        # The stand-in's default sweep has cuda_naive, gl_tf and cpu_omp: its GPU backends, and reversed.
+        expected = []
+        for r in (1, 2):
+            for order, backends in (("forward", "cuda_naive,gl_tf"), ("reverse", "gl_tf,cuda_naive")):
+                expected += [(backends, e, f"roofline/timer_{order}{r}_every{e}.h5") for e in ("1000", "1")]
+        self.assertEqual(runs, expected)
+        with open(self.log) as f:
+            tables = [l.split() for l in f if l.startswith("python ") and "compare_sweeps.py" in l]
+        self.assertEqual([t[-1] for t in tables], ["timer.md", "timer_same_setting.md"])
+        pairs = [[t[i + 1] for i in range(len(t)) if t[i] == "--pairs"] for t in tables]
+        f, r = "timer_forward", "timer_reverse"
+        self.assertEqual(pairs[0], [f"forward{k}={f}{k}_every1000.h5,{f}{k}_every1.h5" for k in (1, 2)] +
+                         [f"reverse{k}={r}{k}_every1000.h5,{r}{k}_every1.h5" for k in (1, 2)])
+        self.assertEqual(pairs[1], [f"{o}/every{e}=timer_{o}1_every{e}.h5,timer_{o}2_every{e}.h5"
+                                    for o in ("forward", "reverse") for e in ("1000", "1")])
 
 
 if __name__ == "__main__":
