@@ -444,12 +444,16 @@ class SelfGate(unittest.TestCase):
     Two shared, noisy cores: the test runs alone (CTest RUN_SERIAL), OpenMP threads sleep rather
     than spin while they wait (OMP_WAIT_POLICY=passive, unless set), and a regression the gate
     finds must reproduce: the benchmarks it names are measured again, baseline and new side by
-    side (one benchmark at a time, their order alternating), up to CONFIRMATIONS times, and the
-    test fails only for a benchmark that regresses every time. The binary is the same on both
-    sides, so a regression here is noise or a broken path; a real one reproduces.
+    side (one benchmark at a time), up to CONFIRMATIONS times, and the test fails only for a
+    benchmark that regresses every time. A confirmation measures each side in PROCESSES processes
+    of a few repetitions, interleaved and in alternating order, merged into one file a side: the
+    repetitions of one process share its threads' placement on the cores, which can hold a whole
+    process slow on a shared machine. The binary is the same on both sides, so a regression here
+    is noise or a broken path; a real one reproduces.
     """
 
     CONFIRMATIONS = 3
+    PROCESSES = 3  # per side and confirmation, 3 repetitions each: the gate's 9
 
     def setUp(self):
         self.dir = tempfile.mkdtemp(prefix="perf_self_gate_")
@@ -550,11 +554,17 @@ class SelfGate(unittest.TestCase):
             for k, name in enumerate(regressed):
                 bench = name[: -len("/manual_time")] if name.endswith("/manual_time") else name
                 flt = "--benchmark_filter=^" + re.escape(bench) + "(/|$)"
-                b = os.path.join(self.dir, f"confirm{attempt}_{k}_base.json")
-                nw = os.path.join(self.dir, f"confirm{attempt}_{k}_new.json")
-                for path in ((nw, b) if (attempt + k) % 2 else (b, nw)):
-                    self.microbench(path, flt)
-                rc, out, err = run_gate_process(b, nw)
+                parts = {"base": [], "new": []}
+                for i in range(self.PROCESSES):
+                    for side in (("new", "base") if (attempt + k + i) % 2 else ("base", "new")):
+                        part = os.path.join(self.dir, f"confirm{attempt}_{k}_{side}{i}.json")
+                        parts[side].append(self.microbench(part, flt, "--benchmark_repetitions=3"))
+                merged = {}
+                for side, paths in parts.items():
+                    merged[side] = os.path.join(self.dir, f"confirm{attempt}_{k}_{side}.json")
+                    rc, out, err = run_gate_process("merge", merged[side], *paths)
+                    self.assertEqual(rc, 0, f"merge error: {err}\n{out}")
+                rc, out, err = run_gate_process(merged["base"], merged["new"])
                 self.assertIn(rc, (0, 1), f"gate error: {err}\n{out}")
                 print(f"self-gate: confirmation {attempt} of {name}: {'regressed again' if rc else 'passed'}\n"
                       + "\n".join(l for l in out.splitlines() if "frame/" in l), file=sys.stderr)
