@@ -45,6 +45,11 @@ def measured(before):
     return "the measured frames" if before is None else f"the measured frames before frame {before}"
 
 
+def change(a, b):
+    """The change from median a to median b in per cent; NaN where a is not positive."""
+    return (b - a) / a * 100 if a > 0 else float("nan")
+
+
 def fail(message):
     print(f"compare_sweeps.py: error: {message}", file=sys.stderr)
     sys.exit(2)
@@ -76,17 +81,16 @@ def runs_of(path, before=None):
                 fail(f"{path}: {name} diverged at frame {int(obj.attrs.get('status_frame', -1))}, before "
                      f"--frames-before {before}")
             warmup = int(obj.attrs["warmup"])
-            end = before
-            if end is not None and (end <= warmup or end > len(obj["sim_ms"])):
+            if before is not None and (before <= warmup or before > len(obj["sim_ms"])):
                 fail(f"{path}: {name} has frames {warmup} to {len(obj['sim_ms']) - 1} measured: --frames-before "
                      f"{before} leaves none or reaches past them")
-            all_sim = np.asarray(obj["sim_ms"])[:end]
+            all_sim = np.asarray(obj["sim_ms"])[:before]
             sim = all_sim[warmup:]
-            cost = np.asarray(obj["diagnostics_ms"])[warmup:end] if "diagnostics_ms" in obj else np.array([])
+            cost = np.asarray(obj["diagnostics_ms"])[warmup:before] if "diagnostics_ms" in obj else np.array([])
             cost = cost[np.isfinite(cost)]
             where = attr_text(obj.attrs.get("diagnostics", "host"))  # before the attribute, every run diagnosed on the host
             passes = int(obj.attrs["passes_per_substep"]) * int(obj.attrs["substeps"])
-            checked = np.isfinite(np.asarray(obj["diagnostics_ms"])[:end]) if "diagnostics_ms" in obj else None
+            checked = np.isfinite(np.asarray(obj["diagnostics_ms"])[:before]) if "diagnostics_ms" in obj else None
             out[name] = Run(float(np.median(sim)), where.split(":")[0], float(np.median(cost)) if cost.size else None,
                             int(obj.attrs["diagnostics_every"]), passes, all_sim, checked, warmup)
 
@@ -201,8 +205,8 @@ def files_table(args):
 
     for k in common:
         ra, rb = a[k], b[k]
-        change = (rb.median - ra.median) / ra.median * 100 if ra.median > 0 else float("nan")
-        lines.append(f"| {k} | {ra.median:.4f} | {rb.median:.4f} | {change:+.1f}% | {diag(ra)} | {diag(rb)} |")
+        lines.append(f"| {k} | {ra.median:.4f} | {rb.median:.4f} | {change(ra.median, rb.median):+.1f}% | "
+                     f"{diag(ra)} | {diag(rb)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -221,7 +225,7 @@ def pairs_table(specs, before=None):
         lines.append(f"{name}: A {paths[0]}, B {paths[1]}.")
         for k in set(a) & set(b):
             if a[k].median > 0:
-                changes.setdefault(k, {})[name] = (b[k].median - a[k].median) / a[k].median * 100
+                changes.setdefault(k, {})[name] = change(a[k].median, b[k].median)
     if not changes:
         fail("the pairs have no ok run in common between their A and B")
     lines += ["", "| run | " + " | ".join(names) + " | largest |", "|---|" + "---:|" * (len(names) + 1)]
