@@ -169,6 +169,12 @@ cuda_tool() {  # cuda_tool NAME: NAME on PATH, else beside nvcc or in the CUDA t
 available() {  # available REGEX: the backends springbench list calls available whose names match, comma-separated
   "$SB" list 2>/dev/null | awk -v re="^($1)" '$2 == "available" && $1 ~ re {print $1}' | paste -sd, -
 }
+scripts_python() {  # scripts_python MODULE...: a Python with the modules for the scripts (find_python.sh), or ""
+  [ -f "$scripts/find_python.sh" ] || return 0
+  # shellcheck source=/dev/null
+  source "$scripts/find_python.sh"
+  find_python "$@"
+}
 default_sweep() {  # default_sweep REGEX: the backends of the default sweep (available here) whose names match
   "$SB" plan --grid 64 --integrator explicit_euler 2>/dev/null | grep -o '"backend":"[a-z0-9_]*"' | cut -d'"' -f4 |
     awk -v re="^($1)" '$0 ~ re && !seen[$0]++' | paste -sd, -
@@ -314,12 +320,8 @@ phase_roofline() {
       done
     done
   done
-  local py="" pairs=() same=() t
-  if [ -f "$scripts/find_python.sh" ]; then
-    # shellcheck source=/dev/null
-    source "$scripts/find_python.sh"
-    py=$(find_python numpy h5py)
-  fi
+  local py pairs=() same=() t
+  py=$(scripts_python numpy h5py)
   for order in forward reverse; do
     for round in 1 2; do
       t=timer_$order$round
@@ -567,13 +569,9 @@ phase_scaling() {
       fi
       step "weak $g GPU(s) ${n}^2" weak.log 1200 "$SB" "${sc[@]}" --grid "$n" --slabs "$g" --out "$dir/weak.h5"
     done
-    local inputs=() f py=""
+    local inputs=() f py
     for f in "$dir/strong.h5" "$dir/weak.h5"; do [ -f "$f" ] && inputs+=("$f"); done
-    if [ -f "$scripts/find_python.sh" ]; then
-      # shellcheck source=/dev/null
-      source "$scripts/find_python.sh"
-      py=$(find_python numpy h5py matplotlib)
-    fi
+    py=$(scripts_python numpy h5py matplotlib)
     if [ ${#inputs[@]} -eq 0 ]; then
       not_run "scaling report" "no strong.h5 or weak.h5 was written"
     elif [ -z "$py" ]; then
