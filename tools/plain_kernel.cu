@@ -28,8 +28,11 @@ struct Params {
   float gx, gy, gz, damping, h;
 };
 
-__constant__ int kDx[12] = {1, -1, 0, 0, 1, -1, 1, -1, 2, -2, 0, 0};
-__constant__ int kDy[12] = {0, 0, 1, -1, 1, -1, -1, 1, 0, 0, 2, -2};
+// Neighbour k's offset: structural (+x, -x, +y, -y), shear (diagonals), bend (two steps), as in
+// core/physics.hpp. The host's table is copied into the kernel's at start-up.
+constexpr int kOffsetX[12] = {1, -1, 0, 0, 1, -1, 1, -1, 2, -2, 0, 0};
+constexpr int kOffsetY[12] = {0, 0, 1, -1, 1, -1, -1, 1, 0, 0, 2, -2};
+__constant__ int kDx[12], kDy[12];
 
 __global__ void plain_pass(const float4* __restrict__ x, const float4* __restrict__ v, float4* __restrict__ xo,
                            float4* __restrict__ vo, Params p) {
@@ -83,8 +86,10 @@ int main(int argc, char** argv) {
   p.n = n;
   const float ks[3] = {1000.f, 500.f, 200.f}, kd[3] = {1.f, 0.5f, 0.2f};
   for (int s = 0; s < 3; ++s) p.ks[s] = ks[s], p.kd[s] = kd[s];
-  const int dx[12] = {1, -1, 0, 0, 1, -1, 1, -1, 2, -2, 0, 0}, dy[12] = {0, 0, 1, -1, 1, -1, -1, 1, 0, 0, 2, -2};
-  for (int k = 0; k < 12; ++k) p.rest[k] = spacing * std::sqrt(float(dx[k] * dx[k] + dy[k] * dy[k]));
+  for (int k = 0; k < 12; ++k)
+    p.rest[k] = spacing * std::sqrt(float(kOffsetX[k] * kOffsetX[k] + kOffsetY[k] * kOffsetY[k]));
+  CHECK(cudaMemcpyToSymbol(kDx, kOffsetX, sizeof kOffsetX));
+  CHECK(cudaMemcpyToSymbol(kDy, kOffsetY, sizeof kOffsetY));
   p.gx = 0.f, p.gy = -9.81f, p.gz = 0.f, p.damping = 0.01f, p.h = 1e-4f;
   std::vector<float4> hx(nodes), hv(nodes, make_float4(0.f, 0.f, 0.f, 0.f));
   for (int iy = 0; iy < n; ++iy)
