@@ -22,6 +22,7 @@ import unittest
 
 import h5py
 import numpy as np
+from PIL import Image
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -206,7 +207,6 @@ class RealSweep(unittest.TestCase):
         for name in ("plot_backends.png", "plot_integrators.png", "plot_sim_render.png"):
             with open(os.path.join(self.out, name), "rb") as fh:
                 self.assertEqual(fh.read(8), b"\x89PNG\r\n\x1a\n")
-            from PIL import Image
             with Image.open(os.path.join(self.out, name)) as im:  # a palette, not matplotlib's truecolour
                 self.assertEqual(im.mode, "P", name)
         self.assertFalse(os.path.exists(os.path.join(self.out, "plot_render_paths.png")))
