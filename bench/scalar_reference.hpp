@@ -77,8 +77,8 @@ class ScalarReference {
           const float dx = xi.x - xj.x, dy = xi.y - xj.y, dz = xi.z - xj.z;
           const float len2 = dx * dx + dy * dy + dz * dz;
           if (!(len2 > 0.0f)) continue;
-          const float inv_len = inv_sqrt_newton(len2);  // the physics core's |d| and 1/|d|
-          const float len = len2 * inv_len;
+          const float len = std::sqrt(len2);
+          const float inv_len = 1.0f / len;
           const float ux = vi.x - vj.x, uy = vi.y - vj.y, uz = vi.z - vj.z;
           const float magnitude = ks[k] * (len - rest[k]) + kd[k] * ((ux * dx + uy * dy + uz * dz) * inv_len);
           const float s = -(magnitude * inv_len);

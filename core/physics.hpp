@@ -7,7 +7,6 @@
 #pragma once
 
 #include <cmath>
-#include <cstring>
 #include <type_traits>
 
 #if defined(__CUDACC__)
@@ -35,28 +34,6 @@ template <class T> SB_HD T dot(vec3<T> a, vec3<T> b) { return a.x * b.x + a.y * 
 template <class T> SB_HD T sb_sqrt(T v) {
   using std::sqrt;
   return sqrt(v);
-}
-
-// 1 / sqrt(v) for a float v > 0 from integer and float32 multiplies and subtractions only, so that
-// every device rounds it the same way and none pays for a correctly rounded square root and
-// division: a first guess from v's bits (the exponent halved and negated), then three Newton steps
-// y <- y (1.5 - (v / 2) y y), each in this order. Within 2.5 ulp of 1 / sqrt(v) over the normal
-// floats. shaders/physics.glsl and the CPU's vector kernels (backends/cpu/simd_kernels.hpp) do
-// the same operations.
-constexpr int kInvSqrtMagic = 0x5f3759df;
-SB_HD float inv_sqrt_newton(float v) {
-#if defined(__CUDA_ARCH__)
-  float y = __int_as_float(kInvSqrtMagic - (__float_as_int(v) >> 1));
-#else
-  int bits;
-  std::memcpy(&bits, &v, sizeof bits);
-  bits = kInvSqrtMagic - (bits >> 1);
-  float y;
-  std::memcpy(&y, &bits, sizeof y);
-#endif
-  const float half = 0.5f * v;
-  for (int step = 0; step < 3; ++step) y = y * (1.5f - (half * y) * y);
-  return y;
 }
 
 // One node's state as the stages see it: position, velocity and the mass slot (the paper's layout:
@@ -163,8 +140,8 @@ template <class T> struct ModelParams {
 
 // F_ij = -( ks (|d| - L) + kd (u . d) / |d| ) d / |d|, with d = xi - xj, u = vi - vj.
 // Coincident nodes have no direction: they exert no force rather than a NaN.
-// In float, |d| and 1/|d| come from one inv_sqrt_newton (|d| = |d|^2 / |d|), with neither a square
-// root nor a division; in double (the reference) from one square root and one division.
+// One square root and one division per spring: both 1/|d| factors are the same reciprocal, so the
+// division is done once (a division costs several multiplies on every device this runs on).
 // Seen from its other end a spring's force is the exact negation, F_ji == -F_ij bit for bit (d and u
 // negate exactly, |d|, u . d and the magnitude do not change): the CUDA pair kernels compute each
 // spring once and rely on it.
@@ -172,18 +149,8 @@ template <class T> SB_HD vec3<T> spring_force(vec3<T> xi, vec3<T> vi, vec3<T> xj
   vec3<T> d = xi - xj;
   T len2 = dot(d, d);
   if (!(len2 > T(0))) return vec3<T>{T(0), T(0), T(0)};
-  T len, inv_len;
-  if constexpr (std::is_same_v<T, float>) {
-#if defined(__CUDA_ARCH__) && defined(SB_FAST_MATH) && SB_FAST_MATH
-    inv_len = rsqrtf(len2);  // fast kernels: the hardware's approximation
-#else
-    inv_len = inv_sqrt_newton(len2);
-#endif
-    len = len2 * inv_len;
-  } else {
-    len = sb_sqrt(len2);
-    inv_len = T(1) / len;
-  }
+  T len = sb_sqrt(len2);
+  T inv_len = T(1) / len;
   vec3<T> u = vi - vj;
   T magnitude = ks * (len - rest) + kd * (dot(u, d) * inv_len);
   return d * (-(magnitude * inv_len));

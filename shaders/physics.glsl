@@ -62,23 +62,14 @@ void fetch_neighbour(int j, out vec3 xj, out vec3 vj);
 // ---------------------------------------------------------------------------------------------
 // Forces.
 
-// physics.hpp's inv_sqrt_newton: 1 / sqrt(v) from v's bits and three Newton steps.
-const int kInvSqrtMagic = 0x5f3759df;
-float inv_sqrt_newton(float v) {
-  precise float y = intBitsToFloat(kInvSqrtMagic - (floatBitsToInt(v) >> 1));
-  precise float half_v = 0.5 * v;
-  for (int step = 0; step < 3; ++step) y = y * (1.5 - (half_v * y) * y);
-  return y;
-}
-
 // F_ij = -( ks (|d| - L) + kd (u . d) / |d| ) d / |d|, with d = xi - xj, u = vi - vj.
 // Coincident nodes have no direction: they exert no force rather than a NaN.
 vec3 spring_force(vec3 xi, vec3 vi, vec3 xj, vec3 vj, float ks, float kd, float rest) {
   precise vec3 d = xi - xj;
   precise float len2 = dot3(d, d);
   if (!(len2 > 0.0)) return vec3(0.0);
-  precise float inv_len = inv_sqrt_newton(len2);
-  precise float len = len2 * inv_len;
+  precise float len = sqrt(len2);
+  precise float inv_len = 1.0 / len;
   precise vec3 u = vi - vj;
   precise float magnitude = ks * (len - rest) + kd * (dot3(u, d) * inv_len);
   precise vec3 f = d * (-(magnitude * inv_len));

@@ -1,7 +1,6 @@
 // The physics core against analytic solutions: one spring, each integrator.
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <vector>
@@ -78,29 +77,6 @@ TEST(SpringForce, HookeAndDampingAlongTheSpring) {
   EXPECT_EQ(z.x, 0.0);
   EXPECT_EQ(z.y, 0.0);
   EXPECT_EQ(z.z, 0.0);
-}
-
-// inv_sqrt_newton, which gives float springs their |d| and 1/|d|, against 1/sqrt in double: within
-// 2.5 ulp over the normal floats a squared spring length can be, and the float spring force within a
-// few ulp of the double one.
-TEST(InvSqrtNewton, WithinTwoAndAHalfUlpOfTheCorrectlyRoundedValue) {
-  double worst = 0;
-  for (float v = 1e-30f; v < 1e30f; v *= 1.0001731f) {
-    const double exact = 1.0 / std::sqrt(double(v));
-    const double ulp = std::ldexp(1.0, std::ilogb(exact) - 23);
-    worst = std::max(worst, std::fabs(double(sb::inv_sqrt_newton(v)) - exact) / ulp);
-  }
-  EXPECT_LT(worst, 2.5);
-  EXPECT_GT(worst, 0.5);  // not correctly rounded: it is not a hidden call to 1 / sqrtf
-
-  using fvec3 = sb::vec3<float>;
-  const fvec3 xi{0.31f, -0.02f, 0.77f}, xj{0.30f, 0.01f, 0.75f}, vi{0.5f, 0.1f, -0.2f}, vj{0, 0, 0};
-  const fvec3 f = sb::spring_force(xi, vi, xj, vj, 900.0f, 0.4f, 0.03f);
-  const dvec3 g = sb::spring_force(dvec3{xi.x, xi.y, xi.z}, dvec3{vi.x, vi.y, vi.z}, dvec3{xj.x, xj.y, xj.z},
-                                   dvec3{0, 0, 0}, 900.0, double(0.4f), double(0.03f));
-  EXPECT_NEAR(f.x, g.x, 1e-5 * std::fabs(g.x));
-  EXPECT_NEAR(f.y, g.y, 1e-5 * std::fabs(g.y));
-  EXPECT_NEAR(f.z, g.z, 1e-5 * std::fabs(g.z));
 }
 
 TEST(SingleSpring, EveryIntegratorConvergesToTheAnalyticSolutionAtItsOrder) {

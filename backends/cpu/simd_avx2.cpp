@@ -22,10 +22,6 @@ struct Avx2 {
   static void store_masked(float* p, V v, M m) { _mm256_maskstore_ps(p, _mm256_castps_si256(m), v); }
   static void stream(float* p, V v) { _mm256_stream_ps(p, v); }  // p 32-byte aligned
   static V sqrt(V v) { return _mm256_sqrt_ps(v); }
-  static V inv_sqrt_guess(V v) {  // sb::inv_sqrt_newton's first guess, lane by lane
-    return _mm256_castsi256_ps(
-        _mm256_sub_epi32(_mm256_set1_epi32(kInvSqrtMagic), _mm256_srai_epi32(_mm256_castps_si256(v), 1)));
-  }
   static M gt(V a, V b) { return _mm256_cmp_ps(a, b, _CMP_GT_OQ); }
   static M lt(V a, V b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
   static M land(M a, M b) { return _mm256_and_ps(a, b); }

@@ -24,10 +24,6 @@ struct Avx512 {
   static void stream(float* p, V v) { _mm512_stream_ps(p, v); }  // p 64-byte aligned
   // Every lane; the maskz form because GCC 12 warns about _mm512_sqrt_ps's undefined pass-through.
   static V sqrt(V v) { return _mm512_maskz_sqrt_ps(0xFFFF, v); }
-  static V inv_sqrt_guess(V v) {  // sb::inv_sqrt_newton's first guess, lane by lane
-    return _mm512_castsi512_ps(
-        _mm512_sub_epi32(_mm512_set1_epi32(kInvSqrtMagic), _mm512_srai_epi32(_mm512_castps_si512(v), 1)));
-  }
   static M gt(V a, V b) { return _mm512_cmp_ps_mask(a, b, _CMP_GT_OQ); }
   static M lt(V a, V b) { return _mm512_cmp_ps_mask(a, b, _CMP_LT_OQ); }
   static M land(M a, M b) { return static_cast<M>(a & b); }

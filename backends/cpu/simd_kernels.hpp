@@ -1,12 +1,11 @@
 // cpu_omp's vector kernels: the physics core's per-node functions (core/physics.hpp) written once
 // more over vectors of nodes, lane i being node first + i of a row. Included only by the ISA
 // translation units (simd_avx2.cpp, simd_avx512.cpp), after they define `Isa`: the vector type V,
-// its lane mask M, W lanes, and load/store/sqrt/compare/select and sb::inv_sqrt_newton's guess.
+// its lane mask M, W lanes, and load/store/sqrt/compare/select.
 //
 // Bit-identical to cpu_naive: every lane does the physics core's float operations in the physics
 // core's order (host code is compiled with -ffp-contract=off, so no multiply-add fuses; vsqrtps and
-// vdivps round correctly, as sqrtss and divss do; the integer steps of inv_sqrt_newton's guess are
-// the same on every lane). A branch of the physics core becomes a select of
+// vdivps round correctly, as sqrtss and divss do). A branch of the physics core becomes a select of
 // both results by the lane's condition, with the same comparison (NaN compares false both ways).
 // Kinematic nodes never come here (simd_simulator.cpp does them with the physics core's own
 // functions); a spring that leaves the grid is skipped, as the physics core skips it: for the
@@ -18,7 +17,6 @@
 
 #include <cstdint>
 
-#include "core/physics.hpp"
 #include "simd_pass.hpp"
 
 namespace sb {
@@ -93,11 +91,8 @@ template <class Isa> struct Kernel {
     Vec d = xi - xj;
     V len2 = dot3(d, d);
     M has_direction = Isa::gt(len2, Isa::zero());
-    // sb::inv_sqrt_newton: a lane whose nodes coincide (len2 = 0) computes garbage and adds +0.
-    V inv_len = Isa::inv_sqrt_guess(len2);
-    const V half = splat(0.5f) * len2;
-    for (int step = 0; step < 3; ++step) inv_len = inv_len * (splat(1.5f) - (half * inv_len) * inv_len);
-    V len = len2 * inv_len;
+    V len = Isa::sqrt(len2);
+    V inv_len = splat(1.0f) / len;
     Vec u = vi - vj;
     V magnitude = ks * (len - rest) + kd * (dot3(u, d) * inv_len);
     Vec f = d * (-(magnitude * inv_len));
