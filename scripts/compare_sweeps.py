@@ -18,9 +18,11 @@ unchecked one: whether a check changes the next frame's time. With diagnostics_e
 after a check are all odd, so a backend whose frames alternate in time (two buffer sets in turn)
 reads that alternation as the check's effect: an odd diagnostics_every (3) sets frames of both
 parities on each side. --pairs: several pairs of files at once, each named, one column per pair with
-the change from its A to its B for each run, and the largest change of a run either way (repeated
-pairs of diagnostics_every 1000 against 1 made minutes apart, say, or two runs of one setting,
-which show how far apart identical runs fall). Only ok runs are compared, unless
+the change from its A to its B for each run, then the median of a run's changes over the pairs
+and its largest change either way (repeated pairs of diagnostics_every 1000 against 1 made minutes
+apart, say, or two runs of one setting, which show how far apart identical runs fall: where one
+process's runs read a few per cent off another's, the median over interleaved pairs still resolves
+a smaller change). Only ok runs are compared, unless
 --frames-before F: then every run's measured frames before frame F only, and runs that diverged
 at frame F or later too (a long run of an unstable integrator: a run checked every frame finds its
 divergence at the first frame it happens, so that its frame bounds F for runs checked less often;
@@ -29,6 +31,7 @@ a run found diverged before F is an error). The table is Markdown; --out writes 
 import argparse
 import collections
 import os
+import statistics
 import sys
 
 from safe_io import attr_text
@@ -228,11 +231,12 @@ def pairs_table(specs, before=None):
                 changes.setdefault(k, {})[name] = change(a[k].median, b[k].median)
     if not changes:
         fail("the pairs have no ok run in common between their A and B")
-    lines += ["", "| run | " + " | ".join(names) + " | largest |", "|---|" + "---:|" * (len(names) + 1)]
+    lines += ["", "| run | " + " | ".join(names) + " | median | largest |", "|---|" + "---:|" * (len(names) + 2)]
     for k in sorted(changes, key=run_order):
         c = changes[k]
         cells = [f"{c[n]:+.1f}%" if n in c else "" for n in names]
-        lines.append(f"| {k} | " + " | ".join(cells) + f" | {max(c.values(), key=abs):+.1f}% |")
+        lines.append(f"| {k} | " + " | ".join(cells) +
+                     f" | {statistics.median(c.values()):+.1f}% | {max(c.values(), key=abs):+.1f}% |")
     return "\n".join(lines) + "\n"
 
 

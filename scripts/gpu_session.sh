@@ -23,11 +23,12 @@
 #             backends' readback path beside them; stiff_cloth's 16 substeps at 64 and 2048 with
 #             graphs on and off, dependent launches, cuda_cluster and cuda_fused's K (sweep_stiff.h5)
 #   roofline  rendering off: every GPU backend at 64 and 2048 with diagnostics every 1000 frames
-#             and every frame, in two rounds, each in the default sweep's order and reversed
-#             (timer_<order><round>_every<E>.h5: the timer against the host's work between frames
-#             and against the backend run before; with Python's h5py, timer.md sets each every-1
-#             run beside its every-1000 run and timer_same_setting.md round 1 beside round 2, how
-#             far identical runs fall apart); cuda_march against cuda_naive at 64..8192 (march_paper.h5,
+#             and every frame, in TIMER_ROUNDS rounds, each in the default sweep's order and
+#             reversed (timer_<order><round>_every<E>.h5: the timer against the host's work between
+#             frames and against the backend run before; with Python's h5py, timer.md sets each
+#             every-1 run beside its every-1000 run, with the median change over the pairs, and
+#             timer_same_setting.md each round beside the next, how far identical runs fall
+#             apart); cuda_march against cuda_naive at 64..8192 (march_paper.h5,
 #             march_stiff.h5); every CUDA backend and gl_compute at 256..2048, exact and
 #             --cuda-math fast, and at 4096 and 8192 (roofline.h5: achieved bandwidth against the
 #             card's); cuda_smem's block shapes (block_<WxH>.h5) and gl_compute's work groups
@@ -73,6 +74,7 @@
 #   TESTS_FILTER        the tests phase's --gtest_filter (default: Cuda*:Gl*:DeviceDiagnostics*)
 #   NCU                 the ncu program (default: ncu on PATH or beside nvcc)
 #   SCALING_GPUS        the scaling phase's GPU counts, those up to the host's (default: 1,2,4,8)
+#   TIMER_ROUNDS        the roofline phase's rounds of the frame timer (default: 3)
 #   SCALING_GRIDS       its strong-scaling grid sizes (default: 2048,8192,16384)
 #   SCALING_WEAK_GRID   its weak scaling's grid per GPU: N^2 nodes on each GPU (default: 4096)
 #
@@ -110,6 +112,8 @@ else
   deadline=$((SECONDS + 100000000))
 fi
 SCALING_GPUS=${SCALING_GPUS:-1,2,4,8}
+TIMER_ROUNDS=${TIMER_ROUNDS:-3}
+[[ $TIMER_ROUNDS =~ ^[1-9][0-9]?$ ]] || die "TIMER_ROUNDS: '$TIMER_ROUNDS' is not a number of rounds from 1 to 99"
 SCALING_GRIDS=${SCALING_GRIDS:-2048,8192,16384}
 SCALING_WEAK_GRID=${SCALING_WEAK_GRID:-4096}
 if [[ " ${phases[*]} " == *" scaling "* ]]; then
@@ -303,11 +307,14 @@ phase_roofline() {
   # with diagnostics every 1000 frames and every frame, minutes apart, whose medians should agree.
   # Each round runs the backends in the default sweep's order and reversed, since a backend can read
   # slower after another in the same process (gl_compute after gl_tf's every-frame checks on an
-  # H200); two rounds show how far runs of one setting fall apart (scripts/compare_sweeps.py --pairs).
+  # H200). Runs of one setting in two processes can fall a few per cent apart at 64^2 (10 us
+  # frames), so the rounds interleave the two settings and timer.md gives the median change over
+  # them (scripts/compare_sweeps.py --pairs); timer_same_setting.md shows that spread.
   local gpu reversed backends every order round
   gpu=$(default_sweep 'cuda_|gl_')
   reversed=$(awk -F, '{ for (i = NF; i > 0; i--) printf "%s%s", $i, (i > 1 ? "," : "") }' <<<"$gpu")
-  local rounds=(1 2)
+  local rounds=() i
+  for ((i = 1; i <= TIMER_ROUNDS; i++)); do rounds+=("$i"); done
   [ -n "$gpu" ] || { rounds=(); not_run "timer" "no GPU backend in the default sweep"; }
   for round in "${rounds[@]}"; do
     for order in forward reverse; do
@@ -323,14 +330,17 @@ phase_roofline() {
   local py pairs=() same=() t
   py=$(scripts_python numpy h5py)
   for order in forward reverse; do
-    for round in 1 2; do
+    for round in "${rounds[@]}"; do
       t=timer_$order$round
       [ -f "$dir/${t}_every1000.h5" ] && [ -f "$dir/${t}_every1.h5" ] &&
         pairs+=(--pairs "$order$round=${t}_every1000.h5,${t}_every1.h5")
     done
     for every in 1000 1; do
-      [ -f "$dir/timer_${order}1_every$every.h5" ] && [ -f "$dir/timer_${order}2_every$every.h5" ] &&
-        same+=(--pairs "$order/every$every=timer_${order}1_every$every.h5,timer_${order}2_every$every.h5")
+      for round in "${rounds[@]:1}"; do
+        t=timer_$order$((round - 1))_every$every.h5
+        [ -f "$dir/$t" ] && [ -f "$dir/timer_$order${round}_every$every.h5" ] &&
+          same+=(--pairs "$order$((round - 1))-$round/every$every=$t,timer_$order${round}_every$every.h5")
+      done
     done
   done
   if [ -z "$py" ]; then

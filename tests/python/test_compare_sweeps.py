@@ -109,14 +109,16 @@ class CompareSweeps(unittest.TestCase):
         c = os.path.join(self.d.name, "c.h5")
         sweep(c, {("cuda_naive", "explicit_euler", 64): ([100, 100, 1, 1, 1], 1, 1, "device"),
                   ("cuda_march", "explicit_euler", 64): ([100, 100, 5, 5, 5], 1, 1, "device")})
-        p = run("--pairs", f"one={self.a},{self.b}", "--pairs", f"two={self.a},{c}")
+        p = run("--pairs", f"one={self.a},{self.b}", "--pairs", f"two={self.a},{c}", "--pairs", f"three={self.b},{c}")
         self.assertEqual(p.returncode, 0, p.stderr)
         self.assertIn(f"one: A {self.a}, B {self.b}.", p.stdout)
+        self.assertIn("| run | one | two | three | median | largest |", p.stdout)
         rows = {l.split("|")[1].strip(): [x.strip() for x in l.split("|")[2:-1]]
                 for l in p.stdout.splitlines() if l.startswith("| cuda_")}
-        # cuda_naive: 2 -> 3 in one, 2 -> 1 in two; cuda_march is in two only (4 -> 5).
-        self.assertEqual(rows["cuda_naive/explicit_euler/64"], ["+50.0%", "-50.0%", "+50.0%"])
-        self.assertEqual(rows["cuda_march/explicit_euler/64"], ["", "+25.0%", "+25.0%"])
+        # cuda_naive: 2 -> 3 in one, 2 -> 1 in two, 3 -> 1 in three: the median of the three changes,
+        # then the largest; cuda_march is in two only (4 -> 5).
+        self.assertEqual(rows["cuda_naive/explicit_euler/64"], ["+50.0%", "-50.0%", "-66.7%", "-50.0%", "-66.7%"])
+        self.assertEqual(rows["cuda_march/explicit_euler/64"], ["", "+25.0%", "", "+25.0%", "+25.0%"])
         for args, text in [(("--pairs", f"one={self.a}"), "not NAME=A.h5,B.h5"),
                            (("--pairs", f"{self.a},{self.b}"), "not NAME=A.h5,B.h5"),
                            (("--pairs", f"x={self.a},{self.b}", "--pairs", f"x={self.a},{c}"), "given twice"),

@@ -294,8 +294,8 @@ class ScalingPhase(StandIns):
 
 
 class RooflinePhase(StandIns):
-    def test_the_timer_runs_both_orders_in_two_rounds_and_tables_them(self):
-        p = self.run_session("roofline", FAKE_GPUS="1")
+    def timer_runs_and_tables(self, **env):
+        p = self.run_session("roofline", FAKE_GPUS="1", **env)
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
         runs = []
         for c in self.commands("springbench run --backend"):
@@ -304,21 +304,37 @@ class RooflinePhase(StandIns):
                 self.assertEqual((c[c.index("--grid") + 1], c[c.index("--frames") + 1], c[c.index("--render") + 1]),
                                  ("64,2048", "60", "off"), c)
                 runs.append((c[3], c[c.index("--diagnostics-every") + 1], out))
-        # The stand-in's default sweep has cuda_naive, gl_tf and cpu_omp: its GPU backends, and reversed.
-        expected = []
-        for r in (1, 2):
-            for order, backends in (("forward", "cuda_naive,gl_tf"), ("reverse", "gl_tf,cuda_naive")):
-                expected += [(backends, e, f"roofline/timer_{order}{r}_every{e}.h5") for e in ("1000", "1")]
-        self.assertEqual(runs, expected)
         with open(self.log) as f:
             tables = [l.split() for l in f if l.startswith("python ") and "compare_sweeps.py" in l]
         self.assertEqual([t[-1] for t in tables], ["timer.md", "timer_same_setting.md"])
         pairs = [[t[i + 1] for i in range(len(t)) if t[i] == "--pairs"] for t in tables]
+        return runs, pairs
+
+    def expect_rounds(self, rounds, runs, pairs):
+        # The stand-in's default sweep has cuda_naive, gl_tf and cpu_omp: its GPU backends, and reversed;
+        # each round runs both orders, every 1000 then every 1.
+        expected = []
+        for r in rounds:
+            for order, backends in (("forward", "cuda_naive,gl_tf"), ("reverse", "gl_tf,cuda_naive")):
+                expected += [(backends, e, f"roofline/timer_{order}{r}_every{e}.h5") for e in ("1000", "1")]
+        self.assertEqual(runs, expected)
         f, r = "timer_forward", "timer_reverse"
-        self.assertEqual(pairs[0], [f"forward{k}={f}{k}_every1000.h5,{f}{k}_every1.h5" for k in (1, 2)] +
-                         [f"reverse{k}={r}{k}_every1000.h5,{r}{k}_every1.h5" for k in (1, 2)])
-        self.assertEqual(pairs[1], [f"{o}/every{e}=timer_{o}1_every{e}.h5,timer_{o}2_every{e}.h5"
-                                    for o in ("forward", "reverse") for e in ("1000", "1")])
+        self.assertEqual(pairs[0], [f"forward{k}={f}{k}_every1000.h5,{f}{k}_every1.h5" for k in rounds] +
+                         [f"reverse{k}={r}{k}_every1000.h5,{r}{k}_every1.h5" for k in rounds])
+        # Each round beside the next, per order and setting.
+        self.assertEqual(pairs[1], [f"{o}{k - 1}-{k}/every{e}=timer_{o}{k - 1}_every{e}.h5,timer_{o}{k}_every{e}.h5"
+                                    for o in ("forward", "reverse") for e in ("1000", "1") for k in rounds[1:]])
+
+    def test_the_timer_runs_both_orders_in_three_rounds_and_tables_them(self):
+        self.expect_rounds([1, 2, 3], *self.timer_runs_and_tables())
+
+    def test_timer_rounds_sets_the_rounds_and_refuses_what_is_not_a_count(self):
+        self.expect_rounds([1, 2], *self.timer_runs_and_tables(TIMER_ROUNDS="2"))
+        for bad in ("0", "x", "100", "-1"):
+            shutil.rmtree(self.out, ignore_errors=True)
+            p = self.run_session("roofline", FAKE_GPUS="1", TIMER_ROUNDS=bad)
+            self.assertEqual(p.returncode, 2, (bad, p.stdout + p.stderr))
+            self.assertIn("TIMER_ROUNDS", p.stderr)
 
 
 if __name__ == "__main__":
