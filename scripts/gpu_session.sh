@@ -306,10 +306,10 @@ phase_roofline() {
   # The frame timer against the host's work between frames: every GPU backend of the default sweep
   # with diagnostics every 1000 frames and every frame, minutes apart, whose medians should agree.
   # Each round runs the backends in the default sweep's order and reversed, since a backend can read
-  # slower after another in the same process (gl_compute after gl_tf's every-frame checks on an
-  # H200). Runs of one setting in two processes can fall a few per cent apart at 64^2 (10 us
-  # frames), so the rounds interleave the two settings and timer.md gives the median change over
-  # them (scripts/compare_sweeps.py --pairs); timer_same_setting.md shows that spread.
+  # slower after another in the same process (gl_compute at 64^2 right after gl_tf's 2048^2 run,
+  # on an H200). Runs of one setting in two processes can fall a few per cent apart at 64^2, so
+  # the rounds interleave the two settings and timer.md gives the median change over them
+  # (scripts/compare_sweeps.py --pairs); timer_same_setting.md shows that spread.
   local gpu reversed backends every order round
   gpu=$(default_sweep 'cuda_|gl_')
   reversed=$(awk -F, '{ for (i = NF; i > 0; i--) printf "%s%s", $i, (i > 1 ? "," : "") }' <<<"$gpu")
